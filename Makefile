@@ -1,0 +1,36 @@
+# Every target does its own set-up: a local virtual environment with the package and its test extras.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: venv scan demo test lint bench studies clean
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+## Main job: the default stability scan with its plots.
+scan: $(STAMP)
+	$(BIN)/rgflow scan
+
+demo: $(STAMP)
+	$(BIN)/rgflow demo
+
+## The whole test suite (what CI runs).
+test: $(STAMP)
+	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_combine.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info
