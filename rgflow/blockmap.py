@@ -63,7 +63,9 @@ def normal_vector(normal, dim: int) -> np.ndarray:
     """The unit normal as a vector; ``normal`` is an axis index or a unit vector."""
     if isinstance(normal, (int, np.integer)) and not isinstance(normal, bool):
         if not 0 <= int(normal) < dim:
-            raise ValueError(f"normal: axis index must be in 0..{dim - 1} for d = {dim}, got {normal}")
+            raise ValueError(
+                f"normal: axis index must be in 0..{dim - 1} for d = {dim}, got {normal}"
+            )
         vec = np.zeros(dim)
         vec[int(normal)] = 1.0
         return vec
@@ -79,8 +81,10 @@ def normal_vector(normal, dim: int) -> np.ndarray:
             f"({dim},), got {normal!r}"
         )
     if abs(np.linalg.norm(vec) - 1.0) > 1e-10:
-        raise ValueError(f"normal: vector must have unit norm (|n| = 1 within 1e-10), got |n| = "
-                         f"{np.linalg.norm(vec):.6g}")
+        raise ValueError(
+            f"normal: vector must have unit norm (|n| = 1 within 1e-10), got |n| = "
+            f"{np.linalg.norm(vec):.6g}"
+        )
     return vec
 
 
@@ -113,7 +117,11 @@ def tangential_basis(normal, dim: int) -> np.ndarray:
         tensors = [np.outer(t[0], t[0])]
     else:
         t1, t2 = t
-        tensors = [np.outer(t1, t1), np.outer(t2, t2), (np.outer(t1, t2) + np.outer(t2, t1)) / rep.SQRT2]
+        tensors = [
+            np.outer(t1, t1),
+            np.outer(t2, t2),
+            (np.outer(t1, t2) + np.outer(t2, t1)) / rep.SQRT2,
+        ]
     return np.ascontiguousarray(rep.to_mandel(np.stack(tensors)).T)
 
 
@@ -125,7 +133,9 @@ def _force_balance_rows(n: np.ndarray, dim: int) -> np.ndarray:
     return np.einsum("bij,i->jb", basis, n)
 
 
-def reference_projectors(rows1: np.ndarray, rows2: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def reference_projectors(
+    rows1: np.ndarray, rows2: np.ndarray, n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """First-principles composite projectors and ranks for batches of Mandel rows.
 
     Unknowns ``x = (s', s'')``; equations ``Q' s' = 0``, ``Q'' s'' = 0``, ``(s' - s'') n = 0``.
@@ -280,7 +290,9 @@ def combine(
             f"{rep.n_constraints(dim)} (first at flat index {i}); use degenerate='report'"
         )
     c, m = out.shape[-2:]
-    p = rep.rows_to_p(out.reshape(batch + (c, m)))
+    p = rep.rows_to_p(out)
+    p[report.rank_changed] = np.nan  # explicit: these composites are not a single p
+    p = p.reshape(batch + p.shape[1:])
     if degenerate == "report":
         return p, report
     return p

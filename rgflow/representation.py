@@ -21,6 +21,7 @@ from typing import Final
 
 import numpy as np
 
+from rgflow.kernels import convert as _convert
 from rgflow.kernels import join as _join
 
 SQRT2: Final = math.sqrt(2.0)
@@ -67,16 +68,6 @@ def _mandel_weights(dim: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------- validation
-def _as_float_array(x, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a real numeric array ({exc})") from None
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains non-finite entries (NaN or inf); all must be finite")
-    return arr
-
-
 def dimension_of_p(p: np.ndarray, name: str = "p") -> int:
     """Return ``d`` from the trailing shape ``(d, d, d, d)`` of ``p``; ValueError otherwise."""
     shape = np.shape(p)
@@ -92,27 +83,30 @@ def validate_p(p, name: str = "p", symmetry_tol: float = SYMMETRY_TOL) -> np.nda
 
     Raises ``ValueError`` naming ``name`` for a wrong shape, non-finite entries, a tensor not
     antisymmetric in ``ij`` or not symmetric in ``kl`` beyond ``symmetry_tol`` (relative to its
-    largest entry), an all-zero constraint, or rows that are not ``c`` independent equations.
-    Nothing is symmetrised.
+    largest entry), or an all-zero constraint.  Nothing is symmetrised.  (Rows that are not
+    ``c`` independent equations are caught by :func:`canonical_rows`.)
     """
-    arr = _as_float_array(p, name)
+    try:
+        arr = np.asarray(p, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a real numeric array ({exc})") from None
     dim = dimension_of_p(arr, name)
-    scale = np.max(np.abs(arr), axis=(-4, -3, -2, -1))
-    if np.any(scale == 0.0):
-        raise ValueError(f"{name}: contains an all-zero constraint; every p must be nonzero")
-    anti = np.max(np.abs(arr + np.swapaxes(arr, -4, -3)), axis=(-4, -3, -2, -1))
-    sym = np.max(np.abs(arr - np.swapaxes(arr, -2, -1)), axis=(-4, -3, -2, -1))
-    if np.any(anti > symmetry_tol * scale):
-        raise ValueError(
-            f"{name}: not antisymmetric in its first two indices (p_ijkl = -p_jikl) within "
-            f"relative tolerance {symmetry_tol:g}"
-        )
-    if np.any(sym > symmetry_tol * scale):
-        raise ValueError(
-            f"{name}: not symmetric in its last two indices (p_ijkl = p_ijlk) within "
-            f"relative tolerance {symmetry_tol:g}"
-        )
-    del dim
+    flat = np.ascontiguousarray(arr.reshape((-1,) + (dim,) * 4))
+    codes = np.empty(flat.shape[0], dtype=np.int8)
+    _convert.check_p(flat, symmetry_tol, codes)
+    bad = np.flatnonzero(codes)
+    if bad.size:
+        i = int(bad[0])
+        where = f" (first at flat index {i}; {bad.size} member(s) affected)"
+        messages = {
+            _convert.CODE_NONFINITE: "contains non-finite entries (NaN or inf); all must be finite",
+            _convert.CODE_ZERO: "contains an all-zero constraint; every p must be nonzero",
+            _convert.CODE_NOT_ANTISYMMETRIC: "not antisymmetric in its first two indices "
+            f"(p_ijkl = -p_jikl) within relative tolerance {symmetry_tol:g}",
+            _convert.CODE_NOT_SYMMETRIC: "not symmetric in its last two indices "
+            f"(p_ijkl = p_ijlk) within relative tolerance {symmetry_tol:g}",
+        }
+        raise ValueError(f"{name}: {messages[int(codes[i])]}{where}")
     return arr
 
 
@@ -135,9 +129,7 @@ def q_to_p(q) -> np.ndarray:
         raise ValueError(f"q: expected shape (..., c, d, d) with d = 2 or 3, got {shape}")
     dim = shape[-1]
     if shape[-3] != n_constraints(dim):
-        raise ValueError(
-            f"q: d = {dim} needs c = {n_constraints(dim)} rows, got shape {shape}"
-        )
+        raise ValueError(f"q: d = {dim} needs c = {n_constraints(dim)} rows, got shape {shape}")
     if dim == 2:
         return np.einsum("ij,...kl->...ijkl", _levi_civita(2), arr[..., 0, :, :])
     return np.einsum("ija,...akl->...ijkl", _levi_civita(3), arr)
@@ -167,14 +159,27 @@ def from_mandel(v, dim: int | None = None) -> np.ndarray:
 
 
 def p_to_rows(p) -> np.ndarray:
-    """Mandel rows ``(..., c, m)`` of full tensors ``p`` (no gauge fixing)."""
-    return to_mandel(p_to_q(p))
+    """Mandel rows ``(..., c, m)`` of full tensors ``p`` (no gauge fixing, no checks)."""
+    arr = np.asarray(p, dtype=np.float64)
+    dim = dimension_of_p(arr)
+    c, m = n_constraints(dim), n_components(dim)
+    flat = np.ascontiguousarray(arr.reshape((-1,) + (dim,) * 4))
+    rows = np.empty((flat.shape[0], c, m))
+    (_convert.p_to_rows_d2 if dim == 2 else _convert.p_to_rows_d3)(flat, rows)
+    return rows.reshape(arr.shape[:-4] + (c, m))
 
 
 def rows_to_p(rows) -> np.ndarray:
-    """Full tensors ``p`` from Mandel rows ``(..., c, m)``."""
+    """Full tensors ``p`` ``(..., d, d, d, d)`` from Mandel rows ``(..., c, m)``."""
     arr = np.asarray(rows, dtype=np.float64)
-    return q_to_p(from_mandel(arr))
+    m = arr.shape[-1]
+    if m not in (3, 6) or arr.ndim < 2 or arr.shape[-2] != {3: 1, 6: 3}[m]:
+        raise ValueError(f"rows: expected shape (..., 1, 3) or (..., 3, 6), got {arr.shape}")
+    dim = {3: 2, 6: 3}[m]
+    flat = np.ascontiguousarray(arr.reshape((-1,) + arr.shape[-2:]))
+    p = np.empty((flat.shape[0],) + (dim,) * 4)
+    (_convert.rows_to_p_d2 if dim == 2 else _convert.rows_to_p_d3)(flat, p)
+    return p.reshape(arr.shape[:-2] + (dim,) * 4)
 
 
 def canonical_rows(rows, name: str = "p") -> np.ndarray:
@@ -319,8 +324,7 @@ def propagation_type(p, tol: float = 1e-12) -> np.ndarray:
         :data:`PROPAGATION_NAMES` maps codes to names.
     """
     det = np.linalg.det(_q2_of(p))
-    out = np.sign(det).astype(np.int8)
-    out[np.abs(det) <= tol] = PARABOLIC
+    out = np.where(np.abs(det) <= tol, PARABOLIC, np.sign(det)).astype(np.int8)
     return out
 
 

@@ -146,12 +146,16 @@ def join_pair_d3(a, b, tangential, out, degenerate_tol, rank_tol, scratch):
     prod = scratch[3]
     _tangential_block(a, tangential, ta)
     _tangential_block(b, tangential, tb)
-    det_a = ta[0, 0] * (ta[1, 1] * ta[2, 2] - ta[1, 2] * ta[2, 1]) - ta[0, 1] * (
-        ta[1, 0] * ta[2, 2] - ta[1, 2] * ta[2, 0]
-    ) + ta[0, 2] * (ta[1, 0] * ta[2, 1] - ta[1, 1] * ta[2, 0])
-    det_b = tb[0, 0] * (tb[1, 1] * tb[2, 2] - tb[1, 2] * tb[2, 1]) - tb[0, 1] * (
-        tb[1, 0] * tb[2, 2] - tb[1, 2] * tb[2, 0]
-    ) + tb[0, 2] * (tb[1, 0] * tb[2, 1] - tb[1, 1] * tb[2, 0])
+    det_a = (
+        ta[0, 0] * (ta[1, 1] * ta[2, 2] - ta[1, 2] * ta[2, 1])
+        - ta[0, 1] * (ta[1, 0] * ta[2, 2] - ta[1, 2] * ta[2, 0])
+        + ta[0, 2] * (ta[1, 0] * ta[2, 1] - ta[1, 1] * ta[2, 0])
+    )
+    det_b = (
+        tb[0, 0] * (tb[1, 1] * tb[2, 2] - tb[1, 2] * tb[2, 1])
+        - tb[0, 1] * (tb[1, 0] * tb[2, 2] - tb[1, 2] * tb[2, 0])
+        + tb[0, 2] * (tb[1, 0] * tb[2, 1] - tb[1, 1] * tb[2, 0])
+    )
     if abs(det_a) < degenerate_tol and abs(det_b) < degenerate_tol:
         for r in range(3):
             for k in range(6):
