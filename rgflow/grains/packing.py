@@ -1,0 +1,470 @@
+"""Data model of a two-dimensional packing of rough grains: grains, contacts, loops.
+
+A :class:`Packing` holds
+
+* ``centroids`` ``(G, 2)``: grain centroids;
+* ``contact_points`` ``(C, 2)`` and ``contact_grains`` ``(C, 2)``: each contact is a point
+  touching exactly two distinct grains;
+* ``loops``: the cells (voids) enclosed by the contact network, each a cyclic sequence of
+  contact indices listed **counterclockwise** round the loop; two consecutive contacts of a
+  loop belong to a common grain, the grain that bounds the loop between them;
+* ``cell``: ``None`` for an open packing, or a ``(2, 2)`` matrix whose rows are the periodic
+  lattice vectors (the packing is then a tiling of the torus and every displacement is taken
+  as the minimum image).
+
+Orientation convention (used by :mod:`rgflow.grains.constraints`).  Going counterclockwise
+round a grain ``g`` its contacts come in angular order ``c_1, ..., c_z`` (angles of the contact
+points seen from the centroid).  Each gap ``(c_k -> c_{k+1})`` between angularly consecutive
+contacts is a *corner* of the grain, and it bounds exactly one loop.  The segment
+``c_k c_{k+1}`` separates the grain from that loop, so the loop, listed counterclockwise,
+passes it in the opposite sense ``c_{k+1} -> c_k``.  Hence for consecutive contacts
+``(a, b)`` of a counterclockwise loop with common grain ``g``, ``a`` follows ``b`` going
+counterclockwise round ``g``.  Validation checks exactly this, so "orientation consistent"
+means: the loops, the angular order round every grain and the counterclockwise sense of every
+loop polygon all agree.
+
+Periodic packings must be closed: every corner of every grain bounds a loop.  In an open
+packing, corners facing the outside bound no loop; such grains are *boundary* grains (see
+:attr:`Packing.interior`).  Nothing is dropped silently: bad input raises
+:class:`PackingError` naming the offending grain, contact or loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+
+#: Relative tolerance (in units of the median contact distance) for coincident contact angles.
+ANGLE_TOL: Final = 1e-12
+
+
+class PackingError(ValueError):
+    """Inconsistent packing data; the message names the grain, contact or loop at fault."""
+
+
+def _finite_points(arr, name: str, what: str) -> np.ndarray:
+    try:
+        out = np.asarray(arr, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PackingError(f"{name}: expected a real array of shape (n, 2) ({exc})") from None
+    if out.ndim != 2 or out.shape[1] != 2:
+        raise PackingError(f"{name}: expected shape (n, 2), got {out.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(out), axis=1))
+    if bad.size:
+        raise PackingError(
+            f"{name}: {what} {int(bad[0])} has non-finite coordinates {out[bad[0]].tolist()}"
+            + (f" ({bad.size} {what}s in all)" if bad.size > 1 else "")
+        )
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """A validated 2D packing of rough grains (see the module docstring for conventions).
+
+    Construct with :meth:`Packing.build`, which derives the loops from the angular order of
+    the contacts round each grain when they are not given.
+
+    Attributes
+    ----------
+    centroids : numpy.ndarray, shape (G, 2)
+        Grain centroids.
+    contact_points : numpy.ndarray, shape (C, 2)
+        Contact points.
+    contact_grains : numpy.ndarray of int, shape (C, 2)
+        The two grains touching at each contact.
+    loops : tuple of numpy.ndarray of int
+        Counterclockwise cyclic sequences of contact indices.
+    cell : numpy.ndarray, shape (2, 2), or None
+        Rows are the periodic lattice vectors; ``None`` for an open packing.
+    grain_contacts : tuple of numpy.ndarray of int
+        Contacts of each grain in counterclockwise angular order (derived).
+    corner_loop : tuple of numpy.ndarray of int
+        ``corner_loop[g][k]`` is the loop bounded by the corner ``(c_k -> c_{k+1})`` of grain
+        ``g`` (``-1`` if it faces the outside of an open packing) (derived).
+    interior : numpy.ndarray of bool, shape (G,)
+        Grains every corner of which bounds a loop (all grains of a periodic packing).
+    """
+
+    centroids: np.ndarray
+    contact_points: np.ndarray
+    contact_grains: np.ndarray
+    loops: tuple[np.ndarray, ...]
+    cell: np.ndarray | None
+    grain_contacts: tuple[np.ndarray, ...] = field(repr=False)
+    corner_loop: tuple[np.ndarray, ...] = field(repr=False)
+    interior: np.ndarray = field(repr=False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def build(
+        cls,
+        centroids,
+        contact_points,
+        contact_grains,
+        loops=None,
+        cell=None,
+    ) -> Packing:
+        """Validate raw arrays and return a :class:`Packing`.
+
+        Parameters
+        ----------
+        centroids : array_like, shape (G, 2)
+            Grain centroids.
+        contact_points : array_like, shape (C, 2)
+            Contact points.
+        contact_grains : array_like of int, shape (C, 2)
+            The two grains of each contact.
+        loops : sequence of sequences of int, optional
+            Counterclockwise loops as contact indices.  If omitted they are derived as the
+            faces of the contact network embedded by the angular order of contacts round each
+            grain; for an open packing the outer face(s) (clockwise) are not loops.
+        cell : array_like, shape (2, 2), optional
+            Periodic lattice vectors as rows.
+
+        Returns
+        -------
+        Packing
+
+        Raises
+        ------
+        PackingError
+            Naming the grain, contact or loop: non-finite coordinates, contacts referencing
+            missing grains or the same grain twice, duplicated contacts, grains with fewer
+            than two contacts, open or clockwise loops, loops inconsistent with the angular
+            order round a grain, corners claimed by two loops, contacts in more than two
+            loops, and (periodic packings) corners bounding no loop.
+        """
+        cen = _finite_points(centroids, "centroids", "grain")
+        pts = _finite_points(contact_points, "contact_points", "contact")
+        n_grains = cen.shape[0]
+        if n_grains == 0:
+            raise PackingError("centroids: a packing needs at least one grain")
+        cg = np.asarray(contact_grains)
+        if cg.shape != (pts.shape[0], 2):
+            raise PackingError(
+                f"contact_grains: expected shape ({pts.shape[0]}, 2) (two grains per contact), "
+                f"got {cg.shape}"
+            )
+        if cg.size and not np.issubdtype(cg.dtype, np.integer):
+            if not np.all(np.equal(np.mod(cg, 1), 0)):
+                raise PackingError("contact_grains: grain indices must be integers")
+        cg = cg.astype(np.int64)
+        cel = None
+        if cell is not None:
+            cel = _finite_points(cell, "cell", "lattice vector")
+            if cel.shape != (2, 2) or abs(np.linalg.det(cel)) < 1e-300:
+                raise PackingError(f"cell: expected two independent lattice vectors, got {cel}")
+        _check_contacts(cg, n_grains)
+        grain_contacts = _rotation_system(cen, pts, cg, cel)
+        if loops is None:
+            loop_list = _derive_loops(pts, cg, grain_contacts, cel)
+        else:
+            loop_list = [np.asarray(lp, dtype=np.int64).ravel() for lp in loops]
+        corner_loop = _check_loops(pts, cg, grain_contacts, loop_list, cel)
+        interior = np.array([bool(np.all(cl >= 0)) for cl in corner_loop], dtype=bool)
+        if cel is not None and not np.all(interior):
+            g = int(np.flatnonzero(~interior)[0])
+            k = int(np.flatnonzero(corner_loop[g] < 0)[0])
+            gc = grain_contacts[g]
+            raise PackingError(
+                f"grain {g}: the corner between contacts {int(gc[k])} and "
+                f"{int(gc[(k + 1) % gc.size])} bounds no loop; a periodic packing must be closed"
+            )
+        for arr in (cen, pts, cg):
+            arr.setflags(write=False)
+        return cls(
+            centroids=cen,
+            contact_points=pts,
+            contact_grains=cg,
+            loops=tuple(loop_list),
+            cell=cel,
+            grain_contacts=grain_contacts,
+            corner_loop=tuple(corner_loop),
+            interior=interior,
+        )
+
+    # ------------------------------------------------------------------ basic properties
+    @property
+    def n_grains(self) -> int:
+        """Number of grains ``G``."""
+        return int(self.centroids.shape[0])
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of contacts ``C``."""
+        return int(self.contact_points.shape[0])
+
+    @property
+    def n_loops(self) -> int:
+        """Number of loops."""
+        return len(self.loops)
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the packing tiles a torus (``cell`` is set)."""
+        return self.cell is not None
+
+    @property
+    def coordination(self) -> np.ndarray:
+        """Number of contacts of each grain, shape ``(G,)``."""
+        return np.array([gc.size for gc in self.grain_contacts], dtype=np.int64)
+
+    @property
+    def loop_sizes(self) -> np.ndarray:
+        """Number of contacts (= sides = grains) of each loop."""
+        return np.array([lp.size for lp in self.loops], dtype=np.int64)
+
+    def displacement(self, start, end) -> np.ndarray:
+        """``end - start``, as the minimum image for a periodic packing."""
+        return minimum_image(np.asarray(end) - np.asarray(start), self.cell)
+
+    def loop_polygon(self, loop: int) -> np.ndarray:
+        """Unwrapped counterclockwise polygon ``(n, 2)`` of a loop's contact points."""
+        return _unwrap_chain(self.contact_points, self.loops[loop], self.cell)
+
+    def contact_graph_edges(self) -> np.ndarray:
+        """The grain pairs ``(C, 2)`` in contact (the contact network's edges)."""
+        return self.contact_grains.copy()
+
+    # ------------------------------------------------------------------ transformations
+    def transformed(self, rotation=None, translation=None) -> Packing:
+        """The packing moved rigidly: ``x -> rotation @ x + translation`` (cell rotated too).
+
+        Parameters
+        ----------
+        rotation : array_like, shape (2, 2), optional
+            A proper rotation matrix (identity if omitted).
+        translation : array_like, shape (2,), optional
+            A translation (zero if omitted).
+
+        Returns
+        -------
+        Packing
+        """
+        rot = np.eye(2) if rotation is None else np.asarray(rotation, dtype=np.float64)
+        if rot.shape != (2, 2) or not np.allclose(rot @ rot.T, np.eye(2), atol=1e-12):
+            raise PackingError(f"rotation: expected an orthogonal 2x2 matrix, got {rot}")
+        if np.linalg.det(rot) < 0:
+            raise PackingError(
+                "rotation: a reflection reverses the counterclockwise orientation of every "
+                "loop; pass a proper rotation"
+            )
+        shift = np.zeros(2) if translation is None else np.asarray(translation, dtype=float)
+        cell = None if self.cell is None else self.cell @ rot.T
+        return Packing.build(
+            self.centroids @ rot.T + shift,
+            self.contact_points @ rot.T + shift,
+            self.contact_grains,
+            loops=self.loops,
+            cell=cell,
+        )
+
+
+# ---------------------------------------------------------------------------- geometry helpers
+def minimum_image(d: np.ndarray, cell: np.ndarray | None) -> np.ndarray:
+    """Minimum-image displacement(s) ``d`` (..., 2) for the lattice ``cell`` (rows)."""
+    d = np.asarray(d, dtype=np.float64)
+    if cell is None:
+        return d
+    frac = d @ np.linalg.inv(cell)
+    return d - np.round(frac) @ cell
+
+
+def _unwrap_chain(points: np.ndarray, chain: np.ndarray, cell: np.ndarray | None) -> np.ndarray:
+    steps = minimum_image(points[np.roll(chain, -1)] - points[chain], cell)
+    return points[chain[0]] + np.concatenate([np.zeros((1, 2)), np.cumsum(steps[:-1], axis=0)])
+
+
+def polygon_signed_area(poly: np.ndarray) -> float:
+    """Shoelace signed area of a closed polygon ``(n, 2)`` (positive if counterclockwise)."""
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def polygon_centroid(poly: np.ndarray) -> np.ndarray:
+    """Area centroid of a simple closed polygon ``(n, 2)``."""
+    x, y = poly[:, 0], poly[:, 1]
+    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+    area = 0.5 * np.sum(cross)
+    cx = np.sum((x + np.roll(x, -1)) * cross) / (6.0 * area)
+    cy = np.sum((y + np.roll(y, -1)) * cross) / (6.0 * area)
+    return np.array([cx, cy])
+
+
+# ---------------------------------------------------------------------------- validation steps
+def _check_contacts(cg: np.ndarray, n_grains: int) -> None:
+    for c, (a, b) in enumerate(cg):
+        for g in (a, b):
+            if not 0 <= g < n_grains:
+                raise PackingError(
+                    f"contact {c}: references grain {int(g)}, which does not exist "
+                    f"(grains are 0..{n_grains - 1})"
+                )
+        if a == b:
+            raise PackingError(f"contact {c}: joins grain {int(a)} to itself")
+    if cg.shape[0]:
+        key = np.sort(cg, axis=1)
+        order = np.lexsort((key[:, 1], key[:, 0]))
+        ks = key[order]
+        dup = np.flatnonzero(np.all(ks[1:] == ks[:-1], axis=1))
+        if dup.size:
+            c1, c2 = sorted((int(order[dup[0]]), int(order[dup[0] + 1])))
+            raise PackingError(
+                f"contacts {c1} and {c2}: duplicated contact between grains "
+                f"{int(ks[dup[0], 0])} and {int(ks[dup[0], 1])} (two rough grains touch once)"
+            )
+    degree = np.bincount(cg.ravel(), minlength=n_grains)
+    low = np.flatnonzero(degree < 2)
+    if low.size:
+        g = int(low[0])
+        raise PackingError(
+            f"grain {g}: has {int(degree[g])} contact(s); every grain needs at least two "
+            f"({low.size} such grain(s) in all)"
+        )
+
+
+def _rotation_system(
+    cen: np.ndarray, pts: np.ndarray, cg: np.ndarray, cell: np.ndarray | None
+) -> tuple[np.ndarray, ...]:
+    n_grains = cen.shape[0]
+    incident: list[list[int]] = [[] for _ in range(n_grains)]
+    for c, (a, b) in enumerate(cg):
+        incident[a].append(c)
+        incident[b].append(c)
+    out = []
+    for g in range(n_grains):
+        cs = np.array(incident[g], dtype=np.int64)
+        d = minimum_image(pts[cs] - cen[g], cell)
+        dist = np.hypot(d[:, 0], d[:, 1])
+        if np.any(dist == 0.0):
+            c = int(cs[np.flatnonzero(dist == 0.0)[0]])
+            raise PackingError(f"grain {g}: contact {c} sits exactly at the grain centroid")
+        if cell is not None:
+            width = abs(np.linalg.det(cell)) / np.max(np.linalg.norm(cell, axis=1))
+            if np.any(dist >= 0.5 * width):
+                c = int(cs[np.argmax(dist)])
+                raise PackingError(
+                    f"grain {g}: contact {c} is farther than half the periodic cell width; "
+                    "enlarge the cell"
+                )
+        ang = np.arctan2(d[:, 1], d[:, 0])
+        order = np.argsort(ang, kind="stable")
+        sa = ang[order]
+        gaps = np.diff(np.concatenate([sa, sa[:1] + 2 * np.pi]))
+        if np.any(gaps <= ANGLE_TOL):
+            k = int(np.flatnonzero(gaps <= ANGLE_TOL)[0])
+            raise PackingError(
+                f"grain {g}: contacts {int(cs[order[k]])} and "
+                f"{int(cs[order[(k + 1) % cs.size]])} lie in the same direction from its "
+                "centroid; the angular order round the grain is undefined"
+            )
+        arr = cs[order]
+        arr.setflags(write=False)
+        out.append(arr)
+    return tuple(out)
+
+
+def _other_grain(cg: np.ndarray, c: int, g: int) -> int:
+    a, b = cg[c]
+    return int(b) if a == g else int(a)
+
+
+def _derive_loops(
+    pts: np.ndarray,
+    cg: np.ndarray,
+    grain_contacts: tuple[np.ndarray, ...],
+    cell: np.ndarray | None,
+) -> list[np.ndarray]:
+    """Faces of the embedded contact network, each counterclockwise (outer faces dropped)."""
+    pos = [{int(c): k for k, c in enumerate(gc)} for gc in grain_contacts]
+    used = [np.zeros(gc.size, dtype=bool) for gc in grain_contacts]
+    loops: list[np.ndarray] = []
+    for g0, gc in enumerate(grain_contacts):
+        for k0 in range(gc.size):
+            if used[g0][k0]:
+                continue
+            # corner (c_k -> c_{k+1}) of g0; the loop, counterclockwise, runs c_{k+1} -> c_k.
+            start = int(gc[(k0 + 1) % gc.size])
+            chain = [start]
+            g, c = g0, start
+            while True:
+                k = (pos[g][c] - 1) % grain_contacts[g].size  # corner (pred -> c) of g
+                used[g][k] = True
+                nxt = int(grain_contacts[g][k])
+                g = _other_grain(cg, nxt, g)
+                c = nxt
+                if c == start and g == g0:
+                    break
+                chain.append(c)
+                if len(chain) > 2 * cg.shape[0] + 2:  # pragma: no cover - defensive
+                    raise PackingError(f"grain {g0}: face tracing did not close")
+            arr = np.array(chain, dtype=np.int64)
+            if cell is None and polygon_signed_area(_unwrap_chain(pts, arr, cell)) <= 0:
+                continue  # the outside of an open packing
+            loops.append(arr)
+    return loops
+
+
+def _check_loops(
+    pts: np.ndarray,
+    cg: np.ndarray,
+    grain_contacts: tuple[np.ndarray, ...],
+    loops: list[np.ndarray],
+    cell: np.ndarray | None,
+) -> list[np.ndarray]:
+    n_contacts = cg.shape[0]
+    pos = [{int(c): k for k, c in enumerate(gc)} for gc in grain_contacts]
+    corner_loop = [np.full(gc.size, -1, dtype=np.int64) for gc in grain_contacts]
+    n_loops_of_contact = np.zeros(n_contacts, dtype=np.int64)
+    for ell, lp in enumerate(loops):
+        if lp.size < 3:
+            raise PackingError(f"loop {ell}: has {lp.size} contact(s); a loop needs at least 3")
+        bad = lp[(lp < 0) | (lp >= n_contacts)]
+        if bad.size:
+            raise PackingError(
+                f"loop {ell}: references contact {int(bad[0])}, which does not exist "
+                f"(contacts are 0..{n_contacts - 1})"
+            )
+        if np.unique(lp).size != lp.size:
+            raise PackingError(f"loop {ell}: visits a contact twice ({lp.tolist()})")
+        for j in range(lp.size):
+            a, b = int(lp[j]), int(lp[(j + 1) % lp.size])
+            common = set(cg[a].tolist()) & set(cg[b].tolist())
+            if not common:
+                raise PackingError(
+                    f"loop {ell}: open between contacts {a} and {b} (positions {j} and "
+                    f"{(j + 1) % lp.size}): they share no grain, so the loop does not close"
+                )
+            (g,) = common  # two common grains would be a duplicated contact
+            gc = grain_contacts[g]
+            kb = pos[g][b]
+            if int(gc[(kb + 1) % gc.size]) != a:
+                raise PackingError(
+                    f"loop {ell}: orientation inconsistent at grain {g}: the loop passes it "
+                    f"from contact {a} to {b}, but going counterclockwise round grain {g} "
+                    f"contact {b} is not followed by {a} (loop clockwise, or not a cell of the "
+                    "contact network)"
+                )
+            if corner_loop[g][kb] >= 0:
+                raise PackingError(
+                    f"grain {g}: its corner between contacts {b} and {a} is claimed by loops "
+                    f"{int(corner_loop[g][kb])} and {ell}"
+                )
+            corner_loop[g][kb] = ell
+        area = polygon_signed_area(_unwrap_chain(pts, lp, cell))
+        if area <= 0:
+            raise PackingError(
+                f"loop {ell}: its contact polygon is clockwise or degenerate (signed area "
+                f"{area:.3g}); list loops counterclockwise"
+            )
+        n_loops_of_contact[lp] += 1
+    many = np.flatnonzero(n_loops_of_contact > 2)
+    if many.size:
+        raise PackingError(
+            f"contact {int(many[0])}: belongs to {int(n_loops_of_contact[many[0]])} loops; "
+            "a contact separates at most two"
+        )
+    return corner_loop
