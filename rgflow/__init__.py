@@ -6,14 +6,20 @@ Core numerics (representation, block map) live here; see ``rgflow.representation
 
 from importlib.metadata import PackageNotFoundError, version
 
-from rgflow.blockmap import (
+try:
+    __version__ = version("rgflow")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+from rgflow.blockmap import (  # noqa: E402
     DegenerateJoinError,
     JoinReport,
     combine,
     combine_reference,
     tangential_basis,
 )
-from rgflow.representation import (
+from rgflow.ensembles import ENSEMBLES  # noqa: E402
+from rgflow.representation import (  # noqa: E402
     admits_compressive_stress,
     canonical_p,
     characteristic_directions,
@@ -28,14 +34,13 @@ from rgflow.representation import (
     rows_to_p,
     to_mandel,
 )
-
-try:
-    __version__ = version("rgflow")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+from rgflow.runner import PoolResult, run_pool  # noqa: E402
 
 __all__ = [
+    "ENSEMBLES",
     "DegenerateJoinError",
+    "PoolResult",
+    "run_pool",
     "JoinReport",
     "__version__",
     "admits_compressive_stress",

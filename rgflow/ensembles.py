@@ -1,0 +1,228 @@
+"""Initial ensembles of block constraints, with parameters named in physics terms.
+
+Every ensemble returns canonical Mandel rows ``(N, c, m)``; member ``i`` depends on
+(seed, i) only.  Amplitudes are in units of the unit-norm base constraint.
+
+==================  =====================================================================
+name                members
+==================  =====================================================================
+near_pressureless   ``q* + eps G``: ``q*`` has the identity as its first row (d = 3: plus
+                    two fixed traceless rows), ``G`` GOE noise on every row.
+near_fpa            ``R(angle) q_FPA R(angle)^T + isotropic I/sqrt(d) + eps G``: one fixed
+                    principal-axis orientation (d = 3: rotation by ``angle`` about z of a
+                    fixed generic FPA constraint; isotropic part on the first row).
+fpa_random_axes     ``R_i q_FPA R_i^T + (isotropic + eps xi_i) I/sqrt(d)`` with ``R_i``
+                    uniformly random (Haar) rotations: isotropically random principal axes.
+gaussian            every Mandel component i.i.d. standard normal (rotation invariant).
+staggered           lattice field ``(-1)^parity (q_base + eps delta)`` with neighbour
+                    perturbations anticorrelated (correlation ``-anticorrelation``).
+from_array          a user-supplied population of full ``p`` tensors.
+==================  =====================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, Final
+
+import numpy as np
+
+from rgflow import representation as rep
+from rgflow.kernels import ensembles as _ens
+from rgflow.kernels.convert import PAIRS2, PAIRS3
+from rgflow.kernels.rng import PURPOSE_ENSEMBLE, generation_key
+
+ENSEMBLES: Final = (
+    "near_pressureless",
+    "near_fpa",
+    "fpa_random_axes",
+    "gaussian",
+    "staggered",
+    "from_array",
+)
+
+#: Allowed parameters of each ensemble: name -> (default, low, high) for numbers.
+PARAMETERS: Final[Mapping[str, Mapping[str, tuple[Any, Any, Any]]]] = {
+    "near_pressureless": {"eps": (0.01, 0.0, 1.0)},
+    "near_fpa": {
+        "eps": (0.01, 0.0, 1.0),
+        "isotropic": (0.0, -1.0, 1.0),
+        "angle": (0.0, -2 * math.pi, 2 * math.pi),
+    },
+    "fpa_random_axes": {"isotropic": (0.0, -1.0, 1.0), "eps": (0.0, 0.0, 1.0)},
+    "gaussian": {},
+    "staggered": {
+        "eps": (0.1, 0.0, 1.0),
+        "anticorrelation": (1.0, 0.0, 1.0),
+        "base": ("fpa", None, None),
+    },
+    "from_array": {"population": (None, None, None)},
+}
+STAGGERED_BASES: Final = ("fpa", "pressureless")
+
+_S2 = 1.0 / math.sqrt(2.0)
+_S6 = 1.0 / math.sqrt(6.0)
+
+
+def _generic_rotation3() -> np.ndarray:
+    """A fixed rotation (Euler z-y-z angles 0.3, 0.9, 1.7) that makes the d = 3 base
+    constraints non-degenerate for every axis normal."""
+
+    def rz(a: float) -> np.ndarray:
+        return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
+    def ry(a: float) -> np.ndarray:
+        return np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+
+    return rz(0.3) @ ry(0.9) @ rz(1.7)
+
+
+def fpa_base(dim: int) -> np.ndarray:
+    """Canonical Mandel rows of the base FPA constraint (every row traceless)."""
+    if dim == 2:
+        return np.array([[_S2, -_S2, 0.0]])
+    simple = np.array(
+        [[_S2, -_S2, 0, 0, 0, 0], [_S6, _S6, -2 * _S6, 0, 0, 0], [0, 0, 0, 0, 0, 1.0]]
+    )
+    rot = rep.mandel_rotation(_generic_rotation3())
+    return rep.canonical_rows(simple @ rot.T)
+
+
+def pressureless_base(dim: int) -> np.ndarray:
+    """Canonical Mandel rows of the base pressureless constraint (identity in the row space)."""
+    if dim == 2:
+        return np.array([[_S2, _S2, 0.0]])
+    rows = np.empty((3, 6))
+    rows[0] = rep.isotropic_unit(3)
+    rows[1:] = fpa_base(3)[:2]
+    return rep.canonical_rows(rows)
+
+
+def check_parameters(ensemble: str, params: Mapping[str, Any]) -> dict[str, Any]:
+    """Validate ensemble parameters; return them with defaults filled in.
+
+    Raises ``ValueError`` naming the parameter and its allowed range.
+    """
+    if ensemble not in PARAMETERS:
+        raise ValueError(f"ensemble: unknown name {ensemble!r}; allowed: {', '.join(ENSEMBLES)}")
+    spec = PARAMETERS[ensemble]
+    unknown = sorted(set(params) - set(spec))
+    if unknown:
+        allowed = ", ".join(spec) or "none"
+        raise ValueError(
+            f"{unknown[0]}: not a parameter of ensemble {ensemble!r} (allowed: {allowed})"
+        )
+    out: dict[str, Any] = {}
+    for name, (default, low, high) in spec.items():
+        value = params.get(name, default)
+        if name == "population":
+            out[name] = value
+            continue
+        if name == "base":
+            if value not in STAGGERED_BASES:
+                raise ValueError(f"base: expected one of {STAGGERED_BASES}, got {value!r}")
+            out[name] = value
+            continue
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{name}: expected a number in [{low}, {high}], got {value!r}"
+            ) from None
+        if not (math.isfinite(number) and low <= number <= high):
+            raise ValueError(
+                f"{name}: must lie in [{low:g}, {high:g}] for ensemble {ensemble!r}, got {value!r}"
+            )
+        out[name] = number
+    return out
+
+
+def draw_ensemble(
+    dim: int,
+    ensemble: str,
+    n: int,
+    seed: int,
+    grid_shape: tuple[int, ...] | None = None,
+    **params: Any,
+) -> np.ndarray:
+    """Draw an initial ensemble as canonical Mandel rows ``(n, c, m)``.
+
+    Parameters
+    ----------
+    dim : {2, 3}
+    ensemble : str
+        One of :data:`ENSEMBLES`.
+    n : int
+        Number of members.
+    seed : int
+        Member ``i`` depends on ``(seed, i)`` only.
+    grid_shape : tuple of int, optional
+        Lattice shape (cells in C order); required by ``staggered``.
+    **params
+        Ensemble parameters (see :data:`PARAMETERS`).
+    """
+    values = check_parameters(ensemble, params)
+    c, m = rep.n_constraints(dim), rep.n_components(dim)
+    key = generation_key(seed, PURPOSE_ENSEMBLE, 0)
+    pairs = PAIRS2 if dim == 2 else PAIRS3
+    raw = np.empty((n, c, m))
+    if ensemble == "near_pressureless":
+        _ens.draw_base_plus_noise(
+            pressureless_base(dim), values["eps"], key, np.ones(c, dtype=np.bool_), raw
+        )
+    elif ensemble == "near_fpa":
+        rotated = np.empty((1, c, m))
+        _ens.draw_rotated_base(fpa_base(dim), pairs, key, values["angle"], False, rotated)
+        base = rotated[0].copy()
+        base[0] += values["isotropic"] * rep.isotropic_unit(dim)
+        _ens.draw_base_plus_noise(base, values["eps"], key, np.ones(c, dtype=np.bool_), raw)
+    elif ensemble == "fpa_random_axes":
+        _ens.draw_rotated_base(fpa_base(dim), pairs, key, 0.0, True, raw)
+        _ens.add_isotropic_part(raw, values["isotropic"], values["eps"], key, 0)
+    elif ensemble == "gaussian":
+        _ens.draw_gaussian(key, raw)
+    elif ensemble == "staggered":
+        if grid_shape is None:
+            raise ValueError("ensemble: 'staggered' is a lattice-mode field (use mode='lattice')")
+        base = fpa_base(dim) if values["base"] == "fpa" else pressureless_base(dim)
+        _ens.draw_staggered(
+            base,
+            values["eps"],
+            values["anticorrelation"],
+            key,
+            np.asarray(grid_shape, dtype=np.int64),
+            raw,
+        )
+    else:
+        raise ValueError("ensemble: 'from_array' populations are given, not drawn")
+    return rep.canonical_rows(raw, f"ensemble {ensemble!r}")
+
+
+def rows_from_population(
+    population: Any, dim: int, n: int | None = None, grid_shape: tuple[int, ...] | None = None
+) -> np.ndarray:
+    """Canonical rows from a user-supplied population of full ``p`` tensors.
+
+    ``population`` has shape ``(N, d, d, d, d)`` (pool) or ``grid_shape + (d, d, d, d)``
+    (lattice).  Raises ``ValueError`` naming ``population`` on a wrong shape, dimension,
+    size or non-finite entries.
+    """
+    if population is None:
+        raise ValueError("population: required for ensemble 'from_array' (an array of p)")
+    arr = rep.validate_p(population, "population")
+    if rep.dimension_of_p(arr, "population") != dim:
+        raise ValueError(f"population: has d = {arr.shape[-1]}, but dim = {dim}")
+    lead = arr.shape[:-4]
+    if grid_shape is not None:
+        if tuple(lead) != tuple(grid_shape):
+            raise ValueError(
+                f"population: lattice mode needs shape {tuple(grid_shape)} + "
+                f"(d, d, d, d), got {arr.shape}"
+            )
+    elif len(lead) != 1:
+        raise ValueError(f"population: pool mode needs shape (N, d, d, d, d), got {arr.shape}")
+    elif n is not None and lead[0] != n:
+        raise ValueError(f"population: has {lead[0]} members but n = {n}")
+    flat = arr.reshape((-1,) + arr.shape[-4:])
+    return rep.canonical_rows(rep.p_to_rows(flat), "population")

@@ -1,0 +1,159 @@
+"""Compiled draws of initial ensembles, member by member from the counter-based generator.
+
+Member ``i`` of an ensemble is a function of (seed, i) only.  Every kernel writes raw Mandel rows
+(``(N, c, m)``, not yet in the canonical gauge); the caller canonicalises.  Gaussian symmetric
+perturbations have i.i.d. standard-normal Mandel components, i.e. they are GOE matrices, whose
+law is rotation invariant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from rgflow._numba import jit
+from rgflow.kernels.rng import draw_normal, draw_uniform
+
+SQRT2 = math.sqrt(2.0)
+
+
+@jit(inline="always")
+def _rotation2(theta, out):
+    c = math.cos(theta)
+    s = math.sin(theta)
+    out[0, 0] = c
+    out[0, 1] = -s
+    out[1, 0] = s
+    out[1, 1] = c
+
+
+@jit(inline="always")
+def _haar_rotation3(key, member, stream, out):
+    """Uniform rotation from a normalised Gaussian quaternion (4 normals from ``stream``)."""
+    w = draw_normal(key, member, stream)
+    x = draw_normal(key, member, stream + 1)
+    y = draw_normal(key, member, stream + 2)
+    z = draw_normal(key, member, stream + 3)
+    nrm = math.sqrt(w * w + x * x + y * y + z * z)
+    w /= nrm
+    x /= nrm
+    y /= nrm
+    z /= nrm
+    out[0, 0] = 1 - 2 * (y * y + z * z)
+    out[0, 1] = 2 * (x * y - z * w)
+    out[0, 2] = 2 * (x * z + y * w)
+    out[1, 0] = 2 * (x * y + z * w)
+    out[1, 1] = 1 - 2 * (x * x + z * z)
+    out[1, 2] = 2 * (y * z - x * w)
+    out[2, 0] = 2 * (x * z - y * w)
+    out[2, 1] = 2 * (y * z + x * w)
+    out[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@jit(inline="always")
+def _rotate_mandel(row, rot, pairs, out):
+    """Mandel row of ``R q R^T`` for the Mandel row of ``q``."""
+    d = rot.shape[0]
+    m = pairs.shape[0]
+    q = np.zeros((d, d))
+    for r in range(m):
+        i, j = pairs[r, 0], pairs[r, 1]
+        v = row[r] if i == j else row[r] / SQRT2
+        q[i, j] = v
+        q[j, i] = v
+    for r in range(m):
+        i, j = pairs[r, 0], pairs[r, 1]
+        acc = 0.0
+        for a in range(d):
+            for b in range(d):
+                acc += rot[i, a] * q[a, b] * rot[j, b]
+        out[r] = acc if i == j else acc * SQRT2
+
+
+@jit(parallel=True)
+def draw_base_plus_noise(base, eps, key, noise_mask, out):
+    """``out[i] = base + eps * G_i`` with GOE noise on the rows where ``noise_mask`` is True."""
+    n, c, m = out.shape
+    for i in numba.prange(n):
+        for a in range(c):
+            for r in range(m):
+                g = draw_normal(key, i, a * m + r) if noise_mask[a] else 0.0
+                out[i, a, r] = base[a, r] + eps * g
+
+
+@jit(parallel=True)
+def draw_rotated_base(base, pairs, key, angle_fixed, random_axes, out):
+    """``out[i]`` = base rows rotated by a fixed angle about z / x (d = 2: in-plane) or by a
+    uniformly random rotation (``random_axes``)."""
+    n, c, m = out.shape
+    d = 2 if m == 3 else 3
+    for i in numba.prange(n):
+        rot = np.eye(d)
+        if d == 2:
+            theta = 2 * math.pi * draw_uniform(key, i, 1000) if random_axes else angle_fixed
+            _rotation2(theta, rot)
+        elif random_axes:
+            _haar_rotation3(key, i, 1000, rot)
+        else:
+            _rotation2(angle_fixed, rot[:2, :2])
+        for a in range(c):
+            _rotate_mandel(base[a], rot, pairs, out[i, a])
+
+
+@jit(parallel=True)
+def add_isotropic_part(rows, isotropic, eps, key, row_index):
+    """Add ``(isotropic + eps xi_i) I / sqrt(d)`` to row ``row_index`` of every member."""
+    n, c, m = rows.shape
+    d = 2 if m == 3 else 3
+    inv = 1.0 / math.sqrt(d)
+    for i in numba.prange(n):
+        amp = isotropic + eps * draw_normal(key, i, 2000)
+        for r in range(d):
+            rows[i, row_index, r] += amp * inv
+
+
+@jit(parallel=True)
+def draw_gaussian(key, out):
+    """GOE rows: every Mandel component i.i.d. standard normal."""
+    n, c, m = out.shape
+    for i in numba.prange(n):
+        for a in range(c):
+            for r in range(m):
+                out[i, a, r] = draw_normal(key, i, a * m + r)
+
+
+@jit(parallel=True)
+def draw_staggered(base, eps, anticorrelation, key, shape, out):
+    """Staggered lattice field: ``q_x = sigma_x (base + eps delta_x)``, ``sigma_x = (-1)^parity``.
+
+    ``delta_x = sqrt(a) sigma_x zeta_B + sqrt(1 - a) eta_x`` with ``zeta_B`` one GOE draw per
+    ``2^d`` block B of cells and ``eta_x`` one per cell: neighbours inside a block have
+    perturbations with correlation ``-a``.  ``shape`` is the grid shape, cells in C order.
+    """
+    n, c, m = out.shape
+    d = shape.shape[0]
+    a_sq = math.sqrt(anticorrelation)
+    b_sq = math.sqrt(1.0 - anticorrelation)
+    for i in numba.prange(n):
+        rem = i
+        parity = 0
+        block = 0
+        stride_half = 1
+        # decode C-order cell index (last axis fastest)
+        coords = np.empty(d, dtype=np.int64)
+        for ax in range(d - 1, -1, -1):
+            coords[ax] = rem % shape[ax]
+            rem //= shape[ax]
+        for ax in range(d - 1, -1, -1):
+            parity += coords[ax]
+            block += (coords[ax] // 2) * stride_half
+            stride_half *= shape[ax] // 2
+        sigma = 1.0 if parity % 2 == 0 else -1.0
+        for a in range(c):
+            for r in range(m):
+                zeta = draw_normal(key, n + block, a * m + r)  # block streams after cells
+                eta = draw_normal(key, i, a * m + r)
+                delta = a_sq * sigma * zeta + b_sq * eta
+                out[i, a, r] = sigma * (base[a, r] + eps * delta)

@@ -1,0 +1,219 @@
+"""Compiled kernels of one pool generation and its per-member observables.
+
+A population is an array of canonical Mandel rows: ``(N, 3)`` in d = 2, ``(N, 3, 6)`` in d = 3.
+Member ``i`` of a new generation joins the members ``draw_index(key, i, 0, N)`` and
+``draw_index(key, i, 1, N)`` of the previous one, so the whole generation is a function of
+(seed, generation) only.  Work is split into a fixed number of chunks, never by thread.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from rgflow._numba import jit
+from rgflow.kernels.join import join_pair_d2, join_pair_d3
+from rgflow.kernels.rng import draw_index
+
+N_CHUNKS = 256
+INV_SQRT2 = 1.0 / math.sqrt(2.0)
+INV_SQRT3 = 1.0 / math.sqrt(3.0)
+
+
+@jit(parallel=True)
+def pool_step_d2(pop, out, status, key, tangential, degenerate_tol):
+    """One pool generation in d = 2: ``out[i] = join(pop[j_i], pop[k_i])``."""
+    n = pop.shape[0]
+    for c in numba.prange(N_CHUNKS):
+        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
+            j = draw_index(key, i, 0, n)
+            k = draw_index(key, i, 1, n)
+            status[i] = join_pair_d2(pop[j], pop[k], tangential, out[i], degenerate_tol)
+
+
+@jit(parallel=True)
+def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
+    """One pool generation in d = 3."""
+    n = pop.shape[0]
+    for c in numba.prange(N_CHUNKS):
+        scratch = np.empty((4, 3, 3))
+        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
+            j = draw_index(key, i, 0, n)
+            k = draw_index(key, i, 1, n)
+            status[i] = join_pair_d3(
+                pop[j], pop[k], tangential, out[i], degenerate_tol, rank_tol, scratch
+            )
+
+
+@jit(parallel=True)
+def parent_indices(n, key, first, count):
+    """The two parents of members ``first .. first+count-1`` (for tests and degenerate pairs)."""
+    out = np.empty((count, 2), dtype=np.int64)
+    for i in numba.prange(count):
+        out[i, 0] = draw_index(key, first + i, 0, n)
+        out[i, 1] = draw_index(key, first + i, 1, n)
+    return out
+
+
+@jit(parallel=True)
+def roofline_step(pop, out, key):
+    """Memory-access limit of a pool step: gather two random members, write their sum."""
+    n = pop.shape[0]
+    width = pop.shape[1]
+    for c in numba.prange(N_CHUNKS):
+        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
+            j = draw_index(key, i, 0, n)
+            k = draw_index(key, i, 1, n)
+            for r in range(width):
+                out[i, r] = pop[j, r] + pop[k, r]
+
+
+# ------------------------------------------------------------------------------ observables
+@jit(parallel=True)
+def observables_d2(rows, tangential, complement, median_row, chart_ref, values, hyperbolic):
+    """Per-member observables of d = 2 canonical rows ``(N, 3)``.
+
+    ``values[0]``: chi; ``values[1]``: 1 - chi (computed without cancellation);
+    ``values[2]``: projector distance to the median constraint ``median_row``;
+    ``values[3]``: distance ``|X - chart_ref|`` of the chart coordinates
+    ``X = (q . complement) / (q . tangential)`` (inf where ``q_tt = 0``).
+    ``hyperbolic[i]``: ``det q < 0``.
+    """
+    n = rows.shape[0]
+    for i in numba.prange(n):
+        r0 = rows[i, 0]
+        r1 = rows[i, 1]
+        r2 = rows[i, 2]
+        iso = (r0 + r1) * INV_SQRT2
+        dev = (r0 - r1) * INV_SQRT2
+        values[0, i] = iso * iso
+        values[1, i] = dev * dev + r2 * r2
+        ov = r0 * median_row[0] + r1 * median_row[1] + r2 * median_row[2]
+        values[2, i] = math.sqrt(max(2.0 - 2.0 * ov * ov, 0.0))
+        tt = r0 * tangential[0] + r1 * tangential[1] + r2 * tangential[2]
+        if tt == 0.0:
+            values[3, i] = math.inf
+        else:
+            acc = 0.0
+            for b in range(2):
+                x = (r0 * complement[0, b] + r1 * complement[1, b] + r2 * complement[2, b]) / tt
+                acc += (x - chart_ref[b]) ** 2
+            values[3, i] = math.sqrt(acc)
+        hyperbolic[i] = r0 * r1 - 0.5 * r2 * r2 < 0.0
+
+
+@jit(inline="always")
+def _chart_d3(block, tangential, complement, x, scratch):
+    """Chart coordinates ``X = (Q T)^{-1} (Q N)`` (3 x 3) of one block; False if singular."""
+    t = scratch[0]
+    adj = scratch[1]
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            u = 0.0
+            for k in range(6):
+                s += block[a, k] * tangential[k, b]
+                u += block[a, k] * complement[k, b]
+            t[a, b] = s
+            scratch[2, a, b] = u
+    adj[0, 0] = t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1]
+    adj[0, 1] = t[0, 2] * t[2, 1] - t[0, 1] * t[2, 2]
+    adj[0, 2] = t[0, 1] * t[1, 2] - t[0, 2] * t[1, 1]
+    adj[1, 0] = t[1, 2] * t[2, 0] - t[1, 0] * t[2, 2]
+    adj[1, 1] = t[0, 0] * t[2, 2] - t[0, 2] * t[2, 0]
+    adj[1, 2] = t[0, 2] * t[1, 0] - t[0, 0] * t[1, 2]
+    adj[2, 0] = t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0]
+    adj[2, 1] = t[0, 1] * t[2, 0] - t[0, 0] * t[2, 1]
+    adj[2, 2] = t[0, 0] * t[1, 1] - t[0, 1] * t[1, 0]
+    det = t[0, 0] * adj[0, 0] + t[0, 1] * adj[1, 0] + t[0, 2] * adj[2, 0]
+    if det == 0.0:
+        return False
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for k in range(3):
+                s += adj[a, k] * scratch[2, k, b]
+            x[a, b] = s / det
+    return True
+
+
+@jit(parallel=True)
+def observables_d3(rows, tangential, complement, median_basis, chart_ref, values):
+    """Per-member observables of d = 3 canonical rows ``(N, 3, 6)`` (see ``observables_d2``).
+
+    ``median_basis`` is an orthonormal ``(6, 3)`` basis of the median constraint's row space;
+    ``chart_ref`` a ``(3, 3)`` reference point in the chart.
+    """
+    n = rows.shape[0]
+    for c in numba.prange(N_CHUNKS):
+        scratch = np.empty((3, 3, 3))
+        x = np.empty((3, 3))
+        resid = np.empty(6)
+        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
+            block = rows[i]
+            chi = 0.0
+            for k in range(6):
+                resid[k] = INV_SQRT3 if k < 3 else 0.0
+            for a in range(3):
+                ov = (block[a, 0] + block[a, 1] + block[a, 2]) * INV_SQRT3
+                chi += ov * ov
+                for k in range(6):
+                    resid[k] -= ov * block[a, k]
+            values[0, i] = chi
+            omc = 0.0
+            for k in range(6):
+                omc += resid[k] * resid[k]
+            values[1, i] = omc
+            overlap = 0.0
+            for a in range(3):
+                for b in range(3):
+                    s = 0.0
+                    for k in range(6):
+                        s += block[a, k] * median_basis[k, b]
+                    overlap += s * s
+            values[2, i] = math.sqrt(max(6.0 - 2.0 * overlap, 0.0))
+            if _chart_d3(block, tangential, complement, x, scratch):
+                acc = 0.0
+                for a in range(3):
+                    for b in range(3):
+                        acc += (x[a, b] - chart_ref[a, b]) ** 2
+                values[3, i] = math.sqrt(acc)
+            else:
+                values[3, i] = math.inf
+
+
+@jit(parallel=True)
+def chart_coordinates_d2(rows, tangential, complement, out):
+    """Chart coordinates ``(N, 2)`` of d = 2 rows (inf where ``q_tt = 0``)."""
+    for i in numba.prange(rows.shape[0]):
+        tt = rows[i, 0] * tangential[0] + rows[i, 1] * tangential[1] + rows[i, 2] * tangential[2]
+        for b in range(2):
+            u = (
+                rows[i, 0] * complement[0, b]
+                + rows[i, 1] * complement[1, b]
+                + rows[i, 2] * complement[2, b]
+            )
+            out[i, b] = u / tt if tt != 0.0 else math.inf
+
+
+@jit(parallel=True)
+def chart_coordinates_d3(rows, tangential, complement, out):
+    """Chart coordinates ``(N, 3, 3)`` of d = 3 rows (inf where ``Q_tt`` is singular)."""
+    n = rows.shape[0]
+    for c in numba.prange(N_CHUNKS):
+        scratch = np.empty((3, 3, 3))
+        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
+            if not _chart_d3(rows[i], tangential, complement, out[i], scratch):
+                out[i, :, :] = math.inf
+
+
+@jit(parallel=True)
+def chart_distance(coords, ref, out):
+    """``|X_i - ref|`` for flattened chart coordinates ``(N, K)``."""
+    for i in numba.prange(coords.shape[0]):
+        acc = 0.0
+        for b in range(coords.shape[1]):
+            acc += (coords[i, b] - ref[b]) ** 2
+        out[i] = math.sqrt(acc) if acc == acc else math.inf

@@ -1,0 +1,287 @@
+"""``run_pool``: the notebook-facing driver of the pool engine and lattice mode.
+
+It strings the pure generation and statistics functions of ``rgflow.pool`` together, shows a
+progress bar, and writes / resumes checkpoints through ``rgflow.io``.  A run is a function of
+its parameters and seed: the same call gives bit-identical results for any numba thread count
+and across kill-and-resume.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from rgflow import __version__
+from rgflow import ensembles as ens
+from rgflow import io as rio
+from rgflow import pool as pl
+from rgflow import representation as rep
+
+QUANTILE_VARIABLES = (
+    "chi",
+    "one_minus_chi",
+    "distance_fpa",
+    "distance_pressureless",
+    "distance_median",
+    "chart_spread",
+)
+SCALAR_VARIABLES = ("parent_chart_spread", "n_members", "n_reference", "n_redrawn")
+D2_VARIABLES = ("hyperbolic_fraction", "compressive_fraction")
+
+
+@dataclass
+class PoolResult:
+    """Result of :func:`run_pool`.
+
+    Attributes
+    ----------
+    stats : xarray.Dataset
+        Per-generation statistics, dims ``generation`` x ``quantile`` (and ``axis`` for the
+        joining normal); provenance in ``attrs``.
+    rows : numpy.ndarray
+        Final population as canonical Mandel rows ``(N, c, m)`` (lattice: grid shape + (c, m)).
+    """
+
+    stats: xr.Dataset
+    rows: np.ndarray
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def population(self) -> np.ndarray:
+        """Final population as full ``p_ijkl`` tensors (computed on access)."""
+        return rep.rows_to_p(self.rows)
+
+    @property
+    def contraction(self) -> xr.DataArray:
+        """Per-generation contraction factor of the chart spread (child / parent, same chart)."""
+        return self.stats["chart_spread"].sel(quantile=0.5) / self.stats["parent_chart_spread"]
+
+
+def _check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+    if value < low or (high is not None and value > high):
+        rng = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name}: must be {rng}, got {value}")
+    return int(value)
+
+
+def run_pool(
+    dim: int,
+    ensemble: str,
+    n: int,
+    generations: int,
+    *,
+    seed: int,
+    schedule: str = "alternating",
+    mode: str = "pool",
+    normal: int | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    progress: bool | None = None,
+    **ensemble_params: Any,
+) -> PoolResult:
+    """Iterate a disordered ensemble of block constraints with the 2x1 block map.
+
+    Parameters
+    ----------
+    dim : {2, 3}
+        Space dimension.
+    ensemble : str
+        Initial ensemble: ``near_pressureless``, ``near_fpa``, ``fpa_random_axes``,
+        ``gaussian``, ``staggered`` (lattice mode) or ``from_array`` (give ``population=``, an
+        array of full ``p`` or a ``.npy``/``.npz`` path).  See :mod:`rgflow.ensembles`.
+    n : int
+        Population size (pool), or number of cells ``L^d`` with ``L`` a power of 2 (lattice).
+    generations : int
+        Number of RG generations (lattice: at most ``d log2 L``).
+    seed : int
+        Seed of every random stream (non-negative, < 2**63).
+    schedule : {"alternating", "fixed", "random_axis", "random_direction"}
+        Joining normals: x, y(, z) in turn; always ``normal``; a random axis per generation; a
+        uniformly random direction on the circle/sphere per generation (oblique joins).
+    mode : {"pool", "lattice"}
+        Population dynamics with random pairs, or the hierarchical lattice (neighbours joined,
+        the grid halved each generation, keeping spatial correlations).
+    normal : int, optional
+        Axis index for ``schedule="fixed"``.
+    checkpoint : path, optional
+        After every generation the state is written here atomically; if the file exists the
+        run resumes from it (it must belong to the same parameters and version, else
+        ``ValueError``).  The resumed run is bit-identical to an uninterrupted one.
+    progress : bool, optional
+        Show a tqdm bar over generations (default: only for long runs on a terminal).
+    **ensemble_params
+        Parameters of the ensemble (e.g. ``eps``, ``isotropic``, ``angle``).
+
+    Returns
+    -------
+    PoolResult
+    """
+    if dim not in (2, 3) or isinstance(dim, bool):
+        raise ValueError(f"dim: must be 2 or 3, got {dim!r}")
+    n = _check_int("n", n, 2, 10**9)
+    generations = _check_int("generations", generations, 1, 10**6)
+    seed = _check_int("seed", seed, 0, 2**63 - 1)
+    if mode not in pl.MODES:
+        raise ValueError(f"mode: unknown {mode!r}; allowed: {', '.join(pl.MODES)}")
+    pl.check_schedule(schedule, dim, mode, normal)
+    grid_shape = pl.lattice_shape(dim, n) if mode == "lattice" else None
+    if mode == "lattice" and generations > pl.max_lattice_generations(dim, n):
+        raise ValueError(
+            f"generations: a lattice of {n} cells supports at most "
+            f"{pl.max_lattice_generations(dim, n)} generations, got {generations}"
+        )
+    if ensemble == "staggered" and mode != "lattice":
+        raise ValueError("ensemble: 'staggered' is a lattice-mode field; use mode='lattice'")
+    params = ens.check_parameters(ensemble, ensemble_params)
+    population = params.pop("population", None)
+    provenance = {
+        "dim": dim,
+        "ensemble": ensemble,
+        "n": n,
+        "generations": generations,
+        "seed": seed,
+        "schedule": schedule,
+        "mode": mode,
+        "normal": normal,
+        "ensemble_params": params,
+        "rgflow_version": __version__,
+    }
+    if ensemble == "from_array":
+        if isinstance(population, (str, os.PathLike)):
+            provenance["population_file"] = str(population)
+            population = rio.load_population(population)
+        rows = ens.rows_from_population(population, dim, None if grid_shape else n, grid_shape)
+        provenance["population_digest"] = _digest(rows)
+    else:
+        if population is not None:
+            raise ValueError("population: only for ensemble 'from_array'")
+        rows = ens.draw_ensemble(dim, ensemble, n, seed, grid_shape, **params)
+
+    records: dict[str, list] = {}
+    start = 0
+    if checkpoint is not None and Path(checkpoint).exists():
+        meta, arrays = rio.load_checkpoint(checkpoint)
+        if meta.get("provenance") != json.loads(json.dumps(provenance)):
+            raise rio.CheckpointMismatchError(
+                f"checkpoint: {checkpoint} belongs to other parameters or another rgflow version "
+                f"({_first_difference(meta.get('provenance', {}), provenance)}); "
+                "delete it or choose another path"
+            )
+        start = int(meta["generation"])
+        rows = arrays["rows"]
+        records = {k[len("stat_") :]: list(v) for k, v in arrays.items() if k.startswith("stat_")}
+
+    c, m = rep.n_constraints(dim), rep.n_components(dim)
+    if mode == "lattice":
+        rows = rows.reshape(grid_shape + (c, m)) if start == 0 else rows
+
+    def flat(state: np.ndarray) -> np.ndarray:
+        return state.reshape(-1, c, m)
+
+    def normal_of(generation: int):
+        return pl.schedule_normal(schedule, dim, generation, seed, normal)
+
+    def record(state: np.ndarray, chart_normal, parent_spread: float, counts: pl.StepCounts):
+        stats = pl.population_statistics(flat(state), dim, chart_normal)
+        stats["parent_chart_spread"] = parent_spread
+        stats["n_members"] = flat(state).shape[0]
+        stats["n_reference"] = counts.n_reference
+        stats["n_redrawn"] = counts.n_redrawn
+        stats["normal"] = pl.normal_as_vector(chart_normal, dim)
+        for key, value in stats.items():
+            records.setdefault(key, []).append(np.asarray(value))
+
+    if start == 0:
+        record(rows, normal_of(1), math.nan, pl.StepCounts())
+        _save(checkpoint, provenance, 0, rows, records)
+
+    show = progress if progress is not None else (sys.stderr.isatty() and n * generations >= 10**7)
+    bar = None
+    if show:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=generations, initial=start, desc=f"rgflow d={dim} {ensemble}", unit="gen")
+    for generation in range(start + 1, generations + 1):
+        chart_normal = normal_of(generation)
+        parent = pl.chart_spread(flat(rows), dim, chart_normal)
+        if mode == "pool":
+            rows, counts = pl.pool_generation(rows, dim, generation, seed, chart_normal)
+        else:
+            rows, counts = pl.lattice_generation(rows, dim, generation)
+        record(rows, chart_normal, parent, counts)
+        _save(checkpoint, provenance, generation, rows, records)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return PoolResult(stats=_dataset(records, provenance, dim), rows=rows, params=provenance)
+
+
+def _save(checkpoint, provenance, generation, rows, records) -> None:
+    if checkpoint is None:
+        return
+    arrays = {"rows": rows}
+    arrays.update({f"stat_{k}": np.asarray(v) for k, v in records.items()})
+    rio.save_checkpoint(checkpoint, {"provenance": provenance, "generation": generation}, arrays)
+
+
+def _digest(rows: np.ndarray) -> str:
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(rows).tobytes()).hexdigest()[:16]
+
+
+def _first_difference(old: dict, new: dict) -> str:
+    new = json.loads(json.dumps(new))
+    for key in sorted(set(old) | set(new)):
+        if old.get(key) != new.get(key):
+            return f"{key}: {old.get(key)!r} in the file, {new.get(key)!r} now"
+    return "no difference found"
+
+
+def _dataset(records: dict[str, list], provenance: dict, dim: int) -> xr.Dataset:
+    n_gen = len(records["chi"])
+    coords = {"generation": np.arange(n_gen), "quantile": pl.QUANTILES, "axis": list("xyz"[:dim])}
+    data = {}
+    for name in QUANTILE_VARIABLES:
+        data[name] = (("generation", "quantile"), np.stack(records[name]))
+    for name in SCALAR_VARIABLES + (D2_VARIABLES if dim == 2 else ()):
+        data[name] = (("generation",), np.asarray(records[name], dtype=float))
+    data["normal"] = (("generation", "axis"), np.stack(records["normal"]))
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs.update(
+        {
+            k: json.dumps(v) if isinstance(v, (dict, list)) or v is None else v
+            for k, v in provenance.items()
+        }
+    )
+    descriptions = {
+        "chi": "isotropic fraction |P_q (I/sqrt d)|^2 (0 on FPA, 1 on pressureless)",
+        "one_minus_chi": "1 - chi, computed without cancellation",
+        "distance_fpa": "projector distance to the FPA set, sqrt(2 chi)",
+        "distance_pressureless": "projector distance to the pressureless set, sqrt(2 (1-chi))",
+        "distance_median": "projector distance to the population's median constraint",
+        "chart_spread": "|X - X_med| in the chart Q_tt = I of this generation's normal",
+        "parent_chart_spread": "median |X - X_med| of the parent generation in the same chart "
+        "(NaN at generation 0)",
+        "hyperbolic_fraction": "fraction with det q < 0 (hyperbolic stress propagation)",
+        "compressive_fraction": "fraction admitting a positive-definite stress (= det q < 0)",
+        "n_members": "population size",
+        "n_reference": "pairs with both blocks degenerate, joined by first principles",
+        "n_redrawn": "rank-changing pairs replaced by a fresh pair",
+        "normal": "joining normal that produced this generation (generation 0: the first)",
+    }
+    for name, text in descriptions.items():
+        if name in ds:
+            ds[name].attrs["description"] = text
+    ds["quantile"].attrs["description"] = "nearest-rank quantile level"
+    return ds
