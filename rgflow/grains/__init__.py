@@ -13,7 +13,16 @@ from rgflow.grains.constraints import (
     grain_constraints,
     loop_centroids,
 )
+from rgflow.grains.ensemble import (
+    FlowReport,
+    classify_flow,
+    flow_report,
+    grain_ensemble,
+    grain_grid,
+    local_pool_iteration,
+)
 from rgflow.grains.generators import (
+    BRICK_BONDS,
     honeycomb_packing,
     mean_contact_spacing,
     open_patch,
@@ -36,6 +45,13 @@ from rgflow.grains.signs import (
 )
 
 __all__ = [
+    "BRICK_BONDS",
+    "FlowReport",
+    "classify_flow",
+    "flow_report",
+    "grain_ensemble",
+    "grain_grid",
+    "local_pool_iteration",
     "LEVI_CIVITA_2D",
     "Frustration",
     "GrainConstraints",

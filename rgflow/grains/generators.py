@@ -28,6 +28,9 @@ from rgflow.grains.packing import Packing, PackingError, minimum_image, polygon_
 #: to the identity (pressureless), or zero if it also has mirror lines (contacts on the bonds of
 #: the regular honeycomb).  The defaults break all these symmetries.
 DEFAULT_BONDS = np.array([[0.05, 1.1], [-0.95, -0.45], [0.85, -0.6]])
+#: Bonds of a brick-wall honeycomb with orthogonal lattice vectors ``a1 = (1.6, 0)``,
+#: ``a2 = (0, 1.7)``: the periodic cell is rectangular, as the lattice-mode grid needs.
+BRICK_BONDS = np.array([[0.45, 0.5], [-1.15, 0.5], [0.45, -1.2]])
 #: Default positions of the contacts along each bond, as a fraction of the bond from A.
 DEFAULT_CONTACT_FRACTION = np.array([0.42, 0.55, 0.38])
 
@@ -113,6 +116,12 @@ def mean_contact_spacing(packing: Packing) -> float:
     return total / count
 
 
+def _disc_displacements(rng: np.random.Generator, n: int, radius: float) -> np.ndarray:
+    r = radius * np.sqrt(rng.uniform(size=n))
+    phi = rng.uniform(0.0, 2.0 * np.pi, size=n)
+    return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+
+
 def perturb_packing(
     packing: Packing,
     amplitude: float,
@@ -123,17 +132,19 @@ def perturb_packing(
 ) -> Packing:
     """Randomly displace grains and contacts, keeping the contact network and loops.
 
-    Every coordinate gets an independent Gaussian displacement of standard deviation
-    ``amplitude`` times :func:`mean_contact_spacing`.  The topology (who touches whom, and the
-    loops with their numbers of sides) is unchanged, so a perturbed honeycomb keeps all its
-    loops even.  Too large an amplitude scrambles the angular order round a grain or turns a
-    loop clockwise; that raises :class:`PackingError` rather than changing the topology.
+    Every grain centroid and contact point moves by an independent displacement uniform in a
+    disc of radius ``amplitude`` times :func:`mean_contact_spacing` (bounded, so that no
+    rare large jump scrambles the geometry).  The topology (who touches whom, and the loops
+    with their numbers of sides) is unchanged, so a perturbed honeycomb keeps all its loops
+    even.  Too large an amplitude scrambles the angular order round a grain or turns a loop
+    clockwise; that raises :class:`PackingError` rather than changing the topology
+    (``amplitude <= 0.15`` is safe for the default and brick-wall lattices).
 
     Parameters
     ----------
     packing : Packing
     amplitude : float
-        Relative displacement amplitude (``>= 0``; about 0.1 or less is safe).
+        Relative displacement radius (``>= 0``).
     seed : int or numpy.random.Generator, optional
     move_centroids, move_contacts : bool
         Which points to move.
@@ -145,12 +156,12 @@ def perturb_packing(
     if not np.isfinite(amplitude) or amplitude < 0:
         raise ValueError(f"amplitude: expected a finite number >= 0, got {amplitude}")
     rng = np.random.default_rng(seed)
-    scale = amplitude * mean_contact_spacing(packing)
+    radius = amplitude * mean_contact_spacing(packing)
     cen = packing.centroids + (
-        rng.normal(scale=scale, size=packing.centroids.shape) if move_centroids else 0.0
+        _disc_displacements(rng, packing.n_grains, radius) if move_centroids else 0.0
     )
     pts = packing.contact_points + (
-        rng.normal(scale=scale, size=packing.contact_points.shape) if move_contacts else 0.0
+        _disc_displacements(rng, packing.n_contacts, radius) if move_contacts else 0.0
     )
     return Packing.build(
         cen, pts, packing.contact_grains, loops=packing.loops, cell=packing.cell
@@ -298,6 +309,7 @@ def voronoi_packing(
 
 
 __all__ = [
+    "BRICK_BONDS",
     "DEFAULT_BONDS",
     "DEFAULT_CONTACT_FRACTION",
     "honeycomb_packing",

@@ -124,6 +124,23 @@ def draw_gaussian(key, out):
                 out[i, a, r] = draw_normal(key, i, a * m + r)
 
 
+@jit  # not inlined: parfors would see the loop index being overwritten
+def _parity_and_block(cell, shape):
+    """Parity of the coordinates of a C-order cell index and the index of its 2^d block."""
+    d = shape.shape[0]
+    rem = cell
+    parity = 0
+    block = 0
+    stride_half = 1
+    for ax in range(d - 1, -1, -1):
+        coord = rem % shape[ax]
+        rem = rem // shape[ax]
+        parity += coord
+        block += (coord // 2) * stride_half
+        stride_half *= shape[ax] // 2
+    return parity, block
+
+
 @jit(parallel=True)
 def draw_staggered(base, eps, anticorrelation, key, shape, out):
     """Staggered lattice field: ``q_x = sigma_x (base + eps delta_x)``, ``sigma_x = (-1)^parity``.
@@ -133,23 +150,10 @@ def draw_staggered(base, eps, anticorrelation, key, shape, out):
     perturbations with correlation ``-a``.  ``shape`` is the grid shape, cells in C order.
     """
     n, c, m = out.shape
-    d = shape.shape[0]
     a_sq = math.sqrt(anticorrelation)
     b_sq = math.sqrt(1.0 - anticorrelation)
     for i in numba.prange(n):
-        rem = i
-        parity = 0
-        block = 0
-        stride_half = 1
-        # decode C-order cell index (last axis fastest)
-        coords = np.empty(d, dtype=np.int64)
-        for ax in range(d - 1, -1, -1):
-            coords[ax] = rem % shape[ax]
-            rem //= shape[ax]
-        for ax in range(d - 1, -1, -1):
-            parity += coords[ax]
-            block += (coords[ax] // 2) * stride_half
-            stride_half *= shape[ax] // 2
+        parity, block = _parity_and_block(i, shape)
         sigma = 1.0 if parity % 2 == 0 else -1.0
         for a in range(c):
             for r in range(m):

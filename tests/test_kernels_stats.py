@@ -1,0 +1,101 @@
+"""Order statistics and the counter-based random streams."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+from scipy import stats
+
+from rgflow.kernels import pool as kpool
+from rgflow.kernels import rng
+from rgflow.kernels.quantiles import quantiles
+
+PROBS = np.array([0.0, 0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.99, 1.0])
+
+
+def _nearest_rank(x, probs):
+    s = np.sort(x)
+    k = np.floor(probs * (len(x) - 1) + 0.5).astype(int)
+    return s[k]
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 1000, 200_003])
+def test_quantiles_match_sorting(n):
+    g = np.random.default_rng(n)
+    data = np.stack(
+        [
+            np.abs(g.standard_cauchy(n)),  # heavy tail
+            np.abs(g.normal(size=n)) * 1e-200,  # tiny values
+            np.where(g.random(n) < 0.5, 0.0, g.random(n)),  # many exact zeros
+            np.round(g.random(n) * 3),  # heavy ties
+            np.where(g.random(n) < 0.02, np.inf, g.random(n) * 1e300),  # inf and huge
+        ]
+    )
+    got = quantiles(data, PROBS)
+    for row, values in zip(got, data, strict=True):
+        assert_array_equal(row, _nearest_rank(values, PROBS))
+
+
+def test_quantiles_do_not_depend_on_work_split():
+    g = np.random.default_rng(3)
+    data = np.abs(g.standard_cauchy((2, 100_000)))
+    ref = quantiles(data, PROBS, n_chunks=1)
+    for chunks in (2, 3, 17, 64):
+        assert_array_equal(quantiles(data, PROBS, n_chunks=chunks), ref)
+
+
+def test_quantiles_bad_input():
+    with pytest.raises(ValueError, match="non-negative"):
+        quantiles(np.array([[1.0, -1.0]]), PROBS)
+    with pytest.raises(ValueError, match="ascending"):
+        quantiles(np.array([[1.0, 2.0]]), np.array([0.5, 0.1]))
+
+
+def test_streams_are_uniform_and_a_function_of_the_counter_only():
+    u = rng.uniforms(7, rng.PURPOSE_PAIRS, 3, 200_000, 0)
+    assert stats.kstest(u, "uniform").pvalue > 1e-4
+    assert_array_equal(u, rng.uniforms(7, rng.PURPOSE_PAIRS, 3, 200_000, 0))
+    # different seed / generation / stream / purpose give different streams
+    for other in (
+        rng.uniforms(8, rng.PURPOSE_PAIRS, 3, 1000, 0),
+        rng.uniforms(7, rng.PURPOSE_PAIRS, 4, 1000, 0),
+        rng.uniforms(7, rng.PURPOSE_PAIRS, 3, 1000, 1),
+        rng.uniforms(7, rng.PURPOSE_ENSEMBLE, 3, 1000, 0),
+    ):
+        assert abs(np.corrcoef(u[:1000], other)[0, 1]) < 5 / np.sqrt(1000)
+        assert not np.array_equal(u[:1000], other)
+
+
+def test_normals_are_standard_normal():
+    z = rng.normals(11, rng.PURPOSE_ENSEMBLE, 0, 100_000, 2)
+    assert stats.kstest(z[:, 0], "norm").pvalue > 1e-4
+    assert stats.kstest(z[:, 1], "norm").pvalue > 1e-4
+    assert abs(np.corrcoef(z[:, 0], z[:, 1])[0, 1]) < 5 / np.sqrt(100_000)
+
+
+def test_pair_indices_are_independent():
+    """Chi-square tests: the two parents of a member, and parents of neighbouring members and
+    of successive generations, are independent and uniform."""
+    n = 1 << 20
+    bins = 16
+    key = rng.generation_key(5, rng.PURPOSE_PAIRS, 1)
+    idx = kpool.parent_indices(n, key, 0, n)
+    key2 = rng.generation_key(5, rng.PURPOSE_PAIRS, 2)
+    idx2 = kpool.parent_indices(n, key2, 0, n)
+
+    def chi2_pvalue(a, b):
+        table = np.zeros((bins, bins))
+        np.add.at(table, (a * bins // n, b * bins // n), 1)
+        return stats.chi2_contingency(table)[1], stats.chisquare(table.ravel())[1]
+
+    pairs = [
+        (idx[:, 0], idx[:, 1]),  # two parents of the same member
+        (idx[:-1, 0], idx[1:, 0]),  # neighbouring members
+        (idx[:, 0], idx2[:, 0]),  # successive generations, same member
+    ]
+    for a, b in pairs:
+        p_indep, p_uniform = chi2_pvalue(a, b)
+        assert p_indep > 1e-4 and p_uniform > 1e-4
+    # self-pairs occur at the rate 1/N expected with replacement
+    assert np.count_nonzero(idx[:, 0] == idx[:, 1]) < 10
