@@ -37,9 +37,28 @@ ZERO_TOL = 1e-9
 
 
 def _signed_q(packing: Packing, signs: Signs, loop_centroid: LoopCentroid) -> np.ndarray:
+    """Grain ``q`` with the requested signs; refuses grains whose ``q`` vanishes.
+
+    "Vanishes" is relative to the grain's own geometric scale ``sum_corners |r| |R|``.
+    """
     if signs not in ("raw", "even"):
         raise ValueError(f"signs: expected 'raw' or 'even', got {signs!r}")
-    q = grain_constraints(packing, loop_centroid).q
+    gc = grain_constraints(packing, loop_centroid)
+    scale = np.zeros(packing.n_grains)
+    np.add.at(
+        scale, gc.corner_grain, np.linalg.norm(gc.r, axis=1) * np.linalg.norm(gc.R, axis=1)
+    )
+    norms = np.linalg.norm(np.nan_to_num(gc.q), axis=(1, 2))
+    bad = packing.interior & (norms <= ZERO_TOL * scale)
+    if np.any(bad):
+        g = int(np.flatnonzero(bad)[0])
+        raise PackingError(
+            f"grain {g}: its constraint q vanishes (|q| = {norms[g]:.3g} against a geometric "
+            f"scale {scale[g]:.3g}; {int(bad.sum())} such grains): the geometry gives it no "
+            "torque-balance constraint (e.g. contacts at the bond midpoints of a "
+            "centrosymmetric lattice)"
+        )
+    q = gc.q
     if signs == "even":
         q = q * even_grain_signs(packing)[:, None, None]
     return q
@@ -70,16 +89,8 @@ def grain_ensemble(
         inversion through its contacts); such a grain constrains nothing.
     """
     q = _signed_q(packing, signs, loop_centroid)[packing.interior]
-    norms = np.linalg.norm(q, axis=(1, 2))
-    scale = float(np.max(norms)) if norms.size else 0.0
-    grains = np.flatnonzero(packing.interior)
-    if scale == 0.0 or np.any(norms <= ZERO_TOL * scale):
-        g = int(grains[np.argmin(norms)]) if norms.size else -1
-        raise PackingError(
-            f"grain {g}: its constraint q vanishes (|q| = {float(norms.min()):.3g}, largest "
-            f"{scale:.3g}); the geometry gives it no torque-balance constraint (e.g. contacts at "
-            "the bond midpoints of a centrosymmetric lattice)"
-        )
+    if q.shape[0] == 0:
+        raise PackingError("packing: has no interior grain, so no grain constraint is defined")
     return rgflow.q_to_p(q[:, None])
 
 

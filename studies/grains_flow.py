@@ -1,0 +1,128 @@
+"""Study: grain-level constraints of real packing geometry and where they flow under the RG.
+
+Run: ``.venv/bin/python studies/grains_flow.py [--quick]``.  Prints
+
+1. marginal-rigidity counts (z against z_c = 3);
+2. the sign dilemma: nearest-neighbour correlation, odd-loop and frustrated-contact fractions,
+   coherent part after the 'even grain' sign choice, and the decay exponent of the spatial
+   average of raw q (with a shuffled control);
+3. RG flow verdicts for the lattice, perturbed lattices and disordered (Voronoi) packings, in
+   pool mode (the engine's ``run_pool`` when available) and lattice mode (grains binned into
+   cells, summed with raw or 'even grain' signs; replicas pooled).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from rgflow.grains import (
+    BRICK_BONDS,
+    PackingError,
+    flow_report,
+    frustration,
+    grain_constraints,
+    grain_ensemble,
+    grain_grid,
+    honeycomb_packing,
+    perturb_packing,
+    rigidity_count,
+    spatial_average_decay,
+    voronoi_packing,
+)
+
+
+def packings(kind: str, seed: int, size: int):
+    """A packing of the named kind with about ``2 size^2`` grains."""
+    if kind == "lattice":
+        return honeycomb_packing(size, size, bonds=BRICK_BONDS)
+    if kind.startswith("perturbed"):
+        amp = float(kind.split("-")[1])
+        return perturb_packing(honeycomb_packing(size, size, bonds=BRICK_BONDS), amp, seed=seed)
+    if kind == "voronoi":
+        return voronoi_packing(size * size, seed=seed)
+    if kind == "voronoi-lloyd":
+        return voronoi_packing(size * size, seed=seed, lloyd_steps=8)
+    raise ValueError(kind)
+
+
+KINDS = ("lattice", "perturbed-0.05", "perturbed-0.15", "voronoi", "voronoi-lloyd")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller packings, fewer runs")
+    args = parser.parse_args()
+    size = 32 if args.quick else 64
+    replicas = 3 if args.quick else 6
+    pool_generations = 30 if args.quick else 80
+    t0 = time.time()
+
+    print("== 1. marginal rigidity ==")
+    for kind in KINDS:
+        rc = rigidity_count(packings(kind, 0, 16))
+        print(
+            f"{kind:<16s} G={rc.n_grains:<5d} C={rc.n_contacts:<5d} 3G={rc.degrees_of_freedom:<5d} "
+            f"2C={rc.constraints:<5d} z={rc.mean_coordination:.3f} z_c={rc.critical_coordination}"
+            f" -> {rc.verdict}"
+        )
+
+    print("\n== 2. sign dilemma ==")
+    sizes = np.geomspace(2.5, 0.4 * size, 7)
+    for kind in KINDS:
+        pks = [packings(kind, s, size) for s in range(replicas)]
+        qs = [grain_constraints(pk).q for pk in pks]
+        fr = [frustration(pk, q) for pk, q in zip(pks, qs, strict=True)]
+
+        def mean(attr: str, fr=fr) -> str:
+            vals = np.array([getattr(f, attr) for f in fr])
+            return f"{vals.mean():.3f}+-{vals.std(ddof=1) / np.sqrt(len(vals)):.3f}"
+
+        line = (
+            f"{kind:<16s} nn_corr={mean('nn_correlation_raw')}"
+            f" odd_loops={mean('odd_loop_fraction')}"
+            f" frustrated={mean('frustrated_fraction')}"
+            f" (>= {mean('frustrated_fraction_lower_bound')})"
+            f" coherent_after_signs={mean('signed_average')}"
+        )
+        print(line)
+        if kind != "lattice":
+            # side of the box in units where the Voronoi density is one point per unit area
+            fit = spatial_average_decay(pks, qs, sizes * (1.0 if "voronoi" in kind else 1.65),
+                                        n_windows=200, seed=1)
+            rng = np.random.default_rng(2)
+            ctrl = spatial_average_decay(
+                pks, [q[rng.permutation(q.shape[0])] for q in qs],
+                sizes * (1.0 if "voronoi" in kind else 1.65), n_windows=200, seed=1,
+            )
+            print(
+                f"{'':<16s} |<q>_L| ~ L^({fit.exponent:.3f} +- {fit.exponent_error:.3f}) "
+                f"[chi2/dof {fit.reduced_chi2:.2f}];  shuffled control L^({ctrl.exponent:.3f} +- "
+                f"{ctrl.exponent_error:.3f});  raw/shuffled at L={fit.x[-1]:.1f}: "
+                f"{fit.y[-1] / ctrl.y[-1]:.3f}"
+            )
+
+    print("\n== 3. RG flow of real-geometry ensembles ==")
+    for kind in KINDS:
+        pk = packings(kind, 0, size)
+        rep = flow_report(grain_ensemble(pk), pool_generations, label=kind, seed=3)
+        print(rep.summary() + f"   [{rep.engine}]")
+    k = 4 if args.quick else 5
+    for kind in KINDS:
+        for signs in ("raw", "even"):
+            grids = []
+            try:
+                for s in range(replicas):
+                    grids.append(grain_grid(packings(kind, s, size), k, signs=signs))
+            except PackingError as exc:
+                print(f"{kind + ' grid ' + signs:<28s} lattice  not defined: {exc}")
+                continue
+            rep = flow_report(grids, 2 * k - 2, label=f"{kind} grid {signs}", mode="lattice")
+            print(rep.summary() + f"   [{rep.engine}, {replicas} replicas]")
+    print(f"\n(total {time.time() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

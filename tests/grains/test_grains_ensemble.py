@@ -1,0 +1,104 @@
+"""Into the RG: grain ensembles, binned grids, flow reports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rgflow
+from rgflow.grains import (
+    BRICK_BONDS,
+    PackingError,
+    classify_flow,
+    flow_report,
+    grain_constraints,
+    grain_ensemble,
+    grain_grid,
+    honeycomb_packing,
+    local_pool_iteration,
+)
+
+
+@pytest.fixture(scope="module")
+def brick():
+    return honeycomb_packing(8, 8, bonds=BRICK_BONDS)
+
+
+def test_brick_cell_is_rectangular(brick):
+    assert brick.cell[0, 1] == 0 and brick.cell[1, 0] == 0
+
+
+def test_grain_ensemble_is_eq2_of_every_grain(voronoi):
+    p = grain_ensemble(voronoi)
+    assert p.shape == (voronoi.n_grains, 2, 2, 2, 2)
+    np.testing.assert_array_equal(rgflow.p_to_q(p)[:, 0], grain_constraints(voronoi).q)
+
+
+def test_grain_ensemble_refuses_vanishing_constraints():
+    pk = honeycomb_packing(3, 3, contact_fraction=[0.5, 0.5, 0.5])
+    with pytest.raises(PackingError, match=r"grain \d+: its constraint q vanishes"):
+        grain_ensemble(pk)
+
+
+def test_grid_conserves_the_total_and_has_engine_shape(voronoi):
+    grid = grain_grid(voronoi, 2)
+    assert grid.shape == (4, 4, 2, 2, 2, 2)
+    q_cells = rgflow.p_to_q(grid)[..., 0, :, :]
+    total = grain_constraints(voronoi).q.sum(axis=0)
+    np.testing.assert_allclose(q_cells.sum(axis=(0, 1)), total, atol=1e-12)
+    # raw signs: the cells' sum is zero on a torus; each cell keeps only a boundary term
+    assert np.max(np.abs(q_cells.sum(axis=(0, 1)))) < 1e-12
+
+
+def test_lattice_grid_raw_cancels_and_even_is_coherent(brick):
+    """Cells of whole unit cells: raw q_A + q_B = 0 (sign dilemma); even signs add up."""
+    with pytest.raises(PackingError, match=r"cell \(0, 0\): the raw q of its 8 grains sum to zero"):
+        grain_grid(brick, 2)
+    grid = grain_grid(brick, 2, signs="even")
+    qa = grain_constraints(brick).q[0]
+    expected = np.broadcast_to(8 * qa, (4, 4, 2, 2))  # 4 A grains and 4 B grains per cell
+    np.testing.assert_allclose(rgflow.p_to_q(grid)[..., 0, :, :], expected, atol=1e-12)
+
+
+def test_grid_with_empty_cells_is_refused(voronoi):
+    with pytest.raises(PackingError, match=r"holds no grain; use a smaller k"):
+        grain_grid(voronoi, 6)
+
+
+def test_lattice_is_a_constant_fixed_point(brick):
+    p = grain_ensemble(brick)
+    chi0 = float(rgflow.isotropic_fraction(p[:1])[0])
+    rep = flow_report(p, 6, label="brick", engine="local")
+    assert rep.verdict == "narrow"
+    np.testing.assert_allclose(rep.chi, chi0, atol=1e-12)
+    assert np.all(rep.hyperbolic_fraction == 1.0)
+
+
+def test_pool_flow_ignores_grain_signs(perturbed):
+    """The 2x1 join is covariant under q -> -q of either block: signs cannot matter."""
+    raw = flow_report(grain_ensemble(perturbed), 4, engine="local", seed=5)
+    even = flow_report(grain_ensemble(perturbed, signs="even"), 4, engine="local", seed=5)
+    np.testing.assert_allclose(raw.chi, even.chi, atol=1e-12)
+
+
+@pytest.mark.skipif(not hasattr(rgflow, "run_pool"), reason="core run_pool not available")
+def test_local_lattice_iteration_matches_core_lattice_mode(voronoi):
+    grid = grain_grid(voronoi, 2)
+    local = local_pool_iteration(grid, 3, mode="lattice")[-1]
+    core = rgflow.run_pool(2, "from_array", 16, 3, seed=0, mode="lattice", population=grid)
+    assert core.population.shape == local.shape
+    np.testing.assert_allclose(rgflow.projector(core.population), rgflow.projector(local),
+                               atol=1e-10)
+
+
+def test_classify_flow_thresholds():
+    assert classify_flow(np.array([0.0, 0.01, 0.03])) == "FPA"
+    assert classify_flow(np.array([0.97, 0.99, 1.0])) == "pressureless"
+    assert classify_flow(np.array([0.40, 0.41, 0.415])) == "narrow"
+    assert classify_flow(np.array([0.01, 0.2, 0.7])) == "broad"
+
+
+def test_replicas_only_in_lattice_mode(voronoi):
+    p = grain_ensemble(voronoi)
+    with pytest.raises(ValueError, match="lattice mode"):
+        flow_report([p, p], 2)
