@@ -10,44 +10,14 @@ from __future__ import annotations
 
 import argparse
 import platform
-import time
 
 import numba
 import numpy as np
+from _numpy_reference import best_of, numpy_join
 
 import rgflow as rg
 from rgflow import blockmap as bm
 from rgflow import representation as rep
-
-
-def numpy_join(rows1: np.ndarray, rows2: np.ndarray, tangential: np.ndarray) -> np.ndarray:
-    """Vectorised numpy version of the closed form, with the same choice of inverted block."""
-    t1 = rows1 @ tangential
-    t2 = rows2 @ tangential
-    if rows1.shape[-1] == 3:
-        out = t2[:, 0, :, None] * rows1 + t1[:, 0, :, None] * rows2
-        return out / np.linalg.norm(out, axis=-1)[..., None]
-    det1 = np.linalg.det(t1)
-    det2 = np.linalg.det(t2)
-    swap = np.abs(det2) > np.abs(det1)
-    x = np.where(swap[:, None, None], rows2, rows1)
-    y = np.where(swap[:, None, None], rows1, rows2)
-    tx = np.where(swap[:, None, None], t2, t1)
-    ty = np.where(swap[:, None, None], t1, t2)
-    det_x = np.where(swap, det2, det1)
-    adj_x = np.linalg.inv(tx) * det_x[:, None, None]
-    out = det_x[:, None, None] * y + ty @ adj_x @ x
-    qm, _ = np.linalg.qr(np.swapaxes(out, -1, -2))
-    return np.swapaxes(qm, -1, -2)
-
-
-def best_of(fn, repeats: int = 3) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
@@ -55,8 +25,10 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=1_000_000, help="pairs per dimension")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    print(f"machine: {platform.node()} ({platform.machine()}), numba threads "
-          f"{numba.get_num_threads()}, N = {args.n:,} pairs")
+    print(
+        f"machine: {platform.node()} ({platform.machine()}), numba threads "
+        f"{numba.get_num_threads()}, N = {args.n:,} pairs"
+    )
     for dim in (2, 3):
         c, m = rep.n_constraints(dim), rep.n_components(dim)
         q = rng.normal(size=(2, args.n, c, dim, dim))
@@ -70,13 +42,18 @@ def main() -> None:
         p1, p2 = rep.rows_to_p(rows1), rep.rows_to_p(rows2)
         t_full = best_of(lambda a=p1, b=p2: rg.combine(a, b, 0), repeats=1)
         ours, _ = bm.combine_rows(rows1, rows2, 0, dim)
-        check = np.max(np.abs(rep.projector_from_rows(ours[:1000])
-                              - rep.projector_from_rows(numpy_join(rows1[:1000], rows2[:1000],
-                                                                   tang))))
-        print(f"d = {dim} (c = {c}, m = {m}): kernel {t_kernel * 1e3:8.1f} ms, numpy "
-              f"{t_numpy * 1e3:8.1f} ms, speed-up x{t_numpy / t_kernel:6.1f}  "
-              f"[target >= 10]; end-to-end combine on p arrays {t_full * 1e3:8.1f} ms; "
-              f"max |dP| vs numpy {check:.1e}")
+        check = np.max(
+            np.abs(
+                rep.projector_from_rows(ours[:1000])
+                - rep.projector_from_rows(numpy_join(rows1[:1000], rows2[:1000], tang))
+            )
+        )
+        print(
+            f"d = {dim} (c = {c}, m = {m}): kernel {t_kernel * 1e3:8.1f} ms, numpy "
+            f"{t_numpy * 1e3:8.1f} ms, speed-up x{t_numpy / t_kernel:6.1f}  "
+            f"[target >= 10]; end-to-end combine on p arrays {t_full * 1e3:8.1f} ms; "
+            f"max |dP| vs numpy {check:.1e}"
+        )
 
 
 if __name__ == "__main__":

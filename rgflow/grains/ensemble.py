@@ -45,9 +45,7 @@ def _signed_q(packing: Packing, signs: Signs, loop_centroid: LoopCentroid) -> np
         raise ValueError(f"signs: expected 'raw' or 'even', got {signs!r}")
     gc = grain_constraints(packing, loop_centroid)
     scale = np.zeros(packing.n_grains)
-    np.add.at(
-        scale, gc.corner_grain, np.linalg.norm(gc.r, axis=1) * np.linalg.norm(gc.R, axis=1)
-    )
+    np.add.at(scale, gc.corner_grain, np.linalg.norm(gc.r, axis=1) * np.linalg.norm(gc.R, axis=1))
     norms = np.linalg.norm(np.nan_to_num(gc.q), axis=(1, 2))
     bad = packing.interior & (norms <= ZERO_TOL * scale)
     if np.any(bad):

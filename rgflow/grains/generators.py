@@ -163,9 +163,7 @@ def perturb_packing(
     pts = packing.contact_points + (
         _disc_displacements(rng, packing.n_contacts, radius) if move_contacts else 0.0
     )
-    return Packing.build(
-        cen, pts, packing.contact_grains, loops=packing.loops, cell=packing.cell
-    )
+    return Packing.build(cen, pts, packing.contact_grains, loops=packing.loops, cell=packing.cell)
 
 
 # ------------------------------------------------------------------------------ Voronoi
@@ -289,8 +287,9 @@ def voronoi_packing(
             key = (min(a, b), max(a, b))
             if key not in contact_id:
                 contact_id[key] = len(contact_points)
-                contact_points.append(np.mod(0.5 * (poly[j] + poly[(j + 1) % poly.shape[0]]),
-                                             box_arr))
+                contact_points.append(
+                    np.mod(0.5 * (poly[j] + poly[(j + 1) % poly.shape[0]]), box_arr)
+                )
                 contact_grains.append(key)
             loop.append(contact_id[key])
         loops.append(loop)

@@ -115,9 +115,7 @@ def packing_from_dict(data: dict[str, Any], *, source: str = "packing") -> Packi
             cell=None if cell is None else np.array(cell, dtype=float),
         )
     except PackingError as exc:
-        raise PackingError(
-            f"{source}: {_with_ids(str(exc), grain_ids, contact_ids)}"
-        ) from None
+        raise PackingError(f"{source}: {_with_ids(str(exc), grain_ids, contact_ids)}") from None
 
 
 def _index(ids: list, source: str, what: str) -> dict:

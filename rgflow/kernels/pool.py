@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from rgflow._numba import jit
-from rgflow.kernels.join import join_pair_d2, join_pair_d3
+from rgflow.kernels.join import join_pair_d2, join_pair_d3, join_work
 from rgflow.kernels.rng import draw_index
 
 N_CHUNKS = 256
@@ -22,29 +22,62 @@ INV_SQRT2 = 1.0 / math.sqrt(2.0)
 INV_SQRT3 = 1.0 / math.sqrt(3.0)
 
 
+TILE = 512  # members per gather tile
+
+
 @jit(parallel=True)
 def pool_step_d2(pop, out, status, key, tangential, degenerate_tol):
-    """One pool generation in d = 2: ``out[i] = join(pop[j_i], pop[k_i])``."""
+    """One pool generation in d = 2: ``out[i] = join(pop[j_i], pop[k_i])``.
+
+    Parents are first gathered tile by tile into contiguous buffers: the gather loop has no
+    arithmetic between loads, so the random accesses overlap (memory-level parallelism); the
+    join then runs on cache-resident data.
+    """
     n = pop.shape[0]
     for c in numba.prange(N_CHUNKS):
-        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
-            j = draw_index(key, i, 0, n)
-            k = draw_index(key, i, 1, n)
-            status[i] = join_pair_d2(pop[j], pop[k], tangential, out[i], degenerate_tol)
+        lo = c * n // N_CHUNKS
+        hi = (c + 1) * n // N_CHUNKS
+        tile_a = np.empty((TILE, 3))
+        tile_b = np.empty((TILE, 3))
+        for start in range(lo, hi, TILE):
+            stop = min(start + TILE, hi)
+            for i in range(start, stop):
+                j = draw_index(key, i, 0, n)
+                k = draw_index(key, i, 1, n)
+                t = i - start
+                for r in range(3):
+                    tile_a[t, r] = pop[j, r]
+                    tile_b[t, r] = pop[k, r]
+            for i in range(start, stop):
+                t = i - start
+                status[i] = join_pair_d2(tile_a, t, tile_b, t, tangential, out, i, degenerate_tol)
 
 
 @jit(parallel=True)
 def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
-    """One pool generation in d = 3."""
+    """One pool generation in d = 3 (tiled gather as in ``pool_step_d2``)."""
     n = pop.shape[0]
     for c in numba.prange(N_CHUNKS):
-        scratch = np.empty((4, 3, 3))
-        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
-            j = draw_index(key, i, 0, n)
-            k = draw_index(key, i, 1, n)
-            status[i] = join_pair_d3(
-                pop[j], pop[k], tangential, out[i], degenerate_tol, rank_tol, scratch
-            )
+        lo = c * n // N_CHUNKS
+        hi = (c + 1) * n // N_CHUNKS
+        work = join_work()
+        tile_a = np.empty((TILE, 3, 6))
+        tile_b = np.empty((TILE, 3, 6))
+        for start in range(lo, hi, TILE):
+            stop = min(start + TILE, hi)
+            for i in range(start, stop):
+                j = draw_index(key, i, 0, n)
+                k = draw_index(key, i, 1, n)
+                t = i - start
+                for a in range(3):
+                    for r in range(6):
+                        tile_a[t, a, r] = pop[j, a, r]
+                        tile_b[t, a, r] = pop[k, a, r]
+            for i in range(start, stop):
+                t = i - start
+                status[i] = join_pair_d3(
+                    tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
+                )
 
 
 @jit(parallel=True)

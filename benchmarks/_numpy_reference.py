@@ -1,0 +1,38 @@
+"""Plain-numpy baselines shared by the benchmarks (same formulas as the compiled kernels)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def numpy_join(rows1: np.ndarray, rows2: np.ndarray, tangential: np.ndarray) -> np.ndarray:
+    """Vectorised numpy version of the closed form, with the same choice of inverted block."""
+    t1 = rows1 @ tangential
+    t2 = rows2 @ tangential
+    if rows1.shape[-1] == 3:
+        out = t2[:, 0, :, None] * rows1 + t1[:, 0, :, None] * rows2
+        return out / np.linalg.norm(out, axis=-1)[..., None]
+    det1 = np.linalg.det(t1)
+    det2 = np.linalg.det(t2)
+    swap = np.abs(det2) > np.abs(det1)
+    x = np.where(swap[:, None, None], rows2, rows1)
+    y = np.where(swap[:, None, None], rows1, rows2)
+    tx = np.where(swap[:, None, None], t2, t1)
+    ty = np.where(swap[:, None, None], t1, t2)
+    det_x = np.where(swap, det2, det1)
+    adj_x = np.linalg.inv(tx) * det_x[:, None, None]
+    out = det_x[:, None, None] * y + ty @ adj_x @ x
+    qm, _ = np.linalg.qr(np.swapaxes(out, -1, -2))
+    return np.swapaxes(qm, -1, -2)
+
+
+def best_of(fn, repeats: int = 3) -> float:
+    """Best wall time of ``repeats`` calls (the machine is shared: the minimum is the signal)."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)

@@ -1,0 +1,89 @@
+"""Benchmark of one pool generation: engine vs plain numpy vs a memory-access roofline.
+
+Run by hand: ``make bench-pool`` or ``python benchmarks/bench_pool.py [--quick]``.  In one run,
+for each size it measures member-joins per second of
+
+* the engine (``rgflow.pool.pool_generation``: counter-based pair draw, join, canonical gauge),
+* a plain-numpy vectorised pool step (``Generator.integers`` pairs, fancy-index gather, the same
+  closed form), and
+* a roofline kernel that only draws the same two random members and writes their sum (the
+  memory-access limit of the pool's random-gather pattern),
+
+and the cost of the per-generation statistics as a fraction of a generation.  All figures are
+ratios against baselines measured in the same run; times are best of 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+
+import numba
+import numpy as np
+from _numpy_reference import best_of, numpy_join
+
+from rgflow import blockmap as bm
+from rgflow import pool as pl
+from rgflow import representation as rep
+from rgflow.kernels import pool as kpool
+from rgflow.kernels import rng
+
+
+def numpy_pool_step(rows: np.ndarray, gen: np.random.Generator, tangential: np.ndarray):
+    n = rows.shape[0]
+    idx = gen.integers(0, n, size=(2, n))
+    return numpy_join(rows[idx[0]], rows[idx[1]], tangential)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="sizes 1e5 and 1e6 only")
+    args = parser.parse_args()
+    sizes = {2: [10**5, 10**6] + ([] if args.quick else [10**7]), 3: [10**5, 10**6]}
+    print(
+        f"machine: {platform.node()} ({platform.machine()}), numba threads "
+        f"{numba.get_num_threads()}"
+    )
+    header = (
+        f"{'d':>2} {'N':>9} {'engine Mj/s':>12} {'numpy Mj/s':>11} {'roof Mj/s':>10} "
+        f"{'x numpy':>8} {'/ roof':>7} {'stats/gen':>9}"
+    )
+    print(header)
+    for dim, ns in sizes.items():
+        for n in ns:
+            rows = rep.canonical_rows(
+                np.random.default_rng(0).normal(
+                    size=(n, rep.n_constraints(dim), rep.n_components(dim))
+                )
+            )
+            tangential = bm.tangential_basis(0, dim)
+            pl.pool_generation(rows[:1000], dim, 1, 0, 0)  # compile
+            t_engine = best_of(lambda r=rows, d=dim: pl.pool_generation(r, d, 1, 0, 0))
+            gen = np.random.default_rng(1)
+            t_numpy = best_of(
+                lambda r=rows, t=tangential, g=gen: numpy_pool_step(r, g, t),
+                repeats=1 if n >= 10**7 or dim == 3 else 3,
+            )
+            flat = np.ascontiguousarray(rows.reshape(n, -1))
+            out = np.empty_like(flat)
+            key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
+            kpool.roofline_step(flat[:1000], out[:1000], key)
+            t_roof = best_of(lambda f=flat, o=out, k=key: kpool.roofline_step(f, o, k))
+            pl.population_statistics(rows[:1000], dim, 0)
+            pl.chart_spread(rows[:1000], dim, 0)
+            t_stats = best_of(
+                lambda r=rows, d=dim: (pl.population_statistics(r, d, 0), pl.chart_spread(r, d, 0))
+            )
+            print(
+                f"{dim:>2} {n:>9,} {n / t_engine / 1e6:>12.1f} {n / t_numpy / 1e6:>11.2f} "
+                f"{n / t_roof / 1e6:>10.1f} {t_numpy / t_engine:>8.1f} "
+                f"{t_roof / t_engine:>7.2f} {t_stats / (t_engine + t_stats):>9.0%}"
+            )
+    print(
+        "targets: d = 2 '/ roof' >= 0.7 and 'x numpy' >= 10; d = 3 'x numpy' >= 10; "
+        "stats/gen <= 30 %"
+    )
+
+
+if __name__ == "__main__":
+    main()
