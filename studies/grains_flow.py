@@ -54,12 +54,21 @@ KINDS = ("lattice", "perturbed-0.05", "perturbed-0.15", "voronoi", "voronoi-lloy
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller packings, fewer runs")
+    parser.add_argument("--grids-only", action="store_true", help="only the lattice-mode part")
     args = parser.parse_args()
     size = 32 if args.quick else 64
     replicas = 3 if args.quick else 6
     pool_generations = 30 if args.quick else 80
     t0 = time.time()
 
+    if not args.grids_only:
+        report_rigidity_signs_pool(size, replicas, pool_generations)
+    report_grids(size, replicas, 3 if args.quick else 4)
+    print(f"\n(total {time.time() - t0:.0f} s)")
+
+
+def report_rigidity_signs_pool(size: int, replicas: int, pool_generations: int) -> None:
+    """Sections 1-3a: rigidity counts, sign dilemma, pool-mode flows."""
     print("== 1. marginal rigidity ==")
     for kind in KINDS:
         rc = rigidity_count(packings(kind, 0, 16))
@@ -109,7 +118,11 @@ def main() -> None:
         pk = packings(kind, 0, size)
         rep = flow_report(grain_ensemble(pk), pool_generations, label=kind, seed=3)
         print(rep.summary() + f"   [{rep.engine}]")
-    k = 4 if args.quick else 5
+
+
+def report_grids(size: int, replicas: int, k: int) -> None:
+    """Section 3b: lattice-mode flows of binned grids (about 32 grains per cell)."""
+    print(f"\n== 3b. lattice mode, {2**k}x{2**k} cells, {replicas} replicas pooled ==")
     for kind in KINDS:
         for signs in ("raw", "even"):
             grids = []
@@ -121,7 +134,6 @@ def main() -> None:
                 continue
             rep = flow_report(grids, 2 * k - 2, label=f"{kind} grid {signs}", mode="lattice")
             print(rep.summary() + f"   [{rep.engine}, {replicas} replicas]")
-    print(f"\n(total {time.time() - t0:.0f} s)")
 
 
 if __name__ == "__main__":
