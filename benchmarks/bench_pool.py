@@ -70,10 +70,7 @@ def main() -> None:
             kpool.roofline_step(flat[:1000], out[:1000], key)
             t_roof = best_of(lambda f=flat, o=out, k=key: kpool.roofline_step(f, o, k))
             pl.population_statistics(rows[:1000], dim, 0)
-            pl.chart_spread(rows[:1000], dim, 0)
-            t_stats = best_of(
-                lambda r=rows, d=dim: (pl.population_statistics(r, d, 0), pl.chart_spread(r, d, 0))
-            )
+            t_stats = best_of(lambda r=rows, d=dim: pl.population_statistics(r, d, 0, 1))
             print(
                 f"{dim:>2} {n:>9,} {n / t_engine / 1e6:>12.1f} {n / t_numpy / 1e6:>11.2f} "
                 f"{n / t_roof / 1e6:>10.1f} {t_numpy / t_engine:>8.1f} "

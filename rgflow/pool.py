@@ -20,7 +20,7 @@ from rgflow import representation as rep
 from rgflow.kernels import join as _join
 from rgflow.kernels import pool as _pool
 from rgflow.kernels import rng as _rng
-from rgflow.kernels.quantiles import quantiles
+from rgflow.kernels.quantiles import N_BINS, select_with_histogram
 
 SCHEDULES: Final = ("alternating", "fixed", "random_axis", "random_direction")
 MODES: Final = ("pool", "lattice")
@@ -174,26 +174,29 @@ def lattice_generation(
 
 
 # ------------------------------------------------------------------------------ statistics
-def _reference_points(
-    rows: np.ndarray, dim: int, tangential: np.ndarray, complement: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Median constraint (orthonormal basis ``(m, c)``) and chart median, from a stride sample.
-
-    The median constraint is the rank-c eigenspace of the elementwise median of the sample's
-    projectors; the chart reference is the elementwise median of the chart coordinates.
-    """
-    n = rows.shape[0]
-    stride = max(1, n // REFERENCE_SAMPLE)
-    sample = rows[::stride]
-    c = rep.n_constraints(dim)
+def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
+    """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the elementwise median of the
+    sample's projectors (the population's median constraint)."""
     proj = np.einsum("nak,nal->nkl", sample, sample)
-    med = np.median(proj, axis=0)
-    _, vecs = np.linalg.eigh(med)
-    basis = np.ascontiguousarray(vecs[:, -c:])
+    _, vecs = np.linalg.eigh(np.median(proj, axis=0))
+    return np.ascontiguousarray(vecs[:, -rep.n_constraints(dim) :])
+
+
+def _chart_median(
+    sample: np.ndarray, dim: int, tangential: np.ndarray, complement: np.ndarray
+) -> np.ndarray:
+    """Elementwise median of the sample's chart coordinates (members with a finite chart)."""
     coords = chart_coordinates(sample, dim, tangential, complement)
     finite = np.all(np.isfinite(coords.reshape(coords.shape[0], -1)), axis=1)
-    ref = np.median(coords[finite], axis=0) if np.any(finite) else np.zeros(coords.shape[1:])
-    return basis, np.ascontiguousarray(ref)
+    if not np.any(finite):
+        return np.zeros(coords.shape[1:])
+    return np.ascontiguousarray(np.median(coords[finite], axis=0))
+
+
+def reference_sample(rows: np.ndarray) -> np.ndarray:
+    """Deterministic stride sample of at most ``REFERENCE_SAMPLE`` members."""
+    stride = max(1, rows.shape[0] // REFERENCE_SAMPLE)
+    return rows[::stride]
 
 
 def chart_coordinates(
@@ -218,59 +221,76 @@ def chart_coordinates(
 
 
 def population_statistics(
-    rows: np.ndarray, dim: int, chart_normal: int | np.ndarray, probs: np.ndarray = QUANTILES
+    rows: np.ndarray,
+    dim: int,
+    chart_normal: int | np.ndarray,
+    next_normal: int | np.ndarray | None = None,
+    probs: np.ndarray = QUANTILES,
 ) -> dict[str, np.ndarray | float]:
     """Per-generation statistics of a population (robust: quantiles, no means).
 
     Returns a dict with quantile arrays (``len(probs)``) of ``chi``, ``one_minus_chi``,
     ``distance_fpa = sqrt(2 chi)``, ``distance_pressureless = sqrt(2 (1 - chi))`` (projector
     distances to the invariant sets), ``distance_median`` (to the population's median
-    constraint), ``chart_spread`` (``|X - X_med|`` in the chart of ``chart_normal``), and in
-    d = 2 the scalars ``hyperbolic_fraction`` and ``compressive_fraction`` (equal in d = 2:
-    a positive-definite stress is admissible iff ``det q < 0``).
+    constraint), ``chart_spread`` (``|X - X_med|`` in the chart ``Q_tt = I`` of
+    ``chart_normal``), ``next_chart_spread`` (the same in the chart of ``next_normal``, the
+    normal of the next join: the parent spread of the next generation), and in d = 2 the
+    scalars ``hyperbolic_fraction`` and ``compressive_fraction`` (equal in d = 2: a
+    positive-definite stress is admissible iff ``det q < 0``).  One compiled pass computes the
+    observables and their histograms; the medians of the references (median constraint, chart
+    medians) come from a stride sample of ``REFERENCE_SAMPLE`` members.
     """
     n = rows.shape[0]
-    tangential = bm.tangential_basis(chart_normal, dim)
-    complement = complement_basis(tangential)
-    basis, chart_ref = _reference_points(rows, dim, tangential, complement)
-    values = np.empty((4, n))
+    next_normal = chart_normal if next_normal is None else next_normal
+    sample = reference_sample(rows)
+    basis = _median_constraint(sample, dim)
+    tangentials = [bm.tangential_basis(nrm, dim) for nrm in (chart_normal, next_normal)]
+    complements = [complement_basis(t) for t in tangentials]
+    refs = np.stack(
+        [_chart_median(sample, dim, t, c) for t, c in zip(tangentials, complements, strict=True)]
+    )
+    values = np.empty((_pool.N_OBSERVABLES, n))
+    bits = values.view(np.int64)
+    hist = np.empty((_pool.N_STAT_CHUNKS, _pool.N_OBSERVABLES, N_BINS), dtype=np.int64)
     out: dict[str, np.ndarray | float] = {}
     if dim == 2:
+        charts = np.stack(
+            [np.concatenate([t, c], axis=1) for t, c in zip(tangentials, complements, strict=True)]
+        )
         hyper = np.empty(n, dtype=np.bool_)
         _pool.observables_d2(
             np.ascontiguousarray(rows[:, 0, :]),
-            np.ascontiguousarray(tangential[:, 0]),
-            complement,
+            np.ascontiguousarray(charts),
+            refs,
             np.ascontiguousarray(basis[:, 0]),
-            chart_ref,
             values,
+            bits,
+            hist,
             hyper,
         )
         frac = float(np.count_nonzero(hyper)) / n
         out["hyperbolic_fraction"] = frac
         out["compressive_fraction"] = frac
     else:
-        _pool.observables_d3(rows, tangential, complement, basis, chart_ref, values)
-    qs = quantiles(values, probs)
+        _pool.observables_d3(
+            rows,
+            np.ascontiguousarray(np.stack(tangentials)),
+            np.ascontiguousarray(np.stack(complements)),
+            refs,
+            basis,
+            values,
+            bits,
+            hist,
+        )
+    qs = select_with_histogram(values, bits, hist, np.ascontiguousarray(probs, dtype=float))
     out["chi"] = qs[0]
     out["one_minus_chi"] = qs[1]
     out["distance_fpa"] = np.sqrt(2.0 * qs[0])
     out["distance_pressureless"] = np.sqrt(2.0 * qs[1])
     out["distance_median"] = qs[2]
     out["chart_spread"] = qs[3]
+    out["next_chart_spread"] = qs[4]
     return out
-
-
-def chart_spread(rows: np.ndarray, dim: int, chart_normal: int | np.ndarray) -> float:
-    """Robust spread: median of ``|X - X_med|`` in the chart of ``chart_normal``."""
-    tangential = bm.tangential_basis(chart_normal, dim)
-    complement = complement_basis(tangential)
-    _, chart_ref = _reference_points(rows, dim, tangential, complement)
-    coords = chart_coordinates(rows, dim, tangential, complement)
-    flat = coords.reshape(coords.shape[0], -1)
-    dist = np.empty(flat.shape[0])
-    _pool.chart_distance(np.ascontiguousarray(flat), chart_ref.reshape(-1), dist)
-    return float(quantiles(dist[None, :], np.array([0.5]))[0, 0])
 
 
 def lattice_shape(dim: int, n: int) -> tuple[int, ...]:

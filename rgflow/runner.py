@@ -25,6 +25,7 @@ from rgflow import io as rio
 from rgflow import pool as pl
 from rgflow import representation as rep
 
+QUANTILE_MEDIAN = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
 QUANTILE_VARIABLES = (
     "chi",
     "one_minus_chi",
@@ -32,6 +33,7 @@ QUANTILE_VARIABLES = (
     "distance_pressureless",
     "distance_median",
     "chart_spread",
+    "next_chart_spread",
 )
 SCALAR_VARIABLES = ("parent_chart_spread", "n_members", "n_reference", "n_redrawn")
 D2_VARIABLES = ("hyperbolic_fraction", "compressive_fraction")
@@ -190,18 +192,22 @@ def run_pool(
     def normal_of(generation: int):
         return pl.schedule_normal(schedule, dim, generation, seed, normal)
 
-    def record(state: np.ndarray, chart_normal, parent_spread: float, counts: pl.StepCounts):
-        stats = pl.population_statistics(flat(state), dim, chart_normal)
-        stats["parent_chart_spread"] = parent_spread
+    def record(state: np.ndarray, generation: int, counts: pl.StepCounts) -> None:
+        # own chart: the normal that produced this generation (generation 0: the first one);
+        # next chart: the normal of the next join, whose spread is the next parent spread
+        own = normal_of(max(generation, 1))
+        stats = pl.population_statistics(flat(state), dim, own, normal_of(generation + 1))
+        parents = records.get("next_chart_spread")
+        stats["parent_chart_spread"] = float(parents[-1][QUANTILE_MEDIAN]) if parents else math.nan
         stats["n_members"] = flat(state).shape[0]
         stats["n_reference"] = counts.n_reference
         stats["n_redrawn"] = counts.n_redrawn
-        stats["normal"] = pl.normal_as_vector(chart_normal, dim)
+        stats["normal"] = pl.normal_as_vector(own, dim)
         for key, value in stats.items():
             records.setdefault(key, []).append(np.asarray(value))
 
     if start == 0:
-        record(rows, normal_of(1), math.nan, pl.StepCounts())
+        record(rows, 0, pl.StepCounts())
         _save(checkpoint, provenance, 0, rows, records)
 
     show = progress if progress is not None else (sys.stderr.isatty() and n * generations >= 10**7)
@@ -211,13 +217,11 @@ def run_pool(
 
         bar = tqdm(total=generations, initial=start, desc=f"rgflow d={dim} {ensemble}", unit="gen")
     for generation in range(start + 1, generations + 1):
-        chart_normal = normal_of(generation)
-        parent = pl.chart_spread(flat(rows), dim, chart_normal)
         if mode == "pool":
-            rows, counts = pl.pool_generation(rows, dim, generation, seed, chart_normal)
+            rows, counts = pl.pool_generation(rows, dim, generation, seed, normal_of(generation))
         else:
             rows, counts = pl.lattice_generation(rows, dim, generation)
-        record(rows, chart_normal, parent, counts)
+        record(rows, generation, counts)
         _save(checkpoint, provenance, generation, rows, records)
         if bar is not None:
             bar.update(1)
@@ -271,8 +275,9 @@ def _dataset(records: dict[str, list], provenance: dict, dim: int) -> xr.Dataset
         "distance_pressureless": "projector distance to the pressureless set, sqrt(2 (1-chi))",
         "distance_median": "projector distance to the population's median constraint",
         "chart_spread": "|X - X_med| in the chart Q_tt = I of this generation's normal",
-        "parent_chart_spread": "median |X - X_med| of the parent generation in the same chart "
-        "(NaN at generation 0)",
+        "next_chart_spread": "|X - X_med| in the chart of the next generation's normal",
+        "parent_chart_spread": "median |X - X_med| of the parent generation in this "
+        "generation's chart (NaN at generation 0)",
         "hyperbolic_fraction": "fraction with det q < 0 (hyperbolic stress propagation)",
         "compressive_fraction": "fraction admitting a positive-definite stress (= det q < 0)",
         "n_members": "population size",

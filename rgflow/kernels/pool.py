@@ -15,6 +15,7 @@ import numpy as np
 
 from rgflow._numba import jit
 from rgflow.kernels.join import join_pair_d2, join_pair_d3, join_work
+from rgflow.kernels.quantiles import bin_of
 from rgflow.kernels.rng import draw_index
 
 N_CHUNKS = 256
@@ -104,37 +105,53 @@ def roofline_step(pop, out, key):
 
 
 # ------------------------------------------------------------------------------ observables
-@jit(parallel=True)
-def observables_d2(rows, tangential, complement, median_row, chart_ref, values, hyperbolic):
-    """Per-member observables of d = 2 canonical rows ``(N, 3)``.
+N_STAT_CHUNKS = 8  # chunks of the statistics pass (each keeps its own histograms)
+N_OBSERVABLES = 5
 
-    ``values[0]``: chi; ``values[1]``: 1 - chi (computed without cancellation);
-    ``values[2]``: projector distance to the median constraint ``median_row``;
-    ``values[3]``: distance ``|X - chart_ref|`` of the chart coordinates
-    ``X = (q . complement) / (q . tangential)`` (inf where ``q_tt = 0``).
-    ``hyperbolic[i]``: ``det q < 0``.
+
+@jit(inline="always")
+def _chart_distance_d2(r0, r1, r2, tangential, complement, ref):
+    tt = r0 * tangential[0] + r1 * tangential[1] + r2 * tangential[2]
+    if tt == 0.0:
+        return math.inf
+    acc = 0.0
+    for b in range(2):
+        x = (r0 * complement[0, b] + r1 * complement[1, b] + r2 * complement[2, b]) / tt
+        acc += (x - ref[b]) ** 2
+    return math.sqrt(acc)
+
+
+@jit(parallel=True)
+def observables_d2(rows, charts, refs, median_row, values, bits, hist, hyperbolic):
+    """Per-member observables of d = 2 canonical rows ``(N, 3)`` and their histograms.
+
+    ``charts``: ``(2, 3, 3)``, for the own and the next chart the tangential unit vector
+    (column 0) and the complement basis (columns 1, 2); ``refs``: ``(2, 2)`` chart medians.
+    ``values[0]`` chi; ``[1]`` 1 - chi without cancellation; ``[2]`` projector distance to the
+    median constraint; ``[3]``, ``[4]`` ``|X - X_med|`` in the own and next chart (inf where
+    ``q_tt = 0``).  ``bits`` is ``values.view(int64)``; ``hist`` ``(N_STAT_CHUNKS, 5, N_BINS)``
+    receives the counts; ``hyperbolic[i]``: ``det q < 0``.
     """
     n = rows.shape[0]
-    for i in numba.prange(n):
-        r0 = rows[i, 0]
-        r1 = rows[i, 1]
-        r2 = rows[i, 2]
-        iso = (r0 + r1) * INV_SQRT2
-        dev = (r0 - r1) * INV_SQRT2
-        values[0, i] = iso * iso
-        values[1, i] = dev * dev + r2 * r2
-        ov = r0 * median_row[0] + r1 * median_row[1] + r2 * median_row[2]
-        values[2, i] = math.sqrt(max(2.0 - 2.0 * ov * ov, 0.0))
-        tt = r0 * tangential[0] + r1 * tangential[1] + r2 * tangential[2]
-        if tt == 0.0:
-            values[3, i] = math.inf
-        else:
-            acc = 0.0
-            for b in range(2):
-                x = (r0 * complement[0, b] + r1 * complement[1, b] + r2 * complement[2, b]) / tt
-                acc += (x - chart_ref[b]) ** 2
-            values[3, i] = math.sqrt(acc)
-        hyperbolic[i] = r0 * r1 - 0.5 * r2 * r2 < 0.0
+    hist[:] = 0
+    for c in numba.prange(N_STAT_CHUNKS):
+        for i in range(c * n // N_STAT_CHUNKS, (c + 1) * n // N_STAT_CHUNKS):
+            r0 = rows[i, 0]
+            r1 = rows[i, 1]
+            r2 = rows[i, 2]
+            iso = (r0 + r1) * INV_SQRT2
+            dev = (r0 - r1) * INV_SQRT2
+            values[0, i] = iso * iso
+            values[1, i] = dev * dev + r2 * r2
+            ov = r0 * median_row[0] + r1 * median_row[1] + r2 * median_row[2]
+            values[2, i] = math.sqrt(max(2.0 - 2.0 * ov * ov, 0.0))
+            for h in range(2):
+                values[3 + h, i] = _chart_distance_d2(
+                    r0, r1, r2, charts[h, :, 0], charts[h, :, 1:], refs[h]
+                )
+            hyperbolic[i] = r0 * r1 - 0.5 * r2 * r2 < 0.0
+            for q in range(N_OBSERVABLES):
+                hist[c, q, bin_of(bits[q, i])] += 1
 
 
 @jit(inline="always")
@@ -173,18 +190,20 @@ def _chart_d3(block, tangential, complement, x, scratch):
 
 
 @jit(parallel=True)
-def observables_d3(rows, tangential, complement, median_basis, chart_ref, values):
+def observables_d3(rows, tangentials, complements, refs, median_basis, values, bits, hist):
     """Per-member observables of d = 3 canonical rows ``(N, 3, 6)`` (see ``observables_d2``).
 
-    ``median_basis`` is an orthonormal ``(6, 3)`` basis of the median constraint's row space;
-    ``chart_ref`` a ``(3, 3)`` reference point in the chart.
+    ``tangentials``, ``complements``: ``(2, 6, 3)`` bases of the own and next chart; ``refs``:
+    ``(2, 3, 3)`` chart medians; ``median_basis``: orthonormal ``(6, 3)`` basis of the median
+    constraint's row space.
     """
     n = rows.shape[0]
-    for c in numba.prange(N_CHUNKS):
+    hist[:] = 0
+    for c in numba.prange(N_STAT_CHUNKS):
         scratch = np.empty((3, 3, 3))
         x = np.empty((3, 3))
         resid = np.empty(6)
-        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
+        for i in range(c * n // N_STAT_CHUNKS, (c + 1) * n // N_STAT_CHUNKS):
             block = rows[i]
             chi = 0.0
             for k in range(6):
@@ -207,14 +226,17 @@ def observables_d3(rows, tangential, complement, median_basis, chart_ref, values
                         s += block[a, k] * median_basis[k, b]
                     overlap += s * s
             values[2, i] = math.sqrt(max(6.0 - 2.0 * overlap, 0.0))
-            if _chart_d3(block, tangential, complement, x, scratch):
-                acc = 0.0
-                for a in range(3):
-                    for b in range(3):
-                        acc += (x[a, b] - chart_ref[a, b]) ** 2
-                values[3, i] = math.sqrt(acc)
-            else:
-                values[3, i] = math.inf
+            for h in range(2):
+                if _chart_d3(block, tangentials[h], complements[h], x, scratch):
+                    acc = 0.0
+                    for a in range(3):
+                        for b in range(3):
+                            acc += (x[a, b] - refs[h, a, b]) ** 2
+                    values[3 + h, i] = math.sqrt(acc)
+                else:
+                    values[3 + h, i] = math.inf
+            for q in range(N_OBSERVABLES):
+                hist[c, q, bin_of(bits[q, i])] += 1
 
 
 @jit(parallel=True)
@@ -240,13 +262,3 @@ def chart_coordinates_d3(rows, tangential, complement, out):
         for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
             if not _chart_d3(rows[i], tangential, complement, out[i], scratch):
                 out[i, :, :] = math.inf
-
-
-@jit(parallel=True)
-def chart_distance(coords, ref, out):
-    """``|X_i - ref|`` for flattened chart coordinates ``(N, K)``."""
-    for i in numba.prange(coords.shape[0]):
-        acc = 0.0
-        for b in range(coords.shape[1]):
-            acc += (coords[i, b] - ref[b]) ** 2
-        out[i] = math.sqrt(acc) if acc == acc else math.inf

@@ -117,8 +117,15 @@ def _select_in_bin(seg, offset):
 
 @jit
 def _select(values, bits, probs, n_chunks):
+    return select_with_histogram(values, bits, chunk_histograms(bits, n_chunks), probs)
+
+
+@jit
+def select_with_histogram(values, bits, hist, probs):
+    """Quantiles ``(K, P)`` given per-chunk histograms ``hist`` ``(n_chunks, K, N_BINS)`` that
+    were filled over the chunk bounds ``[c N // n_chunks, (c + 1) N // n_chunks)``."""
     k_q, n = values.shape
-    hist = chunk_histograms(bits, n_chunks)
+    n_chunks = hist.shape[0]
     total, target_bin, target_off = _plan(hist, probs)
     slot_of_bin = -np.ones((k_q, N_BINS), dtype=np.int64)
     n_p = probs.shape[0]
