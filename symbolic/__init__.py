@@ -21,6 +21,7 @@ from symbolic.derivation import (
     verify_identity,
 )
 from symbolic.rigidity import coordination_table, critical_coordination, paper_disagreements
+from symbolic.stability import stability_summary
 
 __all__ = [
     "BlockMap",
@@ -31,5 +32,6 @@ __all__ = [
     "first_principles_rows",
     "identity_residual",
     "paper_disagreements",
+    "stability_summary",
     "verify_identity",
 ]

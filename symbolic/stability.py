@@ -376,10 +376,21 @@ def type_covariance(chart_: CentredChart, kind: str) -> sp.Matrix | None:
 PERTURBATION_TYPES = ("isotropic", "deviatoric", "rotation", "transverse", "along_set", "all")
 
 
+def absent_reason(chart_: CentredChart, kind: str) -> str:
+    """Why a perturbation type has no coordinates at this base point."""
+    if kind == "isotropic":
+        return "not applicable: an isotropic part is pure gauge (I is in the row space)"
+    if kind == "rotation":
+        return "not applicable: rotations leave the base constraint unchanged"
+    if kind == "along_set":
+        return "not applicable: the invariant set is a single point here"
+    return "not applicable: no coordinates of this type"
+
+
 def verdict(transverse_accumulated: sp.Matrix | None) -> str:
     """Classify from the accumulated transverse drift (linear order is always neutral)."""
     if transverse_accumulated is None:
-        return "not applicable (pure gauge)"
+        return "not applicable"
     if transverse_accumulated.is_zero_matrix:
         return "neutral; fluctuations contract and the ensemble stays on the set to 2nd order"
     return ("neutral; fluctuations contract but the 2nd-order drift leaves the ensemble a finite "
@@ -410,11 +421,12 @@ def analyse_chart(chart_: CentredChart) -> dict[str, object]:
     for kind in PERTURBATION_TYPES:
         c = type_covariance(chart_, kind)
         if c is None:
-            types[kind] = {"covariance": None, "verdict": verdict(None)}
+            types[kind] = {"covariance": None, "verdict": absent_reason(chart_, kind)}
             continue
         acc = accumulated_drift(chart_, c)
         trans = sp.Matrix([acc[k] for k in chart_.transverse]) if chart_.transverse else None
         types[kind] = {
+            "covariance": _jsonable(c),
             "per_step_transverse": {
                 "xyz"[a]: _jsonable(sp.Matrix([expand_join(chart_, a).drift(c)[k]
                                                for k in chart_.transverse]))
