@@ -27,7 +27,7 @@ MODES: Final = ("pool", "lattice")
 #: Quantile levels of the per-generation statistics.
 QUANTILES: Final = np.array([0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.99])
 #: Members used to estimate the reference points (median constraint, chart median).
-REFERENCE_SAMPLE: Final = 65536
+REFERENCE_SAMPLE: Final = 16384
 MAX_REDRAWS: Final = 64
 
 

@@ -20,8 +20,10 @@ from rgflow._numba import jit
 
 # Bins are the top 16 bits of the IEEE-754 pattern (sign, 11 exponent bits, 4 mantissa bits):
 # for non-negative doubles the integer pattern is monotone in the value, so this is a histogram
-# with 16 bins per octave over the whole range, computed with one shift.
+# with 16 bins per octave over the whole range, computed with one shift.  Inside a target bin
+# the next 16 bits refine the selection.
 BIN_SHIFT = np.int64(48)
+SUB_SHIFT = np.int64(32)
 N_BINS = 0x7FF1  # up to and including +inf (0x7FF0); NaN patterns are clamped into the last bin
 
 
@@ -92,12 +94,12 @@ def _plan(hist, probs):
 @jit
 def _select_in_bin(seg, offset):
     """Order statistic ``offset`` of one bin: refine on the next 16 bits, then sort the sub-bin."""
-    if seg.shape[0] <= 4096:
+    if seg.shape[0] <= 256:
         return np.sort(seg)[offset]
     sub_bits = seg.view(np.int64)
     counts = np.zeros(65536, dtype=np.int64)
     for i in range(seg.shape[0]):
-        counts[(sub_bits[i] >> 32) & 0xFFFF] += 1
+        counts[(sub_bits[i] >> SUB_SHIFT) & 0xFFFF] += 1
     cum = 0
     sub = 0
     while cum + counts[sub] <= offset:
@@ -106,7 +108,7 @@ def _select_in_bin(seg, offset):
     picked = np.empty(counts[sub])
     k = 0
     for i in range(seg.shape[0]):
-        if ((sub_bits[i] >> 32) & 0xFFFF) == sub:
+        if ((sub_bits[i] >> SUB_SHIFT) & 0xFFFF) == sub:
             picked[k] = seg[i]
             k += 1
     if picked.min() == picked.max():  # e.g. exact zeros on an invariant set
