@@ -1,13 +1,215 @@
-"""Command line of rgflow (an edge: argument parsing and printing only, no physics)."""
+"""Command line of rgflow (an edge: parsing, files and printing; the physics lives in the core).
+
+Commands: ``rgflow scan`` (stability scan; no arguments: the default scan), ``rgflow show FILE``
+(verdict table of a results file), ``rgflow plot FILE`` (figures), ``rgflow demo``.
+Bad input gives a one-line message and exit status 2 (``--debug`` shows the traceback).
+"""
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import math
 import sys
+import time
+import tomllib
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from rgflow import scan as sc
+
+PRESETS: dict[str, sc.ScanSpec] = {
+    "default": sc.ScanSpec(),
+    "quick": sc.ScanSpec(eps=(0.01,), n=(4096,), generations=6, replicas=2),
+}
+CONFIG_TYPES: dict[str, tuple[type, ...]] = {
+    "dims": (int,),
+    "ensembles": (str,),
+    "eps": (int, float),
+    "isotropic": (int, float),
+    "n": (int,),
+    "generations": (int,),
+    "schedules": (str,),
+    "modes": (str,),
+    "replicas": (int,),
+    "seed": (int,),
+}
+EXTRA_CONFIG = {"out": (str,), "workers": (int,), "preset": (str,)}
 
 
 class UsageError(Exception):
     """Bad command-line input: reported in one line with exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        raise UsageError(f"{self.prog}: {message} (see --help)")
+
+
+# ------------------------------------------------------------------------------ scan
+def _read_config(path: str) -> dict[str, Any]:
+    file = Path(path)
+    try:
+        raw = tomllib.loads(file.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"--config: file {file} does not exist") from None
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise UsageError(f"--config: {file} is not valid TOML ({exc})") from None
+    allowed = {**CONFIG_TYPES, **EXTRA_CONFIG}
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key not in allowed:
+            raise UsageError(
+                f"--config: unknown key {key!r} in {file}; allowed: {', '.join(sorted(allowed))}"
+            )
+        types = allowed[key]
+        values = value if isinstance(value, list) else [value]
+        scalar_only = key in ("generations", "replicas", "seed") or key in EXTRA_CONFIG
+        if scalar_only and isinstance(value, list):
+            raise UsageError(f"--config: key {key!r} takes a single value, got a list")
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, types):
+                names = " or ".join(t.__name__ for t in types)
+                raise UsageError(f"--config: key {key!r} expects {names}, got {v!r}")
+        out[key] = value
+    return out
+
+
+def _scan_spec(args: argparse.Namespace) -> tuple[sc.ScanSpec, dict[str, Any]]:
+    config = _read_config(args.config) if args.config else {}
+    preset = args.preset or config.pop("preset", "default")
+    if preset not in PRESETS:
+        raise UsageError(f"--preset: unknown {preset!r}; allowed: {', '.join(PRESETS)}")
+    fields = asdict(PRESETS[preset])
+    extras = {k: config.pop(k) for k in list(config) if k in EXTRA_CONFIG}
+    fields.update(config)
+    for name in CONFIG_TYPES:
+        value = getattr(args, name)
+        if value is not None:
+            fields[name] = value
+    for name in ("dims", "ensembles", "eps", "isotropic", "n", "schedules", "modes"):
+        value = fields[name]
+        fields[name] = tuple(value) if isinstance(value, (list, tuple)) else (value,)
+    spec = sc.validate_spec(sc.ScanSpec(**fields))
+    return spec, extras
+
+
+def _default_out(spec: sc.ScanSpec) -> Path:
+    digest = hashlib.sha256(spec.to_json().encode()).hexdigest()[:8]
+    return Path("rgflow-out") / f"scan-{digest}"
+
+
+def _cmd_scan(args: argparse.Namespace) -> int:
+    from rgflow import execution, scan_io
+
+    spec, extras = _scan_spec(args)
+    out = Path(args.out or extras.get("out") or _default_out(spec))
+    workers = args.workers if args.workers is not None else extras.get("workers")
+    scan_io.prepare_folder(out, spec)
+    tasks = sc.tasks_of(spec)
+    points = sc.grid_points(spec)
+    n_workers, threads = execution.plan_workers(len(tasks), workers)
+    if not args.quiet:
+        where = (
+            f"dask scheduler {args.scheduler}"
+            if args.scheduler
+            else (f"{n_workers} worker(s) x {threads} numba thread(s)")
+        )
+        print(
+            f"rgflow scan: {len(points)} grid points x {len(sc.POOLS)} pool sizes x "
+            f"{spec.replicas} replicas = {len(tasks)} runs on {where}"
+        )
+        print(f"rgflow scan: output folder {out.resolve()}")
+    start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    bar = None
+    if not args.quiet:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(tasks), desc="runs", unit="run", file=sys.stderr)
+    try:
+        execution.run_tasks(
+            tasks,
+            out,
+            workers=workers,
+            scheduler=args.scheduler,
+            on_done=(lambda _t: bar.update(1)) if bar else None,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    results = {t.key(): scan_io.load_task(out, t) for t in tasks}
+    provenance = scan_io.run_provenance(
+        start, time.strftime("%Y-%m-%dT%H:%M:%S%z"), n_workers, threads
+    )
+    ds = scan_io.build_dataset(spec, results, provenance)
+    path = out / scan_io.RESULTS_NAME
+    scan_io.write_results(path, ds)
+    figures = [] if args.no_figures else _figures(ds, out, args.format)
+    print(verdict_table(ds))
+    print(f"\nresults: {path.resolve()}")
+    for fig in figures:
+        print(f"figure:  {Path(fig).resolve()}")
+    return 0
+
+
+def _figures(ds, out: Path, fmt: str) -> list[Path]:
+    try:
+        from rgflow.plot import scan_figures
+    except ImportError:
+        return []
+    return list(scan_figures(ds, out / "figures", fmt=fmt))
+
+
+def _fmt(x: float, width: int = 6, digits: int = 3) -> str:
+    if not math.isfinite(x):
+        return "-".rjust(width)
+    return f"{x:{width}.{digits}f}"
+
+
+def verdict_table(ds) -> str:
+    """Plain-text table of a scan's verdicts, one row per grid point."""
+    header = (
+        f"{'grid point':<38} {'contraction [95% CI]':>24} {'theory':>6} "
+        f"{'drift/gen [95% CI]':>26} {'final d':>8} {'pool':>5} {'fluct.':>9} "
+        f"{'verdict':>9}"
+    )
+    lines = [header, "-" * len(header)]
+    for i in range(ds.sizes["point"]):
+        p = ds.isel(point=i)
+        c = (
+            f"{_fmt(float(p.contraction))} [{_fmt(float(p.contraction_lo), 5)},"
+            f"{_fmt(float(p.contraction_hi), 5)}]"
+        )
+        d = (
+            f"{_fmt(float(p.drift_distance), 7)} [{_fmt(float(p.drift_distance_lo), 7)},"
+            f"{_fmt(float(p.drift_distance_hi), 7)}]"
+        )
+        final = float(p.distance_final)
+        lines.append(
+            f"{str(p.label.values)[:38]:<38} {c:>24} {_fmt(float(p.contraction_predicted))} "
+            f"{d:>26} {(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} "
+            f"{('LIM' if int(p.pool_limited) else 'ok'):>5} "
+            f"{str(p.verdict_fluctuations.values):>9} {str(p.verdict.values):>9}"
+        )
+    lines.append("")
+    lines.append(
+        "contraction: chart-spread ratio child/parent per generation (theory: linear "
+        "1/sqrt2 near a fixed point, 1 for Cauchy-distributed axes in d = 2); drift: "
+        "slope of log median distance to the point's invariant set per generation; "
+        "pool: LIM if N and N/4 disagree beyond 3 standard errors; verdict: "
+        f"stable/neutral/unstable/undecided at tolerance {sc.TOLERANCE} per generation."
+    )
+    return "\n".join(lines)
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from rgflow import scan_io
+
+    ds = scan_io.read_results(args.file)
+    print(verdict_table(ds))
+    return 0
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -27,18 +229,102 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             fast = rg.combine(p1, p2, normal)
             ref = rg.combine_reference(p1, p2, normal)
             err = float(np.max(np.abs(rg.projector(fast) - rg.projector(ref))))
-            chi = rg.isotropic_fraction(fast)
             print(
                 f"  normal {'xyz'[normal]}: max |P_fast - P_reference| = {err:.1e}, "
-                f"median chi {np.median(rg.isotropic_fraction(p1)):.3f} -> {np.median(chi):.3f}"
+                f"median chi {np.median(rg.isotropic_fraction(p1)):.3f} -> "
+                f"{np.median(rg.isotropic_fraction(fast)):.3f}"
             )
     return 0
 
 
+# ------------------------------------------------------------------------------ parser
+def _scan_parser(sub) -> None:
+    d = sc.ScanSpec()
+    lim = sc.LIMITS
+    p = sub.add_parser(
+        "scan",
+        help="stability scan of the pressureless and FPA fixed points",
+        description="Run the pool engine over a grid of parameters with replicas and a "
+        "finite-pool check (N and N/4), fit contraction factors and drifts, give verdicts. "
+        "With no arguments: the default scan (paper's stability questions, d = 2 and 3). "
+        "Options override --config (TOML, same keys), which overrides --preset. Rerunning "
+        "the same command resumes an interrupted scan.",
+    )
+    p.add_argument("--config", metavar="FILE", help="TOML file with any of the keys below")
+    p.add_argument("--preset", help=f"base parameters: {', '.join(PRESETS)} (default: default)")
+    p.add_argument(
+        "--dims", type=int, nargs="+", help=f"dimensions; default {d.dims}; {lim['dims']}"
+    )
+    p.add_argument(
+        "--ensembles",
+        nargs="+",
+        help=f"initial ensembles; default {d.ensembles}; allowed: {lim['ensembles']}",
+    )
+    p.add_argument(
+        "--eps", type=float, nargs="+", help=f"amplitudes; default {d.eps}; {lim['eps']}"
+    )
+    p.add_argument(
+        "--isotropic",
+        type=float,
+        nargs="+",
+        help=f"isotropic parts; default {d.isotropic}; {lim['isotropic']}",
+    )
+    p.add_argument("--n", type=int, nargs="+", help=f"population sizes; default {d.n}; {lim['n']}")
+    p.add_argument(
+        "--generations",
+        type=int,
+        help=f"RG generations; default {d.generations}; {lim['generations']}",
+    )
+    p.add_argument(
+        "--schedules",
+        nargs="+",
+        help=f"joining schedules; default {d.schedules}; allowed: {lim['schedules']}",
+    )
+    p.add_argument("--modes", nargs="+", help=f"default {d.modes}; allowed: {lim['modes']}")
+    p.add_argument(
+        "--replicas",
+        type=int,
+        help=f"independent replicas per point; default {d.replicas}; {lim['replicas']}",
+    )
+    p.add_argument("--seed", type=int, help=f"scan seed; default {d.seed}; {lim['seed']}")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder (default rgflow-out/scan-<hash of the parameters>)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes (default: one per core; threads per worker "
+        "are capped so that workers x threads <= cores)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="send the runs to this dask.distributed scheduler instead",
+    )
+    p.add_argument(
+        "--format", default="png", choices=("png", "pdf", "svg"), help="figure format (default png)"
+    )
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_scan)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rgflow", description=__doc__)
+    parser = _Parser(prog="rgflow", description=__doc__)
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _scan_parser(sub)
+    show = sub.add_parser("show", help="print the verdict table of a scan results file")
+    show.add_argument("file", metavar="FILE")
+    show.set_defaults(func=_cmd_show)
+    try:
+        from rgflow.plot.cli import add_plot_parser
+    except ImportError:
+        pass
+    else:
+        add_plot_parser(sub)
     demo = sub.add_parser("demo", help="join a few random ensembles and print what it finds")
     demo.add_argument("--n", type=int, default=10000, help="pairs per ensemble (default 10000)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -46,19 +332,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rgflow`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv == [] or argv == ["--debug"]:
+        argv = argv + ["scan"]  # no command: the main job
+    debug = "--debug" in argv
     try:
+        args = parser.parse_args(argv)
         return int(args.func(args))
     except (UsageError, ValueError) as exc:
-        if args.debug:
+        if debug:
             raise
-        print(f"rgflow {args.command}: error: {exc}", file=sys.stderr)
+        print(f"rgflow: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("rgflow: interrupted", file=sys.stderr)
+        print("rgflow: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
 
 

@@ -12,6 +12,7 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -88,6 +89,7 @@ def run_pool(
     normal: int | None = None,
     checkpoint: str | os.PathLike | None = None,
     progress: bool | None = None,
+    on_generation: Callable[[int, np.ndarray], None] | None = None,
     **ensemble_params: Any,
 ) -> PoolResult:
     """Iterate a disordered ensemble of block constraints with the 2x1 block map.
@@ -120,6 +122,9 @@ def run_pool(
         ``ValueError``).  The resumed run is bit-identical to an uninterrupted one.
     progress : bool, optional
         Show a tqdm bar over generations (default: only for long runs on a terminal).
+    on_generation : callable, optional
+        Called as ``on_generation(generation, rows)`` with the canonical rows of generation 0
+        and of every new generation (for example to keep samples of the population).
     **ensemble_params
         Parameters of the ensemble (e.g. ``eps``, ``isotropic``, ``angle``).
 
@@ -209,6 +214,8 @@ def run_pool(
     if start == 0:
         record(rows, 0, pl.StepCounts())
         _save(checkpoint, provenance, 0, rows, records)
+        if on_generation is not None:
+            on_generation(0, rows)
 
     show = progress if progress is not None else (sys.stderr.isatty() and n * generations >= 10**7)
     bar = None
@@ -223,6 +230,8 @@ def run_pool(
             rows, counts = pl.lattice_generation(rows, dim, generation)
         record(rows, generation, counts)
         _save(checkpoint, provenance, generation, rows, records)
+        if on_generation is not None:
+            on_generation(generation, rows)
         if bar is not None:
             bar.update(1)
     if bar is not None:

@@ -1,0 +1,164 @@
+"""Figure 3: distributions of chi (and in d = 2 the principal-axis angle and the hyperbolic
+fraction) against generation, as column-normalised heat maps on tail-revealing axes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.colors import LogNorm
+
+from rgflow.plot import projection as pj
+from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, new_grid, styled
+from rgflow.plot.data import as_history, chi_of
+
+#: chi is clipped into [CHI_FLOOR, 1 - CHI_FLOOR] for the logit axis (counts are kept).
+CHI_FLOOR = 1e-12
+QUANTILE_STYLES = {0.5: "-", 0.1: "--", 0.9: "--", 0.01: ":", 0.99: ":"}
+QUANTILE_LABELS = {0.5: "median", 0.1: "10 / 90 %", 0.01: "1 / 99 %"}
+
+
+@dataclass
+class GenerationHistogram:
+    """Counts ``(n_bins, n_generations)`` of one observable (attached as ``ax.rgflow_histogram``).
+
+    Column ``k`` holds the members of generation ``generations[k]`` in the bins ``edges``; it
+    sums to that generation's sample size ``sizes[k]``.  The colour is ``counts / sizes``.
+    """
+
+    name: str
+    generations: np.ndarray
+    edges: np.ndarray
+    counts: np.ndarray
+    sizes: np.ndarray
+
+    @property
+    def fraction(self) -> np.ndarray:
+        return self.counts / self.sizes[None, :]
+
+
+def _histogram(name, values_by_gen: dict[int, np.ndarray], edges) -> GenerationHistogram:
+    gens = np.array(sorted(values_by_gen))
+    counts = np.zeros((edges.size - 1, gens.size), dtype=np.int64)
+    sizes = np.zeros(gens.size, dtype=np.int64)
+    for k, g in enumerate(gens):
+        v = np.clip(values_by_gen[g], edges[0], edges[-1])
+        counts[:, k] = np.histogram(v, bins=edges)[0]
+        sizes[k] = v.size
+    return GenerationHistogram(name, gens, edges, counts, sizes)
+
+
+def _logit(p):
+    return np.log10(p / (1.0 - p))
+
+
+def chi_edges(values: np.ndarray, n_bins: int = 60) -> np.ndarray:
+    """Bin edges uniform in logit(chi) covering all finite values (clipped to the floor)."""
+    v = np.clip(values[np.isfinite(values)], CHI_FLOOR, 1.0 - CHI_FLOOR)
+    lo, hi = _logit(v.min()), _logit(v.max())
+    pad = max(0.25, 0.03 * (hi - lo))
+    lo, hi = max(lo - pad, _logit(CHI_FLOOR)), min(hi + pad, _logit(1.0 - CHI_FLOOR))
+    t = np.linspace(lo, hi, n_bins + 1)
+    return 1.0 / (1.0 + 10.0 ** (-t))
+
+
+def _heatmap(ax, hist: GenerationHistogram, cmap, norm):
+    x_edges = np.concatenate([hist.generations - 0.5, [hist.generations[-1] + 0.5]])
+    frac = np.ma.masked_equal(hist.fraction, 0.0)
+    mesh = ax.pcolormesh(x_edges, hist.edges, frac, cmap=cmap, norm=norm, rasterized=True)
+    ax.set_facecolor("white")
+    ax.rgflow_histogram = hist
+    return mesh
+
+
+@styled
+def plot_distributions(
+    populations,
+    stats=None,
+    *,
+    axes=None,
+    n_bins: int = 60,
+    cmap: str = SEQUENTIAL,
+    title: str | None = None,
+):
+    """Heat maps over generations of chi (logit axis) and, in d = 2, theta and det q < 0.
+
+    Parameters
+    ----------
+    populations : mapping generation -> rows, or sequence of rows
+        Canonical Mandel rows per generation (d = 2 ``(N, 1, 3)`` or d = 3 ``(N, 3, 6)``).
+    stats : xarray.Dataset, optional
+        Per-generation statistics (``run_pool(...).stats`` or
+        :func:`rgflow.plot.data.point_stats`): its chi quantiles and hyperbolic fraction (of the
+        full population) are drawn over the heat maps.  Without it the sample's own quantiles
+        are drawn.
+    axes : sequence of axes, optional
+        Three axes in d = 2 (chi, theta, hyperbolic fraction), one in d = 3.
+
+    Returns
+    -------
+    (fig, axes)
+        Heat-map axes carry a :class:`GenerationHistogram` as ``ax.rgflow_histogram``.
+    """
+    history = as_history(populations)
+    dim = 2 if next(iter(history.values())).shape[-1] == 3 else 3
+    chi = {g: chi_of(rows) for g, rows in history.items()}
+    n_panels = 3 if dim == 2 else 1
+    fig, flat = new_grid(axes, n_panels, ncols=3, panel=(3.6, 3.2))
+    norm = LogNorm(vmin=1e-4, vmax=1.0)
+
+    ax = flat[0]
+    hist = _histogram("chi", chi, chi_edges(np.concatenate(list(chi.values())), n_bins))
+    mesh = _heatmap(ax, hist, cmap, norm)
+    ax.set_yscale("logit")
+    ax.set_ylim(hist.edges[0], hist.edges[-1])
+    ax.set_ylabel("isotropic fraction χ (logit scale)")
+    ax.set_xlabel("generation g")
+    if stats is not None and "chi" in stats:
+        levels = np.asarray(stats["quantile"].values, dtype=float)
+        q_values = np.asarray(stats["chi"].values, dtype=float)
+        q_gens = np.asarray(stats["generation"].values, dtype=int)
+        source = "population quantile"
+    else:
+        levels = np.array(sorted(QUANTILE_STYLES))
+        q_gens = hist.generations
+        q_values = np.stack([np.quantile(chi[g], levels) for g in q_gens])
+        source = "sample quantile"
+    for j, level in enumerate(levels):
+        style = QUANTILE_STYLES.get(round(float(level), 4))
+        if style is None:
+            continue
+        y = np.clip(q_values[:, j], hist.edges[0], hist.edges[-1])
+        text = QUANTILE_LABELS.get(round(float(level), 4))
+        ax.plot(q_gens, y, ls=style, color=OKABE_ITO["orange"], lw=1.4,
+                label=f"{source}: {text}" if text else None, gid=f"chi-quantile-{level:g}")
+    ax.legend(loc="best", frameon=True, framealpha=0.8)
+    if dim == 2:
+        ax = flat[1]
+        theta = {g: np.degrees(pj.principal_angle(rows)) for g, rows in history.items()}
+        h_theta = _histogram("theta", theta, np.linspace(0.0, 180.0, 73))
+        _heatmap(ax, h_theta, cmap, norm)
+        ax.set_ylim(0, 180)
+        ax.set_yticks([0, 45, 90, 135, 180])
+        ax.set_ylabel("principal-axis angle θ (deg)")
+        ax.set_xlabel("generation g")
+
+        ax = flat[2]
+        gens = hist.generations
+        sample = [float(np.mean(chi[g] < 0.5)) for g in gens]
+        ax.plot(gens, sample, "o", mfc="none", color=OKABE_ITO["blue"], label="sample",
+                gid="hyperbolic-sample")
+        if stats is not None and "hyperbolic_fraction" in stats:
+            ax.plot(stats["generation"].values, stats["hyperbolic_fraction"].values, "-",
+                    color=OKABE_ITO["vermillion"], label="full population",
+                    gid="hyperbolic-population")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_ylabel("hyperbolic fraction P(det q < 0)")
+        ax.set_xlabel("generation g")
+        ax.legend(loc="best")
+        ax.grid(alpha=0.3)
+    cbar = fig.colorbar(mesh, ax=list(flat[: (2 if dim == 2 else 1)]), shrink=0.9)
+    cbar.set_label("fraction of generation per bin")
+    if title:
+        fig.suptitle(title)
+    return fig, flat[:n_panels]
