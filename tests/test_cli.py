@@ -1,0 +1,295 @@
+"""The command line through its real entry point (subprocesses), results files, verdicts."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from rgflow import scan as sc
+from rgflow import scan_io
+
+REPO = Path(__file__).resolve().parents[1]
+SMALL = [
+    "--dims",
+    "2",
+    "--ensembles",
+    "near_pressureless",
+    "near_fpa",
+    "--eps",
+    "0.001",
+    "--n",
+    "2048",
+    "--generations",
+    "5",
+    "--replicas",
+    "3",
+    "--no-figures",
+]
+
+
+def rgflow(*args: str, timeout: float = 600, **kwargs) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("rgflow")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rgflow.cli"]
+    return subprocess.run(
+        cmd + list(args),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=kwargs.pop("cwd", None),
+        env=kwargs.pop("env", None),
+    )
+
+
+@pytest.fixture(scope="module")
+def small_scan(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("scan") / "out"
+    res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_small_scan_verdicts_are_the_exact_linear_result(small_scan):
+    ds = scan_io.read_results(small_scan / "results.nc")
+    assert ds.sizes["point"] == 2 and ds.sizes["replica"] == 3
+    for i in range(2):
+        p = ds.isel(point=i)
+        # contraction 1/sqrt2 within the replica interval (and the interval is tight)
+        assert float(p.contraction_lo) <= 1 / math.sqrt(2) <= float(p.contraction_hi)
+        assert float(p.contraction_hi) - float(p.contraction_lo) < 0.05
+        assert float(p.contraction_predicted) == pytest.approx(1 / math.sqrt(2))
+        assert str(p.verdict_fluctuations.values) == "stable"
+        # distance to the set shrinks like the spread: log slope -ln(2)/2 per generation
+        assert float(p.drift_distance_lo) < -math.log(2) / 2 < float(p.drift_distance_hi)
+        assert str(p.verdict.values) == "stable"
+        assert int(p.pool_limited) == 0
+    assert list(ds.verdict_class.values) == ["pressureless", "fpa"]
+    # provenance inside the file
+    assert ds.attrs["rgflow_version"] and ds.attrs["host"] and ds.attrs["start_time"]
+    assert sc.ScanSpec(
+        **{
+            k: tuple(v) if isinstance(v, list) else v
+            for k, v in json.loads(ds.attrs["provenance"]).items()
+        }
+    )
+
+
+def test_pure_fpa_stays_on_fpa(tmp_path):
+    out = tmp_path / "fpa"
+    res = rgflow(
+        "scan",
+        "--dims",
+        "2",
+        "3",
+        "--ensembles",
+        "fpa_random_axes",
+        "--eps",
+        "0",
+        "--n",
+        "1024",
+        "--generations",
+        "4",
+        "--replicas",
+        "2",
+        "--workers",
+        "1",
+        "--quiet",
+        "--no-figures",
+        "--out",
+        str(out),
+    )
+    assert res.returncode == 0, res.stderr
+    ds = scan_io.read_results(out / "results.nc")
+    assert float(ds["chi"].max()) < 1e-12
+    assert np.all(ds["distance_final"].values < 1e-6)
+
+
+def test_show_prints_the_table(small_scan):
+    res = rgflow("show", str(small_scan / "results.nc"))
+    assert res.returncode == 0, res.stderr
+    assert "d=2 near_pressureless eps=0.001 N=2048" in res.stdout
+    assert "0.707" in res.stdout and "stable" in res.stdout
+
+
+def test_same_command_resumes_and_skips_finished_runs(small_scan):
+    before = (small_scan / "results.nc").stat().st_mtime
+    res = rgflow("scan", *SMALL, "--out", str(small_scan), "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert (small_scan / "results.nc").stat().st_mtime >= before
+
+
+def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):
+    out = tmp_path / "killed"
+    exe = Path(sys.executable).with_name("rgflow")
+    proc = subprocess.Popen(
+        [str(exe), "scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        done = list((out / "tasks").glob("*.npz")) if (out / "tasks").exists() else []
+        if len(done) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    finished = len(list((out / "tasks").glob("*.npz")))
+    assert 3 <= finished < 12, "the scan was not killed mid-way"
+    res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    resumed = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
+    fresh = xr.open_dataset(small_scan / "results.nc", engine="h5netcdf").load()
+    assert scan_io.same_results(resumed, fresh)
+
+
+def test_local_workers_and_dask_give_identical_results(tmp_path, small_scan):
+    distributed = pytest.importorskip("dask.distributed")
+    local2 = tmp_path / "two-workers"
+    res = rgflow("scan", *SMALL, "--out", str(local2), "--workers", "2", "--quiet")
+    assert res.returncode == 0, res.stderr
+    reference = xr.open_dataset(small_scan / "results.nc", engine="h5netcdf").load()
+    assert scan_io.same_results(
+        xr.open_dataset(local2 / "results.nc", engine="h5netcdf").load(), reference
+    )
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        out = tmp_path / "dask"
+        res = rgflow(
+            "scan", *SMALL, "--out", str(out), "--scheduler", cluster.scheduler_address, "--quiet"
+        )
+        assert res.returncode == 0, res.stderr
+    remote = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
+    assert scan_io.same_results(remote, reference)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["scan", "--bogus"], "unrecognized arguments"),
+        (["scan", "--ensembles", "lognormal"], "ensembles: unknown 'lognormal'"),
+        (["scan", "--eps", "5"], r"eps: must be in \[0, 1\]"),
+        (["scan", "--dims", "4"], r"dims: must be in \[2, 3\]"),
+        (["scan", "--replicas", "1"], r"replicas: must be in \[2, 64\]"),
+        (["scan", "--generations", "0"], "generations: must be in"),
+        (["scan", "--n", "3"], r"n: must be in \[16"),
+        (["scan", "--schedules", "zigzag"], "schedules: unknown"),
+        (["scan", "--modes", "lattice", "--n", "1000"], "n: lattice mode needs"),
+        (["scan", "--ensembles", "staggered"], "staggered"),
+        (["scan", "--generations", "x"], "invalid int value"),
+        (["frobnicate"], "invalid choice"),
+        (["show", "/nonexistent/file.nc"], "does not exist"),
+    ],
+)
+def test_bad_input_exit_2_one_line_no_traceback(args, message):
+    res = rgflow(*args)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    err = res.stderr.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "Traceback" not in err
+    assert re.search(message, err), err
+
+
+def test_bad_config_files(tmp_path):
+    cases = {
+        "unknown.toml": ('eps = [0.01]\ncolour = "red"\n', "unknown key 'colour'"),
+        "type.toml": ('generations = "many"\n', "key 'generations' expects int"),
+        "list.toml": ("replicas = [2, 3]\n", "takes a single value"),
+        "syntax.toml": ("eps = [0.01\n", "not valid TOML"),
+        "range.toml": ("eps = [2.0]\n", r"eps: must be in \[0, 1\]"),
+    }
+    for name, (text, message) in cases.items():
+        path = tmp_path / name
+        path.write_text(text)
+        res = rgflow("scan", "--config", str(path), "--out", str(tmp_path / "o"))
+        assert res.returncode == 2, (name, res.stderr)
+        assert re.search(message, res.stderr), (name, res.stderr)
+        assert "Traceback" not in res.stderr
+
+
+def test_config_file_is_used(tmp_path):
+    path = tmp_path / "scan.toml"
+    path.write_text(
+        'dims = [2]\nensembles = ["near_fpa"]\neps = [0.001]\nn = [1024]\n'
+        "generations = 3\nreplicas = 2\n"
+    )
+    out = tmp_path / "cfg"
+    res = rgflow(
+        "scan",
+        "--config",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--quiet",
+        "--no-figures",
+    )
+    assert res.returncode == 0, res.stderr
+    ds = scan_io.read_results(out / "results.nc")
+    assert list(ds.label.values) == ["d=2 near_fpa eps=0.001 N=1024"]
+    assert ds.sizes["generation"] == 4
+
+
+def test_unwritable_output_and_foreign_results(tmp_path, small_scan):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = rgflow("scan", *SMALL, "--out", str(blocker / "sub"))
+    assert res.returncode == 2 and "out: cannot write" in res.stderr
+    # the folder of another scan is never reused
+    res = rgflow("scan", *SMALL[:-1], "--seed", "9", "--no-figures", "--out", str(small_scan))
+    assert res.returncode == 2 and "different scan" in res.stderr
+
+
+def test_truncated_or_foreign_results_file(tmp_path, small_scan):
+    data = (small_scan / "results.nc").read_bytes()
+    cut = tmp_path / "cut.nc"
+    cut.write_bytes(data[: len(data) // 3])
+    res = rgflow("show", str(cut))
+    assert res.returncode == 2 and "truncated or not an rgflow scan result" in res.stderr
+    other = tmp_path / "other.nc"
+    xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(other, engine="h5netcdf")
+    res = rgflow("show", str(other))
+    assert res.returncode == 2 and "not an rgflow scan result" in res.stderr
+
+
+def test_default_scan_parameters_cover_the_papers_questions():
+    spec = sc.validate_spec(sc.ScanSpec())
+    points = sc.grid_points(spec)
+    assert {p.dim for p in points} == {2, 3}
+    assert {p.fixed_point_class for p in points} == {"pressureless", "fpa"}
+    assert len({p.eps for p in points}) >= 3 and spec.replicas >= 3
+
+
+def test_task_seeds_depend_on_physics_not_on_grid_order():
+    a = sc.tasks_of(sc.ScanSpec(dims=(2,), ensembles=("near_fpa", "near_pressureless")))
+    b = sc.tasks_of(sc.ScanSpec(dims=(2,), ensembles=("near_pressureless",)))
+    seeds_a = {t.key(): t.seed for t in a}
+    assert all(seeds_a[t.key()] == t.seed for t in b)
+    assert len({t.seed for t in a}) == len(a)
+
+
+def test_verdict_classification_rules():
+    assert sc.classify(0.69, 0.72, 1.0) == "stable"
+    assert sc.classify(0.97, 1.03, 1.0) == "neutral"
+    assert sc.classify(1.1, 1.2, 1.0) == "unstable"
+    assert sc.classify(0.9, 1.02, 1.0) == "undecided"
+    assert sc.classify(float("nan"), 1.0, 1.0) == "undecided"
+
+
+def test_environment_has_no_fastmath_kernels():
+    # a guard on the project rule: fastmath silently breaks NaN checks
+    for path in (REPO / "rgflow").rglob("*.py"):
+        assert "fastmath=True" not in path.read_text(), path
+    assert os.environ.get("NUMBA_FASTMATH") in (None, "0")
