@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint bench studies clean
+.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,8 +29,17 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
 
-bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_combine.py
+## Benchmarks (by hand; figures are ratios against baselines measured in the same run).
+bench: bench-combine bench-pool bench-symbolic
+
+bench-combine: $(STAMP)
+	cd benchmarks && ../$(BIN)/python bench_combine.py
+
+bench-pool: $(STAMP)
+	cd benchmarks && ../$(BIN)/python bench_pool.py
+
+bench-symbolic: $(STAMP)
+	$(BIN)/python benchmarks/bench_symbolic.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info
