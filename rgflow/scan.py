@@ -35,6 +35,7 @@ from scipy import stats as sps
 
 from rgflow import ensembles as ens
 from rgflow import pool as pl
+from rgflow.runner import QUANTILE_VARIABLES as RUN_QUANTILE_VARIABLES
 
 TOLERANCE: Final = 0.05
 LINEAR_CONTRACTION: Final = 1.0 / math.sqrt(2.0)
@@ -55,14 +56,8 @@ CLASS_OF_ENSEMBLE: Final = {
     "gaussian": "none",
     "staggered": "none",
 }
-QUANTILE_VARIABLES: Final = (
-    "chi",
-    "one_minus_chi",
-    "distance_fpa",
-    "distance_pressureless",
-    "distance_median",
-    "chart_spread",
-)
+#: Per-generation quantile statistics kept in scan results (the runner's, less the next chart).
+QUANTILE_VARIABLES: Final = tuple(v for v in RUN_QUANTILE_VARIABLES if v != "next_chart_spread")
 GENERATION_VARIABLES: Final = ("parent_chart_spread", "hyperbolic_fraction", "n_members")
 
 

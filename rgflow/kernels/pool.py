@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from rgflow._numba import jit
-from rgflow.kernels.join import join_pair_d2, join_pair_d3, join_work
+from rgflow.kernels.join import _det_adj3, join_pair_d2, join_pair_d3, join_work
 from rgflow.kernels.quantiles import bin_of
 from rgflow.kernels.rng import draw_index
 
@@ -168,16 +168,7 @@ def _chart_d3(block, tangential, complement, x, scratch):
                 u += block[a, k] * complement[k, b]
             t[a, b] = s
             scratch[2, a, b] = u
-    adj[0, 0] = t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1]
-    adj[0, 1] = t[0, 2] * t[2, 1] - t[0, 1] * t[2, 2]
-    adj[0, 2] = t[0, 1] * t[1, 2] - t[0, 2] * t[1, 1]
-    adj[1, 0] = t[1, 2] * t[2, 0] - t[1, 0] * t[2, 2]
-    adj[1, 1] = t[0, 0] * t[2, 2] - t[0, 2] * t[2, 0]
-    adj[1, 2] = t[0, 2] * t[1, 0] - t[0, 0] * t[1, 2]
-    adj[2, 0] = t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0]
-    adj[2, 1] = t[0, 1] * t[2, 0] - t[0, 0] * t[2, 1]
-    adj[2, 2] = t[0, 0] * t[1, 1] - t[0, 1] * t[1, 0]
-    det = t[0, 0] * adj[0, 0] + t[0, 1] * adj[1, 0] + t[0, 2] * adj[2, 0]
+    det = _det_adj3(t, adj)
     if det == 0.0:
         return False
     for a in range(3):

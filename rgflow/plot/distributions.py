@@ -130,8 +130,15 @@ def plot_distributions(
             continue
         y = np.clip(q_values[:, j], hist.edges[0], hist.edges[-1])
         text = QUANTILE_LABELS.get(round(float(level), 4))
-        ax.plot(q_gens, y, ls=style, color=OKABE_ITO["orange"], lw=1.4,
-                label=f"{source}: {text}" if text else None, gid=f"chi-quantile-{level:g}")
+        ax.plot(
+            q_gens,
+            y,
+            ls=style,
+            color=OKABE_ITO["orange"],
+            lw=1.4,
+            label=f"{source}: {text}" if text else None,
+            gid=f"chi-quantile-{level:g}",
+        )
     ax.legend(loc="best", frameon=True, framealpha=0.8)
     if dim == 2:
         ax = flat[1]
@@ -146,12 +153,24 @@ def plot_distributions(
         ax = flat[2]
         gens = hist.generations
         sample = [float(np.mean(chi[g] < 0.5)) for g in gens]
-        ax.plot(gens, sample, "o", mfc="none", color=OKABE_ITO["blue"], label="sample",
-                gid="hyperbolic-sample")
+        ax.plot(
+            gens,
+            sample,
+            "o",
+            mfc="none",
+            color=OKABE_ITO["blue"],
+            label="sample",
+            gid="hyperbolic-sample",
+        )
         if stats is not None and "hyperbolic_fraction" in stats:
-            ax.plot(stats["generation"].values, stats["hyperbolic_fraction"].values, "-",
-                    color=OKABE_ITO["vermillion"], label="full population",
-                    gid="hyperbolic-population")
+            ax.plot(
+                stats["generation"].values,
+                stats["hyperbolic_fraction"].values,
+                "-",
+                color=OKABE_ITO["vermillion"],
+                label="full population",
+                gid="hyperbolic-population",
+            )
         ax.set_ylim(-0.02, 1.02)
         ax.set_ylabel("hyperbolic fraction P(det q < 0)")
         ax.set_xlabel("generation g")

@@ -20,26 +20,63 @@ CHI_GUIDES = (0.9, 0.1)
 
 @dataclass
 class PlaneDensity:
-    """The equal-area histogram drawn on one panel (also attached as ``ax.rgflow_density``).
+    """The histogram drawn on one panel (also attached as ``ax.rgflow_density``).
 
-    ``counts[i, j]`` members fall in ring ``r_edges[i:i+2]`` and sector ``phi_edges[j:j+2]``;
-    every bin has area ``pi / counts.size``, so ``density = counts * counts.size / n`` is the
-    density relative to the uniform (rotation-invariant) distribution of constraints.
+    ``kind == "polar"``: equal-area rings ``edges[0]`` (radius) x sectors ``edges[1]`` (angle
+    ``2 theta``) over the whole disk.  ``kind == "cartesian"``: square bins ``edges[0]`` (x) x
+    ``edges[1]`` (y) over a zoom window.  ``area[i, j]`` is the part of bin ``(i, j)`` inside the
+    disk; ``density = counts / (n * area / pi)`` is the density relative to the uniform
+    (rotation-invariant) distribution of constraints, so ``sum(density * area) / pi * n``
+    equals ``counts.sum() = n - n_outside`` (members outside a zoom window are not drawn).
     """
 
     generation: int
+    kind: str
     counts: np.ndarray
-    r_edges: np.ndarray
-    phi_edges: np.ndarray
+    edges: tuple[np.ndarray, np.ndarray]
+    area: np.ndarray
     n: int
+    n_outside: int = 0
 
     @property
     def density(self) -> np.ndarray:
-        return self.counts * self.counts.size / self.n
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = self.counts / (self.n * self.area / math.pi)
+        return np.where(self.area > 0, out, 0.0)
 
-    @property
-    def bin_area(self) -> float:
-        return math.pi / self.counts.size
+    def corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cartesian corner coordinates of the bins (for ``pcolormesh``)."""
+        a, b = np.meshgrid(self.edges[0], self.edges[1], indexing="ij")
+        if self.kind == "polar":
+            return a * np.cos(b), a * np.sin(b)
+        return a, b
+
+
+def _disk_area(x_edges: np.ndarray, y_edges: np.ndarray, sub: int = 8) -> np.ndarray:
+    """Area of each rectangular bin inside the unit disk (sub-sampled midpoint rule)."""
+    fx = (np.arange(sub) + 0.5) / sub
+    xs = x_edges[:-1, None] + np.diff(x_edges)[:, None] * fx[None, :]
+    ys = y_edges[:-1, None] + np.diff(y_edges)[:, None] * fx[None, :]
+    inside = (xs[:, None, :, None] ** 2 + ys[None, :, None, :] ** 2) <= 1.0
+    cell = np.diff(x_edges)[:, None] * np.diff(y_edges)[None, :]
+    return inside.mean(axis=(2, 3)) * cell
+
+
+def auto_window(populations, coverage: float = 0.995, margin: float = 0.15):
+    """Square zoom window ``(x0, x1, y0, y1)`` holding ``coverage`` of every population, or
+    ``None`` if that window is not much smaller than the disk (then the full disk is drawn)."""
+    lo, hi = [], []
+    tail = (1.0 - coverage) / 2
+    for rows in populations:
+        x, y = pj.to_disk(rows)
+        lo.append([np.quantile(x, tail), np.quantile(y, tail)])
+        hi.append([np.quantile(x, 1 - tail), np.quantile(y, 1 - tail)])
+    lo, hi = np.min(lo, axis=0), np.max(hi, axis=0)
+    centre = (lo + hi) / 2
+    half = max(float(np.max(hi - lo)) / 2 * (1 + margin), 0.02)
+    if half > 0.45:
+        return None
+    return (centre[0] - half, centre[0] + half, centre[1] - half, centre[1] + half)
 
 
 def draw_plane_frame(ax, labels: bool = True) -> dict:
@@ -121,26 +158,85 @@ def draw_plane_frame(ax, labels: bool = True) -> dict:
     return artists
 
 
-def plane_density(rows, generation: int = 0, n_radial: int = 20, n_angular: int = 48):
-    """The :class:`PlaneDensity` of a d = 2 population (equal-area polar histogram)."""
-    counts = pj.disk_histogram(rows, n_radial, n_angular)
-    r_edges, phi_edges = pj.polar_edges(n_radial, n_angular)
-    return PlaneDensity(int(generation), counts, r_edges, phi_edges, int(counts.sum()))
+def plane_density(
+    rows,
+    generation: int = 0,
+    n_radial: int = 20,
+    n_angular: int = 48,
+    window=None,
+    n_bins: int = 48,
+) -> PlaneDensity:
+    """Histogram of a d = 2 population: equal-area polar bins over the whole disk, or
+    ``n_bins`` x ``n_bins`` square bins over a zoom ``window = (x0, x1, y0, y1)``."""
+    if window is None:
+        counts = pj.disk_histogram(rows, n_radial, n_angular)
+        r_edges, phi_edges = pj.polar_edges(n_radial, n_angular)
+        area = np.full(counts.shape, math.pi / counts.size)
+        return PlaneDensity(
+            int(generation), "polar", counts, (r_edges, phi_edges), area, int(counts.sum())
+        )
+    x, y = pj.to_disk(rows)
+    x_edges = np.linspace(window[0], window[1], n_bins + 1)
+    y_edges = np.linspace(window[2], window[3], n_bins + 1)
+    inside = (x >= x_edges[0]) & (x <= x_edges[-1]) & (y >= y_edges[0]) & (y <= y_edges[-1])
+    counts = np.histogram2d(x[inside], y[inside], bins=(x_edges, y_edges))[0].astype(np.int64)
+    return PlaneDensity(
+        int(generation),
+        "cartesian",
+        counts,
+        (x_edges, y_edges),
+        _disk_area(x_edges, y_edges),
+        int(x.size),
+        int(np.count_nonzero(~inside)),
+    )
 
 
 def _draw_density(ax, dens: PlaneDensity, norm, cmap):
-    rr, pp = np.meshgrid(dens.r_edges, dens.phi_edges, indexing="ij")
+    xc, yc = dens.corners()
     values = np.ma.masked_equal(dens.density, 0.0)
-    mesh = ax.pcolormesh(
-        rr * np.cos(pp),
-        rr * np.sin(pp),
-        values,
-        norm=norm,
-        cmap=cmap,
-        shading="flat",
-        rasterized=True,
+    return ax.pcolormesh(xc, yc, values, norm=norm, cmap=cmap, shading="flat", rasterized=True)
+
+
+def _zoom_guides(ax, window) -> None:
+    """Circles of constant chi that cross a zoom window, labelled."""
+    t = np.linspace(0.0, 2 * math.pi, 721)
+    corners = np.array(
+        [
+            [window[0], window[2]],
+            [window[0], window[3]],
+            [window[1], window[2]],
+            [window[1], window[3]],
+        ]
     )
-    return mesh
+    r_far = float(np.max(np.hypot(corners[:, 0], corners[:, 1])))
+    cx = min(max(0.0, window[0]), window[1])
+    cy = min(max(0.0, window[2]), window[3])
+    r_near = math.hypot(cx, cy)
+    levels = [1 - 10.0**-k for k in range(1, 9)] + [10.0**-k for k in range(1, 9)]
+    width = window[1] - window[0]
+    shown = [c for c in levels if max(r_near, 0.12 * width) < float(pj.radius_of_chi(c)) < r_far]
+    for chi in shown[:4]:
+        r = float(pj.radius_of_chi(chi))
+        ax.plot(r * np.cos(t), r * np.sin(t), color="0.45", lw=0.6, ls=":")
+        # label where the circle crosses the window, nearest the window's lower-left corner
+        pts = np.stack([r * np.cos(t), r * np.sin(t)], axis=1)
+        ok = (
+            (pts[:, 0] > window[0])
+            & (pts[:, 0] < window[1])
+            & (pts[:, 1] > window[2])
+            & (pts[:, 1] < window[3])
+        )
+        if np.any(ok):
+            k = np.flatnonzero(ok)[np.argmin(pts[ok, 1] - 0.3 * pts[ok, 0])]
+            text = f"1−χ={1 - chi:.0e}" if chi > 0.5 else f"χ={chi:.0e}"
+            ax.text(
+                pts[k, 0],
+                pts[k, 1],
+                text,
+                fontsize=6.5,
+                color="0.2",
+                bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.3},
+            )
 
 
 @styled
@@ -150,8 +246,10 @@ def plot_constraint_plane(
     *,
     axes=None,
     style: str = "density",
+    window="auto",
     n_radial: int = 20,
     n_angular: int = 48,
+    n_bins: int = 48,
     cmap: str = SEQUENTIAL,
     title: str | None = None,
     max_points: int = 1500,
@@ -169,8 +267,13 @@ def plot_constraint_plane(
         ``style="density"``: one axes per generation (small multiples); ``"scatter"``: one
         axes, members coloured by generation.
     style : {"density", "scatter"}
-        Density: equal-area polar histogram, colour = density relative to the uniform
-        distribution (log scale).  Scatter: up to ``max_points`` members per generation.
+        Density: colour = density relative to the uniform distribution on RP^2 (log scale).
+        Scatter: up to ``max_points`` members per generation.
+    window : "auto", None or (x0, x1, y0, y1)
+        Zoom window in disk coordinates.  ``"auto"``: per panel, a square around 99.5 % of
+        that generation's members when it is much smaller than the disk (square bins, circles
+        of constant chi labelled), else the whole disk with equal-area polar bins (``None``).
+        A given window is shared by all panels.
 
     Returns
     -------
@@ -208,16 +311,38 @@ def plot_constraint_plane(
     if style != "density":
         raise ValueError(f"style: expected 'density' or 'scatter', got {style!r}")
     fig, flat = new_grid(axes, len(generations), ncols=4, panel=(3.0, 3.05))
-    dens = {g: plane_density(history[g], g, n_radial, n_angular) for g in generations}
+    if isinstance(window, str):
+        if window != "auto":
+            raise ValueError(f"window: expected 'auto', None or (x0, x1, y0, y1), got {window!r}")
+        windows = {g: auto_window([history[g]]) for g in generations}
+    else:
+        windows = dict.fromkeys(generations, window)
+    dens = {
+        g: plane_density(history[g], g, n_radial, n_angular, windows[g], n_bins)
+        for g in generations
+    }
     peak = max(float(d.density.max()) for d in dens.values())
     floor = min(float(d.density[d.density > 0].min()) for d in dens.values())
     norm = LogNorm(vmin=max(floor, peak * 1e-4), vmax=peak)
     mesh = None
     for ax, gen in zip(flat, generations, strict=False):
         mesh = _draw_density(ax, dens[gen], norm, cmap)
-        artists = draw_plane_frame(ax, labels=ax is flat[0])
+        window = windows[gen]
+        artists = draw_plane_frame(ax, labels=ax is flat[0] and window is None)
         ax.rgflow_density = dens[gen]
         ax.set_title(f"generation {gen}  (N = {dens[gen].n})")
+        if window is not None:
+            ax.set_xlim(window[0], window[1])
+            ax.set_ylim(window[2], window[3])
+            _zoom_guides(ax, window)
+            for side in ax.spines.values():
+                side.set_visible(True)
+                side.set_color("0.5")
+            outside = dens[gen].n_outside
+            ax.set_xlabel(
+                f"zoom ×{2 / (window[1] - window[0]):.0f}; "
+                f"{100 * outside / dens[gen].n:.1f} % outside view"
+            )
     handles = [artists["fpa"], artists["parabolic"], artists["pressureless"]]
     fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
     cbar = fig.colorbar(mesh, ax=list(flat[: len(generations)]), shrink=0.85)

@@ -99,7 +99,8 @@ def chi_of_radius(radius) -> np.ndarray:
 def to_disk(rows) -> tuple[np.ndarray, np.ndarray]:
     """Disk coordinates ``(x, y)`` of d = 2 constraints (equal-area; see the module docs)."""
     u_iso, u_1, u_2 = plane_coordinates(rows)
-    radius = np.sqrt(np.clip(1.0 - u_iso, 0.0, 1.0))
+    # 1 - u_iso = (u_1^2 + u_2^2) / (1 + u_iso): no cancellation near the pressureless pole
+    radius = np.sqrt(np.clip((u_1 * u_1 + u_2 * u_2) / (1.0 + u_iso), 0.0, 1.0))
     phi = np.arctan2(u_2, u_1)
     return radius * np.cos(phi), radius * np.sin(phi)
 

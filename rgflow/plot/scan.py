@@ -1,0 +1,193 @@
+"""Figure 4: scan summary -- contraction factor and chi drift against eps for every ensemble
+and dimension, with the replica confidence intervals and the verdicts as colours."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.lines import Line2D
+
+from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, styled
+from rgflow.plot.data import check_scan, point_info
+
+PANELS = (
+    ("contraction", "spread contraction per generation κ"),
+    ("drift_chi", "drift of log median χ per generation"),
+)
+GROUP_KEYS = ("ensemble", "schedule", "mode", "n")
+
+
+def scan_groups(ds, dim: int) -> dict[tuple, list[int]]:
+    """Points of one dimension grouped by (ensemble, schedule, mode, n), sorted by eps."""
+    groups: dict[tuple, list[int]] = {}
+    for i in range(ds.sizes["point"]):
+        info = point_info(ds, i)
+        if info["dim"] != dim:
+            continue
+        groups.setdefault(tuple(info[k] for k in GROUP_KEYS), []).append(i)
+    eps = np.asarray(ds["eps"].values, dtype=float)
+    return {k: sorted(v, key=lambda i: eps[i]) for k, v in sorted(groups.items())}
+
+
+def _group_label(key: tuple, varying: set[str]) -> str:
+    parts = [str(key[0])]
+    for name, value in zip(GROUP_KEYS[1:], key[1:], strict=True):
+        if name in varying:
+            parts.append(f"{name}={value}")
+    return " ".join(parts)
+
+
+@styled
+def plot_scan_summary(ds, *, axes=None, title: str | None = None):
+    """Contraction factor and chi drift against eps, one column per dimension in the scan.
+
+    Markers: shape = ensemble, fill colour = verdict (hollow: pool-limited, i.e. the N and N/4
+    pools disagree); error bars: the 95 % confidence interval over replicas
+    (``*_lo`` .. ``*_hi``); black bars: the analytic contraction (``contraction_predicted``).
+    Reference lines: kappa = 1 (no contraction), kappa = 1/sqrt2 (linear theory), drift 0.
+
+    Returns
+    -------
+    (fig, axes)
+        ``axes`` has shape (2, n_dims); each axes has ``ax.rgflow_series``: a list of dicts
+        (``points``, ``eps``, ``value``, ``lo``, ``hi``) of what was drawn.
+    """
+    ds = check_scan(ds)
+    dims = sorted({int(d) for d in np.asarray(ds["dim"].values)})
+    fig, flat = new_grid(axes, 2 * len(dims), ncols=len(dims), panel=(4.2, 3.0))
+    grid = np.asarray(flat[: 2 * len(dims)], dtype=object).reshape(2, len(dims))
+    eps_all = np.asarray(ds["eps"].values, dtype=float)
+    varying = {k for k in GROUP_KEYS[1:] if len({str(v) for v in ds[k].values}) > 1}
+    ensembles = sorted({str(e) for e in ds["ensemble"].values})
+    marker_of = {e: MARKERS[k % len(MARKERS)] for k, e in enumerate(ensembles)}
+    verdicts = [str(v) for v in ds["verdict"].values]
+    limited = (
+        np.asarray(ds["pool_limited"].values, dtype=bool)
+        if "pool_limited" in ds
+        else np.zeros(eps_all.size, dtype=bool)
+    )
+    for col, dim in enumerate(dims):
+        groups = scan_groups(ds, dim)
+        for row, (var, ylabel) in enumerate(PANELS):
+            ax = grid[row, col]
+            ax.rgflow_series = []
+            for g, (key, pts) in enumerate(groups.items()):
+                # small multiplicative dodge so groups at the same eps stay visible
+                x = eps_all[pts] * 10 ** (0.012 * (g - (len(groups) - 1) / 2))
+                y = np.asarray(ds[var].values, dtype=float)[pts]
+                lo = np.asarray(ds[f"{var}_lo"].values, dtype=float)[pts]
+                hi = np.asarray(ds[f"{var}_hi"].values, dtype=float)[pts]
+                ax.errorbar(
+                    x,
+                    y,
+                    yerr=np.vstack([y - lo, hi - y]),
+                    fmt="-",
+                    color="0.35",
+                    lw=0.9,
+                    capsize=3,
+                    elinewidth=1.0,
+                    zorder=2,
+                    gid=f"{var}:{key[0]}",
+                )
+                for k, i in enumerate(pts):
+                    colour = VERDICT_COLOURS.get(verdicts[i], VERDICT_COLOURS["undecided"])
+                    ax.plot(
+                        x[k],
+                        y[k],
+                        marker=marker_of[key[0]],
+                        ms=7,
+                        ls="none",
+                        zorder=3,
+                        mfc="white" if limited[i] else colour,
+                        mec=colour if limited[i] else "k",
+                        mew=1.6 if limited[i] else 0.6,
+                    )
+                ax.rgflow_series.append(
+                    {
+                        "label": _group_label(key, varying),
+                        "points": pts,
+                        "eps": eps_all[pts],
+                        "x": x,
+                        "value": y,
+                        "lo": lo,
+                        "hi": hi,
+                    }
+                )
+                if var == "contraction" and "contraction_predicted" in ds:
+                    pred = np.asarray(ds["contraction_predicted"].values, dtype=float)[pts]
+                    if np.any(np.isfinite(pred)):
+                        ax.plot(
+                            x,
+                            pred,
+                            marker="_",
+                            ms=16,
+                            mew=2,
+                            ls="none",
+                            color="black",
+                            zorder=4,
+                            gid="contraction_predicted",
+                        )
+            if var == "contraction":
+                ax.axhline(1.0, color="0.5", lw=0.8, ls=":")
+                ax.axhline(1 / math.sqrt(2), color="0.5", lw=0.8, ls="--")
+                ax.text(
+                    1.0,
+                    1 / math.sqrt(2),
+                    " 1/√2",
+                    transform=ax.get_yaxis_transform(),
+                    va="center",
+                    fontsize=7,
+                    color="0.3",
+                )
+                ax.text(
+                    1.0,
+                    1.0,
+                    " 1",
+                    transform=ax.get_yaxis_transform(),
+                    va="center",
+                    fontsize=7,
+                    color="0.3",
+                )
+            else:
+                ax.axhline(0.0, color="0.5", lw=0.8, ls=":")
+            x_here = eps_all[np.asarray(ds["dim"].values) == dim]
+            if x_here.size and np.all(x_here > 0) and x_here.max() / x_here.min() > 3:
+                ax.set_xscale("log")
+            ax.set_xlabel("noise amplitude ε")
+            ax.set_ylabel(ylabel)
+            ax.set_title(f"d = {dim}")
+            ax.grid(alpha=0.3)
+    shape_handles = [
+        Line2D([], [], marker=marker_of[e], ls="none", mfc="0.8", mec="k", ms=7, label=e)
+        for e in ensembles
+    ]
+    used = [v for v in VERDICT_COLOURS if v in set(verdicts)]
+    verdict_handles = [
+        Line2D([], [], marker="o", ls="none", mfc=VERDICT_COLOURS[v], mec="k", ms=7, label=v)
+        for v in used
+    ]
+    extra = [Line2D([], [], marker="_", ls="none", color="k", ms=14, mew=2, label="analytic κ")]
+    if np.any(limited):
+        extra.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                ls="none",
+                mfc="white",
+                mec="0.3",
+                mew=1.6,
+                ms=7,
+                label="pool-limited",
+            )
+        )
+    fig.legend(
+        handles=shape_handles + verdict_handles + extra,
+        loc="outside right center",
+        frameon=False,
+        title="ensemble / verdict",
+    )
+    if title:
+        fig.suptitle(title)
+    return fig, grid
