@@ -1,0 +1,72 @@
+"""Regenerate the example figures of docs/figures (run from the repository root):
+
+    .venv/bin/python docs/figures/make_examples.py
+
+Small populations (seconds); the scan summary uses the test builder of the scan schema
+(tests/plot/scan_builder.py), not the scan CLI.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import rgflow as rg  # noqa: E402
+from rgflow import plot  # noqa: E402
+from rgflow.plot._style import save  # noqa: E402
+
+OUT = Path(__file__).resolve().parent
+
+
+def plane_and_distributions() -> None:
+    kw = {"eps": 0.15, "isotropic": 0.1, "angle": 0.3}
+    hist = plot.population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
+    stats = rg.run_pool(2, "near_fpa", 20000, 10, seed=3, **kw).stats
+    fig, _ = plot.plot_constraint_plane(
+        hist, [0, 2, 4, 8], title="d = 2 near_fpa (ε = 0.15, isotropic 0.1, angle 0.3)"
+    )
+    save(fig, OUT / "plane_near_fpa.png")
+    fig, _ = plot.plot_distributions(hist, stats, title="d = 2 near_fpa (ε = 0.15)")
+    save(fig, OUT / "distributions_near_fpa.png")
+    hist = plot.population_history(2, "near_pressureless", 20000, 10, seed=3, eps=0.2)
+    stats = rg.run_pool(2, "near_pressureless", 20000, 10, seed=3, eps=0.2).stats
+    fig, _ = plot.plot_constraint_plane(hist, [0, 2, 5, 10], title="d = 2 near_pressureless")
+    save(fig, OUT / "plane_near_pressureless.png")
+    fig, _ = plot.plot_distributions(hist, stats, title="d = 2 near_pressureless (ε = 0.2)")
+    save(fig, OUT / "distributions_near_pressureless.png")
+    hist = plot.population_history(2, "gaussian", 20000, 6, seed=3)
+    fig, _ = plot.plot_constraint_plane(hist, [0, 6], title="d = 2 gaussian (uniform on RP²)")
+    save(fig, OUT / "plane_gaussian.png")
+
+
+def example_scan():
+    from tests.plot.scan_builder import build_scan
+
+    points = []
+    for eps in (0.02, 0.05, 0.1, 0.2):
+        points.append(
+            {"dim": 2, "ensemble": "near_fpa", "eps": eps, "isotropic": 0.05, "angle": 0.3}
+        )
+        points.append({"dim": 2, "ensemble": "near_pressureless", "eps": eps})
+    for eps in (0.02, 0.05, 0.1):
+        points.append({"dim": 3, "ensemble": "near_fpa", "eps": eps, "isotropic": 0.05})
+    return build_scan(points, n=4096, generations=8, replicas=3)
+
+
+def scan_summary(ds) -> None:
+    fig, _ = plot.plot_scan_summary(ds, title="example scan (test builder, N = 4096)")
+    save(fig, OUT / "scan_summary.png")
+
+
+if __name__ == "__main__":
+    plane_and_distributions()
+    scan_summary(example_scan())
+    for path in sorted(OUT.glob("*.png")):
+        print(f"{path.name}: {path.stat().st_size / 1024:.0f} kB")

@@ -1,0 +1,72 @@
+"""Figure 3: chi / theta heat maps and the hyperbolic fraction against generation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rgflow as rg
+from rgflow.plot import data, distributions
+from rgflow.plot import projection as pj
+
+
+@pytest.fixture(scope="module")
+def run():
+    kw = dict(eps=0.1, isotropic=0.05, angle=0.3)
+    hist = data.population_history(2, "near_fpa", 2000, 5, seed=4, **kw)
+    res = rg.run_pool(2, "near_fpa", 2000, 5, seed=4, **kw)
+    return hist, res.stats
+
+
+def test_columns_sum_to_sample_and_quantiles_match(run):
+    hist, stats = run
+    fig, axes = distributions.plot_distributions(hist, stats)
+    h = axes[0].rgflow_histogram
+    np.testing.assert_array_equal(h.counts.sum(axis=0), [2000] * 6)
+    np.testing.assert_allclose(h.fraction.sum(axis=0), 1.0)
+    # the histogram is of chi of the members
+    chi0 = data.chi_of(hist[0])
+    assert (
+        h.counts[:, 0].tolist()
+        == np.histogram(np.clip(chi0, h.edges[0], h.edges[-1]), h.edges)[0].tolist()
+    )
+    assert axes[0].get_yscale() == "logit"
+    median = next(ln for ln in axes[0].get_lines() if ln.get_gid() == "chi-quantile-0.5")
+    np.testing.assert_allclose(median.get_ydata(), stats["chi"].sel(quantile=0.5).values)
+    # theta panel: the principal-axis angles in degrees
+    ht = axes[1].rgflow_histogram
+    counts0 = np.histogram(np.degrees(pj.principal_angle(hist[0])), ht.edges)[0]
+    np.testing.assert_array_equal(ht.counts[:, 0], counts0)
+    # hyperbolic fraction of the full population, and the sample's own
+    pop = next(ln for ln in axes[2].get_lines() if ln.get_gid() == "hyperbolic-population")
+    np.testing.assert_allclose(pop.get_ydata(), stats["hyperbolic_fraction"].values)
+    samp = next(ln for ln in axes[2].get_lines() if ln.get_gid() == "hyperbolic-sample")
+    # full population here, so the two agree exactly
+    np.testing.assert_allclose(samp.get_ydata(), stats["hyperbolic_fraction"].values)
+    labels = [ax.get_ylabel() for ax in axes]
+    assert all(labels) and all(ax.get_xlabel() == "generation g" for ax in axes)
+
+
+def test_d3_has_one_panel_and_sample_quantiles():
+    hist = data.population_history(3, "near_fpa", 500, 2, seed=1, eps=0.05)
+    fig, axes = distributions.plot_distributions(hist)
+    assert len(axes) == 1
+    med = next(ln for ln in axes[0].get_lines() if ln.get_gid() == "chi-quantile-0.5")
+    expected = [np.quantile(data.chi_of(hist[g]), 0.5) for g in range(3)]
+    np.testing.assert_allclose(med.get_ydata(), expected)
+
+
+def test_heavy_tails_are_kept():
+    """Members far in the tails (chi ~ 1e-9 or 1 - 1e-9) are counted, not dropped."""
+    rows = pj.from_disk(np.array([0.0, 0.9999999, 0.3]), np.zeros(3))[:, None, :]
+    fig, axes = distributions.plot_distributions({0: rows, 1: rows})
+    h = axes[0].rgflow_histogram
+    assert h.counts.sum() == 6
+    assert h.edges[0] < 1e-12 * 10 and h.edges[-1] > 1 - 1e-6
+
+
+def test_bad_populations():
+    with pytest.raises(ValueError, match="populations"):
+        distributions.plot_distributions({0: np.ones((3, 4))})
+    with pytest.raises(ValueError, match="no generations"):
+        distributions.plot_distributions({})

@@ -1,0 +1,108 @@
+"""Figure 1: the constraint plane draws the landmarks where they map and the true density."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rgflow as rg
+from rgflow.plot import data, plane
+from rgflow.plot import projection as pj
+
+
+@pytest.fixture(scope="module")
+def history():
+    return data.population_history(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
+
+
+def test_history_matches_run_pool(history):
+    res = rg.run_pool(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
+    np.testing.assert_array_equal(history[4], res.rows)
+
+
+def test_landmarks_drawn_where_they_map(history):
+    fig, axes = plane.plot_constraint_plane(history, [0, 4])
+    ax = axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    fpa = lines["FPA set, χ = 0"]
+    r = np.hypot(fpa.get_xdata(), fpa.get_ydata())
+    np.testing.assert_allclose(r, pj.radius_of_chi(0.0))
+    # every point of the FPA circle is a traceless constraint (chi = 0) under the inverse map
+    v = pj.from_disk(fpa.get_xdata(), fpa.get_ydata())
+    np.testing.assert_allclose(pj.chi_of_rows(v), 0.0, atol=1e-12)
+    par = lines["det q = 0 (χ = 1/2)"]
+    v = pj.from_disk(par.get_xdata(), par.get_ydata())
+    dets = np.linalg.det(rg.from_mandel(v))
+    np.testing.assert_allclose(dets, 0.0, atol=1e-12)
+    star = lines["pressureless, q ∝ I"]
+    v = pj.from_disk(star.get_xdata(), star.get_ydata())
+    np.testing.assert_allclose(pj.chi_of_rows(v), 1.0)
+    assert fig.legends and fig.axes[-1].get_ylabel() == "density / uniform on RP²"
+
+
+def test_density_integrates_to_population(history):
+    fig, axes = plane.plot_constraint_plane(
+        history, [0, 2, 4], window=None, n_radial=10, n_angular=24
+    )
+    dens = plane.densities(axes)
+    assert sorted(dens) == [0, 2, 4]
+    for gen, ax in zip([0, 2, 4], axes, strict=True):
+        d = dens[gen]
+        assert d.kind == "polar" and d.n_outside == 0
+        assert d.counts.sum() == history[gen].shape[0] == 3000
+        # what is drawn: density relative to uniform; its integral over the disk / pi = 1
+        mesh = ax.collections[0]
+        drawn = np.ma.filled(mesh.get_array(), 0.0).reshape(d.counts.shape)
+        assert np.sum(drawn * d.area) / np.pi == pytest.approx(1.0)
+        np.testing.assert_allclose(drawn * d.n * d.area / np.pi, d.counts)
+        # the histogram is that of the projected members
+        np.testing.assert_array_equal(d.counts, pj.disk_histogram(history[gen], 10, 24))
+
+
+def test_zoomed_density_integrates_to_members_in_view():
+    history = data.population_history(2, "near_pressureless", 3000, 4, seed=2, eps=0.1)
+    fig, axes = plane.plot_constraint_plane(history, [4])  # auto zoom: the population is compact
+    d = axes[0].rgflow_density
+    assert d.kind == "cartesian"
+    x0, x1 = axes[0].get_xlim()
+    assert x1 - x0 < 0.9
+    drawn = np.ma.filled(axes[0].collections[0].get_array(), 0.0).reshape(d.counts.shape)
+    assert np.sum(drawn * d.area) / np.pi * d.n == pytest.approx(d.counts.sum())
+    assert d.counts.sum() + d.n_outside == 3000
+    assert d.n_outside <= 0.01 * 3000
+    x, y = pj.to_disk(history[4])
+    inside = (x >= x0) & (x <= x1) & (y >= d.edges[1][0]) & (y <= d.edges[1][-1])
+    assert d.counts.sum() == np.count_nonzero(inside)
+    # bins cut by the rim have their in-disk area, never more than the square
+    cell = np.diff(d.edges[0])[0] * np.diff(d.edges[1])[0]
+    assert np.all(d.area <= cell * (1 + 1e-12))
+
+
+def test_density_follows_population(history):
+    """Members with chi < 1/2 are outside the parabolic ring: hyperbolic fraction agrees."""
+    res = rg.run_pool(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
+    for gen in (0, 4):
+        d = plane.plane_density(history[gen], gen, n_radial=20)
+        ring_chi = pj.chi_of_radius(d.edges[0])
+        outer = d.counts[ring_chi[1:] < 0.5].sum() / d.n  # whole rings beyond R(chi = 1/2)
+        split = d.counts[(ring_chi[:-1] > 0.5) & (ring_chi[1:] < 0.5)].sum() / d.n
+        hyper = float(res.stats["hyperbolic_fraction"].sel(generation=gen))
+        assert outer <= hyper + 1e-12 <= outer + split + 1e-12
+
+
+def test_scatter_and_axes_reuse(history):
+    fig, ax = plane.plot_constraint_plane(history, [0, 4], style="scatter")
+    assert len(ax.collections) == 2
+    fig2, axes = plane.plot_constraint_plane(history, [4], axes=[ax])
+    assert fig2 is fig
+
+
+def test_plane_bad_input(history):
+    with pytest.raises(ValueError, match="d = 2"):
+        plane.plot_constraint_plane({0: np.ones((5, 3, 6))})
+    with pytest.raises(ValueError, match="not available"):
+        plane.plot_constraint_plane(history, [99])
+    with pytest.raises(ValueError, match="style"):
+        plane.plot_constraint_plane(history, style="hexagons")
+    with pytest.raises(ValueError, match="window"):
+        plane.plot_constraint_plane(history, window="zoom")

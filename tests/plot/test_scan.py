@@ -1,0 +1,83 @@
+"""Figure 4 and scan files: format checks, error bars equal to the CI variables, verdicts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from rgflow.plot import data, scan
+from rgflow.plot._style import VERDICT_COLOURS
+
+
+def test_open_scan_round_trip(scan_file, scan_ds):
+    ds = data.open_scan(scan_file)
+    np.testing.assert_allclose(ds["contraction"].values, scan_ds["contraction"].values)
+    assert data.select_points(ds, dim=3) == [3]
+    hist = data.sample_history(ds, 3)
+    assert hist[0].shape == (1024, 3, 6)
+    hist2 = data.sample_history(ds, 0)
+    assert hist2[0].shape == (1024, 1, 3)
+
+
+def test_not_a_scan(tmp_path, scan_ds):
+    other = xr.Dataset({"a": ("x", [1.0])})
+    with pytest.raises(ValueError, match="not an rgflow scan result"):
+        data.check_scan(other)
+    path = tmp_path / "x.nc"
+    other.to_netcdf(path, engine="h5netcdf")
+    with pytest.raises(ValueError, match="not an rgflow scan result"):
+        data.open_scan(path)
+    text = tmp_path / "notes.txt"
+    text.write_text("hello")
+    with pytest.raises(ValueError, match="not an rgflow scan result"):
+        data.open_scan(text)
+    with pytest.raises(ValueError, match="no such file"):
+        data.open_scan(tmp_path / "missing.nc")
+    broken = scan_ds.drop_vars("contraction_lo")
+    with pytest.raises(ValueError, match="missing: contraction_lo"):
+        data.check_scan(broken)
+
+
+def test_summary_error_bars_equal_ci(scan_ds):
+    fig, grid = scan.plot_scan_summary(scan_ds)
+    assert grid.shape == (2, 2)  # (contraction, drift) x (d = 2, d = 3)
+    for row, var in enumerate(("contraction", "drift_chi")):
+        for col, dim in enumerate((2, 3)):
+            ax = grid[row, col]
+            drawn_points = []
+            for series, container in zip(ax.rgflow_series, ax.containers, strict=True):
+                segs = container.lines[2][0].get_segments()
+                pts = series["points"]
+                drawn_points += pts
+                lo = [s[:, 1].min() for s in segs]
+                hi = [s[:, 1].max() for s in segs]
+                np.testing.assert_allclose(lo, scan_ds[f"{var}_lo"].values[pts])
+                np.testing.assert_allclose(hi, scan_ds[f"{var}_hi"].values[pts])
+                centre = container.lines[0].get_ydata()
+                np.testing.assert_allclose(centre, scan_ds[var].values[pts])
+                np.testing.assert_allclose(series["eps"], scan_ds["eps"].values[pts])
+                # dodged x stays within 5 % of eps
+                np.testing.assert_allclose(series["x"], series["eps"], rtol=0.05)
+            assert sorted(drawn_points) == data.select_points(scan_ds, dim=dim)
+            assert ax.get_xlabel() == "noise amplitude ε" and ax.get_ylabel()
+
+
+def test_summary_verdict_colours(scan_ds):
+    fig, grid = scan.plot_scan_summary(scan_ds)
+    ax = grid[0, 0]
+    markers = [
+        ln
+        for ln in ax.get_lines()
+        if ln.get_marker() not in ("None", "_", None) and len(ln.get_xdata()) == 1
+    ]
+    colours = sorted(ln.get_markerfacecolor() for ln in markers)
+    pts = data.select_points(scan_ds, dim=2)
+    expected = sorted(VERDICT_COLOURS[str(scan_ds["verdict"].values[i])] for i in pts)
+    from matplotlib.colors import to_rgba
+
+    assert [to_rgba(c) for c in colours] == sorted(to_rgba(c) for c in expected)
+    pred = [ln for ln in ax.get_lines() if ln.get_gid() == "contraction_predicted"]
+    assert pred and all(np.allclose(ln.get_ydata(), 2**-0.5) for ln in pred)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "near_fpa" in labels and "neutral" in labels and "stable" in labels
