@@ -27,7 +27,7 @@ MODES: Final = ("pool", "lattice")
 #: Quantile levels of the per-generation statistics.
 QUANTILES: Final = np.array([0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.99])
 #: Members used to estimate the reference points (median constraint, chart median).
-REFERENCE_SAMPLE: Final = 16384
+REFERENCE_SAMPLE: Final = 4096
 MAX_REDRAWS: Final = 64
 
 
@@ -178,7 +178,9 @@ def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
     """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the elementwise median of the
     sample's projectors (the population's median constraint)."""
     proj = np.einsum("nak,nal->nkl", sample, sample)
-    _, vecs = np.linalg.eigh(np.median(proj, axis=0))
+    m = proj.shape[-1]
+    med = _pool.columnwise_median(np.ascontiguousarray(proj.reshape(-1, m * m))).reshape(m, m)
+    _, vecs = np.linalg.eigh(med)
     return np.ascontiguousarray(vecs[:, -rep.n_constraints(dim) :])
 
 
@@ -190,7 +192,8 @@ def _chart_median(
     finite = np.all(np.isfinite(coords.reshape(coords.shape[0], -1)), axis=1)
     if not np.any(finite):
         return np.zeros(coords.shape[1:])
-    return np.ascontiguousarray(np.median(coords[finite], axis=0))
+    kept = np.ascontiguousarray(coords[finite].reshape(int(np.count_nonzero(finite)), -1))
+    return _pool.columnwise_median(kept).reshape(coords.shape[1:])
 
 
 def reference_sample(rows: np.ndarray) -> np.ndarray:

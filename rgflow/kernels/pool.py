@@ -81,11 +81,11 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
                 )
 
 
-@jit(parallel=True)
+@jit
 def parent_indices(n, key, first, count):
     """The two parents of members ``first .. first+count-1`` (for tests and degenerate pairs)."""
     out = np.empty((count, 2), dtype=np.int64)
-    for i in numba.prange(count):
+    for i in range(count):
         out[i, 0] = draw_index(key, first + i, 0, n)
         out[i, 1] = draw_index(key, first + i, 1, n)
     return out
@@ -105,7 +105,7 @@ def roofline_step(pop, out, key):
 
 
 # ------------------------------------------------------------------------------ observables
-N_STAT_CHUNKS = 8  # chunks of the statistics pass (each keeps its own histograms)
+N_STAT_CHUNKS = 4  # chunks of the statistics pass (each keeps its own histograms)
 N_OBSERVABLES = 5
 
 
@@ -133,8 +133,8 @@ def observables_d2(rows, charts, refs, median_row, values, bits, hist, hyperboli
     receives the counts; ``hyperbolic[i]``: ``det q < 0``.
     """
     n = rows.shape[0]
-    hist[:] = 0
     for c in numba.prange(N_STAT_CHUNKS):
+        hist[c] = 0
         for i in range(c * n // N_STAT_CHUNKS, (c + 1) * n // N_STAT_CHUNKS):
             r0 = rows[i, 0]
             r1 = rows[i, 1]
@@ -189,8 +189,8 @@ def observables_d3(rows, tangentials, complements, refs, median_basis, values, b
     constraint's row space.
     """
     n = rows.shape[0]
-    hist[:] = 0
     for c in numba.prange(N_STAT_CHUNKS):
+        hist[c] = 0
         scratch = np.empty((3, 3, 3))
         x = np.empty((3, 3))
         resid = np.empty(6)
@@ -230,10 +230,10 @@ def observables_d3(rows, tangentials, complements, refs, median_basis, values, b
                 hist[c, q, bin_of(bits[q, i])] += 1
 
 
-@jit(parallel=True)
+@jit  # serial: used on reference samples, too small to pay for a parallel launch
 def chart_coordinates_d2(rows, tangential, complement, out):
     """Chart coordinates ``(N, 2)`` of d = 2 rows (inf where ``q_tt = 0``)."""
-    for i in numba.prange(rows.shape[0]):
+    for i in range(rows.shape[0]):
         tt = rows[i, 0] * tangential[0] + rows[i, 1] * tangential[1] + rows[i, 2] * tangential[2]
         for b in range(2):
             u = (
@@ -244,12 +244,26 @@ def chart_coordinates_d2(rows, tangential, complement, out):
             out[i, b] = u / tt if tt != 0.0 else math.inf
 
 
-@jit(parallel=True)
+@jit  # serial: used on reference samples
 def chart_coordinates_d3(rows, tangential, complement, out):
     """Chart coordinates ``(N, 3, 3)`` of d = 3 rows (inf where ``Q_tt`` is singular)."""
     n = rows.shape[0]
-    for c in numba.prange(N_CHUNKS):
+    for c in range(N_CHUNKS):
         scratch = np.empty((3, 3, 3))
         for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
             if not _chart_d3(rows[i], tangential, complement, out[i], scratch):
                 out[i, :, :] = math.inf
+
+
+@jit
+def columnwise_median(x):
+    """Median of each column of a finite ``(n, k)`` array (mean of the two middle values)."""
+    n, k = x.shape
+    out = np.empty(k)
+    col = np.empty(n)
+    for j in range(k):
+        for i in range(n):
+            col[i] = x[i, j]
+        col.sort()
+        out[j] = col[n // 2] if n % 2 else 0.5 * (col[n // 2 - 1] + col[n // 2])
+    return out

@@ -1,0 +1,162 @@
+"""Figure 5: cobweb / return map of a scalar (default: chi of the population median) for a
+one-parameter family of ensembles, with the fixed points marked."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.lines import Line2D
+
+from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
+from rgflow.plot.data import check_scan, point_info
+
+CLIP = 1e-12
+
+
+def aitken_limit(x: np.ndarray) -> float:
+    """Aitken delta-squared estimate of the limit of a sequence from its last three terms
+    (exact for a geometric approach, e.g. the halving spread); the last term if it fails."""
+    x = np.asarray(x, dtype=float)
+    if x.size < 3 or not np.all(np.isfinite(x[-3:])):
+        return float(x[-1])
+    a, b, c = x[-3:]
+    den = c - 2 * b + a
+    if den == 0 or not np.isfinite(den):
+        return float(c)
+    est = c - (c - b) ** 2 / den
+    # only accept an extrapolation that stays near the data (no wild jumps)
+    span = max(abs(c - b), abs(b - a))
+    return float(est) if abs(est - c) <= 3 * span else float(c)
+
+
+def scan_families(ds, variable: str = "chi", quantile: float = 0.5, pool: str = "N"):
+    """One-parameter families (eps varies) of a scan: ``label -> {eps: sequence}``.
+
+    The sequence is ``variable`` at ``quantile`` (full pool, median over replicas).
+    """
+    ds = check_scan(ds)
+    values = ds[variable].sel(pool=pool, quantile=quantile).median("replica")
+    families: dict[str, dict[float, np.ndarray]] = {}
+    for i in range(ds.sizes["point"]):
+        info = point_info(ds, i)
+        key = f"d={info['dim']} {info['ensemble']} ({info['schedule']}, {info['mode']})"
+        families.setdefault(key, {})[info["eps"]] = np.asarray(values.isel(point=i).values)
+    return families
+
+
+@styled
+def plot_cobweb(
+    sequences: Mapping[str, Sequence[float]],
+    *,
+    ax=None,
+    step: int = 1,
+    scale: str = "logit",
+    quantity: str = "median χ",
+    title: str | None = None,
+):
+    """Return map ``x_{g+step}`` against ``x_g`` with the cobweb staircase of each sequence.
+
+    Parameters
+    ----------
+    sequences : mapping label -> sequence of x_g (g = 0, 1, ...)
+        One entry per member of the one-parameter family.
+    step : int
+        Generations per map application (2 = one x, y cycle of the alternating schedule).
+    scale : {"logit", "log", "linear"}
+        Axis scale (logit shows the approach to chi = 0 and chi = 1 alike).
+
+    Fixed points: the diagonal ``x_{g+step} = x_g`` (every constant ensemble is fixed: the
+    map's points approach it); each family member's limit (Aitken extrapolation of its last
+    terms) is marked with a star on the diagonal.  Each sequence's points carry
+    ``gid = "map:<label>"``, its fixed point ``"fixed:<label>"``.
+    """
+    if not sequences:
+        raise ValueError("cobweb: no sequences given")
+    if step < 1:
+        raise ValueError(f"step: must be >= 1, got {step}")
+    fig, ax = new_axes(ax, figsize=(5.6, 4.8))
+    lo, hi = np.inf, -np.inf
+    handles = []
+    for k, (label, seq) in enumerate(sequences.items()):
+        x = np.asarray(seq, dtype=float)
+        if scale == "logit":
+            x = np.clip(x, CLIP, 1 - CLIP)
+        colour = CATEGORY_CYCLE[k % len(CATEGORY_CYCLE)]
+        if x.size <= step:
+            raise ValueError(f"cobweb: sequence {label!r} has {x.size} terms, need > {step}")
+        xs, ys = x[:-step], x[step:]
+        (pts,) = ax.plot(
+            xs,
+            ys,
+            "o",
+            ms=4.5,
+            color=colour,
+            mec="black",
+            mew=0.4,
+            zorder=3,
+            label=str(label),
+            gid=f"map:{label}",
+        )
+        handles.append(pts)
+        # cobweb staircase of the first chain: (x0, x0) -> (x0, x1) -> (x1, x1) -> ...
+        chain = x[::step]
+        cx = np.repeat(chain, 2)[1:-1]
+        cy = np.repeat(chain, 2)[2:]
+        cx = np.concatenate([[chain[0]], cx])
+        cy = np.concatenate([[chain[0]], cy])
+        ax.plot(cx[: cy.size], cy, color=colour, lw=0.8, alpha=0.7, zorder=2)
+        star = aitken_limit(chain)
+        if scale == "logit":
+            star = float(np.clip(star, CLIP, 1 - CLIP))
+        ax.plot(
+            [star],
+            [star],
+            marker="*",
+            ms=12,
+            color=colour,
+            mec="black",
+            mew=0.6,
+            ls="none",
+            zorder=4,
+            gid=f"fixed:{label}",
+        )
+        lo, hi = min(lo, np.min(x), star), max(hi, np.max(x), star)
+    if scale == "logit":
+        pad = 0.3
+        t = np.log10(np.array([lo, hi]) / (1 - np.array([lo, hi])))
+        lim = 1 / (1 + 10 ** -(t + np.array([-pad, pad])))
+    elif scale == "log":
+        lim = np.array([lo / 1.5, hi * 1.5])
+    elif scale == "linear":
+        pad = 0.05 * (hi - lo + 1e-12)
+        lim = np.array([lo - pad, hi + pad])
+    else:
+        raise ValueError(f"scale: expected 'logit', 'log' or 'linear', got {scale!r}")
+    diag = np.geomspace(*lim, 200) if scale != "linear" else np.linspace(*lim, 200)
+    ax.plot(diag, diag, color="0.4", lw=1.0, ls="--", zorder=1)
+    if scale != "linear":
+        ax.set_xscale(scale)
+        ax.set_yscale(scale)
+    ax.set_xlim(*lim)
+    ax.set_ylim(*lim)
+    ax.set_xlabel(f"{quantity} at generation g")
+    ax.set_ylabel(f"{quantity} at generation g + {step}")
+    handles += [
+        Line2D([], [], color="0.4", ls="--", label="diagonal: fixed points (σ → 0)"),
+        Line2D(
+            [],
+            [],
+            marker="*",
+            ms=10,
+            ls="none",
+            color=OKABE_ITO["black"],
+            mfc="white",
+            label="limit (fixed point reached)",
+        ),
+    ]
+    ax.legend(handles=handles, loc="upper left", fontsize=7.5, framealpha=0.85)
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    return fig, ax
