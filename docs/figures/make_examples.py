@@ -46,6 +46,32 @@ def plane_and_distributions() -> None:
     save(fig, OUT / "plane_gaussian.png")
 
 
+def moment_flow_and_cobweb() -> None:
+    from rgflow.plot._style import new_grid
+
+    fpa, seqs = [], {}
+    for iso in (-0.06, 0.0, 0.06):
+        kw = {"eps": 0.1, "isotropic": iso, "angle": 0.3}
+        hist = plot.population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
+        fpa.append(plot.moment_trajectory(hist, "fpa", f"near_fpa, isotropic {iso:+.2f}"))
+    pl = []
+    for eps in (0.05, 0.1, 0.15):
+        hist = plot.population_history(2, "near_pressureless", 20000, 10, seed=3, eps=eps)
+        pl.append(plot.moment_trajectory(hist, "pressureless", f"near_pressureless, ε = {eps}"))
+    for name, trajs in (("fpa", fpa), ("pressureless", pl)):
+        fig, axes = new_grid(None, 2, ncols=2, panel=(5.4, 4.2))
+        plot.plot_moment_flow(trajs, ax=axes[0], title="off-set mean vs spread")
+        plot.plot_moment_flow(trajs, ax=axes[1], relative=True, title="drift of the mean")
+        axes[0].get_legend().remove()
+        save(fig, OUT / f"moment_flow_{name}.png")
+    for iso in (0.01, 0.03, 0.1, 0.3):
+        kw = {"eps": 0.1, "isotropic": iso, "angle": 0.3}
+        stats = rg.run_pool(2, "near_fpa", 20000, 12, seed=1, **kw).stats
+        seqs[f"isotropic {iso}"] = stats["chi"].sel(quantile=0.5).values
+    fig, _ = plot.plot_cobweb(seqs, step=2, title="d = 2 near_fpa (ε = 0.1): two-step map")
+    save(fig, OUT / "cobweb_near_fpa.png")
+
+
 def example_scan():
     from tests.plot.scan_builder import build_scan
 
@@ -67,6 +93,7 @@ def scan_summary(ds) -> None:
 
 if __name__ == "__main__":
     plane_and_distributions()
+    moment_flow_and_cobweb()
     scan_summary(example_scan())
     for path in sorted(OUT.glob("*.png")):
         print(f"{path.name}: {path.stat().st_size / 1024:.0f} kB")

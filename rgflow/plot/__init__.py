@@ -14,17 +14,24 @@ Every public plot function takes ``ax=`` (or ``axes=`` for small multiples) and 
 * :func:`scan_figures` -- the standard set of figures of a scan result file.
 """
 
+from rgflow.plot.cobweb import plot_cobweb
 from rgflow.plot.data import SCAN_FORMAT, check_scan, open_scan, population_history
 from rgflow.plot.distributions import plot_distributions
+from rgflow.plot.figures import scan_figures
+from rgflow.plot.moments import moment_trajectory, plot_moment_flow
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
 
 __all__ = [
     "SCAN_FORMAT",
     "check_scan",
+    "moment_trajectory",
     "open_scan",
+    "plot_cobweb",
     "plot_constraint_plane",
     "plot_distributions",
+    "plot_moment_flow",
     "plot_scan_summary",
     "population_history",
+    "scan_figures",
 ]

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib.lines import Line2D
+from matplotlib.ticker import NullFormatter
 
 from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
 from rgflow.plot.data import check_scan, point_info
@@ -138,6 +139,8 @@ def plot_cobweb(
     if scale != "linear":
         ax.set_xscale(scale)
         ax.set_yscale(scale)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlim(*lim)
     ax.set_ylim(*lim)
     ax.set_xlabel(f"{quantity} at generation g")

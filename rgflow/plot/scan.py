@@ -15,6 +15,8 @@ PANELS = (
     ("contraction", "spread contraction per generation κ"),
     ("drift_chi", "drift of log median χ per generation"),
 )
+#: Preferred drift variable (the one the scan's class verdict uses), when the file has it.
+DRIFT_DISTANCE = ("drift_distance", "drift of log median distance to the set per generation")
 GROUP_KEYS = ("ensemble", "schedule", "mode", "n")
 
 
@@ -40,7 +42,10 @@ def _group_label(key: tuple, varying: set[str]) -> str:
 
 @styled
 def plot_scan_summary(ds, *, axes=None, title: str | None = None):
-    """Contraction factor and chi drift against eps, one column per dimension in the scan.
+    """Contraction factor and drift against eps, one column per dimension in the scan.
+
+    The drift is ``drift_distance`` (log median distance to the invariant set, the quantity
+    of the scan's class verdict) when the file has it, else ``drift_chi``.
 
     Markers: shape = ensemble, fill colour = verdict (hollow: pool-limited, i.e. the N and N/4
     pools disagree); error bars: the 95 % confidence interval over replicas
@@ -67,9 +72,12 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
         if "pool_limited" in ds
         else np.zeros(eps_all.size, dtype=bool)
     )
+    panels = list(PANELS)
+    if all(f"{DRIFT_DISTANCE[0]}{s}" in ds for s in ("", "_lo", "_hi")):
+        panels[1] = DRIFT_DISTANCE
     for col, dim in enumerate(dims):
         groups = scan_groups(ds, dim)
-        for row, (var, ylabel) in enumerate(PANELS):
+        for row, (var, ylabel) in enumerate(panels):
             ax = grid[row, col]
             ax.rgflow_series = []
             for g, (key, pts) in enumerate(groups.items()):

@@ -81,3 +81,15 @@ def test_summary_verdict_colours(scan_ds):
     assert pred and all(np.allclose(ln.get_ydata(), 2**-0.5) for ln in pred)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "near_fpa" in labels and "neutral" in labels and "stable" in labels
+
+
+def test_summary_prefers_drift_distance(scan_ds):
+    ds = scan_ds.copy()
+    for s in ("", "_lo", "_hi"):
+        ds[f"drift_distance{s}"] = ds[f"drift_chi{s}"] / 2
+    fig, grid = scan.plot_scan_summary(ds)
+    ax = grid[1, 0]
+    assert "distance" in ax.get_ylabel()
+    seg = ax.containers[0].lines[2][0].get_segments()
+    pts = ax.rgflow_series[0]["points"]
+    np.testing.assert_allclose([s[:, 1].min() for s in seg], ds["drift_distance_lo"].values[pts])

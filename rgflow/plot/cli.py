@@ -1,0 +1,62 @@
+"""``rgflow plot FILE [--kind KIND ...] [--out DIR] [--format png|pdf|svg] [--point I ...]``.
+
+Registered by ``rgflow.cli`` via :func:`add_plot_parser`; errors are ``ValueError`` with a
+one-line message (the main CLI prints it and exits with status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rgflow.plot.figures import FORMATS, KINDS, kind_figures, scan_figures
+
+
+def add_plot_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``plot`` sub-command on an ``argparse`` sub-parsers object."""
+    parser = subparsers.add_parser(
+        "plot",
+        help="draw flow-diagram figures of a scan results file",
+        description="Draw the figures of an rgflow scan result (netCDF). Without --kind the "
+        "standard set is written (the same as after 'rgflow scan').",
+    )
+    parser.add_argument("file", metavar="FILE", help="scan results file (netCDF)")
+    parser.add_argument(
+        "--kind",
+        action="append",
+        metavar="KIND",
+        help=f"figure kind, repeatable: {', '.join(KINDS)} (default: all)",
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", default=None, help="output folder (default: FILE's folder/figures)"
+    )
+    parser.add_argument("--format", choices=FORMATS, default="png", help="image format")
+    parser.add_argument(
+        "--point", action="append", type=int, metavar="I", help="grid point index (repeatable)"
+    )
+    parser.set_defaults(func=run_plot)
+    return parser
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    """Run ``rgflow plot``: write the figures and print their paths; 0 on success."""
+    from rgflow.plot.data import open_scan
+
+    kinds = args.kind or []
+    unknown = [k for k in kinds if k not in KINDS]
+    if unknown:
+        raise ValueError(f"kind: unknown {unknown[0]!r}; allowed: {', '.join(KINDS)}")
+    path = Path(args.file)
+    ds = open_scan(path)
+    out = Path(args.out) if args.out else path.parent / "figures"
+    fmt = getattr(args, "format", "png")
+    points = getattr(args, "point", None)
+    if not kinds and points is None:
+        written = scan_figures(ds, out, fmt)
+    else:
+        written = []
+        for kind in kinds or KINDS:
+            written += kind_figures(ds, kind, out, fmt, points)
+    for fig in written:
+        print(f"figure: {fig}")
+    return 0

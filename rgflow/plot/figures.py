@@ -1,0 +1,130 @@
+"""The standard figures of a scan result: :func:`scan_figures` (called by ``rgflow scan``)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from rgflow.plot._style import new_grid, save, styled
+from rgflow.plot.cobweb import plot_cobweb, scan_families
+from rgflow.plot.data import check_scan, point_info, point_stats, sample_history, select_points
+from rgflow.plot.distributions import plot_distributions
+from rgflow.plot.moments import plot_moment_flow, trajectories_from_scan
+from rgflow.plot.plane import plot_constraint_plane
+from rgflow.plot.scan import plot_scan_summary
+
+FORMATS = ("png", "pdf", "svg")
+KINDS = ("summary", "plane", "moments", "distributions", "cobweb")
+#: Per-point figures (plane, distributions) are written for at most this many points.
+MAX_POINT_FIGURES = 24
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.]+", "_", text).strip("_")
+
+
+def _check_format(fmt: str) -> str:
+    if fmt not in FORMATS:
+        raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    return fmt
+
+
+@styled
+def _moment_figure(trajectories):
+    fig, axes = new_grid(None, 2, ncols=2, panel=(5.2, 4.2))
+    plot_moment_flow(trajectories, ax=axes[0], title="off-set mean vs spread")
+    plot_moment_flow(trajectories, ax=axes[1], relative=True, title="drift of the mean")
+    legend = axes[0].get_legend()
+    if legend is not None:
+        legend.remove()
+    return fig, axes
+
+
+def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[Path]:
+    """Write the figures of one ``kind`` for a scan dataset; returns the paths.
+
+    Raises ``ValueError`` (one line) for an unknown kind or a kind the file cannot support.
+    """
+    ds = check_scan(ds)
+    fmt = _check_format(fmt)
+    out = Path(out_dir)
+    if kind not in KINDS:
+        raise ValueError(f"kind: unknown {kind!r}; allowed: {', '.join(KINDS)}")
+    all_points = list(range(ds.sizes["point"])) if points is None else list(points)
+    bad = [p for p in all_points if not 0 <= p < ds.sizes["point"]]
+    if bad:
+        raise ValueError(f"point: {bad[0]} out of range 0..{ds.sizes['point'] - 1}")
+    d2_points = [p for p in all_points if p in select_points(ds, dim=2)]
+    sel_dims = sorted({int(ds["dim"].values[p]) for p in all_points})
+    where = "the file has" if points is None else "the selected points have"
+    only = f"{where} only " + " and ".join(f"d = {d}" for d in sel_dims)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+
+    def emit(fig, name: str) -> None:
+        path = out / f"{name}.{fmt}"
+        save(fig, path, fmt)
+        written.append(path)
+
+    if kind == "summary":
+        fig, _ = plot_scan_summary(ds, title="scan summary")
+        emit(fig, "scan_summary")
+    elif kind == "plane":
+        if not d2_points:
+            raise ValueError(f"kind: 'plane' needs a d = 2 point; {only}")
+        for p in d2_points[:MAX_POINT_FIGURES]:
+            info = point_info(ds, p)
+            fig, _ = plot_constraint_plane(sample_history(ds, p), title=f"{info['label']}")
+            emit(fig, f"plane_point{p:03d}")
+    elif kind == "distributions":
+        for p in all_points[:MAX_POINT_FIGURES]:
+            info = point_info(ds, p)
+            fig, _ = plot_distributions(
+                sample_history(ds, p), point_stats(ds, p), title=f"{info['label']}"
+            )
+            emit(fig, f"distributions_point{p:03d}")
+    elif kind == "moments":
+        trajs = trajectories_from_scan(ds, d2_points)
+        if not trajs:
+            raise ValueError(
+                "kind: 'moments' needs a d = 2 point of a near-FPA or near-pressureless "
+                f"ensemble; {where} none"
+            )
+        for cls in ("fpa", "pressureless"):
+            group = [t for t in trajs if t.cls == cls]
+            if group:
+                fig, _ = _moment_figure(group)
+                emit(fig, f"moment_flow_{cls}")
+    elif kind == "cobweb":
+        families = scan_families(ds)
+        for name, members in families.items():
+            if points is not None:
+                keep = {point_info(ds, p)["eps"] for p in all_points}
+                members = {e: v for e, v in members.items() if e in keep}
+            if not members:
+                continue
+            step = int(name.split()[0][2:]) if "alternating" in name else 1
+            seqs = {f"ε = {eps:g}": seq for eps, seq in sorted(members.items())}
+            if min(len(s) for s in seqs.values()) <= step:
+                step = 1
+            fig, _ = plot_cobweb(seqs, step=step, title=name)
+            emit(fig, f"cobweb_{_slug(name)}")
+    return written
+
+
+def scan_figures(ds, out_dir, fmt: str = "png") -> list[Path]:
+    """Write the standard figures of a scan result into ``out_dir``; returns their paths.
+
+    Summary, moment-flow diagrams (d = 2 near-FPA / near-pressureless points), cobwebs (one per
+    family of points differing in eps), and per point (at most ``MAX_POINT_FIGURES``) the
+    distributions against generation and, for d = 2, the constraint plane.
+    """
+    ds = check_scan(ds)
+    written: list[Path] = []
+    for kind in KINDS:
+        try:
+            written += kind_figures(ds, kind, out_dir, fmt)
+        except ValueError as exc:
+            if not str(exc).startswith("kind:"):
+                raise
+    return written

@@ -1,0 +1,105 @@
+"""scan_figures and the ``rgflow plot`` command layer: files written, one-line errors."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+import xarray as xr
+
+from rgflow.plot import scan_figures
+from rgflow.plot.cli import add_plot_parser, run_plot
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser(prog="rgflow")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_plot_parser(sub)
+    return parser.parse_args(argv)
+
+
+def test_scan_figures_writes_the_standard_set(scan_ds, tmp_path):
+    paths = scan_figures(scan_ds, tmp_path / "figs")
+    names = sorted(p.name for p in paths)
+    assert "scan_summary.png" in names
+    assert "moment_flow_fpa.png" in names and "moment_flow_pressureless.png" in names
+    assert "plane_point000.png" in names and "plane_point003.png" not in names  # d = 3
+    assert "distributions_point003.png" in names
+    assert any(n.startswith("cobweb_d_3") for n in names)
+    for p in paths:
+        assert p.stat().st_size > 1000 and p.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_run_plot_kinds_and_formats(scan_file, tmp_path, capsys):
+    args = _parse(
+        [
+            "plot",
+            str(scan_file),
+            "--kind",
+            "summary",
+            "--kind",
+            "plane",
+            "--point",
+            "0",
+            "--out",
+            str(tmp_path),
+            "--format",
+            "svg",
+        ]
+    )
+    assert run_plot(args) == 0
+    out = capsys.readouterr().out
+    assert "scan_summary.svg" in out and "plane_point000.svg" in out
+    assert (tmp_path / "plane_point000.svg").read_text().lstrip().startswith("<?xml")
+    assert not (tmp_path / "plane_point001.svg").exists()
+
+
+def test_run_plot_default_folder(scan_file, capsys):
+    assert run_plot(_parse(["plot", str(scan_file), "--kind", "summary"])) == 0
+    assert (scan_file.parent / "figures" / "scan_summary.png").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (
+            ["--kind", "plane", "--point", "3"],
+            "'plane' needs a d = 2 point; the selected points have only d = 3",
+        ),
+        (["--kind", "moments", "--point", "3"], "'moments' needs a d = 2 point"),
+        (["--kind", "heatmap"], "kind: unknown 'heatmap'"),
+        (["--kind", "summary", "--point", "9"], "point: 9 out of range"),
+    ],
+)
+def test_run_plot_errors(scan_file, tmp_path, argv, match):
+    args = _parse(["plot", str(scan_file), "--out", str(tmp_path)] + argv)
+    with pytest.raises(ValueError, match=match) as err:
+        run_plot(args)
+    assert "\n" not in str(err.value)
+
+
+def test_run_plot_d3_only_file(scan_ds, tmp_path):
+    d3 = scan_ds.isel(point=[3])
+    path = tmp_path / "d3.nc"
+    d3.to_netcdf(path, engine="h5netcdf")
+    with pytest.raises(ValueError, match="'plane' needs a d = 2 point; the file has only d = 3"):
+        run_plot(_parse(["plot", str(path), "--kind", "plane", "--out", str(tmp_path)]))
+
+
+def test_run_plot_not_a_scan(tmp_path):
+    path = tmp_path / "other.nc"
+    xr.Dataset({"a": ("x", [1.0])}).to_netcdf(path, engine="h5netcdf")
+    with pytest.raises(ValueError, match="is not an rgflow scan result"):
+        run_plot(_parse(["plot", str(path)]))
+    junk = tmp_path / "junk.nc"
+    junk.write_bytes(b"not netcdf at all")
+    with pytest.raises(ValueError, match="is not an rgflow scan result"):
+        run_plot(_parse(["plot", str(junk)]))
+
+
+def test_main_cli_exit_status(scan_file, tmp_path, capsys):
+    from rgflow.cli import main
+
+    assert main(["plot", str(scan_file), "--kind", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown 'nope'" in err and "Traceback" not in err and err.count("\n") == 1

@@ -1,0 +1,112 @@
+"""Figures 2 and 5: moment-flow points equal the file's sample moments; the MC follows the
+second-order recursion of symbolic.stability; cobweb points and fixed points."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rgflow.plot import cobweb, data, moments
+
+
+def _independent_moments(rows, cls, base):
+    """Centred-chart moments recomputed from scratch (symbolic chart definitions)."""
+    v = rows.reshape(-1, 3)
+    if cls == "fpa":
+        a, b = base
+        q_star = np.array([a, -a, b])
+        xi = np.stack([(v @ [1, 1, 0]) / 2, (v @ [-b, b, 2 * a]) / (2 * b * b + 4 * a * a)], 1)
+        xi = xi / ((v @ q_star) / (q_star @ q_star))[:, None]
+    else:
+        xi = np.stack([(v @ [1, -1, 0]) / 2, v[:, 2]], 1) / ((v @ [1, 1, 0]) / 2)[:, None]
+    med = np.median(xi, axis=0)
+    iqr = np.subtract(*np.quantile(xi, [0.75, 0.25], axis=0))
+    return med, iqr / 1.3489795003921634
+
+
+def test_moment_points_equal_file_samples(scan_ds):
+    trajs = moments.trajectories_from_scan(scan_ds)
+    assert [t.extra["point"] for t in trajs] == [0, 1, 2]  # the d = 2 points
+    fig, ax = moments.plot_moment_flow([t for t in trajs if t.cls == "fpa"])
+    for t in trajs:
+        hist = data.sample_history(scan_ds, t.extra["point"])
+        for k, g in enumerate(t.generations):
+            med, sig = _independent_moments(hist[int(g)], t.cls, t.base)
+            np.testing.assert_allclose(t.mean[k], med, rtol=1e-10, atol=1e-14)
+            np.testing.assert_allclose(np.sqrt(np.diag(t.cov[k])), sig, rtol=1e-10)
+        if t.cls == "fpa":
+            line = next(ln for ln in ax.get_lines() if ln.get_gid() == f"mc:{t.label}")
+            np.testing.assert_allclose(line.get_xdata(), t.spread)
+            np.testing.assert_allclose(line.get_ydata(), t.offset)
+    assert ax.get_xlabel().startswith("fluctuation spread") and ax.get_legend() is not None
+
+
+def test_spread_halves_like_the_file_contraction(scan_ds):
+    """Linear theory: sigma contracts by 1/sqrt2 per generation, as the file's contraction."""
+    t = moments.trajectories_from_scan(scan_ds, [0])[0]
+    ratio = np.exp(np.mean(np.diff(np.log(t.spread))))
+    assert ratio == pytest.approx(1 / math.sqrt(2), abs=0.05)
+    assert ratio == pytest.approx(float(scan_ds["contraction"].values[0]), abs=0.05)
+
+
+@pytest.mark.parametrize(
+    ("ensemble", "params", "cls"),
+    [
+        ("near_fpa", {"eps": 0.1, "isotropic": 0.0, "angle": 0.3}, "fpa"),
+        ("near_pressureless", {"eps": 0.1}, "pressureless"),
+    ],
+)
+def test_mc_follows_second_order_recursion(ensemble, params, cls):
+    hist = data.population_history(2, ensemble, 20000, 6, seed=3, **params)
+    t = moments.moment_trajectory(hist, cls, ensemble)
+    pm, pc = moments.predicted_moments(t)
+    drift_mc = t.offset - t.offset[0]
+    drift_th = pm[:, 0] - pm[0, 0]
+    # the drift alternates in sign with the normal (x: up, y: down for these bases) ...
+    assert np.all(np.sign(np.diff(drift_th)) == np.sign(np.diff(drift_mc)))
+    # ... and the accumulated drift agrees to second order (higher orders ~ eps)
+    assert drift_mc[-1] == pytest.approx(drift_th[-1], rel=0.35)
+    np.testing.assert_allclose(pc[-1], pc[0] / 2**6)
+
+
+def test_moment_flow_bad_input(scan_ds):
+    with pytest.raises(ValueError, match="no d = 2"):
+        moments.plot_moment_flow([])
+    trajs = moments.trajectories_from_scan(scan_ds)
+    with pytest.raises(ValueError, match="one class"):
+        moments.plot_moment_flow(trajs)
+    with pytest.raises(ValueError, match="d = 2 only"):
+        moments.moment_trajectory(data.sample_history(scan_ds, 3), "fpa")
+
+
+def test_cobweb_points_and_fixed_points(scan_ds):
+    fams = cobweb.scan_families(scan_ds)
+    fam = fams["d=2 near_fpa (alternating, pool)"]
+    assert sorted(fam) == [0.05, 0.1]
+    seqs = {f"eps {e}": s for e, s in fam.items()}
+    fig, ax = cobweb.plot_cobweb(seqs, step=2)
+    expected = scan_ds["chi"].sel(pool="N", quantile=0.5).median("replica").values
+    for label, point in (("eps 0.05", 0), ("eps 0.1", 1)):
+        line = next(ln for ln in ax.get_lines() if ln.get_gid() == f"map:{label}")
+        np.testing.assert_allclose(line.get_xdata(), expected[point][:-2])
+        np.testing.assert_allclose(line.get_ydata(), expected[point][2:])
+        star = next(ln for ln in ax.get_lines() if ln.get_gid() == f"fixed:{label}")
+        assert star.get_xdata()[0] == star.get_ydata()[0]  # on the diagonal
+    assert ax.get_xscale() == "logit"
+
+
+def test_aitken_limit_is_exact_for_geometric_approach():
+    x = 0.3 + 0.1 * (-0.5) ** np.arange(8)
+    assert cobweb.aitken_limit(x) == pytest.approx(0.3, abs=1e-12)
+    assert cobweb.aitken_limit([1.0, 1.0]) == 1.0
+
+
+def test_cobweb_bad_input():
+    with pytest.raises(ValueError, match="no sequences"):
+        cobweb.plot_cobweb({})
+    with pytest.raises(ValueError, match="need > 2"):
+        cobweb.plot_cobweb({"a": [0.1, 0.2]}, step=2)
+    with pytest.raises(ValueError, match="scale"):
+        cobweb.plot_cobweb({"a": [0.1, 0.2, 0.3]}, scale="cubic")
