@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -27,9 +28,11 @@ def plan_workers(n_tasks: int, workers: int | None, cores: int | None = None) ->
     return workers, max(1, cores // workers)
 
 
-def _init_worker(threads: int) -> None:
+def _init_worker(threads: int, ignore_interrupt: bool = False) -> None:
     import numba
 
+    if ignore_interrupt:  # Ctrl-C is handled by the parent, which stops the workers
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 

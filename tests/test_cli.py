@@ -153,6 +153,35 @@ def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):
     assert scan_io.same_results(resumed, fresh)
 
 
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, small_scan, workers):
+    out = tmp_path / f"interrupted-{workers}"
+    exe = Path(sys.executable).with_name("rgflow")
+    proc = subprocess.Popen(
+        [str(exe), "scan", *SMALL, "--out", str(out), "--workers", workers, "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if (out / "tasks").exists() and len(list((out / "tasks").glob("*.npz"))) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the scan finished before the interrupt arrived")
+    assert proc.returncode == 130, err
+    assert "interrupted; run the same command again to resume" in err
+    assert "Traceback" not in err
+    res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    resumed = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
+    fresh = xr.open_dataset(small_scan / "results.nc", engine="h5netcdf").load()
+    assert scan_io.same_results(resumed, fresh)
+
+
 def test_local_workers_and_dask_give_identical_results(tmp_path, small_scan):
     distributed = pytest.importorskip("dask.distributed")
     local2 = tmp_path / "two-workers"
