@@ -40,7 +40,12 @@ COORDINATE_NAMES = {"fpa": ("ξ_iso", "ξ_rot"), "pressureless": ("ξ_n", "ξ_s"
 
 
 def class_of_ensemble(ensemble: str) -> str | None:
-    if ensemble in ("near_fpa", "fpa_random_axes"):
+    """Invariant-set class of an ensemble that is a small perturbation of one base point.
+
+    ``fpa_random_axes`` has Haar-random principal axes (not near one base constraint; O(1)
+    Cauchy-like chart spread), so the centred-chart moments and the recursion do not apply.
+    """
+    if ensemble == "near_fpa":
         return "fpa"
     if ensemble == "near_pressureless":
         return "pressureless"

@@ -12,11 +12,11 @@ from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, styled
 from rgflow.plot.data import check_scan, point_info
 
 PANELS = (
-    ("contraction", "spread contraction per generation κ"),
-    ("drift_chi", "drift of log median χ per generation"),
+    ("contraction", "spread contraction κ per generation"),
+    ("drift_chi", "drift of log median χ / gen."),
 )
 #: Preferred drift variable (the one the scan's class verdict uses), when the file has it.
-DRIFT_DISTANCE = ("drift_distance", "drift of log median distance to the set per generation")
+DRIFT_DISTANCE = ("drift_distance", "drift of log median distance to set / gen.")
 GROUP_KEYS = ("ensemble", "schedule", "mode", "n")
 
 
