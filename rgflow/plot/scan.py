@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 from matplotlib.lines import Line2D
+from matplotlib.ticker import NullFormatter
 
 from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, styled
 from rgflow.plot.data import check_scan, point_info
@@ -162,6 +163,8 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
             x_here = eps_all[np.asarray(ds["dim"].values) == dim]
             if x_here.size and np.all(x_here > 0) and x_here.max() / x_here.min() > 3:
                 ax.set_xscale("log")
+                # label only the decades: minor labels (2x10^-3, 3x10^-3, ...) collide
+                ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel("noise amplitude ε")
             ax.set_ylabel(ylabel)
             ax.set_title(f"d = {dim}")
