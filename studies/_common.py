@@ -1,0 +1,173 @@
+"""Shared plumbing of the studies: mode (fast/full), output folder, provenance, statistics.
+
+Mode: ``--fast`` / ``--full`` on the command line, else ``RGFLOW_STUDIES_MODE=fast|full``,
+else ``full``.  Output root: ``--out DIR`` or ``RGFLOW_STUDIES_OUT``, else ``studies/results``;
+each study writes ``<root>/<mode>/<name>.json`` and its figures ``<root>/<mode>/<name>_*.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+STUDIES_DIR = Path(__file__).resolve().parent
+REPO = STUDIES_DIR.parent
+if str(REPO) not in sys.path:  # run as a script from anywhere
+    sys.path.insert(0, str(REPO))
+
+
+class Study:
+    """Context of one study run: mode, output folder, provenance, JSON writer."""
+
+    def __init__(self, name: str, description: str = "") -> None:
+        parser = argparse.ArgumentParser(description=description)
+        group = parser.add_mutually_exclusive_group()
+        group.add_argument("--fast", action="store_true", help="CI mode: small N, few generations")
+        group.add_argument("--full", action="store_true", help="committed results (default)")
+        parser.add_argument("--out", default=None, help="output root (default studies/results)")
+        args, _unknown = parser.parse_known_args()  # tolerate ipykernel's own arguments
+        if args.fast:
+            mode = "fast"
+        elif args.full:
+            mode = "full"
+        else:
+            mode = os.environ.get("RGFLOW_STUDIES_MODE", "full")
+        if mode not in ("fast", "full"):
+            raise ValueError(f"RGFLOW_STUDIES_MODE: expected fast or full, got {mode!r}")
+        self.name = name
+        self.mode = mode
+        self.fast = mode == "fast"
+        root = args.out or os.environ.get("RGFLOW_STUDIES_OUT") or str(STUDIES_DIR / "results")
+        self.out = Path(root) / mode
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.start = time.time()
+        self.figures: list[str] = []
+        self.command = f"python studies/{name}.py --{mode}"
+
+    def pick(self, fast: Any, full: Any) -> Any:
+        """``fast`` in fast mode, ``full`` otherwise."""
+        return fast if self.fast else full
+
+    def figure_path(self, tag: str) -> Path:
+        path = self.out / f"{self.name}_{tag}.png"
+        self.figures.append(path.name)
+        return path
+
+    def save_figure(self, fig, tag: str) -> None:
+        fig.savefig(self.figure_path(tag), dpi=72)
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+    def provenance(self) -> dict[str, Any]:
+        try:
+            commit = subprocess.run(
+                ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                text=True, timeout=10, check=False,
+            ).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            commit = ""
+        from rgflow import __version__
+
+        return {
+            "command": self.command,
+            "mode": self.mode,
+            "machine": platform.node(),
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "rgflow_version": __version__,
+            "git_commit": commit,
+            "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "elapsed_s": round(time.time() - self.start, 1),
+        }
+
+    def write(self, parameters: dict[str, Any], results: dict[str, Any]) -> Path:
+        """Write ``<out>/<name>.json`` with provenance, parameters, results and figure names."""
+        doc = {
+            "study": self.name,
+            "provenance": self.provenance(),
+            "parameters": parameters,
+            "results": results,
+            "figures": self.figures,
+        }
+        path = self.out / f"{self.name}.json"
+        path.write_text(json.dumps(jsonable(doc), indent=1, sort_keys=False) + "\n")
+        print(f"wrote {path} ({doc['provenance']['elapsed_s']} s)")
+        return path
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON types (NaN/inf become None, numpy scalars become Python numbers)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if x is None or isinstance(x, str):
+        return x
+    return str(x)
+
+
+def mean_se(values) -> dict[str, float]:
+    """Mean and standard error (ddof 1) of replica values; ``n`` finite values used."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"mean": math.nan, "se": math.nan, "n": 0}
+    se = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
+    return {"mean": float(v.mean()), "se": se, "n": int(v.size)}
+
+
+def fmt(ms: dict[str, float], digits: int = 3) -> str:
+    """``mean +- se`` text of a :func:`mean_se` dict."""
+    if ms.get("se") is None or not math.isfinite(ms.get("se", math.nan)):
+        return f"{ms['mean']:.{digits}g}"
+    return f"{ms['mean']:.{digits}g} +- {ms['se']:.2g}"
+
+
+def log_slope(series) -> float:
+    """Least-squares slope of ``log(series)`` against its index (positive entries only)."""
+    y = np.asarray(series, dtype=float)
+    g = np.arange(y.size, dtype=float)
+    ok = np.isfinite(y) & (y > 0)
+    if np.count_nonzero(ok) < 2:
+        return math.nan
+    return float(np.polyfit(g[ok], np.log(y[ok]), 1)[0])
+
+
+def ks_distance(a, b) -> float:
+    """Two-sample Kolmogorov-Smirnov statistic."""
+    from scipy import stats
+
+    return float(stats.ks_2samp(np.asarray(a), np.asarray(b)).statistic)
+
+
+def plt():
+    """matplotlib.pyplot with the Agg backend (figures are files, never windows)."""
+    import matplotlib
+
+    if "ipykernel" not in sys.modules:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as pyplot
+
+    return pyplot

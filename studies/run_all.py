@@ -1,0 +1,72 @@
+"""Run every study in one mode, then regenerate the claims table.
+
+Usage: ``python studies/run_all.py [--fast|--full] [--out DIR] [--only NAME ...]``.
+
+Each study runs in its own process (``RGFLOW_STUDIES_MODE`` and ``RGFLOW_STUDIES_OUT`` are
+passed on); a failing study makes the exit status non-zero, the others still run.  Full mode
+writes ``studies/results/full`` and ``studies/CLAIMS.md``; fast mode writes
+``studies/results/fast`` and ``studies/results/fast/CLAIMS.md`` (or ``DIR/<mode>``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+STUDIES_DIR = Path(__file__).resolve().parent
+#: Every study, in running order (cheap exact ones first).
+STUDIES = (
+    "rigidity_counting",
+    "block_map",
+    "fixed_point_classes",
+    "mc_stability",
+    "broad_flow",
+    "pool_trust",
+    "fpa_axes_drift",
+    "propagation_type",
+    "grains_ensembles",
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--fast", action="store_true")
+    group.add_argument("--full", action="store_true")
+    parser.add_argument("--out", default=None, help="output root (default studies/results)")
+    parser.add_argument("--only", nargs="*", default=None, help="run only these studies")
+    args = parser.parse_args(argv)
+    mode = "fast" if args.fast else "full" if args.full else os.environ.get(
+        "RGFLOW_STUDIES_MODE", "full")
+    env = dict(os.environ, RGFLOW_STUDIES_MODE=mode)
+    if args.out:
+        env["RGFLOW_STUDIES_OUT"] = str(Path(args.out).resolve())
+    failed = []
+    t0 = time.time()
+    for name in args.only or STUDIES:
+        if not (STUDIES_DIR / f"{name}.py").exists():
+            print(f"== {name}: missing", flush=True)
+            failed.append(name)
+            continue
+        start = time.time()
+        print(f"== {name} ({mode})", flush=True)
+        proc = subprocess.run([sys.executable, str(STUDIES_DIR / f"{name}.py"), f"--{mode}"],
+                              env=env, cwd=STUDIES_DIR)
+        status = "ok" if proc.returncode == 0 else f"FAILED (exit {proc.returncode})"
+        print(f"== {name}: {status} in {time.time() - start:.0f} s", flush=True)
+        if proc.returncode != 0:
+            failed.append(name)
+    claims = subprocess.run([sys.executable, str(STUDIES_DIR / "make_claims.py"), f"--{mode}"],
+                            env=env, cwd=STUDIES_DIR)
+    if claims.returncode != 0:
+        failed.append("make_claims")
+    print(f"== all done in {time.time() - t0:.0f} s; failed: {failed or 'none'}", flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
