@@ -2,7 +2,8 @@
 
 From a packing (grains, contacts, loops; :mod:`rgflow.grains.packing`) to the constraint
 tensor of every grain (paper eq. 2, loop-force construction; :mod:`rgflow.grains.constraints`),
-the sign dilemma (:mod:`rgflow.grains.signs`), marginal-rigidity counting
+the sign dilemma (:mod:`rgflow.grains.signs`; exact best sign choice in
+:mod:`rgflow.grains.ground_state`), marginal-rigidity counting
 (:mod:`rgflow.grains.rigidity`) and initial ensembles for the RG
 (:mod:`rgflow.grains.ensemble`).  The JSON file format is in :mod:`rgflow.grains.io`.
 """
@@ -29,6 +30,13 @@ from rgflow.grains.generators import (
     perturb_packing,
     voronoi_packing,
     voronoi_points,
+)
+from rgflow.grains.ground_state import (
+    SignGroundState,
+    brute_force_signs,
+    count_frustrated,
+    exact_signs,
+    greedy_descent,
 )
 from rgflow.grains.io import load_packing, packing_from_dict, packing_to_dict, save_packing
 from rgflow.grains.packing import Packing, PackingError, minimum_image
@@ -59,6 +67,11 @@ __all__ = [
     "PackingError",
     "PowerLawFit",
     "RigidityCount",
+    "SignGroundState",
+    "brute_force_signs",
+    "count_frustrated",
+    "exact_signs",
+    "greedy_descent",
     "critical_coordination",
     "even_grain_signs",
     "fit_power_law",

@@ -27,8 +27,8 @@ import numpy as np
 
 import rgflow
 from rgflow.grains.constraints import LoopCentroid, grain_constraints
+from rgflow.grains.ground_state import exact_signs
 from rgflow.grains.packing import Packing, PackingError
-from rgflow.grains.signs import even_grain_signs
 
 Signs = Literal["raw", "even"]
 
@@ -58,7 +58,7 @@ def _signed_q(packing: Packing, signs: Signs, loop_centroid: LoopCentroid) -> np
         )
     q = gc.q
     if signs == "even":
-        q = q * even_grain_signs(packing)[:, None, None]
+        q = q * exact_signs(packing).signs[:, None, None]
     return q
 
 

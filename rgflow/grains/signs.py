@@ -13,11 +13,12 @@ of raw ``q`` are not.  With the orientation convention of :mod:`rgflow.grains.co
 
 "Best" sign choice, as used here: the colouring that minimises the number of *frustrated
 contacts* (contacts whose two grains get the same sign; the antiferromagnetic Ising ground
-state of the contact graph).  :func:`even_grain_signs` finds it exactly on bipartite networks
-(no frustrated contact) and otherwise returns an upper bound (BFS spanning-tree gauge
-followed by greedy single-grain flips).  Every odd loop has at least one frustrated contact on
-its boundary and every contact borders two loops, so ``n_odd / 2`` is a lower bound; both are
-reported by :func:`frustration`.
+state of the contact graph, the complement of a maximum cut).  It is computed by
+:func:`rgflow.grains.ground_state.exact_signs`: a minimum-weight T-join of the odd loops on the
+dual graph, exact on open (planar) packings and bipartite networks, and on a torus exact when
+certified, otherwise bracketed between the rigorous four-sector lower bound and the sign choice
+found.  :func:`even_grain_signs` is the old fast heuristic (BFS spanning-tree gauge followed
+by greedy single-grain flips), kept as a fallback; it is exact only on bipartite networks.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rgflow.grains.ground_state import SignGroundState, exact_signs
 from rgflow.grains.packing import Packing, minimum_image
 
 
@@ -39,7 +41,11 @@ def _adjacency(packing: Packing) -> list[np.ndarray]:
 
 
 def even_grain_signs(packing: Packing, *, max_sweeps: int = 1000) -> np.ndarray:
-    """Best 'even grain' sign choice ``sigma_g = +-1`` (see the module docstring).
+    """Heuristic 'even grain' sign choice ``sigma_g = +-1`` (fast fallback, not the optimum).
+
+    Exact on bipartite networks; otherwise a local minimum (BFS gauge, then greedy flips),
+    typically some 50 % above the optimum on Voronoi packings.  The best sign choice is
+    :func:`rgflow.grains.ground_state.exact_signs`.
 
     Parameters
     ----------
@@ -92,9 +98,18 @@ class Frustration:
     n_contacts, n_frustrated : int
         Contacts, and contacts whose two grains get the same sign under the returned signs.
     frustrated_fraction : float
-        ``n_frustrated / n_contacts`` (upper bound on the best possible).
+        ``n_frustrated / n_contacts``.
     frustrated_fraction_lower_bound : float
-        ``ceil(n_odd / 2) / n_contacts``: no sign choice does better.
+        Minimum-weight T-join of the odd loops on the dual graph over ``n_contacts``: no sign
+        choice does better (on a torus, the exact minimum over the four homology sectors).
+    odd_loop_bound_fraction : float
+        ``ceil(n_odd / 2) / n_contacts``, the weaker counting bound.
+    exact : bool
+        ``n_frustrated`` is the minimum (certified, see ``method``).
+    method : str
+        How the signs were obtained: ``"bipartite"``, ``"T-join"``, ``"T-join+repair"``,
+        ``"enumeration"`` (see :class:`~rgflow.grains.ground_state.SignGroundState`),
+        ``"heuristic"`` or ``"given"``.
     raw_average : float
         ``|sum_g q^g| / sum_g |q^g|`` (Frobenius norms): what is left of the raw constraints
         on averaging (exactly 0 on a periodic packing).
@@ -115,6 +130,9 @@ class Frustration:
     n_frustrated: int
     frustrated_fraction: float
     frustrated_fraction_lower_bound: float
+    odd_loop_bound_fraction: float
+    exact: bool
+    method: str
     raw_average: float
     signed_average: float
     nn_correlation_raw: float
@@ -136,7 +154,14 @@ def neighbour_correlation(packing: Packing, q: np.ndarray) -> float:
     return float(num / den)
 
 
-def frustration(packing: Packing, q: np.ndarray, signs: np.ndarray | None = None) -> Frustration:
+def frustration(
+    packing: Packing,
+    q: np.ndarray,
+    signs: np.ndarray | None = None,
+    *,
+    method: str = "exact",
+    ground_state: SignGroundState | None = None,
+) -> Frustration:
     """Measure the frustration of the 'even grain' sign choice on a packing.
 
     Parameters
@@ -146,13 +171,27 @@ def frustration(packing: Packing, q: np.ndarray, signs: np.ndarray | None = None
         Raw grain constraints (finite for the grains used; boundary grains of an open packing
         are excluded from the averages and correlations).
     signs : numpy.ndarray, optional
-        A sign choice; :func:`even_grain_signs` if omitted.
+        A sign choice to measure instead (``method`` is then ``"given"``).
+    method : {"exact", "heuristic"}
+        Best sign choice by :func:`~rgflow.grains.ground_state.exact_signs` (default), or the
+        fast heuristic :func:`even_grain_signs`.  The T-join lower bound is computed either
+        way.
+    ground_state : SignGroundState, optional
+        A precomputed :func:`~rgflow.grains.ground_state.exact_signs` result to reuse.
 
     Returns
     -------
     Frustration
     """
-    sigma = even_grain_signs(packing) if signs is None else np.asarray(signs, dtype=np.int8)
+    if method not in ("exact", "heuristic"):
+        raise ValueError(f"method: expected 'exact' or 'heuristic', got {method!r}")
+    gs = exact_signs(packing) if ground_state is None else ground_state
+    if signs is not None:
+        sigma, how = np.asarray(signs, dtype=np.int8), "given"
+    elif method == "heuristic":
+        sigma, how = even_grain_signs(packing), "heuristic"
+    else:
+        sigma, how = gs.signs, gs.method
     sizes = packing.loop_sizes
     n_odd = int(np.sum(sizes % 2 == 1))
     a, b = packing.contact_grains[:, 0], packing.contact_grains[:, 1]
@@ -167,7 +206,10 @@ def frustration(packing: Packing, q: np.ndarray, signs: np.ndarray | None = None
         n_contacts=packing.n_contacts,
         n_frustrated=n_frus,
         frustrated_fraction=n_frus / packing.n_contacts,
-        frustrated_fraction_lower_bound=int(np.ceil(n_odd / 2)) / packing.n_contacts,
+        frustrated_fraction_lower_bound=gs.lower_bound / packing.n_contacts,
+        odd_loop_bound_fraction=int(np.ceil(n_odd / 2)) / packing.n_contacts,
+        exact=n_frus == gs.lower_bound or (how == gs.method and gs.exact),
+        method=how,
         raw_average=float(np.linalg.norm(q[ok].sum(axis=0)) / norm),
         signed_average=float(np.linalg.norm(qs[ok].sum(axis=0)) / norm),
         nn_correlation_raw=neighbour_correlation(packing, q),
