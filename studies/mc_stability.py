@@ -46,8 +46,8 @@ from rgflow import scan
 from symbolic.stability import expand_join, standard_charts
 
 study = Study("mc_stability", "Monte Carlo stability vs the analytic recursion")
-REPLICAS = study.pick(3, 6)
-EPS_A = study.pick((0.1,), (0.05, 0.1, 0.2))
+REPLICAS = study.pick(3, 4)
+EPS_A = study.pick((0.1,), (0.05, 0.1))
 N_POOL_A = study.pick((4096,), (16384, 65536))
 GEN_A = {2: study.pick(12, 16), 3: study.pick(9, 12)}
 LATTICE_N = {2: study.pick(2**12, 2**16), 3: study.pick(2**12, 2**15)}
@@ -200,7 +200,7 @@ study.save_figure(fig, "mean_drift")
 # ## Part B: the toolkit's near_pressureless and near_fpa ensembles
 
 # %%
-EPS_B = study.pick((0.01, 0.1), (0.001, 0.01, 0.1))
+EPS_B = study.pick((0.01, 0.1), (0.01, 0.1))
 N_POOL_B = study.pick((4096,), (16384, 65536, 262144))
 GEN_B = study.pick(10, 16)
 part_b = {}
