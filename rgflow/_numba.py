@@ -5,7 +5,9 @@ variable ``RGFLOW_NUMBA_CACHE=0``.  numba invalidates a cached kernel only when 
 file changes, not when an inlined helper from another module does; the cache therefore lives in
 a directory keyed by a hash of all kernel sources (unless ``NUMBA_CACHE_DIR`` is set).
 ``fastmath`` is never enabled: it lets LLVM assume that no NaN occurs, which silently removes
-the NaN checks the kernels rely on.
+the NaN checks the kernels rely on.  ``error_model="numpy"`` is the default: floating-point
+division follows IEEE (inf/NaN) instead of raising ``ZeroDivisionError``, whose per-division
+checks block SIMD vectorisation; the kernels guard every division whose divisor can vanish.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
 def jit(*args, **kwargs):
     """``numba.njit`` with the project's defaults (``cache`` from the environment, no fastmath)."""
     kwargs.setdefault("cache", CACHE)
+    kwargs.setdefault("error_model", "numpy")
     if kwargs.get("fastmath"):
         raise ValueError("fastmath is forbidden in rgflow kernels (it breaks NaN checks)")
     return numba.njit(*args, **kwargs)

@@ -16,11 +16,15 @@ from rgflow.grains.constraints import (
 )
 from rgflow.grains.ensemble import (
     FlowReport,
+    ReplicaFlowReport,
     classify_flow,
     flow_report,
     grain_ensemble,
     grain_grid,
     local_pool_iteration,
+    median_and_error,
+    replica_flow_report,
+    replica_verdict,
 )
 from rgflow.grains.generators import (
     BRICK_BONDS,
@@ -55,6 +59,10 @@ from rgflow.grains.signs import (
 __all__ = [
     "BRICK_BONDS",
     "FlowReport",
+    "ReplicaFlowReport",
+    "median_and_error",
+    "replica_flow_report",
+    "replica_verdict",
     "classify_flow",
     "flow_report",
     "grain_ensemble",

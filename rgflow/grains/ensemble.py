@@ -12,6 +12,9 @@
   zero for a cell made of whole unit cells of the lattice), with 'even grain' signs it is
   coherent.  Both are offered (``signs="raw"`` or ``"even"``); cells whose sum vanishes raise
   an error naming the cell rather than passing a zero constraint on.
+* :func:`replica_flow_report`: the same for several independent packings (replicas), each
+  iterated on its own, with the verdict of the median quantiles, its support across replicas
+  and its standard errors (the rule is spelled out in :class:`ReplicaFlowReport`).
 * :func:`flow_report`: iterate an ensemble with the pool engine (``rgflow.run_pool`` when it
   is available, otherwise a small local iteration with ``rgflow.combine``) and classify where
   it flows: towards FPA (``chi -> 0``), towards pressureless (``chi -> 1``), a narrow fixed
@@ -334,4 +337,211 @@ def flow_report(
         chi=chi,
         verdict=classify_flow(chi[-1]),
         hyperbolic_fraction=np.array(hypers),
+    )
+
+
+# ---------------------------------------------------------------------------- replicas
+#: Fraction of replicas that must share the ensemble verdict for it to be firm.
+AGREEMENT = 2.0 / 3.0
+#: Standard errors by which a firm verdict must clear (or miss) its thresholds.
+N_SE = 2.0
+
+
+def median_and_error(values: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Median over replicas and its standard error ``1.2533 s / sqrt(R)`` (normal-theory)."""
+    v = np.asarray(values, dtype=float)
+    r = v.shape[axis]
+    med = np.median(v, axis=axis)
+    se = 1.2533 * np.std(v, axis=axis, ddof=1) / np.sqrt(r) if r > 1 else np.full_like(med, np.nan)
+    return med, se
+
+
+def replica_verdict(
+    final: np.ndarray,
+    *,
+    fpa_tol: float = 0.05,
+    narrow_tol: float = 0.02,
+    agreement: float = AGREEMENT,
+    n_se: float = N_SE,
+) -> tuple[str, tuple[str, ...], float, bool]:
+    """The replica-based verdict rule (see :class:`ReplicaFlowReport`).
+
+    Parameters
+    ----------
+    final : numpy.ndarray, shape (R, 3)
+        Final ``[10%, 50%, 90%]`` chi quantiles of each replica.
+
+    Returns
+    -------
+    verdict : str
+        :func:`classify_flow` of the median quantiles.
+    per_replica : tuple of str
+        :func:`classify_flow` of each replica.
+    agreement : float
+        Fraction of replicas whose own verdict is ``verdict``.
+    firm : bool
+        At least ``agreement`` of the replicas agree, and every threshold that decides the
+        verdict is cleared by more than ``n_se`` standard errors of the median.
+    """
+    final = np.asarray(final, dtype=float)
+    if final.ndim != 2 or final.shape[1] != 3 or final.shape[0] < 2:
+        raise ValueError(f"final: expected shape (R >= 2, 3), got {final.shape}")
+    med, se = median_and_error(final)
+    spread = final[:, 2] - final[:, 0]
+    _, se_spread = median_and_error(spread)
+    q10, _q50, q90 = med
+    verdict = classify_flow(med, fpa_tol, narrow_tol)
+    per = tuple(classify_flow(f, fpa_tol, narrow_tol) for f in final)
+    agree = float(np.mean([v == verdict for v in per]))
+    width = float(np.median(spread))
+    # signed margins, positive when the verdict's conditions hold (in units of their SE)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m_fpa = np.float64(fpa_tol - q90) / se[2]
+        m_pl = np.float64(q10 - (1.0 - fpa_tol)) / se[0]
+        m_nar = np.float64(narrow_tol - width) / se_spread
+        margins = {
+            "FPA": [m_fpa],
+            "pressureless": [-m_fpa, m_pl],
+            "narrow": [-m_fpa, -m_pl, m_nar],
+            "broad": [-m_fpa, -m_pl, -m_nar],
+        }[verdict]
+    clear = all(m > n_se for m in margins)  # an exact tie (0/0 = nan) is not clear
+    return verdict, per, agree, bool(agree >= agreement and clear)
+
+
+@dataclass(frozen=True)
+class ReplicaFlowReport:
+    """Where independent replicas (packings) of a real-geometry ensemble flow under the RG.
+
+    The verdict rule, explicitly:
+
+    1. each replica ``r`` is iterated on its own (pool: its own grain ensemble and seed;
+       lattice: its own grid) and its final chi quantiles ``(q10, q50, q90)_r`` are
+       classified by :func:`classify_flow` (FPA: ``q90 < 0.05``; pressureless:
+       ``q10 > 0.95``; narrow: ``q90 - q10 < 0.02``; otherwise broad);
+    2. the ensemble verdict is :func:`classify_flow` of the *median* quantiles over replicas;
+    3. it is **firm** when at least 2/3 of the replicas have that verdict themselves and each
+       threshold deciding it is cleared by more than 2 standard errors of the median
+       (``1.2533 s / sqrt(R)``); otherwise it is **tentative**;
+    4. the **drift** is the median over replicas of ``q50(final) - q50(0)`` with its standard
+       error: significant (chi rising towards pressureless, or falling towards FPA) when it
+       exceeds 2 standard errors, otherwise "no drift".
+
+    Attributes
+    ----------
+    label, mode, engine : str
+    n_members : numpy.ndarray of int, shape (R,)
+        Members (grains or cells) of each replica at generation 0.
+    chi : numpy.ndarray, shape (R, generations + 1, 3)
+        Per-replica 10/50/90 % quantiles of chi per generation.
+    chi_median, chi_error : numpy.ndarray, shape (generations + 1, 3)
+        Median over replicas and its standard error.
+    hyperbolic_fraction : numpy.ndarray, shape (R, generations + 1)
+    verdict : str
+    per_replica : tuple of str
+    agreement : float
+    firm : bool
+    drift, drift_error : float
+        Median change of the chi median from generation 0 to the end, and its error.
+    """
+
+    label: str
+    mode: str
+    engine: str
+    n_members: np.ndarray
+    chi: np.ndarray = field(repr=False)
+    chi_median: np.ndarray = field(repr=False)
+    chi_error: np.ndarray = field(repr=False)
+    hyperbolic_fraction: np.ndarray = field(repr=False)
+    verdict: str
+    per_replica: tuple[str, ...]
+    agreement: float
+    firm: bool
+    drift: float
+    drift_error: float
+
+    @property
+    def n_replicas(self) -> int:
+        """Number of replicas ``R``."""
+        return int(self.chi.shape[0])
+
+    @property
+    def trend(self) -> str:
+        """``"chi rising"``, ``"chi falling"`` or ``"no drift"`` (2 standard errors)."""
+        if abs(self.drift) <= max(N_SE * self.drift_error, 1e-9):
+            return "no drift"
+        return "chi rising" if self.drift > 0 else "chi falling"
+
+    def summary(self) -> str:
+        """Initial and final median quantiles with errors, the verdict and its support."""
+
+        def fmt(gen: int) -> str:
+            m, e = self.chi_median[gen], self.chi_error[gen]
+            return " ".join(f"{a:.3f}({b:.3f})" for a, b in zip(m, e, strict=True))
+
+        hyp = np.median(self.hyperbolic_fraction, axis=0)
+        h0, h1 = hyp[0], hyp[-1]
+        return (
+            f"{self.label:<24s} {self.mode:<7s} R={self.n_replicas} "
+            f"N~{int(np.median(self.n_members)):<5d} chi[10,50,90]% {fmt(0)} -> {fmt(-1)} "
+            f"(gen {self.chi.shape[1] - 1}; hyperbolic {h0:.2f} -> {h1:.2f}; "
+            f"drift {self.drift:+.3f}({self.drift_error:.3f}) {self.trend}) => {self.verdict} "
+            f"[{'firm' if self.firm else 'tentative'}, {self.agreement:.0%} agree]"
+        )
+
+
+def replica_flow_report(
+    replicas,
+    generations: int,
+    *,
+    label: str = "",
+    mode: Literal["pool", "lattice"] = "pool",
+    seed: int = 0,
+    engine: Literal["auto", "run_pool", "local"] = "auto",
+) -> ReplicaFlowReport:
+    """Iterate each replica on its own and report the replica-based verdict.
+
+    Parameters
+    ----------
+    replicas : list of numpy.ndarray
+        At least two populations from independent packings: :func:`grain_ensemble` arrays
+        (pool) or :func:`grain_grid` grids (lattice).
+    generations : int
+    label : str
+    mode : {"pool", "lattice"}
+    seed : int
+        Replica ``r`` uses ``seed + r``.
+    engine : {"auto", "run_pool", "local"}
+        As in :func:`flow_report`.
+
+    Returns
+    -------
+    ReplicaFlowReport
+    """
+    replicas = list(replicas)
+    if len(replicas) < 2:
+        raise ValueError(f"replicas: need at least 2 independent replicas, got {len(replicas)}")
+    reps = [
+        flow_report(p, generations, label=label, mode=mode, seed=seed + r, engine=engine)
+        for r, p in enumerate(replicas)
+    ]
+    chi = np.stack([rep.chi for rep in reps])
+    med, err = median_and_error(chi)
+    verdict, per, agree, firm = replica_verdict(chi[:, -1])
+    drift, drift_err = median_and_error(chi[:, -1, 1] - chi[:, 0, 1])
+    return ReplicaFlowReport(
+        label=label,
+        mode=mode,
+        engine=reps[0].engine,
+        n_members=np.array([rep.n_members for rep in reps]),
+        chi=chi,
+        chi_median=med,
+        chi_error=err,
+        hyperbolic_fraction=np.stack([rep.hyperbolic_fraction for rep in reps]),
+        verdict=verdict,
+        per_replica=per,
+        agreement=agree,
+        firm=firm,
+        drift=float(drift),
+        drift_error=float(drift_err),
     )

@@ -14,7 +14,13 @@ import numba
 import numpy as np
 
 from rgflow._numba import jit
-from rgflow.kernels.join import _det_adj3, join_pair_d2, join_pair_d3, join_work
+from rgflow.kernels.join import (
+    STATUS_BOTH_DEGENERATE,
+    STATUS_OK,
+    _det_adj3,
+    join_pair_d3,
+    join_work,
+)
 from rgflow.kernels.quantiles import bin_of
 from rgflow.kernels.rng import draw_index
 
@@ -30,28 +36,57 @@ TILE = 512  # members per gather tile
 def pool_step_d2(pop, out, status, key, tangential, degenerate_tol):
     """One pool generation in d = 2: ``out[i] = join(pop[j_i], pop[k_i])``.
 
-    Parents are first gathered tile by tile into contiguous buffers: the gather loop has no
-    arithmetic between loads, so the random accesses overlap (memory-level parallelism); the
-    join then runs on cache-resident data.
+    Parents are gathered tile by tile into structure-of-arrays buffers: the gather loop has no
+    arithmetic between loads, so the random accesses overlap (memory-level parallelism), and the
+    join loop over a tile has no branches, so it vectorises.  The arithmetic is that of
+    ``join.join_pair_d2``; pairs with both blocks degenerate (or a zero composite) get status
+    ``STATUS_BOTH_DEGENERATE`` and are finished by the caller.
     """
     n = pop.shape[0]
+    t0 = tangential[0]
+    t1 = tangential[1]
+    t2 = tangential[2]
     for c in numba.prange(N_CHUNKS):
         lo = c * n // N_CHUNKS
         hi = (c + 1) * n // N_CHUNKS
-        tile_a = np.empty((TILE, 3))
-        tile_b = np.empty((TILE, 3))
+        tile_a = np.empty((3, TILE))
+        tile_b = np.empty((3, TILE))
+        tile_o = np.empty((3, TILE))
+        flags = np.empty(TILE, dtype=np.int8)
         for start in range(lo, hi, TILE):
-            stop = min(start + TILE, hi)
-            for i in range(start, stop):
-                j = draw_index(key, i, 0, n)
-                k = draw_index(key, i, 1, n)
-                t = i - start
+            count = min(TILE, hi - start)
+            for t in range(count):
+                j = draw_index(key, start + t, 0, n)
+                k = draw_index(key, start + t, 1, n)
                 for r in range(3):
-                    tile_a[t, r] = pop[j, r]
-                    tile_b[t, r] = pop[k, r]
-            for i in range(start, stop):
-                t = i - start
-                status[i] = join_pair_d2(tile_a, t, tile_b, t, tangential, out, i, degenerate_tol)
+                    tile_a[r, t] = pop[j, r]
+                    tile_b[r, t] = pop[k, r]
+            for t in range(count):
+                a0 = tile_a[0, t]
+                a1 = tile_a[1, t]
+                a2 = tile_a[2, t]
+                b0 = tile_b[0, t]
+                b1 = tile_b[1, t]
+                b2 = tile_b[2, t]
+                a_tt = a0 * t0 + a1 * t1 + a2 * t2
+                b_tt = b0 * t0 + b1 * t1 + b2 * t2
+                r0 = b_tt * a0 + a_tt * b0
+                r1 = b_tt * a1 + a_tt * b1
+                r2 = b_tt * a2 + a_tt * b2
+                nrm2 = r0 * r0 + r1 * r1 + r2 * r2
+                big = r0
+                big = r1 if abs(r1) > abs(big) else big
+                big = r2 if abs(r2) > abs(big) else big
+                scale = math.copysign(1.0 / math.sqrt(nrm2), big)
+                tile_o[0, t] = r0 * scale
+                tile_o[1, t] = r1 * scale
+                tile_o[2, t] = r2 * scale
+                degenerate = (abs(a_tt) < degenerate_tol) & (abs(b_tt) < degenerate_tol)
+                flags[t] = STATUS_BOTH_DEGENERATE if degenerate | (not nrm2 > 0.0) else STATUS_OK
+            for t in range(count):
+                for r in range(3):
+                    out[start + t, r] = tile_o[r, t]
+                status[start + t] = flags[t]
 
 
 @jit(parallel=True)
