@@ -102,3 +102,51 @@ def test_replicas_only_in_lattice_mode(voronoi):
     p = grain_ensemble(voronoi)
     with pytest.raises(ValueError, match="lattice mode"):
         flow_report([p, p], 2)
+
+
+def test_replica_verdict_rule():
+    from rgflow.grains import replica_verdict
+
+    fpa = np.array([[0.0, 0.01, 0.02], [0.0, 0.01, 0.03], [0.0, 0.02, 0.025]])
+    v, per, agree, firm = replica_verdict(fpa)
+    assert v == "FPA" and per == ("FPA",) * 3 and agree == 1.0 and firm
+    # the median is FPA but one replica is broad and the margin is within 2 SE: tentative
+    mixed = np.array([[0.0, 0.01, 0.04], [0.0, 0.01, 0.045], [0.0, 0.2, 0.6]])
+    v, per, agree, firm = replica_verdict(mixed)
+    assert v == "FPA" and per[2] == "broad" and agree == pytest.approx(2 / 3) and not firm
+    broad = np.array([[0.01, 0.2, 0.7], [0.02, 0.3, 0.8], [0.01, 0.25, 0.75]])
+    assert replica_verdict(broad)[0] == "broad" and replica_verdict(broad)[3]
+    identical = np.tile([0.4, 0.41, 0.415], (3, 1))  # zero spread: margins are infinite
+    assert replica_verdict(identical)[0] == "narrow" and replica_verdict(identical)[3]
+    with pytest.raises(ValueError, match="R >= 2"):
+        replica_verdict(fpa[:1])
+
+
+def test_replica_flow_report_small_mode():
+    """The CI-sized mode: three small packings, pool and lattice, a few generations."""
+    from rgflow.grains import replica_flow_report, voronoi_packing
+
+    pks = [voronoi_packing(100, seed=20 + s) for s in range(3)]
+    rep = replica_flow_report([grain_ensemble(pk) for pk in pks], 4, label="v", seed=1,
+                              engine="local")
+    assert rep.n_replicas == 3 and rep.chi.shape == (3, 5, 3)
+    assert rep.chi_median.shape == rep.chi_error.shape == (5, 3)
+    assert np.all(rep.chi_error >= 0) and len(rep.per_replica) == 3
+    assert rep.verdict in ("FPA", "pressureless", "narrow", "broad")
+    assert rep.trend in ("chi rising", "chi falling", "no drift")
+    assert "=> " + rep.verdict in rep.summary()
+    np.testing.assert_array_equal(rep.chi[0], flow_report(grain_ensemble(pks[0]), 4, seed=1,
+                                                          engine="local").chi)
+    grids = [grain_grid(pk, 2) for pk in pks]
+    lat = replica_flow_report(grids, 2, mode="lattice")
+    assert lat.chi.shape == (3, 3, 3) and np.all(lat.n_members == 16)
+    with pytest.raises(ValueError, match="at least 2"):
+        replica_flow_report(grids[:1], 2, mode="lattice")
+
+
+def test_lattice_replicas_are_a_firm_narrow_fixed_point(brick):
+    from rgflow.grains import replica_flow_report
+
+    p = grain_ensemble(brick)
+    rep = replica_flow_report([p, p, p], 4, engine="local")
+    assert rep.verdict == "narrow" and rep.firm and rep.trend == "no drift"
