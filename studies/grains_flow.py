@@ -3,12 +3,17 @@
 Run: ``.venv/bin/python studies/grains_flow.py [--quick]``.  Prints
 
 1. marginal-rigidity counts (z against z_c = 3);
-2. the sign dilemma: nearest-neighbour correlation, odd-loop and frustrated-contact fractions,
-   coherent part after the 'even grain' sign choice, and the decay exponent of the spatial
-   average of raw q (with a shuffled control);
-3. RG flow verdicts for the lattice, perturbed lattices and disordered (Voronoi) packings, in
-   pool mode (the engine's ``run_pool`` when available) and lattice mode (grains binned into
-   cells, summed with raw or 'even grain' signs; replicas pooled).
+2. the sign dilemma: nearest-neighbour correlation, odd-loop fraction, the exact best sign
+   choice (fewest frustrated contacts: minimum T-join of the odd loops on the dual graph; on
+   the torus bracketed by the four-sector lower bound, with the number of certified-exact
+   packings; on open patches cut from the same packings exact), the old heuristic for
+   comparison, the coherent part of q after the exact sign choice, and the decay exponent of
+   the spatial average of raw q (with a shuffled control);
+3. replica-based RG flow verdicts for the lattice, perturbed lattices and disordered (Voronoi)
+   packings, in pool mode (the engine's ``run_pool`` when available) and lattice mode (grains
+   binned into cells, summed with raw or exact 'even grain' signs): each packing is one
+   replica, iterated on its own; medians over replicas with standard errors, and the
+   firm/tentative rule of :class:`rgflow.grains.ReplicaFlowReport`.
 """
 
 from __future__ import annotations
@@ -21,13 +26,17 @@ import numpy as np
 from rgflow.grains import (
     BRICK_BONDS,
     PackingError,
-    flow_report,
+    count_frustrated,
+    even_grain_signs,
+    exact_signs,
     frustration,
     grain_constraints,
     grain_ensemble,
     grain_grid,
     honeycomb_packing,
+    open_patch,
     perturb_packing,
+    replica_flow_report,
     rigidity_count,
     spatial_average_decay,
     voronoi_packing,
@@ -83,18 +92,34 @@ def report_rigidity_signs_pool(size: int, replicas: int, pool_generations: int) 
     for kind in KINDS:
         pks = [packings(kind, s, size) for s in range(replicas)]
         qs = [grain_constraints(pk).q for pk in pks]
-        fr = [frustration(pk, q) for pk, q in zip(pks, qs, strict=True)]
+        gss = [exact_signs(pk) for pk in pks]
+        fr = [frustration(pk, q, ground_state=gs) for pk, q, gs in zip(pks, qs, gss, strict=True)]
+        heur = [count_frustrated(pk, even_grain_signs(pk)) / pk.n_contacts for pk in pks]
+        # open (planar) patches cut out of the same packings: the T-join is exact there
+        patches = [open_patch(pk, pk.cell.sum(axis=0) / 2, 0.4 * np.min(np.abs(np.diag(pk.cell))))
+                   for pk in pks]
+        pgs = [exact_signs(pt) for pt in patches]
+        patch_frac = [g.n_frustrated / pt.n_contacts for g, pt in zip(pgs, patches, strict=True)]
 
         def mean(attr: str, fr=fr) -> str:
             vals = np.array([getattr(f, attr) for f in fr])
-            return f"{vals.mean():.3f}+-{vals.std(ddof=1) / np.sqrt(len(vals)):.3f}"
+            return f"{vals.mean():.4f}+-{vals.std(ddof=1) / np.sqrt(len(vals)):.4f}"
+
+        def mean_of(vals) -> str:
+            vals = np.asarray(vals, dtype=float)
+            return f"{vals.mean():.4f}+-{vals.std(ddof=1) / np.sqrt(len(vals)):.4f}"
 
         line = (
             f"{kind:<16s} nn_corr={mean('nn_correlation_raw')}"
-            f" odd_loops={mean('odd_loop_fraction')}"
-            f" frustrated={mean('frustrated_fraction')}"
-            f" (>= {mean('frustrated_fraction_lower_bound')})"
-            f" coherent_after_signs={mean('signed_average')}"
+            f" odd_loops={mean('odd_loop_fraction')}\n{'':<16s} torus: frustrated"
+            f" exact in [{mean('frustrated_fraction_lower_bound')},"
+            f" {mean('frustrated_fraction')}] (certified {sum(g.exact for g in gss)}/{len(gss)};"
+            f" odd-loop bound {mean('odd_loop_bound_fraction')};"
+            f" heuristic {mean_of(heur)})"
+            f" coherent_after_exact_signs={mean('signed_average')}"
+            f"\n{'':<16s} open patches (~{int(np.mean([pt.n_grains for pt in patches]))} grains):"
+            f" frustrated exact {mean_of(patch_frac)}"
+            f" (certified {sum(g.exact for g in pgs)}/{len(pgs)})"
         )
         print(line)
         if kind != "lattice":
@@ -113,16 +138,16 @@ def report_rigidity_signs_pool(size: int, replicas: int, pool_generations: int) 
                 f"{fit.y[-1] / ctrl.y[-1]:.3f}"
             )
 
-    print("\n== 3. RG flow of real-geometry ensembles ==")
+    print(f"\n== 3. RG flow of real-geometry ensembles, pool mode, {replicas} replicas ==")
     for kind in KINDS:
-        pk = packings(kind, 0, size)
-        rep = flow_report(grain_ensemble(pk), pool_generations, label=kind, seed=3)
+        ens = [grain_ensemble(packings(kind, s, size)) for s in range(replicas)]
+        rep = replica_flow_report(ens, pool_generations, label=kind, seed=3)
         print(rep.summary() + f"   [{rep.engine}]")
 
 
 def report_grids(size: int, replicas: int, k: int) -> None:
-    """Section 3b: lattice-mode flows of binned grids (about 32 grains per cell)."""
-    print(f"\n== 3b. lattice mode, {2**k}x{2**k} cells, {replicas} replicas pooled ==")
+    """Section 3b: lattice-mode flows of binned grids (about 32 grains per cell), per replica."""
+    print(f"\n== 3b. lattice mode, {2**k}x{2**k} cells, {replicas} replicas ==")
     for kind in KINDS:
         for signs in ("raw", "even"):
             grids = []
@@ -130,10 +155,11 @@ def report_grids(size: int, replicas: int, k: int) -> None:
                 for s in range(replicas):
                     grids.append(grain_grid(packings(kind, s, size), k, signs=signs))
             except PackingError as exc:
-                print(f"{kind + ' grid ' + signs:<28s} lattice  not defined: {exc}")
+                print(f"{kind + ' grid ' + signs:<24s} lattice  not defined: {exc}")
                 continue
-            rep = flow_report(grids, 2 * k - 2, label=f"{kind} grid {signs}", mode="lattice")
-            print(rep.summary() + f"   [{rep.engine}, {replicas} replicas]")
+            rep = replica_flow_report(grids, 2 * k - 2, label=f"{kind} grid {signs}",
+                                      mode="lattice")
+            print(rep.summary() + f"   [{rep.engine}]")
 
 
 if __name__ == "__main__":
