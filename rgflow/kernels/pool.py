@@ -144,18 +144,6 @@ N_STAT_CHUNKS = 4  # chunks of the statistics pass (each keeps its own histogram
 N_OBSERVABLES = 5
 
 
-@jit(inline="always")
-def _chart_distance_d2(r0, r1, r2, tangential, complement, ref):
-    tt = r0 * tangential[0] + r1 * tangential[1] + r2 * tangential[2]
-    if tt == 0.0:
-        return math.inf
-    acc = 0.0
-    for b in range(2):
-        x = (r0 * complement[0, b] + r1 * complement[1, b] + r2 * complement[2, b]) / tt
-        acc += (x - ref[b]) ** 2
-    return math.sqrt(acc)
-
-
 @jit(parallel=True)
 def observables_d2(rows, charts, refs, median_row, values, bits, hist, hyperbolic):
     """Per-member observables of d = 2 canonical rows ``(N, 3)`` and their histograms.
@@ -165,28 +153,49 @@ def observables_d2(rows, charts, refs, median_row, values, bits, hist, hyperboli
     ``values[0]`` chi; ``[1]`` 1 - chi without cancellation; ``[2]`` projector distance to the
     median constraint; ``[3]``, ``[4]`` ``|X - X_med|`` in the own and next chart (inf where
     ``q_tt = 0``).  ``bits`` is ``values.view(int64)``; ``hist`` ``(N_STAT_CHUNKS, 5, N_BINS)``
-    receives the counts; ``hyperbolic[i]``: ``det q < 0``.
+    receives the counts; ``hyperbolic[i]``: ``det q < 0``.  The arithmetic loop is branch-free
+    (selects only) so that it vectorises; the histogram loop follows tile by tile.
     """
     n = rows.shape[0]
+    m0 = median_row[0]
+    m1 = median_row[1]
+    m2 = median_row[2]
+    # own chart (0) and next chart (1): tangential t, complement columns u and v, references
+    t00, t01, t02 = charts[0, 0, 0], charts[0, 1, 0], charts[0, 2, 0]
+    u00, u01, u02 = charts[0, 0, 1], charts[0, 1, 1], charts[0, 2, 1]
+    v00, v01, v02 = charts[0, 0, 2], charts[0, 1, 2], charts[0, 2, 2]
+    t10, t11, t12 = charts[1, 0, 0], charts[1, 1, 0], charts[1, 2, 0]
+    u10, u11, u12 = charts[1, 0, 1], charts[1, 1, 1], charts[1, 2, 1]
+    v10, v11, v12 = charts[1, 0, 2], charts[1, 1, 2], charts[1, 2, 2]
+    x0, y0, x1, y1 = refs[0, 0], refs[0, 1], refs[1, 0], refs[1, 1]
     for c in numba.prange(N_STAT_CHUNKS):
         hist[c] = 0
-        for i in range(c * n // N_STAT_CHUNKS, (c + 1) * n // N_STAT_CHUNKS):
-            r0 = rows[i, 0]
-            r1 = rows[i, 1]
-            r2 = rows[i, 2]
-            iso = (r0 + r1) * INV_SQRT2
-            dev = (r0 - r1) * INV_SQRT2
-            values[0, i] = iso * iso
-            values[1, i] = dev * dev + r2 * r2
-            ov = r0 * median_row[0] + r1 * median_row[1] + r2 * median_row[2]
-            values[2, i] = math.sqrt(max(2.0 - 2.0 * ov * ov, 0.0))
-            for h in range(2):
-                values[3 + h, i] = _chart_distance_d2(
-                    r0, r1, r2, charts[h, :, 0], charts[h, :, 1:], refs[h]
-                )
-            hyperbolic[i] = r0 * r1 - 0.5 * r2 * r2 < 0.0
+        lo = c * n // N_STAT_CHUNKS
+        hi = (c + 1) * n // N_STAT_CHUNKS
+        for start in range(lo, hi, TILE):
+            stop = min(start + TILE, hi)
+            for i in range(start, stop):
+                r0 = rows[i, 0]
+                r1 = rows[i, 1]
+                r2 = rows[i, 2]
+                iso = (r0 + r1) * INV_SQRT2
+                dev = (r0 - r1) * INV_SQRT2
+                values[0, i] = iso * iso
+                values[1, i] = dev * dev + r2 * r2
+                ov = r0 * m0 + r1 * m1 + r2 * m2
+                values[2, i] = math.sqrt(max(2.0 - 2.0 * ov * ov, 0.0))
+                tt0 = r0 * t00 + r1 * t01 + r2 * t02
+                e0 = (r0 * u00 + r1 * u01 + r2 * u02) / tt0 - x0
+                f0 = (r0 * v00 + r1 * v01 + r2 * v02) / tt0 - y0
+                values[3, i] = math.inf if tt0 == 0.0 else math.sqrt(e0 * e0 + f0 * f0)
+                tt1 = r0 * t10 + r1 * t11 + r2 * t12
+                e1 = (r0 * u10 + r1 * u11 + r2 * u12) / tt1 - x1
+                f1 = (r0 * v10 + r1 * v11 + r2 * v12) / tt1 - y1
+                values[4, i] = math.inf if tt1 == 0.0 else math.sqrt(e1 * e1 + f1 * f1)
+                hyperbolic[i] = r0 * r1 - 0.5 * r2 * r2 < 0.0
             for q in range(N_OBSERVABLES):
-                hist[c, q, bin_of(bits[q, i])] += 1
+                for i in range(start, stop):
+                    hist[c, q, bin_of(bits[q, i])] += 1
 
 
 @jit(inline="always")
