@@ -28,10 +28,12 @@ def numpy_join(rows1: np.ndarray, rows2: np.ndarray, tangential: np.ndarray) -> 
     return np.swapaxes(qm, -1, -2)
 
 
-def best_of(fn, repeats: int = 3) -> float:
-    """Best wall time of ``repeats`` calls (the machine is shared: the minimum is the signal)."""
-    times = []
-    for _ in range(repeats):
+def best_of(fn, repeats: int = 5, budget: float = 2.0) -> float:
+    """Best wall time of at least ``repeats`` calls, repeating small ones until ``budget``
+    seconds have passed (the machine is shared: the minimum is the signal)."""
+    times: list[float] = []
+    start = time.perf_counter()
+    while len(times) < repeats or (time.perf_counter() - start < budget and len(times) < 200):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)

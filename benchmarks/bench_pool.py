@@ -63,6 +63,7 @@ def main() -> None:
             t_numpy = best_of(
                 lambda r=rows, t=tangential, g=gen: numpy_pool_step(r, g, t),
                 repeats=1 if n >= 10**7 or dim == 3 else 3,
+                budget=0.0 if n >= 10**7 or dim == 3 else 2.0,
             )
             flat = np.ascontiguousarray(rows.reshape(n, -1))
             out = np.empty_like(flat)
