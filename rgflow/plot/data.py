@@ -151,17 +151,39 @@ def population_history(
     The same sequence of draws as :func:`rgflow.run_pool` with the same arguments (pool mode),
     so ``history[generations]`` equals ``run_pool(...).rows``.
     """
-    from rgflow import ensembles as ens
-    from rgflow import pool as pl
+    from rgflow.runner import run_pool
 
-    params = ens.check_parameters(ensemble, ensemble_params)
-    pl.check_schedule(schedule, dim, "pool", normal)
-    rows = ens.draw_ensemble(dim, ensemble, n, seed, None, **params)
-    out = {0: rows}
-    for gen in range(1, generations + 1):
-        nrm = pl.schedule_normal(schedule, dim, gen, seed, normal)
-        rows, _ = pl.pool_generation(rows, dim, gen, seed, nrm)
-        out[gen] = rows
+    out: dict[int, np.ndarray] = {}
+
+    def keep(generation: int, rows: np.ndarray) -> None:
+        out[generation] = rows
+
+    if generations == 0:  # run_pool needs one generation; keep only the initial population
+        run_pool(
+            dim,
+            ensemble,
+            n,
+            1,
+            seed=seed,
+            schedule=schedule,
+            normal=normal,
+            progress=False,
+            on_generation=keep,
+            **ensemble_params,
+        )
+        return {0: out[0]}
+    run_pool(
+        dim,
+        ensemble,
+        n,
+        generations,
+        seed=seed,
+        schedule=schedule,
+        normal=normal,
+        progress=False,
+        on_generation=keep,
+        **ensemble_params,
+    )
     return out
 
 
