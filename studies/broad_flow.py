@@ -134,10 +134,11 @@ summary = {
              f"central Gaussian law): KS(gen 0, gen {GENERATIONS}) "
              f"{fmt(g2['ks_from_generation0_final'], 2)} vs replica noise "
              f"{g2['ks_noise_late']:.2g}. " + "; ".join(parts)),
-    "verdict": ("new: broad ensembles do not flow to a point; they settle on broad fixed "
-                "distributions of chi (KS at noise level) in d=2 and d=3 under both schedules"
-                if verdicts <= {"broad fixed distribution (KS at noise level)"} else
-                "new: " + "; ".join(sorted(verdicts)) + " (see cases)"),
+    "verdict": "new: no broad ensemble flows to a point (chi spread stays 0.4-0.8); " + "; ".join(
+        f"{v}: " + ", ".join(k for k, c in cases.items() if c["verdict"] == v)
+        for v in sorted(verdicts))
+    + f". Caveat: late generations exceed what a pool of N={N} supports for Cauchy-tailed laws "
+    "(pool_trust), so 'fixed' is a statement about the pool, exact only for d=2 gaussian",
 }
 print(summary["verdict"])
 study.write({"n": N, "generations": GENERATIONS, "replicas": REPLICAS, "sample": SAMPLE,

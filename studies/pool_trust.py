@@ -105,7 +105,9 @@ print("lattice KS / iid 95%:", np.round(lattice["ks_over_iid95"], 2))
 # %%
 logs = np.log2(np.array(NS, dtype=float))
 gs = np.array([pool[n]["supported_generations"]["mean"] for n in NS])
+g01 = np.array([pool[n]["generations_to_ks_0.1"]["mean"] for n in NS])
 slope, intercept = np.polyfit(logs, gs, 1) if len(NS) > 1 else (np.nan, np.nan)
+slope01, intercept01 = np.polyfit(logs, g01, 1) if len(NS) > 1 else (np.nan, np.nan)
 pyplot = plt()
 fig, ax = pyplot.subplots(figsize=(5, 3.2))
 for n, s in series.items():
@@ -128,12 +130,16 @@ text = ("d=2 fpa_random_axes, exact fixed law (t = tan 2theta standard Cauchy): 
         + ", ".join(f"{fmt(pool[n]['ks_final'], 2)}" for n in NS)
         + ") shows the population collapsing towards a point. Lattice mode (independent inputs) "
         f"stays within {lattice['max_ks_over_iid95']:.2f}x the iid 95% level.")
+text += f" Fit of the KS > 0.1 generation: {slope01:.2f} log2 N {intercept01:+.1f}."
 summary = {
     "text": text,
-    "verdict": (f"new: a pool of N supports about {slope:.1f} log2 N {intercept:+.0f} "
-                "generations; beyond that the population is dominated by shared ancestors "
-                "(lattice mode has no such limit)"),
+    "verdict": (f"new: the pool distorts an exact Cauchy-tailed fixed law detectably after about "
+                f"{np.mean(gs):.0f} generations whatever N (fit slope {slope:.2f} per log2 N), "
+                f"and grossly (KS > 0.1) after about {slope01:.1f} log2 N {intercept01:+.0f} "
+                "generations, ending near a point (shared ancestors); lattice mode with "
+                "independent inputs shows no distortion"),
     "fit_slope": slope, "fit_intercept": intercept,
+    "fit_slope_ks_0.1": slope01, "fit_intercept_ks_0.1": intercept01,
 }
 print(text)
 study.write({"ns": NS, "generations": GENERATIONS, "replicas": REPLICAS,
