@@ -24,6 +24,7 @@ pytestmark = pytest.mark.slow
 def _load(name: str):
     spec = importlib.util.spec_from_file_location(f"studies_{name}", STUDIES / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 
