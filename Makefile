@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic clean
+.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic bench-memory studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,18 @@ bench-pool: $(STAMP)
 
 bench-symbolic: $(STAMP)
 	$(BIN)/python benchmarks/bench_symbolic.py
+
+bench-memory: $(STAMP)
+	$(BIN)/python benchmarks/bench_memory.py 2 10000000
+	$(BIN)/python benchmarks/bench_memory.py 3 2000000
+
+## Committed study results and studies/CLAIMS.md (about 15 minutes on 2 cores).
+studies: $(STAMP)
+	$(BIN)/python studies/run_all.py --full
+
+## Fast mode into a scratch folder (what CI checks, about 2 minutes).
+studies-fast: $(STAMP)
+	$(BIN)/python studies/run_all.py --fast --out /tmp/rgflow-studies
 
 clean:
 	rm -rf $(VENV) build *.egg-info
