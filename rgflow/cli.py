@@ -28,7 +28,7 @@ CONFIG_TYPES: dict[str, tuple[type, ...]] = {
     "dims": (int,),
     "ensembles": (str,),
     "eps": (int, float),
-    "isotropic": (int, float),
+    "offset": (int, float),
     "n": (int,),
     "generations": (int,),
     "schedules": (str,),
@@ -89,7 +89,7 @@ def _scan_spec(args: argparse.Namespace) -> tuple[sc.ScanSpec, dict[str, Any]]:
         value = getattr(args, name)
         if value is not None:
             fields[name] = value
-    for name in ("dims", "ensembles", "eps", "isotropic", "n", "schedules", "modes"):
+    for name in ("dims", "ensembles", "eps", "offset", "n", "schedules", "modes"):
         value = fields[name]
         fields[name] = tuple(value) if isinstance(value, (list, tuple)) else (value,)
     spec = sc.validate_spec(sc.ScanSpec(**fields))
@@ -264,10 +264,10 @@ def _scan_parser(sub) -> None:
         "--eps", type=float, nargs="+", help=f"amplitudes; default {d.eps}; {lim['eps']}"
     )
     p.add_argument(
-        "--isotropic",
+        "--offset",
         type=float,
         nargs="+",
-        help=f"isotropic parts; default {d.isotropic}; {lim['isotropic']}",
+        help=f"mean offsets off the invariant set; default {d.offset}; {lim['offset']}",
     )
     p.add_argument("--n", type=int, nargs="+", help=f"population sizes; default {d.n}; {lim['n']}")
     p.add_argument(

@@ -6,8 +6,10 @@ Every ensemble returns canonical Mandel rows ``(N, c, m)``; member ``i`` depends
 ==================  =====================================================================
 name                members
 ==================  =====================================================================
-near_pressureless   ``q* + eps G``: ``q*`` has the identity as its first row (d = 3: plus
-                    two fixed traceless rows), ``G`` GOE noise on every row.
+near_pressureless   ``q* + offset D + eps G``: ``q*`` has the identity as its first row
+                    (d = 3: plus two fixed traceless rows), ``D`` a fixed traceless unit
+                    direction added to that row (a mean displacement off the pressureless
+                    set), ``G`` GOE noise on every row.
 near_fpa            ``R(angle) q_FPA R(angle)^T + isotropic I/sqrt(d) + eps G``: one fixed
                     principal-axis orientation (d = 3: rotation by ``angle`` about z of a
                     fixed generic FPA constraint; isotropic part on the first row).
@@ -44,7 +46,7 @@ ENSEMBLES: Final = (
 
 #: Allowed parameters of each ensemble: name -> (default, low, high) for numbers.
 PARAMETERS: Final[Mapping[str, Mapping[str, tuple[Any, Any, Any]]]] = {
-    "near_pressureless": {"eps": (0.01, 0.0, 1.0)},
+    "near_pressureless": {"eps": (0.01, 0.0, 1.0), "offset": (0.0, -1.0, 1.0)},
     "near_fpa": {
         "eps": (0.01, 0.0, 1.0),
         "isotropic": (0.0, -1.0, 1.0),
@@ -97,6 +99,12 @@ def pressureless_base(dim: int) -> np.ndarray:
     rows[0] = rep.isotropic_unit(3)
     rows[1:] = fpa_base(3)[:2]
     return rep.canonical_rows(rows)
+
+
+def pressureless_offset_direction(dim: int) -> np.ndarray:
+    """Unit traceless Mandel direction that moves the identity row off the pressureless set
+    (orthogonal to the base's other rows)."""
+    return fpa_base(dim)[0] if dim == 2 else fpa_base(3)[2]
 
 
 def check_parameters(ensemble: str, params: Mapping[str, Any]) -> dict[str, Any]:
@@ -168,9 +176,9 @@ def draw_ensemble(
     pairs = PAIRS2 if dim == 2 else PAIRS3
     raw = np.empty((n, c, m))
     if ensemble == "near_pressureless":
-        _ens.draw_base_plus_noise(
-            pressureless_base(dim), values["eps"], key, np.ones(c, dtype=np.bool_), raw
-        )
+        base = pressureless_base(dim).copy()
+        base[0] += values["offset"] * pressureless_offset_direction(dim)
+        _ens.draw_base_plus_noise(base, values["eps"], key, np.ones(c, dtype=np.bool_), raw)
     elif ensemble == "near_fpa":
         rotated = np.empty((1, c, m))
         _ens.draw_rotated_base(fpa_base(dim), pairs, key, values["angle"], False, rotated)

@@ -57,6 +57,12 @@ CLASS_OF_ENSEMBLE: Final = {
     "staggered": "none",
 }
 #: Per-generation quantile statistics kept in scan results (the runner's, less the next chart).
+#: The ensemble parameter that displaces the mean off the point's invariant set.
+OFFSET_PARAMETER: Final = {
+    "near_pressureless": "offset",
+    "near_fpa": "isotropic",
+    "fpa_random_axes": "isotropic",
+}
 QUANTILE_VARIABLES: Final = tuple(v for v in RUN_QUANTILE_VARIABLES if v != "next_chart_spread")
 GENERATION_VARIABLES: Final = ("parent_chart_spread", "hyperbolic_fraction", "n_members")
 
@@ -68,7 +74,7 @@ class ScanSpec:
     dims: tuple[int, ...] = (2, 3)
     ensembles: tuple[str, ...] = ("near_pressureless", "near_fpa", "fpa_random_axes")
     eps: tuple[float, ...] = (0.001, 0.01, 0.1)
-    isotropic: tuple[float, ...] = (0.0,)
+    offset: tuple[float, ...] = (0.0, 0.01)
     n: tuple[int, ...] = (32768,)
     generations: int = 12
     schedules: tuple[str, ...] = ("alternating",)
@@ -85,7 +91,8 @@ LIMITS: Final[Mapping[str, str]] = {
     "dims": "2 and/or 3",
     "ensembles": ", ".join(SCAN_ENSEMBLES),
     "eps": "each in [0, 1]",
-    "isotropic": "each in [-1, 1] (isotropic part, where the ensemble has one)",
+    "offset": "each in [-1, 1] (mean displacement off the invariant set: the isotropic part of "
+    "near_fpa / fpa_random_axes, the offset of near_pressureless)",
     "n": "each an integer in [16, 10^7] (lattice mode: L^d cells, L a power of 2)",
     "generations": "integer in [2, 200] (lattice: at most d log2 L)",
     "schedules": ", ".join(pl.SCHEDULES[:1] + pl.SCHEDULES[2:]),
@@ -119,7 +126,7 @@ def validate_spec(spec: ScanSpec) -> ScanSpec:
         if name not in SCAN_ENSEMBLES:
             raise ValueError(f"ensembles: unknown {name!r}; allowed: {LIMITS['ensembles']}")
     eps = tuple(_float_in("eps", e, 0.0, 1.0) for e in seq("eps", spec.eps))
-    iso = tuple(_float_in("isotropic", e, -1.0, 1.0) for e in seq("isotropic", spec.isotropic))
+    offsets = tuple(_float_in("offset", e, -1.0, 1.0) for e in seq("offset", spec.offset))
     ns = tuple(_int_in("n", n, 16, 10**7) for n in seq("n", spec.n))
     generations = _int_in("generations", spec.generations, 2, 200)
     schedules = seq("schedules", spec.schedules)
@@ -132,7 +139,7 @@ def validate_spec(spec: ScanSpec) -> ScanSpec:
             raise ValueError(f"modes: unknown {m!r}; allowed: {LIMITS['modes']}")
     replicas = _int_in("replicas", spec.replicas, 2, 64)
     seed = _int_in("seed", spec.seed, 0, 2**63 - 1)
-    out = ScanSpec(dims, ensembles, eps, iso, ns, generations, schedules, modes, replicas, seed)
+    out = ScanSpec(dims, ensembles, eps, offsets, ns, generations, schedules, modes, replicas, seed)
     for point in grid_points(out):  # catches lattice sizes, staggered in pool mode, ...
         point.check()
     return out
@@ -160,7 +167,7 @@ class GridPoint:
     dim: int
     ensemble: str
     eps: float
-    isotropic: float
+    offset: float
     n: int
     schedule: str
     mode: str
@@ -174,16 +181,17 @@ class GridPoint:
         params: dict[str, float] = {}
         if "eps" in spec:
             params["eps"] = self.eps
-        if "isotropic" in spec:
-            params["isotropic"] = self.isotropic
+        name = OFFSET_PARAMETER.get(self.ensemble)
+        if name is not None:
+            params[name] = self.offset
         return params
 
     def label(self) -> str:
         parts = [f"d={self.dim}", self.ensemble]
         if "eps" in ens.PARAMETERS[self.ensemble]:
             parts.append(f"eps={self.eps:g}")
-        if "isotropic" in ens.PARAMETERS[self.ensemble] and self.isotropic:
-            parts.append(f"iso={self.isotropic:g}")
+        if self.ensemble in OFFSET_PARAMETER and self.offset:
+            parts.append(f"offset={self.offset:g}")
         parts.append(f"N={self.n}")
         if self.schedule != "alternating":
             parts.append(self.schedule)
@@ -208,15 +216,15 @@ def grid_points(spec: ScanSpec) -> list[GridPoint]:
     """Grid points in a fixed order; axes an ensemble does not have collapse to one value."""
     points: list[GridPoint] = []
     seen: set[str] = set()
-    for dim, name, eps, iso, n, schedule, mode in itertools.product(
-        spec.dims, spec.ensembles, spec.eps, spec.isotropic, spec.n, spec.schedules, spec.modes
+    for dim, name, eps, off, n, schedule, mode in itertools.product(
+        spec.dims, spec.ensembles, spec.eps, spec.offset, spec.n, spec.schedules, spec.modes
     ):
         params = ens.PARAMETERS[name]
         point = GridPoint(
             dim,
             name,
             eps if "eps" in params else 0.0,
-            iso if "isotropic" in params else 0.0,
+            off if name in OFFSET_PARAMETER else 0.0,
             n,
             schedule,
             mode,

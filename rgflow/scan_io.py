@@ -147,7 +147,7 @@ def build_dataset(
         "dim": ("point", np.array([p.dim for p in points])),
         "ensemble": ("point", np.array([p.ensemble for p in points], dtype=object)),
         "eps": ("point", np.array([p.eps for p in points])),
-        "isotropic": ("point", np.array([p.isotropic for p in points])),
+        "offset": ("point", np.array([p.offset for p in points])),
         "n": ("point", np.array([p.n for p in points])),
         "schedule": ("point", np.array([p.schedule for p in points], dtype=object)),
         "mode": ("point", np.array([p.mode for p in points], dtype=object)),

@@ -28,6 +28,8 @@ SMALL = [
     "near_fpa",
     "--eps",
     "0.001",
+    "--offset",
+    "0",
     "--n",
     "2048",
     "--generations",
@@ -84,6 +86,42 @@ def test_small_scan_verdicts_are_the_exact_linear_result(small_scan):
     )
 
 
+def test_mean_offset_off_the_set_is_neutral(tmp_path):
+    """A mean displacement off FPA (isotropic part) or off pressureless persists: the
+    distance to the set stays constant while the fluctuations contract (exact recursion)."""
+    out = tmp_path / "offset"
+    res = rgflow(
+        "scan",
+        "--dims",
+        "2",
+        "--ensembles",
+        "near_pressureless",
+        "near_fpa",
+        "--eps",
+        "0.0005",
+        "--offset",
+        "0.02",
+        "--n",
+        "4096",
+        "--generations",
+        "6",
+        "--replicas",
+        "3",
+        "--workers",
+        "1",
+        "--quiet",
+        "--no-figures",
+        "--out",
+        str(out),
+    )
+    assert res.returncode == 0, res.stderr
+    ds = scan_io.read_results(out / "results.nc")
+    assert list(ds.verdict.values) == ["neutral", "neutral"]
+    assert list(ds.verdict_fluctuations.values) == ["stable", "stable"]
+    assert np.all(np.abs(ds.drift_distance.values) < 0.02)
+    assert list(ds.offset.values) == [0.02, 0.02]
+
+
 def test_pure_fpa_stays_on_fpa(tmp_path):
     out = tmp_path / "fpa"
     res = rgflow(
@@ -94,6 +132,8 @@ def test_pure_fpa_stays_on_fpa(tmp_path):
         "--ensembles",
         "fpa_random_axes",
         "--eps",
+        "0",
+        "--offset",
         "0",
         "--n",
         "1024",
@@ -267,8 +307,11 @@ def test_config_file_is_used(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     ds = scan_io.read_results(out / "results.nc")
-    assert list(ds.label.values) == ["d=2 near_fpa eps=0.001 N=1024"]
-    assert ds.sizes["generation"] == 4
+    assert list(ds.label.values) == [
+        "d=2 near_fpa eps=0.001 N=1024",
+        "d=2 near_fpa eps=0.001 offset=0.01 N=1024",
+    ]
+    assert ds.sizes["generation"] == 4 and list(ds.offset.values) == [0.0, 0.01]
 
 
 def test_unwritable_output_and_foreign_results(tmp_path, small_scan):

@@ -357,3 +357,17 @@ def test_base_constraints_are_generic_for_every_axis():
                 assert abs(np.linalg.det(t)) > 0.05
         assert rep.isotropic_fraction_rows(ens.fpa_base(dim)) < 1e-15
         assert rep.isotropic_fraction_rows(ens.pressureless_base(dim)) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_offset_moves_the_mean_off_the_set_and_it_persists(dim):
+    """near_pressureless offset: the distance to the set starts at sqrt2 |D| offset / |q| and,
+    with tiny fluctuations, stays there (a neutral direction of the exact recursion)."""
+    offset = 0.02
+    rows = ens.draw_ensemble(dim, "near_pressureless", 64, 0, eps=0.0, offset=offset)
+    expected = np.sqrt(2) * offset / np.sqrt(1 + offset**2)
+    assert_allclose(np.sqrt(2 * (1 - rep.isotropic_fraction_rows(rows))), expected, rtol=1e-10)
+    res = rg.run_pool(dim, "near_pressureless", 8192, 6, seed=2, eps=1e-5, offset=offset,
+                      progress=False)
+    med = res.stats["distance_pressureless"].sel(quantile=0.5).values
+    assert_allclose(med, expected, rtol=2e-3)

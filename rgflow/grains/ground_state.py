@@ -276,8 +276,9 @@ class _DualMatching:
         graph = sp.csr_matrix((wt, (lo, hi)), shape=(4 * n, 4 * n))
         edge_of = {(int(x), int(y)): int(e) for x, y, e in zip(lo, hi, eid, strict=True)}
         sources = rng.choice(n, size=min(n_sources, n), replace=False)
-        dist, pred = csgraph.dijkstra(graph, directed=False, indices=sources,
-                                      return_predecessors=True)
+        dist, pred = csgraph.dijkstra(
+            graph, directed=False, indices=sources, return_predecessors=True
+        )
         out = []
         for cls in (1, 2, 3):
             targets = sources + n * cls
