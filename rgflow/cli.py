@@ -171,7 +171,7 @@ def _fmt(x: float, width: int = 6, digits: int = 3) -> str:
 def verdict_table(ds) -> str:
     """Plain-text table of a scan's verdicts, one row per grid point."""
     header = (
-        f"{'grid point':<44} {'contraction [95% CI]':>24} {'theory':>6} "
+        f"{'grid point':<54} {'contraction [95% CI]':>24} {'theory':>6} "
         f"{'drift/gen [95% CI]':>26} {'final d':>8} {'pool':>5} {'fluct.':>9} "
         f"{'verdict':>9}"
     )
@@ -188,7 +188,7 @@ def verdict_table(ds) -> str:
         )
         final = float(p.distance_final)
         lines.append(
-            f"{str(p.label.values)[:44]:<44} {c:>24} {_fmt(float(p.contraction_predicted))} "
+            f"{str(p.label.values)[:54]:<54} {c:>24} {_fmt(float(p.contraction_predicted))} "
             f"{d:>26} {(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} "
             f"{('LIM' if int(p.pool_limited) else 'ok'):>5} "
             f"{str(p.verdict_fluctuations.values):>9} {str(p.verdict.values):>9}"
