@@ -223,6 +223,19 @@ def chart_coordinates(
     return out
 
 
+_SCRATCH: dict[str, np.ndarray] = {}
+
+
+def _scratch(name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+    """Reusable work array: generations of one run have the same size, and fresh 100 MB
+    arrays cost more in page faults than the statistics themselves.  Contents are undefined."""
+    arr = _SCRATCH.get(name)
+    if arr is None or arr.shape != shape or arr.dtype != np.dtype(dtype):
+        arr = np.empty(shape, dtype=dtype)
+        _SCRATCH[name] = arr
+    return arr
+
+
 def population_statistics(
     rows: np.ndarray,
     dim: int,
@@ -252,15 +265,15 @@ def population_statistics(
     refs = np.stack(
         [_chart_median(sample, dim, t, c) for t, c in zip(tangentials, complements, strict=True)]
     )
-    values = np.empty((_pool.N_OBSERVABLES, n))
+    values = _scratch("values", (_pool.N_OBSERVABLES, n), np.float64)
     bits = values.view(np.int64)
-    hist = np.empty((_pool.N_STAT_CHUNKS, _pool.N_OBSERVABLES, N_BINS), dtype=np.int64)
+    hist = _scratch("hist", (_pool.N_STAT_CHUNKS, _pool.N_OBSERVABLES, N_BINS), np.int64)
     out: dict[str, np.ndarray | float] = {}
     if dim == 2:
         charts = np.stack(
             [np.concatenate([t, c], axis=1) for t, c in zip(tangentials, complements, strict=True)]
         )
-        hyper = np.empty(n, dtype=np.bool_)
+        hyper = _scratch("hyperbolic", (n,), np.bool_)
         _pool.observables_d2(
             np.ascontiguousarray(rows[:, 0, :]),
             np.ascontiguousarray(charts),
