@@ -172,7 +172,7 @@ def verdict_table(ds) -> str:
     """Plain-text table of a scan's verdicts, one row per grid point."""
     header = (
         f"{'grid point':<54} {'contraction [95% CI]':>24} {'theory':>6} "
-        f"{'drift/gen [95% CI]':>26} {'final d':>8} {'pool':>5} {'fluct.':>9} "
+        f"{'drift/gen [95% CI]':>26} {'theory':>6} {'final d':>8} {'pool':>5} {'fluct.':>9} "
         f"{'verdict':>9}"
     )
     lines = [header, "-" * len(header)]
@@ -189,7 +189,8 @@ def verdict_table(ds) -> str:
         final = float(p.distance_final)
         lines.append(
             f"{str(p.label.values)[:54]:<54} {c:>24} {_fmt(float(p.contraction_predicted))} "
-            f"{d:>26} {(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} "
+            f"{d:>26} {_fmt(float(p.drift_predicted))} "
+            f"{(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} "
             f"{('LIM' if int(p.pool_limited) else 'ok'):>5} "
             f"{str(p.verdict_fluctuations.values):>9} {str(p.verdict.values):>9}"
         )
@@ -197,7 +198,8 @@ def verdict_table(ds) -> str:
     lines.append(
         "contraction: chart-spread ratio child/parent per generation (theory: linear "
         "1/sqrt2 near a fixed point, 1 for Cauchy-distributed axes in d = 2); drift: "
-        "slope of log median distance to the point's invariant set per generation; "
+        "slope of log median distance to the point's invariant set per generation (theory: "
+        "linear, -ln(2)/2 for a centred ensemble, 0 for a persisting mean offset); "
         "pool: LIM if N and N/4 disagree beyond 3 standard errors; verdict: "
         f"stable/neutral/unstable/undecided at tolerance {sc.TOLERANCE} per generation."
     )

@@ -369,6 +369,19 @@ def predicted_contraction(point: GridPoint) -> float:
     return math.nan
 
 
+def predicted_drift(point: GridPoint) -> float:
+    """Linear-theory slope of log distance to the invariant set per generation.
+
+    Near a fixed point the members' distance to the set is the fluctuation spread plus the mean
+    offset: a centred ensemble approaches the set like the spread, ``log(1/sqrt2) = -0.347`` per
+    generation (until the second-order drift, O(eps^2), is reached); a mean offset is conserved
+    by the exact recursion, so an offset ensemble with small fluctuations has slope 0 (neutral).
+    """
+    if point.ensemble not in ("near_pressureless", "near_fpa"):
+        return math.nan
+    return 0.0 if point.offset else math.log(LINEAR_CONTRACTION)
+
+
 @dataclass
 class PointVerdict:
     """Fitted numbers and verdicts of one grid point (see the module docstring)."""
@@ -384,6 +397,7 @@ class PointVerdict:
     drift_distance: float
     drift_distance_lo: float
     drift_distance_hi: float
+    drift_predicted: float
     distance_final: float
     pool_limited: bool
     verdict_fluctuations: str
@@ -442,6 +456,7 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
         dd,
         dd_lo,
         dd_hi,
+        predicted_drift(point),
         final,
         limited,
         fluct,

@@ -127,6 +127,7 @@ def build_dataset(
         "drift_distance",
         "drift_distance_lo",
         "drift_distance_hi",
+        "drift_predicted",
         "distance_final",
     )
     for name in numeric:

@@ -74,6 +74,7 @@ def test_small_scan_verdicts_are_the_exact_linear_result(small_scan):
         # distance to the set shrinks like the spread: log slope -ln(2)/2 per generation
         assert float(p.drift_distance_lo) < -math.log(2) / 2 < float(p.drift_distance_hi)
         assert str(p.verdict.values) == "stable"
+        assert float(p.drift_predicted) == pytest.approx(-math.log(2) / 2)
         assert int(p.pool_limited) == 0
     assert list(ds.verdict_class.values) == ["pressureless", "fpa"]
     # provenance inside the file
@@ -119,6 +120,7 @@ def test_mean_offset_off_the_set_is_neutral(tmp_path):
     assert list(ds.verdict.values) == ["neutral", "neutral"]
     assert list(ds.verdict_fluctuations.values) == ["stable", "stable"]
     assert np.all(np.abs(ds.drift_distance.values) < 0.02)
+    assert list(ds.drift_predicted.values) == [0.0, 0.0]
     assert list(ds.offset.values) == [0.02, 0.02]
 
 
