@@ -168,6 +168,11 @@ def _fmt(x: float, width: int = 6, digits: int = 3) -> str:
     return f"{x:{width}.{digits}f}"
 
 
+def _number(point, name: str) -> float:
+    """A per-point number, NaN if the file predates the variable."""
+    return float(point[name]) if name in point else math.nan
+
+
 def verdict_table(ds) -> str:
     """Plain-text table of a scan's verdicts, one row per grid point."""
     header = (
@@ -189,7 +194,7 @@ def verdict_table(ds) -> str:
         final = float(p.distance_final)
         lines.append(
             f"{str(p.label.values)[:54]:<54} {c:>24} {_fmt(float(p.contraction_predicted))} "
-            f"{d:>26} {_fmt(float(p.drift_predicted))} "
+            f"{d:>26} {_fmt(_number(p, 'drift_predicted'))} "
             f"{(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} "
             f"{('LIM' if int(p.pool_limited) else 'ok'):>5} "
             f"{str(p.verdict_fluctuations.values):>9} {str(p.verdict.values):>9}"
