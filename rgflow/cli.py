@@ -124,17 +124,25 @@ def _cmd_scan(args: argparse.Namespace) -> int:
         print(f"rgflow scan: output folder {out.resolve()}")
     start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     bar = None
+    remaining = {p.key(): len(sc.POOLS) * spec.replicas for p in points}
     if not args.quiet:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(tasks), desc="runs", unit="run", file=sys.stderr)
+        bar = tqdm(total=len(points), desc="grid points", unit="point", file=sys.stderr)
+
+    def done(task: sc.Task) -> None:
+        remaining[task.point.key()] -= 1
+        if bar is not None and remaining[task.point.key()] == 0:
+            bar.update(1)
+
     try:
         execution.run_tasks(
             tasks,
             out,
             workers=workers,
             scheduler=args.scheduler,
-            on_done=(lambda _t: bar.update(1)) if bar else None,
+            on_done=done,
+            progress=not args.quiet,
         )
     finally:
         if bar is not None:

@@ -36,8 +36,8 @@ def _init_worker(threads: int, ignore_interrupt: bool = False) -> None:
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
-def _run_and_save(out: str, task: sc.Task) -> str:
-    scan_io.save_task(Path(out), task, sc.run_task(task))
+def _run_and_save(out: str, task: sc.Task, progress: bool = False) -> str:
+    scan_io.save_task(Path(out), task, sc.run_task(task, progress=progress))
     return task.key()
 
 
@@ -48,12 +48,14 @@ def run_tasks(
     workers: int | None = None,
     scheduler: str | None = None,
     on_done: Callable[[sc.Task], None] | None = None,
+    progress: bool = False,
 ) -> None:
     """Run every task whose result file is missing in ``out``.
 
     ``workers=1`` runs in this process; more use spawned worker processes; ``scheduler`` sends
     the tasks to an existing dask.distributed scheduler at that address instead (results come
-    back to this process, which writes them).
+    back to this process, which writes them).  ``progress`` shows a bar over the generations
+    of each run when the runs are serial (``workers=1``).
     """
     todo = [t for t in tasks if scan_io.load_task(out, t) is None]
     for task in tasks:
@@ -68,7 +70,7 @@ def run_tasks(
     if n_workers == 1:
         _init_worker(threads)
         for task in todo:
-            _run_and_save(str(out), task)
+            _run_and_save(str(out), task, progress)  # serial: a bar over generations too
             if on_done is not None:
                 on_done(task)
         return

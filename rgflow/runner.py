@@ -222,7 +222,13 @@ def run_pool(
     if show:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=generations, initial=start, desc=f"rgflow d={dim} {ensemble}", unit="gen")
+        bar = tqdm(
+            total=generations,
+            initial=start,
+            desc=f"rgflow d={dim} {ensemble}",
+            unit="gen",
+            leave=False,
+        )
     for generation in range(start + 1, generations + 1):
         if mode == "pool":
             rows, counts = pl.pool_generation(rows, dim, generation, seed, normal_of(generation))

@@ -269,7 +269,7 @@ def tasks_of(spec: ScanSpec) -> list[Task]:
     ]
 
 
-def run_task(task: Task) -> dict[str, np.ndarray]:
+def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
     """Run one task and return its statistics as plain arrays (picklable, no xarray).
 
     Replica 0 of the full pool also keeps stride samples (<= ``SAMPLE_MEMBERS``) of its
@@ -294,7 +294,7 @@ def run_task(task: Task) -> dict[str, np.ndarray]:
         seed=task.seed,
         schedule=point.schedule,
         mode=point.mode,
-        progress=False,
+        progress=progress,
         on_generation=collect if keep else None,
         **point.ensemble_params(),
     )
