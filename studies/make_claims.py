@@ -390,7 +390,10 @@ def _n4(res):
 @claim("N5", "new: grain-level ensembles", "where constraints of real packing geometry flow", False)
 def _n5(res):
     s = res.get("grains_ensembles", "flow_summary")
-    return (s["text"], s["verdict"], "grains_ensembles.json: flows")
+    caveat = ("; caveat: these pool runs are longer than the generations a pool of this size "
+              "supports for heavy-tailed laws (row N2), so the pool verdicts are tentative; the "
+              "lattice-mode verdicts (no repeated ancestors) are the firmer ones")
+    return (s["text"], s["verdict"] + caveat, "grains_ensembles.json: flows")
 
 
 # ----------------------------------------------------------------------------- output
