@@ -15,18 +15,13 @@ import xarray as xr
 
 import rgflow as rg
 from rgflow import pool as pl
+from rgflow import scan as sc
 from rgflow.plot.data import population_history
 
-QUANTITY_VARS = (
-    "chi",
-    "one_minus_chi",
-    "distance_fpa",
-    "distance_pressureless",
-    "distance_median",
-    "chart_spread",
-)
-SCALAR_VARS = ("parent_chart_spread", "hyperbolic_fraction", "n_members")
-SAMPLE_MAX = 2048
+# the schema's names come from the scan module, so builder and CLI cannot drift apart
+QUANTITY_VARS = sc.QUANTILE_VARIABLES
+SCALAR_VARS = sc.GENERATION_VARIABLES
+SAMPLE_MAX = sc.SAMPLE_MEMBERS
 
 DEFAULT_POINTS = (
     {"dim": 2, "ensemble": "near_fpa", "eps": 0.05, "isotropic": 0.05, "angle": 0.3},
@@ -158,7 +153,7 @@ def build_scan(
     )
     ds.attrs.update(
         {
-            "scan_format": "rgflow-scan-1",
+            "scan_format": sc.SCAN_FORMAT,
             "provenance": json.dumps({"builder": "tests/plot/scan_builder.py", "seed": seed}),
             "seed": seed,
             "rgflow_version": rg.__version__,
