@@ -9,6 +9,7 @@ cells along one axis and halves the grid.  Everything random is counter-based (s
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Final
@@ -18,9 +19,9 @@ import numpy as np
 from rgflow import blockmap as bm
 from rgflow import representation as rep
 from rgflow.kernels import join as _join
+from rgflow.kernels import observables as _obs
 from rgflow.kernels import pool as _pool
 from rgflow.kernels import rng as _rng
-from rgflow.kernels.quantiles import N_BINS, select_with_histogram
 
 SCHEDULES: Final = ("alternating", "fixed", "random_axis", "random_direction")
 MODES: Final = ("pool", "lattice")
@@ -28,6 +29,9 @@ MODES: Final = ("pool", "lattice")
 QUANTILES: Final = np.array([0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.99])
 #: Members used to estimate the reference points (median constraint, chart median).
 REFERENCE_SAMPLE: Final = 4096
+#: Members whose observables predict the histogram bins to collect: ``N / 16`` within
+#: these bounds (more members, narrower brackets, fewer members collected).
+FLAG_SAMPLE: Final = (4096, 65536)
 MAX_REDRAWS: Final = 64
 
 
@@ -174,12 +178,21 @@ def lattice_generation(
 
 
 # ------------------------------------------------------------------------------ statistics
+def _columnwise_median(x: np.ndarray) -> np.ndarray:
+    """Median of each column of ``(n, k)`` (contiguous copy first: numpy partitions rows of a
+    C array much faster than strided columns)."""
+    return np.median(np.ascontiguousarray(x.T), axis=1)
+
+
 def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
     """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the elementwise median of the
     sample's projectors (the population's median constraint)."""
-    proj = np.einsum("nak,nal->nkl", sample, sample)
-    m = proj.shape[-1]
-    med = _pool.columnwise_median(np.ascontiguousarray(proj.reshape(-1, m * m))).reshape(m, m)
+    m = sample.shape[-1]
+    upper = np.triu_indices(m)
+    proj = np.einsum("nak,nal->nkl", sample, sample)[:, upper[0], upper[1]]
+    med = np.empty((m, m))
+    med[upper] = _columnwise_median(proj)
+    med.T[upper] = med[upper]
     _, vecs = np.linalg.eigh(med)
     return np.ascontiguousarray(vecs[:, -rep.n_constraints(dim) :])
 
@@ -189,11 +202,11 @@ def _chart_median(
 ) -> np.ndarray:
     """Elementwise median of the sample's chart coordinates (members with a finite chart)."""
     coords = chart_coordinates(sample, dim, tangential, complement)
-    finite = np.all(np.isfinite(coords.reshape(coords.shape[0], -1)), axis=1)
+    flat = coords.reshape(coords.shape[0], -1)
+    finite = np.all(np.isfinite(flat), axis=1)
     if not np.any(finite):
         return np.zeros(coords.shape[1:])
-    kept = np.ascontiguousarray(coords[finite].reshape(int(np.count_nonzero(finite)), -1))
-    return _pool.columnwise_median(kept).reshape(coords.shape[1:])
+    return _columnwise_median(flat[finite]).reshape(coords.shape[1:])
 
 
 def reference_sample(rows: np.ndarray) -> np.ndarray:
@@ -236,6 +249,217 @@ def _scratch(name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
     return arr
 
 
+def _stat_ranks(n: int, probs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ranks ``(N_KEYS, 2P)`` per key (ascending) and the positions of the ``chi`` and
+    ``1 - chi`` ranks in row 0 (``1 - chi`` at rank ``k`` is ``chi`` at rank ``N - 1 - k``)."""
+    k = np.clip(np.floor(probs * (n - 1) + 0.5).astype(np.int64), 0, n - 1)
+    both = np.concatenate([k, n - 1 - k])
+    order = np.argsort(both, kind="stable")
+    ranks = np.empty((_obs.N_KEYS, 2 * k.size), dtype=np.int64)
+    ranks[0] = both[order]
+    ranks[1:] = np.sort(np.concatenate([k, k]))
+    where = np.empty_like(order)
+    where[order] = np.arange(order.size)
+    return ranks, where[: k.size], where[k.size :]
+
+
+#: Half-width of the sample brackets that decide which bins to collect, in sample standard
+#: errors of a quantile's rank (a miss costs a second pass, never a wrong result).
+BRACKET_Z: Final = 4.0
+
+
+def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np.ndarray:
+    """Bins ``(N_KEYS, WINDOW_BINS)`` to collect: those a member sample predicts to hold the
+    requested ranks, with brackets of ``BRACKET_Z`` standard errors."""
+    s = sample_keys.shape[1]
+    flags = np.zeros((_obs.N_KEYS, _obs.WINDOW_BINS), dtype=np.uint8)
+    p = ranks / max(n - 1, 1)
+    if s == n:  # the sample is the population: ranks are known exactly
+        lo = hi = ranks
+    else:
+        centre = p * (s - 1)
+        half = BRACKET_Z * np.sqrt(p * (1 - p) * s) + 2.0
+        lo = np.clip(np.floor(centre - half), 0, s - 1).astype(np.int64)
+        hi = np.clip(np.ceil(centre + half), 0, s - 1).astype(np.int64)
+    srt = np.sort(sample_keys, axis=1)
+    for q in range(_obs.N_KEYS):
+        first = np.clip((srt[q, lo[q]] >> _obs.KEY_SHIFT) - _obs.KEY_BIN_OFFSET[q], 0, None)
+        last = np.clip((srt[q, hi[q]] >> _obs.KEY_SHIFT) - _obs.KEY_BIN_OFFSET[q], 0, None)
+        last = np.minimum(last, _obs.WINDOW_BINS - 1)
+        first = np.minimum(first, _obs.WINDOW_BINS - 1)
+        if s != n:  # a bracket at the sample's edge extends to the window's edge
+            first[lo[q] == 0] = 0
+            last[hi[q] == s - 1] = _obs.WINDOW_BINS - 1
+        for a, b in zip(first.tolist(), last.tolist(), strict=True):
+            flags[q, a : b + 1] = 1
+    return flags
+
+
+def flag_sample_stride(n: int) -> int:
+    """Stride of the member sample that predicts the bins to collect (``FLAG_SAMPLE``)."""
+    lo, hi = FLAG_SAMPLE
+    return max(1, n // min(max(n // 16, lo), hi))
+
+
+@dataclass
+class _StatSetup:
+    """References and collection plan of one population's statistics."""
+
+    dim: int
+    n: int
+    median_basis: np.ndarray
+    tangentials: np.ndarray
+    complements: np.ndarray
+    refs: np.ndarray
+    ranks: np.ndarray
+    chi_at: np.ndarray
+    omc_at: np.ndarray
+    probs: np.ndarray
+    flags: np.ndarray | None = None
+
+    @property
+    def charts_d2(self) -> np.ndarray:
+        return np.ascontiguousarray(
+            np.concatenate([self.tangentials, self.complements], axis=2)
+        )
+
+
+def _normal_key(normal: int | np.ndarray) -> int | tuple[float, ...]:
+    return int(normal) if np.ndim(normal) == 0 else tuple(float(x) for x in normal)
+
+
+@functools.lru_cache(maxsize=64)
+def _chart_bases(dim: int, own, nxt) -> tuple[np.ndarray, np.ndarray]:
+    """Tangential and complement bases ``(2, m, c)``, ``(2, m, m - c)`` of the two charts."""
+    normals = [np.array(x) if isinstance(x, tuple) else x for x in (own, nxt)]
+    tangentials = np.stack([bm.tangential_basis(nrm, dim) for nrm in normals])
+    complements = np.stack([complement_basis(t) for t in tangentials])
+    for arr in (tangentials, complements):
+        arr.setflags(write=False)
+    return tangentials, complements
+
+
+def _stat_setup(
+    sample: np.ndarray,
+    flag_sample: np.ndarray,
+    n: int,
+    dim: int,
+    chart_normal: int | np.ndarray,
+    next_normal: int | np.ndarray,
+    probs: np.ndarray,
+) -> _StatSetup:
+    """References from the reference sample, then the bins to collect from the keys of the
+    flag sample."""
+    own, nxt = _normal_key(chart_normal), _normal_key(next_normal)
+    tangentials, complements = _chart_bases(dim, own, nxt)
+    refs = np.stack(
+        [_chart_median(sample, dim, t, c) for t, c in zip(tangentials, complements, strict=True)]
+    )
+    ranks, chi_at, omc_at = _stat_ranks(n, probs)
+    setup = _StatSetup(
+        dim, n, _median_constraint(sample, dim), np.ascontiguousarray(tangentials),
+        np.ascontiguousarray(complements), refs, ranks, chi_at, omc_at, probs,
+    )  # fmt: skip
+    setup.flags = _flags_from_sample(_sample_keys(flag_sample, setup), ranks, n)
+    return setup
+
+
+def _sample_keys(sample: np.ndarray, setup: _StatSetup) -> np.ndarray:
+    if setup.dim == 2:
+        return _obs.sample_keys_d2(
+            np.ascontiguousarray(sample[:, 0, :]),
+            np.ascontiguousarray(setup.median_basis[:, 0]),
+            setup.charts_d2,
+            setup.refs,
+        )
+    return _obs.sample_keys_d3(
+        np.ascontiguousarray(sample), setup.tangentials, setup.complements, setup.refs,
+        setup.median_basis,
+    )  # fmt: skip
+
+
+def _pass_buffers(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    hist = _scratch("hist", (_obs.N_STAT_CHUNKS, _obs.N_KEYS, _obs.WINDOW_BINS), np.int32)
+    cand = _scratch("cand", (_obs.N_KEYS, n + _obs.N_STAT_CHUNKS), np.int64)
+    pos = _scratch("pos", (_obs.N_STAT_CHUNKS, _obs.N_KEYS), np.int64)
+    hyper = _scratch("hyper", (_obs.N_STAT_CHUNKS,), np.int64)
+    return hist, cand, pos, hyper
+
+
+def _keys_pass(rows: np.ndarray, setup: _StatSetup, flags: np.ndarray):
+    hist, cand, pos, hyper = _pass_buffers(rows.shape[0])
+    if setup.dim == 2:
+        _obs.keys_pass_d2(
+            np.ascontiguousarray(rows[:, 0, :]), np.ascontiguousarray(setup.median_basis[:, 0]),
+            setup.charts_d2, setup.refs, _obs.KEY_BIN_OFFSET, flags, hist, cand, pos, hyper,
+        )  # fmt: skip
+    else:
+        _obs.keys_pass_d3(
+            rows, setup.tangentials, setup.complements, setup.refs, setup.median_basis,
+            _obs.KEY_BIN_OFFSET, flags, hist, cand, pos,
+        )  # fmt: skip
+        hyper[:] = 0
+    return hist, cand, pos, hyper
+
+
+def _select(setup: _StatSetup, hist, cand, pos, hyper) -> dict[str, np.ndarray | float] | None:
+    """Exact statistics from one pass's histograms and candidates; None if a rank was missed."""
+    flags = setup.flags
+    total, target_bin, target_off, complete = _obs.plan_targets(hist, flags, setup.ranks)
+    if not complete:
+        return None
+    n = setup.n
+    chunk_base = np.array(
+        [c * n // _obs.N_STAT_CHUNKS + c for c in range(_obs.N_STAT_CHUNKS)], dtype=np.int64
+    )
+    keys = _obs.select_ranks(
+        hist, cand, pos, chunk_base, _obs.KEY_BIN_OFFSET, total, target_bin, target_off
+    )
+    return _statistics_from_keys(keys, setup, int(hyper.sum()))
+
+
+def _two_sided(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, 1 - t)`` of two-sided keys (``kernels.observables`` module docs)."""
+    low = key < _obs.HALF_BITS
+    small = np.where(low, key, 0).view(np.float64)
+    large = np.where(low, 0, _obs.TWO_HALF_BITS - key).view(np.float64)
+    return np.where(low, small, 1.0 - large), np.where(low, 1.0 - small, large)
+
+
+def _statistics_from_keys(keys: np.ndarray, setup: _StatSetup, n_hyperbolic: int) -> dict:
+    """Observable quantiles from the selected keys (module docs of ``kernels.observables``)."""
+    chi, omc = _two_sided(keys[0])
+    far, _ = _two_sided(keys[1][::2])  # rows 1..3 hold each rank twice (sorted)
+    c = rep.n_constraints(setup.dim)
+    spreads = np.sqrt(np.ascontiguousarray(keys[2:, ::2]).view(np.float64))
+    out: dict[str, np.ndarray | float] = {
+        "chi": chi[setup.chi_at],
+        "one_minus_chi": omc[setup.omc_at],
+    }
+    out["distance_fpa"] = np.sqrt(2.0 * out["chi"])
+    out["distance_pressureless"] = np.sqrt(2.0 * out["one_minus_chi"])
+    out["distance_median"] = np.sqrt(2.0 * c * far)
+    out["chart_spread"] = spreads[0]
+    out["next_chart_spread"] = spreads[1]
+    if setup.dim == 2:
+        frac = n_hyperbolic / setup.n
+        out["hyperbolic_fraction"] = frac
+        out["compressive_fraction"] = frac
+    return out
+
+
+def _statistics_two_pass(rows: np.ndarray, setup: _StatSetup, hist: np.ndarray) -> dict:
+    """Second pass that collects exactly the bins of the requested ranks (known from ``hist``)."""
+    flags = np.zeros_like(setup.flags)
+    _, target_bin, _, _ = _obs.plan_targets(hist, flags, setup.ranks)
+    for q in range(_obs.N_KEYS):
+        flags[q, target_bin[q]] = 1
+    setup.flags = flags
+    result = _select(setup, *_keys_pass(rows, setup, flags))
+    assert result is not None  # the target bins are collected by construction
+    return result
+
+
 def population_statistics(
     rows: np.ndarray,
     dim: int,
@@ -252,61 +476,93 @@ def population_statistics(
     ``chart_normal``), ``next_chart_spread`` (the same in the chart of ``next_normal``, the
     normal of the next join: the parent spread of the next generation), and in d = 2 the
     scalars ``hyperbolic_fraction`` and ``compressive_fraction`` (equal in d = 2: a
-    positive-definite stress is admissible iff ``det q < 0``).  One compiled pass computes the
-    observables and their histograms; the medians of the references (median constraint, chart
-    medians) come from a stride sample of ``REFERENCE_SAMPLE`` members.
+    positive-definite stress is admissible iff ``det q < 0``).
+
+    Quantiles are exact nearest-rank order statistics.  The reference points (median
+    constraint, chart medians) come from a stride sample of ``REFERENCE_SAMPLE`` members, whose
+    observables also predict which histogram bins hold the requested ranks; one compiled pass
+    histograms every member and collects the members of those bins; a miss (rare) costs a
+    second pass.  ``pool_generation_with_statistics`` fuses the pass into the join and gives
+    identical results.
     """
     n = rows.shape[0]
     next_normal = chart_normal if next_normal is None else next_normal
-    sample = reference_sample(rows)
-    basis = _median_constraint(sample, dim)
-    tangentials = [bm.tangential_basis(nrm, dim) for nrm in (chart_normal, next_normal)]
-    complements = [complement_basis(t) for t in tangentials]
-    refs = np.stack(
-        [_chart_median(sample, dim, t, c) for t, c in zip(tangentials, complements, strict=True)]
+    probs = np.ascontiguousarray(probs, dtype=float)
+    flag_sample = rows[:: flag_sample_stride(n)]
+    setup = _stat_setup(
+        reference_sample(rows), flag_sample, n, dim, chart_normal, next_normal, probs
     )
-    values = _scratch("values", (_pool.N_OBSERVABLES, n), np.float64)
-    bits = values.view(np.int64)
-    hist = _scratch("hist", (_pool.N_STAT_CHUNKS, _pool.N_OBSERVABLES, N_BINS), np.int64)
-    out: dict[str, np.ndarray | float] = {}
+    passed = _keys_pass(rows, setup, setup.flags)
+    result = _select(setup, *passed)
+    return result if result is not None else _statistics_two_pass(rows, setup, passed[0])
+
+
+def pool_generation_with_statistics(
+    rows: np.ndarray,
+    dim: int,
+    generation: int,
+    seed: int,
+    normal: int | np.ndarray,
+    next_normal: int | np.ndarray,
+    probs: np.ndarray = QUANTILES,
+) -> tuple[np.ndarray, StepCounts, dict[str, np.ndarray | float]]:
+    """``pool_generation`` and ``population_statistics(new, dim, normal, next_normal)`` in one
+    compiled pass (identical results).
+
+    The reference sample of the new generation is joined first (its members' parents are known
+    from the counter-based streams), so that the references and the bins to collect are known
+    before the full join; every new member's observables are then computed while its row is in
+    cache.  Pairs that leave the closed form, or a missed rank, fall back to the separate pass.
+    """
+    n = rows.shape[0]
+    probs = np.ascontiguousarray(probs, dtype=float)
+    tangential = bm.tangential_basis(normal, dim)
+    key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
+    ref_members = np.arange(0, n, max(1, n // REFERENCE_SAMPLE), dtype=np.int64)
+    flag_members = np.arange(0, n, flag_sample_stride(n), dtype=np.int64)
+    members = np.concatenate([ref_members, flag_members])
+    sample = np.empty((members.size,) + rows.shape[1:])
+    sample_status = np.empty(members.size, dtype=np.int8)
+    out = np.empty_like(rows)
+    status = np.empty(n, dtype=np.int8)
+    tang = np.ascontiguousarray(tangential[:, 0])
     if dim == 2:
-        charts = np.stack(
-            [np.concatenate([t, c], axis=1) for t, c in zip(tangentials, complements, strict=True)]
+        _pool.join_members_d2(
+            rows[:, 0, :], members, key, tang, bm.DEGENERATE_TOL, sample[:, 0, :], sample_status
         )
-        hyper = _scratch("hyperbolic", (n,), np.bool_)
-        _pool.observables_d2(
-            np.ascontiguousarray(rows[:, 0, :]),
-            np.ascontiguousarray(charts),
-            refs,
-            np.ascontiguousarray(basis[:, 0]),
-            values,
-            bits,
-            hist,
-            hyper,
-        )
-        frac = float(np.count_nonzero(hyper)) / n
-        out["hyperbolic_fraction"] = frac
-        out["compressive_fraction"] = frac
     else:
-        _pool.observables_d3(
-            rows,
-            np.ascontiguousarray(np.stack(tangentials)),
-            np.ascontiguousarray(np.stack(complements)),
-            refs,
-            basis,
-            values,
-            bits,
-            hist,
-        )
-    qs = select_with_histogram(values, bits, hist, np.ascontiguousarray(probs, dtype=float))
-    out["chi"] = qs[0]
-    out["one_minus_chi"] = qs[1]
-    out["distance_fpa"] = np.sqrt(2.0 * qs[0])
-    out["distance_pressureless"] = np.sqrt(2.0 * qs[1])
-    out["distance_median"] = qs[2]
-    out["chart_spread"] = qs[3]
-    out["next_chart_spread"] = qs[4]
-    return out
+        _pool.join_members_d3(
+            rows, members, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL, sample,
+            sample_status,
+        )  # fmt: skip
+    setup = _stat_setup(
+        sample[: ref_members.size], sample[ref_members.size :], n, dim, normal, next_normal, probs
+    )
+    hist, cand, pos, hyper = _pass_buffers(n)
+    if dim == 2:
+        _pool.pool_step_stats_d2(
+            rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL,
+            np.ascontiguousarray(setup.median_basis[:, 0]), setup.charts_d2, setup.refs,
+            _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos, hyper,
+        )  # fmt: skip
+    else:
+        _pool.pool_step_stats_d3(
+            rows, out, status, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL,
+            setup.tangentials, setup.complements, setup.refs, setup.median_basis,
+            _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos,
+        )  # fmt: skip
+        hyper[:] = 0
+    counts = StepCounts()
+    special = np.flatnonzero(status != _join.STATUS_OK)
+    if special.size:
+        parents = np.concatenate([_pool.parent_indices(n, key, int(i), 1) for i in special])
+        _resolve_special(rows, out, special, parents, normal, dim, generation, seed, counts)
+        # members changed after the fused pass: statistics of the final rows, separately
+        return out, counts, population_statistics(out, dim, normal, next_normal, probs)
+    result = _select(setup, hist, cand, pos, hyper)
+    if result is None:
+        result = _statistics_two_pass(out, setup, hist)
+    return out, counts, result
 
 
 def lattice_shape(dim: int, n: int) -> tuple[int, ...]:

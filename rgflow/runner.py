@@ -197,11 +197,12 @@ def run_pool(
     def normal_of(generation: int):
         return pl.schedule_normal(schedule, dim, generation, seed, normal)
 
-    def record(state: np.ndarray, generation: int, counts: pl.StepCounts) -> None:
+    def record(state: np.ndarray, generation: int, counts: pl.StepCounts, stats=None) -> None:
         # own chart: the normal that produced this generation (generation 0: the first one);
         # next chart: the normal of the next join, whose spread is the next parent spread
         own = normal_of(max(generation, 1))
-        stats = pl.population_statistics(flat(state), dim, own, normal_of(generation + 1))
+        if stats is None:
+            stats = pl.population_statistics(flat(state), dim, own, normal_of(generation + 1))
         parents = records.get("next_chart_spread")
         stats["parent_chart_spread"] = float(parents[-1][QUANTILE_MEDIAN]) if parents else math.nan
         stats["n_members"] = flat(state).shape[0]
@@ -230,11 +231,14 @@ def run_pool(
             leave=False,
         )
     for generation in range(start + 1, generations + 1):
+        stats = None
         if mode == "pool":
-            rows, counts = pl.pool_generation(rows, dim, generation, seed, normal_of(generation))
+            rows, counts, stats = pl.pool_generation_with_statistics(
+                rows, dim, generation, seed, normal_of(generation), normal_of(generation + 1)
+            )
         else:
             rows, counts = pl.lattice_generation(rows, dim, generation)
-        record(rows, generation, counts)
+        record(rows, generation, counts, stats)
         _save(checkpoint, provenance, generation, rows, records)
         if on_generation is not None:
             on_generation(generation, rows)

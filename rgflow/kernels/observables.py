@@ -1,0 +1,477 @@
+"""Per-member observables of a population as integer sort keys, with their windowed histograms
+and candidate lists: the compiled half of the per-generation statistics.
+
+Each member gets ``N_KEYS`` int64 keys whose integer order is the order of an observable:
+
+====  =======================================================================================
+key   observable (all non-negative)
+====  =======================================================================================
+0     ``chi`` two-sided: ``bits(chi)`` if ``chi < 1/2`` else ``2 bits(1/2) - bits(1 - chi)``,
+      with ``1 - chi`` computed without cancellation; one key orders both ``chi`` and
+      ``1 - chi`` (reversed) at full relative precision near either invariant set
+1     projector distance to the population's median constraint, two-sided like key 0 in
+      ``t = d^2 / (2c) = |Q (I - P_med)|^2 / c`` and ``1 - t = |Q P_med|^2 / c`` (both sums of
+      squares, so ``d`` is accurate near the median and near the farthest constraints)
+2     squared distance ``|X - X_med|^2`` in the chart of the own normal (inf if ``Q_tt``
+      is singular)
+3     the same in the chart of the next normal
+====  =======================================================================================
+
+(``bits`` is the IEEE-754 pattern read as an integer: monotone for non-negative doubles.)
+Quantiles are order statistics, so those of the distances are the square roots of those of
+the keys, exactly.
+
+A pass over the members (fused into the join, or over stored rows) adds every key to a
+histogram of ``WINDOW_BINS`` bins per key (16 bins per octave over a window of 128 octaves,
+values outside go to the edge bins) and appends the keys that fall into *flagged* bins (the
+bins a sample predicts to hold the requested ranks) to a candidate list.  Counts are integers
+and the candidates are selected exactly afterwards, so results do not depend on the work split.
+Work is split into ``N_STAT_CHUNKS`` fixed chunks, each with its own histogram and list.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from rgflow._numba import jit
+from rgflow.kernels.join import _det_adj3
+
+N_KEYS = 4
+N_VALUES = 6  # chi, 1 - chi, t, 1 - t, s_own^2, s_next^2 (keys 0 and 1: two-sided)
+N_STAT_CHUNKS = 8
+TILE = 512
+WINDOW_BINS = 2048  # int32 counts of 4 keys: 32 kB per chunk, L1-resident
+KEY_SHIFT = 48
+HALF_BITS = np.int64(0x3FE0000000000000)  # bits(0.5)
+TWO_HALF_BITS = np.int64(2 * 0x3FE0000000000000)
+#: First histogram bin (key >> 48) of each key's window: two-sided keys down to 2^-65 on
+#: either side of 1/2; squared chart distances in [2^-64, 2^64).
+KEY_BIN_OFFSET = np.array([0x3FE0 - 1024, 0x3FE0 - 1024, 0x3FF0 - 1024, 0x3FF0 - 1024])
+#: Sub-bins (next bits of the key) used to split a large target bin before the final sort.
+SUB_BITS = 12
+INV_SQRT2 = 1.0 / math.sqrt(2.0)
+INV_SQRT3 = 1.0 / math.sqrt(3.0)
+
+
+@jit(inline="always")
+def key_bin(key, offset):
+    """Window bin of a key (edge bins collect everything outside the window)."""
+    b = (key >> KEY_SHIFT) - offset
+    return min(max(b, 0), WINDOW_BINS - 1)
+
+
+@jit(inline="always")
+def keys_of_tile(vals, keys, count):
+    """Keys ``(N_KEYS, TILE)`` of the observable values ``(N_VALUES, TILE)`` of one tile."""
+    bits = vals.view(np.int64)
+    for q in range(2):
+        for t in range(count):
+            two_sided = TWO_HALF_BITS - bits[2 * q + 1, t]
+            keys[q, t] = bits[2 * q, t] if vals[2 * q, t] < 0.5 else two_sided
+    for q in range(2, N_KEYS):
+        for t in range(count):
+            keys[q, t] = bits[q + 2, t]
+
+
+@jit(inline="always")
+def accumulate_tile(keys, count, offsets, flags, hist_c, cand, base, pos_c):
+    """Histogram the keys of one tile and append those in flagged bins to the candidates.
+
+    The flagged keys are first compacted in place in the (L1-resident) key tile, branch-free,
+    then copied out: per-member stores into the large candidate array cost several times more.
+    """
+    for q in range(N_KEYS):
+        off = offsets[q]
+        p = 0
+        for t in range(count):
+            k = keys[q, t]
+            b = key_bin(k, off)
+            hist_c[q, b] += 1
+            keys[q, p] = k
+            p += flags[q, b]
+        first = base + pos_c[q]
+        for i in range(p):
+            cand[q, first + i] = keys[q, i]
+        pos_c[q] += p
+
+
+@jit(inline="always")
+def observables_tile_d2(tile, count, median_row, charts, refs, vals):
+    """Observable values of the unit d = 2 rows of a tile ``(3, TILE)``; hyperbolic count.
+
+    ``charts`` ``(2, 3, 3)``: for the own and the next normal the tangential unit vector
+    (column 0) and the complement basis (columns 1, 2); ``refs`` ``(2, 2)``: chart medians.
+    """
+    m0, m1, m2 = median_row[0], median_row[1], median_row[2]
+    t00, t01, t02 = charts[0, 0, 0], charts[0, 1, 0], charts[0, 2, 0]
+    u00, u01, u02 = charts[0, 0, 1], charts[0, 1, 1], charts[0, 2, 1]
+    v00, v01, v02 = charts[0, 0, 2], charts[0, 1, 2], charts[0, 2, 2]
+    t10, t11, t12 = charts[1, 0, 0], charts[1, 1, 0], charts[1, 2, 0]
+    u10, u11, u12 = charts[1, 0, 1], charts[1, 1, 1], charts[1, 2, 1]
+    v10, v11, v12 = charts[1, 0, 2], charts[1, 1, 2], charts[1, 2, 2]
+    x0, y0, x1, y1 = refs[0, 0], refs[0, 1], refs[1, 0], refs[1, 1]
+    hyperbolic = 0
+    for t in range(count):
+        r0 = tile[0, t]
+        r1 = tile[1, t]
+        r2 = tile[2, t]
+        iso = (r0 + r1) * INV_SQRT2
+        dev = (r0 - r1) * INV_SQRT2
+        vals[0, t] = iso * iso
+        vals[1, t] = dev * dev + r2 * r2
+        ov = r0 * m0 + r1 * m1 + r2 * m2
+        d0 = r0 - ov * m0
+        d1 = r1 - ov * m1
+        d2 = r2 - ov * m2
+        vals[2, t] = d0 * d0 + d1 * d1 + d2 * d2
+        vals[3, t] = ov * ov
+        tt0 = r0 * t00 + r1 * t01 + r2 * t02
+        inv0 = 1.0 / tt0
+        e0 = (r0 * u00 + r1 * u01 + r2 * u02) * inv0 - x0
+        f0 = (r0 * v00 + r1 * v01 + r2 * v02) * inv0 - y0
+        vals[4, t] = math.inf if tt0 == 0.0 else e0 * e0 + f0 * f0
+        tt1 = r0 * t10 + r1 * t11 + r2 * t12
+        inv1 = 1.0 / tt1
+        e1 = (r0 * u10 + r1 * u11 + r2 * u12) * inv1 - x1
+        f1 = (r0 * v10 + r1 * v11 + r2 * v12) * inv1 - y1
+        vals[5, t] = math.inf if tt1 == 0.0 else e1 * e1 + f1 * f1
+        hyperbolic += r0 * r1 - 0.5 * r2 * r2 < 0.0
+    return hyperbolic
+
+
+@jit(inline="always")
+def chart_d3(block, tangential, complement, x, scratch):
+    """Chart coordinates ``X = (Q T)^{-1} (Q N)`` (3 x 3) of one block; False if singular."""
+    t = scratch[0]
+    adj = scratch[1]
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            u = 0.0
+            for k in range(6):
+                s += block[a, k] * tangential[k, b]
+                u += block[a, k] * complement[k, b]
+            t[a, b] = s
+            scratch[2, a, b] = u
+    det = _det_adj3(t, adj)
+    if det == 0.0:
+        return False
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for k in range(3):
+                s += adj[a, k] * scratch[2, k, b]
+            x[a, b] = s / det
+    return True
+
+
+@jit(inline="always")
+def observables_row_d3(block, tangentials, complements, refs, median_basis, work, vals, t):
+    """Observable values of one orthonormal d = 3 block ``(3, 6)`` into ``vals[:, t]``.
+
+    ``tangentials``, ``complements`` ``(2, 6, 3)``: bases of the own and next chart; ``refs``
+    ``(2, 3, 3)``: chart medians; ``median_basis`` ``(6, 3)``: orthonormal basis of the median
+    constraint's row space; ``work``: ``observables_work()``.
+    """
+    scratch, x, resid = work
+    chi = 0.0
+    for k in range(6):
+        resid[k] = INV_SQRT3 if k < 3 else 0.0
+    for a in range(3):
+        ov = (block[a, 0] + block[a, 1] + block[a, 2]) * INV_SQRT3
+        chi += ov * ov
+        for k in range(6):
+            resid[k] -= ov * block[a, k]
+    vals[0, t] = chi
+    omc = 0.0
+    for k in range(6):
+        omc += resid[k] * resid[k]
+    vals[1, t] = omc
+    # projection onto the median constraint and its residual, both as sums of squares
+    proj = x  # 3 x 3 scratch, reused by the charts below
+    overlap = 0.0
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for k in range(6):
+                s += block[a, k] * median_basis[k, b]
+            proj[a, b] = s
+            overlap += s * s
+    far = 0.0
+    for a in range(3):
+        for k in range(6):
+            s = block[a, k]
+            for b in range(3):
+                s -= proj[a, b] * median_basis[k, b]
+            far += s * s
+    vals[2, t] = far / 3.0
+    vals[3, t] = overlap / 3.0
+    for h in range(2):
+        if chart_d3(block, tangentials[h], complements[h], x, scratch):
+            acc = 0.0
+            for a in range(3):
+                for b in range(3):
+                    acc += (x[a, b] - refs[h, a, b]) ** 2
+            vals[4 + h, t] = acc
+        else:
+            vals[4 + h, t] = math.inf
+
+
+@jit(inline="always")
+def observables_work():
+    """Scratch arrays of one chunk for ``observables_row_d3``."""
+    return np.empty((3, 3, 3)), np.empty((3, 3)), np.empty(6)
+
+
+@jit(inline="always")
+def chunk_workspace(n_keys_tile=N_KEYS):
+    """Value and key tiles of one chunk."""
+    return np.empty((N_VALUES, TILE)), np.empty((n_keys_tile, TILE), dtype=np.int64)
+
+
+@jit(parallel=True)
+def keys_pass_d2(rows, median_row, charts, refs, offsets, flags, hist, cand, pos, hyperbolic):
+    """Statistics pass over stored d = 2 rows ``(N, 3)``: histograms ``hist`` ``(C, K, W)``,
+    flagged candidates in ``cand`` ``(K, N + C)`` (chunk ``c`` from ``c N // C + c``), their
+    counts ``pos`` ``(C, K)``, and hyperbolic counts ``(C,)``."""
+    n = rows.shape[0]
+    for c in numba.prange(N_STAT_CHUNKS):
+        hist[c] = 0
+        pos[c] = 0
+        hyper = 0
+        lo = c * n // N_STAT_CHUNKS
+        hi = (c + 1) * n // N_STAT_CHUNKS
+        tile = np.empty((3, TILE))
+        vals, keys = chunk_workspace()
+        for start in range(lo, hi, TILE):
+            count = min(TILE, hi - start)
+            for t in range(count):
+                for r in range(3):
+                    tile[r, t] = rows[start + t, r]
+            hyper += observables_tile_d2(tile, count, median_row, charts, refs, vals)
+            keys_of_tile(vals, keys, count)
+            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
+        hyperbolic[c] = hyper
+
+
+@jit(parallel=True)
+def keys_pass_d3(
+    rows, tangentials, complements, refs, median_basis, offsets, flags, hist, cand, pos
+):
+    """Statistics pass over stored d = 3 rows ``(N, 3, 6)`` (see ``keys_pass_d2``)."""
+    n = rows.shape[0]
+    for c in numba.prange(N_STAT_CHUNKS):
+        hist[c] = 0
+        pos[c] = 0
+        lo = c * n // N_STAT_CHUNKS
+        hi = (c + 1) * n // N_STAT_CHUNKS
+        work = observables_work()
+        vals, keys = chunk_workspace()
+        for start in range(lo, hi, TILE):
+            count = min(TILE, hi - start)
+            for t in range(count):
+                observables_row_d3(
+                    rows[start + t], tangentials, complements, refs, median_basis, work, vals, t
+                )
+            keys_of_tile(vals, keys, count)
+            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
+
+
+@jit
+def sample_keys_d2(rows, median_row, charts, refs):
+    """Keys ``(N_KEYS, N)`` of a (small) sample of d = 2 rows, serially."""
+    n = rows.shape[0]
+    out = np.empty((N_KEYS, n), dtype=np.int64)
+    tile = np.empty((3, TILE))
+    vals, keys = chunk_workspace()
+    for start in range(0, n, TILE):
+        count = min(TILE, n - start)
+        for t in range(count):
+            for r in range(3):
+                tile[r, t] = rows[start + t, r]
+        observables_tile_d2(tile, count, median_row, charts, refs, vals)
+        keys_of_tile(vals, keys, count)
+        for q in range(N_KEYS):
+            for t in range(count):
+                out[q, start + t] = keys[q, t]
+    return out
+
+
+@jit
+def sample_keys_d3(rows, tangentials, complements, refs, median_basis):
+    """Keys ``(N_KEYS, N)`` of a (small) sample of d = 3 rows, serially."""
+    n = rows.shape[0]
+    out = np.empty((N_KEYS, n), dtype=np.int64)
+    work = observables_work()
+    vals, keys = chunk_workspace()
+    for start in range(0, n, TILE):
+        count = min(TILE, n - start)
+        for t in range(count):
+            observables_row_d3(
+                rows[start + t], tangentials, complements, refs, median_basis, work, vals, t
+            )
+        keys_of_tile(vals, keys, count)
+        for q in range(N_KEYS):
+            for t in range(count):
+                out[q, start + t] = keys[q, t]
+    return out
+
+
+# ------------------------------------------------------------------------------ selection
+@jit
+def plan_targets(hist, flags, ranks):
+    """Bins and in-bin offsets of the requested ranks ``(K, R)`` (ascending per key).
+
+    Returns ``(total, target_bin, target_offset, all_flagged)``; ``all_flagged`` is False when
+    some requested rank lies in a bin whose members were not collected.
+    """
+    n_chunks, n_keys, n_bins = hist.shape
+    total = np.zeros((n_keys, n_bins), dtype=np.int64)
+    for c in range(n_chunks):
+        for q in range(n_keys):
+            for b in range(n_bins):
+                total[q, b] += hist[c, q, b]
+    n_ranks = ranks.shape[1]
+    target_bin = np.empty((n_keys, n_ranks), dtype=np.int64)
+    target_off = np.empty((n_keys, n_ranks), dtype=np.int64)
+    all_flagged = True
+    for q in range(n_keys):
+        cum = 0
+        b = 0
+        for j in range(n_ranks):
+            k = ranks[q, j]
+            while cum + total[q, b] <= k:
+                cum += total[q, b]
+                b += 1
+            target_bin[q, j] = b
+            target_off[q, j] = k - cum
+            if flags[q, b] == 0:
+                all_flagged = False
+    return total, target_bin, target_off, all_flagged
+
+
+@jit(parallel=True)
+def _gather_slots(cand, pos, chunk_base, offsets, slot_of_bin, slot_start, chunk_offset, buf):
+    n_chunks, n_keys = pos.shape
+    for c in numba.prange(n_chunks):
+        fill = chunk_offset[c].copy()
+        for q in range(n_keys):
+            off = offsets[q]
+            base = chunk_base[c]
+            for i in range(pos[c, q]):
+                k = cand[q, base + i]
+                s = slot_of_bin[q, key_bin(k, off)]
+                if s >= 0:
+                    buf[slot_start[s] + fill[s]] = k
+                    fill[s] += 1
+
+
+@jit
+def _select_in_slot(seg, offsets, edge, out):
+    """Order statistics ``offsets`` (ascending) of one bin's keys ``seg`` (reordered in place).
+
+    Inside a bin all keys share their top bits, so the next ``SUB_BITS`` bits split it
+    monotonically; only the sub-bins holding a requested offset are gathered and sorted.
+    Edge bins (values outside the window) and small bins are sorted whole.
+    """
+    lo_key = seg.min()
+    if lo_key == seg.max():  # e.g. exact zeros on an invariant set
+        out[:] = lo_key
+        return
+    if edge or seg.shape[0] <= 4096:
+        seg.sort()
+        for j in range(offsets.shape[0]):
+            out[j] = seg[offsets[j]]
+        return
+    shift = KEY_SHIFT - SUB_BITS
+    mask = (1 << SUB_BITS) - 1
+    counts = np.zeros(1 << SUB_BITS, dtype=np.int64)
+    for i in range(seg.shape[0]):
+        counts[(seg[i] >> shift) & mask] += 1
+    start = np.zeros((1 << SUB_BITS) + 1, dtype=np.int64)
+    for k in range(1 << SUB_BITS):
+        start[k + 1] = start[k] + counts[k]
+    wanted = np.zeros(1 << SUB_BITS, dtype=np.bool_)
+    sub_of = np.empty(offsets.shape[0], dtype=np.int64)
+    for j in range(offsets.shape[0]):
+        k = 0
+        while start[k + 1] <= offsets[j]:
+            k += 1
+        sub_of[j] = k
+        wanted[k] = True
+    picked = np.empty(seg.shape[0], dtype=np.int64)
+    fill = start[:-1].copy()
+    for i in range(seg.shape[0]):
+        k = (seg[i] >> shift) & mask
+        if wanted[k]:
+            picked[fill[k]] = seg[i]
+            fill[k] += 1
+    for k in range(1 << SUB_BITS):
+        if wanted[k]:
+            picked[start[k] : start[k + 1]].sort()
+    for j in range(offsets.shape[0]):
+        out[j] = picked[offsets[j]]
+
+
+@jit(parallel=True)
+def _select_slots(buf, slot_start, slot_q, slot_b, target_bin, target_off, out):
+    n_slots = slot_q.shape[0]
+    n_ranks = target_bin.shape[1]
+    for s in numba.prange(n_slots):
+        q = slot_q[s]
+        b = slot_b[s]
+        m = 0
+        for j in range(n_ranks):
+            m += target_bin[q, j] == b
+        offsets = np.empty(m, dtype=np.int64)
+        which = np.empty(m, dtype=np.int64)
+        m = 0
+        for j in range(n_ranks):
+            if target_bin[q, j] == b:
+                offsets[m] = target_off[q, j]
+                which[m] = j
+                m += 1
+        got = np.empty(m, dtype=np.int64)
+        seg = buf[slot_start[s] : slot_start[s + 1]]
+        _select_in_slot(seg, offsets, b == 0 or b == WINDOW_BINS - 1, got)
+        for i in range(m):
+            out[q, which[i]] = got[i]
+
+
+@jit
+def select_ranks(hist, cand, pos, chunk_base, offsets, total, target_bin, target_off):
+    """Keys ``(K, R)`` at the planned ranks, from the candidates of the target bins (exact)."""
+    n_chunks, n_keys, n_bins = hist.shape
+    n_ranks = target_bin.shape[1]
+    slot_of_bin = -np.ones((n_keys, n_bins), dtype=np.int64)
+    n_slots = 0
+    for q in range(n_keys):
+        for j in range(n_ranks):
+            b = target_bin[q, j]
+            if slot_of_bin[q, b] < 0:
+                slot_of_bin[q, b] = n_slots
+                n_slots += 1
+    slot_q = np.empty(n_slots, dtype=np.int64)
+    slot_b = np.empty(n_slots, dtype=np.int64)
+    for q in range(n_keys):
+        for j in range(n_ranks):
+            s = slot_of_bin[q, target_bin[q, j]]
+            slot_q[s] = q
+            slot_b[s] = target_bin[q, j]
+    slot_start = np.zeros(n_slots + 1, dtype=np.int64)
+    for s in range(n_slots):
+        slot_start[s + 1] = slot_start[s] + total[slot_q[s], slot_b[s]]
+    chunk_offset = np.zeros((n_chunks, n_slots), dtype=np.int64)
+    for s in range(n_slots):
+        acc = 0
+        for c in range(n_chunks):
+            chunk_offset[c, s] = acc
+            acc += hist[c, slot_q[s], slot_b[s]]
+    buf = np.empty(slot_start[n_slots], dtype=np.int64)
+    _gather_slots(cand, pos, chunk_base, offsets, slot_of_bin, slot_start, chunk_offset, buf)
+    out = np.empty((n_keys, n_ranks), dtype=np.int64)
+    _select_slots(buf, slot_start, slot_q, slot_b, target_bin, target_off, out)
+    return out
