@@ -535,6 +535,10 @@ def pool_generation_with_statistics(
             rows, members, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL, sample,
             sample_status,
         )  # fmt: skip
+    if np.any(sample_status != _join.STATUS_OK):
+        # a sampled pair leaves the closed form: no references before the join; separately
+        out, counts = pool_generation(rows, dim, generation, seed, normal)
+        return out, counts, population_statistics(out, dim, normal, next_normal, probs)
     setup = _stat_setup(
         sample[: ref_members.size], sample[ref_members.size :], n, dim, normal, next_normal, probs
     )
