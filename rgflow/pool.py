@@ -209,10 +209,18 @@ def _chart_median(
     return _columnwise_median(flat[finite]).reshape(coords.shape[1:])
 
 
+def reference_stride(n: int, dim: int) -> int:
+    """Stride of the reference sample (about ``REFERENCE_SAMPLE`` members): a multiple of the
+    flag sample's stride, so that the reference sample is part of the flag sample."""
+    flag = flag_sample_stride(n, dim)
+    return flag * max(1, (n // REFERENCE_SAMPLE) // flag)
+
+
 def reference_sample(rows: np.ndarray) -> np.ndarray:
-    """Deterministic stride sample of at most ``REFERENCE_SAMPLE`` members."""
-    stride = max(1, rows.shape[0] // REFERENCE_SAMPLE)
-    return rows[::stride]
+    """Deterministic stride sample of about ``REFERENCE_SAMPLE`` members (the members whose
+    medians define the reference points)."""
+    dim = 2 if rows.shape[-1] == 3 else 3
+    return rows[:: reference_stride(rows.shape[0], dim)]
 
 
 def chart_coordinates(
@@ -295,10 +303,13 @@ def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np
     return flags
 
 
-def flag_sample_stride(n: int) -> int:
-    """Stride of the member sample that predicts the bins to collect (``FLAG_SAMPLE``)."""
+def flag_sample_stride(n: int, dim: int) -> int:
+    """Stride of the member sample that predicts the bins to collect: ``N / 16`` members
+    within ``FLAG_SAMPLE`` in d = 2; in d = 3, where a join costs far more than collecting a
+    member, the reference sample's size."""
     lo, hi = FLAG_SAMPLE
-    return max(1, n // min(max(n // 16, lo), hi))
+    size = min(max(n // 16, lo), hi) if dim == 2 else REFERENCE_SAMPLE
+    return max(1, n // size)
 
 
 @dataclass
@@ -488,7 +499,7 @@ def population_statistics(
     n = rows.shape[0]
     next_normal = chart_normal if next_normal is None else next_normal
     probs = np.ascontiguousarray(probs, dtype=float)
-    flag_sample = rows[:: flag_sample_stride(n)]
+    flag_sample = rows[:: flag_sample_stride(n, dim)]
     setup = _stat_setup(
         reference_sample(rows), flag_sample, n, dim, chart_normal, next_normal, probs
     )
@@ -518,9 +529,8 @@ def pool_generation_with_statistics(
     probs = np.ascontiguousarray(probs, dtype=float)
     tangential = bm.tangential_basis(normal, dim)
     key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
-    ref_members = np.arange(0, n, max(1, n // REFERENCE_SAMPLE), dtype=np.int64)
-    flag_members = np.arange(0, n, flag_sample_stride(n), dtype=np.int64)
-    members = np.concatenate([ref_members, flag_members])
+    flag_stride = flag_sample_stride(n, dim)
+    members = np.arange(0, n, flag_stride, dtype=np.int64)
     sample = np.empty((members.size,) + rows.shape[1:])
     sample_status = np.empty(members.size, dtype=np.int8)
     out = np.empty_like(rows)
@@ -539,9 +549,8 @@ def pool_generation_with_statistics(
         # a sampled pair leaves the closed form: no references before the join; separately
         out, counts = pool_generation(rows, dim, generation, seed, normal)
         return out, counts, population_statistics(out, dim, normal, next_normal, probs)
-    setup = _stat_setup(
-        sample[: ref_members.size], sample[ref_members.size :], n, dim, normal, next_normal, probs
-    )
+    ref_step = reference_stride(n, dim) // flag_stride
+    setup = _stat_setup(sample[::ref_step], sample, n, dim, normal, next_normal, probs)
     hist, cand, pos, hyper = _pass_buffers(n)
     if dim == 2:
         _pool.pool_step_stats_d2(

@@ -95,7 +95,7 @@ def test_distance_to_the_median_against_projectors(dim):
     rows = rep.canonical_rows(rg.to_mandel(random_q(g, 30000, dim)))
     st = pl.population_statistics(rows, dim, 0, 1)
     proj = np.einsum("nak,nal->nkl", rows, rows)
-    sample = proj[:: max(1, len(rows) // pl.REFERENCE_SAMPLE)]
+    sample = proj[:: pl.reference_stride(len(rows), dim)]
     _, vecs = np.linalg.eigh(np.median(sample, axis=0))
     basis = vecs[:, -rep.n_constraints(dim) :]
     dist = np.linalg.norm(proj - basis @ basis.T, axis=(1, 2))
@@ -149,7 +149,7 @@ def test_values_outside_the_histogram_window_are_exact():
     tang = rg.tangential_basis(0, 2)
     comp = pl.complement_basis(tang)
     x = (rows[:, 0] @ comp) / (rows[:, 0] @ tang)
-    ref = np.median(x[:: max(1, n // pl.REFERENCE_SAMPLE)], axis=0)
+    ref = np.median(x[:: pl.reference_stride(n, 2)], axis=0)
     spread = np.linalg.norm(x - ref, axis=1)
     assert st["chart_spread"][-1] > 2.0**32
     assert_allclose(st["chart_spread"], _nearest_rank(spread), rtol=1e-9)

@@ -143,8 +143,10 @@ def observables_tile_d2(tile, count, median_row, charts, refs, vals):
 
 
 @jit(inline="always")
-def chart_d3(block, tangential, complement, x, scratch):
-    """Chart coordinates ``X = (Q T)^{-1} (Q N)`` (3 x 3) of one block; False if singular."""
+def chart_d3(rows, i, tangential, complement, x, scratch):
+    """Chart coordinates ``X = (Q T)^{-1} (Q N)`` (3 x 3) of block ``rows[i]``; False if
+    singular.  (Array and index, not a row view: views in a hot loop cost more than the
+    arithmetic.)"""
     t = scratch[0]
     adj = scratch[1]
     for a in range(3):
@@ -152,8 +154,8 @@ def chart_d3(block, tangential, complement, x, scratch):
             s = 0.0
             u = 0.0
             for k in range(6):
-                s += block[a, k] * tangential[k, b]
-                u += block[a, k] * complement[k, b]
+                s += rows[i, a, k] * tangential[k, b]
+                u += rows[i, a, k] * complement[k, b]
             t[a, b] = s
             scratch[2, a, b] = u
     det = _det_adj3(t, adj)
@@ -169,8 +171,34 @@ def chart_d3(block, tangential, complement, x, scratch):
 
 
 @jit(inline="always")
-def observables_row_d3(block, tangentials, complements, refs, median_basis, work, vals, t):
-    """Observable values of one orthonormal d = 3 block ``(3, 6)`` into ``vals[:, t]``.
+def chart_spread2_d3(rows, i, tangentials, complements, refs, h, scratch):
+    """``|X - X_ref|^2`` in chart ``h`` of block ``rows[i]`` with one division:
+    ``|adj(Q T) (Q N) - det(Q T) X_ref|^2 / det(Q T)^2`` (inf if ``Q T`` is singular)."""
+    t = scratch[0]
+    adj = scratch[1]
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            u = 0.0
+            for k in range(6):
+                s += rows[i, a, k] * tangentials[h, k, b]
+                u += rows[i, a, k] * complements[h, k, b]
+            t[a, b] = s
+            scratch[2, a, b] = u
+    det = _det_adj3(t, adj)
+    acc = 0.0
+    for a in range(3):
+        for b in range(3):
+            s = -det * refs[h, a, b]
+            for k in range(3):
+                s += adj[a, k] * scratch[2, k, b]
+            acc += s * s
+    return math.inf if det == 0.0 else acc / (det * det)
+
+
+@jit(inline="always")
+def observables_row_d3(rows, i, tangentials, complements, refs, median_basis, work, vals, t):
+    """Observable values of the orthonormal d = 3 block ``rows[i]`` into ``vals[:, t]``.
 
     ``tangentials``, ``complements`` ``(2, 6, 3)``: bases of the own and next chart; ``refs``
     ``(2, 3, 3)``: chart medians; ``median_basis`` ``(6, 3)``: orthonormal basis of the median
@@ -181,10 +209,10 @@ def observables_row_d3(block, tangentials, complements, refs, median_basis, work
     for k in range(6):
         resid[k] = INV_SQRT3 if k < 3 else 0.0
     for a in range(3):
-        ov = (block[a, 0] + block[a, 1] + block[a, 2]) * INV_SQRT3
+        ov = (rows[i, a, 0] + rows[i, a, 1] + rows[i, a, 2]) * INV_SQRT3
         chi += ov * ov
         for k in range(6):
-            resid[k] -= ov * block[a, k]
+            resid[k] -= ov * rows[i, a, k]
     vals[0, t] = chi
     omc = 0.0
     for k in range(6):
@@ -197,27 +225,20 @@ def observables_row_d3(block, tangentials, complements, refs, median_basis, work
         for b in range(3):
             s = 0.0
             for k in range(6):
-                s += block[a, k] * median_basis[k, b]
+                s += rows[i, a, k] * median_basis[k, b]
             proj[a, b] = s
             overlap += s * s
     far = 0.0
     for a in range(3):
         for k in range(6):
-            s = block[a, k]
+            s = rows[i, a, k]
             for b in range(3):
                 s -= proj[a, b] * median_basis[k, b]
             far += s * s
     vals[2, t] = far / 3.0
     vals[3, t] = overlap / 3.0
     for h in range(2):
-        if chart_d3(block, tangentials[h], complements[h], x, scratch):
-            acc = 0.0
-            for a in range(3):
-                for b in range(3):
-                    acc += (x[a, b] - refs[h, a, b]) ** 2
-            vals[4 + h, t] = acc
-        else:
-            vals[4 + h, t] = math.inf
+        vals[4 + h, t] = chart_spread2_d3(rows, i, tangentials, complements, refs, h, scratch)
 
 
 @jit(inline="always")
@@ -274,7 +295,7 @@ def keys_pass_d3(
             count = min(TILE, hi - start)
             for t in range(count):
                 observables_row_d3(
-                    rows[start + t], tangentials, complements, refs, median_basis, work, vals, t
+                    rows, start + t, tangentials, complements, refs, median_basis, work, vals, t
                 )
             keys_of_tile(vals, keys, count)
             accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
@@ -311,7 +332,7 @@ def sample_keys_d3(rows, tangentials, complements, refs, median_basis):
         count = min(TILE, n - start)
         for t in range(count):
             observables_row_d3(
-                rows[start + t], tangentials, complements, refs, median_basis, work, vals, t
+                rows, start + t, tangentials, complements, refs, median_basis, work, vals, t
             )
         keys_of_tile(vals, keys, count)
         for q in range(N_KEYS):

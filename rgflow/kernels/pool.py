@@ -195,12 +195,14 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
         work = join_work()
         tile_a = np.empty((TILE, 3, 6))
         tile_b = np.empty((TILE, 3, 6))
+        parents = np.empty((2, TILE), dtype=np.int64)
         for start in range(lo, hi, TILE):
             stop = min(start + TILE, hi)
+            parents_tile(key, start, stop - start, n, parents)
             for i in range(start, stop):
-                j = draw_index(key, i, 0, n)
-                k = draw_index(key, i, 1, n)
                 t = i - start
+                j = parents[0, t]
+                k = parents[1, t]
                 for a in range(3):
                     for r in range(6):
                         tile_a[t, a, r] = pop[j, a, r]
@@ -229,12 +231,14 @@ def pool_step_stats_d3(
         vals, keys = chunk_workspace()
         tile_a = np.empty((TILE, 3, 6))
         tile_b = np.empty((TILE, 3, 6))
+        parents = np.empty((2, TILE), dtype=np.int64)
         for start in range(lo, hi, TILE):
             stop = min(start + TILE, hi)
+            parents_tile(key, start, stop - start, n, parents)
             for i in range(start, stop):
-                j = draw_index(key, i, 0, n)
-                k = draw_index(key, i, 1, n)
                 t = i - start
+                j = parents[0, t]
+                k = parents[1, t]
                 for a in range(3):
                     for r in range(6):
                         tile_a[t, a, r] = pop[j, a, r]
@@ -245,7 +249,7 @@ def pool_step_stats_d3(
                     tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
                 )
                 observables_row_d3(
-                    out[i], tangentials, complements, refs, median_basis, obs_work, vals, t
+                    out, i, tangentials, complements, refs, median_basis, obs_work, vals, t
                 )
             keys_of_tile(vals, keys, stop - start)
             accumulate_tile(keys, stop - start, offsets, flags, hist[c], cand, lo + c, pos[c])
@@ -310,5 +314,5 @@ def chart_coordinates_d3(rows, tangential, complement, out):
     for c in range(N_CHUNKS):
         scratch = np.empty((3, 3, 3))
         for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
-            if not chart_d3(rows[i], tangential, complement, out[i], scratch):
+            if not chart_d3(rows, i, tangential, complement, out[i], scratch):
                 out[i, :, :] = math.inf
