@@ -9,7 +9,7 @@ from rgflow.plot._style import new_grid, save, styled
 from rgflow.plot.cobweb import plot_cobweb, scan_families
 from rgflow.plot.data import check_scan, point_info, point_stats, sample_history, select_points
 from rgflow.plot.distributions import plot_distributions
-from rgflow.plot.moments import plot_moment_flow, trajectories_from_scan
+from rgflow.plot.moments import move_legend, plot_moment_flow, trajectories_from_scan
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
 
@@ -31,12 +31,13 @@ def _check_format(fmt: str) -> str:
 
 @styled
 def _moment_figure(trajectories):
+    dim = trajectories[0].dim
     fig, axes = new_grid(None, 2, ncols=2, panel=(5.2, 4.2))
-    plot_moment_flow(trajectories, ax=axes[0], title="off-set mean vs spread")
-    plot_moment_flow(trajectories, ax=axes[1], relative=True, title="drift of the mean")
-    legend = axes[0].get_legend()
-    if legend is not None:
-        legend.remove()
+    plot_moment_flow(trajectories, ax=axes[0], title=f"off-set mean vs spread (d = {dim})")
+    plot_moment_flow(
+        trajectories, ax=axes[1], relative=True, title=f"drift of the mean (d = {dim})"
+    )
+    move_legend(axes[0], axes[1])
     return fig, axes
 
 
@@ -84,17 +85,18 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
             )
             emit(fig, f"distributions_point{p:03d}")
     elif kind == "moments":
-        trajs = trajectories_from_scan(ds, d2_points)
+        trajs = trajectories_from_scan(ds, all_points)
         if not trajs:
             raise ValueError(
-                "kind: 'moments' needs a d = 2 point of a near-FPA or near-pressureless "
-                f"ensemble; {where} none"
+                "kind: 'moments' needs a point of a near_fpa or near_pressureless ensemble; "
+                f"{where} none"
             )
-        for cls in ("fpa", "pressureless"):
-            group = [t for t in trajs if t.cls == cls]
-            if group:
-                fig, _ = _moment_figure(group)
-                emit(fig, f"moment_flow_{cls}")
+        for dim in (2, 3):
+            for cls in ("fpa", "pressureless"):
+                group = [t for t in trajs if t.cls == cls and t.dim == dim]
+                if group:
+                    fig, _ = _moment_figure(group)
+                    emit(fig, f"moment_flow_{cls}" + ("_d3" if dim == 3 else ""))
     elif kind == "cobweb":
         families = scan_families(ds)
         for name, members in families.items():
@@ -115,9 +117,11 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
 def scan_figures(ds, out_dir, fmt: str = "png") -> list[Path]:
     """Write the standard figures of a scan result into ``out_dir``; returns their paths.
 
-    Summary, moment-flow diagrams (d = 2 near-FPA / near-pressureless points), cobwebs (one per
-    family of points differing in eps), and per point (at most ``MAX_POINT_FIGURES``) the
-    distributions against generation and, for d = 2, the constraint plane.
+    Summary, moment-flow diagrams (near-FPA / near-pressureless points; one per class and
+    dimension: ``moment_flow_fpa``, ``moment_flow_pressureless`` for d = 2, the same with
+    ``_d3`` for d = 3), cobwebs (one per family of points differing in eps), and per point (at
+    most ``MAX_POINT_FIGURES``) the distributions against generation and, for d = 2, the
+    constraint plane.
     """
     ds = check_scan(ds)
     written: list[Path] = []

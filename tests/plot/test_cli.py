@@ -23,6 +23,8 @@ def test_scan_figures_writes_the_standard_set(scan_ds, tmp_path):
     names = sorted(p.name for p in paths)
     assert "scan_summary.png" in names
     assert "moment_flow_fpa.png" in names and "moment_flow_pressureless.png" in names
+    assert "moment_flow_fpa_d3.png" in names  # d = 3 near_fpa point
+    assert "moment_flow_pressureless_d3.png" not in names  # no d = 3 near_pressureless point
     assert "plane_point000.png" in names and "plane_point003.png" not in names  # d = 3
     assert "distributions_point003.png" in names
     assert any(n.startswith("cobweb_d_3") for n in names)
@@ -66,7 +68,6 @@ def test_run_plot_default_folder(scan_file, capsys):
             ["--kind", "plane", "--point", "3"],
             "'plane' needs a d = 2 point; the selected points have only d = 3",
         ),
-        (["--kind", "moments", "--point", "3"], "'moments' needs a d = 2 point"),
         (["--kind", "heatmap"], "kind: unknown 'heatmap'"),
         (["--kind", "summary", "--point", "9"], "point: 9 out of range"),
     ],
@@ -103,3 +104,19 @@ def test_main_cli_exit_status(scan_file, tmp_path, capsys):
     assert main(["plot", str(scan_file), "--kind", "nope"]) == 2
     err = capsys.readouterr().err
     assert "unknown 'nope'" in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_run_plot_moments_d3_and_no_class(scan_ds, tmp_path, capsys):
+    path = tmp_path / "scan.nc"
+    scan_ds.to_netcdf(path, engine="h5netcdf")
+    argv = ["plot", str(path), "--kind", "moments", "--point", "3", "--out", str(tmp_path)]
+    assert run_plot(_parse(argv)) == 0
+    assert "moment_flow_fpa_d3.png" in capsys.readouterr().out
+    other = scan_ds.assign_coords(ensemble=("point", ["gaussian"] * scan_ds.sizes["point"]))
+    other_path = tmp_path / "other.nc"
+    other.to_netcdf(other_path, engine="h5netcdf")
+    argv = ["plot", str(other_path), "--kind", "moments", "--out", str(tmp_path)]
+    match = "'moments' needs a point of a near_fpa or near_pressureless ensemble; the file has none"
+    with pytest.raises(ValueError, match=match) as err:
+        run_plot(_parse(argv))
+    assert "\n" not in str(err.value)

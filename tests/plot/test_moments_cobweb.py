@@ -28,7 +28,8 @@ def _independent_moments(rows, cls, base):
 
 def test_moment_points_equal_file_samples(scan_ds):
     trajs = moments.trajectories_from_scan(scan_ds)
-    assert [t.extra["point"] for t in trajs] == [0, 1, 2]  # the d = 2 points
+    assert [(t.extra["point"], t.dim) for t in trajs] == [(0, 2), (1, 2), (2, 2), (3, 3)]
+    trajs = [t for t in trajs if t.dim == 2]  # d = 3: tests/plot/test_moments_d3.py
     fig, ax = moments.plot_moment_flow([t for t in trajs if t.cls == "fpa"])
     for t in trajs:
         hist = data.sample_history(scan_ds, t.extra["point"])
@@ -72,13 +73,14 @@ def test_mc_follows_second_order_recursion(ensemble, params, cls):
 
 
 def test_moment_flow_bad_input(scan_ds):
-    with pytest.raises(ValueError, match="no d = 2"):
+    with pytest.raises(ValueError, match="no trajectories of the FPA or pressureless class"):
         moments.plot_moment_flow([])
-    trajs = moments.trajectories_from_scan(scan_ds)
-    with pytest.raises(ValueError, match="one class"):
+    trajs = moments.trajectories_from_scan(scan_ds, [0, 1, 2])
+    with pytest.raises(ValueError, match="one class and dimension per diagram"):
         moments.plot_moment_flow(trajs)
-    with pytest.raises(ValueError, match="d = 2 only"):
-        moments.moment_trajectory(data.sample_history(scan_ds, 3), "fpa")
+    mixed = {0: data.sample_history(scan_ds, 0)[0], 1: data.sample_history(scan_ds, 3)[1]}
+    with pytest.raises(ValueError, match="mix d = 2 and d = 3"):
+        moments.moment_trajectory(mixed, "fpa")
 
 
 def test_cobweb_points_and_fixed_points(scan_ds):
