@@ -1,6 +1,6 @@
 """Regenerate the example figures of docs/figures (run from the repository root):
 
-    .venv/bin/python docs/figures/make_examples.py
+    .venv/bin/python docs/figures/make_examples.py [plane] [moments] [moments_d3] [cobweb] [summary]
 
 Small populations (seconds); the scan summary uses the test builder of the scan schema
 (tests/plot/scan_builder.py), not the scan CLI.
@@ -46,10 +46,20 @@ def plane_and_distributions() -> None:
     save(fig, OUT / "plane_gaussian.png")
 
 
-def moment_flow_and_cobweb() -> None:
+def _moment_panels(trajs, name: str) -> None:
     from rgflow.plot._style import new_grid
+    from rgflow.plot.moments import move_legend
 
-    fpa, seqs = [], {}
+    dim = trajs[0].dim
+    fig, axes = new_grid(None, 2, ncols=2, panel=(5.4, 4.2))
+    plot.plot_moment_flow(trajs, ax=axes[0], title=f"off-set mean vs spread (d = {dim})")
+    plot.plot_moment_flow(trajs, ax=axes[1], relative=True, title=f"drift of the mean (d = {dim})")
+    move_legend(axes[0], axes[1])
+    save(fig, OUT / f"{name}.png")
+
+
+def moment_flow() -> None:
+    fpa = []
     for iso in (-0.06, 0.0, 0.06):
         kw = {"eps": 0.1, "isotropic": iso, "angle": 0.3}
         hist = plot.population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
@@ -58,12 +68,27 @@ def moment_flow_and_cobweb() -> None:
     for eps in (0.05, 0.1, 0.15):
         hist = plot.population_history(2, "near_pressureless", 20000, 10, seed=3, eps=eps)
         pl.append(plot.moment_trajectory(hist, "pressureless", f"near_pressureless, ε = {eps}"))
-    for name, trajs in (("fpa", fpa), ("pressureless", pl)):
-        fig, axes = new_grid(None, 2, ncols=2, panel=(5.4, 4.2))
-        plot.plot_moment_flow(trajs, ax=axes[0], title="off-set mean vs spread")
-        plot.plot_moment_flow(trajs, ax=axes[1], relative=True, title="drift of the mean")
-        axes[0].get_legend().remove()
-        save(fig, OUT / f"moment_flow_{name}.png")
+    _moment_panels(fpa, "moment_flow_fpa")
+    _moment_panels(pl, "moment_flow_pressureless")
+
+
+def moment_flow_d3() -> None:
+    """d = 3 at the ensembles' base points: eps = 0.01..0.03 without offset and one offset run."""
+    for cls, ensemble, key, n in (
+        ("fpa", "near_fpa", "isotropic", 20000),
+        ("pressureless", "near_pressureless", "offset", 50000),
+    ):
+        trajs = []
+        for eps, off in ((0.01, 0.0), (0.02, 0.0), (0.03, 0.0), (0.02, 0.02)):
+            kw = {"eps": eps, key: off}
+            hist = plot.population_history(3, ensemble, n, 9, seed=3, **kw)
+            label = f"{ensemble}, ε = {eps}, {key} {off:+.2f}"
+            trajs.append(plot.moment_trajectory(hist, cls, label))
+        _moment_panels(trajs, f"moment_flow_d3_{cls}")
+
+
+def cobweb() -> None:
+    seqs = {}
     for iso in (0.01, 0.03, 0.1, 0.3):
         kw = {"eps": 0.1, "isotropic": iso, "angle": 0.3}
         stats = rg.run_pool(2, "near_fpa", 20000, 12, seed=1, **kw).stats
@@ -91,9 +116,23 @@ def scan_summary(ds) -> None:
     save(fig, OUT / "scan_summary.png")
 
 
+PARTS = ("plane", "moments", "moments_d3", "cobweb", "summary")
+
 if __name__ == "__main__":
-    plane_and_distributions()
-    moment_flow_and_cobweb()
-    scan_summary(example_scan())
+    # optional arguments: a subset of PARTS (default: all)
+    parts = sys.argv[1:] or PARTS
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise SystemExit(f"unknown part {unknown[0]!r}; allowed: {', '.join(PARTS)}")
+    if "plane" in parts:
+        plane_and_distributions()
+    if "moments" in parts:
+        moment_flow()
+    if "moments_d3" in parts:
+        moment_flow_d3()
+    if "cobweb" in parts:
+        cobweb()
+    if "summary" in parts:
+        scan_summary(example_scan())
     for path in sorted(OUT.glob("*.png")):
         print(f"{path.name}: {path.stat().st_size / 1024:.0f} kB")
