@@ -280,7 +280,6 @@ def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np
     """Bins ``(N_KEYS, WINDOW_BINS)`` to collect: those a member sample predicts to hold the
     requested ranks, with brackets of ``BRACKET_Z`` standard errors."""
     s = sample_keys.shape[1]
-    flags = np.zeros((_obs.N_KEYS, _obs.WINDOW_BINS), dtype=np.uint8)
     p = ranks / max(n - 1, 1)
     if s == n:  # the sample is the population: ranks are known exactly
         lo = hi = ranks
@@ -289,18 +288,7 @@ def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np
         half = BRACKET_Z * np.sqrt(p * (1 - p) * s) + 2.0
         lo = np.clip(np.floor(centre - half), 0, s - 1).astype(np.int64)
         hi = np.clip(np.ceil(centre + half), 0, s - 1).astype(np.int64)
-    srt = np.sort(sample_keys, axis=1)
-    for q in range(_obs.N_KEYS):
-        first = np.clip((srt[q, lo[q]] >> _obs.KEY_SHIFT) - _obs.KEY_BIN_OFFSET[q], 0, None)
-        last = np.clip((srt[q, hi[q]] >> _obs.KEY_SHIFT) - _obs.KEY_BIN_OFFSET[q], 0, None)
-        last = np.minimum(last, _obs.WINDOW_BINS - 1)
-        first = np.minimum(first, _obs.WINDOW_BINS - 1)
-        if s != n:  # a bracket at the sample's edge extends to the window's edge
-            first[lo[q] == 0] = 0
-            last[hi[q] == s - 1] = _obs.WINDOW_BINS - 1
-        for a, b in zip(first.tolist(), last.tolist(), strict=True):
-            flags[q, a : b + 1] = 1
-    return flags
+    return _obs.flag_bins(sample_keys, _obs.KEY_BIN_OFFSET, lo, hi, s != n)
 
 
 def flag_sample_stride(n: int, dim: int) -> int:

@@ -301,47 +301,82 @@ def keys_pass_d3(
             accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
 
 
-@jit
+@jit(parallel=True)
 def sample_keys_d2(rows, median_row, charts, refs):
-    """Keys ``(N_KEYS, N)`` of a (small) sample of d = 2 rows, serially."""
+    """Keys ``(N_KEYS, N)`` of a sample of d = 2 rows."""
     n = rows.shape[0]
     out = np.empty((N_KEYS, n), dtype=np.int64)
-    tile = np.empty((3, TILE))
-    vals, keys = chunk_workspace()
-    for start in range(0, n, TILE):
-        count = min(TILE, n - start)
-        for t in range(count):
-            for r in range(3):
-                tile[r, t] = rows[start + t, r]
-        observables_tile_d2(tile, count, median_row, charts, refs, vals)
-        keys_of_tile(vals, keys, count)
-        for q in range(N_KEYS):
+    for c in numba.prange(N_STAT_CHUNKS):
+        lo = c * n // N_STAT_CHUNKS
+        hi = (c + 1) * n // N_STAT_CHUNKS
+        tile = np.empty((3, TILE))
+        vals, keys = chunk_workspace()
+        for start in range(lo, hi, TILE):
+            count = min(TILE, hi - start)
             for t in range(count):
-                out[q, start + t] = keys[q, t]
+                for r in range(3):
+                    tile[r, t] = rows[start + t, r]
+            observables_tile_d2(tile, count, median_row, charts, refs, vals)
+            keys_of_tile(vals, keys, count)
+            for q in range(N_KEYS):
+                for t in range(count):
+                    out[q, start + t] = keys[q, t]
     return out
 
 
-@jit
+@jit(parallel=True)
 def sample_keys_d3(rows, tangentials, complements, refs, median_basis):
-    """Keys ``(N_KEYS, N)`` of a (small) sample of d = 3 rows, serially."""
+    """Keys ``(N_KEYS, N)`` of a sample of d = 3 rows."""
     n = rows.shape[0]
     out = np.empty((N_KEYS, n), dtype=np.int64)
-    work = observables_work()
-    vals, keys = chunk_workspace()
-    for start in range(0, n, TILE):
-        count = min(TILE, n - start)
-        for t in range(count):
-            observables_row_d3(
-                rows, start + t, tangentials, complements, refs, median_basis, work, vals, t
-            )
-        keys_of_tile(vals, keys, count)
-        for q in range(N_KEYS):
+    for c in numba.prange(N_STAT_CHUNKS):
+        lo = c * n // N_STAT_CHUNKS
+        hi = (c + 1) * n // N_STAT_CHUNKS
+        work = observables_work()
+        vals, keys = chunk_workspace()
+        for start in range(lo, hi, TILE):
+            count = min(TILE, hi - start)
             for t in range(count):
-                out[q, start + t] = keys[q, t]
+                observables_row_d3(
+                    rows, start + t, tangentials, complements, refs, median_basis, work, vals, t
+                )
+            keys_of_tile(vals, keys, count)
+            for q in range(N_KEYS):
+                for t in range(count):
+                    out[q, start + t] = keys[q, t]
     return out
 
 
 # ------------------------------------------------------------------------------ selection
+@jit
+def flag_bins(sample_keys, offsets, lo, hi, extend_edges):
+    """Bins ``(K, WINDOW_BINS)`` holding the sample's order statistics of ranks ``lo .. hi``
+    ``(K, R)`` (brackets), from the sample's histogram: no sort.  With ``extend_edges`` a
+    bracket that reaches the sample's minimum (maximum) extends to the window's edge."""
+    n_keys, s = sample_keys.shape
+    flags = np.zeros((n_keys, WINDOW_BINS), dtype=np.uint8)
+    cum = np.zeros(WINDOW_BINS + 1, dtype=np.int64)
+    for q in range(n_keys):
+        cum[:] = 0
+        for i in range(s):
+            cum[key_bin(sample_keys[q, i], offsets[q]) + 1] += 1
+        for b in range(WINDOW_BINS):
+            cum[b + 1] += cum[b]
+        for j in range(lo.shape[1]):
+            first = 0
+            while cum[first + 1] <= lo[q, j]:
+                first += 1
+            last = first
+            while cum[last + 1] <= hi[q, j]:
+                last += 1
+            if extend_edges and lo[q, j] == 0:
+                first = 0
+            if extend_edges and hi[q, j] == s - 1:
+                last = WINDOW_BINS - 1
+            flags[q, first : last + 1] = 1
+    return flags
+
+
 @jit
 def plan_targets(hist, flags, ranks):
     """Bins and in-bin offsets of the requested ranks ``(K, R)`` (ascending per key).
