@@ -146,6 +146,7 @@ class ChartD3:
 
     @property
     def labels(self) -> tuple[str, ...]:
+        """Labels of the complement directions (columns of ``xi``)."""
         return LABELS_D3[self.cls]
 
     @property
@@ -163,6 +164,7 @@ class ChartD3:
         return tuple(f"ξ[{r},{lab}]" for r in range(3) for lab in self.labels)
 
     def key(self) -> tuple[str, bytes, bytes]:
+        """Hashable identity of the chart (class and the exact bytes of its frame)."""
         return (self.cls, self.base.tobytes(), self.complement.tobytes())
 
 
@@ -340,6 +342,7 @@ class MomentTrajectory:
 
     @property
     def dim(self) -> int:
+        """Spatial dimension (3 when the trajectory carries a :class:`ChartD3`)."""
         return 2 if self.chart is None else 3
 
     @property
