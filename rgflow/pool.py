@@ -309,6 +309,7 @@ class _StatSetup:
     median_basis: np.ndarray
     tangentials: np.ndarray
     complements: np.ndarray
+    columns: np.ndarray
     refs: np.ndarray
     ranks: np.ndarray
     chi_at: np.ndarray
@@ -338,6 +339,21 @@ def _chart_bases(dim: int, own, nxt) -> tuple[np.ndarray, np.ndarray]:
     return tangentials, complements
 
 
+def _selection_columns(tangentials: np.ndarray, complements: np.ndarray) -> np.ndarray:
+    """``(2, 2, 3)``: the component of each signed unit column of the charts' ``T`` and ``N``
+    (axis-aligned normals), or -1 for a chart that is not a selection (oblique normals)."""
+    out = np.full((2, 2, 3), -1, dtype=np.int64)
+    if tangentials.shape[2] != 3:  # d = 2: the charts are dot products, nothing to select
+        return out
+    for h in range(2):
+        bases = (tangentials[h], complements[h])
+        if all(np.all(np.count_nonzero(b, axis=0) == 1) and np.all(np.abs(b).max(axis=0) == 1)
+               for b in bases):  # fmt: skip
+            for j, b in enumerate(bases):
+                out[h, j] = np.argmax(np.abs(b), axis=0)
+    return out
+
+
 def _stat_setup(
     sample: np.ndarray,
     flag_sample: np.ndarray,
@@ -357,7 +373,8 @@ def _stat_setup(
     ranks, chi_at, omc_at = _stat_ranks(n, probs)
     setup = _StatSetup(
         dim, n, _median_constraint(sample, dim), np.ascontiguousarray(tangentials),
-        np.ascontiguousarray(complements), refs, ranks, chi_at, omc_at, probs,
+        np.ascontiguousarray(complements), _selection_columns(tangentials, complements), refs,
+        ranks, chi_at, omc_at, probs,
     )  # fmt: skip
     setup.flags = _flags_from_sample(_sample_keys(flag_sample, setup), ranks, n)
     return setup
@@ -372,8 +389,8 @@ def _sample_keys(sample: np.ndarray, setup: _StatSetup) -> np.ndarray:
             setup.refs,
         )
     return _obs.sample_keys_d3(
-        np.ascontiguousarray(sample), setup.tangentials, setup.complements, setup.refs,
-        setup.median_basis,
+        np.ascontiguousarray(sample), setup.tangentials, setup.complements, setup.columns,
+        setup.refs, setup.median_basis,
     )  # fmt: skip
 
 
@@ -394,8 +411,8 @@ def _keys_pass(rows: np.ndarray, setup: _StatSetup, flags: np.ndarray):
         )  # fmt: skip
     else:
         _obs.keys_pass_d3(
-            rows, setup.tangentials, setup.complements, setup.refs, setup.median_basis,
-            _obs.KEY_BIN_OFFSET, flags, hist, cand, pos,
+            rows, setup.tangentials, setup.complements, setup.columns, setup.refs,
+            setup.median_basis, _obs.KEY_BIN_OFFSET, flags, hist, cand, pos,
         )  # fmt: skip
         hyper[:] = 0
     return hist, cand, pos, hyper
@@ -549,8 +566,8 @@ def pool_generation_with_statistics(
     else:
         _pool.pool_step_stats_d3(
             rows, out, status, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL,
-            setup.tangentials, setup.complements, setup.refs, setup.median_basis,
-            _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos,
+            setup.tangentials, setup.complements, setup.columns, setup.refs,
+            setup.median_basis, _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos,
         )  # fmt: skip
         hyper[:] = 0
     counts = StepCounts()

@@ -233,12 +233,12 @@ RUN_SCRIPT = textwrap.dedent(
     import rgflow as rg
     from rgflow import pool as pl
     slow = sys.argv[2] == "slow"
-    original = pl.pool_generation
+    original = pl.pool_generation_with_statistics
     def slowed(*args, **kwargs):
         if slow:
             time.sleep(0.4)
         return original(*args, **kwargs)
-    pl.pool_generation = slowed
+    pl.pool_generation_with_statistics = slowed
     rg.run_pool(2, "gaussian", 20000, 12, seed=7, checkpoint=sys.argv[1], progress=False)
     print("done")
     """

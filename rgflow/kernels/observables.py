@@ -171,80 +171,98 @@ def chart_d3(rows, i, tangential, complement, x, scratch):
 
 
 @jit(inline="always")
-def chart_spread2_d3(rows, i, tangentials, complements, refs, h, scratch):
-    """``|X - X_ref|^2`` in chart ``h`` of block ``rows[i]`` with one division:
-    ``|adj(Q T) (Q N) - det(Q T) X_ref|^2 / det(Q T)^2`` (inf if ``Q T`` is singular)."""
-    t = scratch[0]
-    adj = scratch[1]
-    for a in range(3):
-        for b in range(3):
-            s = 0.0
-            u = 0.0
-            for k in range(6):
-                s += rows[i, a, k] * tangentials[h, k, b]
-                u += rows[i, a, k] * complements[h, k, b]
-            t[a, b] = s
-            scratch[2, a, b] = u
-    det = _det_adj3(t, adj)
-    acc = 0.0
-    for a in range(3):
-        for b in range(3):
-            s = -det * refs[h, a, b]
-            for k in range(3):
-                s += adj[a, k] * scratch[2, k, b]
-            acc += s * s
-    return math.inf if det == 0.0 else acc / (det * det)
+def observables_tile_d3(
+    rows, first, count, tangentials, complements, columns, refs, median_basis, vals
+):  # fmt: skip
+    """Observable values of the orthonormal d = 3 blocks ``rows[first : first + count]`` into
+    ``vals[:, :count]``.
 
-
-@jit(inline="always")
-def observables_row_d3(rows, i, tangentials, complements, refs, median_basis, work, vals, t):
-    """Observable values of the orthonormal d = 3 block ``rows[i]`` into ``vals[:, t]``.
-
-    ``tangentials``, ``complements`` ``(2, 6, 3)``: bases of the own and next chart; ``refs``
-    ``(2, 3, 3)``: chart medians; ``median_basis`` ``(6, 3)``: orthonormal basis of the median
-    constraint's row space; ``work``: ``observables_work()``.
+    ``tangentials``, ``complements`` ``(2, 6, 3)``: bases ``T``, ``N`` of the own and next
+    chart; ``columns`` ``(2, 2, 3)``: for an axis-aligned chart the Mandel component of each
+    (signed unit) column of ``T`` and ``N``, so that ``Q T`` and ``Q N`` are selections, else
+    -1; ``refs`` ``(2, 3, 3)``: chart medians; ``median_basis`` ``(6, 3)``: orthonormal basis of
+    the median constraint's row space.  One call per tile with everything written out: a
+    per-member call with array arguments costs more (reference counting) than the arithmetic.
+    The chart distance uses one division: ``|adj(Q T) (Q N) - det(Q T) X_ref|^2 / det^2``.
     """
-    scratch, x, resid = work
-    chi = 0.0
-    for k in range(6):
-        resid[k] = INV_SQRT3 if k < 3 else 0.0
-    for a in range(3):
-        ov = (rows[i, a, 0] + rows[i, a, 1] + rows[i, a, 2]) * INV_SQRT3
-        chi += ov * ov
+    tq = np.empty((3, 3))
+    uq = np.empty((3, 3))
+    proj = np.empty((3, 3))
+    resid = np.empty(6)
+    for t in range(count):
+        i = first + t
+        chi = 0.0
         for k in range(6):
-            resid[k] -= ov * rows[i, a, k]
-    vals[0, t] = chi
-    omc = 0.0
-    for k in range(6):
-        omc += resid[k] * resid[k]
-    vals[1, t] = omc
-    # projection onto the median constraint and its residual, both as sums of squares
-    proj = x  # 3 x 3 scratch, reused by the charts below
-    overlap = 0.0
-    for a in range(3):
-        for b in range(3):
-            s = 0.0
+            resid[k] = INV_SQRT3 if k < 3 else 0.0
+        for a in range(3):
+            ov = (rows[i, a, 0] + rows[i, a, 1] + rows[i, a, 2]) * INV_SQRT3
+            chi += ov * ov
             for k in range(6):
-                s += rows[i, a, k] * median_basis[k, b]
-            proj[a, b] = s
-            overlap += s * s
-    far = 0.0
-    for a in range(3):
+                resid[k] -= ov * rows[i, a, k]
+        vals[0, t] = chi
+        omc = 0.0
         for k in range(6):
-            s = rows[i, a, k]
+            omc += resid[k] * resid[k]
+        vals[1, t] = omc
+        # projection onto the median constraint and its residual, both as sums of squares
+        overlap = 0.0
+        for a in range(3):
             for b in range(3):
-                s -= proj[a, b] * median_basis[k, b]
-            far += s * s
-    vals[2, t] = far / 3.0
-    vals[3, t] = overlap / 3.0
-    for h in range(2):
-        vals[4 + h, t] = chart_spread2_d3(rows, i, tangentials, complements, refs, h, scratch)
-
-
-@jit(inline="always")
-def observables_work():
-    """Scratch arrays of one chunk for ``observables_row_d3``."""
-    return np.empty((3, 3, 3)), np.empty((3, 3)), np.empty(6)
+                s = 0.0
+                for k in range(6):
+                    s += rows[i, a, k] * median_basis[k, b]
+                proj[a, b] = s
+                overlap += s * s
+        far = 0.0
+        for a in range(3):
+            for k in range(6):
+                s = rows[i, a, k]
+                for b in range(3):
+                    s -= proj[a, b] * median_basis[k, b]
+                far += s * s
+        vals[2, t] = far / 3.0
+        vals[3, t] = overlap / 3.0
+        for h in range(2):
+            if columns[h, 0, 0] >= 0:
+                for b in range(3):
+                    ct = columns[h, 0, b]
+                    cn = columns[h, 1, b]
+                    st = tangentials[h, ct, b]
+                    sn = complements[h, cn, b]
+                    for a in range(3):
+                        tq[a, b] = rows[i, a, ct] * st
+                        uq[a, b] = rows[i, a, cn] * sn
+            else:
+                for a in range(3):
+                    for b in range(3):
+                        s = 0.0
+                        v = 0.0
+                        for k in range(6):
+                            s += rows[i, a, k] * tangentials[h, k, b]
+                            v += rows[i, a, k] * complements[h, k, b]
+                        tq[a, b] = s
+                        uq[a, b] = v
+            # adjugate of Q T, written out
+            a00 = tq[1, 1] * tq[2, 2] - tq[1, 2] * tq[2, 1]
+            a01 = tq[0, 2] * tq[2, 1] - tq[0, 1] * tq[2, 2]
+            a02 = tq[0, 1] * tq[1, 2] - tq[0, 2] * tq[1, 1]
+            a10 = tq[1, 2] * tq[2, 0] - tq[1, 0] * tq[2, 2]
+            a11 = tq[0, 0] * tq[2, 2] - tq[0, 2] * tq[2, 0]
+            a12 = tq[0, 2] * tq[1, 0] - tq[0, 0] * tq[1, 2]
+            a20 = tq[1, 0] * tq[2, 1] - tq[1, 1] * tq[2, 0]
+            a21 = tq[0, 1] * tq[2, 0] - tq[0, 0] * tq[2, 1]
+            a22 = tq[0, 0] * tq[1, 1] - tq[0, 1] * tq[1, 0]
+            det = tq[0, 0] * a00 + tq[0, 1] * a10 + tq[0, 2] * a20
+            acc = 0.0
+            for b in range(3):
+                u0 = uq[0, b]
+                u1 = uq[1, b]
+                u2 = uq[2, b]
+                y0 = a00 * u0 + a01 * u1 + a02 * u2 - det * refs[h, 0, b]
+                y1 = a10 * u0 + a11 * u1 + a12 * u2 - det * refs[h, 1, b]
+                y2 = a20 * u0 + a21 * u1 + a22 * u2 - det * refs[h, 2, b]
+                acc += y0 * y0 + y1 * y1 + y2 * y2
+            vals[4 + h, t] = math.inf if det == 0.0 else acc / (det * det)
 
 
 @jit(inline="always")
@@ -280,7 +298,7 @@ def keys_pass_d2(rows, median_row, charts, refs, offsets, flags, hist, cand, pos
 
 @jit(parallel=True)
 def keys_pass_d3(
-    rows, tangentials, complements, refs, median_basis, offsets, flags, hist, cand, pos
+    rows, tangentials, complements, columns, refs, median_basis, offsets, flags, hist, cand, pos
 ):
     """Statistics pass over stored d = 3 rows ``(N, 3, 6)`` (see ``keys_pass_d2``)."""
     n = rows.shape[0]
@@ -289,14 +307,12 @@ def keys_pass_d3(
         pos[c] = 0
         lo = c * n // N_STAT_CHUNKS
         hi = (c + 1) * n // N_STAT_CHUNKS
-        work = observables_work()
         vals, keys = chunk_workspace()
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            for t in range(count):
-                observables_row_d3(
-                    rows, start + t, tangentials, complements, refs, median_basis, work, vals, t
-                )
+            observables_tile_d3(
+                rows, start, count, tangentials, complements, columns, refs, median_basis, vals
+            )
             keys_of_tile(vals, keys, count)
             accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
 
@@ -325,21 +341,19 @@ def sample_keys_d2(rows, median_row, charts, refs):
 
 
 @jit(parallel=True)
-def sample_keys_d3(rows, tangentials, complements, refs, median_basis):
+def sample_keys_d3(rows, tangentials, complements, columns, refs, median_basis):
     """Keys ``(N_KEYS, N)`` of a sample of d = 3 rows."""
     n = rows.shape[0]
     out = np.empty((N_KEYS, n), dtype=np.int64)
     for c in numba.prange(N_STAT_CHUNKS):
         lo = c * n // N_STAT_CHUNKS
         hi = (c + 1) * n // N_STAT_CHUNKS
-        work = observables_work()
         vals, keys = chunk_workspace()
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            for t in range(count):
-                observables_row_d3(
-                    rows, start + t, tangentials, complements, refs, median_basis, work, vals, t
-                )
+            observables_tile_d3(
+                rows, start, count, tangentials, complements, columns, refs, median_basis, vals
+            )
             keys_of_tile(vals, keys, count)
             for q in range(N_KEYS):
                 for t in range(count):

@@ -27,9 +27,8 @@ from rgflow.kernels.observables import (
     chart_d3,
     chunk_workspace,
     keys_of_tile,
-    observables_row_d3,
     observables_tile_d2,
-    observables_work,
+    observables_tile_d3,
 )
 from rgflow.kernels.rng import draw_index
 
@@ -217,7 +216,7 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
 @jit(parallel=True)
 def pool_step_stats_d3(
     pop, out, status, key, tangential, degenerate_tol, rank_tol,
-    tangentials, complements, refs, median_basis, offsets, flags, hist, cand, pos,
+    tangentials, complements, columns, refs, median_basis, offsets, flags, hist, cand, pos,
 ):  # fmt: skip
     """``pool_step_d3`` fused with the statistics pass of ``observables.keys_pass_d3``."""
     n = pop.shape[0]
@@ -227,7 +226,6 @@ def pool_step_stats_d3(
         lo = c * n // N_STAT_CHUNKS
         hi = (c + 1) * n // N_STAT_CHUNKS
         work = join_work()
-        obs_work = observables_work()
         vals, keys = chunk_workspace()
         tile_a = np.empty((TILE, 3, 6))
         tile_b = np.empty((TILE, 3, 6))
@@ -248,9 +246,10 @@ def pool_step_stats_d3(
                 status[i] = join_pair_d3(
                     tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
                 )
-                observables_row_d3(
-                    out, i, tangentials, complements, refs, median_basis, obs_work, vals, t
-                )
+            observables_tile_d3(
+                out, start, stop - start, tangentials, complements, columns, refs, median_basis,
+                vals,
+            )  # fmt: skip
             keys_of_tile(vals, keys, stop - start)
             accumulate_tile(keys, stop - start, offsets, flags, hist[c], cand, lo + c, pos[c])
 
