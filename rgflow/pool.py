@@ -179,9 +179,8 @@ def lattice_generation(
 
 # ------------------------------------------------------------------------------ statistics
 def _columnwise_median(x: np.ndarray) -> np.ndarray:
-    """Median of each column of ``(n, k)`` (contiguous copy first: numpy partitions rows of a
-    C array much faster than strided columns)."""
-    return np.median(np.ascontiguousarray(x.T), axis=1)
+    """Median of each column of ``(n, k)`` (compiled, columns in parallel)."""
+    return _obs.column_medians(np.ascontiguousarray(x))
 
 
 def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
@@ -189,7 +188,7 @@ def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
     sample's projectors (the population's median constraint)."""
     m = sample.shape[-1]
     upper = np.triu_indices(m)
-    proj = np.einsum("nak,nal->nkl", sample, sample)[:, upper[0], upper[1]]
+    proj = _obs.projector_entries(np.ascontiguousarray(sample), *upper)
     med = np.empty((m, m))
     med[upper] = _columnwise_median(proj)
     med.T[upper] = med[upper]

@@ -361,6 +361,35 @@ def sample_keys_d3(rows, tangentials, complements, columns, refs, median_basis):
     return out
 
 
+@jit
+def projector_entries(rows, upper_k, upper_l):
+    """Entries ``(N, len(upper_k))`` of the projectors ``Q^T Q`` of orthonormal rows
+    ``(N, c, m)`` at ``(upper_k, upper_l)`` (the upper triangle)."""
+    n, c, _ = rows.shape
+    out = np.empty((n, upper_k.shape[0]))
+    for i in range(n):
+        for e in range(upper_k.shape[0]):
+            k = upper_k[e]
+            l_ = upper_l[e]
+            s = 0.0
+            for a in range(c):
+                s += rows[i, a, k] * rows[i, a, l_]
+            out[i, e] = s
+    return out
+
+
+@jit(parallel=True)
+def column_medians(x):
+    """Median of each column of a finite ``(n, k)`` array (mean of the two middle values for
+    even ``n``), the columns in parallel: the reference points of the statistics."""
+    n, k = x.shape
+    out = np.empty(k)
+    for j in numba.prange(k):
+        col = x[:, j].copy()
+        out[j] = np.median(col)
+    return out
+
+
 # ------------------------------------------------------------------------------ selection
 @jit
 def flag_bins(sample_keys, offsets, lo, hi, extend_edges):
