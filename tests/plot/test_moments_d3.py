@@ -148,14 +148,15 @@ def _fd_derivatives(chart: moments.ChartD3, normal: int, h: float = 1e-4):
 def test_d3_drift_hessians_agree_with_finite_differences_of_combine(cls):
     """Route under test: exact sympy Hessians at the rational point within rounding of the
     float base, carried to the orthonormal frame.  Independent route: the compiled join.
-    Central differences with h = 1e-4 err by O(h^2 |Phi''''|) ~ 1e-8 and rounding ~1e-16 / h^2:
-    the tolerance 1e-5 of max |H| leaves a wide margin and is far below any Monte Carlo
-    resolution."""
+    Central differences with h = 1e-4 err by O(h^2 |Phi''''|) and by rounding ~1e-16 / h^2 =
+    1e-8 (measured: at most 1e-6 of max |H|): the tolerance 1e-5 of max |H| leaves a margin
+    of 10 and is far below any Monte Carlo resolution."""
     chart = moments.chart_d3(cls)
     hess = moments.drift_hessians_d3(chart)
     for normal in range(3):
         jac, fd = _fd_derivatives(chart, normal)
-        np.testing.assert_allclose(jac, np.eye(9) / 2, atol=1e-7)  # the linear part is I/2
+        # the linear part is I/2 (central differences err by O(h^2 Phi'''), <= 1.1e-7 here)
+        np.testing.assert_allclose(jac, np.eye(9) / 2, rtol=0, atol=1e-6)
         scale = np.max(np.abs(hess[normal]))
         assert scale > 0.1  # a real second-order drift
         np.testing.assert_allclose(hess[normal], fd, atol=1e-5 * scale)
