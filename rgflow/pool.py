@@ -29,7 +29,7 @@ MODES: Final = ("pool", "lattice")
 QUANTILES: Final = np.array([0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.99])
 #: Members used to estimate the reference points (median constraint, chart median).
 REFERENCE_SAMPLE: Final = 4096
-#: Members whose observables predict the histogram bins to collect: ``N / 16`` within
+#: Members whose observables predict the histogram bins to collect: ``N / 64`` within
 #: these bounds (more members, narrower brackets, fewer members collected).
 FLAG_SAMPLE: Final = (4096, 65536)
 MAX_REDRAWS: Final = 64
@@ -291,11 +291,11 @@ def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np
 
 
 def flag_sample_stride(n: int, dim: int) -> int:
-    """Stride of the member sample that predicts the bins to collect: ``N / 16`` members
+    """Stride of the member sample that predicts the bins to collect: ``N / 64`` members
     within ``FLAG_SAMPLE`` in d = 2; in d = 3, where a join costs far more than collecting a
     member, the reference sample's size."""
     lo, hi = FLAG_SAMPLE
-    size = min(max(n // 16, lo), hi) if dim == 2 else REFERENCE_SAMPLE
+    size = min(max(n // 64, lo), hi) if dim == 2 else REFERENCE_SAMPLE
     return max(1, n // size)
 
 
