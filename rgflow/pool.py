@@ -270,6 +270,10 @@ def _stat_ranks(n: int, probs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     return ranks, where[: k.size], where[k.size :]
 
 
+#: d = 2 populations larger than this get the join and a separate statistics pass rather than
+#: the fused kernel (measured: the fused pass costs more once the gathers leave the caches).
+FUSED_MAX_N_D2: Final = 2**21
+
 #: Half-width of the sample brackets that decide which bins to collect, in sample standard
 #: errors of a quantile's rank (a miss costs a second pass, never a wrong result).
 BRACKET_Z: Final = 4.0
@@ -528,9 +532,15 @@ def pool_generation_with_statistics(
     from the counter-based streams), so that the references and the bins to collect are known
     before the full join; every new member's observables are then computed while its row is in
     cache.  Pairs that leave the closed form, or a missed rank, fall back to the separate pass.
+    In d = 2 above ``FUSED_MAX_N_D2`` members the join is bound by its random memory accesses
+    and a separate streaming pass over the new rows is cheaper than fusing (``bench_pool``), so
+    the two are run one after the other.
     """
     n = rows.shape[0]
     probs = np.ascontiguousarray(probs, dtype=float)
+    if dim == 2 and n > FUSED_MAX_N_D2:
+        out, counts = pool_generation(rows, dim, generation, seed, normal)
+        return out, counts, population_statistics(out, dim, normal, next_normal, probs)
     tangential = bm.tangential_basis(normal, dim)
     key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
     flag_stride = flag_sample_stride(n, dim)

@@ -54,6 +54,17 @@ def test_fused_statistics_equal_the_separate_pass(dim, ensemble, params, n):
         rows = new
 
 
+def test_large_d2_populations_take_the_separate_pass(monkeypatch):
+    """Above ``FUSED_MAX_N_D2`` the join and the separate pass run one after the other: the
+    same rows and statistics as the fused kernel."""
+    rows = ens.draw_ensemble(2, "near_fpa", 10000, 3, None, eps=0.02)
+    fused = pl.pool_generation_with_statistics(rows, 2, 1, 3, 0, 1)
+    monkeypatch.setattr(pl, "FUSED_MAX_N_D2", 5000)
+    split = pl.pool_generation_with_statistics(rows, 2, 1, 3, 0, 1)
+    assert_array_equal(split[0], fused[0])
+    _assert_same(split[2], fused[2])
+
+
 def test_oblique_normals_fused_equals_separate():
     rows = ens.draw_ensemble(2, "gaussian", 9000, 1, None)
     normal = pl.schedule_normal("random_direction", 2, 1, 3)
