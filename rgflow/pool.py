@@ -384,17 +384,18 @@ def _stat_setup(
 
 
 def _sample_keys(sample: np.ndarray, setup: _StatSetup) -> np.ndarray:
-    if setup.dim == 2:
-        return _obs.sample_keys_d2(
-            np.ascontiguousarray(sample[:, 0, :]),
-            np.ascontiguousarray(setup.median_basis[:, 0]),
-            setup.charts_d2,
-            setup.refs,
-        )
-    return _obs.sample_keys_d3(
-        np.ascontiguousarray(sample), setup.tangentials, setup.complements, setup.columns,
-        setup.refs, setup.median_basis,
-    )  # fmt: skip
+    """Keys ``(N_KEYS, s)`` of the flag sample: the statistics pass with every bin collected
+    (own buffers: the population's scratch keeps its size)."""
+    s = sample.shape[0]
+    buffers = (
+        np.empty((_obs.N_STAT_CHUNKS, _obs.N_KEYS, _obs.WINDOW_BINS), np.int32),
+        np.empty((_obs.N_KEYS, s + _obs.N_STAT_CHUNKS), np.int64),
+        np.empty((_obs.N_STAT_CHUNKS, _obs.N_KEYS), np.int64),
+        np.empty(_obs.N_STAT_CHUNKS, np.int64),
+    )
+    every = np.ones((_obs.N_KEYS, _obs.WINDOW_BINS), dtype=np.uint8)
+    _, cand, pos, _ = _keys_pass(np.ascontiguousarray(sample), setup, every, buffers)
+    return _obs.all_keys(cand, pos, s)
 
 
 def _pass_buffers(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -405,8 +406,9 @@ def _pass_buffers(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return hist, cand, pos, hyper
 
 
-def _keys_pass(rows: np.ndarray, setup: _StatSetup, flags: np.ndarray):
-    hist, cand, pos, hyper = _pass_buffers(rows.shape[0])
+def _keys_pass(rows: np.ndarray, setup: _StatSetup, flags: np.ndarray, buffers=None):
+    """One statistics pass over stored rows: ``(hist, cand, pos, hyperbolic)``."""
+    hist, cand, pos, hyper = _pass_buffers(rows.shape[0]) if buffers is None else buffers
     if setup.dim == 2:
         _obs.keys_pass_d2(
             np.ascontiguousarray(rows[:, 0, :]), np.ascontiguousarray(setup.median_basis[:, 0]),
@@ -428,9 +430,7 @@ def _select(setup: _StatSetup, hist, cand, pos, hyper) -> dict[str, np.ndarray |
     if not complete:
         return None
     n = setup.n
-    chunk_base = np.array(
-        [c * n // _obs.N_STAT_CHUNKS + c for c in range(_obs.N_STAT_CHUNKS)], dtype=np.int64
-    )
+    chunk_base = _obs.chunk_bases(n, _obs.N_STAT_CHUNKS)
     keys = _obs.select_ranks(
         hist, cand, pos, chunk_base, _obs.KEY_BIN_OFFSET, total, target_bin, target_off
     )
@@ -469,10 +469,7 @@ def _statistics_from_keys(keys: np.ndarray, setup: _StatSetup, n_hyperbolic: int
 
 def _statistics_two_pass(rows: np.ndarray, setup: _StatSetup, hist: np.ndarray) -> dict:
     """Second pass that collects exactly the bins of the requested ranks (known from ``hist``)."""
-    flags = np.zeros_like(setup.flags)
-    _, target_bin, _, _ = _obs.plan_targets(hist, flags, setup.ranks)
-    for q in range(_obs.N_KEYS):
-        flags[q, target_bin[q]] = 1
+    flags = _obs.target_flags(hist, setup.ranks)
     setup.flags = flags
     result = _select(setup, *_keys_pass(rows, setup, flags))
     assert result is not None  # the target bins are collected by construction

@@ -78,12 +78,13 @@ def keys_of_tile(vals, keys, count):
 
 @jit(inline="always")
 def accumulate_tile(keys, count, offsets, flags, hist_c, cand, base, pos_c):
-    """Histogram the keys of one tile and append those in flagged bins to the candidates.
+    """Histogram the keys ``(K, TILE)`` of one tile and append those in flagged bins to the
+    candidates.
 
     The flagged keys are first compacted in place in the (L1-resident) key tile, branch-free,
     then copied out: per-member stores into the large candidate array cost several times more.
     """
-    for q in range(N_KEYS):
+    for q in range(keys.shape[0]):
         off = offsets[q]
         p = 0
         for t in range(count):
@@ -318,47 +319,47 @@ def keys_pass_d3(
 
 
 @jit(parallel=True)
-def sample_keys_d2(rows, median_row, charts, refs):
-    """Keys ``(N_KEYS, N)`` of a sample of d = 2 rows."""
-    n = rows.shape[0]
-    out = np.empty((N_KEYS, n), dtype=np.int64)
-    for c in numba.prange(N_STAT_CHUNKS):
-        lo = c * n // N_STAT_CHUNKS
-        hi = (c + 1) * n // N_STAT_CHUNKS
-        tile = np.empty((3, TILE))
-        vals, keys = chunk_workspace()
+def value_pass(bits, offsets, flags, hist, cand, pos):
+    """Statistics pass over given keys ``bits`` ``(K, N)`` (e.g. the bit patterns of
+    non-negative doubles), split into ``hist.shape[0]`` chunks (see ``keys_pass_d2``)."""
+    n_keys, n = bits.shape
+    n_chunks = hist.shape[0]
+    for c in numba.prange(n_chunks):
+        hist[c] = 0
+        pos[c] = 0
+        lo = c * n // n_chunks
+        hi = (c + 1) * n // n_chunks
+        keys = np.empty((n_keys, TILE), dtype=np.int64)
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            for t in range(count):
-                for r in range(3):
-                    tile[r, t] = rows[start + t, r]
-            observables_tile_d2(tile, count, median_row, charts, refs, vals)
-            keys_of_tile(vals, keys, count)
-            for q in range(N_KEYS):
+            for q in range(n_keys):
                 for t in range(count):
-                    out[q, start + t] = keys[q, t]
-    return out
+                    keys[q, t] = bits[q, start + t]
+            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
 
 
-@jit(parallel=True)
-def sample_keys_d3(rows, tangentials, complements, columns, refs, median_basis):
-    """Keys ``(N_KEYS, N)`` of a sample of d = 3 rows."""
-    n = rows.shape[0]
-    out = np.empty((N_KEYS, n), dtype=np.int64)
-    for c in numba.prange(N_STAT_CHUNKS):
-        lo = c * n // N_STAT_CHUNKS
-        hi = (c + 1) * n // N_STAT_CHUNKS
-        vals, keys = chunk_workspace()
-        for start in range(lo, hi, TILE):
-            count = min(TILE, hi - start)
-            observables_tile_d3(
-                rows, start, count, tangentials, complements, columns, refs, median_basis, vals
-            )
-            keys_of_tile(vals, keys, count)
-            for q in range(N_KEYS):
-                for t in range(count):
-                    out[q, start + t] = keys[q, t]
-    return out
+def chunk_bases(n: int, n_chunks: int) -> np.ndarray:
+    """First candidate slot of each chunk: chunk ``c`` starts at ``c N // C + c``."""
+    return np.array([c * n // n_chunks + c for c in range(n_chunks)], dtype=np.int64)
+
+
+def all_keys(cand: np.ndarray, pos: np.ndarray, n: int) -> np.ndarray:
+    """Keys ``(K, N)`` in member order from a pass with every bin flagged."""
+    if not np.all(pos.sum(axis=0) == n):
+        raise ValueError("all_keys: the pass did not collect every member")
+    bases = chunk_bases(n, pos.shape[0])
+    return np.concatenate(
+        [cand[:, b : b + p] for b, p in zip(bases, pos[:, 0], strict=True)], axis=1
+    )
+
+
+def target_flags(hist: np.ndarray, ranks: np.ndarray) -> np.ndarray:
+    """Flags ``(K, WINDOW_BINS)`` of exactly the bins that hold the ranks ``(K, R)``."""
+    flags = np.zeros((hist.shape[1], hist.shape[2]), dtype=np.uint8)
+    _, target_bin, _, _ = plan_targets(hist, flags, ranks)
+    for q in range(flags.shape[0]):
+        flags[q, target_bin[q]] = 1
+    return flags
 
 
 @jit

@@ -184,6 +184,19 @@ def join_members_d2(pop, members, key, tangential, degenerate_tol, out, status):
             store_tile_d2(tile_o, flags, count, out, status, start)
 
 
+@jit(inline="always")
+def gather_tile_d3(pop, key, first, count, n, tile_a, tile_b, parents):
+    """Parents of members ``first .. first+count-1`` into ``(TILE, 3, 6)`` tiles."""
+    parents_tile(key, first, count, n, parents)
+    for t in range(count):
+        j = parents[0, t]
+        k = parents[1, t]
+        for a in range(3):
+            for r in range(6):
+                tile_a[t, a, r] = pop[j, a, r]
+                tile_b[t, a, r] = pop[k, a, r]
+
+
 @jit(parallel=True)
 def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
     """One pool generation in d = 3 (tiled gather as in ``pool_step_d2``)."""
@@ -197,15 +210,7 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
         parents = np.empty((2, TILE), dtype=np.int64)
         for start in range(lo, hi, TILE):
             stop = min(start + TILE, hi)
-            parents_tile(key, start, stop - start, n, parents)
-            for i in range(start, stop):
-                t = i - start
-                j = parents[0, t]
-                k = parents[1, t]
-                for a in range(3):
-                    for r in range(6):
-                        tile_a[t, a, r] = pop[j, a, r]
-                        tile_b[t, a, r] = pop[k, a, r]
+            gather_tile_d3(pop, key, start, stop - start, n, tile_a, tile_b, parents)
             for i in range(start, stop):
                 t = i - start
                 status[i] = join_pair_d3(
@@ -232,15 +237,7 @@ def pool_step_stats_d3(
         parents = np.empty((2, TILE), dtype=np.int64)
         for start in range(lo, hi, TILE):
             stop = min(start + TILE, hi)
-            parents_tile(key, start, stop - start, n, parents)
-            for i in range(start, stop):
-                t = i - start
-                j = parents[0, t]
-                k = parents[1, t]
-                for a in range(3):
-                    for r in range(6):
-                        tile_a[t, a, r] = pop[j, a, r]
-                        tile_b[t, a, r] = pop[k, a, r]
+            gather_tile_d3(pop, key, start, stop - start, n, tile_a, tile_b, parents)
             for i in range(start, stop):
                 t = i - start
                 status[i] = join_pair_d3(
