@@ -21,6 +21,7 @@ from rgflow import representation as rep
 from rgflow.kernels import join as _join
 from rgflow.kernels import observables as _obs
 from rgflow.kernels import pool as _pool
+from rgflow.kernels import references as _refs
 from rgflow.kernels import rng as _rng
 
 SCHEDULES: Final = ("alternating", "fixed", "random_axis", "random_direction")
@@ -178,34 +179,44 @@ def lattice_generation(
 
 
 # ------------------------------------------------------------------------------ statistics
-def _columnwise_median(x: np.ndarray) -> np.ndarray:
-    """Median of each column of ``(n, k)`` (compiled, columns in parallel)."""
-    return _obs.column_medians(np.ascontiguousarray(x))
+def _projector_columns(sample: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Upper-triangle projector entries ``(s, m (m + 1) / 2)`` of the sample and the indices."""
+    upper = np.triu_indices(sample.shape[-1])
+    return _obs.projector_entries(np.ascontiguousarray(sample), *upper), upper
 
 
-def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
-    """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the elementwise median of the
-    sample's projectors (the population's median constraint)."""
-    m = sample.shape[-1]
-    upper = np.triu_indices(m)
-    proj = _obs.projector_entries(np.ascontiguousarray(sample), *upper)
+def _median_basis(median_entries: np.ndarray, upper, dim: int, m: int) -> np.ndarray:
+    """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the symmetric matrix with upper
+    triangle ``median_entries``."""
     med = np.empty((m, m))
-    med[upper] = _columnwise_median(proj)
+    med[upper] = median_entries
     med.T[upper] = med[upper]
     _, vecs = np.linalg.eigh(med)
     return np.ascontiguousarray(vecs[:, -rep.n_constraints(dim) :])
 
 
-def _chart_median(
-    sample: np.ndarray, dim: int, tangential: np.ndarray, complement: np.ndarray
-) -> np.ndarray:
-    """Elementwise median of the sample's chart coordinates (members with a finite chart)."""
-    coords = chart_coordinates(sample, dim, tangential, complement)
-    flat = coords.reshape(coords.shape[0], -1)
-    finite = np.all(np.isfinite(flat), axis=1)
-    if not np.any(finite):
-        return np.zeros(coords.shape[1:])
-    return _columnwise_median(flat[finite]).reshape(coords.shape[1:])
+def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
+    """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the elementwise median of the
+    sample's projectors (the population's median constraint)."""
+    proj, upper = _projector_columns(sample)
+    return _median_basis(_refs.column_medians(proj), upper, dim, sample.shape[-1])
+
+
+def _reference_points(
+    sample: np.ndarray, dim: int, tangentials: np.ndarray, complements: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Median constraint basis ``(m, c)`` and the chart medians of both charts ``(2, ...)``
+    (members with a singular chart left out), from one compiled medians call."""
+    proj, upper = _projector_columns(sample)
+    coords = [
+        chart_coordinates(sample, dim, t, c).reshape(sample.shape[0], -1)
+        for t, c in zip(tangentials, complements, strict=True)
+    ]
+    medians = _refs.column_medians(np.concatenate([proj] + coords, axis=1))
+    k = proj.shape[1]
+    shape = (2, 2) if dim == 2 else (2, 3, 3)
+    refs = medians[k:].reshape(shape)
+    return _median_basis(medians[:k], upper, dim, sample.shape[-1]), refs
 
 
 def reference_stride(n: int, dim: int) -> int:
@@ -370,12 +381,10 @@ def _stat_setup(
     flag sample."""
     own, nxt = _normal_key(chart_normal), _normal_key(next_normal)
     tangentials, complements = _chart_bases(dim, own, nxt)
-    refs = np.stack(
-        [_chart_median(sample, dim, t, c) for t, c in zip(tangentials, complements, strict=True)]
-    )
+    median_basis, refs = _reference_points(sample, dim, tangentials, complements)
     ranks, chi_at, omc_at = _stat_ranks(n, probs)
     setup = _StatSetup(
-        dim, n, _median_constraint(sample, dim), np.ascontiguousarray(tangentials),
+        dim, n, median_basis, np.ascontiguousarray(tangentials),
         np.ascontiguousarray(complements), _selection_columns(tangentials, complements), refs,
         ranks, chi_at, omc_at, probs,
     )  # fmt: skip

@@ -10,6 +10,7 @@ from scipy import stats
 from rgflow.kernels import pool as kpool
 from rgflow.kernels import rng
 from rgflow.kernels.quantiles import quantiles
+from rgflow.kernels.references import column_medians
 
 PROBS = np.array([0.0, 0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.99, 1.0])
 
@@ -43,6 +44,37 @@ def test_quantiles_do_not_depend_on_work_split():
     ref = quantiles(data, PROBS, n_chunks=1)
     for chunks in (2, 3, 17, 64):
         assert_array_equal(quantiles(data, PROBS, n_chunks=chunks), ref)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 63, 64, 65, 4096, 4097])
+def test_reference_medians_match_numpy(n):
+    """The radix-select medians equal ``np.median`` exactly (mean of the two middle values for
+    even n), on columns that defeat a naive digit split: signs, tiny and concentrated values,
+    ties, signed zeros."""
+    g = np.random.default_rng(n)
+    x = np.stack(
+        [
+            g.standard_cauchy(n),
+            g.normal(size=n) * 1e-300,
+            1e-3 + 1e-12 * g.normal(size=n),  # every member in one exponent digit
+            np.round(g.normal(size=n)),
+            np.where(g.random(n) < 0.5, -0.0, 0.0),
+            -np.abs(g.normal(size=n)),
+            np.full(n, 7.5),
+        ],
+        axis=1,
+    )
+    assert_array_equal(column_medians(x), np.median(x, axis=0))
+
+
+def test_reference_medians_leave_out_non_finite_entries():
+    g = np.random.default_rng(5)
+    x = g.normal(size=(1000, 2))
+    x[g.random(1000) < 0.3, 0] = np.inf  # singular charts
+    x[:, 1] = np.inf
+    got = column_medians(x)
+    assert got[0] == np.median(x[np.isfinite(x[:, 0]), 0])
+    assert got[1] == 0.0  # no finite entry: the documented 0
 
 
 def test_quantiles_bad_input():
