@@ -171,6 +171,126 @@ def chart_d3(rows, i, tangential, complement, x, scratch):
     return True
 
 
+# Row length of the d = 3 scratch tiles: a row stride of TILE doubles (4 kB) would put all
+# 18 rows into the same L1 cache set (measured: the transposition 7x slower).
+_TILE_PAD = TILE + 8
+
+
+@jit(inline="always")
+def _member_tile_d3(rows, first, count, q):
+    """Structure of arrays ``q`` ``(18, _TILE_PAD)``: entry ``(a, k)`` of block ``rows[first + t]``
+    in ``q[6 a + k, t]``, so that the loops over the members below vectorise."""
+    for t in range(count):
+        i = first + t
+        for a in range(3):
+            for k in range(6):
+                q[6 * a + k, t] = rows[i, a, k]
+
+
+@jit(inline="always")
+def _median_tile_d3(q, count, median_basis, vals):
+    """``vals[0:4, :count]`` (``chi``, ``1 - chi``, ``t``, ``1 - t``) of the member tile ``q``."""
+    for t in range(count):
+        ov0 = (q[0, t] + q[1, t] + q[2, t]) * INV_SQRT3
+        ov1 = (q[6, t] + q[7, t] + q[8, t]) * INV_SQRT3
+        ov2 = (q[12, t] + q[13, t] + q[14, t]) * INV_SQRT3
+        vals[0, t] = ov0 * ov0 + ov1 * ov1 + ov2 * ov2
+        omc = 0.0
+        for k in range(6):
+            r = (INV_SQRT3 if k < 3 else 0.0) - ov0 * q[k, t] - ov1 * q[6 + k, t]
+            r -= ov2 * q[12 + k, t]
+            omc += r * r
+        vals[1, t] = omc
+        # projection onto the median constraint and its residual, both as sums of squares
+        overlap = 0.0
+        far = 0.0
+        for a in range(3):
+            p0 = 0.0
+            p1 = 0.0
+            p2 = 0.0
+            for k in range(6):
+                x = q[6 * a + k, t]
+                p0 += x * median_basis[k, 0]
+                p1 += x * median_basis[k, 1]
+                p2 += x * median_basis[k, 2]
+            overlap += p0 * p0
+            overlap += p1 * p1
+            overlap += p2 * p2
+            for k in range(6):
+                s = q[6 * a + k, t] - p0 * median_basis[k, 0] - p1 * median_basis[k, 1]
+                s -= p2 * median_basis[k, 2]
+                far += s * s
+        vals[2, t] = far / 3.0
+        vals[3, t] = overlap / 3.0
+
+
+@jit(inline="always")
+def _chart_basis_tile_d3(q, count, tangential, complement, out):
+    """Member tile ``q`` in the chart's basis ``[T N]``: ``out[6 a + j] = (Q [T N])_{a j}``
+    (oblique normals: ``Q T`` and ``Q N`` become selections)."""
+    for j in range(6):
+        b = j % 3
+        basis = tangential if j < 3 else complement
+        c0 = basis[0, b]
+        c1 = basis[1, b]
+        c2 = basis[2, b]
+        c3 = basis[3, b]
+        c4 = basis[4, b]
+        c5 = basis[5, b]
+        for a in range(3):
+            r = 6 * a
+            for t in range(count):
+                out[r + j, t] = (
+                    q[r, t] * c0 + q[r + 1, t] * c1 + q[r + 2, t] * c2 + q[r + 3, t] * c3
+                    + q[r + 4, t] * c4 + q[r + 5, t] * c5
+                )  # fmt: skip
+
+
+@jit(inline="always")
+def _chart_tile_d3(q, count, ct0, ct1, ct2, st0, st1, st2, cn0, cn1, cn2, sn0, sn1, sn2, ref, out):
+    """Squared chart distances ``out[:count]`` of the member tile ``q`` whose ``Q T``, ``Q N``
+    select the components ``ct``, ``cn`` with signs ``st``, ``sn``; inf where ``det(Q T) = 0``.
+
+    With ``Q T = T' S``, ``Q N = U' W`` (``S``, ``W`` the diagonal signs) the distance is
+    ``|adj(T') U' - det(T') S X_ref W|^2 / det(T')^2``: the signs move onto the reference,
+    and every rounded term only changes sign, so the result is that of ``Q T``, ``Q N``.
+    """
+    x00, x01, x02 = st0 * ref[0, 0] * sn0, st0 * ref[0, 1] * sn1, st0 * ref[0, 2] * sn2
+    x10, x11, x12 = st1 * ref[1, 0] * sn0, st1 * ref[1, 1] * sn1, st1 * ref[1, 2] * sn2
+    x20, x21, x22 = st2 * ref[2, 0] * sn0, st2 * ref[2, 1] * sn1, st2 * ref[2, 2] * sn2
+    for t in range(count):
+        t00, t01, t02 = q[ct0, t], q[ct1, t], q[ct2, t]
+        t10, t11, t12 = q[6 + ct0, t], q[6 + ct1, t], q[6 + ct2, t]
+        t20, t21, t22 = q[12 + ct0, t], q[12 + ct1, t], q[12 + ct2, t]
+        u00, u01, u02 = q[cn0, t], q[cn1, t], q[cn2, t]
+        u10, u11, u12 = q[6 + cn0, t], q[6 + cn1, t], q[6 + cn2, t]
+        u20, u21, u22 = q[12 + cn0, t], q[12 + cn1, t], q[12 + cn2, t]
+        # adjugate of T', written out
+        a00 = t11 * t22 - t12 * t21
+        a01 = t02 * t21 - t01 * t22
+        a02 = t01 * t12 - t02 * t11
+        a10 = t12 * t20 - t10 * t22
+        a11 = t00 * t22 - t02 * t20
+        a12 = t02 * t10 - t00 * t12
+        a20 = t10 * t21 - t11 * t20
+        a21 = t01 * t20 - t00 * t21
+        a22 = t00 * t11 - t01 * t10
+        det = t00 * a00 + t01 * a10 + t02 * a20
+        y0 = a00 * u00 + a01 * u10 + a02 * u20 - det * x00
+        y1 = a10 * u00 + a11 * u10 + a12 * u20 - det * x10
+        y2 = a20 * u00 + a21 * u10 + a22 * u20 - det * x20
+        acc = y0 * y0 + y1 * y1 + y2 * y2
+        y0 = a00 * u01 + a01 * u11 + a02 * u21 - det * x01
+        y1 = a10 * u01 + a11 * u11 + a12 * u21 - det * x11
+        y2 = a20 * u01 + a21 * u11 + a22 * u21 - det * x21
+        acc += y0 * y0 + y1 * y1 + y2 * y2
+        y0 = a00 * u02 + a01 * u12 + a02 * u22 - det * x02
+        y1 = a10 * u02 + a11 * u12 + a12 * u22 - det * x12
+        y2 = a20 * u02 + a21 * u12 + a22 * u22 - det * x22
+        acc += y0 * y0 + y1 * y1 + y2 * y2
+        out[t] = math.inf if det == 0.0 else acc / (det * det)
+
+
 @jit(inline="always")
 def observables_tile_d3(
     rows, first, count, tangentials, complements, columns, refs, median_basis, vals
@@ -178,92 +298,59 @@ def observables_tile_d3(
     """Observable values of the orthonormal d = 3 blocks ``rows[first : first + count]`` into
     ``vals[:, :count]``.
 
-    ``tangentials``, ``complements`` ``(2, 6, 3)``: bases ``T``, ``N`` of the own and next
-    chart; ``columns`` ``(2, 2, 3)``: for an axis-aligned chart the Mandel component of each
-    (signed unit) column of ``T`` and ``N``, so that ``Q T`` and ``Q N`` are selections, else
-    -1; ``refs`` ``(2, 3, 3)``: chart medians; ``median_basis`` ``(6, 3)``: orthonormal basis of
-    the median constraint's row space.  One call per tile with everything written out: a
-    per-member call with array arguments costs more (reference counting) than the arithmetic.
-    The chart distance uses one division: ``|adj(Q T) (Q N) - det(Q T) X_ref|^2 / det^2``.
+    Parameters
+    ----------
+    rows : (N, 3, 6) float64
+        Orthonormal Mandel rows ``Q`` of the members.
+    first, count : int
+        The tile's members, ``count <= TILE``.
+    tangentials, complements : (2, 6, 3) float64
+        Bases ``T``, ``N`` of the own and the next chart.
+    columns : (2, 2, 3) int64
+        For an axis-aligned chart the Mandel component of each (signed unit) column of ``T``
+        and ``N``, so that ``Q T`` and ``Q N`` are selections, else -1.
+    refs : (2, 3, 3) float64
+        Chart medians.
+    median_basis : (6, 3) float64
+        Orthonormal basis of the median constraint's row space.
+    vals : (N_VALUES, TILE) float64
+        Output: ``chi``, ``1 - chi``, ``t``, ``1 - t``, ``s_own^2``, ``s_next^2``.
+
+    Notes
+    -----
+    One call per tile: a per-member call with array arguments costs more (reference counting)
+    than the arithmetic.  The tile is first transposed to a structure of arrays so that every
+    loop over its members vectorises; an oblique chart is applied by rotating the tile into
+    the chart's basis ``[T N]``, after which both paths share the selection kernel.  The
+    chart distance uses one division: ``|adj(Q T) (Q N) - det(Q T) X_ref|^2 / det^2``.
     """
-    tq = np.empty((3, 3))
-    uq = np.empty((3, 3))
-    proj = np.empty((3, 3))
-    resid = np.empty(6)
-    for t in range(count):
-        i = first + t
-        chi = 0.0
-        for k in range(6):
-            resid[k] = INV_SQRT3 if k < 3 else 0.0
-        for a in range(3):
-            ov = (rows[i, a, 0] + rows[i, a, 1] + rows[i, a, 2]) * INV_SQRT3
-            chi += ov * ov
-            for k in range(6):
-                resid[k] -= ov * rows[i, a, k]
-        vals[0, t] = chi
-        omc = 0.0
-        for k in range(6):
-            omc += resid[k] * resid[k]
-        vals[1, t] = omc
-        # projection onto the median constraint and its residual, both as sums of squares
-        overlap = 0.0
-        for a in range(3):
-            for b in range(3):
-                s = 0.0
-                for k in range(6):
-                    s += rows[i, a, k] * median_basis[k, b]
-                proj[a, b] = s
-                overlap += s * s
-        far = 0.0
-        for a in range(3):
-            for k in range(6):
-                s = rows[i, a, k]
-                for b in range(3):
-                    s -= proj[a, b] * median_basis[k, b]
-                far += s * s
-        vals[2, t] = far / 3.0
-        vals[3, t] = overlap / 3.0
-        for h in range(2):
-            if columns[h, 0, 0] >= 0:
-                for b in range(3):
-                    ct = columns[h, 0, b]
-                    cn = columns[h, 1, b]
-                    st = tangentials[h, ct, b]
-                    sn = complements[h, cn, b]
-                    for a in range(3):
-                        tq[a, b] = rows[i, a, ct] * st
-                        uq[a, b] = rows[i, a, cn] * sn
-            else:
-                for a in range(3):
-                    for b in range(3):
-                        s = 0.0
-                        v = 0.0
-                        for k in range(6):
-                            s += rows[i, a, k] * tangentials[h, k, b]
-                            v += rows[i, a, k] * complements[h, k, b]
-                        tq[a, b] = s
-                        uq[a, b] = v
-            # adjugate of Q T, written out
-            a00 = tq[1, 1] * tq[2, 2] - tq[1, 2] * tq[2, 1]
-            a01 = tq[0, 2] * tq[2, 1] - tq[0, 1] * tq[2, 2]
-            a02 = tq[0, 1] * tq[1, 2] - tq[0, 2] * tq[1, 1]
-            a10 = tq[1, 2] * tq[2, 0] - tq[1, 0] * tq[2, 2]
-            a11 = tq[0, 0] * tq[2, 2] - tq[0, 2] * tq[2, 0]
-            a12 = tq[0, 2] * tq[1, 0] - tq[0, 0] * tq[1, 2]
-            a20 = tq[1, 0] * tq[2, 1] - tq[1, 1] * tq[2, 0]
-            a21 = tq[0, 1] * tq[2, 0] - tq[0, 0] * tq[2, 1]
-            a22 = tq[0, 0] * tq[1, 1] - tq[0, 1] * tq[1, 0]
-            det = tq[0, 0] * a00 + tq[0, 1] * a10 + tq[0, 2] * a20
-            acc = 0.0
-            for b in range(3):
-                u0 = uq[0, b]
-                u1 = uq[1, b]
-                u2 = uq[2, b]
-                y0 = a00 * u0 + a01 * u1 + a02 * u2 - det * refs[h, 0, b]
-                y1 = a10 * u0 + a11 * u1 + a12 * u2 - det * refs[h, 1, b]
-                y2 = a20 * u0 + a21 * u1 + a22 * u2 - det * refs[h, 2, b]
-                acc += y0 * y0 + y1 * y1 + y2 * y2
-            vals[4 + h, t] = math.inf if det == 0.0 else acc / (det * det)
+    # Fresh scratch arrays: LLVM then knows that the loops' stores alias none of their loads
+    # (with ``vals`` from the caller the loops may stay scalar); 4 kB row strides avoided.
+    oblique = columns[0, 0, 0] < 0 or columns[1, 0, 0] < 0
+    q = np.empty((18, _TILE_PAD))
+    rotated = np.empty((18 if oblique else 0, _TILE_PAD))
+    res = np.empty((N_VALUES, _TILE_PAD))
+    _member_tile_d3(rows, first, count, q)
+    _median_tile_d3(q, count, median_basis, res)
+    for h in range(2):
+        ct = columns[h, 0]
+        cn = columns[h, 1]
+        if ct[0] >= 0:
+            _chart_tile_d3(
+                q, count, ct[0], ct[1], ct[2], tangentials[h, ct[0], 0],
+                tangentials[h, ct[1], 1], tangentials[h, ct[2], 2], cn[0], cn[1], cn[2],
+                complements[h, cn[0], 0], complements[h, cn[1], 1], complements[h, cn[2], 2],
+                refs[h], res[4 + h],
+            )  # fmt: skip
+        else:
+            _chart_basis_tile_d3(q, count, tangentials[h], complements[h], rotated)
+            _chart_tile_d3(
+                rotated, count, 0, 1, 2, 1.0, 1.0, 1.0, 3, 4, 5, 1.0, 1.0, 1.0, refs[h],
+                res[4 + h],
+            )  # fmt: skip
+    for v in range(N_VALUES):
+        for t in range(count):
+            vals[v, t] = res[v, t]
 
 
 @jit(inline="always")
@@ -376,18 +463,6 @@ def projector_entries(rows, upper_k, upper_l):
             for a in range(c):
                 s += rows[i, a, k] * rows[i, a, l_]
             out[i, e] = s
-    return out
-
-
-@jit(parallel=True)
-def column_medians(x):
-    """Median of each column of a finite ``(n, k)`` array (mean of the two middle values for
-    even ``n``), the columns in parallel: the reference points of the statistics."""
-    n, k = x.shape
-    out = np.empty(k)
-    for j in numba.prange(k):
-        col = x[:, j].copy()
-        out[j] = np.median(col)
     return out
 
 
