@@ -282,7 +282,8 @@ def _stat_ranks(n: int, probs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 #: d = 2 populations larger than this get the join and a separate statistics pass rather than
-#: the fused kernel (measured: the fused pass costs more once the gathers leave the caches).
+#: the fused kernel (measured: the fused pass costs more once the gathers leave the caches);
+#: d = 3 populations always do.
 FUSED_MAX_N_D2: Final = 2**21
 
 #: Half-width of the sample brackets that decide which bins to collect, in sample standard
@@ -531,20 +532,22 @@ def pool_generation_with_statistics(
     next_normal: int | np.ndarray,
     probs: np.ndarray = QUANTILES,
 ) -> tuple[np.ndarray, StepCounts, dict[str, np.ndarray | float]]:
-    """``pool_generation`` and ``population_statistics(new, dim, normal, next_normal)`` in one
-    compiled pass (identical results).
+    """``pool_generation`` and ``population_statistics(new, dim, normal, next_normal)``, in d = 2
+    in one compiled pass (identical results).
 
-    The reference sample of the new generation is joined first (its members' parents are known
-    from the counter-based streams), so that the references and the bins to collect are known
-    before the full join; every new member's observables are then computed while its row is in
-    cache.  Pairs that leave the closed form, or a missed rank, fall back to the separate pass.
-    In d = 2 above ``FUSED_MAX_N_D2`` members the join is bound by its random memory accesses
-    and a separate streaming pass over the new rows is cheaper than fusing (``bench_pool``), so
-    the two are run one after the other.
+    d = 2: the flag sample of the new generation is joined first (its members' parents are
+    known from the counter-based streams), so that the references and the bins to collect are
+    known before the full join; every new member's observables are then computed while its row
+    is in cache.  Pairs that leave the closed form, or a missed rank, fall back to the separate
+    pass.  Above ``FUSED_MAX_N_D2`` members the join is bound by its random memory accesses and
+    a separate streaming pass over the new rows is cheaper than fusing (``bench_pool``), so the
+    two are run one after the other.  d = 3: always one after the other; the join's arithmetic
+    dominates, so fusing saves no memory traffic worth having, and joining the flag sample
+    first costs more than slicing it from the stored rows (measured at N = 10^5 and 10^6).
     """
     n = rows.shape[0]
     probs = np.ascontiguousarray(probs, dtype=float)
-    if dim == 2 and n > FUSED_MAX_N_D2:
+    if dim == 3 or n > FUSED_MAX_N_D2:
         out, counts = pool_generation(rows, dim, generation, seed, normal)
         return out, counts, population_statistics(out, dim, normal, next_normal, probs)
     tangential = bm.tangential_basis(normal, dim)
@@ -556,15 +559,9 @@ def pool_generation_with_statistics(
     out = np.empty_like(rows)
     status = np.empty(n, dtype=np.int8)
     tang = np.ascontiguousarray(tangential[:, 0])
-    if dim == 2:
-        _pool.join_members_d2(
-            rows[:, 0, :], members, key, tang, bm.DEGENERATE_TOL, sample[:, 0, :], sample_status
-        )
-    else:
-        _pool.join_members_d3(
-            rows, members, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL, sample,
-            sample_status,
-        )  # fmt: skip
+    _pool.join_members_d2(
+        rows[:, 0, :], members, key, tang, bm.DEGENERATE_TOL, sample[:, 0, :], sample_status
+    )
     if np.any(sample_status != _join.STATUS_OK):
         # a sampled pair leaves the closed form: no references before the join; separately
         out, counts = pool_generation(rows, dim, generation, seed, normal)
@@ -572,19 +569,11 @@ def pool_generation_with_statistics(
     ref_step = reference_stride(n, dim) // flag_stride
     setup = _stat_setup(sample[::ref_step], sample, n, dim, normal, next_normal, probs)
     hist, cand, pos, hyper = _pass_buffers(n)
-    if dim == 2:
-        _pool.pool_step_stats_d2(
-            rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL,
-            np.ascontiguousarray(setup.median_basis[:, 0]), setup.charts_d2, setup.refs,
-            _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos, hyper,
-        )  # fmt: skip
-    else:
-        _pool.pool_step_stats_d3(
-            rows, out, status, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL,
-            setup.tangentials, setup.complements, setup.columns, setup.refs,
-            setup.median_basis, _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos,
-        )  # fmt: skip
-        hyper[:] = 0
+    _pool.pool_step_stats_d2(
+        rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL,
+        np.ascontiguousarray(setup.median_basis[:, 0]), setup.charts_d2, setup.refs,
+        _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos, hyper,
+    )  # fmt: skip
     counts = StepCounts()
     special = np.flatnonzero(status != _join.STATUS_OK)
     if special.size:

@@ -30,10 +30,7 @@ CASES = [
     (2, "near_pressureless", {"eps": 0.001, "offset": 0.0}),
     (2, "fpa_random_axes", {"isotropic": 0.1}),
     (2, "gaussian", {}),
-    (3, "near_fpa", {"eps": 0.01}),
-    (3, "near_pressureless", {"eps": 0.01}),
-    (3, "gaussian", {}),
-]
+]  # d = 3 has no fused kernel: pool_generation_with_statistics runs the two one after the other
 
 
 @pytest.mark.parametrize(("dim", "ensemble", "params"), CASES)

@@ -38,6 +38,7 @@ import numpy as np
 
 from rgflow._numba import jit
 from rgflow.kernels.join import _det_adj3
+from rgflow.kernels.references import SORT_BELOW, select_key
 
 N_KEYS = 4
 N_VALUES = 6  # chi, 1 - chi, t, 1 - t, s_own^2, s_next^2 (keys 0 and 1: two-sided)
@@ -50,8 +51,6 @@ TWO_HALF_BITS = np.int64(2 * 0x3FE0000000000000)
 #: First histogram bin (key >> 48) of each key's window: two-sided keys down to 2^-65 on
 #: either side of 1/2; squared chart distances in [2^-64, 2^64).
 KEY_BIN_OFFSET = np.array([0x3FE0 - 1024, 0x3FE0 - 1024, 0x3FF0 - 1024, 0x3FF0 - 1024])
-#: Sub-bins (next bits of the key) used to split a large target bin before the final sort.
-SUB_BITS = 12
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 INV_SQRT3 = 1.0 / math.sqrt(3.0)
 
@@ -545,50 +544,27 @@ def _gather_slots(cand, pos, chunk_base, offsets, slot_of_bin, slot_start, chunk
 
 
 @jit
-def _select_in_slot(seg, offsets, edge, out):
-    """Order statistics ``offsets`` (ascending) of one bin's keys ``seg`` (reordered in place).
+def _select_in_slot(seg, offsets, out):
+    """Order statistics ``offsets`` (ascending) of one bin's keys ``seg``.
 
-    Inside a bin all keys share their top bits, so the next ``SUB_BITS`` bits split it
-    monotonically; only the sub-bins holding a requested offset are gathered and sorted.
-    Edge bins (values outside the window) and small bins are sorted whole.
+    Small bins are sorted; larger ones get a radix select per distinct offset (a few passes
+    over the bin instead of a sort's ``log n``: target bins hold up to a few thousand keys).
     """
     lo_key = seg.min()
     if lo_key == seg.max():  # e.g. exact zeros on an invariant set
         out[:] = lo_key
         return
-    if edge or seg.shape[0] <= 4096:
+    if seg.shape[0] <= SORT_BELOW:
         seg.sort()
         for j in range(offsets.shape[0]):
             out[j] = seg[offsets[j]]
         return
-    shift = KEY_SHIFT - SUB_BITS
-    mask = (1 << SUB_BITS) - 1
-    counts = np.zeros(1 << SUB_BITS, dtype=np.int64)
-    for i in range(seg.shape[0]):
-        counts[(seg[i] >> shift) & mask] += 1
-    start = np.zeros((1 << SUB_BITS) + 1, dtype=np.int64)
-    for k in range(1 << SUB_BITS):
-        start[k + 1] = start[k] + counts[k]
-    wanted = np.zeros(1 << SUB_BITS, dtype=np.bool_)
-    sub_of = np.empty(offsets.shape[0], dtype=np.int64)
+    work = np.empty(seg.shape[0], dtype=np.int64)
     for j in range(offsets.shape[0]):
-        k = 0
-        while start[k + 1] <= offsets[j]:
-            k += 1
-        sub_of[j] = k
-        wanted[k] = True
-    picked = np.empty(seg.shape[0], dtype=np.int64)
-    fill = start[:-1].copy()
-    for i in range(seg.shape[0]):
-        k = (seg[i] >> shift) & mask
-        if wanted[k]:
-            picked[fill[k]] = seg[i]
-            fill[k] += 1
-    for k in range(1 << SUB_BITS):
-        if wanted[k]:
-            picked[start[k] : start[k + 1]].sort()
-    for j in range(offsets.shape[0]):
-        out[j] = picked[offsets[j]]
+        if j > 0 and offsets[j] == offsets[j - 1]:
+            out[j] = out[j - 1]
+        else:
+            out[j] = select_key(seg, offsets[j], work)
 
 
 @jit(parallel=True)
@@ -611,7 +587,7 @@ def _select_slots(buf, slot_start, slot_q, slot_b, target_bin, target_off, out):
                 m += 1
         got = np.empty(m, dtype=np.int64)
         seg = buf[slot_start[s] : slot_start[s + 1]]
-        _select_in_slot(seg, offsets, b == 0 or b == WINDOW_BINS - 1, got)
+        _select_in_slot(seg, offsets, got)
         for i in range(m):
             out[q, which[i]] = got[i]
 

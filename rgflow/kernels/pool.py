@@ -28,7 +28,6 @@ from rgflow.kernels.observables import (
     chunk_workspace,
     keys_of_tile,
     observables_tile_d2,
-    observables_tile_d3,
 )
 from rgflow.kernels.rng import draw_index
 
@@ -216,54 +215,6 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
                 status[i] = join_pair_d3(
                     tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
                 )
-
-
-@jit(parallel=True)
-def pool_step_stats_d3(
-    pop, out, status, key, tangential, degenerate_tol, rank_tol,
-    tangentials, complements, columns, refs, median_basis, offsets, flags, hist, cand, pos,
-):  # fmt: skip
-    """``pool_step_d3`` fused with the statistics pass of ``observables.keys_pass_d3``."""
-    n = pop.shape[0]
-    for c in numba.prange(N_STAT_CHUNKS):
-        hist[c] = 0
-        pos[c] = 0
-        lo = c * n // N_STAT_CHUNKS
-        hi = (c + 1) * n // N_STAT_CHUNKS
-        work = join_work()
-        vals, keys = chunk_workspace()
-        tile_a = np.empty((TILE, 3, 6))
-        tile_b = np.empty((TILE, 3, 6))
-        parents = np.empty((2, TILE), dtype=np.int64)
-        for start in range(lo, hi, TILE):
-            stop = min(start + TILE, hi)
-            gather_tile_d3(pop, key, start, stop - start, n, tile_a, tile_b, parents)
-            for i in range(start, stop):
-                t = i - start
-                status[i] = join_pair_d3(
-                    tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
-                )
-            observables_tile_d3(
-                out, start, stop - start, tangentials, complements, columns, refs, median_basis,
-                vals,
-            )  # fmt: skip
-            keys_of_tile(vals, keys, stop - start)
-            accumulate_tile(keys, stop - start, offsets, flags, hist[c], cand, lo + c, pos[c])
-
-
-@jit(parallel=True)
-def join_members_d3(pop, members, key, tangential, degenerate_tol, rank_tol, out, status):
-    """Members ``members`` of the next generation only (the arithmetic of ``pool_step_d3``)."""
-    n = pop.shape[0]
-    m = members.shape[0]
-    for c in numba.prange(N_STAT_CHUNKS):
-        work = join_work()
-        for t in range(c * m // N_STAT_CHUNKS, (c + 1) * m // N_STAT_CHUNKS):
-            i = members[t]
-            status[t] = join_pair_d3(
-                pop, draw_index(key, i, 0, n), pop, draw_index(key, i, 1, n), tangential, out,
-                t, degenerate_tol, rank_tol, work,
-            )  # fmt: skip
 
 
 @jit

@@ -1,10 +1,12 @@
-"""Medians of the reference samples (a few thousand members per column), compiled.
+"""Exact order statistics of a few thousand values by radix select, compiled.
 
-The statistics' reference points (median constraint, chart medians) are elementwise medians of
-a stride sample of about 4096 members, 10 columns in d = 2 and 39 in d = 3.  A radix select on
-the order-preserving integer image of each double reads a column a few times and sorts only
-the last few dozen survivors; numba's ``np.median`` (quickselect on a copy) costs about 4x
-more here, and its cost was a visible part of a generation at N = 10^5.
+Two users: the statistics' reference points (median constraint, chart medians), elementwise
+medians of a stride sample of about 4096 members (10 columns in d = 2, 39 in d = 3), and the
+final selection inside the statistics' target bins (``observables.select_ranks``).  A radix
+select on the order-preserving integer image of each double reads the values a few times and
+sorts only the last few dozen survivors; numba's ``np.median`` (quickselect on a copy) costs
+2.5x more here, a full sort of a target bin about 2x more, and both were visible parts of a
+generation at N = 10^5.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ def order_key(bits):
 
 
 @jit
-def _select_key(keys, rank, work):
+def select_key(keys, rank, work):
     """Key of order statistic ``rank`` (0-based) of ``keys`` (int64), exact.
 
     Radix select from the top digit: each round histograms one digit of the survivors and
@@ -76,7 +78,7 @@ def median_of(col, keys, work):
     for i in range(n):
         keys[i] = order_key(bits[i])
     lo_rank = (n - 1) // 2
-    lo_key = _select_key(keys, lo_rank, work)
+    lo_key = select_key(keys, lo_rank, work)
     pair = np.empty(2, dtype=np.int64)
     values = pair.view(np.float64)
     pair[0] = order_key(lo_key)
