@@ -123,6 +123,16 @@ def pool_generation(
     return out, counts
 
 
+def pair_indices(n: int, seed: int, generation: int) -> np.ndarray:
+    """Parents ``(n, 2)`` of every member of pool generation ``generation`` (1-based) of a
+    population of ``n``: the counter-based draw of ``pool_generation`` (pairs that leave the
+    closed form may later be redrawn there)."""
+    if generation < 1:
+        raise ValueError(f"generation: must be >= 1, got {generation}")
+    key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
+    return _pool.parent_indices(n, key, 0, n)
+
+
 def _resolve_special(rows, out, special, parents, normal, dim, generation, seed, counts):
     """First-principles route for doubly degenerate pairs; redraw rank-changing ones."""
     c = rep.n_constraints(dim)

@@ -32,6 +32,7 @@ import rgflow
 from rgflow.grains.constraints import LoopCentroid, grain_constraints
 from rgflow.grains.ground_state import exact_signs
 from rgflow.grains.packing import Packing, PackingError
+from rgflow.pool import pair_indices
 
 Signs = Literal["raw", "even"]
 
@@ -240,25 +241,26 @@ def _chi_stats(p: np.ndarray) -> tuple[np.ndarray, float]:
 def local_pool_iteration(
     population: np.ndarray, generations: int, *, seed: int = 0, mode: str = "pool"
 ) -> list[np.ndarray]:
-    """Fallback RG iteration with :func:`rgflow.combine` (alternating x / y normals).
+    """RG iteration with :func:`rgflow.combine` (alternating x / y normals), keeping every
+    generation (the core keeps only statistics and the last population).
 
-    Pool: each generation joins ``N`` random pairs (with replacement).  Lattice: neighbours
-    ``2i, 2i+1`` along axis ``(generation - 1) % 2`` are joined and the grid halves.
+    Pool: each generation joins ``N`` random pairs (with replacement), drawn from the core's
+    counter-based streams (:func:`rgflow.pool.pair_indices`), so the pairs are those of
+    ``rgflow.run_pool`` with the same seed.  Lattice: neighbours ``2i, 2i+1`` along axis
+    ``(generation - 1) % 2`` are joined and the grid halves.
 
     Returns
     -------
     list of numpy.ndarray
         The population after each generation, generation 0 first.
     """
-    rng = np.random.default_rng(seed)
     out = [np.asarray(population, dtype=float)]
     cur = out[0]
     for gen in range(1, generations + 1):
         axis = (gen - 1) % 2
         if mode == "pool":
-            n = cur.shape[0]
-            i, j = rng.integers(0, n, size=(2, n))
-            cur = rgflow.combine(cur[i], cur[j], axis)
+            pairs = pair_indices(cur.shape[0], seed, gen)
+            cur = rgflow.combine(cur[pairs[:, 0]], cur[pairs[:, 1]], axis)
         else:
             moved = np.moveaxis(cur, axis, 0)
             cur = np.moveaxis(rgflow.combine(moved[0::2], moved[1::2], axis), 0, axis)
@@ -292,8 +294,9 @@ def flow_report(
     mode : {"pool", "lattice"}
     seed : int
     engine : {"auto", "run_pool", "local"}
-        ``"auto"`` uses ``rgflow.run_pool`` if the core provides it (single population), else
-        :func:`local_pool_iteration`.
+        ``"auto"`` uses ``rgflow.run_pool`` for a single population and
+        :func:`local_pool_iteration` for a list of replicas; ``"local"`` always the latter
+        (same pairs as the core in pool mode).
 
     Returns
     -------
@@ -302,16 +305,15 @@ def flow_report(
     replicas = list(population) if isinstance(population, (list, tuple)) else [population]
     if len(replicas) > 1 and mode != "lattice":
         raise ValueError("population: a list of replicas is only supported in lattice mode")
-    run_pool = getattr(rgflow, "run_pool", None)
-    use_core = len(replicas) == 1 and (
-        engine == "run_pool" or (engine == "auto" and run_pool is not None)
-    )
+    if engine not in ("auto", "run_pool", "local"):
+        raise ValueError(f"engine: unknown {engine!r}; allowed: auto, run_pool, local")
+    if engine == "run_pool" and len(replicas) > 1:
+        raise ValueError("engine: 'run_pool' iterates one population; use 'auto' or 'local'")
+    use_core = len(replicas) == 1 and engine in ("auto", "run_pool")
     n_members = int(sum(np.prod(r.shape[:-4]) for r in replicas))
     chis, hypers = [], []
     if use_core:
-        if run_pool is None:
-            raise RuntimeError("engine='run_pool' but rgflow.run_pool is not available")
-        res = run_pool(
+        res = rgflow.run_pool(
             2, "from_array", n_members, generations, seed=seed, mode=mode, population=replicas[0]
         )
         ds = res.stats

@@ -81,7 +81,6 @@ def test_pool_flow_ignores_grain_signs(perturbed):
     np.testing.assert_allclose(raw.chi, even.chi, atol=1e-12)
 
 
-@pytest.mark.skipif(not hasattr(rgflow, "run_pool"), reason="core run_pool not available")
 def test_local_lattice_iteration_matches_core_lattice_mode(voronoi):
     grid = grain_grid(voronoi, 2)
     local = local_pool_iteration(grid, 3, mode="lattice")[-1]
@@ -89,6 +88,19 @@ def test_local_lattice_iteration_matches_core_lattice_mode(voronoi):
     assert core.population.shape == local.shape
     np.testing.assert_allclose(rgflow.projector(core.population), rgflow.projector(local),
                                atol=1e-10)
+
+
+def test_local_pool_iteration_draws_the_core_pairs(perturbed):
+    """Pool mode: the same counter-based pairs as ``run_pool``, so the same constraints
+    (through ``rgflow.combine`` instead of the engine: equal up to rounding)."""
+    pop = grain_ensemble(perturbed)
+    local = local_pool_iteration(pop, 4, seed=11)[-1]
+    core = rgflow.run_pool(2, "from_array", len(pop), 4, seed=11, population=pop)
+    np.testing.assert_allclose(
+        rgflow.projector(core.population), rgflow.projector(local), atol=1e-10
+    )
+    other = local_pool_iteration(pop, 4, seed=12)[-1]
+    assert np.max(np.abs(rgflow.projector(other) - rgflow.projector(local))) > 1e-3
 
 
 def test_classify_flow_thresholds():
