@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from rgflow.plot import cobweb, data, moments
 
@@ -52,24 +53,46 @@ def test_spread_halves_like_the_file_contraction(scan_ds):
     assert ratio == pytest.approx(float(scan_ds["contraction"].values[0]), abs=0.05)
 
 
+MC_REPLICAS = 16
+MC_GENERATIONS = 6
+#: Family-wise false-failure rate 1 % (Bonferroni) over both cases' 2 x 6 mean components;
+#: replica means over 16 replicas are Student t (15 dof).
+T_MEAN = stats.t.ppf(1 - 0.01 / (2 * 2 * 2 * MC_GENERATIONS), MC_REPLICAS - 1)  # ~4.6
+
+
 @pytest.mark.parametrize(
-    ("ensemble", "params", "cls"),
+    ("ensemble", "params", "cls", "seed"),
     [
-        ("near_fpa", {"eps": 0.1, "isotropic": 0.0, "angle": 0.3}, "fpa"),
-        ("near_pressureless", {"eps": 0.1}, "pressureless"),
+        ("near_fpa", {"eps": 0.03, "isotropic": 0.0, "angle": 0.3}, "fpa", 100),
+        ("near_pressureless", {"eps": 0.03}, "pressureless", 200),
     ],
 )
-def test_mc_follows_second_order_recursion(ensemble, params, cls):
-    hist = data.population_history(2, ensemble, 20000, 6, seed=3, **params)
-    t = moments.moment_trajectory(hist, cls, ensemble)
-    pm, pc = moments.predicted_moments(t)
-    drift_mc = t.offset - t.offset[0]
-    drift_th = pm[:, 0] - pm[0, 0]
-    # the drift alternates in sign with the normal (x: up, y: down for these bases) ...
-    assert np.all(np.sign(np.diff(drift_th)) == np.sign(np.diff(drift_mc)))
-    # ... and the accumulated drift agrees to second order (higher orders ~ eps)
-    assert drift_mc[-1] == pytest.approx(drift_th[-1], rel=0.35)
-    np.testing.assert_allclose(pc[-1], pc[0] / 2**6)
+def test_mc_follows_second_order_recursion(ensemble, params, cls, seed):
+    """Pool runs, 16 seeded replicas: the drift of the median chart coordinates from
+    generation 0, ``m_g - m_0``, minus the recursion's ``pm_g - pm_0`` (from the replica's own
+    generation-0 moments) must average to 0 within ``T_MEAN`` standard errors (SE from the
+    replica scatter, about ``1.25 sigma / sqrt N`` per replica).
+
+    At eps = 0.03 the neglected orders are below the SE: at eps = 0.1 they are a few % of the
+    drift (measured with 4 x 4e5 members), relative ~eps, so ~1 % here against an SE of ~5 %
+    of the drift.  Power: the recursion's drift itself must exceed ``T_MEAN`` SE, so the
+    linear recursion ``m' = m`` (no drift) is rejected.
+    """
+    residual, drift = [], []
+    for r in range(MC_REPLICAS):
+        hist = data.population_history(2, ensemble, 40_000, MC_GENERATIONS, seed=seed + r,
+                                       **params)  # fmt: skip
+        t = moments.moment_trajectory(hist, cls, ensemble)
+        pm, pc = moments.predicted_moments(t)
+        np.testing.assert_allclose(pc[-1], pc[0] / 2**MC_GENERATIONS)
+        residual.append(((t.mean - t.mean[0]) - (pm - pm[0]))[1:])
+        drift.append((pm - pm[0])[1:])
+    residual, drift = np.array(residual), np.array(drift)
+    se = residual.std(axis=0, ddof=1) / math.sqrt(MC_REPLICAS)
+    z = residual.mean(axis=0) / se
+    assert np.all(np.abs(z) < T_MEAN), z
+    power = np.abs(drift.mean(axis=0)) / se
+    assert power[:, 0].max() > T_MEAN, power  # the transverse drift (the plotted y) is resolved
 
 
 def test_moment_flow_bad_input(scan_ds):
