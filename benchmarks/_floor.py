@@ -1,0 +1,125 @@
+"""The floor of any exact per-member statistics: the join plus every new member's observables
+and sort keys, with no counting, candidates, references or selection.
+
+Whatever method selects the quantiles exactly, it has to look at every member's observables at
+least once; ``(t_floor - t_engine) / t_floor`` is therefore a lower bound of the statistics'
+share of a generation for this join and these observables (the keys are folded into a checksum
+so that the compiler cannot drop them).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from rgflow import blockmap as bm
+from rgflow import pool as pl
+from rgflow import representation as rep
+from rgflow._numba import jit
+from rgflow.kernels import observables as obs
+from rgflow.kernels import rng
+from rgflow.kernels.join import join_pair_d3, join_work
+from rgflow.kernels.pool import gather_tile_d2, gather_tile_d3, join_tile_d2, store_tile_d2
+
+
+@jit(inline="always")
+def _checksum(keys, count):
+    acc = 0
+    for q in range(obs.N_KEYS):
+        for t in range(count):
+            acc ^= keys[q, t]
+    return acc
+
+
+@jit(parallel=True)
+def floor_step_d2(
+    pop, out, status, key, tangential, degenerate_tol, median_row, charts, refs, sink
+):
+    n = pop.shape[0]
+    for c in numba.prange(obs.N_STAT_CHUNKS):
+        lo = c * n // obs.N_STAT_CHUNKS
+        hi = (c + 1) * n // obs.N_STAT_CHUNKS
+        tile_a = np.empty((3, obs.TILE))
+        tile_b = np.empty((3, obs.TILE))
+        tile_o = np.empty((3, obs.TILE))
+        status_t = np.empty(obs.TILE, dtype=np.int8)
+        parents = np.empty((2, obs.TILE), dtype=np.int64)
+        vals, keys = obs.chunk_workspace()
+        acc = 0
+        for start in range(lo, hi, obs.TILE):
+            count = min(obs.TILE, hi - start)
+            gather_tile_d2(pop, key, start, count, n, tile_a, tile_b, parents)
+            join_tile_d2(tile_a, tile_b, count, tangential, degenerate_tol, tile_o, status_t)
+            acc += obs.observables_tile_d2(tile_o, count, median_row, charts, refs, vals)
+            obs.keys_of_tile(vals, keys, count)
+            acc ^= _checksum(keys, count)
+            store_tile_d2(tile_o, status_t, count, out, status, start)
+        sink[c] = acc
+
+
+@jit(parallel=True)
+def floor_step_d3(
+    pop, out, status, key, tangential, degenerate_tol, rank_tol,
+    tangentials, complements, columns, refs, median_basis, sink,
+):  # fmt: skip
+    n = pop.shape[0]
+    for c in numba.prange(obs.N_STAT_CHUNKS):
+        lo = c * n // obs.N_STAT_CHUNKS
+        hi = (c + 1) * n // obs.N_STAT_CHUNKS
+        work = join_work()
+        vals, keys = obs.chunk_workspace()
+        tile_a = np.empty((obs.TILE, 3, 6))
+        tile_b = np.empty((obs.TILE, 3, 6))
+        parents = np.empty((2, obs.TILE), dtype=np.int64)
+        acc = 0
+        for start in range(lo, hi, obs.TILE):
+            stop = min(start + obs.TILE, hi)
+            gather_tile_d3(pop, key, start, stop - start, n, tile_a, tile_b, parents)
+            for i in range(start, stop):
+                t = i - start
+                status[i] = join_pair_d3(
+                    tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
+                )
+            obs.observables_tile_d3(
+                out, start, stop - start, tangentials, complements, columns, refs, median_basis,
+                vals,
+            )  # fmt: skip
+            obs.keys_of_tile(vals, keys, stop - start)
+            acc ^= _checksum(keys, stop - start)
+        sink[c] = acc
+
+
+def floor_generation(rows: np.ndarray, dim: int):
+    """Callable running one floor generation of ``rows`` (joining normal x, charts x and y)."""
+    n = rows.shape[0]
+    setup = pl._stat_setup(
+        pl.reference_sample(rows), rows[:: pl.flag_sample_stride(n, dim)], n, dim, 0, 1,
+        pl.QUANTILES,
+    )  # fmt: skip
+    tangential = bm.tangential_basis(0, dim)
+    key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
+    sink = np.zeros(obs.N_STAT_CHUNKS, dtype=np.int64)
+    # a fresh output per call, as the engine allocates its own (fair page-fault cost)
+    if dim == 2:
+        median_row = np.ascontiguousarray(setup.median_basis[:, 0])
+        tang = np.ascontiguousarray(tangential[:, 0])
+
+        def run():
+            out = np.empty_like(rows)
+            status = np.empty(n, dtype=np.int8)
+            floor_step_d2(
+                rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL, median_row,
+                setup.charts_d2, setup.refs, sink,
+            )  # fmt: skip
+    else:
+
+        def run():
+            out = np.empty_like(rows)
+            status = np.empty(n, dtype=np.int8)
+            floor_step_d3(
+                rows, out, status, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL,
+                setup.tangentials, setup.complements, setup.columns, setup.refs,
+                setup.median_basis, sink,
+            )  # fmt: skip
+
+    return run
