@@ -1,5 +1,7 @@
 """The floor of any exact per-member statistics: the join plus every new member's observables
-and sort keys, with no counting, candidates, references or selection.
+and sort keys, with no counting, candidates, references or selection (d = 2: fused into the
+join, as the statistics are; d = 3: a pass over the stored rows after the engine's join, as
+the statistics are).
 
 Whatever method selects the quantiles exactly, it has to look at every member's observables at
 least once; ``(t_floor - t_engine) / t_floor`` is therefore a lower bound of the statistics'
@@ -14,12 +16,10 @@ import numpy as np
 
 from rgflow import blockmap as bm
 from rgflow import pool as pl
-from rgflow import representation as rep
 from rgflow._numba import jit
 from rgflow.kernels import observables as obs
 from rgflow.kernels import rng
-from rgflow.kernels.join import join_pair_d3, join_work
-from rgflow.kernels.pool import gather_tile_d2, gather_tile_d3, join_tile_d2, store_tile_d2
+from rgflow.kernels.pool import gather_tile_d2, join_tile_d2, store_tile_d2
 
 
 @jit(inline="always")
@@ -58,34 +58,22 @@ def floor_step_d2(
 
 
 @jit(parallel=True)
-def floor_step_d3(
-    pop, out, status, key, tangential, degenerate_tol, rank_tol,
-    tangentials, complements, columns, refs, median_basis, sink,
-):  # fmt: skip
-    n = pop.shape[0]
+def observables_only_d3(rows, tangentials, complements, columns, refs, median_basis, sink):
+    """Every member's d = 3 observables and keys over stored rows (the separate pass, which
+    d = 3 uses, without its counting and candidates)."""
+    n = rows.shape[0]
     for c in numba.prange(obs.N_STAT_CHUNKS):
         lo = c * n // obs.N_STAT_CHUNKS
         hi = (c + 1) * n // obs.N_STAT_CHUNKS
-        work = join_work()
         vals, keys = obs.chunk_workspace()
-        tile_a = np.empty((obs.TILE, 3, 6))
-        tile_b = np.empty((obs.TILE, 3, 6))
-        parents = np.empty((2, obs.TILE), dtype=np.int64)
         acc = 0
         for start in range(lo, hi, obs.TILE):
-            stop = min(start + obs.TILE, hi)
-            gather_tile_d3(pop, key, start, stop - start, n, tile_a, tile_b, parents)
-            for i in range(start, stop):
-                t = i - start
-                status[i] = join_pair_d3(
-                    tile_a, t, tile_b, t, tangential, out, i, degenerate_tol, rank_tol, work
-                )
+            count = min(obs.TILE, hi - start)
             obs.observables_tile_d3(
-                out, start, stop - start, tangentials, complements, columns, refs, median_basis,
-                vals,
-            )  # fmt: skip
-            obs.keys_of_tile(vals, keys, stop - start)
-            acc ^= _checksum(keys, stop - start)
+                rows, start, count, tangentials, complements, columns, refs, median_basis, vals
+            )
+            obs.keys_of_tile(vals, keys, count)
+            acc ^= _checksum(keys, count)
         sink[c] = acc
 
 
@@ -113,12 +101,10 @@ def floor_generation(rows: np.ndarray, dim: int):
             )  # fmt: skip
     else:
 
-        def run():
-            out = np.empty_like(rows)
-            status = np.empty(n, dtype=np.int8)
-            floor_step_d3(
-                rows, out, status, key, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL,
-                setup.tangentials, setup.complements, setup.columns, setup.refs,
+        def run():  # d = 3 runs the join, then the statistics pass over the stored rows
+            out, _ = pl.pool_generation(rows, dim, 1, 0, 0)
+            observables_only_d3(
+                out, setup.tangentials, setup.complements, setup.columns, setup.refs,
                 setup.median_basis, sink,
             )  # fmt: skip
 

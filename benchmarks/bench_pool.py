@@ -16,12 +16,14 @@ and the cost of the per-generation statistics as a fraction of a generation with
 stored rows (``population_statistics``, used for generation 0 and the lattice mode); ``floor``
 is the same fraction for a kernel that only joins and computes every new member's observables
 and sort keys (``_floor.py``): a lower bound of any exact statistics of every member.  All
-figures are ratios against baselines measured in the same run; times are best of 3.
+figures are ratios against baselines measured in the same run; times are the best over 5
+interleaved rounds (engine, roofline, statistics, fused, floor in turn).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 
 import numba
@@ -40,6 +42,10 @@ def numpy_pool_step(rows: np.ndarray, gen: np.random.Generator, tangential: np.n
     n = rows.shape[0]
     idx = gen.integers(0, n, size=(2, n))
     return numpy_join(rows[idx[0]], rows[idx[1]], tangential)
+
+
+ROUNDS = 5
+ROUND_BUDGET = 0.3  # seconds of repeats per candidate and round (one call at least)
 
 
 def main() -> None:
@@ -64,8 +70,6 @@ def main() -> None:
                 )
             )
             tangential = bm.tangential_basis(0, dim)
-            pl.pool_generation(rows[:1000], dim, 1, 0, 0)  # compile
-            t_engine = best_of(lambda r=rows, d=dim: pl.pool_generation(r, d, 1, 0, 0))
             gen = np.random.default_rng(1)
             t_numpy = best_of(
                 lambda r=rows, t=tangential, g=gen: numpy_pool_step(r, g, t),
@@ -75,17 +79,23 @@ def main() -> None:
             flat = np.ascontiguousarray(rows.reshape(n, -1))
             out = np.empty_like(flat)
             key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
-            kpool.roofline_step(flat[:1000], out[:1000], key)
-            t_roof = best_of(lambda f=flat, o=out, k=key: kpool.roofline_step(f, o, k))
-            pl.population_statistics(rows[:1000], dim, 0)
-            t_stats = best_of(lambda r=rows, d=dim: pl.population_statistics(r, d, 0, 1))
-            pl.pool_generation_with_statistics(rows[:1000], dim, 1, 0, 0, 1)
-            t_fused = best_of(
-                lambda r=rows, d=dim: pl.pool_generation_with_statistics(r, d, 1, 0, 0, 1)
+            timed = {
+                "engine": lambda r=rows, d=dim: pl.pool_generation(r, d, 1, 0, 0),
+                "roof": lambda f=flat, o=out, k=key: kpool.roofline_step(f, o, k),
+                "stats": lambda r=rows, d=dim: pl.population_statistics(r, d, 0, 1),
+                "fused": lambda r=rows, d=dim: pl.pool_generation_with_statistics(r, d, 1, 0, 0, 1),
+                "floor": floor_generation(rows, dim),
+            }
+            for fn in timed.values():
+                fn()  # compile
+            # interleaved rounds, minimum of each: the machine's load drifts within a run
+            best = {name: math.inf for name in timed}
+            for _ in range(ROUNDS):
+                for name, fn in timed.items():
+                    best[name] = min(best[name], best_of(fn, repeats=1, budget=ROUND_BUDGET))
+            t_engine, t_roof, t_stats, t_fused, t_floor = (
+                best[k] for k in ("engine", "roof", "stats", "fused", "floor")
             )
-            floor = floor_generation(rows, dim)
-            floor()
-            t_floor = best_of(floor)
             print(
                 f"{dim:>2} {n:>9,} {n / t_engine / 1e6:>12.1f} {n / t_numpy / 1e6:>11.2f} "
                 f"{n / t_roof / 1e6:>10.1f} {t_numpy / t_engine:>8.1f} "

@@ -237,19 +237,6 @@ def join_members_d2(pop, members, key, tangential, degenerate_tol, out, status):
             store_tile_d2(tile_o, flags, count, out, status, start)
 
 
-@jit(inline="always")
-def gather_tile_d3(pop, key, first, count, n, tile_a, tile_b, parents):
-    """Parents of members ``first .. first+count-1`` into ``(TILE, 3, 6)`` tiles."""
-    parents_tile(key, first, count, n, parents)
-    for t in range(count):
-        j = parents[0, t]
-        k = parents[1, t]
-        for a in range(3):
-            for r in range(6):
-                tile_a[t, a, r] = pop[j, a, r]
-                tile_b[t, a, r] = pop[k, a, r]
-
-
 # Members per d = 3 join tile.  Small tiles keep the scratch tiles in L1 and let the prefetch
 # of the next tile's parents (one tile ahead) start soon enough (measured: 32 beats 64..256);
 # the padding keeps the row stride of the scratch tiles off a power of two.
