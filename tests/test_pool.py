@@ -371,3 +371,31 @@ def test_offset_moves_the_mean_off_the_set_and_it_persists(dim):
                       progress=False)
     med = res.stats["distance_pressureless"].sel(quantile=0.5).values
     assert_allclose(med, expected, rtol=2e-3)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_engine_joins_equal_the_block_map_of_the_drawn_pairs(dim):
+    """The engine's tile kernels (vectorised, prefetching) against the block map's per-pair
+    kernels on the pairs of the counter-based draw: the same rows bit for bit, for axis and
+    oblique normals and a population where every second member is degenerate for x (pairs
+    the engine redraws left out)."""
+    g = np.random.default_rng(7)
+    rows = rep.canonical_rows(g.normal(size=(5003, rep.n_constraints(dim), rep.n_components(dim))))
+    degenerate = rows.copy()
+    tang = rg.tangential_basis(0, dim)
+    # remove the tangential block of every second member: det(Q_tt) = 0 for the x normal
+    degenerate[::2] -= degenerate[::2] @ tang @ np.linalg.pinv(tang)
+    degenerate = rep.canonical_rows(degenerate)
+    oblique = pl.schedule_normal("random_direction", dim, 1, 3)
+    for population, normal in ((rows, 0), (rows, dim - 1), (rows, oblique), (degenerate, 0)):
+        new, counts = pl.pool_generation(population, dim, 1, 9, normal)
+        pairs = pl.pair_indices(len(population), 9, 1)
+        ref, report = rg.blockmap.combine_rows(
+            population[pairs[:, 0]], population[pairs[:, 1]], normal, dim
+        )
+        # pairs whose composite has more than c constraints are redrawn by the engine
+        assert counts.n_redrawn == report.rank_changed.size
+        kept = np.ones(len(population), dtype=bool)
+        kept[report.rank_changed] = False
+        assert_array_equal(new[kept], ref[kept])
+    assert counts.n_reference > 0  # the degenerate population took the reference route
