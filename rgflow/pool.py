@@ -205,17 +205,11 @@ def _median_basis(median_entries: np.ndarray, upper, dim: int, m: int) -> np.nda
     return np.ascontiguousarray(vecs[:, -rep.n_constraints(dim) :])
 
 
-def _median_constraint(sample: np.ndarray, dim: int) -> np.ndarray:
-    """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the elementwise median of the
-    sample's projectors (the population's median constraint)."""
-    proj, upper = _projector_columns(sample)
-    return _median_basis(_refs.column_medians(proj), upper, dim, sample.shape[-1])
-
-
 def _reference_points(
     sample: np.ndarray, dim: int, tangentials: np.ndarray, complements: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Median constraint basis ``(m, c)`` and the chart medians of both charts ``(2, ...)``
+    """Basis ``(m, c)`` of the median constraint (the rank-c eigenspace of the elementwise
+    median of the sample's projectors) and the chart medians of both charts ``(2, ...)``
     (members with a singular chart left out), from one compiled medians call."""
     proj, upper = _projector_columns(sample)
     coords = [

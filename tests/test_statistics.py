@@ -136,7 +136,8 @@ def test_distance_to_the_median_is_resolved_near_zero():
     rows = base + 1e-10 * g.normal(size=(10000, 3))
     canonical = rep.canonical_rows(rows[:, None, :])
     st = pl.population_statistics(canonical, 2, 0, 1)
-    median = pl._median_constraint(pl.reference_sample(canonical), 2)[:, 0]
+    charts = pl._chart_bases(2, 0, 1)
+    median = pl._reference_points(pl.reference_sample(canonical), 2, *charts)[0][:, 0]
     unit = canonical[:, 0]
     resid = unit - (unit @ median)[:, None] * median
     # unit rows carry rounding of ~1e-16: that, not cancellation, bounds the accuracy

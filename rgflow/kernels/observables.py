@@ -353,6 +353,15 @@ def observables_tile_d3(
 
 
 @jit(inline="always")
+def begin_stat_chunk(c, n, n_chunks, hist, pos):
+    """Members ``lo .. hi - 1`` of statistics chunk ``c``; its histogram and candidate count
+    reset."""
+    hist[c] = 0
+    pos[c] = 0
+    return c * n // n_chunks, (c + 1) * n // n_chunks
+
+
+@jit(inline="always")
 def chunk_workspace(n_keys_tile=N_KEYS):
     """Value and key tiles of one chunk."""
     return np.empty((N_VALUES, TILE)), np.empty((n_keys_tile, TILE), dtype=np.int64)
@@ -365,11 +374,8 @@ def keys_pass_d2(rows, median_row, charts, refs, offsets, flags, hist, cand, pos
     counts ``pos`` ``(C, K)``, and hyperbolic counts ``(C,)``."""
     n = rows.shape[0]
     for c in numba.prange(N_STAT_CHUNKS):
-        hist[c] = 0
-        pos[c] = 0
+        lo, hi = begin_stat_chunk(c, n, N_STAT_CHUNKS, hist, pos)
         hyper = 0
-        lo = c * n // N_STAT_CHUNKS
-        hi = (c + 1) * n // N_STAT_CHUNKS
         tile = np.empty((3, TILE))
         vals, keys = chunk_workspace()
         for start in range(lo, hi, TILE):
@@ -390,10 +396,7 @@ def keys_pass_d3(
     """Statistics pass over stored d = 3 rows ``(N, 3, 6)`` (see ``keys_pass_d2``)."""
     n = rows.shape[0]
     for c in numba.prange(N_STAT_CHUNKS):
-        hist[c] = 0
-        pos[c] = 0
-        lo = c * n // N_STAT_CHUNKS
-        hi = (c + 1) * n // N_STAT_CHUNKS
+        lo, hi = begin_stat_chunk(c, n, N_STAT_CHUNKS, hist, pos)
         vals, keys = chunk_workspace()
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
@@ -411,10 +414,7 @@ def value_pass(bits, offsets, flags, hist, cand, pos):
     n_keys, n = bits.shape
     n_chunks = hist.shape[0]
     for c in numba.prange(n_chunks):
-        hist[c] = 0
-        pos[c] = 0
-        lo = c * n // n_chunks
-        hi = (c + 1) * n // n_chunks
+        lo, hi = begin_stat_chunk(c, n, n_chunks, hist, pos)
         keys = np.empty((n_keys, TILE), dtype=np.int64)
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)

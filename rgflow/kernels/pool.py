@@ -29,6 +29,7 @@ from rgflow.kernels.observables import (
     N_STAT_CHUNKS,
     TILE,
     accumulate_tile,
+    begin_stat_chunk,
     chart_d3,
     chunk_workspace,
     keys_of_tile,
@@ -189,11 +190,8 @@ def pool_step_stats_d2(
     observables of each new member are computed while its row is still in registers/L1."""
     n = pop.shape[0]
     for c in numba.prange(N_STAT_CHUNKS):
-        hist[c] = 0
-        pos[c] = 0
+        lo, hi = begin_stat_chunk(c, n, N_STAT_CHUNKS, hist, pos)
         hyper = 0
-        lo = c * n // N_STAT_CHUNKS
-        hi = (c + 1) * n // N_STAT_CHUNKS
         tile_a = np.empty((3, TILE))
         tile_b = np.empty((3, TILE))
         tile_o = np.empty((3, TILE))
@@ -270,6 +268,19 @@ def _sel6(c, x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):
         x0 if c else y0, x1 if c else y1, x2 if c else y2,
         x3 if c else y3, x4 if c else y4, x5 if c else y5,
     )  # fmt: skip
+
+
+@jit(inline="always")
+def _finish_row(x0, x1, x2, x3, x4, x5, e0, e1, e2, e3, e4, e5, nrm1, nrm2, before, tol2):
+    """End of one Gram-Schmidt row of ``orthonormalise_work``: the once-projected row ``x``
+    (squared norm ``nrm1``) or the twice-projected ``e`` (``nrm2``) if the first sweep removed
+    more than half of ``before``; the rank test; the normalised row and the test's result."""
+    once = nrm1 > 0.5 * before
+    x0, x1, x2, x3, x4, x5 = _sel6(once, x0, x1, x2, x3, x4, x5, e0, e1, e2, e3, e4, e5)
+    nrm = nrm1 if once else nrm2
+    ok = (nrm > 0.0) & (nrm >= tol2 * before)
+    inv = 1.0 / math.sqrt(nrm)
+    return x0 * inv, x1 * inv, x2 * inv, x3 * inv, x4 * inv, x5 * inv, ok
 
 
 @jit(inline="always")
@@ -479,12 +490,9 @@ def _orthonormalise_tile_d3(w, count, rank_tol, res, ok):
         d = _dot6(v0, v1, v2, v3, v4, v5, u0, u1, u2, u3, u4, u5)
         e0, e1, e2, e3, e4, e5 = _sub6(v0, v1, v2, v3, v4, v5, d, u0, u1, u2, u3, u4, u5)
         nrm2 = _dot6(e0, e1, e2, e3, e4, e5, e0, e1, e2, e3, e4, e5)
-        once = nrm1 > 0.5 * before
-        v0, v1, v2, v3, v4, v5 = _sel6(once, v0, v1, v2, v3, v4, v5, e0, e1, e2, e3, e4, e5)
-        nrm2 = nrm1 if once else nrm2
-        ok1 = (nrm2 > 0.0) & (nrm2 >= tol2 * before)
-        inv = 1.0 / math.sqrt(nrm2)
-        v0, v1, v2, v3, v4, v5 = v0 * inv, v1 * inv, v2 * inv, v3 * inv, v4 * inv, v5 * inv
+        v0, v1, v2, v3, v4, v5, ok1 = _finish_row(
+            v0, v1, v2, v3, v4, v5, e0, e1, e2, e3, e4, e5, nrm1, nrm2, before, tol2
+        )
         # row 2
         r0, r1, r2, r3, r4, r5 = w[12, t], w[13, t], w[14, t], w[15, t], w[16, t], w[17, t]
         before = _dot6(r0, r1, r2, r3, r4, r5, r0, r1, r2, r3, r4, r5)
@@ -498,12 +506,9 @@ def _orthonormalise_tile_d3(w, count, rank_tol, res, ok):
         d = _dot6(e0, e1, e2, e3, e4, e5, v0, v1, v2, v3, v4, v5)
         e0, e1, e2, e3, e4, e5 = _sub6(e0, e1, e2, e3, e4, e5, d, v0, v1, v2, v3, v4, v5)
         nrm2 = _dot6(e0, e1, e2, e3, e4, e5, e0, e1, e2, e3, e4, e5)
-        once = nrm1 > 0.5 * before
-        r0, r1, r2, r3, r4, r5 = _sel6(once, r0, r1, r2, r3, r4, r5, e0, e1, e2, e3, e4, e5)
-        nrm2 = nrm1 if once else nrm2
-        ok2 = (nrm2 > 0.0) & (nrm2 >= tol2 * before)
-        inv = 1.0 / math.sqrt(nrm2)
-        r0, r1, r2, r3, r4, r5 = r0 * inv, r1 * inv, r2 * inv, r3 * inv, r4 * inv, r5 * inv
+        r0, r1, r2, r3, r4, r5, ok2 = _finish_row(
+            r0, r1, r2, r3, r4, r5, e0, e1, e2, e3, e4, e5, nrm1, nrm2, before, tol2
+        )
         res[0, t], res[1, t], res[2, t], res[3, t], res[4, t], res[5, t] = u0, u1, u2, u3, u4, u5
         res[6, t], res[7, t], res[8, t], res[9, t], res[10, t], res[11, t] = v0, v1, v2, v3, v4, v5
         res[12, t], res[13, t], res[14, t] = r0, r1, r2
