@@ -9,6 +9,7 @@ cells along one axis and halves the grid.  Everything random is counter-based (s
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -189,12 +190,6 @@ def lattice_generation(
 
 
 # ------------------------------------------------------------------------------ statistics
-def _projector_columns(sample: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """Upper-triangle projector entries ``(s, m (m + 1) / 2)`` of the sample and the indices."""
-    upper = np.triu_indices(sample.shape[-1])
-    return _obs.projector_entries(np.ascontiguousarray(sample), *upper), upper
-
-
 def _median_basis(median_entries: np.ndarray, upper, dim: int, m: int) -> np.ndarray:
     """Orthonormal basis ``(m, c)`` of the rank-c eigenspace of the symmetric matrix with upper
     triangle ``median_entries``."""
@@ -211,16 +206,26 @@ def _reference_points(
     """Basis ``(m, c)`` of the median constraint (the rank-c eigenspace of the elementwise
     median of the sample's projectors) and the chart medians of both charts ``(2, ...)``
     (members with a singular chart left out), from one compiled medians call."""
-    proj, upper = _projector_columns(sample)
-    coords = [
-        chart_coordinates(sample, dim, t, c).reshape(sample.shape[0], -1)
-        for t, c in zip(tangentials, complements, strict=True)
-    ]
-    medians = _refs.column_medians(np.concatenate([proj] + coords, axis=1))
-    k = proj.shape[1]
+    rows = np.ascontiguousarray(sample)
+    upper = _upper_triangle(rows.shape[-1])
+    if dim == 2:
+        charts = np.concatenate([tangentials, complements], axis=2)
+        columns = _obs.reference_columns_d2(rows, *upper, charts)
+    else:
+        columns = _obs.reference_columns_d3(rows, *upper, tangentials, complements)
+    medians = _refs.column_medians(columns)
+    k = upper[0].size
     shape = (2, 2) if dim == 2 else (2, 3, 3)
     refs = medians[k:].reshape(shape)
-    return _median_basis(medians[:k], upper, dim, sample.shape[-1]), refs
+    return _median_basis(medians[:k], upper, dim, rows.shape[-1]), refs
+
+
+@functools.lru_cache(maxsize=2)
+def _upper_triangle(m: int) -> tuple[np.ndarray, np.ndarray]:
+    upper = np.triu_indices(m)
+    for arr in upper:
+        arr.setflags(write=False)
+    return upper
 
 
 def reference_stride(n: int, dim: int) -> int:
@@ -295,9 +300,12 @@ FUSED_MAX_N_D2: Final = 2**21
 BRACKET_Z: Final = 4.0
 
 
-def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np.ndarray:
-    """Bins ``(N_KEYS, WINDOW_BINS)`` to collect: those a member sample predicts to hold the
-    requested ranks, with brackets of ``BRACKET_Z`` standard errors."""
+def _flags_from_sample(
+    sample_keys: np.ndarray, ranks: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Binning ``(N_KEYS, 2)`` and bins ``(N_KEYS, WINDOW_BINS)`` to collect: those a member
+    sample predicts to hold the requested ranks, with brackets of ``BRACKET_Z`` standard
+    errors (the window fitted to the brackets, ``observables.plan_bins``)."""
     s = sample_keys.shape[1]
     p = ranks / max(n - 1, 1)
     if s == n:  # the sample is the population: ranks are known exactly
@@ -307,7 +315,7 @@ def _flags_from_sample(sample_keys: np.ndarray, ranks: np.ndarray, n: int) -> np
         half = BRACKET_Z * np.sqrt(p * (1 - p) * s) + 2.0
         lo = np.clip(np.floor(centre - half), 0, s - 1).astype(np.int64)
         hi = np.clip(np.ceil(centre + half), 0, s - 1).astype(np.int64)
-    return _obs.flag_bins(sample_keys, _obs.KEY_BIN_OFFSET, lo, hi, s != n)
+    return _obs.plan_bins(sample_keys, lo, hi, s != n)
 
 
 def flag_sample_stride(n: int, dim: int) -> int:
@@ -315,7 +323,7 @@ def flag_sample_stride(n: int, dim: int) -> int:
     within ``FLAG_SAMPLE`` in d = 2; in d = 3, where a join costs far more than collecting a
     member, the reference sample's size."""
     lo, hi = FLAG_SAMPLE
-    size = min(max(n // 64, lo), hi) if dim == 2 else REFERENCE_SAMPLE
+    size = min(max(n // 64, lo), hi)
     return max(1, n // size)
 
 
@@ -334,6 +342,7 @@ class _StatSetup:
     chi_at: np.ndarray
     omc_at: np.ndarray
     probs: np.ndarray
+    binning: np.ndarray = dataclasses.field(default_factory=lambda: _obs.COARSE_BINNING)
     flags: np.ndarray | None = None
 
     @property
@@ -393,7 +402,7 @@ def _stat_setup(
         np.ascontiguousarray(complements), _selection_columns(tangentials, complements), refs,
         ranks, chi_at, omc_at, probs,
     )  # fmt: skip
-    setup.flags = _flags_from_sample(_sample_keys(flag_sample, setup), ranks, n)
+    setup.binning, setup.flags = _flags_from_sample(_sample_keys(flag_sample, setup), ranks, n)
     return setup
 
 
@@ -426,12 +435,12 @@ def _keys_pass(rows: np.ndarray, setup: _StatSetup, flags: np.ndarray, buffers=N
     if setup.dim == 2:
         _obs.keys_pass_d2(
             np.ascontiguousarray(rows[:, 0, :]), np.ascontiguousarray(setup.median_basis[:, 0]),
-            setup.charts_d2, setup.refs, _obs.KEY_BIN_OFFSET, flags, hist, cand, pos, hyper,
+            setup.charts_d2, setup.refs, setup.binning, flags, hist, cand, pos, hyper,
         )  # fmt: skip
     else:
         _obs.keys_pass_d3(
             rows, setup.tangentials, setup.complements, setup.columns, setup.refs,
-            setup.median_basis, _obs.KEY_BIN_OFFSET, flags, hist, cand, pos,
+            setup.median_basis, setup.binning, flags, hist, cand, pos,
         )  # fmt: skip
         hyper[:] = 0
     return hist, cand, pos, hyper
@@ -446,7 +455,7 @@ def _select(setup: _StatSetup, hist, cand, pos, hyper) -> dict[str, np.ndarray |
     n = setup.n
     chunk_base = _obs.chunk_bases(n, _obs.N_STAT_CHUNKS)
     keys = _obs.select_ranks(
-        hist, cand, pos, chunk_base, _obs.KEY_BIN_OFFSET, total, target_bin, target_off
+        hist, cand, pos, chunk_base, setup.binning, total, target_bin, target_off
     )
     return _statistics_from_keys(keys, setup, int(hyper.sum()))
 
@@ -576,7 +585,7 @@ def pool_generation_with_statistics(
     _pool.pool_step_stats_d2(
         rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL,
         np.ascontiguousarray(setup.median_basis[:, 0]), setup.charts_d2, setup.refs,
-        _obs.KEY_BIN_OFFSET, setup.flags, hist, cand, pos, hyper,
+        setup.binning, setup.flags, hist, cand, pos, hyper,
     )  # fmt: skip
     counts = StepCounts()
     special = np.flatnonzero(status != _join.STATUS_OK)

@@ -73,11 +73,17 @@ def test_oblique_normals_fused_equals_separate():
 def test_missed_prediction_falls_back_to_an_exact_second_pass(monkeypatch):
     """With no bins predicted, both paths need the second pass and still give the same exact
     quantiles as with a good prediction."""
+    real = pl._flags_from_sample
+
+    def predict_nothing(keys, ranks, n):
+        binning, flags = real(keys, ranks, n)  # the fitted window, no bin flagged
+        return binning, np.zeros_like(flags)
+
     for dim in (2, 3):
         rows = ens.draw_ensemble(dim, "gaussian", 12000, 2, None)
         good = pl.pool_generation_with_statistics(rows, dim, 1, 2, 0, 1)[2]
         with monkeypatch.context() as m:
-            m.setattr(pl, "_flags_from_sample", lambda keys, ranks, n: np.zeros((4, 2048), "u1"))
+            m.setattr(pl, "_flags_from_sample", predict_nothing)
             _assert_same(pl.pool_generation_with_statistics(rows, dim, 1, 2, 0, 1)[2], good)
             new = pl.pool_generation(rows, dim, 1, 2, 0)[0]
             _assert_same(pl.population_statistics(new, dim, 0, 1), good)

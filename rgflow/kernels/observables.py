@@ -22,9 +22,13 @@ Quantiles are order statistics, so those of the distances are the square roots o
 the keys, exactly.
 
 A pass over the members (fused into the join, or over stored rows) adds every key to a
-histogram of ``WINDOW_BINS`` bins per key (16 bins per octave over a window of 128 octaves,
-values outside go to the edge bins) and appends the keys that fall into *flagged* bins (the
-bins a sample predicts to hold the requested ranks) to a candidate list.  Counts are integers
+histogram of ``WINDOW_BINS`` bins per key and appends the keys that fall into *flagged* bins (the
+bins a sample predicts to hold the requested ranks) to a candidate list.  A key's bin is
+``(key - base) >> shift``, clamped to the window (keys outside go to the edge bins), with a
+``binning`` row ``(base, shift)`` per key: ``COARSE_BINNING`` is 8 bins per octave over 128
+octaves; ``plan_bins`` fits the window to the span of a sample's brackets, so that the flagged
+bins hold little more than the brackets (bins as fine as a few members where the values are
+concentrated).  Counts are integers
 and the candidates are selected exactly afterwards, so results do not depend on the work split.
 Work is split into ``N_STAT_CHUNKS`` fixed chunks, each with its own histogram and list.
 """
@@ -44,21 +48,27 @@ N_KEYS = 4
 N_VALUES = 6  # chi, 1 - chi, t, 1 - t, s_own^2, s_next^2 (keys 0 and 1: two-sided)
 N_STAT_CHUNKS = 8
 TILE = 512
-WINDOW_BINS = 2048  # int32 counts of 4 keys: 32 kB per chunk, L1-resident
+WINDOW_BINS = 1024  # int32 counts of 4 keys: 16 kB per chunk, L1-resident
 KEY_SHIFT = 48
 HALF_BITS = np.int64(0x3FE0000000000000)  # bits(0.5)
 TWO_HALF_BITS = np.int64(2 * 0x3FE0000000000000)
 #: First histogram bin (key >> 48) of each key's window: two-sided keys down to 2^-65 on
 #: either side of 1/2; squared chart distances in [2^-64, 2^64).
 KEY_BIN_OFFSET = np.array([0x3FE0 - 1024, 0x3FE0 - 1024, 0x3FF0 - 1024, 0x3FF0 - 1024])
+#: Shift of the fixed window: 8 bins per octave, 128 octaves from ``KEY_BIN_OFFSET``.
+COARSE_SHIFT = KEY_SHIFT + 1
+#: ``(base, shift)`` per key of the fixed window.
+COARSE_BINNING = np.stack(
+    [KEY_BIN_OFFSET << KEY_SHIFT, np.full(N_KEYS, COARSE_SHIFT, dtype=np.int64)], axis=1
+)
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 INV_SQRT3 = 1.0 / math.sqrt(3.0)
 
 
 @jit(inline="always")
-def key_bin(key, offset):
+def key_bin(key, base, shift):
     """Window bin of a key (edge bins collect everything outside the window)."""
-    b = (key >> KEY_SHIFT) - offset
+    b = (key - base) >> shift
     return min(max(b, 0), WINDOW_BINS - 1)
 
 
@@ -76,7 +86,7 @@ def keys_of_tile(vals, keys, count):
 
 
 @jit(inline="always")
-def accumulate_tile(keys, count, offsets, flags, hist_c, cand, base, pos_c):
+def accumulate_tile(keys, count, binning, flags, hist_c, cand, base, pos_c):
     """Histogram the keys ``(K, TILE)`` of one tile and append those in flagged bins to the
     candidates.
 
@@ -84,11 +94,12 @@ def accumulate_tile(keys, count, offsets, flags, hist_c, cand, base, pos_c):
     then copied out: per-member stores into the large candidate array cost several times more.
     """
     for q in range(keys.shape[0]):
-        off = offsets[q]
+        lowest = binning[q, 0]
+        shift = binning[q, 1]
         p = 0
         for t in range(count):
             k = keys[q, t]
-            b = key_bin(k, off)
+            b = key_bin(k, lowest, shift)
             hist_c[q, b] += 1
             keys[q, p] = k
             p += flags[q, b]
@@ -368,7 +379,7 @@ def chunk_workspace(n_keys_tile=N_KEYS):
 
 
 @jit(parallel=True)
-def keys_pass_d2(rows, median_row, charts, refs, offsets, flags, hist, cand, pos, hyperbolic):
+def keys_pass_d2(rows, median_row, charts, refs, binning, flags, hist, cand, pos, hyperbolic):
     """Statistics pass over stored d = 2 rows ``(N, 3)``: histograms ``hist`` ``(C, K, W)``,
     flagged candidates in ``cand`` ``(K, N + C)`` (chunk ``c`` from ``c N // C + c``), their
     counts ``pos`` ``(C, K)``, and hyperbolic counts ``(C,)``."""
@@ -385,13 +396,13 @@ def keys_pass_d2(rows, median_row, charts, refs, offsets, flags, hist, cand, pos
                     tile[r, t] = rows[start + t, r]
             hyper += observables_tile_d2(tile, count, median_row, charts, refs, vals)
             keys_of_tile(vals, keys, count)
-            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
+            accumulate_tile(keys, count, binning, flags, hist[c], cand, lo + c, pos[c])
         hyperbolic[c] = hyper
 
 
 @jit(parallel=True)
 def keys_pass_d3(
-    rows, tangentials, complements, columns, refs, median_basis, offsets, flags, hist, cand, pos
+    rows, tangentials, complements, columns, refs, median_basis, binning, flags, hist, cand, pos
 ):
     """Statistics pass over stored d = 3 rows ``(N, 3, 6)`` (see ``keys_pass_d2``)."""
     n = rows.shape[0]
@@ -404,11 +415,11 @@ def keys_pass_d3(
                 rows, start, count, tangentials, complements, columns, refs, median_basis, vals
             )
             keys_of_tile(vals, keys, count)
-            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
+            accumulate_tile(keys, count, binning, flags, hist[c], cand, lo + c, pos[c])
 
 
 @jit(parallel=True)
-def value_pass(bits, offsets, flags, hist, cand, pos):
+def value_pass(bits, binning, flags, hist, cand, pos):
     """Statistics pass over given keys ``bits`` ``(K, N)`` (e.g. the bit patterns of
     non-negative doubles), split into ``hist.shape[0]`` chunks (see ``keys_pass_d2``)."""
     n_keys, n = bits.shape
@@ -421,7 +432,7 @@ def value_pass(bits, offsets, flags, hist, cand, pos):
             for q in range(n_keys):
                 for t in range(count):
                     keys[q, t] = bits[q, start + t]
-            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
+            accumulate_tile(keys, count, binning, flags, hist[c], cand, lo + c, pos[c])
 
 
 def chunk_bases(n: int, n_chunks: int) -> np.ndarray:
@@ -448,36 +459,94 @@ def target_flags(hist: np.ndarray, ranks: np.ndarray) -> np.ndarray:
     return flags
 
 
+@jit(inline="always")
+def _projector_row(rows, i, upper_k, upper_l, out, j0):
+    """Upper-triangle entries of the projector ``Q^T Q`` of member ``i`` of orthonormal rows
+    ``(N, c, m)`` into ``out[i, j0:]``."""
+    for e in range(upper_k.shape[0]):
+        k = upper_k[e]
+        l_ = upper_l[e]
+        s = 0.0
+        for a in range(rows.shape[1]):
+            s += rows[i, a, k] * rows[i, a, l_]
+        out[i, j0 + e] = s
+
+
 @jit
-def projector_entries(rows, upper_k, upper_l):
-    """Entries ``(N, len(upper_k))`` of the projectors ``Q^T Q`` of orthonormal rows
-    ``(N, c, m)`` at ``(upper_k, upper_l)`` (the upper triangle)."""
-    n, c, _ = rows.shape
-    out = np.empty((n, upper_k.shape[0]))
+def reference_columns_d2(rows, upper_k, upper_l, charts):
+    """Columns whose medians are the reference points of a d = 2 sample ``(s, 1, 3)``: the
+    projector's upper triangle (6), then the chart coordinates ``(u, v) / t`` in both charts
+    ``(2, 3, 3)`` (tangential, complement; inf where ``t = 0``)."""
+    n = rows.shape[0]
+    k = upper_k.shape[0]
+    out = np.empty((n, k + 4))
     for i in range(n):
-        for e in range(upper_k.shape[0]):
-            k = upper_k[e]
-            l_ = upper_l[e]
-            s = 0.0
-            for a in range(c):
-                s += rows[i, a, k] * rows[i, a, l_]
-            out[i, e] = s
+        _projector_row(rows, i, upper_k, upper_l, out, 0)
+        for h in range(2):
+            tt = 0.0
+            for r in range(3):
+                tt += rows[i, 0, r] * charts[h, r, 0]
+            for b in range(2):
+                u = 0.0
+                for r in range(3):
+                    u += rows[i, 0, r] * charts[h, r, 1 + b]
+                out[i, k + 2 * h + b] = u / tt if tt != 0.0 else math.inf
+    return out
+
+
+@jit(parallel=True)
+def reference_columns_d3(rows, upper_k, upper_l, tangentials, complements):
+    """Columns whose medians are the reference points of a d = 3 sample ``(s, 3, 6)``: the
+    projector's upper triangle (21), then the chart coordinates ``X`` (row-major, 9 per
+    chart, all inf where ``Q_tt`` is singular) in both charts, members in parallel."""
+    n = rows.shape[0]
+    k = upper_k.shape[0]
+    out = np.empty((n, k + 18))
+    n_chunks = 8
+    for c in numba.prange(n_chunks):
+        scratch = np.empty((3, 3, 3))
+        x = np.empty((3, 3))
+        for i in range(c * n // n_chunks, (c + 1) * n // n_chunks):
+            _projector_row(rows, i, upper_k, upper_l, out, 0)
+            for h in range(2):
+                regular = chart_d3(rows, i, tangentials[h], complements[h], x, scratch)
+                for a in range(3):
+                    for b in range(3):
+                        out[i, k + 9 * h + 3 * a + b] = x[a, b] if regular else math.inf
     return out
 
 
 # ------------------------------------------------------------------------------ selection
 @jit
-def flag_bins(sample_keys, offsets, lo, hi, extend_edges):
-    """Bins ``(K, WINDOW_BINS)`` holding the sample's order statistics of ranks ``lo .. hi``
-    ``(K, R)`` (brackets), from the sample's histogram: no sort.  With ``extend_edges`` a
-    bracket that reaches the sample's minimum (maximum) extends to the window's edge."""
+def plan_bins(sample_keys, lo, hi, extend_edges):
+    """Binning ``(K, 2)`` and flagged bins ``(K, WINDOW_BINS)`` for sample brackets: the sample's
+    order statistics of ranks ``lo .. hi`` ``(K, R)``.
+
+    Each key's window spans the sample's keys from its lowest bracket's start to its highest
+    bracket's end in bins as fine as that allows (integer shifts of the key); the flags are the
+    bins holding each bracket's sample members, found from the sample's histogram.  With
+    ``extend_edges`` a bracket that reaches the sample's minimum (maximum) extends to the
+    window's edge, where everything beyond lands.
+    """
     n_keys, s = sample_keys.shape
+    binning = np.empty((n_keys, 2), dtype=np.int64)
     flags = np.zeros((n_keys, WINDOW_BINS), dtype=np.uint8)
     cum = np.zeros(WINDOW_BINS + 1, dtype=np.int64)
+    work = np.empty(s, dtype=np.int64)
     for q in range(n_keys):
+        first_key = select_key(sample_keys[q], lo[q].min(), work)
+        last_key = select_key(sample_keys[q], hi[q].max(), work)
+        span = last_key - first_key  # keys are non-negative: no overflow
+        shift = 0
+        while (span >> shift) >= WINDOW_BINS - 3:
+            shift += 1
+        # the first bracket starts in bin 1 (bin 0 collects everything below)
+        lowest = max(first_key - (np.int64(1) << shift), 0)
+        binning[q, 0] = lowest
+        binning[q, 1] = shift
         cum[:] = 0
         for i in range(s):
-            cum[key_bin(sample_keys[q, i], offsets[q]) + 1] += 1
+            cum[key_bin(sample_keys[q, i], lowest, shift) + 1] += 1
         for b in range(WINDOW_BINS):
             cum[b + 1] += cum[b]
         for j in range(lo.shape[1]):
@@ -492,7 +561,7 @@ def flag_bins(sample_keys, offsets, lo, hi, extend_edges):
             if extend_edges and hi[q, j] == s - 1:
                 last = WINDOW_BINS - 1
             flags[q, first : last + 1] = 1
-    return flags
+    return binning, flags
 
 
 @jit
@@ -528,16 +597,17 @@ def plan_targets(hist, flags, ranks):
 
 
 @jit(parallel=True)
-def _gather_slots(cand, pos, chunk_base, offsets, slot_of_bin, slot_start, chunk_offset, buf):
+def _gather_slots(cand, pos, chunk_base, binning, slot_of_bin, slot_start, chunk_offset, buf):
     n_chunks, n_keys = pos.shape
     for c in numba.prange(n_chunks):
         fill = chunk_offset[c].copy()
         for q in range(n_keys):
-            off = offsets[q]
+            lowest = binning[q, 0]
+            shift = binning[q, 1]
             base = chunk_base[c]
             for i in range(pos[c, q]):
                 k = cand[q, base + i]
-                s = slot_of_bin[q, key_bin(k, off)]
+                s = slot_of_bin[q, key_bin(k, lowest, shift)]
                 if s >= 0:
                     buf[slot_start[s] + fill[s]] = k
                     fill[s] += 1
@@ -593,7 +663,7 @@ def _select_slots(buf, slot_start, slot_q, slot_b, target_bin, target_off, out):
 
 
 @jit
-def select_ranks(hist, cand, pos, chunk_base, offsets, total, target_bin, target_off):
+def select_ranks(hist, cand, pos, chunk_base, binning, total, target_bin, target_off):
     """Keys ``(K, R)`` at the planned ranks, from the candidates of the target bins (exact)."""
     n_chunks, n_keys, n_bins = hist.shape
     n_ranks = target_bin.shape[1]
@@ -622,7 +692,7 @@ def select_ranks(hist, cand, pos, chunk_base, offsets, total, target_bin, target
             chunk_offset[c, s] = acc
             acc += hist[c, slot_q[s], slot_b[s]]
     buf = np.empty(slot_start[n_slots], dtype=np.int64)
-    _gather_slots(cand, pos, chunk_base, offsets, slot_of_bin, slot_start, chunk_offset, buf)
+    _gather_slots(cand, pos, chunk_base, binning, slot_of_bin, slot_start, chunk_offset, buf)
     out = np.empty((n_keys, n_ranks), dtype=np.int64)
     _select_slots(buf, slot_start, slot_q, slot_b, target_bin, target_off, out)
     return out

@@ -184,7 +184,7 @@ def pool_step_d2(pop, out, status, key, tangential, degenerate_tol):
 @jit(parallel=True)
 def pool_step_stats_d2(
     pop, out, status, key, tangential, degenerate_tol,
-    median_row, charts, refs, offsets, flags, hist, cand, pos, hyperbolic,
+    median_row, charts, refs, binning, flags, hist, cand, pos, hyperbolic,
 ):  # fmt: skip
     """``pool_step_d2`` fused with the statistics pass of ``observables.keys_pass_d2``: the
     observables of each new member are computed while its row is still in registers/L1."""
@@ -204,7 +204,7 @@ def pool_step_stats_d2(
             join_tile_d2(tile_a, tile_b, count, tangential, degenerate_tol, tile_o, status_t)
             hyper += observables_tile_d2(tile_o, count, median_row, charts, refs, vals)
             keys_of_tile(vals, keys, count)
-            accumulate_tile(keys, count, offsets, flags, hist[c], cand, lo + c, pos[c])
+            accumulate_tile(keys, count, binning, flags, hist[c], cand, lo + c, pos[c])
             store_tile_d2(tile_o, status_t, count, out, status, start)
         hyperbolic[c] = hyper
 

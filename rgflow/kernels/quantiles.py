@@ -2,7 +2,7 @@
 
 The machinery of the per-generation statistics (``rgflow.kernels.observables``) applied to
 arbitrary values: the keys are the IEEE-754 bit patterns (monotone for non-negative doubles);
-pass 1 histograms them in the 16-bins-per-octave window, pass 2 collects the members of the bins
+pass 1 histograms them in the 8-bins-per-octave window, pass 2 collects the members of the bins
 that hold the requested ranks, and only those are selected.  Counts are integers, so the result
 does not depend on how the work is split.
 
@@ -16,6 +16,8 @@ import numba
 import numpy as np
 
 from rgflow.kernels.observables import (
+    COARSE_SHIFT,
+    KEY_SHIFT,
     WINDOW_BINS,
     chunk_bases,
     plan_targets,
@@ -45,18 +47,20 @@ def quantiles(values: np.ndarray, probs: np.ndarray, n_chunks: int | None = None
     chunks = n_chunks or max(1, min(64, numba.get_num_threads() * 2))
     k_q, n = vals.shape
     bits = vals.view(np.int64)
-    offsets = np.full(k_q, VALUE_BIN_OFFSET, dtype=np.int64)
+    binning = np.empty((k_q, 2), dtype=np.int64)
+    binning[:, 0] = VALUE_BIN_OFFSET << KEY_SHIFT
+    binning[:, 1] = COARSE_SHIFT
     ranks = np.repeat(
         np.clip(np.floor(p * (n - 1) + 0.5).astype(np.int64), 0, n - 1)[None, :], k_q, axis=0
     )
     hist = np.empty((chunks, k_q, WINDOW_BINS), dtype=np.int32)
     cand = np.empty((k_q, n + chunks), dtype=np.int64)
     pos = np.empty((chunks, k_q), dtype=np.int64)
-    value_pass(bits, offsets, np.zeros((k_q, WINDOW_BINS), np.uint8), hist, cand, pos)
+    value_pass(bits, binning, np.zeros((k_q, WINDOW_BINS), np.uint8), hist, cand, pos)
     flags = target_flags(hist, ranks)
-    value_pass(bits, offsets, flags, hist, cand, pos)
+    value_pass(bits, binning, flags, hist, cand, pos)
     total, target_bin, target_off, _ = plan_targets(hist, flags, ranks)
     keys = select_ranks(
-        hist, cand, pos, chunk_bases(n, chunks), offsets, total, target_bin, target_off
+        hist, cand, pos, chunk_bases(n, chunks), binning, total, target_bin, target_off
     )
     return keys.view(np.float64)
