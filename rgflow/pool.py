@@ -320,8 +320,8 @@ def _flags_from_sample(
 
 def flag_sample_stride(n: int, dim: int) -> int:
     """Stride of the member sample that predicts the bins to collect: ``N / 64`` members
-    within ``FLAG_SAMPLE`` in d = 2; in d = 3, where a join costs far more than collecting a
-    member, the reference sample's size."""
+    within ``FLAG_SAMPLE`` (``dim`` is kept for callers; both dimensions use the same rule
+    since d = 3 slices its sample from the stored rows)."""
     lo, hi = FLAG_SAMPLE
     size = min(max(n // 64, lo), hi)
     return max(1, n // size)
