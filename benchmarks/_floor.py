@@ -6,7 +6,8 @@ the statistics are).
 Whatever method selects the quantiles exactly, it has to look at every member's observables at
 least once; ``(t_floor - t_engine) / t_floor`` is therefore a lower bound of the statistics'
 share of a generation for this join and these observables (the keys are folded into a checksum
-so that the compiler cannot drop them).
+so that the compiler cannot drop them).  ``count_generation`` adds the window histograms: the
+per-member work of the histogram method itself.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from rgflow import pool as pl
 from rgflow._numba import jit
 from rgflow.kernels import observables as obs
 from rgflow.kernels import rng
-from rgflow.kernels.pool import gather_tile_d2, join_tile_d2, store_tile_d2
+from rgflow.kernels.pool import gather_tile_d2, join_tile_d2, pool_step_stats_d2, store_tile_d2
 
 
 @jit(inline="always")
@@ -75,6 +76,40 @@ def observables_only_d3(rows, tangentials, complements, columns, refs, median_ba
             obs.keys_of_tile(vals, keys, count)
             acc ^= _checksum(keys, count)
         sink[c] = acc
+
+
+def count_generation(rows: np.ndarray, dim: int):
+    """Callable running one generation with the statistics pass's per-member work only: the
+    floor plus the window histograms (every bin unflagged, so nothing is collected), with the
+    references and windows computed once beforehand.  A lower bound of the histogram method
+    of ``rgflow.pool`` (no reference sample, prediction or selection)."""
+    n = rows.shape[0]
+    setup = pl._stat_setup(
+        pl.reference_sample(rows), rows[:: pl.flag_sample_stride(n, dim)], n, dim, 0, 1,
+        pl.QUANTILES,
+    )  # fmt: skip
+    none = np.zeros_like(setup.flags)
+    hist, cand, pos, hyper = pl._pass_buffers(n)
+    tangential = bm.tangential_basis(0, dim)
+    key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
+    if dim == 2:
+        median_row = np.ascontiguousarray(setup.median_basis[:, 0])
+        tang = np.ascontiguousarray(tangential[:, 0])
+
+        def run():
+            out = np.empty_like(rows)
+            status = np.empty(n, dtype=np.int8)
+            pool_step_stats_d2(
+                rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL, median_row,
+                setup.charts_d2, setup.refs, setup.binning, none, hist, cand, pos, hyper,
+            )  # fmt: skip
+    else:
+
+        def run():
+            out, _ = pl.pool_generation(rows, dim, 1, 0, 0)
+            pl._keys_pass(out, setup, none, (hist, cand, pos, hyper))
+
+    return run
 
 
 def floor_generation(rows: np.ndarray, dim: int):

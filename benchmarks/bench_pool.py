@@ -15,9 +15,11 @@ and the cost of the per-generation statistics as a fraction of a generation with
 ``t_engine`` the join alone; ``sep`` is the same fraction for the separate statistics pass over
 stored rows (``population_statistics``, used for generation 0 and the lattice mode); ``floor``
 is the same fraction for a kernel that only joins and computes every new member's observables
-and sort keys (``_floor.py``): a lower bound of any exact statistics of every member.  All
-figures are ratios against baselines measured in the same run; times are the best over 5
-interleaved rounds (engine, roofline, statistics, fused, floor in turn).
+and sort keys (``_floor.py``): a lower bound of any exact statistics of every member; ``count``
+the same with the window histograms added (the per-member work of the statistics' histogram
+method, without references, prediction or selection).  All figures are ratios against
+baselines measured in the same run; times are the best over 5 interleaved rounds (engine,
+roofline, statistics, fused, floor, count in turn).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import platform
 
 import numba
 import numpy as np
-from _floor import floor_generation
+from _floor import count_generation, floor_generation
 from _numpy_reference import best_of, numpy_join
 
 from rgflow import blockmap as bm
@@ -59,7 +61,7 @@ def main() -> None:
     )
     header = (
         f"{'d':>2} {'N':>9} {'engine Mj/s':>12} {'numpy Mj/s':>11} {'roof Mj/s':>10} "
-        f"{'x numpy':>8} {'/ roof':>7} {'stats/gen':>9} {'sep':>5} {'floor':>5}"
+        f"{'x numpy':>8} {'/ roof':>7} {'stats/gen':>9} {'sep':>5} {'floor':>5} {'count':>5}"
     )
     print(header)
     for dim, ns in sizes.items():
@@ -85,6 +87,7 @@ def main() -> None:
                 "stats": lambda r=rows, d=dim: pl.population_statistics(r, d, 0, 1),
                 "fused": lambda r=rows, d=dim: pl.pool_generation_with_statistics(r, d, 1, 0, 0, 1),
                 "floor": floor_generation(rows, dim),
+                "count": count_generation(rows, dim),
             }
             for fn in timed.values():
                 fn()  # compile
@@ -93,15 +96,16 @@ def main() -> None:
             for _ in range(ROUNDS):
                 for name, fn in timed.items():
                     best[name] = min(best[name], best_of(fn, repeats=1, budget=ROUND_BUDGET))
-            t_engine, t_roof, t_stats, t_fused, t_floor = (
-                best[k] for k in ("engine", "roof", "stats", "fused", "floor")
+            t_engine, t_roof, t_stats, t_fused, t_floor, t_count = (
+                best[k] for k in ("engine", "roof", "stats", "fused", "floor", "count")
             )
             print(
                 f"{dim:>2} {n:>9,} {n / t_engine / 1e6:>12.1f} {n / t_numpy / 1e6:>11.2f} "
                 f"{n / t_roof / 1e6:>10.1f} {t_numpy / t_engine:>8.1f} "
                 f"{t_roof / t_engine:>7.2f} {max(t_fused - t_engine, 0.0) / t_fused:>9.0%} "
                 f"{t_stats / (t_engine + t_stats):>5.0%} "
-                f"{max(t_floor - t_engine, 0.0) / t_floor:>5.0%}"
+                f"{max(t_floor - t_engine, 0.0) / t_floor:>5.0%} "
+                f"{max(t_count - t_engine, 0.0) / t_count:>5.0%}"
             )
     print(
         "targets: d = 2 '/ roof' >= 0.7 and 'x numpy' >= 10; d = 3 'x numpy' >= 10; "

@@ -518,10 +518,11 @@ def population_statistics(
     positive-definite stress is admissible iff ``det q < 0``).
 
     Quantiles are exact nearest-rank order statistics.  The reference points (median
-    constraint, chart medians) come from a stride sample of ``REFERENCE_SAMPLE`` members, whose
-    observables also predict which histogram bins hold the requested ranks; one compiled pass
-    histograms every member and collects the members of those bins; a miss (rare) costs a
-    second pass.  ``pool_generation_with_statistics`` fuses the pass into the join and gives
+    constraint, chart medians) come from a stride sample of ``REFERENCE_SAMPLE`` members; the
+    observables of a larger stride sample (``flag_sample_stride``) bracket the requested ranks,
+    fix each key's histogram window to the brackets' span and flag the bins to collect; one
+    compiled pass histograms every member and collects the members of those bins; a miss
+    (rare) costs a second pass.  ``pool_generation_with_statistics`` fuses the pass into the join and gives
     identical results.
     """
     n = rows.shape[0]
