@@ -522,8 +522,8 @@ def population_statistics(
     observables of a larger stride sample (``flag_sample_stride``) bracket the requested ranks,
     fix each key's histogram window to the brackets' span and flag the bins to collect; one
     compiled pass histograms every member and collects the members of those bins; a miss
-    (rare) costs a second pass.  ``pool_generation_with_statistics`` fuses the pass into the join and gives
-    identical results.
+    (rare) costs a second pass.  ``pool_generation_with_statistics`` fuses the pass into the
+    join and gives identical results.
     """
     n = rows.shape[0]
     next_normal = chart_normal if next_normal is None else next_normal
