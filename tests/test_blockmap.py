@@ -327,3 +327,53 @@ def test_never_nan_on_random_input():
 
 def test_reference_rank_tolerance_is_documented_constant():
     assert bm.REFERENCE_RANK_TOL < bm.DEGENERATE_TOL
+
+
+def _awkward_blocks_d3(g: np.random.Generator, n: int) -> np.ndarray:
+    """Raw d = 3 blocks with every kind of trouble a kernel meets: scales over many decades,
+    zero blocks, dependent and nearly dependent rows, NaN, inf, negative zeros."""
+    rows = g.normal(size=(n, 3, 6)) * np.exp(g.normal(size=(n, 1, 1)) * 3)
+    u = g.random(n)
+    rows[u < 0.02] = 0.0
+    dep = (u > 0.02) & (u < 0.04)
+    rows[dep, 2] = rows[dep, 1]
+    near = (u > 0.04) & (u < 0.05)
+    rows[near, 1] = rows[near, 0] * 1e-9 + rows[near, 1] * 1e-12
+    rows[(u > 0.05) & (u < 0.06), 0, 0] = np.nan
+    rows[(u > 0.06) & (u < 0.07), 1, 3] = np.inf
+    rows[(u > 0.07) & (u < 0.08), 0] = -0.0
+    close = (u > 0.08) & (u < 0.12)
+    rows[close, 1] = rows[close, 0] * 0.7 + rows[close, 1] * 0.01
+    return rows
+
+
+@pytest.mark.parametrize("n", [1, 5, 33, 1077, 20000])
+def test_tiled_pair_join_equals_the_per_pair_join_d3(n):
+    """``combine``'s d = 3 kernel (tiles of 32 pairs as structure of arrays) gives the rows and
+    statuses of the per-pair kernel bit for bit, on raw blocks with zeros, NaN, inf and
+    dependent rows and on canonical blocks with singular tangential parts."""
+    from rgflow.kernels import join as kjoin
+    from rgflow.kernels import pool as kpool
+
+    g = np.random.default_rng(n)
+    oblique = np.array([0.3, -0.5, 0.81]) / np.linalg.norm([0.3, -0.5, 0.81])
+    raw = (_awkward_blocks_d3(g, n), _awkward_blocks_d3(g, n))
+    canon = rep.canonical_rows(g.normal(size=(2 * n, 3, 6)))
+    singular = canon.copy()
+    singular[::2, :, 0:3] *= 1e-14  # |det Q_tt| far below DEGENERATE_TOL for normal x
+    pairs = {"raw": raw, "singular": (singular[:n], rep.canonical_rows(singular[n:]))}
+    seen = set()
+    for normal in (0, 2, oblique):
+        tangential = bm.tangential_basis(normal, 3)
+        for a, b in pairs.values():
+            a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+            out = [np.full_like(a, 7.0), np.full_like(a, 7.0)]
+            status = [np.empty(n, np.int8), np.empty(n, np.int8)]
+            args = (tangential, bm.DEGENERATE_TOL, rep.RANK_TOL)
+            kjoin.join_batch_d3(a, b, args[0], out[0], status[0], *args[1:])
+            kpool.join_pairs_d3(a, b, args[0], out[1], status[1], *args[1:])
+            np.testing.assert_array_equal(status[1], status[0])
+            np.testing.assert_array_equal(out[1].view(np.int64), out[0].view(np.int64))
+            seen.update(status[0].tolist())
+    if n >= 1077:  # every status is exercised
+        assert seen == {kjoin.STATUS_OK, kjoin.STATUS_BOTH_DEGENERATE, kjoin.STATUS_RANK_LOST}

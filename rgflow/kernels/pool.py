@@ -284,14 +284,14 @@ def _finish_row(x0, x1, x2, x3, x4, x5, e0, e1, e2, e3, e4, e5, nrm1, nrm2, befo
 
 
 @jit(inline="always")
-def gather_soa_d3(pop, parents, count, qa, qb, ahead, count_ahead):
-    """Parents ``parents[:, :count]`` into structure-of-arrays tiles; prefetches the first
-    parents ``ahead[0, :count_ahead]`` of the next tile.
+def gather_soa_d3(pa, pb, parents, count, qa, qb, ahead, count_ahead):
+    """Parents ``pa[parents[0, :count]]``, ``pb[parents[1, :count]]`` into structure-of-arrays
+    tiles; prefetches the first parents ``pa[ahead[0, :count_ahead]]`` of the next tile.
 
     Parameters
     ----------
-    pop : (N, 3, 6) float64
-        The population.
+    pa, pb : (N, 3, 6) float64
+        Where the first and the second parents are (the population twice in the pool).
     parents : (2, JOIN_TILE_D3) int64
         Parent indices of the tile's members.
     count : int
@@ -315,16 +315,16 @@ def gather_soa_d3(pop, parents, count, qa, qb, ahead, count_ahead):
         k = parents[1, t]
         for a in range(3):
             for r in range(6):
-                qa[6 * a + r, t] = pop[j, a, r]
-                qb[6 * a + r, t] = pop[k, a, r]
+                qa[6 * a + r, t] = pa[j, a, r]
+                qb[6 * a + r, t] = pb[k, a, r]
         if t < count_ahead:
             # a 144-byte block spans at most 4 cache lines (not a helper function: a
             # per-member call with array arguments costs reference counting)
             m = ahead[0, t]
-            prefetch_row(pop, m, 0)
-            prefetch_row(pop, m, 64)
-            prefetch_row(pop, m, 128)
-            prefetch_row(pop, m, 143)
+            prefetch_row(pa, m, 0)
+            prefetch_row(pa, m, 64)
+            prefetch_row(pa, m, 128)
+            prefetch_row(pa, m, 143)
 
 
 @jit(inline="always")
@@ -517,10 +517,10 @@ def _orthonormalise_tile_d3(w, count, rank_tol, res, ok):
 
 
 @jit(inline="always")
-def store_tile_d3(res, ok, degenerate, count, out, status, first, pop, ahead, count_ahead):
+def store_tile_d3(res, ok, degenerate, count, out, status, first, pb, ahead, count_ahead):
     """Rows ``res`` ``(18, _JOIN_PAD_D3)`` of members ``first .. first+count-1`` into ``out``
-    and their statuses (before the fix-ups of ``pool_step_d3``); prefetches the second
-    parents ``ahead[1, :count_ahead]`` of the next tile."""
+    and their statuses (before ``fix_up_tile_d3``); prefetches the second parents
+    ``pb[ahead[1, :count_ahead]]`` of the next tile."""
     for t in range(count):
         i = first + t
         for a in range(3):
@@ -530,10 +530,79 @@ def store_tile_d3(res, ok, degenerate, count, out, status, first, pop, ahead, co
         status[i] = STATUS_BOTH_DEGENERATE if degenerate[t] else lost
         if t < count_ahead:
             m = ahead[1, t]
-            prefetch_row(pop, m, 0)
-            prefetch_row(pop, m, 64)
-            prefetch_row(pop, m, 128)
-            prefetch_row(pop, m, 143)
+            prefetch_row(pb, m, 0)
+            prefetch_row(pb, m, 64)
+            prefetch_row(pb, m, 128)
+            prefetch_row(pb, m, 143)
+
+
+@jit(inline="always")
+def join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, tiles):
+    """The tile-wise join of gathered parents ``qa``, ``qb``: rows in ``res``, and per member
+    ``ok`` (rank kept) and ``degenerate`` (both blocks), all in ``tiles``."""
+    coef, w, res, swap, degenerate, ok = tiles
+    _coefficients_tile_d3(qa, qb, count, tangential, degenerate_tol, coef, swap, degenerate)
+    _closed_form_tile_d3(qa, qb, coef, swap, count, w)
+    _orthonormalise_tile_d3(w, count, rank_tol, res, ok)
+
+
+@jit(inline="always")
+def join_tiles_d3():
+    """Work tiles of ``join_tile_d3``: ``(coef, w, res, swap, degenerate, ok)``."""
+    return (
+        np.empty((10, _JOIN_PAD_D3)),
+        np.empty((18, _JOIN_PAD_D3)),
+        np.empty((18, _JOIN_PAD_D3)),
+        np.empty(JOIN_TILE_D3, dtype=np.bool_),
+        np.empty(JOIN_TILE_D3, dtype=np.bool_),
+        np.empty(JOIN_TILE_D3, dtype=np.bool_),
+    )
+
+
+@jit(inline="always")
+def fix_up_tile_d3(pa, pb, parents, count, first, out, status, tangential, degenerate_tol,
+                   rank_tol, work):  # fmt: skip
+    """Zero the rows of doubly degenerate members and redo the rank-lost ones with
+    ``join.join_pair_d3`` (whose rows then stay as ``orthonormalise_work`` leaves them)."""
+    for t in range(count):
+        i = first + t
+        if status[i] == STATUS_BOTH_DEGENERATE:
+            for a in range(3):
+                for k in range(6):
+                    out[i, a, k] = 0.0
+        elif status[i] == STATUS_RANK_LOST:
+            status[i] = join_pair_d3(
+                pa, parents[0, t], pb, parents[1, t], tangential, out, i,
+                degenerate_tol, rank_tol, work,
+            )  # fmt: skip
+
+
+@jit(parallel=True)
+def join_pairs_d3(a, b, tangential, out, status, degenerate_tol, rank_tol):
+    """Join ``a[i]`` with ``b[i]`` for a batch of canonical d = 3 blocks ``(N, 3, 6)``
+    (``combine`` and the lattice mode): the tile-wise join of ``pool_step_d3`` on consecutive
+    pairs, bit-identical per member to ``join.join_batch_d3``."""
+    n = a.shape[0]
+    for c in numba.prange(N_CHUNKS):
+        lo = c * n // N_CHUNKS
+        hi = (c + 1) * n // N_CHUNKS
+        work = join_work()
+        parents = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
+        qa = np.empty((18, _JOIN_PAD_D3))
+        qb = np.empty((18, _JOIN_PAD_D3))
+        tiles = join_tiles_d3()
+        for start in range(lo, hi, JOIN_TILE_D3):
+            count = min(JOIN_TILE_D3, hi - start)
+            for t in range(count):
+                parents[0, t] = start + t
+                parents[1, t] = start + t
+            gather_soa_d3(a, b, parents, count, qa, qb, parents, 0)
+            join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, tiles)
+            store_tile_d3(tiles[2], tiles[5], tiles[4], count, out, status, start, b, parents, 0)
+            fix_up_tile_d3(
+                a, b, parents, count, start, out, status, tangential, degenerate_tol, rank_tol,
+                work,
+            )  # fmt: skip
 
 
 @jit(parallel=True)
@@ -575,12 +644,7 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
         ahead = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
         qa = np.empty((18, _JOIN_PAD_D3))
         qb = np.empty((18, _JOIN_PAD_D3))
-        coef = np.empty((10, _JOIN_PAD_D3))
-        w = np.empty((18, _JOIN_PAD_D3))
-        res = np.empty((18, _JOIN_PAD_D3))
-        swap = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        degenerate = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        ok = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+        tiles = join_tiles_d3()
         parents_tile(key, lo, min(JOIN_TILE_D3, hi - lo), n, ahead)
         for start in range(lo, hi, JOIN_TILE_D3):
             count = min(JOIN_TILE_D3, hi - start)
@@ -589,22 +653,15 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
             after = start + JOIN_TILE_D3
             count_ahead = max(0, min(JOIN_TILE_D3, hi - after))
             parents_tile(key, after, count_ahead, n, ahead)
-            gather_soa_d3(pop, parents, count, qa, qb, ahead, count_ahead)
-            _coefficients_tile_d3(qa, qb, count, tangential, degenerate_tol, coef, swap, degenerate)
-            _closed_form_tile_d3(qa, qb, coef, swap, count, w)
-            _orthonormalise_tile_d3(w, count, rank_tol, res, ok)
-            store_tile_d3(res, ok, degenerate, count, out, status, start, pop, ahead, count_ahead)
-            for t in range(count):
-                i = start + t
-                if status[i] == STATUS_BOTH_DEGENERATE:
-                    for a in range(3):
-                        for k in range(6):
-                            out[i, a, k] = 0.0
-                elif status[i] == STATUS_RANK_LOST:
-                    status[i] = join_pair_d3(
-                        pop, parents[0, t], pop, parents[1, t], tangential, out, i,
-                        degenerate_tol, rank_tol, work,
-                    )  # fmt: skip
+            gather_soa_d3(pop, pop, parents, count, qa, qb, ahead, count_ahead)
+            join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, tiles)
+            store_tile_d3(
+                tiles[2], tiles[5], tiles[4], count, out, status, start, pop, ahead, count_ahead
+            )
+            fix_up_tile_d3(
+                pop, pop, parents, count, start, out, status, tangential, degenerate_tol,
+                rank_tol, work,
+            )  # fmt: skip
 
 
 @jit
