@@ -537,26 +537,13 @@ def store_tile_d3(res, ok, degenerate, count, out, status, first, pb, ahead, cou
 
 
 @jit(inline="always")
-def join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, tiles):
+def join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate,
+                 w, res, ok):  # fmt: skip
     """The tile-wise join of gathered parents ``qa``, ``qb``: rows in ``res``, and per member
-    ``ok`` (rank kept) and ``degenerate`` (both blocks), all in ``tiles``."""
-    coef, w, res, swap, degenerate, ok = tiles
+    ``ok`` (rank kept) and ``degenerate`` (both blocks); ``coef``, ``swap``, ``w`` scratch."""
     _coefficients_tile_d3(qa, qb, count, tangential, degenerate_tol, coef, swap, degenerate)
     _closed_form_tile_d3(qa, qb, coef, swap, count, w)
     _orthonormalise_tile_d3(w, count, rank_tol, res, ok)
-
-
-@jit(inline="always")
-def join_tiles_d3():
-    """Work tiles of ``join_tile_d3``: ``(coef, w, res, swap, degenerate, ok)``."""
-    return (
-        np.empty((10, _JOIN_PAD_D3)),
-        np.empty((18, _JOIN_PAD_D3)),
-        np.empty((18, _JOIN_PAD_D3)),
-        np.empty(JOIN_TILE_D3, dtype=np.bool_),
-        np.empty(JOIN_TILE_D3, dtype=np.bool_),
-        np.empty(JOIN_TILE_D3, dtype=np.bool_),
-    )
 
 
 @jit(inline="always")
@@ -590,15 +577,23 @@ def join_pairs_d3(a, b, tangential, out, status, degenerate_tol, rank_tol):
         parents = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
         qa = np.empty((18, _JOIN_PAD_D3))
         qb = np.empty((18, _JOIN_PAD_D3))
-        tiles = join_tiles_d3()
+        coef = np.empty((10, _JOIN_PAD_D3))
+        w = np.empty((18, _JOIN_PAD_D3))
+        res = np.empty((18, _JOIN_PAD_D3))
+        swap = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+        degenerate = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+        ok = np.empty(JOIN_TILE_D3, dtype=np.bool_)
         for start in range(lo, hi, JOIN_TILE_D3):
             count = min(JOIN_TILE_D3, hi - start)
             for t in range(count):
                 parents[0, t] = start + t
                 parents[1, t] = start + t
             gather_soa_d3(a, b, parents, count, qa, qb, parents, 0)
-            join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, tiles)
-            store_tile_d3(tiles[2], tiles[5], tiles[4], count, out, status, start, b, parents, 0)
+            join_tile_d3(
+                qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
+                res, ok,
+            )  # fmt: skip
+            store_tile_d3(res, ok, degenerate, count, out, status, start, b, parents, 0)
             fix_up_tile_d3(
                 a, b, parents, count, start, out, status, tangential, degenerate_tol, rank_tol,
                 work,
@@ -644,7 +639,12 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
         ahead = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
         qa = np.empty((18, _JOIN_PAD_D3))
         qb = np.empty((18, _JOIN_PAD_D3))
-        tiles = join_tiles_d3()
+        coef = np.empty((10, _JOIN_PAD_D3))
+        w = np.empty((18, _JOIN_PAD_D3))
+        res = np.empty((18, _JOIN_PAD_D3))
+        swap = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+        degenerate = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+        ok = np.empty(JOIN_TILE_D3, dtype=np.bool_)
         parents_tile(key, lo, min(JOIN_TILE_D3, hi - lo), n, ahead)
         for start in range(lo, hi, JOIN_TILE_D3):
             count = min(JOIN_TILE_D3, hi - start)
@@ -654,10 +654,11 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
             count_ahead = max(0, min(JOIN_TILE_D3, hi - after))
             parents_tile(key, after, count_ahead, n, ahead)
             gather_soa_d3(pop, pop, parents, count, qa, qb, ahead, count_ahead)
-            join_tile_d3(qa, qb, count, tangential, degenerate_tol, rank_tol, tiles)
-            store_tile_d3(
-                tiles[2], tiles[5], tiles[4], count, out, status, start, pop, ahead, count_ahead
-            )
+            join_tile_d3(
+                qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
+                res, ok,
+            )  # fmt: skip
+            store_tile_d3(res, ok, degenerate, count, out, status, start, pop, ahead, count_ahead)
             fix_up_tile_d3(
                 pop, pop, parents, count, start, out, status, tangential, degenerate_tol,
                 rank_tol, work,
