@@ -92,12 +92,12 @@ def count_generation(rows: np.ndarray, dim: int):
     hist, cand, pos, hyper = pl._pass_buffers(n)
     tangential = bm.tangential_basis(0, dim)
     key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
+    out = np.empty_like(rows)  # one output, reused, as run_pool alternates two
     if dim == 2:
         median_row = np.ascontiguousarray(setup.median_basis[:, 0])
         tang = np.ascontiguousarray(tangential[:, 0])
 
         def run():
-            out = np.empty_like(rows)
             status = np.empty(n, dtype=np.int8)
             pool_step_stats_d2(
                 rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL, median_row,
@@ -106,7 +106,7 @@ def count_generation(rows: np.ndarray, dim: int):
     else:
 
         def run():
-            out, _ = pl.pool_generation(rows, dim, 1, 0, 0)
+            pl.pool_generation(rows, dim, 1, 0, 0, out=out)
             pl._keys_pass(out, setup, none, (hist, cand, pos, hyper))
 
     return run
@@ -122,13 +122,12 @@ def floor_generation(rows: np.ndarray, dim: int):
     tangential = bm.tangential_basis(0, dim)
     key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
     sink = np.zeros(obs.N_STAT_CHUNKS, dtype=np.int64)
-    # a fresh output per call, as the engine allocates its own (fair page-fault cost)
+    out = np.empty_like(rows)  # one output, reused, as run_pool alternates two
     if dim == 2:
         median_row = np.ascontiguousarray(setup.median_basis[:, 0])
         tang = np.ascontiguousarray(tangential[:, 0])
 
         def run():
-            out = np.empty_like(rows)
             status = np.empty(n, dtype=np.int8)
             floor_step_d2(
                 rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL, median_row,
@@ -137,7 +136,7 @@ def floor_generation(rows: np.ndarray, dim: int):
     else:
 
         def run():  # d = 3 runs the join, then the statistics pass over the stored rows
-            out, _ = pl.pool_generation(rows, dim, 1, 0, 0)
+            pl.pool_generation(rows, dim, 1, 0, 0, out=out)
             observables_only_d3(
                 out, setup.tangentials, setup.complements, setup.columns, setup.refs,
                 setup.median_basis, sink,

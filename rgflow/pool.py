@@ -96,14 +96,38 @@ class StepCounts:
     n_redrawn: int = 0  # rank-changing pairs replaced by a fresh pair (pool) or none (lattice)
 
 
+def _output_buffer(rows: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+    """``out`` checked as a buffer for the next generation of ``rows``, or a new one."""
+    if out is None:
+        return np.empty_like(rows)
+    if out.shape != rows.shape or out.dtype != rows.dtype or not out.flags.c_contiguous:
+        raise ValueError(
+            f"out: must be a C-contiguous {rows.dtype} array of shape {rows.shape}, got "
+            f"{out.dtype} {out.shape}"
+        )
+    if np.shares_memory(out, rows):
+        raise ValueError("out: must not overlap the parent population")
+    return out
+
+
 def pool_generation(
-    rows: np.ndarray, dim: int, generation: int, seed: int, normal: int | np.ndarray
+    rows: np.ndarray,
+    dim: int,
+    generation: int,
+    seed: int,
+    normal: int | np.ndarray,
+    out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, StepCounts]:
-    """One pool generation: ``N`` joins of random pairs (with replacement) across ``normal``."""
+    """One pool generation: ``N`` joins of random pairs (with replacement) across ``normal``.
+
+    ``out`` (optional) receives the new generation: a buffer of the population's shape that
+    does not overlap it (``run_pool`` alternates two, which spares the page faults of a fresh
+    array per generation).
+    """
     n = rows.shape[0]
     tangential = bm.tangential_basis(normal, dim)
     key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
-    out = np.empty_like(rows)
+    out = _output_buffer(rows, out)
     status = np.empty(n, dtype=np.int8)
     if dim == 2:
         _pool.pool_step_d2(
@@ -545,9 +569,10 @@ def pool_generation_with_statistics(
     normal: int | np.ndarray,
     next_normal: int | np.ndarray,
     probs: np.ndarray = QUANTILES,
+    out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, StepCounts, dict[str, np.ndarray | float]]:
     """``pool_generation`` and ``population_statistics(new, dim, normal, next_normal)``, in d = 2
-    in one compiled pass (identical results).
+    in one compiled pass (identical results); ``out`` as in ``pool_generation``.
 
     d = 2: the flag sample of the new generation is joined first (its members' parents are
     known from the counter-based streams), so that the references and the bins to collect are
@@ -562,7 +587,7 @@ def pool_generation_with_statistics(
     n = rows.shape[0]
     probs = np.ascontiguousarray(probs, dtype=float)
     if dim == 3 or n > FUSED_MAX_N_D2:
-        out, counts = pool_generation(rows, dim, generation, seed, normal)
+        out, counts = pool_generation(rows, dim, generation, seed, normal, out)
         return out, counts, population_statistics(out, dim, normal, next_normal, probs)
     tangential = bm.tangential_basis(normal, dim)
     key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
@@ -570,7 +595,7 @@ def pool_generation_with_statistics(
     members = np.arange(0, n, flag_stride, dtype=np.int64)
     sample = np.empty((members.size,) + rows.shape[1:])
     sample_status = np.empty(members.size, dtype=np.int8)
-    out = np.empty_like(rows)
+    out = _output_buffer(rows, out)
     status = np.empty(n, dtype=np.int8)
     tang = np.ascontiguousarray(tangential[:, 0])
     _pool.join_members_d2(
@@ -578,7 +603,7 @@ def pool_generation_with_statistics(
     )
     if np.any(sample_status != _join.STATUS_OK):
         # a sampled pair leaves the closed form: no references before the join; separately
-        out, counts = pool_generation(rows, dim, generation, seed, normal)
+        out, counts = pool_generation(rows, dim, generation, seed, normal, out)
         return out, counts, population_statistics(out, dim, normal, next_normal, probs)
     ref_step = reference_stride(n, dim) // flag_stride
     setup = _stat_setup(sample[::ref_step], sample, n, dim, normal, next_normal, probs)

@@ -230,12 +230,20 @@ def run_pool(
             unit="gen",
             leave=False,
         )
+    # Two alternating buffers for the pool's generations (fresh arrays cost page faults, ~10 %
+    # of a generation at N = 10^6).  Only arrays this loop made are reused: never the initial
+    # population (it may be the caller's), nor any array a callback has seen.
+    spare = None
     for generation in range(start + 1, generations + 1):
         stats = None
         if mode == "pool":
+            parents = rows
             rows, counts, stats = pl.pool_generation_with_statistics(
-                rows, dim, generation, seed, normal_of(generation), normal_of(generation + 1)
-            )
+                rows, dim, generation, seed, normal_of(generation), normal_of(generation + 1),
+                out=spare,
+            )  # fmt: skip
+            made_here = generation > start + 1
+            spare = parents if made_here and on_generation is None else None
         else:
             rows, counts = pl.lattice_generation(rows, dim, generation)
         record(rows, generation, counts, stats)

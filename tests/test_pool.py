@@ -227,6 +227,42 @@ def test_same_seed_same_run_other_seed_other_run():
     assert not np.array_equal(a.rows, c.rows)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_reused_generation_buffers_change_nothing(dim, monkeypatch):
+    """``run_pool`` alternates two output buffers: the run equals one with a fresh array per
+    generation (a callback turns the reuse off), and a caller's initial population is never
+    written to."""
+    p0 = rg.rows_to_p(ens.draw_ensemble(dim, "gaussian", 3000, 4, None))
+    p_before = p0.copy()
+    made = []
+    original = pl.pool_generation_with_statistics
+
+    def recording(*args, **kwargs):
+        result = original(*args, **kwargs)
+        made.append(result[0])
+        return result
+
+    monkeypatch.setattr(pl, "pool_generation_with_statistics", recording)
+    kwargs = {"seed": 3, "progress": False, "population": p0}
+    reused = rg.run_pool(dim, "from_array", 3000, 5, **kwargs)
+    assert len({r.ctypes.data for r in made}) == 2  # two buffers, alternating
+    made.clear()
+    seen = []
+    fresh = rg.run_pool(
+        dim, "from_array", 3000, 5, on_generation=lambda g, r: seen.append(r), **kwargs
+    )
+    assert len({r.ctypes.data for r in seen}) == 6  # a callback sees every array once
+    assert_array_equal(reused.rows, fresh.rows)
+    for name in ("chi", "distance_median", "chart_spread"):
+        assert_array_equal(reused.stats[name].values, fresh.stats[name].values)
+    assert_array_equal(p0, p_before)
+    with pytest.raises(ValueError, match="out: must not overlap"):
+        rows = ens.draw_ensemble(dim, "gaussian", 100, 4, None)
+        pl.pool_generation(rows, dim, 1, 0, 0, out=rows)
+    with pytest.raises(ValueError, match="out: must be a C-contiguous"):
+        pl.pool_generation(rows, dim, 1, 0, 0, out=np.empty((99,) + rows.shape[1:]))
+
+
 RUN_SCRIPT = textwrap.dedent(
     """
     import sys, time
