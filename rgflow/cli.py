@@ -154,7 +154,7 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     ds = scan_io.build_dataset(spec, results, provenance)
     path = out / scan_io.RESULTS_NAME
     scan_io.write_results(path, ds)
-    figures = [] if args.no_figures else _figures(ds, out, args.format)
+    figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path)
     print(verdict_table(ds))
     print(f"\nresults: {path.resolve()}")
     for fig in figures:
@@ -162,12 +162,12 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _figures(ds, out: Path, fmt: str) -> list[Path]:
+def _figures(ds, out: Path, fmt: str, workers: int, source: Path) -> list[Path]:
     try:
         from rgflow.plot import scan_figures
     except ImportError:
         return []
-    return list(scan_figures(ds, out / "figures", fmt=fmt))
+    return list(scan_figures(ds, out / "figures", fmt=fmt, workers=workers, source=source))
 
 
 def _fmt(x: float, width: int = 6, digits: int = 3) -> str:

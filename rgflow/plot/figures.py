@@ -114,7 +114,57 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
     return written
 
 
-def scan_figures(ds, out_dir, fmt: str = "png") -> list[Path]:
+#: Per-point figures per job when the figures are rendered in several processes.
+POINTS_PER_JOB = 6
+_SLOWEST_FIRST = ("moments", "distributions", "plane", "cobweb", "summary")
+
+
+def figure_jobs(ds) -> list[tuple[str, list[int] | None]]:
+    """The standard figures of a scan as independent jobs ``(kind, points)`` for
+    :func:`kind_figures`, in the order :func:`scan_figures` writes them: one job per kind, the
+    per-point kinds split into groups of ``POINTS_PER_JOB`` points."""
+    ds = check_scan(ds)
+    every = list(range(ds.sizes["point"]))
+    per_point = {
+        "plane": [p for p in every if p in select_points(ds, dim=2)][:MAX_POINT_FIGURES],
+        "distributions": every[:MAX_POINT_FIGURES],
+    }
+    jobs: list[tuple[str, list[int] | None]] = []
+    for kind in KINDS:
+        if kind not in per_point:
+            jobs.append((kind, None))
+            continue
+        pts = per_point[kind]
+        jobs += [(kind, pts[i : i + POINTS_PER_JOB]) for i in range(0, len(pts), POINTS_PER_JOB)]
+    return jobs
+
+
+def _job_figures(ds, kind: str, points, out_dir, fmt: str) -> list[Path]:
+    try:
+        return kind_figures(ds, kind, out_dir, fmt, points)
+    except ValueError as exc:
+        if not str(exc).startswith("kind:"):
+            raise
+        return []  # a kind the scan cannot support (e.g. no d = 2 point for 'plane')
+
+
+_WORKER_SCAN = None
+
+
+def _load_worker_scan(source: str) -> None:
+    global _WORKER_SCAN
+    from rgflow.plot.data import open_scan
+
+    _WORKER_SCAN = open_scan(source)
+
+
+def _worker_job(kind: str, points, out_dir: str, fmt: str) -> list[Path]:
+    return _job_figures(_WORKER_SCAN, kind, points, out_dir, fmt)
+
+
+def scan_figures(
+    ds, out_dir, fmt: str = "png", *, workers: int = 1, source=None
+) -> list[Path]:
     """Write the standard figures of a scan result into ``out_dir``; returns their paths.
 
     Summary, moment-flow diagrams (near-FPA / near-pressureless points; one per class and
@@ -122,13 +172,30 @@ def scan_figures(ds, out_dir, fmt: str = "png") -> list[Path]:
     ``_d3`` for d = 3), cobwebs (one per family of points differing in eps), and per point (at
     most ``MAX_POINT_FIGURES``) the distributions against generation and, for d = 2, the
     constraint plane.
+
+    With ``workers > 1`` and ``source``, the scan's results file (whose contents ``ds`` is),
+    the figures are rendered by that many spawned processes, each reading ``source`` once:
+    the same files, written faster (rendering is most of a default scan's time).
     """
     ds = check_scan(ds)
-    written: list[Path] = []
-    for kind in KINDS:
-        try:
-            written += kind_figures(ds, kind, out_dir, fmt)
-        except ValueError as exc:
-            if not str(exc).startswith("kind:"):
-                raise
-    return written
+    if workers < 1:
+        raise ValueError(f"workers: must be >= 1, got {workers}")
+    fmt = _check_format(fmt)
+    jobs = figure_jobs(ds)
+    if workers == 1 or source is None or len(jobs) < 2:
+        return [path for kind, pts in jobs for path in _job_figures(ds, kind, pts, out_dir, fmt)]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(jobs)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_load_worker_scan,
+        initargs=(str(source),),
+    ) as pool:
+        # the slowest kinds first (measured on the default scan), so that no worker is left
+        # with a long job at the end; the paths come back in the serial order
+        order = sorted(range(len(jobs)), key=lambda j: _SLOWEST_FIRST.index(jobs[j][0]))
+        futures = {j: pool.submit(_worker_job, *jobs[j], str(out_dir), fmt) for j in order}
+        return [path for j in range(len(jobs)) for path in futures[j].result()]

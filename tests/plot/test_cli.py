@@ -32,6 +32,25 @@ def test_scan_figures_writes_the_standard_set(scan_ds, tmp_path):
         assert p.stat().st_size > 1000 and p.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_figures_rendered_in_worker_processes_are_the_serial_ones(scan_file, tmp_path):
+    """Two spawned processes reading the results file write the same files, byte for byte, in
+    the same order, as the serial loop (PNG via Agg is deterministic); bad ``workers`` is a
+    one-line error."""
+    from rgflow.plot.data import open_scan
+    from rgflow.plot.figures import POINTS_PER_JOB, figure_jobs
+
+    ds = open_scan(scan_file)
+    serial = scan_figures(ds, tmp_path / "serial")
+    parallel = scan_figures(ds, tmp_path / "parallel", workers=2, source=scan_file)
+    assert [p.name for p in parallel] == [p.name for p in serial]
+    for a, b in zip(serial, parallel, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    jobs = figure_jobs(ds)
+    assert len(jobs) > 2 and all(len(pts or []) <= POINTS_PER_JOB for _, pts in jobs)
+    with pytest.raises(ValueError, match="workers: must be >= 1"):
+        scan_figures(ds, tmp_path / "x", workers=0)
+
+
 def test_run_plot_kinds_and_formats(scan_file, tmp_path, capsys):
     args = _parse(
         [
