@@ -9,10 +9,9 @@ cells along one axis and halves the grid.  Everything random is counter-based (s
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -366,7 +365,7 @@ class _StatSetup:
     chi_at: np.ndarray
     omc_at: np.ndarray
     probs: np.ndarray
-    binning: np.ndarray = dataclasses.field(default_factory=lambda: _obs.COARSE_BINNING)
+    binning: np.ndarray = field(default_factory=lambda: _obs.COARSE_BINNING)
     flags: np.ndarray | None = None
 
     @property
