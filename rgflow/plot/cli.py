@@ -1,4 +1,5 @@
-"""``rgflow plot FILE [--kind KIND ...] [--out DIR] [--format png|pdf|svg] [--point I ...]``.
+"""``rgflow plot FILE [--kind KIND ...] [--out DIR] [--format png|pdf|svg] [--point I ...]
+[--workers W]``.
 
 Registered by ``rgflow.cli`` via :func:`add_plot_parser`; errors are ``ValueError`` with a
 one-line message (the main CLI prints it and exits with status 2).
@@ -7,6 +8,7 @@ one-line message (the main CLI prints it and exits with status 2).
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from rgflow.plot.figures import FORMATS, KINDS, kind_figures, scan_figures
@@ -34,6 +36,13 @@ def add_plot_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--point", action="append", type=int, metavar="I", help="grid point index (repeatable)"
     )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="W",
+        help="processes rendering the standard set (default: one per core; at least 1)",
+    )
     parser.set_defaults(func=run_plot)
     return parser
 
@@ -51,8 +60,12 @@ def run_plot(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else path.parent / "figures"
     fmt = getattr(args, "format", "png")
     points = getattr(args, "point", None)
+    workers = getattr(args, "workers", None)
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers: must be >= 1, got {workers}")
     if not kinds and points is None:
-        written = scan_figures(ds, out, fmt)
+        workers = workers or os.cpu_count() or 1
+        written = scan_figures(ds, out, fmt, workers=workers, source=path)
     else:
         written = []
         for kind in kinds or KINDS:

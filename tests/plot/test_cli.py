@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 import xarray as xr
@@ -75,6 +76,14 @@ def test_run_plot_kinds_and_formats(scan_file, tmp_path, capsys):
     assert not (tmp_path / "plane_point001.svg").exists()
 
 
+def test_run_plot_standard_set_with_workers(scan_file, tmp_path, capsys):
+    assert run_plot(_parse(["plot", str(scan_file), "--out", str(tmp_path), "--workers", "2"])) == 0
+    printed = [line.split(": ", 1)[1] for line in capsys.readouterr().out.splitlines()]
+    names = sorted(Path(p).name for p in printed)
+    assert "scan_summary.png" in names and "moment_flow_fpa_d3.png" in names
+    assert names == sorted(p.name for p in tmp_path.iterdir())  # every file, each printed once
+
+
 def test_run_plot_default_folder(scan_file, capsys):
     assert run_plot(_parse(["plot", str(scan_file), "--kind", "summary"])) == 0
     assert (scan_file.parent / "figures" / "scan_summary.png").exists()
@@ -89,6 +98,7 @@ def test_run_plot_default_folder(scan_file, capsys):
         ),
         (["--kind", "heatmap"], "kind: unknown 'heatmap'"),
         (["--kind", "summary", "--point", "9"], "point: 9 out of range"),
+        (["--workers", "0"], "workers: must be >= 1, got 0"),
     ],
 )
 def test_run_plot_errors(scan_file, tmp_path, argv, match):
