@@ -196,6 +196,12 @@ def scan_figures(
     ) as pool:
         # the slowest kinds first (measured on the default scan), so that no worker is left
         # with a long job at the end; the paths come back in the serial order
-        order = sorted(range(len(jobs)), key=lambda j: _SLOWEST_FIRST.index(jobs[j][0]))
+        rank = {kind: i for i, kind in enumerate(_SLOWEST_FIRST)}
+        order = sorted(range(len(jobs)), key=lambda j: rank.get(jobs[j][0], len(rank)))
         futures = {j: pool.submit(_worker_job, *jobs[j], str(out_dir), fmt) for j in order}
-        return [path for j in range(len(jobs)) for path in futures[j].result()]
+        try:
+            return [path for j in range(len(jobs)) for path in futures[j].result()]
+        except BaseException:  # Ctrl-C or a failed job: start no further job
+            for future in futures.values():
+                future.cancel()
+            raise
