@@ -78,24 +78,30 @@ def observables_only_d3(rows, tangentials, complements, columns, refs, median_ba
         sink[c] = acc
 
 
-def count_generation(rows: np.ndarray, dim: int):
-    """Callable running one generation with the statistics pass's per-member work only: the
-    floor plus the window histograms (every bin unflagged, so nothing is collected), with the
-    references and windows computed once beforehand.  A lower bound of the histogram method
-    of ``rgflow.pool`` (no reference sample, prediction or selection)."""
+def _generation_setup(rows: np.ndarray, dim: int):
+    """What every timed generation of ``rows`` shares: ``(n, setup, key, tang, median_row,
+    out)`` for joining normal x, charts x and y, with one output reused by every call (as
+    ``run_pool`` alternates two buffers); ``tang`` and ``median_row`` are the d = 2 vectors."""
     n = rows.shape[0]
     setup = pl._stat_setup(
         pl.reference_sample(rows), rows[:: pl.flag_sample_stride(n, dim)], n, dim, 0, 1,
         pl.QUANTILES,
     )  # fmt: skip
+    key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
+    tang = np.ascontiguousarray(bm.tangential_basis(0, dim)[:, 0])
+    median_row = np.ascontiguousarray(setup.median_basis[:, 0])
+    return n, setup, key, tang, median_row, np.empty_like(rows)
+
+
+def count_generation(rows: np.ndarray, dim: int):
+    """Callable running one generation with the statistics pass's per-member work only: the
+    floor plus the window histograms (every bin unflagged, so nothing is collected), with the
+    references and windows computed once beforehand.  A lower bound of the histogram method
+    of ``rgflow.pool`` (no reference sample, prediction or selection)."""
+    n, setup, key, tang, median_row, out = _generation_setup(rows, dim)
     none = np.zeros_like(setup.flags)
     hist, cand, pos, hyper = pl._pass_buffers(n)
-    tangential = bm.tangential_basis(0, dim)
-    key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
-    out = np.empty_like(rows)  # one output, reused, as run_pool alternates two
     if dim == 2:
-        median_row = np.ascontiguousarray(setup.median_basis[:, 0])
-        tang = np.ascontiguousarray(tangential[:, 0])
 
         def run():
             status = np.empty(n, dtype=np.int8)
@@ -114,18 +120,9 @@ def count_generation(rows: np.ndarray, dim: int):
 
 def floor_generation(rows: np.ndarray, dim: int):
     """Callable running one floor generation of ``rows`` (joining normal x, charts x and y)."""
-    n = rows.shape[0]
-    setup = pl._stat_setup(
-        pl.reference_sample(rows), rows[:: pl.flag_sample_stride(n, dim)], n, dim, 0, 1,
-        pl.QUANTILES,
-    )  # fmt: skip
-    tangential = bm.tangential_basis(0, dim)
-    key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
+    n, setup, key, tang, median_row, out = _generation_setup(rows, dim)
     sink = np.zeros(obs.N_STAT_CHUNKS, dtype=np.int64)
-    out = np.empty_like(rows)  # one output, reused, as run_pool alternates two
     if dim == 2:
-        median_row = np.ascontiguousarray(setup.median_basis[:, 0])
-        tang = np.ascontiguousarray(tangential[:, 0])
 
         def run():
             status = np.empty(n, dtype=np.int8)

@@ -265,27 +265,6 @@ def reference_sample(rows: np.ndarray) -> np.ndarray:
     return rows[:: reference_stride(rows.shape[0], dim)]
 
 
-def chart_coordinates(
-    rows: np.ndarray, dim: int, tangential: np.ndarray, complement: np.ndarray
-) -> np.ndarray:
-    """Coordinates ``X = Q_tt^{-1} Q_N`` in the chart of a normal (``(N, 2)`` or ``(N, 3, 3)``).
-
-    In this chart the join is the arithmetic mean of the two blocks' coordinates.
-    """
-    if dim == 2:
-        out = np.empty((rows.shape[0], 2))
-        _pool.chart_coordinates_d2(
-            np.ascontiguousarray(rows[:, 0, :]),
-            np.ascontiguousarray(tangential[:, 0]),
-            complement,
-            out,
-        )
-    else:
-        out = np.empty((rows.shape[0], 3, 3))
-        _pool.chart_coordinates_d3(rows, tangential, complement, out)
-    return out
-
-
 _SCRATCH: dict[str, np.ndarray] = {}
 
 
@@ -368,7 +347,7 @@ class _StatSetup:
     binning: np.ndarray = field(default_factory=lambda: _obs.COARSE_BINNING)
     flags: np.ndarray | None = None
 
-    @property
+    @functools.cached_property
     def charts_d2(self) -> np.ndarray:
         return np.ascontiguousarray(
             np.concatenate([self.tangentials, self.complements], axis=2)

@@ -30,7 +30,6 @@ from rgflow.kernels.observables import (
     TILE,
     accumulate_tile,
     begin_stat_chunk,
-    chart_d3,
     chunk_workspace,
     keys_of_tile,
     observables_tile_d2,
@@ -686,28 +685,3 @@ def roofline_step(pop, out, key):
             k = draw_index(key, i, 1, n)
             for r in range(width):
                 out[i, r] = pop[j, r] + pop[k, r]
-
-
-@jit  # serial: used on reference samples, too small to pay for a parallel launch
-def chart_coordinates_d2(rows, tangential, complement, out):
-    """Chart coordinates ``(N, 2)`` of d = 2 rows (inf where ``q_tt = 0``)."""
-    for i in range(rows.shape[0]):
-        tt = rows[i, 0] * tangential[0] + rows[i, 1] * tangential[1] + rows[i, 2] * tangential[2]
-        for b in range(2):
-            u = (
-                rows[i, 0] * complement[0, b]
-                + rows[i, 1] * complement[1, b]
-                + rows[i, 2] * complement[2, b]
-            )
-            out[i, b] = u / tt if tt != 0.0 else math.inf
-
-
-@jit  # serial: used on reference samples
-def chart_coordinates_d3(rows, tangential, complement, out):
-    """Chart coordinates ``(N, 3, 3)`` of d = 3 rows (inf where ``Q_tt`` is singular)."""
-    n = rows.shape[0]
-    for c in range(N_CHUNKS):
-        scratch = np.empty((3, 3, 3))
-        for i in range(c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS):
-            if not chart_d3(rows, i, tangential, complement, out[i], scratch):
-                out[i, :, :] = math.inf
