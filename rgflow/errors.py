@@ -1,0 +1,13 @@
+"""Exception types of rgflow.
+
+:class:`InputError` marks bad input from a user (an argument out of range, a file that is not
+what it should be).  The command line reports it in one line with exit status 2; every other
+exception is an internal error and is reported as such (``--debug`` shows its traceback).
+It subclasses ``ValueError`` so that code catching ``ValueError`` keeps working.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Bad user input; the message names the argument (or file) and what is allowed."""
