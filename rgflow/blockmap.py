@@ -18,6 +18,7 @@ from typing import Final, Literal
 import numpy as np
 
 from rgflow import representation as rep
+from rgflow.errors import InputError
 from rgflow.kernels import join as _join
 from rgflow.kernels import pool as _pool
 
@@ -64,7 +65,7 @@ def normal_vector(normal, dim: int) -> np.ndarray:
     """The unit normal as a vector; ``normal`` is an axis index or a unit vector."""
     if isinstance(normal, (int, np.integer)) and not isinstance(normal, bool):
         if not 0 <= int(normal) < dim:
-            raise ValueError(
+            raise InputError(
                 f"normal: axis index must be in 0..{dim - 1} for d = {dim}, got {normal}"
             )
         vec = np.zeros(dim)
@@ -73,16 +74,16 @@ def normal_vector(normal, dim: int) -> np.ndarray:
     try:
         vec = np.asarray(normal, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(
+        raise InputError(
             f"normal: expected an axis index 0..{dim - 1} or a unit vector of length {dim}"
         ) from None
     if vec.shape != (dim,) or not np.all(np.isfinite(vec)):
-        raise ValueError(
+        raise InputError(
             f"normal: expected an axis index 0..{dim - 1} or a finite unit vector of shape "
             f"({dim},), got {normal!r}"
         )
     if abs(np.linalg.norm(vec) - 1.0) > 1e-10:
-        raise ValueError(
+        raise InputError(
             f"normal: vector must have unit norm (|n| = 1 within 1e-10), got |n| = "
             f"{np.linalg.norm(vec):.6g}"
         )
@@ -185,11 +186,11 @@ def _prepare(p1, p2, normal) -> tuple[int, tuple[int, ...], np.ndarray, np.ndarr
     d1 = rep.dimension_of_p(a, "p1")
     d2 = rep.dimension_of_p(b, "p2")
     if d1 != d2:
-        raise ValueError(f"p2: dimension d = {d2} differs from p1's d = {d1}")
+        raise InputError(f"p2: dimension d = {d2} differs from p1's d = {d1}")
     try:
         batch = np.broadcast_shapes(a.shape[:-4], b.shape[:-4])
     except ValueError:
-        raise ValueError(
+        raise InputError(
             f"p2: batch shape {b.shape[:-4]} does not broadcast with p1's {a.shape[:-4]}"
         ) from None
     n = normal_vector(normal, d1)
@@ -280,7 +281,7 @@ def combine(
         ``degenerate="report"``).
     """
     if degenerate not in ("raise", "report"):
-        raise ValueError(f"degenerate: expected 'raise' or 'report', got {degenerate!r}")
+        raise InputError(f"degenerate: expected 'raise' or 'report', got {degenerate!r}")
     dim, batch, _n, rows1, rows2 = _prepare(p1, p2, normal)
     out, report = combine_rows(rows1, rows2, normal, dim)
     if report.rank_changed.size and degenerate == "raise":
@@ -320,7 +321,7 @@ def combine_reference(p1, p2, normal, *, output: Literal["p", "projector"] = "p"
     numpy.ndarray
     """
     if output not in ("p", "projector"):
-        raise ValueError(f"output: expected 'p' or 'projector', got {output!r}")
+        raise InputError(f"output: expected 'p' or 'projector', got {output!r}")
     dim, batch, n, rows1, rows2 = _prepare(p1, p2, normal)
     proj, ranks = reference_projectors(rows1, rows2, n)
     m = rep.n_components(dim)

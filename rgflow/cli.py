@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from rgflow import scan as sc
+from rgflow.errors import InputError
 
 PRESETS: dict[str, sc.ScanSpec] = {
     "default": sc.ScanSpec(),
@@ -30,7 +31,7 @@ CONFIG_TYPES: dict[str, tuple[type, ...]] = {
     "eps": (int, float),
     "offset": (int, float),
     "n": (int,),
-    "generations": (int,),
+    "generations": (int, str),
     "schedules": (str,),
     "modes": (str,),
     "replicas": (int,),
@@ -39,7 +40,7 @@ CONFIG_TYPES: dict[str, tuple[type, ...]] = {
 EXTRA_CONFIG = {"out": (str,), "workers": (int,), "preset": (str,)}
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad command-line input: reported in one line with exit status 2."""
 
 
@@ -49,6 +50,16 @@ class _Parser(argparse.ArgumentParser):
 
 
 # ------------------------------------------------------------------------------ scan
+def _generations_arg(text: str) -> int | str:
+    """``auto`` or an integer (the range is checked with the rest of the scan's parameters)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer, got {text!r}") from None
+
+
 def _read_config(path: str) -> dict[str, Any]:
     file = Path(path)
     try:
@@ -101,6 +112,44 @@ def _default_out(spec: sc.ScanSpec) -> Path:
     return Path("rgflow-out") / f"scan-{digest}"
 
 
+def _kernels_cached() -> bool:
+    """Whether compiled kernels are in numba's cache (else the first run compiles them)."""
+    import numba
+
+    from rgflow import _numba  # noqa: F401  (sets numba's cache folder)
+
+    if not _numba.CACHE:
+        return False
+    folder = Path(numba.config.CACHE_DIR or "")
+    return folder.is_dir() and any(folder.rglob("*.nbi"))
+
+
+def _warm_up(spec: sc.ScanSpec, quiet: bool) -> None:
+    """Compile (or load) the kernels in this process before the runs start, announcing a
+    first compilation, so that the progress bar's estimate never counts it."""
+    from rgflow.runner import run_pool
+
+    cached = _kernels_cached()
+    if not quiet and not cached:
+        print(
+            "rgflow scan: compiling the numba kernels (first run on this machine, or the "
+            "kernels changed): about 3-6 minutes; later runs load them from the cache",
+            flush=True,
+        )
+    begin = time.perf_counter()
+    for dim in spec.dims:
+        run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
+        if "lattice" in spec.modes:
+            run_pool(dim, "gaussian", 4**dim if dim == 2 else 8**2, 2, seed=0, mode="lattice")
+    if not quiet and not cached:
+        print(f"rgflow scan: kernels compiled in {time.perf_counter() - begin:.0f} s", flush=True)
+
+
+def _task_cost(task: sc.Task) -> float:
+    """Relative cost of a run (a d = 3 member-join costs about 8 d = 2 ones)."""
+    return float(task.n) * task.generations * (8.0 if task.point.dim == 3 else 1.0)
+
+
 def _cmd_scan(args: argparse.Namespace) -> int:
     from rgflow import execution, scan_io
 
@@ -117,56 +166,53 @@ def _cmd_scan(args: argparse.Namespace) -> int:
             if args.scheduler
             else (f"{n_workers} worker(s) x {threads} numba thread(s)")
         )
+        budgets = sorted({t.generations for t in tasks})
+        gens = f"{budgets[0]}" if len(budgets) == 1 else f"{budgets[0]}-{budgets[-1]}"
         print(
             f"rgflow scan: {len(points)} grid points x {len(sc.POOLS)} pool sizes x "
-            f"{spec.replicas} replicas = {len(tasks)} runs on {where}"
+            f"{spec.replicas} replicas = {len(tasks)} runs of {gens} generations on {where}"
         )
         print(f"rgflow scan: output folder {out.resolve()}")
-    start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    if args.scheduler is None:
+        _warm_up(spec, args.quiet)
     bar = None
-    remaining = {p.key(): len(sc.POOLS) * spec.replicas for p in points}
     if not args.quiet:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(points), desc="grid points", unit="point", file=sys.stderr)
+        total = sum(_task_cost(t) for t in tasks)
+        bar = tqdm(
+            total=100.0,
+            desc="runs (% of the work)",
+            unit="%",
+            file=sys.stderr,
+            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<{remaining}]",
+        )
 
     def done(task: sc.Task) -> None:
-        remaining[task.point.key()] -= 1
-        if bar is not None and remaining[task.point.key()] == 0:
-            bar.update(1)
+        if bar is not None:
+            bar.update(100.0 * _task_cost(task) / total)
 
     try:
-        execution.run_tasks(
-            tasks,
-            out,
-            workers=workers,
-            scheduler=args.scheduler,
-            on_done=done,
+        ds = sc.run_scan(
+            spec, out=out, workers=workers, scheduler=args.scheduler, on_done=done,
             progress=not args.quiet,
-        )
+        )  # fmt: skip
     finally:
         if bar is not None:
             bar.close()
-    results = {t.key(): scan_io.load_task(out, t) for t in tasks}
-    provenance = scan_io.run_provenance(
-        start, time.strftime("%Y-%m-%dT%H:%M:%S%z"), n_workers, threads
-    )
-    ds = scan_io.build_dataset(spec, results, provenance)
     path = out / scan_io.RESULTS_NAME
-    scan_io.write_results(path, ds)
-    figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path)
+    # the verdicts first: a figure that fails never hides them
     print(verdict_table(ds))
     print(f"\nresults: {path.resolve()}")
+    figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path)
     for fig in figures:
         print(f"figure:  {Path(fig).resolve()}")
     return 0
 
 
 def _figures(ds, out: Path, fmt: str, workers: int, source: Path) -> list[Path]:
-    try:
-        from rgflow.plot import scan_figures
-    except ImportError:
-        return []
+    from rgflow.plot import scan_figures
+
     return list(scan_figures(ds, out / "figures", fmt=fmt, workers=workers, source=source))
 
 
@@ -181,8 +227,72 @@ def _number(point, name: str) -> float:
     return float(point[name]) if name in point else math.nan
 
 
+def _text(point, name: str) -> str:
+    return str(point[name].values) if name in point else ""
+
+
 def verdict_table(ds) -> str:
-    """Plain-text table of a scan's verdicts, one row per grid point."""
+    """Plain-text table of a scan's verdicts, one row per grid point.
+
+    Format-2 files show the asymptotic verdict (late-window slope, its window, turnover,
+    trusted horizon, nearest landmark); format-1 files their fixed-window fits.
+    """
+    if "slope_late" not in ds:
+        return _verdict_table_v1(ds)
+    header = (
+        f"{'grid point':<50} {'axes':>10} {'contraction':>11} {'theory':>6} {'late slope/gen':>17} "
+        f"{'window':>9} {'net':>6} {'turnover':>8} {'trust':>5} {'set dist.':>9} "
+        f"{'nearest point':>22} "
+        f"{'verdict':>12}"
+    )
+    lines = [header, "-" * len(header)]
+    for i in range(ds.sizes["point"]):
+        p = ds.isel(point=i)
+        late = f"{_fmt(float(p.slope_late), 7, 4)} ± {_fmt(float(p.slope_late_se), 6, 4)}"
+        start, end = float(p.window_start), float(p.window_end)
+        window = f"{start:.0f}-{end:.0f}" if math.isfinite(start) else "-"
+        turn = float(p.turnover_generation)
+        trust = float(p.trusted_generations)
+        set_distance = math.nan
+        cls = _text(p, "verdict_class")
+        if cls in ("fpa", "pressureless"):
+            set_distance = float(p.landmark_final.sel(landmark=f"{cls}_set"))
+        k = _text(p, "landmark_nearest")
+        nearest = "-"
+        if k:
+            dist = float(p.landmark_final.sel(landmark=k))
+            nearest = f"{k} {dist:.1e}"
+        lines.append(
+            f"{str(p.label.values)[:50]:<50} {_text(p, 'axes'):>10} "
+            f"{_fmt(float(p.contraction), 11)} {_fmt(float(p.contraction_predicted))} "
+            f"{late:>17} {window:>9} "
+            f"{_fmt(float(p.net_change), 6, 2)} "
+            f"{(f'g={turn:.0f}' if math.isfinite(turn) else '-'):>8} "
+            f"{(f'{trust:.0f}' if math.isfinite(trust) else '-'):>5} "
+            f"{(f'{set_distance:9.1e}' if math.isfinite(set_distance) else '-'):>9} "
+            f"{nearest:>22} "
+            f"{str(p.verdict.values):>12}"
+        )
+    lines.append("")
+    lines.append(
+        "contraction: chart-spread ratio child/parent per generation over the run (theory: "
+        "1/sqrt2 near a fixed point, 1 for Cauchy-distributed axes in d = 2); "
+        "late slope: slope of log median distance to the point's invariant set (FPA or "
+        "pressureless) in the late window (generations shown), replica mean ± standard error; "
+        "net: change of log distance over the trusted run; turnover: generation where the "
+        "drift changed sign (transient growth then decay, or the reverse); trust: last "
+        "generation at which N and N/4 agree; set dist.: median distance to the tested set at "
+        "the end; nearest point: the named axis-aligned constraint (or the start point) "
+        "nearest to the population at the end, with its median distance; axes: fixed (one "
+        "principal-axis frame) or disordered (random frames). Verdict rules (rate tolerance "
+        f"{ds.attrs.get('rate_tolerance', '?')}/gen, windows of at least "
+        f"{ds.attrs.get('min_window', '?')} generations): see the file's attrs verdict_rules "
+        "or rgflow.verdicts; 'transient' means the run is too short or the rate still changes."
+    )
+    return "\n".join(lines)
+
+
+def _verdict_table_v1(ds) -> str:
     header = (
         f"{'grid point':<54} {'contraction [95% CI]':>24} {'theory':>6} "
         f"{'drift/gen [95% CI]':>26} {'theory':>6} {'final d':>8} {'pool':>5} {'fluct.':>9} "
@@ -287,7 +397,7 @@ def _scan_parser(sub) -> None:
     p.add_argument("--n", type=int, nargs="+", help=f"population sizes; default {d.n}; {lim['n']}")
     p.add_argument(
         "--generations",
-        type=int,
+        type=_generations_arg,
         help=f"RG generations; default {d.generations}; {lim['generations']}",
     )
     p.add_argument(
@@ -334,12 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     show = sub.add_parser("show", help="print the verdict table of a scan results file")
     show.add_argument("file", metavar="FILE")
     show.set_defaults(func=_cmd_show)
-    try:
-        from rgflow.plot.cli import add_plot_parser
-    except ImportError:
-        pass
-    else:
-        add_plot_parser(sub)
+    from rgflow.plot.cli import add_plot_parser
+
+    add_plot_parser(sub)
     demo = sub.add_parser("demo", help="join a few random ensembles and print what it finds")
     demo.add_argument("--n", type=int, default=10000, help="pairs per ensemble (default 10000)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -354,10 +461,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv == [] or argv == ["--debug"]:
         argv = argv + ["scan"]  # no command: the main job
     debug = "--debug" in argv
+    if debug:  # accepted anywhere on the line, not only before the command
+        argv = ["--debug"] + [a for a in argv if a != "--debug"]
     try:
         args = parser.parse_args(argv)
         return int(args.func(args))
-    except (UsageError, ValueError) as exc:
+    except (UsageError, InputError) as exc:
         if debug:
             raise
         print(f"rgflow: error: {exc}", file=sys.stderr)
@@ -365,6 +474,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rgflow: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not bad input: say so, and how to see the traceback
+        if debug:
+            raise
+        print(
+            f"rgflow: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the "
+            "traceback, and please report it)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ from typing import Any, Final
 import numpy as np
 
 from rgflow import representation as rep
+from rgflow.errors import InputError
 from rgflow.kernels import ensembles as _ens
 from rgflow.kernels.convert import PAIRS2, PAIRS3
 from rgflow.kernels.rng import PURPOSE_ENSEMBLE, generation_key
@@ -113,12 +114,12 @@ def check_parameters(ensemble: str, params: Mapping[str, Any]) -> dict[str, Any]
     Raises ``ValueError`` naming the parameter and its allowed range.
     """
     if ensemble not in PARAMETERS:
-        raise ValueError(f"ensemble: unknown name {ensemble!r}; allowed: {', '.join(ENSEMBLES)}")
+        raise InputError(f"ensemble: unknown name {ensemble!r}; allowed: {', '.join(ENSEMBLES)}")
     spec = PARAMETERS[ensemble]
     unknown = sorted(set(params) - set(spec))
     if unknown:
         allowed = ", ".join(spec) or "none"
-        raise ValueError(
+        raise InputError(
             f"{unknown[0]}: not a parameter of ensemble {ensemble!r} (allowed: {allowed})"
         )
     out: dict[str, Any] = {}
@@ -129,17 +130,17 @@ def check_parameters(ensemble: str, params: Mapping[str, Any]) -> dict[str, Any]
             continue
         if name == "base":
             if value not in STAGGERED_BASES:
-                raise ValueError(f"base: expected one of {STAGGERED_BASES}, got {value!r}")
+                raise InputError(f"base: expected one of {STAGGERED_BASES}, got {value!r}")
             out[name] = value
             continue
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise ValueError(
+            raise InputError(
                 f"{name}: expected a number in [{low}, {high}], got {value!r}"
             ) from None
         if not (math.isfinite(number) and low <= number <= high):
-            raise ValueError(
+            raise InputError(
                 f"{name}: must lie in [{low:g}, {high:g}] for ensemble {ensemble!r}, got {value!r}"
             )
         out[name] = number
@@ -192,7 +193,7 @@ def draw_ensemble(
         _ens.draw_gaussian(key, raw)
     elif ensemble == "staggered":
         if grid_shape is None:
-            raise ValueError("ensemble: 'staggered' is a lattice-mode field (use mode='lattice')")
+            raise InputError("ensemble: 'staggered' is a lattice-mode field (use mode='lattice')")
         base = fpa_base(dim) if values["base"] == "fpa" else pressureless_base(dim)
         _ens.draw_staggered(
             base,
@@ -203,7 +204,7 @@ def draw_ensemble(
             raw,
         )
     else:
-        raise ValueError("ensemble: 'from_array' populations are given, not drawn")
+        raise InputError("ensemble: 'from_array' populations are given, not drawn")
     return rep.canonical_rows(raw, f"ensemble {ensemble!r}")
 
 
@@ -217,20 +218,20 @@ def rows_from_population(
     size or non-finite entries.
     """
     if population is None:
-        raise ValueError("population: required for ensemble 'from_array' (an array of p)")
+        raise InputError("population: required for ensemble 'from_array' (an array of p)")
     arr = rep.validate_p(population, "population")
     if rep.dimension_of_p(arr, "population") != dim:
-        raise ValueError(f"population: has d = {arr.shape[-1]}, but dim = {dim}")
+        raise InputError(f"population: has d = {arr.shape[-1]}, but dim = {dim}")
     lead = arr.shape[:-4]
     if grid_shape is not None:
         if tuple(lead) != tuple(grid_shape):
-            raise ValueError(
+            raise InputError(
                 f"population: lattice mode needs shape {tuple(grid_shape)} + "
                 f"(d, d, d, d), got {arr.shape}"
             )
     elif len(lead) != 1:
-        raise ValueError(f"population: pool mode needs shape (N, d, d, d, d), got {arr.shape}")
+        raise InputError(f"population: pool mode needs shape (N, d, d, d, d), got {arr.shape}")
     elif n is not None and lead[0] != n:
-        raise ValueError(f"population: has {lead[0]} members but n = {n}")
+        raise InputError(f"population: has {lead[0]} members but n = {n}")
     flat = arr.reshape((-1,) + arr.shape[-4:])
     return rep.canonical_rows(rep.p_to_rows(flat), "population")

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from rgflow import scan as sc
 from rgflow import scan_io
+from rgflow.errors import InputError
 
 
 def plan_workers(n_tasks: int, workers: int | None, cores: int | None = None) -> tuple[int, int]:
@@ -24,7 +25,7 @@ def plan_workers(n_tasks: int, workers: int | None, cores: int | None = None) ->
     if workers is None:
         workers = min(cores, max(1, n_tasks))
     if workers < 1:
-        raise ValueError(f"workers: must be >= 1, got {workers}")
+        raise InputError(f"workers: must be >= 1, got {workers}")
     return workers, max(1, cores // workers)
 
 
@@ -99,13 +100,13 @@ def _run_dask(
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
-        raise ValueError(
+        raise InputError(
             "scheduler: dask.distributed is not installed (pip install 'rgflow[dask]')"
         ) from None
     try:
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError) as exc:
-        raise ValueError(f"scheduler: cannot connect to {scheduler} ({exc})") from None
+        raise InputError(f"scheduler: cannot connect to {scheduler} ({exc})") from None
     try:
         futures = {
             client.submit(sc.run_task, t, pure=False, key=f"rgflow-{t.key()}"): t for t in todo

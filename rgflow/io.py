@@ -11,10 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from rgflow.errors import InputError
+
 CHECKPOINT_FORMAT = "rgflow-pool-checkpoint-1"
 
 
-class CheckpointMismatchError(ValueError):
+class CheckpointMismatchError(InputError):
     """A checkpoint that belongs to other parameters or another version."""
 
 
@@ -74,15 +76,15 @@ def load_population(path: str | os.PathLike) -> np.ndarray:
     """Load a user population of full ``p`` tensors from ``.npy`` or ``.npz`` (key ``p``)."""
     file = Path(path)
     if not file.exists():
-        raise ValueError(f"population: file {file} does not exist")
+        raise InputError(f"population: file {file} does not exist")
     try:
         if file.suffix == ".npz":
             with np.load(file, allow_pickle=False) as data:
                 if "p" not in data.files:
-                    raise ValueError(
+                    raise InputError(
                         f"population: {file} has no array named 'p' (found {', '.join(data.files)})"
                     )
                 return np.asarray(data["p"])
         return np.asarray(np.load(file, allow_pickle=False))
     except (OSError, EOFError) as exc:
-        raise ValueError(f"population: cannot read {file} as .npy/.npz ({exc})") from None
+        raise InputError(f"population: cannot read {file} as .npy/.npz ({exc})") from None

@@ -21,6 +21,7 @@ from typing import Final
 
 import numpy as np
 
+from rgflow.errors import InputError
 from rgflow.kernels import convert as _convert
 from rgflow.kernels import join as _join
 
@@ -72,7 +73,7 @@ def dimension_of_p(p: np.ndarray, name: str = "p") -> int:
     """Return ``d`` from the trailing shape ``(d, d, d, d)`` of ``p``; ValueError otherwise."""
     shape = np.shape(p)
     if len(shape) < 4 or shape[-1] not in (2, 3) or len(set(shape[-4:])) != 1:
-        raise ValueError(
+        raise InputError(
             f"{name}: expected shape (..., d, d, d, d) with d = 2 or 3, got {tuple(shape)}"
         )
     return int(shape[-1])
@@ -89,7 +90,7 @@ def validate_p(p, name: str = "p", symmetry_tol: float = SYMMETRY_TOL) -> np.nda
     try:
         arr = np.asarray(p, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a real numeric array ({exc})") from None
+        raise InputError(f"{name}: expected a real numeric array ({exc})") from None
     dim = dimension_of_p(arr, name)
     flat = np.ascontiguousarray(arr.reshape((-1,) + (dim,) * 4))
     codes = np.empty(flat.shape[0], dtype=np.int8)
@@ -106,7 +107,7 @@ def validate_p(p, name: str = "p", symmetry_tol: float = SYMMETRY_TOL) -> np.nda
             _convert.CODE_NOT_SYMMETRIC: "not symmetric in its last two indices "
             f"(p_ijkl = p_ijlk) within relative tolerance {symmetry_tol:g}",
         }
-        raise ValueError(f"{name}: {messages[int(codes[i])]}{where}")
+        raise InputError(f"{name}: {messages[int(codes[i])]}{where}")
     return arr
 
 
@@ -126,10 +127,10 @@ def q_to_p(q) -> np.ndarray:
     arr = np.asarray(q, dtype=np.float64)
     shape = arr.shape
     if len(shape) < 3 or shape[-1] != shape[-2] or shape[-1] not in (2, 3):
-        raise ValueError(f"q: expected shape (..., c, d, d) with d = 2 or 3, got {shape}")
+        raise InputError(f"q: expected shape (..., c, d, d) with d = 2 or 3, got {shape}")
     dim = shape[-1]
     if shape[-3] != n_constraints(dim):
-        raise ValueError(f"q: d = {dim} needs c = {n_constraints(dim)} rows, got shape {shape}")
+        raise InputError(f"q: d = {dim} needs c = {n_constraints(dim)} rows, got shape {shape}")
     if dim == 2:
         return np.einsum("ij,...kl->...ijkl", _levi_civita(2), arr[..., 0, :, :])
     return np.einsum("ija,...akl->...ijkl", _levi_civita(3), arr)
@@ -174,7 +175,7 @@ def rows_to_p(rows) -> np.ndarray:
     arr = np.asarray(rows, dtype=np.float64)
     m = arr.shape[-1]
     if m not in (3, 6) or arr.ndim < 2 or arr.shape[-2] != {3: 1, 6: 3}[m]:
-        raise ValueError(f"rows: expected shape (..., 1, 3) or (..., 3, 6), got {arr.shape}")
+        raise InputError(f"rows: expected shape (..., 1, 3) or (..., 3, 6), got {arr.shape}")
     dim = {3: 2, 6: 3}[m]
     flat = np.ascontiguousarray(arr.reshape((-1,) + arr.shape[-2:]))
     p = np.empty((flat.shape[0],) + (dim,) * 4)
@@ -201,7 +202,7 @@ def canonical_rows(rows, name: str = "p") -> np.ndarray:
         _join.canonicalise_d3(flat, ok, RANK_TOL)
     if not np.all(ok):
         bad = int(np.flatnonzero(~ok)[0])
-        raise ValueError(
+        raise InputError(
             f"{name}: constraint at flat index {bad} is zero or its rows are not "
             f"{c} independent equations (relative tolerance {RANK_TOL:g})"
         )
@@ -300,7 +301,7 @@ def isotropic_fraction(p) -> np.ndarray:
 def _q2_of(p, name: str = "p") -> np.ndarray:
     arr = validate_p(p, name)
     if dimension_of_p(arr, name) != 2:
-        raise ValueError(f"{name}: this function is defined for d = 2 constraints only")
+        raise InputError(f"{name}: this function is defined for d = 2 constraints only")
     q = p_to_q(arr)[..., 0, :, :]
     return q / np.linalg.norm(q, axis=(-2, -1))[..., None, None]
 

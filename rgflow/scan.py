@@ -18,6 +18,11 @@ Verdict rules (per grid point; ``TOLERANCE`` = 0.05 per generation):
   *undecided*.  Points with no invariant set get the fluctuation verdict.
 * pool-limited: contraction or drift at ``n`` and ``n // 4`` differ by more than 3 combined
   standard errors.
+
+These fixed-window fits are kept for continuity; the point's ``verdict`` (format 2) is the
+asymptotic verdict of :mod:`rgflow.verdicts` (trusted horizon from the ``n // 4`` check, early /
+previous / late windows, turnovers, landmark distances), whose rules are stated there.  With
+``generations = "auto"`` each point runs its own budget (:func:`generation_budget`).
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import hashlib
 import itertools
 import json
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Final
@@ -35,13 +41,25 @@ from scipy import stats as sps
 
 from rgflow import ensembles as ens
 from rgflow import pool as pl
+from rgflow import verdicts as vd
+from rgflow.errors import InputError
 from rgflow.runner import QUANTILE_VARIABLES as RUN_QUANTILE_VARIABLES
 
 TOLERANCE: Final = 0.05
 LINEAR_CONTRACTION: Final = 1.0 / math.sqrt(2.0)
 POOLS: Final = ("N", "N/4")
 SAMPLE_MEMBERS: Final = 2048
-SCAN_FORMAT: Final = "rgflow-scan-1"
+#: Generations 0..SAMPLE_DENSE keep a population sample each; later ones every SAMPLE_EVERY.
+SAMPLE_DENSE: Final = 12
+SAMPLE_EVERY: Final = 10
+#: Members per generation on which the landmark distances are measured (stride sample).
+LANDMARK_SAMPLE: Final = 2048
+#: Generation budget of ``generations = "auto"`` in pool mode, per dimension.
+AUTO_GENERATIONS: Final = {2: 60, 3: 120}
+MAX_GENERATIONS: Final = 400
+#: Smallest resolved projector distance (double precision); distances below count as on the set.
+DISTANCE_FLOOR: Final = 1e-15
+SCAN_FORMAT: Final = "rgflow-scan-2"
 SCAN_ENSEMBLES: Final = (
     "near_pressureless",
     "near_fpa",
@@ -64,6 +82,9 @@ OFFSET_PARAMETER: Final = {
     "fpa_random_axes": "isotropic",
 }
 QUANTILE_VARIABLES: Final = tuple(v for v in RUN_QUANTILE_VARIABLES if v != "next_chart_spread")
+#: Ensembles whose members share one principal-axis frame (narrow, single-axis perturbations);
+#: the others have disordered axes.  Every stability statement names which.
+FIXED_AXES_ENSEMBLES: Final = ("near_pressureless", "near_fpa", "staggered")
 GENERATION_VARIABLES: Final = ("parent_chart_spread", "hyperbolic_fraction", "n_members")
 
 
@@ -76,7 +97,7 @@ class ScanSpec:
     eps: tuple[float, ...] = (0.001, 0.01, 0.1)
     offset: tuple[float, ...] = (0.0, 0.01)
     n: tuple[int, ...] = (32768,)
-    generations: int = 12
+    generations: int | str = "auto"
     schedules: tuple[str, ...] = ("alternating",)
     modes: tuple[str, ...] = ("pool",)
     replicas: int = 4
@@ -94,7 +115,9 @@ LIMITS: Final[Mapping[str, str]] = {
     "offset": "each in [-1, 1] (mean displacement off the invariant set: the isotropic part of "
     "near_fpa / fpa_random_axes, the offset of near_pressureless)",
     "n": "each an integer in [16, 10^7] (lattice mode: L^d cells, L a power of 2)",
-    "generations": "integer in [2, 200] (lattice: at most d log2 L)",
+    "generations": f"'auto' (per point: pool d = 2: {AUTO_GENERATIONS[2]}, d = 3: "
+    f"{AUTO_GENERATIONS[3]}; lattice: d log2 L - 2d) or an integer in [2, {MAX_GENERATIONS}] "
+    "(lattice: at most d log2 L)",
     "schedules": ", ".join(pl.SCHEDULES[:1] + pl.SCHEDULES[2:]),
     "modes": ", ".join(pl.MODES),
     "replicas": "integer in [2, 64]",
@@ -104,9 +127,9 @@ LIMITS: Final[Mapping[str, str]] = {
 
 def _int_in(name: str, value: Any, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name}: expected an integer in [{low}, {high}], got {value!r}")
+        raise InputError(f"{name}: expected an integer in [{low}, {high}], got {value!r}")
     if not low <= value <= high:
-        raise ValueError(f"{name}: must be in [{low}, {high}], got {value}")
+        raise InputError(f"{name}: must be in [{low}, {high}], got {value}")
     return int(value)
 
 
@@ -117,26 +140,35 @@ def validate_spec(spec: ScanSpec) -> ScanSpec:
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
             values = (values,)
         if len(values) == 0:
-            raise ValueError(f"{name}: needs at least one value ({LIMITS[name]})")
+            raise InputError(f"{name}: needs at least one value ({LIMITS[name]})")
         return tuple(values)
 
     dims = tuple(_int_in("dims", d, 2, 3) for d in seq("dims", spec.dims))
     ensembles = seq("ensembles", spec.ensembles)
     for name in ensembles:
         if name not in SCAN_ENSEMBLES:
-            raise ValueError(f"ensembles: unknown {name!r}; allowed: {LIMITS['ensembles']}")
+            raise InputError(f"ensembles: unknown {name!r}; allowed: {LIMITS['ensembles']}")
     eps = tuple(_float_in("eps", e, 0.0, 1.0) for e in seq("eps", spec.eps))
     offsets = tuple(_float_in("offset", e, -1.0, 1.0) for e in seq("offset", spec.offset))
     ns = tuple(_int_in("n", n, 16, 10**7) for n in seq("n", spec.n))
-    generations = _int_in("generations", spec.generations, 2, 200)
+    if isinstance(spec.generations, str) and spec.generations != "auto":
+        raise InputError(
+            f"generations: expected 'auto' or an integer in [2, {MAX_GENERATIONS}], "
+            f"got {spec.generations!r}"
+        )
+    generations = (
+        "auto"
+        if spec.generations == "auto"
+        else _int_in("generations", spec.generations, 2, MAX_GENERATIONS)
+    )
     schedules = seq("schedules", spec.schedules)
     for s in schedules:
         if s not in pl.SCHEDULES or s == "fixed":
-            raise ValueError(f"schedules: unknown {s!r}; allowed: {LIMITS['schedules']}")
+            raise InputError(f"schedules: unknown {s!r}; allowed: {LIMITS['schedules']}")
     modes = seq("modes", spec.modes)
     for m in modes:
         if m not in pl.MODES:
-            raise ValueError(f"modes: unknown {m!r}; allowed: {LIMITS['modes']}")
+            raise InputError(f"modes: unknown {m!r}; allowed: {LIMITS['modes']}")
     replicas = _int_in("replicas", spec.replicas, 2, 64)
     seed = _int_in("seed", spec.seed, 0, 2**63 - 1)
     out = ScanSpec(dims, ensembles, eps, offsets, ns, generations, schedules, modes, replicas, seed)
@@ -147,15 +179,15 @@ def validate_spec(spec: ScanSpec) -> ScanSpec:
 
 def _float_in(name: str, value: Any, low: float, high: float) -> float:
     if isinstance(value, bool):
-        raise ValueError(f"{name}: expected a number in [{low:g}, {high:g}], got {value!r}")
+        raise InputError(f"{name}: expected a number in [{low:g}, {high:g}], got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise ValueError(
+        raise InputError(
             f"{name}: expected a number in [{low:g}, {high:g}], got {value!r}"
         ) from None
     if not (math.isfinite(number) and low <= number <= high):
-        raise ValueError(f"{name}: must be in [{low:g}, {high:g}], got {value!r}")
+        raise InputError(f"{name}: must be in [{low:g}, {high:g}], got {value!r}")
     return number
 
 
@@ -204,12 +236,15 @@ class GridPoint:
 
     def check(self) -> None:
         if self.ensemble == "staggered" and self.mode != "lattice":
-            raise ValueError("ensembles: 'staggered' needs modes = lattice")
+            raise InputError("ensembles: 'staggered' needs modes = lattice")
         if self.mode == "lattice":
             for size in (self.n, self.n // 4):
-                pl.lattice_shape(self.dim, size)
+                try:
+                    pl.lattice_shape(self.dim, size)
+                except ValueError as exc:
+                    raise InputError(str(exc)) from None
             if self.schedule != "alternating":
-                raise ValueError("schedules: lattice mode needs 'alternating'")
+                raise InputError("schedules: lattice mode needs 'alternating'")
 
 
 def grid_points(spec: ScanSpec) -> list[GridPoint]:
@@ -260,31 +295,77 @@ class Task:
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
+def generation_budget(point: GridPoint, generations: int | str) -> int:
+    """Generations a point runs: ``generations`` itself, or its ``"auto"`` budget.
+
+    ``"auto"``: pool mode ``AUTO_GENERATIONS[d]`` (long enough for the asymptotic windows of
+    :mod:`rgflow.verdicts`: four windows of at least ``MIN_WINDOW`` generations; d = 3
+    random-axes FPA ensembles turn over after about 20-35 generations); lattice mode the
+    lattice's ``d log2 L`` less ``2 d`` generations (the last ones have too few cells for
+    statistics), and at most what the ``N/4`` check's lattice supports.
+    """
+    if generations != "auto":
+        return int(generations)
+    if point.mode == "lattice":
+        limit = min(
+            pl.max_lattice_generations(point.dim, point.n),
+            pl.max_lattice_generations(point.dim, point.n // 4) + 2 * point.dim,
+        )
+        return max(2, limit - 2 * point.dim)
+    return AUTO_GENERATIONS[point.dim]
+
+
 def tasks_of(spec: ScanSpec) -> list[Task]:
     return [
-        Task(p, pool, r, spec.generations, spec.seed)
+        Task(p, pool, r, generation_budget(p, spec.generations), spec.seed)
         for p in grid_points(spec)
         for pool in range(len(POOLS))
         for r in range(spec.replicas)
     ]
 
 
+def sample_generations(generations: int) -> np.ndarray:
+    """Generations whose population sample a scan keeps: 0..SAMPLE_DENSE, then every
+    SAMPLE_EVERY, and the last."""
+    dense = np.arange(min(generations, SAMPLE_DENSE) + 1)
+    sparse = np.arange(SAMPLE_DENSE + SAMPLE_EVERY, generations + 1, SAMPLE_EVERY)
+    return np.unique(np.concatenate([dense, sparse, [generations]])).astype(int)
+
+
 def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
     """Run one task and return its statistics as plain arrays (picklable, no xarray).
 
-    Replica 0 of the full pool also keeps stride samples (<= ``SAMPLE_MEMBERS``) of its
-    population at every generation, NaN-padded to ``(generation, member, 3, 6)``.
+    Every task measures the landmark distances (:func:`rgflow.verdicts.landmark_medians`) on a
+    stride sample of ``LANDMARK_SAMPLE`` members per generation; ``landmark_distance`` has
+    shape ``(generation, landmark)`` in the order of :func:`rgflow.verdicts.landmark_names`
+    (the two set distances are the engine's exact medians).  Replica 0 of the full pool also
+    keeps stride samples (<= ``SAMPLE_MEMBERS``) of its population at the generations of
+    :func:`sample_generations`, NaN-padded to ``(sample generation, member, 3, 6)``.
     """
     from rgflow.runner import run_pool
 
     point = task.point
     keep = task.pool == 0 and task.replica == 0
-    samples = np.full((task.generations + 1, SAMPLE_MEMBERS, 3, 6), np.nan) if keep else None
+    kept = sample_generations(task.generations)
+    samples = np.full((kept.size, SAMPLE_MEMBERS, 3, 6), np.nan) if keep else None
+    names = vd.landmark_names(point.dim)
+    points = names[len(vd.SET_LANDMARKS) :]
+    landmarks = np.full((task.generations + 1, len(names)), np.nan)
+    start: list[np.ndarray] = []
 
     def collect(generation: int, rows: np.ndarray) -> None:
         flat = rows.reshape(-1, *rows.shape[-2:])
-        sample = flat[:: max(1, flat.shape[0] // SAMPLE_MEMBERS)][:SAMPLE_MEMBERS]
-        samples[generation, : sample.shape[0], : sample.shape[1], : sample.shape[2]] = sample
+        stride = flat[:: max(1, flat.shape[0] // LANDMARK_SAMPLE)][:LANDMARK_SAMPLE]
+        if generation == 0 and point.ensemble in FIXED_AXES_ENSEMBLES:
+            start.append(vd.median_constraint(stride))
+        medians = vd.landmark_medians(
+            stride, point.dim, start[0] if start else None, orthonormal=True
+        )
+        landmarks[generation, len(vd.SET_LANDMARKS) :] = [medians[k] for k in points]
+        if keep and generation in kept:
+            k = int(np.searchsorted(kept, generation))
+            sample = flat[:: max(1, flat.shape[0] // SAMPLE_MEMBERS)][:SAMPLE_MEMBERS]
+            samples[k, : sample.shape[0], : sample.shape[1], : sample.shape[2]] = sample
 
     result = run_pool(
         point.dim,
@@ -295,7 +376,7 @@ def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
         schedule=point.schedule,
         mode=point.mode,
         progress=progress,
-        on_generation=collect if keep else None,
+        on_generation=collect,
         **point.ensemble_params(),
     )
     ds = result.stats
@@ -307,8 +388,13 @@ def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
         if point.dim == 2
         else np.full(task.generations + 1, np.nan)
     )
+    median = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
+    landmarks[:, 0] = ds["distance_fpa"].values[:, median]
+    landmarks[:, 1] = ds["distance_pressureless"].values[:, median]
+    out["landmark_distance"] = landmarks
     if keep:
         out["sample_rows"] = samples
+        out["sample_generation"] = kept
     return out
 
 
@@ -404,12 +490,27 @@ class PointVerdict:
     verdict: str
     verdict_class: str
     extra: dict[str, float] = field(default_factory=dict)
+    asymptotic: vd.AsymptoticVerdict | None = None
+    landmark_final: np.ndarray | None = None
+    landmark_slope: np.ndarray | None = None
+    landmark_nearest: str = ""
+    axes: str = ""
+    detail: str = ""
+    verdict_fixed_window: str = ""
 
 
 def _distance_series(run: Mapping[str, np.ndarray], cls: str) -> np.ndarray:
     median = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
     name = {"fpa": "distance_fpa", "pressureless": "distance_pressureless"}.get(cls)
     return run[name][:, median] if name else np.full(run["chi"].shape[0], np.nan)
+
+
+def _nanmean(values: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """``np.nanmean`` that returns NaN for all-NaN slices without a warning (a landmark that
+    does not apply, such as ``start`` of a disordered ensemble, is NaN throughout)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=axis)
 
 
 def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]]]) -> PointVerdict:
@@ -443,7 +544,37 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
 
     limited = differs(c, c_se, c4, c4_se) or differs(dd, dd_se, dd4, dd4_se)
     fluct = classify(c_lo, c_hi, 1.0)
-    verdict = fluct if cls == "none" else classify(dd_lo, dd_hi, 0.0)
+    fixed_window = fluct if cls == "none" else classify(dd_lo, dd_hi, 0.0)
+    asym = None
+    if cls == "none":
+        verdict, detail = fluct, f"{fluct}: no invariant set; verdict of the fluctuations"
+    else:
+        # distances below DISTANCE_FLOOR are not resolved in double precision: a population
+        # on the set sits at the floor (flat, neutral) instead of log 0 = -inf
+        logs = [
+            np.log(np.maximum([_distance_series(r, cls) for r in pool_runs], DISTANCE_FLOOR))
+            for pool_runs in runs
+        ]
+        asym = vd.asymptotic_verdict(logs[0], logs[1], cycle=point.dim)
+        verdict, detail = asym.verdict, asym.describe()
+    names = vd.landmark_names(point.dim)
+    land = np.array([r["landmark_distance"] for r in runs[0]])  # (replica, generation, landmark)
+    end = asym.trusted_generations if asym is not None else land.shape[1] - 1
+    lo, hi = asym.window if asym is not None else (max(0, end - end // 4), end)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        landmark_final = _nanmean(land[:, end, :], axis=0)
+        landmark_slope = np.array(
+            [_nanmean(vd.window_slopes(np.log(land[:, :, k]), lo, hi)) for k in range(len(names))]
+        )
+    # nearest named constraint (a point, not a set: a set is always nearer than its points)
+    sets = len(vd.SET_LANDMARKS)
+    finite = np.isfinite(landmark_final[sets:])
+    nearest = (
+        names[sets + int(np.argmin(np.where(finite, landmark_final[sets:], np.inf)))]
+        if finite.any()
+        else ""
+    )
+    axes = "fixed" if point.ensemble in FIXED_AXES_ENSEMBLES else "disordered"
     return PointVerdict(
         c,
         c_se,
@@ -463,4 +594,291 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
         verdict,
         cls,
         {"contraction_quarter": c4, "drift_distance_quarter": dd4},
+        asym,
+        landmark_final,
+        landmark_slope,
+        nearest,
+        axes,
+        detail,
+        fixed_window,
     )
+
+
+# ------------------------------------------------------------------------------ dataset
+_POINT_NUMBERS: Final = (
+    "contraction",
+    "contraction_se",
+    "contraction_lo",
+    "contraction_hi",
+    "contraction_predicted",
+    "drift_chi",
+    "drift_chi_lo",
+    "drift_chi_hi",
+    "drift_distance",
+    "drift_distance_lo",
+    "drift_distance_hi",
+    "drift_predicted",
+    "distance_final",
+)
+
+
+def _asymptotic_numbers(fit: PointVerdict) -> dict[str, float]:
+    a = fit.asymptotic
+    if a is None:
+        return dict.fromkeys(
+            (
+                "slope_early",
+                "slope_early_se",
+                "slope_previous",
+                "slope_previous_se",
+                "slope_late",
+                "slope_late_se",
+                "net_change",
+                "net_change_lo",
+                "net_change_hi",
+                "turnover_generation",
+                "trusted_generations",
+                "window_start",
+                "window_end",
+                "asymptotic",
+            ),
+            math.nan,
+        )
+    return {
+        "slope_early": a.early.mean,
+        "slope_early_se": a.early.se,
+        "slope_previous": a.previous.mean,
+        "slope_previous_se": a.previous.se,
+        "slope_late": a.late.mean,
+        "slope_late_se": a.late.se,
+        "net_change": a.net_change,
+        "net_change_lo": a.net_change_low,
+        "net_change_hi": a.net_change_high,
+        "turnover_generation": a.turnover_generation,
+        "trusted_generations": float(a.trusted_generations),
+        "window_start": float(a.late.start),
+        "window_end": float(a.late.end),
+        "asymptotic": float(a.asymptotic),
+    }
+
+
+def assemble_dataset(
+    spec: ScanSpec,
+    results: Mapping[str, Mapping[str, np.ndarray]],
+    provenance: Mapping[str, Any] | None = None,
+):
+    """The scan Dataset (schema :mod:`rgflow.schema`, format ``rgflow-scan-2``) from finished
+    task arrays ``results[task.key()]``; the fits and verdicts run here.
+
+    Points with a shorter generation budget than others are NaN-padded along ``generation``.
+    """
+    import xarray as xr
+
+    from rgflow import __version__
+    from rgflow import schema as sch
+
+    points = grid_points(spec)
+    budgets = [generation_budget(p, spec.generations) for p in points]
+    n_gen = max(budgets) + 1
+    kept_all = np.unique(np.concatenate([sample_generations(g) for g in budgets]))
+    shape = (len(points), len(POOLS), spec.replicas, n_gen)
+    land_names: list[str] = []  # ordered union over the scan's dimensions
+    for d in sorted(spec.dims):
+        land_names += [k for k in vd.landmark_names(d) if k not in land_names]
+    n_land = len(land_names)
+    data: dict[str, Any] = {}
+    for name in QUANTILE_VARIABLES:
+        data[name] = np.full(shape + (len(pl.QUANTILES),), np.nan)
+    for name in GENERATION_VARIABLES:
+        data[name] = np.full(shape, np.nan)
+    landmarks = np.full(shape + (n_land,), np.nan)
+    samples = np.full((len(points), kept_all.size, SAMPLE_MEMBERS, 3, 6), np.nan)
+    fits: list[PointVerdict] = []
+    for i, point in enumerate(points):
+        runs = []
+        names = vd.landmark_names(point.dim)
+        index = [land_names.index(k) for k in names]
+        for pool in range(len(POOLS)):
+            pool_runs = []
+            for r in range(spec.replicas):
+                task = Task(point, pool, r, budgets[i], spec.seed)
+                arrays = results[task.key()]
+                g = arrays["chi"].shape[0]
+                for name in QUANTILE_VARIABLES + GENERATION_VARIABLES:
+                    data[name][i, pool, r, :g] = arrays[name]
+                if "landmark_distance" in arrays:
+                    landmarks[i, pool, r, :g][:, index] = arrays["landmark_distance"]
+                if "sample_rows" in arrays:
+                    kept = arrays.get(
+                        "sample_generation", np.arange(arrays["sample_rows"].shape[0])
+                    )
+                    samples[i, np.searchsorted(kept_all, kept)] = arrays["sample_rows"]
+                pool_runs.append(arrays)
+            runs.append(pool_runs)
+        fits.append(fit_point(point, runs))
+    variables: dict[str, Any] = {}
+    for name in QUANTILE_VARIABLES:
+        variables[name] = (sch.DIMS_QUANTILE, data[name])
+    for name in GENERATION_VARIABLES:
+        variables[name] = (sch.DIMS_GENERATION, data[name])
+    variables["landmark_distance"] = (sch.DIMS_LANDMARK, landmarks)
+    variables["sample_rows"] = (sch.DIMS_SAMPLE, samples)
+    for name in _POINT_NUMBERS:
+        variables[name] = (sch.DIMS_POINT, np.array([getattr(f, name) for f in fits], float))
+    variables["contraction_quarter"] = (
+        sch.DIMS_POINT,
+        np.array([f.extra["contraction_quarter"] for f in fits]),
+    )
+    variables["pool_limited"] = (sch.DIMS_POINT, np.array([f.pool_limited for f in fits], np.int8))
+    asym = [_asymptotic_numbers(f) for f in fits]
+    for name in asym[0]:
+        variables[name] = (sch.DIMS_POINT, np.array([a[name] for a in asym], float))
+    for name in (
+        "verdict",
+        "verdict_fluctuations",
+        "verdict_class",
+        "verdict_fixed_window",
+        "axes",
+        "detail",
+    ):
+        variables[name] = (sch.DIMS_POINT, np.array([getattr(f, name) for f in fits], object))
+    variables["landmark_nearest"] = (
+        sch.DIMS_POINT,
+        np.array([f.landmark_nearest for f in fits], object),
+    )
+    finals = np.full((len(points), n_land), np.nan)
+    slopes = np.full((len(points), n_land), np.nan)
+    for i, (point, f) in enumerate(zip(points, fits, strict=True)):
+        index = [land_names.index(k) for k in vd.landmark_names(point.dim)]
+        finals[i, index] = f.landmark_final
+        slopes[i, index] = f.landmark_slope
+    variables["landmark_final"] = (("point", "landmark"), finals)
+    variables["landmark_slope"] = (("point", "landmark"), slopes)
+    coords = {
+        "point": np.arange(len(points)),
+        "pool": list(POOLS),
+        "replica": np.arange(spec.replicas),
+        "generation": np.arange(n_gen),
+        "sample_generation": kept_all,
+        "quantile": pl.QUANTILES,
+        "landmark": np.array(land_names, dtype=object),
+        "dim": ("point", np.array([p.dim for p in points])),
+        "ensemble": ("point", np.array([p.ensemble for p in points], dtype=object)),
+        "eps": ("point", np.array([p.eps for p in points])),
+        "offset": ("point", np.array([p.offset for p in points])),
+        "n": ("point", np.array([p.n for p in points])),
+        "schedule": ("point", np.array([p.schedule for p in points], dtype=object)),
+        "mode": ("point", np.array([p.mode for p in points], dtype=object)),
+        "label": ("point", np.array([p.label() for p in points], dtype=object)),
+        "generations": ("point", np.array(budgets)),
+    }
+    ds = xr.Dataset(variables, coords=coords)
+    ds.attrs.update(
+        {
+            "scan_format": SCAN_FORMAT,
+            "provenance": spec.to_json(),
+            "seed": spec.seed,
+            "rgflow_version": __version__,
+            "verdict_tolerance": TOLERANCE,
+            "rate_tolerance": vd.RATE_TOLERANCE,
+            "min_window": vd.MIN_WINDOW,
+            "verdict_rules": (vd.__doc__ or "").split("Rules")[-1].strip(),
+            "fixed_window_rules": (__doc__ or "").split("Verdict rules")[-1].strip(),
+        }
+    )
+    ds.attrs.update({k: v for k, v in (provenance or {}).items() if v is not None})
+    return sch.describe(ds)
+
+
+# ------------------------------------------------------------------------------ API
+def run_scan(
+    spec: ScanSpec | None = None,
+    *,
+    out: str | Any | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    on_done: Any = None,
+    **grid: Any,
+):
+    """Run a stability scan and return its results as an ``xarray.Dataset``.
+
+    Parameters
+    ----------
+    spec : ScanSpec, optional
+        The scan's parameters; or give any of its fields as keywords (``dims=[2]``,
+        ``ensembles=["near_fpa"]``, ``eps=[0.01]``, ``n=4096``, ``generations=8`` or
+        ``"auto"``, ``replicas=2``, ...), which override ``spec`` (default: the default scan).
+    out : path, optional
+        Folder for the per-run files and ``results.nc``: a rerun with the same parameters
+        resumes (finished runs are not repeated) and the Dataset is also written there, as
+        ``rgflow scan --out`` does.  Without it the runs go to a temporary folder that is
+        removed afterwards.
+    workers : int, optional
+        Local worker processes (default one per core; ``1`` runs in this process).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler to send the runs to instead.
+    progress : bool
+        Show a progress bar over the runs.
+    on_done : callable, optional
+        Called with each finished :class:`Task`.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``point``, ``pool``, ``replica``, ``generation``, ``quantile``, ``landmark``;
+        per point the verdict (``verdict``, ``detail``, ``asymptotic``, ``window_start``,
+        ``window_end``, ``turnover_generation``, ``trusted_generations``, ...) and the
+        statistics it rests on; provenance in ``attrs``.
+
+    Examples
+    --------
+    In a script, call it under ``if __name__ == "__main__":`` (worker processes are
+    spawned and import the main module); a notebook needs nothing.
+
+    >>> ds = run_scan(dims=[2], ensembles=["near_fpa"], eps=[0.01], n=4096, generations=8,
+    ...               replicas=2)  # doctest: +SKIP
+    >>> ds.verdict.values  # doctest: +SKIP
+    """
+    import shutil
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from rgflow import execution, scan_io
+
+    fields = asdict(spec if spec is not None else ScanSpec())
+    unknown = sorted(set(grid) - set(fields))
+    if unknown:
+        raise InputError(
+            f"run_scan: unknown parameter(s) {', '.join(unknown)}; allowed: {', '.join(fields)}"
+        )
+    fields.update(grid)
+    for name in ("dims", "ensembles", "eps", "offset", "n", "schedules", "modes"):
+        value = fields[name]
+        fields[name] = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else (value,)
+    spec = validate_spec(ScanSpec(**fields))
+    folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="rgflow-scan-"))
+    try:
+        scan_io.prepare_folder(folder, spec)
+        tasks = tasks_of(spec)
+        n_workers, threads = execution.plan_workers(len(tasks), workers)
+        start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        execution.run_tasks(
+            tasks, folder, workers=workers, scheduler=scheduler, on_done=on_done,
+            progress=progress,
+        )  # fmt: skip
+        results = {t.key(): scan_io.load_task(folder, t) for t in tasks}
+        missing = [k for k, v in results.items() if v is None]
+        if missing:
+            raise RuntimeError(f"run_scan: {len(missing)} run(s) did not produce a result")
+        provenance = scan_io.run_provenance(
+            start, time.strftime("%Y-%m-%dT%H:%M:%S%z"), n_workers, threads
+        )
+        ds = assemble_dataset(spec, results, provenance)
+        if out is not None:
+            scan_io.write_results(folder / scan_io.RESULTS_NAME, ds)
+        return ds
+    finally:
+        if out is None:
+            shutil.rmtree(folder, ignore_errors=True)

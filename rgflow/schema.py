@@ -44,7 +44,9 @@ REQUIRED_COORDS: Final = ("dim", "ensemble", "eps", "n", "schedule", "mode", "la
 
 DIMS_QUANTILE: Final = ("point", "pool", "replica", "generation", "quantile")
 DIMS_GENERATION: Final = ("point", "pool", "replica", "generation")
-DIMS_SAMPLE: Final = ("point", "generation", "member", "row", "component")
+#: Format 2 keeps samples at the generations of the ``sample_generation`` coordinate (format 1:
+#: at every ``generation``); :func:`sample_dimension` tells which.
+DIMS_SAMPLE: Final = ("point", "sample_generation", "member", "row", "component")
 DIMS_LANDMARK: Final = ("point", "pool", "replica", "generation", "landmark")
 DIMS_POINT: Final = ("point",)
 
@@ -113,14 +115,31 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
     "window_start": ("first generation of the window the verdict rests on", "generation"),
     "window_end": ("last generation of the window the verdict rests on", "generation"),
     "asymptotic": ("1 if the late drift rate is settled (the verdict is asymptotic)", "1"),
-    "landmark_nearest": ("landmark nearest to the population at the last trusted generation", ""),
+    "landmark_nearest": (
+        "named constraint (point landmark, or the start point) nearest to the population at "
+        "the last trusted generation",
+        "",
+    ),
     "landmark_final": (
         "replica-mean median distance to each landmark at the last trusted generation",
         "1",
     ),
     "landmark_slope": ("late-window slope of log distance to each landmark", "1/generation"),
     "axes": ("'fixed' (one principal-axis frame) or 'disordered' (random frames)", ""),
+    "verdict_fixed_window": (
+        "format-1 verdict: drift over the whole run against +-verdict_tolerance (not asymptotic)",
+        "",
+    ),
+    "detail": ("one-line account of the verdict and the numbers it rests on", ""),
+    "net_change": ("change of log distance over the trusted run (replica mean)", "1"),
+    "net_change_lo": ("lower end of the 95 % interval of net_change", "1"),
+    "net_change_hi": ("upper end of the 95 % interval of net_change", "1"),
 }
+
+
+def sample_dimension(ds: xr.Dataset) -> str:
+    """Name of the generation dimension of ``sample_rows`` (format 1: ``generation``)."""
+    return "sample_generation" if "sample_generation" in ds["sample_rows"].dims else "generation"
 
 
 def describe(ds: xr.Dataset) -> xr.Dataset:

@@ -73,7 +73,9 @@ def test_small_scan_verdicts_are_the_exact_linear_result(small_scan):
         assert str(p.verdict_fluctuations.values) == "stable"
         # distance to the set shrinks like the spread: log slope -ln(2)/2 per generation
         assert float(p.drift_distance_lo) < -math.log(2) / 2 < float(p.drift_distance_hi)
-        assert str(p.verdict.values) == "stable"
+        assert str(p.verdict_fixed_window.values) == "stable"
+        # five generations are no asymptotic regime: the verdict says so
+        assert str(p.verdict.values) == "transient" and int(p.asymptotic) == 0
         assert float(p.drift_predicted) == pytest.approx(-math.log(2) / 2)
         assert int(p.pool_limited) == 0
     assert list(ds.verdict_class.values) == ["pressureless", "fpa"]
@@ -117,11 +119,40 @@ def test_mean_offset_off_the_set_is_neutral(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     ds = scan_io.read_results(out / "results.nc")
-    assert list(ds.verdict.values) == ["neutral", "neutral"]
+    assert list(ds.verdict_fixed_window.values) == ["neutral", "neutral"]
+    assert list(ds.verdict.values) == ["transient", "transient"]
     assert list(ds.verdict_fluctuations.values) == ["stable", "stable"]
     assert np.all(np.abs(ds.drift_distance.values) < 0.02)
     assert list(ds.drift_predicted.values) == [0.0, 0.0]
     assert list(ds.offset.values) == [0.02, 0.02]
+
+
+@pytest.mark.slow
+def test_auto_generations_give_asymptotic_verdicts_d2(tmp_path):
+    """Run to the asymptotic regime (60 generations in d = 2): a centred narrow ensemble
+    approaches its set and settles on the O(eps^2) floor (stable); a mean offset persists
+    (neutral): the exact recursion's answer, now from the asymptotic procedure."""
+    out = tmp_path / "auto"
+    res = rgflow(
+        "scan", "--dims", "2", "--ensembles", "near_pressureless", "near_fpa", "--eps", "0.01",
+        "--offset", "0", "0.05", "--n", "2048", "--generations", "auto", "--replicas", "3",
+        "--workers", "1", "--quiet", "--no-figures", "--out", str(out),
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    ds = scan_io.read_results(out / "results.nc")
+    assert list(ds.generations.values) == [60] * 4
+    assert np.all(ds.asymptotic.values == 1)
+    by_offset = {float(o): [] for o in ds.offset.values}
+    for i in range(ds.sizes["point"]):
+        by_offset[float(ds.offset.values[i])].append(str(ds.verdict.values[i]))
+    assert by_offset[0.0] == ["stable", "stable"]
+    assert by_offset[0.05] == ["neutral", "neutral"]
+    assert set(ds.axes.values) == {"fixed"}
+    # the table shows the verdict and the window it rests on
+    table = rgflow("show", str(out / "results.nc")).stdout
+    window = f"{int(ds.window_start.values[0])}-{int(ds.window_end.values[0])}"
+    assert int(ds.window_end.values[0]) == 60 and int(ds.window_start.values[0]) >= 40
+    assert window in table and "neutral" in table
 
 
 def test_pure_fpa_stays_on_fpa(tmp_path):
@@ -160,7 +191,7 @@ def test_show_prints_the_table(small_scan):
     res = rgflow("show", str(small_scan / "results.nc"))
     assert res.returncode == 0, res.stderr
     assert "d=2 near_pressureless eps=0.001 N=2048" in res.stdout
-    assert "0.707" in res.stdout and "stable" in res.stdout
+    assert "0.707" in res.stdout and "transient" in res.stdout
 
 
 def test_same_command_resumes_and_skips_finished_runs(small_scan):
@@ -258,7 +289,7 @@ def test_local_workers_and_dask_give_identical_results(tmp_path, small_scan):
         (["scan", "--schedules", "zigzag"], "schedules: unknown"),
         (["scan", "--modes", "lattice", "--n", "1000"], "n: lattice mode needs"),
         (["scan", "--ensembles", "staggered"], "staggered"),
-        (["scan", "--generations", "x"], "invalid int value"),
+        (["scan", "--generations", "x"], "expected 'auto' or an integer"),
         (["frobnicate"], "invalid choice"),
         (["show", "/nonexistent/file.nc"], "does not exist"),
     ],
@@ -275,7 +306,7 @@ def test_bad_input_exit_2_one_line_no_traceback(args, message):
 def test_bad_config_files(tmp_path):
     cases = {
         "unknown.toml": ('eps = [0.01]\ncolour = "red"\n', "unknown key 'colour'"),
-        "type.toml": ('generations = "many"\n', "key 'generations' expects int"),
+        "type.toml": ('generations = "many"\n', "generations: expected 'auto' or an integer"),
         "list.toml": ("replicas = [2, 3]\n", "takes a single value"),
         "syntax.toml": ("eps = [0.01\n", "not valid TOML"),
         "range.toml": ("eps = [2.0]\n", r"eps: must be in \[0, 1\]"),

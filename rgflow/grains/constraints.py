@@ -42,6 +42,7 @@ from typing import Literal
 
 import numpy as np
 
+from rgflow.errors import InputError
 from rgflow.grains.packing import Packing, minimum_image, polygon_centroid
 
 #: The 2D Levi-Civita symbol of the paper, ``e = [[0, 1], [-1, 0]]``.
@@ -93,7 +94,7 @@ def loop_centroids(packing: Packing, kind: LoopCentroid = "contacts") -> np.ndar
     numpy.ndarray, shape (L, 2)
     """
     if kind not in ("contacts", "area"):
-        raise ValueError(f"kind: expected 'contacts' or 'area', got {kind!r}")
+        raise InputError(f"kind: expected 'contacts' or 'area', got {kind!r}")
     out = np.empty((packing.n_loops, 2))
     for ell in range(packing.n_loops):
         poly = packing.loop_polygon(ell)

@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 
 import rgflow
+from rgflow.errors import InputError
 from rgflow.grains.constraints import LoopCentroid, grain_constraints
 from rgflow.grains.ground_state import exact_signs
 from rgflow.grains.packing import Packing, PackingError
@@ -46,7 +47,7 @@ def _signed_q(packing: Packing, signs: Signs, loop_centroid: LoopCentroid) -> np
     "Vanishes" is relative to the grain's own geometric scale ``sum_corners |r| |R|``.
     """
     if signs not in ("raw", "even"):
-        raise ValueError(f"signs: expected 'raw' or 'even', got {signs!r}")
+        raise InputError(f"signs: expected 'raw' or 'even', got {signs!r}")
     gc = grain_constraints(packing, loop_centroid)
     scale = np.zeros(packing.n_grains)
     np.add.at(scale, gc.corner_grain, np.linalg.norm(gc.r, axis=1) * np.linalg.norm(gc.R, axis=1))
@@ -135,7 +136,7 @@ def grain_grid(
         sign dilemma; try ``signs="even"``).
     """
     if int(k) != k or k < 1:
-        raise ValueError(f"k: expected an integer >= 1, got {k}")
+        raise InputError(f"k: expected an integer >= 1, got {k}")
     n_side = 2 ** int(k)
     q = _signed_q(packing, signs, loop_centroid)
     use = packing.interior
@@ -304,11 +305,11 @@ def flow_report(
     """
     replicas = list(population) if isinstance(population, (list, tuple)) else [population]
     if len(replicas) > 1 and mode != "lattice":
-        raise ValueError("population: a list of replicas is only supported in lattice mode")
+        raise InputError("population: a list of replicas is only supported in lattice mode")
     if engine not in ("auto", "run_pool", "local"):
-        raise ValueError(f"engine: unknown {engine!r}; allowed: auto, run_pool, local")
+        raise InputError(f"engine: unknown {engine!r}; allowed: auto, run_pool, local")
     if engine == "run_pool" and len(replicas) > 1:
-        raise ValueError("engine: 'run_pool' iterates one population; use 'auto' or 'local'")
+        raise InputError("engine: 'run_pool' iterates one population; use 'auto' or 'local'")
     use_core = len(replicas) == 1 and engine in ("auto", "run_pool")
     n_members = int(sum(np.prod(r.shape[:-4]) for r in replicas))
     chis, hypers = [], []
@@ -387,7 +388,7 @@ def replica_verdict(
     """
     final = np.asarray(final, dtype=float)
     if final.ndim != 2 or final.shape[1] != 3 or final.shape[0] < 2:
-        raise ValueError(f"final: expected shape (R >= 2, 3), got {final.shape}")
+        raise InputError(f"final: expected shape (R >= 2, 3), got {final.shape}")
     med, se = median_and_error(final)
     spread = final[:, 2] - final[:, 0]
     _, se_spread = median_and_error(spread)
@@ -522,7 +523,7 @@ def replica_flow_report(
     """
     replicas = list(replicas)
     if len(replicas) < 2:
-        raise ValueError(f"replicas: need at least 2 independent replicas, got {len(replicas)}")
+        raise InputError(f"replicas: need at least 2 independent replicas, got {len(replicas)}")
     reps = [
         flow_report(p, generations, label=label, mode=mode, seed=seed + r, engine=engine)
         for r, p in enumerate(replicas)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import Voronoi, cKDTree
 
+from rgflow.errors import InputError
 from rgflow.grains.packing import Packing, PackingError, minimum_image, polygon_centroid
 
 #: Default bond vectors from an A grain to its three B neighbours: a distorted honeycomb.
@@ -154,7 +155,7 @@ def perturb_packing(
     Packing
     """
     if not np.isfinite(amplitude) or amplitude < 0:
-        raise ValueError(f"amplitude: expected a finite number >= 0, got {amplitude}")
+        raise InputError(f"amplitude: expected a finite number >= 0, got {amplitude}")
     rng = np.random.default_rng(seed)
     radius = amplitude * mean_contact_spacing(packing)
     cen = packing.centroids + (
@@ -204,7 +205,7 @@ def voronoi_points(
     box : numpy.ndarray, shape (2,)
     """
     if n_cells < 8:
-        raise ValueError(f"n_cells: need at least 8 points, got {n_cells}")
+        raise InputError(f"n_cells: need at least 8 points, got {n_cells}")
     rng = np.random.default_rng(seed)
     side = float(np.sqrt(n_cells))
     box = np.array([side, side])
@@ -250,7 +251,7 @@ def voronoi_packing(
         pts, box_arr = voronoi_points(n_cells, seed=seed, lloyd_steps=lloyd_steps)
     else:
         if box is None:
-            raise ValueError("box: required with explicit points")
+            raise InputError("box: required with explicit points")
         pts = np.asarray(points, dtype=np.float64)
         box_arr = np.asarray(box, dtype=np.float64)
     cells = _periodic_voronoi_cells(pts, box_arr)
@@ -342,7 +343,7 @@ def open_patch(packing: Packing, centre, radius: float) -> Packing:
         Open (``cell`` None).
     """
     if packing.cell is None:
-        raise ValueError("open_patch: needs a periodic packing")
+        raise InputError("open_patch: needs a periodic packing")
     c0 = np.asarray(centre, dtype=float)
     rel = minimum_image(packing.centroids - c0, packing.cell)
     keep = np.hypot(rel[:, 0], rel[:, 1]) < radius
@@ -355,7 +356,7 @@ def open_patch(packing: Packing, centre, radius: float) -> Packing:
             break
         keep &= ~drop
     if keep.sum() < 3:
-        raise ValueError("open_patch: fewer than three grains survive the cut")
+        raise InputError("open_patch: fewer than three grains survive the cut")
     new_index = np.cumsum(keep) - 1
     live_c = np.flatnonzero(live)
     cen = c0 + rel[keep]

@@ -42,6 +42,7 @@ import pymatching
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from rgflow.errors import InputError
 from rgflow.grains.packing import Packing
 
 
@@ -181,7 +182,7 @@ def brute_force_signs(packing: Packing) -> tuple[np.ndarray, int]:
     """
     g = packing.n_grains
     if g > 24:
-        raise ValueError(f"brute_force_signs: {g} grains is too many to enumerate (max 24)")
+        raise InputError(f"brute_force_signs: {g} grains is too many to enumerate (max 24)")
     a, b = packing.contact_grains[:, 0], packing.contact_grains[:, 1]
     best, best_code = packing.n_contacts + 1, 0
     chunk = 1 << 16

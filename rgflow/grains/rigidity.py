@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rgflow.errors import InputError
 from rgflow.grains.packing import Packing
 
 #: Degrees of freedom per grain in two dimensions (two translations, one rotation).
@@ -36,7 +37,7 @@ def critical_coordination(dof_per_grain: int, constraints_per_contact: int) -> f
     float
     """
     if dof_per_grain <= 0 or constraints_per_contact <= 0:
-        raise ValueError("critical_coordination: f and g must be positive")
+        raise InputError("critical_coordination: f and g must be positive")
     return 2.0 * dof_per_grain / constraints_per_contact
 
 

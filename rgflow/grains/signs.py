@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rgflow.errors import InputError
 from rgflow.grains.ground_state import SignGroundState, exact_signs
 from rgflow.grains.packing import Packing, minimum_image
 
@@ -184,7 +185,7 @@ def frustration(
     Frustration
     """
     if method not in ("exact", "heuristic"):
-        raise ValueError(f"method: expected 'exact' or 'heuristic', got {method!r}")
+        raise InputError(f"method: expected 'exact' or 'heuristic', got {method!r}")
     gs = exact_signs(packing) if ground_state is None else ground_state
     if signs is not None:
         sigma, how = np.asarray(signs, dtype=np.int8), "given"
@@ -262,7 +263,7 @@ def fit_power_law(x, y, y_error) -> PowerLawFit:
     y = np.asarray(y, dtype=float)
     ye = np.asarray(y_error, dtype=float)
     if x.size < 3 or np.any(x <= 0) or np.any(y <= 0) or np.any(ye <= 0):
-        raise ValueError("fit_power_law: need >= 3 points with x, y, y_error > 0")
+        raise InputError("fit_power_law: need >= 3 points with x, y, y_error > 0")
     lx, ly, w = np.log(x), np.log(y), (y / ye) ** 2
     design = np.stack([np.ones_like(lx), lx], axis=1)
     cov = np.linalg.inv(design.T @ (w[:, None] * design))
@@ -310,11 +311,11 @@ def window_averages(
         One mean per non-empty window.
     """
     if packing.cell is None:
-        raise ValueError("window_averages: needs a periodic packing (cell set)")
+        raise InputError("window_averages: needs a periodic packing (cell set)")
     cell = packing.cell
     width = abs(np.linalg.det(cell)) / np.max(np.linalg.norm(cell, axis=1))
     if not 0 < size < width:
-        raise ValueError(f"size: must be in (0, {width:.4g}) (the cell width), got {size}")
+        raise InputError(f"size: must be in (0, {width:.4g}) (the cell width), got {size}")
     rng = np.random.default_rng(seed)
     centres = rng.uniform(size=(n_windows, 2)) @ cell
     d = minimum_image(packing.centroids[None, :, :] - centres[:, None, :], cell)
@@ -360,7 +361,7 @@ def spatial_average_decay(
     PowerLawFit
     """
     if len(packings) < 2 or len(packings) != len(qs):
-        raise ValueError("spatial_average_decay: need >= 2 packings and one q per packing")
+        raise InputError("spatial_average_decay: need >= 2 packings and one q per packing")
     rng = np.random.default_rng(seed)
     sizes = np.asarray(sizes, dtype=float)
     stats = np.empty((len(packings), sizes.size))

@@ -113,8 +113,10 @@ def sample_history(ds: xr.Dataset, point: int) -> dict[int, np.ndarray]:
     """
     dim = int(ds["dim"].values[point])
     c, m = (1, 3) if dim == 2 else (3, 6)
+    from rgflow.schema import sample_dimension
+
     samples = np.asarray(ds["sample_rows"].isel(point=point).values, dtype=float)
-    gens = np.asarray(ds["generation"].values, dtype=int)
+    gens = np.asarray(ds[sample_dimension(ds)].values, dtype=int)
     out = {}
     for k, gen in enumerate(gens):
         rows = samples[k, :, :c, :m]

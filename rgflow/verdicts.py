@@ -1,0 +1,371 @@
+"""Asymptotic verdicts: where a population's distance to an invariant set goes, and how sure.
+
+Pure numerics on per-generation series (no files, no printing).  The input of
+:func:`asymptotic_verdict` is ``log`` of the median distance to the tested set, one row per
+replica, for the full pool ``N`` and for the finite-pool check ``N/4``.
+
+Rules (every verdict below is computed from the numbers by these rules):
+
+* **Trusted horizon** ``g_trust``: the last generation before the first one at which the
+  replica means at ``N`` and ``N/4`` differ by more than ``t_crit`` combined standard errors,
+  ``t_crit`` the two-sided 5 % Student-t value Bonferroni-corrected over all generations
+  (Welch degrees of freedom).  A pool's population shares ancestors after a few generations
+  (``studies/pool_trust.py``: a Cauchy-tailed law is distorted after about four generations
+  whatever ``N``); a result that does not change when ``N`` is divided by four is taken as a
+  property of the map.  Only generations ``<= g_trust`` enter the verdict.
+* **Windows**: ``W`` = the largest multiple of the schedule's cycle (``d`` generations) not
+  above ``g_trust / 4``.  Early window ``[0, W]``, previous ``[g_trust - 2W, g_trust - W]``,
+  late ``[g_trust - W, g_trust]``.  In each, the least-squares slope of ``log distance``
+  against generation per replica; replica mean, standard error and 95 % Student-t interval.
+* **Rate class** of a window: *approaching* if its interval lies below ``-RATE_TOLERANCE``
+  per generation, *leaving* above ``+RATE_TOLERANCE``, *flat* inside ``+-RATE_TOLERANCE``,
+  else *undecided*.
+* **Asymptotic**: ``W >= MIN_WINDOW`` generations and the previous and late windows have the
+  same decided rate class.  A run shorter than ``4 MIN_WINDOW`` trusted generations (the old
+  fixed 12-generation window among them) is never asymptotic.
+* **Verdict** (asymptotic runs): *stable* if the late class is approaching; *unstable* if it is
+  leaving; if it is flat, *stable* when the net change of ``log distance`` over the trusted run
+  has its interval below ``-ln 2`` (approached, then settled on a floor), *unstable* when above
+  ``+ln 2`` (left, then settled away from the set), else *neutral*.  *pool-limited* instead
+  if the late-window slopes at ``N`` and ``N/4`` differ by more than both 3 combined standard
+  errors and ``RATE_TOLERANCE``.  Not asymptotic: *pool-limited* if ``g_trust`` is shorter
+  than the run (the pool cannot go further), else *transient*.
+* **Turnover**: early and late windows both decided, of opposite sign (leaving then
+  approaching, or approaching then leaving); its generation is the extremum of the
+  replica-mean ``log distance`` within the trusted run.  Reported as "transient growth then
+  decay" (or "decay then growth") with that generation.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+from scipy import stats as sps
+
+RATE_TOLERANCE: Final = 0.01  # per generation: below it a distance changes < 10 % in 10
+MIN_WINDOW: Final = 10  # generations per fit window for an asymptotic verdict
+NET_CHANGE: Final = math.log(2.0)  # a factor 2 over the trusted run counts as displacement
+FAMILY_LEVEL: Final = 0.05  # family-wise level of the N vs N/4 comparison over generations
+LEVEL: Final = 0.95  # confidence level of the window-slope intervals
+VERDICTS: Final = ("stable", "neutral", "unstable", "transient", "pool-limited", "undecided")
+
+
+# ------------------------------------------------------------------------------ statistics
+def replica_interval(values: np.ndarray) -> tuple[float, float, float, float]:
+    """Mean, standard error and 95 % Student-t interval over replicas (NaNs dropped)."""
+    vals = np.asarray(values, dtype=float)
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return (math.nan,) * 4
+    mean = float(vals.mean())
+    if vals.size < 2:
+        return mean, math.nan, math.nan, math.nan
+    se = float(vals.std(ddof=1) / math.sqrt(vals.size))
+    half = float(sps.t.ppf(0.5 + LEVEL / 2, vals.size - 1)) * se
+    return mean, se, mean - half, mean + half
+
+
+def window_slopes(log_series: np.ndarray, start: int, end: int) -> np.ndarray:
+    """Per-replica least-squares slope of ``log_series[:, start:end + 1]`` against generation.
+
+    ``log_series`` has shape ``(replica, generation)``; non-finite entries are skipped (a
+    replica with fewer than two finite points gives NaN).
+    """
+    series = np.atleast_2d(np.asarray(log_series, dtype=float))
+    gen = np.arange(start, end + 1, dtype=float)
+    out = np.full(series.shape[0], np.nan)
+    for r, row in enumerate(series[:, start : end + 1]):
+        ok = np.isfinite(row)
+        if np.count_nonzero(ok) >= 2:
+            out[r] = float(np.polyfit(gen[ok], row[ok], 1)[0])
+    return out
+
+
+def rate_class(low: float, high: float, tolerance: float = RATE_TOLERANCE) -> str:
+    """``approaching`` / ``leaving`` / ``flat`` / ``undecided`` for a slope interval."""
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return "undecided"
+    if high < -tolerance:
+        return "approaching"
+    if low > tolerance:
+        return "leaving"
+    if -tolerance <= low and high <= tolerance:
+        return "flat"
+    return "undecided"
+
+
+def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray) -> int:
+    """Last generation up to which the ``N`` and ``N/4`` replica means agree (see rules).
+
+    Both arrays have shape ``(replica, generation)``.  Returns the last generation index if
+    they never disagree (or if the check cannot be made: fewer than two replicas).
+    """
+    full = np.atleast_2d(np.asarray(log_full, dtype=float))
+    quarter = np.atleast_2d(np.asarray(log_quarter, dtype=float))
+    n_gen = min(full.shape[1], quarter.shape[1])
+    last = n_gen - 1
+    if full.shape[0] < 2 or quarter.shape[0] < 2:
+        return last
+    for g in range(n_gen):
+        a, b = full[:, g], quarter[:, g]
+        a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+        if a.size < 2 or b.size < 2:
+            return max(g - 1, 0)
+        va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
+        se = math.sqrt(va + vb)
+        diff = abs(float(a.mean() - b.mean()))
+        if se == 0.0:
+            if diff > 0.0:
+                return max(g - 1, 0)
+            continue
+        dof = (va + vb) ** 2 / (
+            (va**2 / (a.size - 1) if va > 0 else 0.0) + (vb**2 / (b.size - 1) if vb > 0 else 0.0)
+        )
+        crit = float(sps.t.ppf(1.0 - FAMILY_LEVEL / (2.0 * n_gen), max(dof, 1.0)))
+        if diff > crit * se:
+            return max(g - 1, 0)
+    return last
+
+
+def window_length(trusted: int, cycle: int) -> int:
+    """Largest multiple of ``cycle`` not above ``trusted / 4`` (at least ``cycle``)."""
+    return max(cycle, cycle * (trusted // (4 * cycle)))
+
+
+# ------------------------------------------------------------------------------ verdict
+@dataclass(frozen=True)
+class WindowFit:
+    """Replica statistics of the slope of ``log distance`` in one window."""
+
+    start: int
+    end: int
+    mean: float
+    se: float
+    low: float
+    high: float
+
+    @property
+    def rate_class(self) -> str:
+        return rate_class(self.low, self.high)
+
+
+@dataclass(frozen=True)
+class AsymptoticVerdict:
+    """Result of :func:`asymptotic_verdict` (every field computed by the module's rules)."""
+
+    verdict: str
+    asymptotic: bool
+    trusted_generations: int
+    generations: int
+    early: WindowFit
+    previous: WindowFit
+    late: WindowFit
+    net_change: float
+    net_change_low: float
+    net_change_high: float
+    turnover: str
+    turnover_generation: float
+    pool_limited_late: bool
+
+    @property
+    def window(self) -> tuple[int, int]:
+        """Generations of the window the verdict rests on."""
+        return self.late.start, self.late.end
+
+    def describe(self) -> str:
+        """One-line account of the verdict and the numbers it rests on."""
+        text = (
+            f"{self.verdict}: late slope {self.late.mean:+.3g} ± {self.late.se:.2g}/gen "
+            f"(generations {self.late.start}-{self.late.end}), previous "
+            f"{self.previous.mean:+.3g} ± {self.previous.se:.2g}, net change of log distance "
+            f"{self.net_change:+.3g}"
+        )
+        if self.turnover:
+            text += f"; {self.turnover} (turnover at g = {self.turnover_generation:.0f})"
+        if self.trusted_generations < self.generations:
+            text += f"; pool trusted to g = {self.trusted_generations} of {self.generations}"
+        if not self.asymptotic:
+            text += "; not asymptotic"
+        return text
+
+
+def _fit(log_series: np.ndarray, start: int, end: int) -> WindowFit:
+    start = max(start, 0)
+    return WindowFit(start, end, *replica_interval(window_slopes(log_series, start, end)))
+
+
+def asymptotic_verdict(
+    log_full: np.ndarray, log_quarter: np.ndarray | None = None, cycle: int = 2
+) -> AsymptoticVerdict:
+    """Verdict on a population's distance to a set, by the module's rules.
+
+    Parameters
+    ----------
+    log_full : array (replica, generation)
+        ``log`` of the median distance to the tested set, full pool ``N``.
+    log_quarter : array (replica, generation), optional
+        The same at ``N/4`` (finite-pool check); without it the pool is trusted throughout.
+    cycle : int
+        Generations per cycle of the joining schedule (``d`` for alternating axes).
+    """
+    full = np.atleast_2d(np.asarray(log_full, dtype=float))
+    last = full.shape[1] - 1
+    trusted = last if log_quarter is None else trusted_horizon(full, log_quarter)
+    width = window_length(trusted, cycle)
+    early = _fit(full, 0, min(width, trusted))
+    late = _fit(full, trusted - width, trusted)
+    previous = _fit(full, trusted - 2 * width, trusted - width)
+    net = replica_interval(full[:, trusted] - full[:, 0])
+    asymptotic = (
+        width >= MIN_WINDOW
+        and trusted - 2 * width >= 0
+        and late.rate_class == previous.rate_class
+        and late.rate_class != "undecided"
+    )
+    quarter_late = (
+        None if log_quarter is None else _fit(np.atleast_2d(log_quarter), late.start, late.end)
+    )
+    pool_limited_late = False
+    if quarter_late is not None and all(
+        math.isfinite(x) for x in (late.mean, late.se, quarter_late.mean, quarter_late.se)
+    ):
+        gap = abs(late.mean - quarter_late.mean)
+        pool_limited_late = gap > max(3.0 * math.hypot(late.se, quarter_late.se), RATE_TOLERANCE)
+    if asymptotic and not pool_limited_late:
+        cls = late.rate_class
+        if cls == "approaching":
+            verdict = "stable"
+        elif cls == "leaving":
+            verdict = "unstable"
+        elif math.isfinite(net[3]) and net[3] < -NET_CHANGE:
+            verdict = "stable"
+        elif math.isfinite(net[2]) and net[2] > NET_CHANGE:
+            verdict = "unstable"
+        else:
+            verdict = "neutral"
+    elif trusted < last or (asymptotic and pool_limited_late):
+        verdict = "pool-limited"
+    else:
+        verdict = "transient"
+    turnover, turnover_generation = "", math.nan
+    e, lt = early.rate_class, late.rate_class
+    with warnings.catch_warnings():  # all-NaN generations (a vanished distance) stay NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean_curve = np.nanmean(full[:, : trusted + 1], axis=0)
+    if e == "leaving" and lt == "approaching":
+        turnover = "transient growth then decay"
+        turnover_generation = float(np.nanargmax(mean_curve))
+    elif e == "approaching" and lt == "leaving":
+        turnover = "transient decay then growth"
+        turnover_generation = float(np.nanargmin(mean_curve))
+    return AsymptoticVerdict(
+        verdict,
+        asymptotic,
+        trusted,
+        last,
+        early,
+        previous,
+        late,
+        net[0],
+        net[2],
+        net[3],
+        turnover,
+        turnover_generation,
+        pool_limited_late,
+    )
+
+
+# ------------------------------------------------------------------------------ landmarks
+def _unit(dim: int, pairs: list[tuple[int, float]]) -> np.ndarray:
+    m = 3 if dim == 2 else 6
+    row = np.zeros(m)
+    for index, value in pairs:
+        row[index] = value
+    return row / np.linalg.norm(row)
+
+
+def point_landmarks(dim: int) -> dict[str, np.ndarray]:
+    """Axis-aligned special constraints, as orthonormal Mandel rows ``(c, m)``.
+
+    d = 2 (Mandel ``xx, yy, sqrt2 xy``): ``lab_fpa`` (``q = e_xy``: admissible stresses are
+    diagonal in the lab frame, FPA with principal axes along the joining normals),
+    ``diagonal_fpa`` (``q ~ xx - yy``: FPA with principal axes at 45 degrees),
+    ``pressureless`` (``q ~ I``), ``free_xx`` / ``free_yy`` (``s_xx = 0`` / ``s_yy = 0``).
+    d = 3 (``xx, yy, zz, sqrt2 yz, sqrt2 xz, sqrt2 xy``): ``lab_fpa`` (rows yz, xz, xy: the
+    admissible stresses are the diagonal ones), ``lab_shear`` (rows xx, yy, zz: only
+    off-diagonal stresses, pressureless).
+    """
+    if dim == 2:
+        s = 1.0 / math.sqrt(2.0)
+        return {
+            "lab_fpa": _unit(2, [(2, 1.0)])[None],
+            "diagonal_fpa": _unit(2, [(0, s), (1, -s)])[None],
+            "pressureless": _unit(2, [(0, s), (1, s)])[None],
+            "free_xx": _unit(2, [(0, 1.0)])[None],
+            "free_yy": _unit(2, [(1, 1.0)])[None],
+        }
+    eye = np.eye(6)
+    return {"lab_fpa": eye[3:6].copy(), "lab_shear": eye[0:3].copy()}
+
+
+SET_LANDMARKS: Final = ("fpa_set", "pressureless_set")
+
+
+def landmark_names(dim: int) -> tuple[str, ...]:
+    """Names of every landmark of dimension ``dim``: the two sets, ``start``, the points."""
+    return SET_LANDMARKS + ("start",) + tuple(point_landmarks(dim))
+
+
+def median_constraint(rows: np.ndarray) -> np.ndarray:
+    """Median constraint of a population: the top-``c`` eigenvectors of the entry-wise median
+    projector, as orthonormal rows ``(c, m)``."""
+    flat = np.asarray(rows, dtype=float).reshape(-1, *rows.shape[-2:])
+    flat = flat[np.all(np.isfinite(flat), axis=(1, 2))]
+    c = flat.shape[1]
+    basis = np.linalg.qr(np.swapaxes(flat, 1, 2))[0]  # (n, m, c) orthonormal columns
+    projector = np.einsum("nic,njc->nij", basis, basis)
+    _, vectors = np.linalg.eigh(np.median(projector, axis=0))
+    return vectors[:, -c:].T.copy()
+
+
+def distances_to_point(
+    rows: np.ndarray, landmark: np.ndarray, orthonormal: bool = False
+) -> np.ndarray:
+    """Projector distance ``|P - P_L|_F`` of every member to one landmark constraint.
+
+    ``landmark`` must have orthonormal rows.  The members' rows are orthonormalised unless
+    ``orthonormal`` says they already are (canonical rows of the engine are).
+    """
+    flat = np.asarray(rows, dtype=float).reshape(-1, *rows.shape[-2:])
+    if orthonormal:
+        basis = np.swapaxes(flat, 1, 2)
+    else:
+        basis = np.linalg.qr(np.swapaxes(flat, 1, 2))[0]  # (n, m, c)
+    overlap = np.einsum("nmc,km->nck", basis, landmark)
+    c, k = flat.shape[1], landmark.shape[0]
+    return np.sqrt(np.maximum(c + k - 2.0 * np.sum(overlap**2, axis=(1, 2)), 0.0))
+
+
+def landmark_medians(
+    rows: np.ndarray, dim: int, start: np.ndarray | None, orthonormal: bool = False
+) -> dict[str, float]:
+    """Median distance of a population sample to each point landmark and to ``start``.
+
+    The set distances (FPA, pressureless) come from the engine's exact statistics, not from
+    here.  ``start`` is the median constraint of generation 0 (NaN if ``None``).
+    """
+    flat = np.asarray(rows, dtype=float).reshape(-1, *rows.shape[-2:])
+    flat = flat[np.all(np.isfinite(flat), axis=(1, 2))]
+    out: dict[str, float] = {}
+    out["start"] = (
+        float(np.median(distances_to_point(flat, start, orthonormal)))
+        if start is not None
+        else math.nan
+    )
+    for name, landmark in point_landmarks(dim).items():
+        out[name] = float(np.median(distances_to_point(flat, landmark, orthonormal)))
+    return out

@@ -1,0 +1,153 @@
+"""The asymptotic verdict procedure (rgflow.verdicts) on series with known answers, and its
+landmark distances against the representation's independent projector route."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import rgflow as rg
+from rgflow import verdicts as vd
+from rgflow.ensembles import draw_ensemble
+
+NOISE = 0.01  # per-generation noise of the synthetic log distances (replica to replica)
+
+
+def series(curve, generations: int, replicas: int = 4, seed: int = 0, noise: float = NOISE):
+    """``curve(g)`` plus independent Gaussian noise per replica and generation."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(generations + 1, dtype=float)
+    return curve(g)[None, :] + noise * rng.standard_normal((replicas, generations + 1))
+
+
+@pytest.mark.parametrize(
+    ("slope", "expected"),
+    [(-0.05, "stable"), (0.05, "unstable"), (0.0, "neutral"), (-0.3, "stable")],
+)
+def test_constant_rates_give_their_class(slope, expected):
+    logs = series(lambda g: -3.0 + slope * g, 60)
+    quarter = series(lambda g: -3.0 + slope * g, 60, seed=1)
+    v = vd.asymptotic_verdict(logs, quarter, cycle=2)
+    assert v.asymptotic
+    assert v.verdict == expected
+    assert v.turnover == ""
+    # the late slope estimates the true rate within several standard errors
+    assert abs(v.late.mean - slope) < 5 * v.late.se + 1e-3
+
+
+def _growth_then_decay(g):
+    # rises 0.06/gen to a peak at g = 22, then decays 0.03/gen (the d = 3 FPA random-axes shape)
+    return np.where(g < 22, -4.6 + 0.06 * g, -4.6 + 0.06 * 22 - 0.03 * (g - 22))
+
+
+def test_growth_then_decay_is_a_turnover_not_instability():
+    logs = series(_growth_then_decay, 120, noise=0.003)
+    quarter = series(_growth_then_decay, 120, seed=5, noise=0.006)
+    v = vd.asymptotic_verdict(logs, quarter, cycle=3)
+    assert v.asymptotic
+    assert v.verdict == "stable"
+    assert v.turnover == "transient growth then decay"
+    assert abs(v.turnover_generation - 22) <= 2
+    assert v.early.rate_class == "leaving" and v.late.rate_class == "approaching"
+
+
+def test_a_short_run_is_transient_whatever_its_slope():
+    # the same process seen for 12 generations only: the early growth must not be a verdict
+    logs = series(_growth_then_decay, 12, noise=0.003)
+    v = vd.asymptotic_verdict(logs, series(_growth_then_decay, 12, seed=3), cycle=3)
+    assert not v.asymptotic
+    assert v.verdict == "transient"
+    assert v.late.rate_class == "leaving"  # the window does see growth
+
+
+def test_leaving_then_saturating_is_unstable():
+    def curve(g):
+        return np.minimum(-4.6 + 0.08 * g, -0.2)  # leaves the set, then sits at distance ~0.8
+
+    logs = series(curve, 160)
+    v = vd.asymptotic_verdict(logs, series(curve, 160, seed=9), cycle=3)
+    assert v.asymptotic and v.late.rate_class == "flat"
+    assert v.net_change_low > math.log(2)
+    assert v.verdict == "unstable"
+
+
+def test_approaching_then_floor_is_stable_and_offset_is_neutral():
+    def floor(g):
+        return np.maximum(-2.0 - 0.35 * g, -9.0)
+
+    v = vd.asymptotic_verdict(series(floor, 60), series(floor, 60, seed=2), cycle=2)
+    assert v.asymptotic and v.verdict == "stable"
+    flat = vd.asymptotic_verdict(
+        series(lambda g: -4.6 + 0 * g, 60), series(lambda g: -4.6 + 0 * g, 60, seed=2), cycle=2
+    )
+    assert flat.verdict == "neutral"
+
+
+def test_pool_disagreement_limits_the_trusted_horizon():
+    def curve(g):
+        return -3.0 - 0.05 * g
+
+    def biased(g):
+        return curve(g) + np.where(g > 30, 0.05 * (g - 30), 0.0)
+
+    logs, quarter = series(curve, 60), series(biased, 60, seed=1)
+    horizon = vd.trusted_horizon(logs, quarter)
+    assert 30 <= horizon <= 36
+    v = vd.asymptotic_verdict(logs, quarter, cycle=2)
+    assert v.trusted_generations == horizon
+    assert v.late.end == horizon
+    assert v.verdict == "pool-limited"  # windows over 30 generations are too short
+
+
+def test_trusted_horizon_rarely_cuts_agreeing_pools():
+    # same law at N and N/4: the Bonferroni rule's family-wise false-alarm rate is <= 5 %;
+    # 200 trials: a binomial(200, 0.05) count exceeds 20 with probability < 0.001
+    cuts = 0
+    for trial in range(200):
+        a = series(lambda g: -2.0 - 0.1 * g, 40, seed=2 * trial)
+        b = series(lambda g: -2.0 - 0.1 * g, 40, seed=2 * trial + 1)
+        cuts += vd.trusted_horizon(a, b) < 40
+    assert cuts <= 20
+
+
+def test_verdict_changes_when_the_numbers_do():
+    # one late-window mutation flips the verdict: the rule reads the data
+    base = series(lambda g: -3.0 - 0.05 * g, 60)
+    q = series(lambda g: -3.0 - 0.05 * g, 60, seed=1)
+    assert vd.asymptotic_verdict(base, q).verdict == "stable"
+    mutated = base.copy()
+    mutated[:, 30:] = base[:, 30:] + 0.1 * (np.arange(31) - 0)[None, :]
+    assert vd.asymptotic_verdict(mutated, mutated + 0.001).verdict == "unstable"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_landmark_distances_match_projector_route(dim):
+    rows = draw_ensemble(dim, "gaussian", 500, 3)
+    for name, landmark in vd.point_landmarks(dim).items():
+        mine = vd.distances_to_point(rows, landmark)
+        fast = vd.distances_to_point(rows, landmark, orthonormal=True)
+        ref = rg.projector_distance(rg.rows_to_p(rows), rg.rows_to_p(landmark[None]))
+        assert_allclose(mine, ref, atol=1e-12, err_msg=name)
+        assert_allclose(fast, ref, atol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_median_constraint_of_a_concentrated_population(dim):
+    rows = draw_ensemble(dim, "near_fpa", 2001, 4, eps=1e-6)
+    centre = vd.median_constraint(rows)
+    spread = vd.distances_to_point(rows, centre)
+    assert np.median(spread) < 1e-5
+    assert vd.landmark_medians(rows, dim, centre)["start"] < 1e-5
+
+
+def test_landmarks_are_in_their_classes():
+    # lab_fpa is traceless (FPA: chi = 0); pressureless / lab_shear contain the identity
+    for dim in (2, 3):
+        marks = vd.point_landmarks(dim)
+        chi = rg.isotropic_fraction(rg.rows_to_p(marks["lab_fpa"][None]))
+        assert_allclose(chi, 0.0, atol=1e-15)
+        key = "pressureless" if dim == 2 else "lab_shear"
+        assert_allclose(rg.isotropic_fraction(rg.rows_to_p(marks[key][None])), 1.0, atol=1e-15)
