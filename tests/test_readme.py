@@ -118,11 +118,18 @@ def _option_strings(parser: argparse.ArgumentParser) -> set[str]:
 
 def _command_sections() -> dict[str, str]:
     """Text of each ``### `rgflow COMMAND ...` `` section, up to the next heading."""
+    fences = [m.span() for m in FENCE.finditer(TEXT)]
+    headings = [  # headings of levels 1-3, not comment lines of a fenced block
+        m
+        for m in re.finditer(r"^#{1,3} .*$", TEXT, re.M)
+        if not any(a <= m.start() < b for a, b in fences)
+    ]
     sections = {}
-    heading = re.compile(r"^### `rgflow (\w+)[^`]*`[ \t]*$", re.M)
-    for m in heading.finditer(TEXT):
-        end = re.compile(r"^#{1,3} ", re.M).search(TEXT, m.end())
-        sections[m.group(1)] = TEXT[m.end() : end.start() if end else len(TEXT)]
+    for k, m in enumerate(headings):
+        command = re.fullmatch(r"### `rgflow (\w+)[^`]*`[ \t]*", m.group(0))
+        if command:
+            end = headings[k + 1].start() if k + 1 < len(headings) else len(TEXT)
+            sections[command.group(1)] = TEXT[m.end() : end]
     return sections
 
 
