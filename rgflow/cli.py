@@ -194,7 +194,7 @@ def _cmd_scan(args: argparse.Namespace) -> int:
 
     try:
         ds = sc.run_scan(
-            spec, out=out, workers=workers, scheduler=args.scheduler, on_done=done,
+            spec, out=out, workers=n_workers, scheduler=args.scheduler, on_done=done,
             progress=not args.quiet,
         )  # fmt: skip
     finally:

@@ -1,7 +1,8 @@
 """Stability scans: a grid of pool runs, their replicas, fitted rates and verdicts (numerics).
 
 A scan is a function of its :class:`ScanSpec` alone.  Each grid point is run ``replicas`` times
-at the full population size ``n`` and at ``n // 4`` (the finite-pool check); every run is an
+at the full population size ``n`` and at ``n // 4`` (the finite-pool check; lattice mode: the
+lattice of half the side, ``n // 2**d``); every run is an
 independent :class:`Task` whose seed is derived from the scan seed and the point's physical
 parameters, so adding or removing other grid points never changes a point's numbers.
 
@@ -205,6 +206,12 @@ class GridPoint:
     mode: str
 
     @property
+    def check_n(self) -> int:
+        """Size of the finite-pool check run: ``n // 4`` in pool mode; in lattice mode the
+        lattice of half the side, ``n // 2**d`` (``n // 4`` is no cube in d = 3)."""
+        return self.n // 4 if self.mode == "pool" else self.n // 2**self.dim
+
+    @property
     def fixed_point_class(self) -> str:
         return CLASS_OF_ENSEMBLE[self.ensemble]
 
@@ -238,11 +245,11 @@ class GridPoint:
         if self.ensemble == "staggered" and self.mode != "lattice":
             raise InputError("ensembles: 'staggered' needs modes = lattice")
         if self.mode == "lattice":
-            for size in (self.n, self.n // 4):
+            for run, size in (("main run", self.n), ("finite-pool check", self.check_n)):
                 try:
                     pl.lattice_shape(self.dim, size)
                 except ValueError as exc:
-                    raise InputError(str(exc)) from None
+                    raise InputError(f"{exc} (the {run} of n = {self.n})") from None
             if self.schedule != "alternating":
                 raise InputError("schedules: lattice mode needs 'alternating'")
 
@@ -282,7 +289,7 @@ class Task:
 
     @property
     def n(self) -> int:
-        return self.point.n if self.pool == 0 else self.point.n // 4
+        return self.point.n if self.pool == 0 else self.point.check_n
 
     @property
     def seed(self) -> int:
@@ -302,16 +309,13 @@ def generation_budget(point: GridPoint, generations: int | str) -> int:
     :mod:`rgflow.verdicts`: four windows of at least ``MIN_WINDOW`` generations; d = 3
     random-axes FPA ensembles turn over after about 20-35 generations); lattice mode the
     lattice's ``d log2 L`` less ``2 d`` generations (the last ones have too few cells for
-    statistics), and at most what the ``N/4`` check's lattice supports.
+    statistics); the check's lattice of half the side supports ``d`` fewer, still enough.
     """
     if generations != "auto":
         return int(generations)
     if point.mode == "lattice":
-        limit = min(
-            pl.max_lattice_generations(point.dim, point.n),
-            pl.max_lattice_generations(point.dim, point.n // 4) + 2 * point.dim,
-        )
-        return max(2, limit - 2 * point.dim)
+        # the check's lattice (half the side) supports d generations fewer: still enough
+        return max(2, pl.max_lattice_generations(point.dim, point.n) - 2 * point.dim)
     return AUTO_GENERATIONS[point.dim]
 
 
@@ -771,6 +775,7 @@ def assemble_dataset(
         "mode": ("point", np.array([p.mode for p in points], dtype=object)),
         "label": ("point", np.array([p.label() for p in points], dtype=object)),
         "generations": ("point", np.array(budgets)),
+        "n_check": ("point", np.array([p.check_n for p in points])),
     }
     ds = xr.Dataset(variables, coords=coords)
     ds.attrs.update(
@@ -815,7 +820,10 @@ def run_scan(
         ``rgflow scan --out`` does.  Without it the runs go to a temporary folder that is
         removed afterwards.
     workers : int, optional
-        Local worker processes (default one per core; ``1`` runs in this process).
+        Local worker processes.  Default 1: the runs go one after the other in this process,
+        each with every numba thread.  More workers are spawned processes, which import the
+        main module: in a script, call ``run_scan`` under ``if __name__ == "__main__":``
+        (a notebook needs nothing).  ``rgflow scan`` uses one worker per core.
     scheduler : str, optional
         Address of a dask.distributed scheduler to send the runs to instead.
     progress : bool
@@ -833,9 +841,6 @@ def run_scan(
 
     Examples
     --------
-    In a script, call it under ``if __name__ == "__main__":`` (worker processes are
-    spawned and import the main module); a notebook needs nothing.
-
     >>> ds = run_scan(dims=[2], ensembles=["near_fpa"], eps=[0.01], n=4096, generations=8,
     ...               replicas=2)  # doctest: +SKIP
     >>> ds.verdict.values  # doctest: +SKIP
@@ -858,6 +863,7 @@ def run_scan(
         value = fields[name]
         fields[name] = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else (value,)
     spec = validate_spec(ScanSpec(**fields))
+    workers = 1 if workers is None and scheduler is None else workers
     folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="rgflow-scan-"))
     try:
         scan_io.prepare_folder(folder, spec)

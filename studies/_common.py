@@ -171,3 +171,50 @@ def plt():
     import matplotlib.pyplot as pyplot
 
     return pyplot
+
+
+def scan_cases(ds) -> dict[str, dict[str, Any]]:
+    """Per-point summaries of a :func:`rgflow.scan.run_scan` Dataset, keyed by point label.
+
+    Every number is read from the Dataset; the verdict is the scan's asymptotic verdict
+    (``rgflow.verdicts`` rules), never set here.
+    """
+    median = int(np.flatnonzero(ds["quantile"].values == 0.5)[0])
+    cases: dict[str, dict[str, Any]] = {}
+    for i in range(ds.sizes["point"]):
+        p = ds.isel(point=i)
+        end = int(p.trusted_generations) if np.isfinite(p.trusted_generations) else int(
+            p.generations)
+        full = p.sel(pool="N")
+        chi = full["chi"].values[:, : end + 1, median]  # (replica, generation)
+        names = [str(k) for k in ds["landmark"].values]
+        cases[str(p.label.values)] = {
+            "dim": int(p.dim), "ensemble": str(p.ensemble.values), "eps": float(p.eps),
+            "offset": float(p.offset), "n": int(p.n), "schedule": str(p.schedule.values),
+            "mode": str(p["mode"].values), "generations": int(p.generations),
+            "replicas": int(ds.sizes["replica"]), "axes": str(p.axes.values),
+            "verdict": str(p.verdict.values), "detail": str(p.detail.values),
+            "asymptotic": bool(p.asymptotic == 1),
+            "trusted_generations": end,
+            "window": [float(p.window_start), float(p.window_end)],
+            "slope_early": {"mean": float(p.slope_early), "se": float(p.slope_early_se)},
+            "slope_previous": {"mean": float(p.slope_previous),
+                               "se": float(p.slope_previous_se)},
+            "slope_late": {"mean": float(p.slope_late), "se": float(p.slope_late_se)},
+            "net_change": {"mean": float(p.net_change),
+                           "low": float(p.net_change_lo), "high": float(p.net_change_hi)},
+            "turnover_generation": float(p.turnover_generation),
+            "contraction": {"mean": float(p.contraction), "se": float(p.contraction_se)},
+            "chi_median_initial": mean_se(chi[:, 0]),
+            "chi_median_final": mean_se(chi[:, end]),
+            "landmark_final": {k: float(v) for k, v in zip(names, p.landmark_final.values,
+                                                              strict=True)},
+            "landmark_slope": {k: float(v) for k, v in zip(names, p.landmark_slope.values,
+                                                              strict=True)},
+            "landmark_nearest": str(p.landmark_nearest.values),
+            "curve_distance_set": np.nanmean(
+                np.log(np.maximum(full["landmark_distance"].values[:, :, 0 if p.verdict_class
+                                                                      == "fpa" else 1], 1e-15)),
+                axis=0),
+        }
+    return cases

@@ -17,11 +17,17 @@
 # Paper: "we are not assured to have exhausted the fixed points".  The symbolic analysis found
 # that in d = 2 every angular central Gaussian law (``q_M`` a centred Gaussian vector) is an
 # exact fixed *distribution*; the ``gaussian`` ensemble is one of them.  Here broad ensembles
-# (``gaussian``; ``fpa_random_axes`` with a broad isotropic part) are iterated in d = 2 and
-# d = 3 with the axis-aligned (``alternating``) and the isotropic (``random_direction``)
-# schedule.  A distribution that has stopped moving has KS(chi at g, chi at g + d) at the level
-# of two independent replicas at the same generation (the noise floor); a flow to a point has a
-# 10-90 % spread of chi that shrinks to zero.
+# are iterated to the asymptotic regime (d = 2: 60 generations, d = 3: 120) with the
+# axis-aligned (``alternating``) and the isotropic (``random_direction``) schedule:
+# ``gaussian``; ``fpa_random_axes`` with a broad isotropic part; random-frame FPA
+# (``fpa_random_axes`` with no isotropic part: exactly traceless, disordered frames); and a
+# broad ``near_pressureless`` cloud (eps = 0.5).  A distribution that has stopped moving has
+# KS(chi at g, chi at g + d) at the level of two independent replicas at the same generation
+# (the noise floor); a flow to a point has a 10-90 % spread of chi that shrinks to zero.
+# Every case also runs at N/4: the generations up to which the N and N/4 chi medians agree
+# (``rgflow.verdicts.trusted_horizon``) are the ones the pool supports, and the verdict is
+# read at that generation.  The landmark distances (``rgflow.verdicts``) say where each
+# population ends: the FPA and pressureless sets and the axis-aligned special constraints.
 #
 # Run: `python studies/broad_flow.py [--fast|--full]`.
 
@@ -31,86 +37,136 @@ from _common import Study, fmt, ks_distance, mean_se, plt
 
 import rgflow
 from rgflow import representation as rep
+from rgflow import verdicts as vd
 
 study = Study("broad_flow", "broad ensembles: fixed distribution or point")
-N = study.pick(8192, 65536)
-GENERATIONS = study.pick(12, 30)
+N = study.pick(4096, 65536)
+GENERATIONS = {2: study.pick(20, 60), 3: study.pick(24, 120)}
 REPLICAS = study.pick(2, 4)
-SAMPLE = study.pick(4096, 16384)
+SAMPLE = study.pick(2048, 16384)
 ENSEMBLES = {
     "gaussian": {},
     "fpa_random_axes(iso=0.3,eps=0.3)": {"isotropic": 0.3, "eps": 0.3},
+    "fpa_random_axes(iso=0,eps=0)": {"isotropic": 0.0, "eps": 0.0},
+    "near_pressureless(eps=0.5)": {"eps": 0.5},
 }
 SCHEDULES = ("alternating", "random_direction")
 
 
 # %%
-def chi_samples(dim, ensemble, params, schedule, seed):
-    samples = []
+def chi_samples(dim, ensemble, params, schedule, seed, n):
+    samples, landmarks = [], []
 
     def collect(_g, rows):
         flat = rows.reshape(-1, *rows.shape[-2:])
         samples.append(rep.isotropic_fraction_rows(flat[:SAMPLE]))
+        marks = vd.landmark_medians(flat[:: max(1, flat.shape[0] // 2048)], dim, None,
+                                    orthonormal=True)
+        landmarks.append([marks[k] for k in vd.point_landmarks(dim)])
 
     name = ensemble.split("(")[0]
-    res = rgflow.run_pool(dim, name, N, GENERATIONS, seed=seed, schedule=schedule,
+    res = rgflow.run_pool(dim, name, n, GENERATIONS[dim], seed=seed, schedule=schedule,
                           on_generation=collect, **params)
-    return np.array(samples), res.stats
+    return np.array(samples), res.stats, np.array(landmarks)
 
 
 cases = {}
 curves = {}
+MEDIAN = int(np.flatnonzero(rgflow.pool.QUANTILES == 0.5)[0])
 for dim in (2, 3):
+    G = GENERATIONS[dim]
     for ensemble, params in ENSEMBLES.items():
         for schedule in SCHEDULES:
-            reps = [chi_samples(dim, ensemble, params, schedule, 100 + r) for r in range(REPLICAS)]
+            reps = [chi_samples(dim, ensemble, params, schedule, 100 + r, N)
+                    for r in range(REPLICAS)]
+            quarter = [chi_samples(dim, ensemble, params, schedule, 500 + r, N // 4)[1]
+                       for r in range(REPLICAS)]
             chis = [r[0] for r in reps]
+            # generations the pool supports: N and N/4 chi medians agree (rgflow.verdicts)
+            # on chi (unless it sits at rounding level: exactly traceless ensembles) and on the
+            # median distance to the median constraint (gauge-free, sees the frames too)
+            def log_median(stats_list, name):
+                return np.log(np.maximum([st[name].values[:, MEDIAN] for st in stats_list],
+                                         1e-300))
+
+            full_stats = [r[1] for r in reps]
+            trusted = vd.trusted_horizon(log_median(full_stats, "distance_median"),
+                                         log_median(quarter, "distance_median"))
+            if np.median([st["chi"].values[:, MEDIAN] for st in full_stats]) > 1e-12:
+                trusted = min(trusted, vd.trusted_horizon(log_median(full_stats, "chi"),
+                                                          log_median(quarter, "chi")))
             lag = dim
-            ks_lag = np.array([[ks_distance(c[g], c[g + lag]) for g in range(GENERATIONS + 1 - lag)]
+            ks_lag = np.array([[ks_distance(c[g], c[g + lag]) for g in range(G + 1 - lag)]
                                for c in chis])
-            ks_noise = np.array([ks_distance(chis[0][g], chis[1][g])
-                                 for g in range(GENERATIONS + 1)])
-            ks_from_start = np.array([[ks_distance(c[0], c[g]) for g in range(GENERATIONS + 1)]
+            ks_noise = np.array([ks_distance(chis[0][g], chis[1][g]) for g in range(G + 1)])
+            ks_from_start = np.array([[ks_distance(c[0], c[g]) for g in range(G + 1)]
                                       for c in chis])
-            q = np.array([[np.quantile(c[g], [0.1, 0.5, 0.9]) for g in range(GENERATIONS + 1)]
+            q = np.array([[np.quantile(c[g], [0.1, 0.5, 0.9]) for g in range(G + 1)]
                           for c in chis])  # (R, G+1, 3)
-            tail = slice(-3, None)
-            noise_level = float(np.mean(ks_noise[-(lag + 3):]))
+            end = max(trusted, lag + 3)  # read the verdict at the last trusted generation
+            tail = slice(end - lag - 2, end - lag + 1)
+            noise_level = float(np.mean(ks_noise[end - 2: end + 1]))
             late_ks = mean_se(ks_lag[:, tail].mean(axis=1))
             spread0 = mean_se(q[:, 0, 2] - q[:, 0, 0])
-            spread = mean_se(q[:, -1, 2] - q[:, -1, 0])
+            spread = mean_se(q[:, end, 2] - q[:, end, 0])
             ratio = late_ks["mean"] / max(noise_level, 1e-12)
-            if spread["mean"] < 0.02:
+            # the population's own width: median distance to its median constraint
+            width = mean_se([st["distance_median"].values[end, MEDIAN] for st in full_stats])
+            width_slope = mean_se(vd.window_slopes(
+                log_median(full_stats, "distance_median"), max(0, end - 2 * lag * 3), end))
+            chi_degenerate = spread["mean"] < 1e-12  # every member on the FPA set
+            # rules: a point if the median distance to the median constraint is below 0.02; a
+            # fixed distribution if KS(g, g + d) of chi is within 2x the replica noise and, for
+            # members all on the FPA set (chi = 0, KS blind), if the width's late log-slope is
+            # within RATE_TOLERANCE per generation; else still evolving
+            if width["mean"] < 0.02:
                 verdict = "collapses to a point"
+            elif chi_degenerate:
+                verdict = ("broad fixed distribution (width flat)"
+                           if abs(width_slope["mean"]) < vd.RATE_TOLERANCE
+                           else "still evolving")
             elif ratio < 2.0:
                 verdict = "broad fixed distribution (KS at noise level)"
             else:
                 verdict = "still evolving"
+            marks = np.mean([r[2] for r in reps], axis=0)  # (G+1, landmark)
+            names = list(vd.point_landmarks(dim))
+            dist_sets = {
+                "fpa_set": mean_se([r[1]["distance_fpa"].values[end, MEDIAN] for r in reps]),
+                "pressureless_set": mean_se(
+                    [r[1]["distance_pressureless"].values[end, MEDIAN] for r in reps]),
+            }
             key = f"d{dim}|{ensemble}|{schedule}"
             cases[key] = {
                 "dim": dim, "ensemble": ensemble, "schedule": schedule, "n": N,
-                "generations": GENERATIONS, "replicas": REPLICAS, "sample": SAMPLE, "lag": lag,
+                "generations": G, "trusted_generations": trusted, "verdict_generation": end,
+                "replicas": REPLICAS, "sample": SAMPLE, "lag": lag,
                 "ks_lag_late": late_ks, "ks_noise_late": noise_level,
                 "ks_lag_over_noise": ratio,
                 "ks_lag_series_mean": ks_lag.mean(axis=0),
                 "ks_noise_series": ks_noise,
-                "ks_from_generation0_final": mean_se(ks_from_start[:, -1]),
+                "ks_from_generation0_final": mean_se(ks_from_start[:, end]),
                 "chi_quantiles_initial": q[:, 0].mean(axis=0),
-                "chi_quantiles_final": q[:, -1].mean(axis=0),
-                "chi_median_final": mean_se(q[:, -1, 1]),
+                "chi_quantiles_final": q[:, end].mean(axis=0),
+                "chi_median_final": mean_se(q[:, end, 1]),
                 "chi_spread_initial": spread0, "chi_spread_final": spread,
+                "width_final": width, "width_late_slope": width_slope,
+                "landmark_final": {**{k: float(marks[end, i]) for i, k in enumerate(names)},
+                                   **{k: v["mean"] for k, v in dist_sets.items()}},
+                "nearest_point": names[int(np.argmin(marks[end]))],
                 "verdict": verdict,
             }
             curves[key] = (ks_lag.mean(axis=0), ks_noise, ks_from_start.mean(axis=0))
-            print(f"{key:55s} KS(g,g+{lag}) late {fmt(late_ks)} noise {noise_level:.3g} "
-                  f"ratio {ratio:.2f}; chi q50 {fmt(cases[key]['chi_median_final'])}, spread "
-                  f"{fmt(spread0)} -> {fmt(spread)}; KS(0, G) "
-                  f"{fmt(cases[key]['ks_from_generation0_final'])} => {verdict}")
+            c = cases[key]
+            print(f"{key:55s} trusted {trusted}/{G}: KS(g,g+{lag}) {fmt(late_ks)} noise "
+                  f"{noise_level:.3g} ratio {ratio:.2f}; chi q50 {fmt(c['chi_median_final'])}, "
+                  f"spread {fmt(spread0)} -> {fmt(spread)}; nearest {c['nearest_point']} "
+                  f"{c['landmark_final'][c['nearest_point']]:.2g} => {verdict}")
 
 # %%
 pyplot = plt()
 fig, axes = pyplot.subplots(1, 2, figsize=(8, 3.2), sharey=True)
-for key, (ks_lag, ks_noise, _ks0) in curves.items():
+for key, (ks_lag, ks_noise, _ks0) in curves.items():  # noqa: B007
     ax = axes[int(key[1]) - 2]
     (line,) = ax.semilogy(ks_lag, label=key.split("|", 1)[1], lw=1)
     ax.semilogy(ks_noise, ":", color=line.get_color(), lw=0.8)
@@ -125,22 +181,29 @@ study.save_figure(fig, "ks")
 g2 = cases["d2|gaussian|alternating"]
 parts = []
 for key, c in cases.items():
-    parts.append(f"{key}: KS(g,g+d)/noise {c['ks_lag_over_noise']:.2f}, chi median "
-                 f"{fmt(c['chi_median_final'], 2)}, 10-90% spread {fmt(c['chi_spread_final'], 2)}"
+    parts.append(f"{key}: trusted to g={c['trusted_generations']} of {c['generations']}, "
+                 f"KS(g,g+d)/noise {c['ks_lag_over_noise']:.2f}, chi median "
+                 f"{fmt(c['chi_median_final'], 2)}, 10-90% spread {fmt(c['chi_spread_final'], 2)}, "
+                 f"width {fmt(c['width_final'], 2)}"
+                 f", nearest {c['nearest_point']} {c['landmark_final'][c['nearest_point']]:.2g}"
                  f" -> {c['verdict']}")
 verdicts = {c["verdict"] for c in cases.values()}
+by_verdict = {v: sorted(k for k, c in cases.items() if c["verdict"] == v) for v in verdicts}
 summary = {
-    "text": (f"N={N}, {GENERATIONS} generations, {REPLICAS} replicas. d=2 gaussian (an angular "
-             f"central Gaussian law): KS(gen 0, gen {GENERATIONS}) "
-             f"{fmt(g2['ks_from_generation0_final'], 2)} vs replica noise "
-             f"{g2['ks_noise_late']:.2g}. " + "; ".join(parts)),
-    "verdict": "new: no broad ensemble flows to a point (chi spread stays 0.4-0.8); " + "; ".join(
-        f"{v}: " + ", ".join(k for k, c in cases.items() if c["verdict"] == v)
-        for v in sorted(verdicts))
-    + f". Caveat: late generations exceed what a pool of N={N} supports for Cauchy-tailed laws "
-    "(pool_trust), so 'fixed' is a statement about the pool, exact only for d=2 gaussian",
+    "text": (f"N={N} (and N/4 for the pool check), d=2: {GENERATIONS[2]} generations, d=3: "
+             f"{GENERATIONS[3]}, {REPLICAS} replicas; each verdict read at the last generation "
+             "the pool supports. " + "; ".join(parts)),
+    "by_verdict": by_verdict,
+    "d2_gaussian_ks_from_start": g2["ks_from_generation0_final"],
+    "d2_gaussian_ks_noise": g2["ks_noise_late"],
+    "cases_short": {k: {"verdict": c["verdict"], "trusted": c["trusted_generations"],
+                        "generations": c["generations"], "nearest": c["nearest_point"],
+                        "nearest_distance": c["landmark_final"][c["nearest_point"]],
+                        "chi_median": c["chi_median_final"],
+                        "chi_spread": c["chi_spread_final"], "width": c["width_final"]}
+                    for k, c in cases.items()},
 }
-print(summary["verdict"])
+print(summary["by_verdict"])
 study.write({"n": N, "generations": GENERATIONS, "replicas": REPLICAS, "sample": SAMPLE,
              "ensembles": ENSEMBLES, "schedules": SCHEDULES},
             {"cases": cases, "summary": summary})

@@ -12,115 +12,119 @@
 # ---
 
 # %% [markdown]
-# # FPA with random principal axes in d = 3: is the drift away from FPA real?
+# # FPA with random principal axes in d = 3: where does the drift away from FPA go?
 #
-# The default scan found d = 3 ``fpa_random_axes`` drifting away from FPA at about +0.06 per
-# generation in log median distance (pool-check ok).  Here the same rate is measured across
-# population sizes N, schedules (alternating, random_axis, random_direction), isotropic noise
-# eps and the lattice mode (independent inputs); d = 2 is the control.  A drift that does not
-# depend on N, schedule or mode is a property of the map; one that changes with N is a pool
-# artefact.
+# Over its first 12 generations the default scan saw d = 3 ``fpa_random_axes`` drift away from
+# FPA at about +0.06 per generation in log median distance.  A slope over a short window is a
+# transient until shown otherwise, so here the same ensembles run to the asymptotic regime
+# (120 generations with axis-aligned joining normals, 240 with oblique ones, which settle
+# later) with replicas, the finite-pool check (N/4) and three population sizes, through the
+# scan API (``rgflow.scan.run_scan``), whose verdicts follow the rules of ``rgflow.verdicts``
+# (trusted horizon, early / previous / late windows, turnovers, landmark distances).  The
+# lattice mode (independent inputs, no shared ancestors) reaches only ``3 log2 L - 6``
+# generations, so it can test the early drift but not the asymptotics.  d = 2 is the control.
 #
 # Run: `python studies/fpa_axes_drift.py [--fast|--full]`.
 
 # %%
 import numpy as np
-from _common import Study, fmt, mean_se, plt
+from _common import Study, fmt, plt, scan_cases
 
-import rgflow
-from rgflow import pool as pl
 from rgflow import scan
 
-study = Study("fpa_axes_drift", "d=3 fpa_random_axes drift vs N, schedule and mode")
-EPS = study.pick((0.01, 0.1), (0.01, 0.1))
-NS = study.pick((4096, 16384), (4096, 16384, 65536, 262144))
-SCHEDULES = ("alternating", "random_axis", "random_direction")
-GENERATIONS = 12
+study = Study("fpa_axes_drift", "d=3 fpa_random_axes: transient drift, asymptotics, landmarks")
+EPS = (0.01, 0.1)
+NS = study.pick((2048,), (4096, 16384, 65536))
+AXIS_SCHEDULES = ("alternating", "random_axis")
+OBLIQUE_SCHEDULES = ("random_direction",)
+GENERATIONS = {"axis": study.pick(40, 120), "oblique": study.pick(40, 240), "d2": study.pick(40, 60)}
 REPLICAS = study.pick(3, 4)
-LATTICE = {3: study.pick((2**12,), (2**15, 2**18)), 2: study.pick((2**12,), (2**16,))}
-MEDIAN = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
+LATTICE_N = study.pick(2**9, 2**18)
 
-
-# %%
-def measure(dim, eps, n, schedule, mode, seed, generations):
-    res = rgflow.run_pool(dim, "fpa_random_axes", n, generations, seed=seed, schedule=schedule,
-                          mode=mode, isotropic=0.0, eps=eps)
-    dist = res.stats["distance_fpa"].values[:, MEDIAN]
-    return scan.log_slope(dist), dist
-
-
+common = {"ensembles": ["fpa_random_axes"], "eps": list(EPS), "offset": [0.0],
+          "replicas": REPLICAS, "workers": 1, "seed": 11}
+runs = {
+    "axis": scan.run_scan(dims=[3], n=list(NS), schedules=list(AXIS_SCHEDULES),
+                          generations=GENERATIONS["axis"], **common),
+    "oblique": scan.run_scan(dims=[3], n=list(NS), schedules=list(OBLIQUE_SCHEDULES),
+                             generations=GENERATIONS["oblique"], **common),
+    "lattice": scan.run_scan(dims=[3], n=[LATTICE_N], modes=["lattice"], generations="auto",
+                             **common),
+    "d2": scan.run_scan(dims=[2], n=[NS[-1]], schedules=["alternating", "random_direction"],
+                        generations=GENERATIONS["d2"], **common),
+}
 cases = {}
-curves = {}
-for dim in (3, 2):
-    for eps in EPS:
-        configs = [("pool", n, s) for n in (NS if dim == 3 else NS[:1]) for s in
-                   (SCHEDULES if dim == 3 else ("alternating",))]
-        configs += [("lattice", n, "alternating") for n in LATTICE[dim]]
-        for mode, n, schedule in configs:
-            gens = GENERATIONS if mode == "pool" else min(
-                GENERATIONS, pl.max_lattice_generations(dim, n) - 3)
-            runs = [measure(dim, eps, n, schedule, mode, 11 + 97 * r, gens)
-                    for r in range(REPLICAS)]
-            slopes = [r[0] for r in runs]
-            # late slope: second half of the generations (after transients)
-            late = [scan.log_slope(r[1][gens // 2:]) for r in runs]
-            key = f"d{dim}|eps={eps}|{mode}|N={n}|{schedule}"
-            cases[key] = {"dim": dim, "eps": eps, "mode": mode, "n": n, "schedule": schedule,
-                          "generations": gens, "replicas": REPLICAS,
-                          "drift": mean_se(slopes), "drift_late": mean_se(late),
-                          "distance_initial": mean_se([r[1][0] for r in runs]),
-                          "distance_final": mean_se([r[1][-1] for r in runs])}
-            curves[key] = np.mean([r[1] for r in runs], axis=0)
-            c = cases[key]
-            print(f"{key:48s} drift {fmt(c['drift'])} late {fmt(c['drift_late'])}  "
-                  f"dist {fmt(c['distance_initial'])} -> {fmt(c['distance_final'])}")
+for group, ds in runs.items():
+    for label, case in scan_cases(ds).items():
+        case["group"] = group
+        cases[label] = case
+        print(f"{label:55s} {case['verdict']:>12s}  early {fmt(case['slope_early'], 2)}  late "
+              f"{fmt(case['slope_late'], 2)}  turnover g={case['turnover_generation']}  "
+              f"nearest {case['landmark_nearest']} "
+              f"{case['landmark_final'].get(case['landmark_nearest'], float('nan')):.2g}  "
+              f"chi {fmt(case['chi_median_final'], 2)}")
 
 # %%
 pyplot = plt()
-fig, ax = pyplot.subplots(figsize=(5.5, 3.4))
-for key, y in curves.items():
-    if key.startswith("d3") and f"eps={EPS[-1]}" in key:
-        ax.semilogy(y, lw=1, label=key.split("|", 2)[2])
-ax.set_xlabel("generation")
-ax.set_ylabel(f"median distance to FPA (d=3, eps={EPS[-1]})")
-ax.legend(fontsize=5)
+fig, axes = pyplot.subplots(1, 2, figsize=(8, 3.2), sharey=True)
+for case in cases.values():
+    if case["dim"] != 3 or case["mode"] != "pool" or case["n"] != max(NS):
+        continue
+    ax = axes[EPS.index(case["eps"])]
+    ax.plot(np.exp(case["curve_distance_set"]), lw=1, label=case["schedule"])
+    if np.isfinite(case["turnover_generation"]):
+        ax.axvline(case["turnover_generation"], lw=0.5, ls=":", color="0.5")
+for ax, eps in zip(axes, EPS, strict=True):
+    ax.set_yscale("log")
+    ax.set_xlabel("generation")
+    ax.set_title(f"d = 3 fpa_random_axes, eps = {eps}, N = {max(NS)}", fontsize=8)
+axes[0].set_ylabel("median distance to the FPA set")
+axes[0].legend(fontsize=7)
 fig.tight_layout()
 study.save_figure(fig, "distance")
 
+
+# %% [markdown]
+# ## Summary: computed from the cases by stated rules
+#
+# Per group (axis-aligned pool, oblique pool, lattice, d = 2): the set of verdicts over every
+# N and eps; the early-window slope range (what a 12-generation fit sees); the turnover
+# generations; the nearest named constraint at the end and its distance.
+
 # %%
-d3 = {k: v for k, v in cases.items() if v["dim"] == 3}
-by_eps = {}
-for eps in EPS:
-    sel = [v for v in d3.values() if v["eps"] == eps]
-    drifts = np.array([v["drift"]["mean"] for v in sel])
-    ses = np.array([v["drift"]["se"] for v in sel])
-    pool_alt = [v for v in sel if v["mode"] == "pool" and v["schedule"] == "alternating"]
-    lat = [v for v in sel if v["mode"] == "lattice"]
-    by_eps[str(eps)] = {
-        "drift_min": float(drifts.min()), "drift_max": float(drifts.max()),
-        "max_se": float(np.nanmax(ses)),
-        "pool_alternating_by_n": {str(v["n"]): v["drift"] for v in pool_alt},
-        "lattice": {str(v["n"]): v["drift"] for v in lat},
-        "by_schedule_largest_n": {v["schedule"]: v["drift"] for v in sel
-                                  if v["mode"] == "pool" and v["n"] == max(NS)},
+def group_summary(name):
+    sel = [c for c in cases.values() if c["group"] == name]
+    early = [c["slope_early"]["mean"] for c in sel]
+    turns = [c["turnover_generation"] for c in sel if np.isfinite(c["turnover_generation"])]
+    nearest = sorted({c["landmark_nearest"] for c in sel})
+    return {
+        "verdicts": sorted({c["verdict"] for c in sel}),
+        "asymptotic_all": all(c["asymptotic"] for c in sel),
+        "n_cases": len(sel),
+        "early_slope_range": [min(early), max(early)],
+        "late_slope_range": [min(c["slope_late"]["mean"] for c in sel),
+                             max(c["slope_late"]["mean"] for c in sel)],
+        "turnover_range": [min(turns), max(turns)] if turns else None,
+        "n_turnovers": len(turns),
+        "nearest": nearest,
+        "lab_fpa_final_range": [min(c["landmark_final"]["lab_fpa"] for c in sel),
+                                max(c["landmark_final"]["lab_fpa"] for c in sel)],
+        "fpa_set_final_range": [min(c["landmark_final"]["fpa_set"] for c in sel),
+                                max(c["landmark_final"]["fpa_set"] for c in sel)],
+        "chi_final_range": [min(c["chi_median_final"]["mean"] for c in sel),
+                            max(c["chi_median_final"]["mean"] for c in sel)],
+        "generations": sorted({c["generations"] for c in sel}),
+        "ns": sorted({c["n"] for c in sel}),
+        "schedules": sorted({c["schedule"] for c in sel}),
     }
-parts = []
-for eps, b in by_eps.items():
-    pa = ", ".join(f"N={n}: {fmt(d, 2)}" for n, d in b["pool_alternating_by_n"].items())
-    sc = ", ".join(f"{s}: {fmt(d, 2)}" for s, d in b["by_schedule_largest_n"].items())
-    la = ", ".join(f"lattice N={n}: {fmt(d, 2)}" for n, d in b["lattice"].items())
-    parts.append(f"eps={eps}: pool alternating {pa}; schedules at N={max(NS)} {sc}; {la}")
-d2 = [v for v in cases.values() if v["dim"] == 2 and v["mode"] == "pool"]
-text = ("d=3 drift of log median distance to FPA per generation (fpa_random_axes, isotropic 0): "
-        + " | ".join(parts) + " | d=2 control (pool): "
-        + ", ".join(f"eps={v['eps']}: {fmt(v['drift'], 2)}" for v in d2))
-positive = [b for b in by_eps.values() if b["drift_min"] > 0.03]
-verdict = ("new: the d=3 drift away from FPA is real (positive for every N, schedule and in "
-           "lattice mode)" if positive and len(positive) == len(by_eps) else
-           "new: the d=3 drift depends on eps/N/schedule; see cases (not a uniform drift)")
-summary = {"text": text, "verdict": verdict, "by_eps": by_eps}
-print(text)
-print(verdict)
-study.write({"eps": EPS, "ns": NS, "schedules": SCHEDULES, "generations": GENERATIONS,
-             "replicas": REPLICAS, "lattice": LATTICE},
-            {"cases": cases, "summary": summary})
+
+
+summary = {name: group_summary(name) for name in runs}
+for name, s in summary.items():
+    print(name, s)
+study.write({"eps": EPS, "ns": NS, "axis_schedules": AXIS_SCHEDULES,
+             "oblique_schedules": OBLIQUE_SCHEDULES, "generations": GENERATIONS,
+             "replicas": REPLICAS, "lattice_n": LATTICE_N},
+            {"cases": {k: {kk: vv for kk, vv in v.items() if kk != "curve_distance_set"}
+                       for k, v in cases.items()},
+             "summary": summary})
