@@ -9,6 +9,7 @@ Modules: :mod:`symbolic.conventions` (Mandel order, tangential components, exact
 :mod:`symbolic.derivation` (the derivation and its identity checks),
 :mod:`symbolic.fixed_points` (constant, pressureless, FPA and further invariant sets),
 :mod:`symbolic.stability` (second-order ensemble stability),
+:mod:`symbolic.drift` (exact drift Hessians at numeric base points, for :mod:`rgflow.moments`),
 :mod:`symbolic.rigidity` (coordination counting).
 """
 

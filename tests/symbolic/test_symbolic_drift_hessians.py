@@ -10,10 +10,8 @@ import sympy as sp
 
 from rgflow import ensembles as ens
 from symbolic.conventions import isotropic_mandel
+from symbolic.drift import drift_hessians, exact_fpa_base_d3, exact_pressureless_base_d3
 from symbolic.stability import (
-    drift_hessians,
-    exact_fpa_base_d3,
-    exact_pressureless_base_d3,
     expand_join,
     fpa_chart_d2,
     fpa_chart_d3,
