@@ -1,5 +1,5 @@
-"""Figure 2: moment-flow diagram -- (fluctuation spread, off-set mean) generation by generation,
-with the second-order recursion of :mod:`symbolic.stability` drawn behind the Monte Carlo.
+"""Moment flow of ensembles near the invariant sets: centred charts, robust moments, the
+second-order recursion, and the population histories they are computed from (pure numerics).
 
 Variables: every member ``Q`` gets the gauge-invariant coordinates of the chart centred at a
 base constraint ``Q*`` (exactly those of ``symbolic.stability``)::
@@ -26,25 +26,25 @@ of ``Q*``, complement direction ``j``), in an orthonormal frame (:class:`ChartD3
   orthonormal directions.  Transverse: row 0, ``xi[0, :]`` (``1 - chi = |xi[0, :]|^2 +
   O(xi^3)``).
 
-Off-set mean (y axis).  d = 2: the signed median of the transverse coordinate ``xi_0``
-(``xi_iso`` or ``xi_n``).  d = 3: the set is left along three transverse coordinates and the
-second-order drift has comparable components along all three (for the near_fpa base it is
-largest on rows 1 and 2, not on row 0 where the ensemble's offset sits), so no single signed
-coordinate shows it.  The y axis is the gauge-invariant norm ``|m_perp|`` of the vector of
-transverse medians: ``sqrt(chi)`` (FPA) or ``sqrt(1 - chi)`` (pressureless) of the constraint at
-the median coordinates, to leading order -- the distance of the mean off the set; it equals
-``|isotropic|`` (near_fpa) or ``|offset|`` (near_pressureless) for the noise-free base.  The
-"drift of the mean" panel shows ``|m_perp - m_perp(0)|``.
+Off-set mean (:meth:`MomentTrajectory.offset_of`).  d = 2: the signed median of the transverse
+coordinate ``xi_0`` (``xi_iso`` or ``xi_n``).  d = 3: the set is left along three transverse
+coordinates and the second-order drift has comparable components along all three (for the
+near_fpa base it is largest on rows 1 and 2, not on row 0 where the ensemble's offset sits), so
+no single signed coordinate shows it.  The off-set mean is the gauge-invariant norm ``|m_perp|``
+of the vector of transverse medians: ``sqrt(chi)`` (FPA) or ``sqrt(1 - chi)`` (pressureless) of
+the constraint at the median coordinates, to leading order -- the distance of the mean off the
+set; it equals ``|isotropic|`` (near_fpa) or ``|offset|`` (near_pressureless) for the
+noise-free base.  Its drift (:meth:`MomentTrajectory.drift_of`) is ``|m_perp - m_perp(0)|``.
 
-Spread (x axis): ``sigma = sqrt(tr C)``, ``C`` the robust covariance of ``xi`` (squared IQR /
-1.349 variances, Gnanadesikan-Kettenring covariance); in d = 3 a GOE perturbation ``eps G`` of
-the rows gives ``C = eps^2 I_9`` at first order, ``sigma = 3 eps``.
+Spread (:attr:`MomentTrajectory.spread`): ``sigma = sqrt(tr C)``, ``C`` the robust covariance of
+``xi`` (squared IQR / 1.349 variances, Gnanadesikan-Kettenring covariance); in d = 3 a GOE
+perturbation ``eps G`` of the rows gives ``C = eps^2 I_9`` at first order, ``sigma = 3 eps``.
 
-The analytic curves iterate, from each trajectory's generation-0 moments (the full mean vector
-and covariance matrix), ``C' = C / 2`` and ``m' = m + K_a : C`` with the Hessian drift ``K_a``
-of ``symbolic.stability`` for the normal ``a`` of each generation (alternating schedules: x, y
-in d = 2, x, y, z in d = 3), then project with the same scalar.  d = 2: ``expand_join`` with the
-base symbolic in ``(a, b)``.  d = 3: ``symbolic.stability.drift_hessians`` (exact, equal to
+The recursion (:func:`predicted_moments`) iterates, from a trajectory's moments at one
+generation (the full mean vector and covariance matrix), ``C' = C / 2`` and ``m' = m + K_a : C``
+with the Hessian drift ``K_a`` of ``symbolic.stability`` for the normal ``a`` of each generation
+(alternating schedules: x, y in d = 2, x, y, z in d = 3).  d = 2: ``expand_join`` with the base
+symbolic in ``(a, b)``.  d = 3: ``symbolic.drift.drift_hessians`` (exact, equal to
 ``expand_join``) at the exact rational point within rounding of the float base that keeps the
 class property exactly (``exact_fpa_base_d3``: traceless rows; ``exact_pressureless_base_d3``:
 row 0 = ``I``) -- an exact fixed point, since every constant constraint is one -- carried to the
@@ -52,27 +52,35 @@ orthonormal frame by the linear change of chart.  Fixed points: every ensemble w
 ``sigma = 0`` (the line of constant fixed points); ``m_perp = 0`` is the invariant set
 (invariant for fluctuations along it only).
 
-Error bars: the sampling SE of the medians (``sqrt(pi / 2) sqrt(C_ii / M)``, ``M`` members),
-summed in quadrature over the transverse coordinates; a d = 3 norm is biased upwards by noise of
-about this size.  Trajectories whose initial spreads differ by more than a factor 10 are drawn
-on a log spread axis (d = 3: log-log, where the ``eps^2`` drift is a constant spacing).
+Sampling noise (:meth:`MomentTrajectory.offset_se`): the SE of the medians (``sqrt(pi / 2)
+sqrt(C_ii / M)``, ``M`` members), summed in quadrature over the transverse coordinates; a d = 3
+norm is biased upwards by noise of about this size.
+
+Population histories (:func:`population_history`, :func:`as_history`) map ``generation ->
+canonical Mandel rows (N, c, m)``.  Nothing here draws, prints or reads files.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
+from typing import Any
 
 import numpy as np
-from matplotlib.lines import Line2D
 
-from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
-from rgflow.plot.data import as_history, point_info, sample_history
+from rgflow import ensembles as ens
+from rgflow import representation as rep
+from rgflow.representation import isotropic_fraction_rows
+from rgflow.results import point_info, sample_history
+from rgflow.runner import run_pool
 
+#: Invariant-set classes with a centred chart.
 CLASSES = ("fpa", "pressureless")
+#: Standard deviation per interquartile range of a Gaussian.
 IQR_TO_SIGMA = 1.0 / 1.3489795003921634
+#: d = 2 names of the chart coordinates ``xi`` of each class (transverse first).
 COORDINATE_NAMES = {"fpa": ("ξ_iso", "ξ_rot"), "pressureless": ("ξ_n", "ξ_s")}
 #: d = 3 complement labels (columns of ``xi``) and the transverse flat indices of each class.
 LABELS_D3 = {"fpa": ("iso", "dev_a", "dev_b"), "pressureless": ("D", "dev_b", "dev_c")}
@@ -180,9 +188,6 @@ def chart_d3(cls: str, base: np.ndarray | None = None) -> ChartD3:
     the given order; FPA rows must be traceless and pressureless row 0 the identity (relative
     tolerance 1e-9), else ``ValueError`` (one line).
     """
-    from rgflow import ensembles as ens
-    from rgflow import representation as rep
-
     _check_class(cls)
     if base is None:
         rows = ens.fpa_base(3) if cls == "fpa" else ens.pressureless_base(3)
@@ -227,16 +232,18 @@ def coordinates_d3(rows, chart: ChartD3) -> np.ndarray:
 
 def _exact_chart(chart: ChartD3):
     """The symbolic chart at the exact rational point within rounding of ``chart.base``."""
+    # sympy is imported on first use only: the charts and moments need no symbolic algebra
+    from symbolic import drift as dr
     from symbolic import stability as st
 
     if chart.cls == "fpa":
-        return st.fpa_chart_d3(st.exact_fpa_base_d3(chart.base.tolist()))
-    return st.pressureless_chart_d3(st.exact_pressureless_base_d3(chart.base.tolist()))
+        return st.fpa_chart_d3(dr.exact_fpa_base_d3(chart.base.tolist()))
+    return st.pressureless_chart_d3(dr.exact_pressureless_base_d3(chart.base.tolist()))
 
 
 @cache
 def _hessians_d3(key: tuple[str, bytes, bytes]) -> np.ndarray:
-    from symbolic import stability as st
+    from symbolic import drift as dr
 
     cls, base_bytes, comp_bytes = key
     chart = ChartD3(
@@ -260,7 +267,7 @@ def _hessians_d3(key: tuple[str, bytes, bytes]) -> np.ndarray:
     inv = np.linalg.inv(lin)
     out = np.empty((3, 9, 9, 9))
     for normal in range(3):
-        exact_h = st.drift_hessians(exact, normal)
+        exact_h = dr.drift_hessians(exact, normal)
         h_r = np.array([np.array(h.tolist(), dtype=float) for h in exact_h])
         # C_r = L^-1 C L^-T and m = L m_r:  H[k] = sum_l L[k, l] L^-T H_r[l] L^-1
         out[normal] = np.einsum("kl,lij->kij", lin, np.einsum("ai,lab,bj->lij", inv, h_r, inv))
@@ -273,7 +280,7 @@ def drift_hessians_d3(chart: ChartD3) -> np.ndarray:
     """Drift Hessians ``(3 normals, 9, 9, 9)`` in the coordinates of ``chart`` (cached).
 
     One-step drift of the mean for normal ``a``: ``(K_a : C)_k = sum_ij H[a, k, i, j] C_ij``.
-    From :func:`symbolic.stability.drift_hessians` at the exact rational base (well under a
+    From :func:`symbolic.drift.drift_hessians` at the exact rational base (well under a
     second per class).
     """
     return _hessians_d3(chart.key())
@@ -321,6 +328,11 @@ def robust_moments(xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.median(xi, axis=0), cov
 
 
+def spread_of(cov: np.ndarray) -> np.ndarray:
+    """Fluctuation spread ``sigma = sqrt(tr C)`` of covariances ``(..., k, k)``."""
+    return np.sqrt(np.trace(np.asarray(cov, dtype=float), axis1=-2, axis2=-1))
+
+
 @dataclass
 class MomentTrajectory:
     """Moments of one ensemble per generation in the centred chart (see the module docs).
@@ -352,10 +364,11 @@ class MomentTrajectory:
 
     @property
     def spread(self) -> np.ndarray:
-        return np.sqrt(np.trace(self.cov, axis1=1, axis2=2))
+        """Fluctuation spread ``sigma = sqrt(tr C)`` per generation."""
+        return spread_of(self.cov)
 
     def offset_of(self, mean: np.ndarray) -> np.ndarray:
-        """The y-axis scalar of mean vectors ``(..., k)``: d = 2 ``m_0``; d = 3 ``|m_perp|``."""
+        """Off-set mean of mean vectors ``(..., k)``: d = 2 ``m_0``; d = 3 ``|m_perp|``."""
         mean = np.asarray(mean, dtype=float)
         if self.chart is None:
             return mean[..., 0]
@@ -369,6 +382,7 @@ class MomentTrajectory:
 
     @property
     def offset(self) -> np.ndarray:
+        """Off-set mean per generation (:meth:`offset_of` of ``mean``)."""
         return self.offset_of(self.mean)
 
     def median_se(self) -> np.ndarray | None:
@@ -380,7 +394,7 @@ class MomentTrajectory:
         return np.sqrt(np.pi / 2 * np.maximum(var, 0.0) / np.asarray(self.counts)[:, None])
 
     def offset_se(self, relative: bool = False) -> np.ndarray | None:
-        """Noise radius of the plotted scalar: ``sqrt(sum_perp SE_i^2)`` of the medians (with
+        """Noise radius of the off-set mean: ``sqrt(sum_perp SE_i^2)`` of the medians (with
         generation 0's added in quadrature for the drift, ``relative=True``).  A norm
         ``|m_perp|`` below about this radius is dominated by sampling noise (biased up)."""
         se = self.median_se()
@@ -500,6 +514,31 @@ def predicted_moments(traj: MomentTrajectory, start: int = 0, steps: int | None 
     return np.array(means), np.array(covs)
 
 
+def with_initial_offset(traj: MomentTrajectory, offset: float) -> MomentTrajectory:
+    """A copy of ``traj`` whose generation-0 mean is moved off the set by ``offset``.
+
+    The mean's first coordinate (``xi_0``; d = 3 ``xi[0, 0]``, the ensembles' offset
+    coordinate) becomes ``offset`` and, in d = 3, the other transverse coordinates 0; the
+    covariances, chart and normals are kept, label and member counts are not.  The
+    :func:`predicted_moments` of such copies give a family of recursion curves from other initial
+    means at the same initial covariance.
+    """
+    out = MomentTrajectory(
+        "",
+        traj.cls,
+        traj.generations,
+        traj.mean.copy(),
+        traj.cov.copy(),
+        traj.base,
+        traj.normals,
+        chart=traj.chart,
+    )
+    if traj.dim == 3:
+        out.mean[0, list(traj.transverse)] = 0.0
+    out.mean[0, 0] = offset
+    return out
+
+
 def trajectories_from_scan(ds, points: Sequence[int] | None = None) -> list[MomentTrajectory]:
     """Moment trajectories of the near_fpa / near_pressureless points of a scan (d = 2, 3).
 
@@ -518,241 +557,87 @@ def trajectories_from_scan(ds, points: Sequence[int] | None = None) -> list[Mome
     return out
 
 
-def _axis_names(traj: MomentTrajectory) -> dict[str, str]:
-    if traj.dim == 2:
-        name = COORDINATE_NAMES[traj.cls][0]
-        return {
-            "zero": f"{name} = 0",
-            "y": f"off-set mean: median {name}",
-            "drift": f"drift of the mean: median {name} − its generation-0 value",
-            "x": "fluctuation spread σ = (tr C)^½ (chart units)",
-        }
-    if traj.cls == "fpa":
-        perp, approx = "|median ξ[:, iso]|", "≈ √χ"
-    else:
-        perp, approx = "|median ξ[0, :]|", "≈ √(1 − χ)"
-    return {
-        "zero": "|m⊥| = 0",
-        "y": f"off-set mean |m⊥| = {perp} {approx}",
-        "drift": "transverse drift of the mean |m⊥ − m⊥(g = 0)|",
-        "x": "fluctuation spread σ = (tr C)^½ (9 chart coordinates)",
-    }
-
-
-@styled
-def plot_moment_flow(
-    trajectories: Sequence[MomentTrajectory],
+# ------------------------------------------------------------------- population histories
+def population_history(
+    dim: int,
+    ensemble: str,
+    n: int,
+    generations: int,
     *,
-    ax=None,
-    analytic: bool = True,
-    background: int = 7,
-    relative: bool = False,
-    errors: bool = True,
-    scale: str = "auto",
-    title: str | None = None,
-):
-    """Moment-flow diagram: off-set mean against fluctuation spread, one curve per ensemble.
+    seed: int,
+    schedule: str = "alternating",
+    normal: int | None = None,
+    **ensemble_params: Any,
+) -> dict[int, np.ndarray]:
+    """Populations of a pool run at every generation ``0..generations`` (canonical rows).
 
-    Monte Carlo points (markers, arrows from generation to generation) over the analytic
-    second-order recursion started at each trajectory's generation 0 (dashed) and a faint
-    family of recursion curves from other initial means at the same initial covariance (d = 3:
-    initial means along the ensembles' offset coordinate ``xi[0, 0]``).  ``relative=True``
-    draws the drift of the mean from generation 0 (invisible next to large offsets) and no
-    background family.  All trajectories must be of one class and dimension.  Each MC line has
-    ``gid = "mc:<label>"`` and the analytic ones ``"analytic:<label>"``.  ``errors``: vertical
-    bars of the sampling noise radius of the medians (:meth:`MomentTrajectory.offset_se`), where
-    the trajectory knows its member counts; in d = 3 a norm within its bar of 0 is noise.
-    ``scale``: ``"linear"``, ``"log"`` (log spread axis; in d = 3 also a log y axis, where the
-    ``eps^2`` scaling of the drift reads as equal spacing) or ``"auto"`` (log when the initial
-    spreads differ by more than a factor 10, as in a scan over decades of eps).
+    The same sequence of draws as :func:`rgflow.run_pool` with the same arguments (pool mode),
+    so ``history[generations]`` equals ``run_pool(...).rows``.
     """
-    trajectories = list(trajectories)
-    if not trajectories:
-        raise ValueError(
-            "moment flow: no trajectories of the FPA or pressureless class "
-            "(near_fpa / near_pressureless ensembles)"
+    out: dict[int, np.ndarray] = {}
+
+    def keep(generation: int, rows: np.ndarray) -> None:
+        out[generation] = rows
+
+    if generations == 0:  # run_pool needs one generation; keep only the initial population
+        run_pool(
+            dim,
+            ensemble,
+            n,
+            1,
+            seed=seed,
+            schedule=schedule,
+            normal=normal,
+            progress=False,
+            on_generation=keep,
+            **ensemble_params,
         )
-    kinds = {(t.dim, t.cls) for t in trajectories}
-    if len(kinds) != 1:
-        got = ", ".join(f"{c} d = {d}" for d, c in sorted(kinds))
-        raise ValueError(f"moment flow: one class and dimension per diagram, got {got}")
-    dim, cls = kinds.pop()
-    if scale not in ("auto", "linear", "log"):
-        raise ValueError(f"scale: expected 'auto', 'linear' or 'log', got {scale!r}")
-    s0 = [float(t.spread[0]) for t in trajectories]
-    if scale == "auto":
-        scale = "log" if min(s0) > 0 and max(s0) > 10 * min(s0) else "linear"
-    logx = scale == "log"
-    logy = logx and dim == 3  # d = 3 plots norms (>= 0); d = 2 a signed coordinate
-    fig, ax = new_axes(ax, figsize=(8.0, 4.6))
-    names = _axis_names(trajectories[0])
-    s_max = max(float(np.nanmax(t.spread)) for t in trajectories)
-
-    def y_of(t: MomentTrajectory, mean: np.ndarray) -> np.ndarray:
-        return t.drift_of(mean, t.mean[0]) if relative else t.offset_of(mean)
-
-    def curve(y: np.ndarray) -> np.ndarray:  # log axes: leave out zeros (generation 0's drift)
-        return np.where(y > 0, y, np.nan) if logy else y
-
-    y_all = np.concatenate([y_of(t, t.mean) for t in trajectories])
-    handles = []
-    can_predict = analytic and all(t.normals is not None for t in trajectories)
-    if can_predict and background and not relative:
-        ref = max(trajectories, key=lambda t: float(t.spread[0]))  # family spans the x range
-        lo, hi = float(np.nanmin(y_all)), float(np.nanmax(y_all))
-        pad = 0.25 * (hi - lo) + 0.3 * s_max
-        starts = np.linspace(lo - pad, hi + pad, background)
-        if dim == 3:
-            starts = np.linspace(0.0, hi + pad, background)
-        if logy:
-            positive = y_all[np.isfinite(y_all) & (y_all > 0)]
-            low = float(positive.min()) if positive.size else 1e-6
-            starts = np.geomspace(low / 3, 3 * max(hi, low), background)
-        for m0 in starts:
-            bg = MomentTrajectory(
-                "",
-                cls,
-                ref.generations,
-                ref.mean.copy(),
-                ref.cov.copy(),
-                ref.base,
-                ref.normals,
-                chart=ref.chart,
-            )
-            if dim == 3:
-                bg.mean[0, list(ref.transverse)] = 0.0
-            bg.mean[0, 0] = m0
-            pm, pc = predicted_moments(bg, steps=len(ref.generations) + 6)
-            ax.plot(
-                np.sqrt(np.trace(pc, axis1=1, axis2=2)),
-                curve(bg.offset_of(pm)),
-                color="0.82",
-                lw=0.8,
-                zorder=0,
-            )
-    for k, t in enumerate(trajectories):
-        colour = CATEGORY_CYCLE[k % len(CATEGORY_CYCLE)]
-        x, y = t.spread, y_of(t, t.mean)
-        if can_predict:
-            pm, pc = predicted_moments(t)
-            ax.plot(
-                np.sqrt(np.trace(pc, axis1=1, axis2=2)),
-                curve(y_of(t, pm)),
-                ls="--",
-                lw=1.2,
-                color=colour,
-                alpha=0.8,
-                zorder=1,
-                gid=f"analytic:{t.label}",
-            )
-        (line,) = ax.plot(
-            x,
-            y,
-            "o",
-            ms=5,
-            color=colour,
-            mec="black",
-            mew=0.5,
-            zorder=3,
-            label=t.label,
-            gid=f"mc:{t.label}",
-        )
-        handles.append(line)
-        err = t.offset_se(relative) if errors else None
-        if err is not None:
-            ax.errorbar(
-                x,
-                y,
-                yerr=err,
-                fmt="none",
-                ecolor=colour,
-                elinewidth=0.7,
-                capsize=1.5,
-                alpha=0.55,
-                zorder=2,
-            )
-        for j in range(len(x) - 1):
-            ends = np.array([x[j], y[j], x[j + 1], y[j + 1]])
-            if np.all(np.isfinite(ends)) and not (logy and min(y[j], y[j + 1]) <= 0):
-                ax.annotate(
-                    "",
-                    xy=(x[j + 1], y[j + 1]),
-                    xytext=(x[j], y[j]),
-                    zorder=2,
-                    arrowprops={
-                        "arrowstyle": "->",
-                        "color": colour,
-                        "lw": 1.0,
-                        "shrinkA": 3,
-                        "shrinkB": 3,
-                    },
-                )
-    set_name = (
-        "FPA set" if cls == "fpa" else ("pressureless point" if dim == 2 else "pressureless set")
+        return {0: out[0]}
+    run_pool(
+        dim,
+        ensemble,
+        n,
+        generations,
+        seed=seed,
+        schedule=schedule,
+        normal=normal,
+        progress=False,
+        on_generation=keep,
+        **ensemble_params,
     )
-    if logx:  # the fixed line sigma = 0 and (d = 3) the set lie off the log axes
-        ax.set_xscale("log")
-        handles.append(
-            Line2D([], [], color="none", label="σ → 0 (far left): constant fixed points")
-        )
+    return out
+
+
+def as_history(populations: Mapping[int, Any] | Any) -> dict[int, np.ndarray]:
+    """Normalise ``{generation: rows}`` or a sequence of rows (generation = index).
+
+    Returns ``generation -> float rows (N, c, m)`` sorted by generation (2-D rows ``(N, m)``
+    get ``c = 1``); ``ValueError`` (one line) for rows that are not canonical Mandel rows of
+    d = 2 or 3, or no generation.
+    """
+    if isinstance(populations, Mapping):
+        items = populations.items()
     else:
-        ax.axvline(0.0, color="black", lw=2.2, zorder=1)
-        handles.append(Line2D([], [], color="black", lw=2.2, label="σ = 0: constant fixed points"))
-    if logy:
-        ax.set_yscale("log")
-        handles.append(
-            Line2D([], [], color="none", label=f"{names['zero']} (far below): {set_name}")
-        )
-    else:
-        ax.axhline(0.0, color=OKABE_ITO["vermillion"], lw=1.0, ls=":", zorder=1)
-        handles.append(
-            Line2D(
-                [],
-                [],
-                color=OKABE_ITO["vermillion"],
-                lw=1.0,
-                ls=":",
-                label=f"{names['zero']}: {set_name}",
+        items = enumerate(populations)
+    out = {}
+    for gen, rows in items:
+        arr = np.asarray(rows, dtype=float)
+        if arr.ndim == 2:
+            arr = arr[:, None, :]
+        if arr.ndim != 3 or arr.shape[-1] not in (3, 6):
+            raise ValueError(
+                f"populations: generation {gen}: expected canonical Mandel rows (N, c, m), "
+                f"got shape {arr.shape}"
             )
-        )
-    if can_predict:
-        handles.append(Line2D([], [], color="0.3", ls="--", label="2nd-order recursion"))
-        if background and not relative:
-            handles.append(
-                Line2D([], [], color="0.82", lw=0.8, label="recursion, other initial means")
-            )
-    if errors and any(t.counts is not None for t in trajectories):
-        handles.append(
-            Line2D([], [], color="0.3", marker="|", ls="none", ms=8, label="±1 SE of the medians")
-        )
-    if not logx:
-        ax.set_xlim(-0.04 * s_max, 1.08 * s_max)
-    ax.set_xlabel(names["x"])
-    ax.set_ylabel(names["drift"] if relative else names["y"])
-    ax.legend(
-        handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7.5, frameon=False
-    )
-    ax.grid(alpha=0.3)
-    ax.set_title(title or f"moment flow near the {set_name} (d = {dim})")
-    return fig, ax
+        out[int(gen)] = arr
+    if not out:
+        raise ValueError("populations: no generations given")
+    return dict(sorted(out.items()))
 
 
-def move_legend(source, target) -> None:
-    """Show ``source``'s legend (the absolute panel's: it names every line) beside ``target``
-    in place of ``target``'s own, for side-by-side absolute / relative panels."""
-    legend = source.get_legend()
-    if legend is None:
-        return
-    handles = list(legend.legend_handles)
-    labels = [t.get_text() for t in legend.get_texts()]
-    legend.remove()
-    if target.get_legend() is not None:
-        target.get_legend().remove()
-    target.legend(
-        handles,
-        labels,
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=7.5,
-        frameon=False,
-    )
+def chi_of(rows: np.ndarray) -> np.ndarray:
+    """Isotropic fraction of canonical rows (orthonormal rows; d = 2 unit rows)."""
+    arr = np.asarray(rows, dtype=float)
+    if arr.shape[-1] == 3:  # normalise d = 2 rows so that any nonzero scale is accepted
+        arr = arr / np.linalg.norm(arr, axis=-1, keepdims=True)
+    return isotropic_fraction_rows(arr)

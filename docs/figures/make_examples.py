@@ -20,6 +20,7 @@ sys.path.insert(0, str(ROOT))
 
 import rgflow as rg  # noqa: E402
 from rgflow import plot  # noqa: E402
+from rgflow.moments import moment_trajectory, population_history  # noqa: E402
 from rgflow.plot._style import save  # noqa: E402
 
 OUT = Path(__file__).resolve().parent
@@ -27,7 +28,7 @@ OUT = Path(__file__).resolve().parent
 
 def plane_and_distributions() -> None:
     kw = {"eps": 0.15, "isotropic": 0.1, "angle": 0.3}
-    hist = plot.population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
+    hist = population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
     stats = rg.run_pool(2, "near_fpa", 20000, 10, seed=3, **kw).stats
     fig, _ = plot.plot_constraint_plane(
         hist, [0, 2, 4, 8], title="d = 2 near_fpa (ε = 0.15, isotropic 0.1, angle 0.3)"
@@ -35,13 +36,13 @@ def plane_and_distributions() -> None:
     save(fig, OUT / "plane_near_fpa.png")
     fig, _ = plot.plot_distributions(hist, stats, title="d = 2 near_fpa (ε = 0.15)")
     save(fig, OUT / "distributions_near_fpa.png")
-    hist = plot.population_history(2, "near_pressureless", 20000, 10, seed=3, eps=0.2)
+    hist = population_history(2, "near_pressureless", 20000, 10, seed=3, eps=0.2)
     stats = rg.run_pool(2, "near_pressureless", 20000, 10, seed=3, eps=0.2).stats
     fig, _ = plot.plot_constraint_plane(hist, [0, 2, 5, 10], title="d = 2 near_pressureless")
     save(fig, OUT / "plane_near_pressureless.png")
     fig, _ = plot.plot_distributions(hist, stats, title="d = 2 near_pressureless (ε = 0.2)")
     save(fig, OUT / "distributions_near_pressureless.png")
-    hist = plot.population_history(2, "gaussian", 20000, 6, seed=3)
+    hist = population_history(2, "gaussian", 20000, 6, seed=3)
     fig, _ = plot.plot_constraint_plane(hist, [0, 6], title="d = 2 gaussian (uniform on RP²)")
     save(fig, OUT / "plane_gaussian.png")
 
@@ -62,12 +63,12 @@ def moment_flow() -> None:
     fpa = []
     for iso in (-0.06, 0.0, 0.06):
         kw = {"eps": 0.1, "isotropic": iso, "angle": 0.3}
-        hist = plot.population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
-        fpa.append(plot.moment_trajectory(hist, "fpa", f"near_fpa, isotropic {iso:+.2f}"))
+        hist = population_history(2, "near_fpa", 20000, 10, seed=3, **kw)
+        fpa.append(moment_trajectory(hist, "fpa", f"near_fpa, isotropic {iso:+.2f}"))
     pl = []
     for eps in (0.05, 0.1, 0.15):
-        hist = plot.population_history(2, "near_pressureless", 20000, 10, seed=3, eps=eps)
-        pl.append(plot.moment_trajectory(hist, "pressureless", f"near_pressureless, ε = {eps}"))
+        hist = population_history(2, "near_pressureless", 20000, 10, seed=3, eps=eps)
+        pl.append(moment_trajectory(hist, "pressureless", f"near_pressureless, ε = {eps}"))
     _moment_panels(fpa, "moment_flow_fpa")
     _moment_panels(pl, "moment_flow_pressureless")
 
@@ -81,9 +82,9 @@ def moment_flow_d3() -> None:
         trajs = []
         for eps, off in ((0.01, 0.0), (0.02, 0.0), (0.03, 0.0), (0.02, 0.02)):
             kw = {"eps": eps, key: off}
-            hist = plot.population_history(3, ensemble, n, 9, seed=3, **kw)
+            hist = population_history(3, ensemble, n, 9, seed=3, **kw)
             label = f"{ensemble}, ε = {eps}, {key} {off:+.2f}"
-            trajs.append(plot.moment_trajectory(hist, cls, label))
+            trajs.append(moment_trajectory(hist, cls, label))
         _moment_panels(trajs, f"moment_flow_d3_{cls}")
 
 

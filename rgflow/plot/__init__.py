@@ -9,18 +9,26 @@ Every public plot function takes ``ax=`` (or ``axes=`` for small multiples) and 
   generation.
 * :func:`plot_scan_summary` -- contraction and drift against eps, CIs and verdicts.
 * :func:`plot_moment_flow` -- (fluctuation spread, off-set mean) per generation with the
-  second-order recursion of :mod:`symbolic.stability` behind the Monte Carlo points.
+  second-order recursion of :mod:`rgflow.moments` behind the Monte Carlo points.
 * :func:`plot_cobweb` -- return map of a scalar (median chi) with fixed points marked.
 * :func:`scan_figures` -- the standard set of figures of a scan result file.
+
+The plots only draw: what they show is computed by :mod:`rgflow.moments` (moment trajectories,
+the recursion, population histories) and read from scan results by :mod:`rgflow.results`;
+:func:`moment_trajectory`, :func:`population_history` and the schema names
+(:data:`SCAN_FORMAT`, :func:`check_scan`, :func:`open_scan` of :mod:`rgflow.schema`) are
+re-exported here.
 """
 
+# the analysis and schema names are re-exported for callers of rgflow.plot; they live in the core
+from rgflow.moments import moment_trajectory, population_history
 from rgflow.plot.cobweb import plot_cobweb
-from rgflow.plot.data import SCAN_FORMAT, check_scan, open_scan, population_history
 from rgflow.plot.distributions import plot_distributions
 from rgflow.plot.figures import scan_figures
-from rgflow.plot.moments import moment_trajectory, plot_moment_flow
+from rgflow.plot.moments import plot_moment_flow
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
+from rgflow.schema import SCAN_FORMAT, check_scan, open_scan
 
 __all__ = [
     "SCAN_FORMAT",

@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 from rgflow.plot.figures import FORMATS, KINDS, kind_figures, scan_figures
+from rgflow.schema import open_scan
 
 
 def add_plot_parser(subparsers) -> argparse.ArgumentParser:
@@ -49,8 +50,6 @@ def add_plot_parser(subparsers) -> argparse.ArgumentParser:
 
 def run_plot(args: argparse.Namespace) -> int:
     """Run ``rgflow plot``: write the figures and print their paths; 0 on success."""
-    from rgflow.plot.data import open_scan
-
     kinds = args.kind or []
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:

@@ -1,5 +1,9 @@
 """Figure 5: cobweb / return map of a scalar (default: chi of the population median) for a
-one-parameter family of ensembles, with the fixed points marked."""
+one-parameter family of ensembles, with the fixed points marked.
+
+The families of a scan are :func:`rgflow.results.scan_families`; the fixed point of each
+sequence is its :func:`rgflow.results.aitken_limit`.
+"""
 
 from __future__ import annotations
 
@@ -10,40 +14,9 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
-from rgflow.plot.data import check_scan, point_info
+from rgflow.results import aitken_limit
 
 CLIP = 1e-12
-
-
-def aitken_limit(x: np.ndarray) -> float:
-    """Aitken delta-squared estimate of the limit of a sequence from its last three terms
-    (exact for a geometric approach, e.g. the halving spread); the last term if it fails."""
-    x = np.asarray(x, dtype=float)
-    if x.size < 3 or not np.all(np.isfinite(x[-3:])):
-        return float(x[-1])
-    a, b, c = x[-3:]
-    den = c - 2 * b + a
-    if den == 0 or not np.isfinite(den):
-        return float(c)
-    est = c - (c - b) ** 2 / den
-    # only accept an extrapolation that stays near the data (no wild jumps)
-    span = max(abs(c - b), abs(b - a))
-    return float(est) if abs(est - c) <= 3 * span else float(c)
-
-
-def scan_families(ds, variable: str = "chi", quantile: float = 0.5, pool: str = "N"):
-    """One-parameter families (eps varies) of a scan: ``label -> {eps: sequence}``.
-
-    The sequence is ``variable`` at ``quantile`` (full pool, median over replicas).
-    """
-    ds = check_scan(ds)
-    values = ds[variable].sel(pool=pool, quantile=quantile).median("replica")
-    families: dict[str, dict[float, np.ndarray]] = {}
-    for i in range(ds.sizes["point"]):
-        info = point_info(ds, i)
-        key = f"d={info['dim']} {info['ensemble']} ({info['schedule']}, {info['mode']})"
-        families.setdefault(key, {})[info["eps"]] = np.asarray(values.isel(point=i).values)
-    return families
 
 
 @styled

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.colors import LogNorm
 
+from rgflow.moments import as_history, chi_of
 from rgflow.plot import projection as pj
 from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, new_grid, styled
-from rgflow.plot.data import as_history, chi_of
 
 #: chi is clipped into [CHI_FLOOR, 1 - CHI_FLOOR] for the logit axis (counts are kept).
 CHI_FLOOR = 1e-12
@@ -89,7 +89,7 @@ def plot_distributions(
         Canonical Mandel rows per generation (d = 2 ``(N, 1, 3)`` or d = 3 ``(N, 3, 6)``).
     stats : xarray.Dataset, optional
         Per-generation statistics (``run_pool(...).stats`` or
-        :func:`rgflow.plot.data.point_stats`): its chi quantiles and hyperbolic fraction (of the
+        :func:`rgflow.results.point_stats`): its chi quantiles and hyperbolic fraction (of the
         full population) are drawn over the heat maps.  Without it the sample's own quantiles
         are drawn.
     axes : sequence of axes, optional

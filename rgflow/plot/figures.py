@@ -5,13 +5,15 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from rgflow.moments import trajectories_from_scan
 from rgflow.plot._style import new_grid, save, styled
-from rgflow.plot.cobweb import plot_cobweb, scan_families
-from rgflow.plot.data import check_scan, point_info, point_stats, sample_history, select_points
+from rgflow.plot.cobweb import plot_cobweb
 from rgflow.plot.distributions import plot_distributions
-from rgflow.plot.moments import move_legend, plot_moment_flow, trajectories_from_scan
+from rgflow.plot.moments import move_legend, plot_moment_flow
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
+from rgflow.results import point_info, point_stats, sample_history, scan_families, select_points
+from rgflow.schema import check_scan, open_scan
 
 FORMATS = ("png", "pdf", "svg")
 KINDS = ("summary", "plane", "moments", "distributions", "cobweb")
@@ -153,8 +155,6 @@ _WORKER_SCAN = None
 
 def _load_worker_scan(source: str) -> None:
     global _WORKER_SCAN
-    from rgflow.plot.data import open_scan
-
     _WORKER_SCAN = open_scan(source)
 
 

@@ -10,9 +10,9 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.lines import Line2D
 
+from rgflow.moments import as_history
 from rgflow.plot import projection as pj
 from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, generation_colours, new_axes, new_grid, styled
-from rgflow.plot.data import as_history
 
 #: chi values of the thin guide circles.
 CHI_GUIDES = (0.9, 0.1)
@@ -260,7 +260,7 @@ def plot_constraint_plane(
     ----------
     populations : mapping generation -> rows, or sequence of rows
         Canonical d = 2 Mandel rows ``(N, 1, 3)`` (or ``(N, 3)``) per generation, e.g. from
-        :func:`rgflow.plot.data.population_history` or a scan file's ``sample_rows``.
+        :func:`rgflow.moments.population_history` or a scan file's ``sample_rows``.
     generations : sequence of int, optional
         Generations to draw (default: up to four, spread over the available ones).
     axes : matplotlib axes, optional

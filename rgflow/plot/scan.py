@@ -10,7 +10,8 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, styled
-from rgflow.plot.data import check_scan, point_info
+from rgflow.results import GROUP_KEYS, scan_groups
+from rgflow.schema import check_scan
 
 PANELS = (
     ("contraction", "spread contraction κ per generation"),
@@ -18,19 +19,6 @@ PANELS = (
 )
 #: Preferred drift variable (the one the scan's class verdict uses), when the file has it.
 DRIFT_DISTANCE = ("drift_distance", "drift of log median distance to set / gen.")
-GROUP_KEYS = ("ensemble", "schedule", "mode", "n")
-
-
-def scan_groups(ds, dim: int) -> dict[tuple, list[int]]:
-    """Points of one dimension grouped by (ensemble, schedule, mode, n), sorted by eps."""
-    groups: dict[tuple, list[int]] = {}
-    for i in range(ds.sizes["point"]):
-        info = point_info(ds, i)
-        if info["dim"] != dim:
-            continue
-        groups.setdefault(tuple(info[k] for k in GROUP_KEYS), []).append(i)
-    eps = np.asarray(ds["eps"].values, dtype=float)
-    return {k: sorted(v, key=lambda i: eps[i]) for k, v in sorted(groups.items())}
 
 
 def _group_label(key: tuple, varying: set[str]) -> str:

@@ -16,7 +16,7 @@ import xarray as xr
 import rgflow as rg
 from rgflow import pool as pl
 from rgflow import scan as sc
-from rgflow.plot.data import population_history
+from rgflow.moments import population_history
 
 # the schema's names come from the scan module, so builder and CLI cannot drift apart
 QUANTITY_VARS = sc.QUANTILE_VARIABLES

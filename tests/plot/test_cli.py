@@ -37,8 +37,8 @@ def test_figures_rendered_in_worker_processes_are_the_serial_ones(scan_file, tmp
     """Two spawned processes reading the results file write the same files, byte for byte, in
     the same order, as the serial loop (PNG via Agg is deterministic); bad ``workers`` is a
     one-line error."""
-    from rgflow.plot.data import open_scan
     from rgflow.plot.figures import POINTS_PER_JOB, figure_jobs
+    from rgflow.schema import open_scan
 
     ds = open_scan(scan_file)
     serial = scan_figures(ds, tmp_path / "serial")
@@ -123,7 +123,7 @@ def test_run_plot_not_a_scan(tmp_path):
         run_plot(_parse(["plot", str(path)]))
     junk = tmp_path / "junk.nc"
     junk.write_bytes(b"not netcdf at all")
-    with pytest.raises(ValueError, match="is not an rgflow scan result"):
+    with pytest.raises(ValueError, match="not an rgflow scan result"):
         run_plot(_parse(["plot", str(junk)]))
 
 

@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 
 import rgflow as rg
-from rgflow.plot import data, distributions
+from rgflow import moments
+from rgflow.plot import distributions
 from rgflow.plot import projection as pj
 
 
 @pytest.fixture(scope="module")
 def run():
     kw = dict(eps=0.1, isotropic=0.05, angle=0.3)
-    hist = data.population_history(2, "near_fpa", 2000, 5, seed=4, **kw)
+    hist = moments.population_history(2, "near_fpa", 2000, 5, seed=4, **kw)
     res = rg.run_pool(2, "near_fpa", 2000, 5, seed=4, **kw)
     return hist, res.stats
 
@@ -25,7 +26,7 @@ def test_columns_sum_to_sample_and_quantiles_match(run):
     np.testing.assert_array_equal(h.counts.sum(axis=0), [2000] * 6)
     np.testing.assert_allclose(h.fraction.sum(axis=0), 1.0)
     # the histogram is of chi of the members
-    chi0 = data.chi_of(hist[0])
+    chi0 = moments.chi_of(hist[0])
     assert (
         h.counts[:, 0].tolist()
         == np.histogram(np.clip(chi0, h.edges[0], h.edges[-1]), h.edges)[0].tolist()
@@ -48,11 +49,11 @@ def test_columns_sum_to_sample_and_quantiles_match(run):
 
 
 def test_d3_has_one_panel_and_sample_quantiles():
-    hist = data.population_history(3, "near_fpa", 500, 2, seed=1, eps=0.05)
+    hist = moments.population_history(3, "near_fpa", 500, 2, seed=1, eps=0.05)
     fig, axes = distributions.plot_distributions(hist)
     assert len(axes) == 1
     med = next(ln for ln in axes[0].get_lines() if ln.get_gid() == "chi-quantile-0.5")
-    expected = [np.quantile(data.chi_of(hist[g]), 0.5) for g in range(3)]
+    expected = [np.quantile(moments.chi_of(hist[g]), 0.5) for g in range(3)]
     np.testing.assert_allclose(med.get_ydata(), expected)
 
 

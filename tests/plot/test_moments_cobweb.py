@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from rgflow.plot import cobweb, data, moments
+from rgflow import moments, results
+from rgflow.plot import cobweb
+from rgflow.plot.moments import plot_moment_flow
 
 
 def _independent_moments(rows, cls, base):
@@ -31,9 +33,9 @@ def test_moment_points_equal_file_samples(scan_ds):
     trajs = moments.trajectories_from_scan(scan_ds)
     assert [(t.extra["point"], t.dim) for t in trajs] == [(0, 2), (1, 2), (2, 2), (3, 3)]
     trajs = [t for t in trajs if t.dim == 2]  # d = 3: tests/plot/test_moments_d3.py
-    fig, ax = moments.plot_moment_flow([t for t in trajs if t.cls == "fpa"])
+    fig, ax = plot_moment_flow([t for t in trajs if t.cls == "fpa"])
     for t in trajs:
-        hist = data.sample_history(scan_ds, t.extra["point"])
+        hist = results.sample_history(scan_ds, t.extra["point"])
         for k, g in enumerate(t.generations):
             med, sig = _independent_moments(hist[int(g)], t.cls, t.base)
             np.testing.assert_allclose(t.mean[k], med, rtol=1e-10, atol=1e-14)
@@ -80,7 +82,7 @@ def test_mc_follows_second_order_recursion(ensemble, params, cls, seed):
     """
     residual, drift = [], []
     for r in range(MC_REPLICAS):
-        hist = data.population_history(2, ensemble, 40_000, MC_GENERATIONS, seed=seed + r,
+        hist = moments.population_history(2, ensemble, 40_000, MC_GENERATIONS, seed=seed + r,
                                        **params)  # fmt: skip
         t = moments.moment_trajectory(hist, cls, ensemble)
         pm, pc = moments.predicted_moments(t)
@@ -97,17 +99,17 @@ def test_mc_follows_second_order_recursion(ensemble, params, cls, seed):
 
 def test_moment_flow_bad_input(scan_ds):
     with pytest.raises(ValueError, match="no trajectories of the FPA or pressureless class"):
-        moments.plot_moment_flow([])
+        plot_moment_flow([])
     trajs = moments.trajectories_from_scan(scan_ds, [0, 1, 2])
     with pytest.raises(ValueError, match="one class and dimension per diagram"):
-        moments.plot_moment_flow(trajs)
-    mixed = {0: data.sample_history(scan_ds, 0)[0], 1: data.sample_history(scan_ds, 3)[1]}
+        plot_moment_flow(trajs)
+    mixed = {0: results.sample_history(scan_ds, 0)[0], 1: results.sample_history(scan_ds, 3)[1]}
     with pytest.raises(ValueError, match="mix d = 2 and d = 3"):
         moments.moment_trajectory(mixed, "fpa")
 
 
 def test_cobweb_points_and_fixed_points(scan_ds):
-    fams = cobweb.scan_families(scan_ds)
+    fams = results.scan_families(scan_ds)
     fam = fams["d=2 near_fpa (alternating, pool)"]
     assert sorted(fam) == [0.05, 0.1]
     seqs = {f"eps {e}": s for e, s in fam.items()}
@@ -124,8 +126,8 @@ def test_cobweb_points_and_fixed_points(scan_ds):
 
 def test_aitken_limit_is_exact_for_geometric_approach():
     x = 0.3 + 0.1 * (-0.5) ** np.arange(8)
-    assert cobweb.aitken_limit(x) == pytest.approx(0.3, abs=1e-12)
-    assert cobweb.aitken_limit([1.0, 1.0]) == 1.0
+    assert results.aitken_limit(x) == pytest.approx(0.3, abs=1e-12)
+    assert results.aitken_limit([1.0, 1.0]) == 1.0
 
 
 def test_cobweb_bad_input():

@@ -14,9 +14,10 @@ from scipy import stats
 
 import rgflow as rg
 from rgflow import ensembles as ens
+from rgflow import moments
 from rgflow import representation as rep
-from rgflow.plot import data, moments
 from rgflow.plot.figures import kind_figures
+from rgflow.plot.moments import plot_moment_flow
 from symbolic.stability import CentredChart
 
 ISO = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
@@ -98,7 +99,7 @@ def test_d3_moment_points_equal_the_file_samples(scan_ds):
     assert traj.spread[0] == pytest.approx(3 * 0.05, rel=0.06)
     np.testing.assert_allclose(np.diag(traj.cov[0]), 0.05**2, rtol=0.2)
     assert traj.offset[0] == pytest.approx(0.05, abs=4 * 1.25 * 0.05 / 32)
-    fig, ax = moments.plot_moment_flow([traj])
+    fig, ax = plot_moment_flow([traj])
     line = next(ln for ln in ax.get_lines() if ln.get_gid() == f"mc:{traj.label}")
     np.testing.assert_allclose(line.get_xdata(), np.sqrt(np.trace(traj.cov, axis1=1, axis2=2)))
     medians = np.array(
@@ -200,7 +201,7 @@ def test_d3_mc_follows_the_second_order_recursion(ensemble, cls, eps, n, seed):
     """
     spread_dev, mean_res, drift = [], [], []
     for r in range(MC_REPLICAS):
-        hist = data.population_history(3, ensemble, n, MC_GENERATIONS, seed=seed + r, eps=eps)
+        hist = moments.population_history(3, ensemble, n, MC_GENERATIONS, seed=seed + r, eps=eps)
         traj = moments.moment_trajectory(hist, cls)
         pm, pc = moments.predicted_moments(traj)
         np.testing.assert_allclose(pc[-1], pc[0] / 2**MC_GENERATIONS)
@@ -230,7 +231,7 @@ def test_d3_moment_figure_and_bad_input(scan_ds, tmp_path):
     assert path.name == "moment_flow_fpa_d3.png" and path.read_bytes()[:4] == b"\x89PNG"
     # a rotated near_fpa is not near the default base: a clear error, and fine with its base
     kw = {"eps": 0.01, "isotropic": 0.02, "angle": 0.5}
-    hist = data.population_history(3, "near_fpa", 2000, 1, seed=1, **kw)
+    hist = moments.population_history(3, "near_fpa", 2000, 1, seed=1, **kw)
     with pytest.raises(ValueError, match="far from the chart base") as err:
         moments.moment_trajectory(hist, "fpa")
     assert "\n" not in str(err.value)
@@ -245,7 +246,7 @@ def test_d3_moment_figure_and_bad_input(scan_ds, tmp_path):
         moments.moment_trajectory(hist, "gaussian")
     d2 = moments.trajectories_from_scan(scan_ds, [0])
     with pytest.raises(ValueError, match="one class and dimension per diagram"):
-        moments.plot_moment_flow(d2 + [traj])
+        plot_moment_flow(d2 + [traj])
 
 
 def test_d3_log_axes_for_decades_of_eps():
@@ -253,14 +254,14 @@ def test_d3_log_axes_for_decades_of_eps():
     analytic drift curve leaves out generation 0 (drift 0) instead of diving off the axes."""
     trajs = []
     for eps in (0.001, 0.03):
-        hist = data.population_history(3, "near_pressureless", 2000, 3, seed=2, eps=eps)
+        hist = moments.population_history(3, "near_pressureless", 2000, 3, seed=2, eps=eps)
         trajs.append(moments.moment_trajectory(hist, "pressureless", f"eps {eps}"))
-    fig, ax = moments.plot_moment_flow(trajs, relative=True)
+    fig, ax = plot_moment_flow(trajs, relative=True)
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
     line = next(ln for ln in ax.get_lines() if ln.get_gid() == "analytic:eps 0.03")
     y = np.asarray(line.get_ydata(), dtype=float)
     assert np.isnan(y[0]) and np.all(y[1:] > 0)
-    fig, ax = moments.plot_moment_flow(trajs, scale="linear")
+    fig, ax = plot_moment_flow(trajs, scale="linear")
     assert ax.get_xscale() == "linear" and ax.get_yscale() == "linear"
     with pytest.raises(ValueError, match="scale: expected"):
-        moments.plot_moment_flow(trajs, scale="cubic")
+        plot_moment_flow(trajs, scale="cubic")

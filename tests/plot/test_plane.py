@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 
 import rgflow as rg
-from rgflow.plot import data, plane
+from rgflow import moments
+from rgflow.plot import plane
 from rgflow.plot import projection as pj
 
 
 @pytest.fixture(scope="module")
 def history():
-    return data.population_history(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
+    return moments.population_history(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
 
 
 def test_history_matches_run_pool(history):
@@ -60,7 +61,7 @@ def test_density_integrates_to_population(history):
 
 
 def test_zoomed_density_integrates_to_members_in_view():
-    history = data.population_history(2, "near_pressureless", 3000, 4, seed=2, eps=0.1)
+    history = moments.population_history(2, "near_pressureless", 3000, 4, seed=2, eps=0.1)
     fig, axes = plane.plot_constraint_plane(history, [4])  # auto zoom: the population is compact
     d = axes[0].rgflow_density
     assert d.kind == "cartesian"

@@ -6,37 +6,38 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rgflow.plot import data, scan
+from rgflow import results, schema
+from rgflow.plot import scan
 from rgflow.plot._style import VERDICT_COLOURS
 
 
 def test_open_scan_round_trip(scan_file, scan_ds):
-    ds = data.open_scan(scan_file)
+    ds = schema.open_scan(scan_file)
     np.testing.assert_allclose(ds["contraction"].values, scan_ds["contraction"].values)
-    assert data.select_points(ds, dim=3) == [3]
-    hist = data.sample_history(ds, 3)
+    assert results.select_points(ds, dim=3) == [3]
+    hist = results.sample_history(ds, 3)
     assert hist[0].shape == (1024, 3, 6)
-    hist2 = data.sample_history(ds, 0)
+    hist2 = results.sample_history(ds, 0)
     assert hist2[0].shape == (1024, 1, 3)
 
 
 def test_not_a_scan(tmp_path, scan_ds):
     other = xr.Dataset({"a": ("x", [1.0])})
     with pytest.raises(ValueError, match="not an rgflow scan result"):
-        data.check_scan(other)
+        schema.check_scan(other)
     path = tmp_path / "x.nc"
     other.to_netcdf(path, engine="h5netcdf")
     with pytest.raises(ValueError, match="not an rgflow scan result"):
-        data.open_scan(path)
+        schema.open_scan(path)
     text = tmp_path / "notes.txt"
     text.write_text("hello")
     with pytest.raises(ValueError, match="not an rgflow scan result"):
-        data.open_scan(text)
-    with pytest.raises(ValueError, match="no such file"):
-        data.open_scan(tmp_path / "missing.nc")
+        schema.open_scan(text)
+    with pytest.raises(ValueError, match="does not exist"):
+        schema.open_scan(tmp_path / "missing.nc")
     broken = scan_ds.drop_vars("contraction_lo")
     with pytest.raises(ValueError, match="missing: contraction_lo"):
-        data.check_scan(broken)
+        schema.check_scan(broken)
 
 
 def test_summary_error_bars_equal_ci(scan_ds):
@@ -59,7 +60,7 @@ def test_summary_error_bars_equal_ci(scan_ds):
                 np.testing.assert_allclose(series["eps"], scan_ds["eps"].values[pts])
                 # dodged x stays within 5 % of eps
                 np.testing.assert_allclose(series["x"], series["eps"], rtol=0.05)
-            assert sorted(drawn_points) == data.select_points(scan_ds, dim=dim)
+            assert sorted(drawn_points) == results.select_points(scan_ds, dim=dim)
             assert ax.get_xlabel() == "noise amplitude ε" and ax.get_ylabel()
 
 
@@ -72,7 +73,7 @@ def test_summary_verdict_colours(scan_ds):
         if ln.get_marker() not in ("None", "_", None) and len(ln.get_xdata()) == 1
     ]
     colours = sorted(ln.get_markerfacecolor() for ln in markers)
-    pts = data.select_points(scan_ds, dim=2)
+    pts = results.select_points(scan_ds, dim=2)
     expected = sorted(VERDICT_COLOURS[str(scan_ds["verdict"].values[i])] for i in pts)
     from matplotlib.colors import to_rgba
 
