@@ -8,11 +8,13 @@ backends (PDF, SVG) whatever the session's interactive backend is.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Iterable
 
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
 #: Okabe & Ito (2008) palette for categories (safe for common colour-vision deficiencies).
 OKABE_ITO = {
@@ -104,3 +106,76 @@ def generation_colours(generations: Iterable[int], cmap: str = SEQUENTIAL):
 def save(fig, path, fmt: str | None = None) -> None:
     """Save with the shared resolution."""
     fig.savefig(path, format=fmt, dpi=RC["savefig.dpi"])
+
+
+def tick_label(x: float, _pos=None) -> str:
+    """Short tick label: a plain number (``0.02``, ``0.999``) in [1e-3, 1e4), else mathtext
+    ``2×10⁻⁴``; numbers within 1e-3 of 1 (logit axes) as ``1 − 10⁻⁵``."""
+    if not np.isfinite(x) or x <= 0:
+        return "0" if x == 0 else ""
+    if 0.5 < x < 1 and 1 - x < 1e-3:
+        return f"$1 - {_power_label(1 - x)[1:-1]}$"
+    if 1e-3 <= x < 1e4:
+        return f"{x:.6g}"
+    return _power_label(x)
+
+
+def _power_label(x: float) -> str:
+    exponent = math.floor(math.log10(x) + 1e-9)
+    mantissa = round(x / 10.0**exponent)
+    if mantissa == 10:  # x just below a decade by rounding
+        mantissa, exponent = 1, exponent + 1
+    if mantissa == 1:
+        return f"$10^{{{exponent}}}$"
+    return f"${mantissa}\\times10^{{{exponent}}}$"
+
+
+def _scaled(v: np.ndarray, scale: str) -> np.ndarray:
+    return np.log10(v / (1 - v)) if scale == "logit" else np.log10(v)
+
+
+def spaced_ticks(lo: float, hi: float, scale: str, max_labels: int = 6) -> list[float]:
+    """Major tick values on a ``"log"`` or ``"logit"`` axis over ``[lo, hi]`` whose labels do not
+    run into each other: 1, 2, 5 times the decades (and, on logit axes, 1/2 and one minus them),
+    decades first, each kept only if it lies at least ``1 / max_labels`` of the axis from every
+    kept one."""
+    cands = [m * 10.0**k for k in range(-16, 17) for m in (1, 5, 2)]
+    if scale == "logit":
+        small = [v for v in cands if v < 0.5]
+        cands = [0.5, *small, *(1 - v for v in small)]
+    cands = [v for v in cands if lo <= v <= hi and (scale != "logit" or 0 < v < 1)]
+    if not cands:
+        return []
+    span = float(np.diff(_scaled(np.array([lo, hi]), scale))[0])
+    gap = span / max_labels
+    kept: list[float] = []
+    # decades (and 1/2) before the 5s and 2s: the coarse labels survive a crowded axis
+    order = sorted(cands, key=lambda v: _mantissa_rank(v))
+    for v in order:
+        t = float(_scaled(np.array([v]), scale)[0])
+        if all(abs(t - float(_scaled(np.array([w]), scale)[0])) >= gap for w in kept):
+            kept.append(v)
+    return sorted(kept)
+
+
+def _mantissa_rank(v: float) -> int:
+    if v == 0.5:
+        return 0
+    x = min(v, 1 - v) if v > 0.5 else v
+    mantissa = round(x / 10.0 ** math.floor(math.log10(x) + 1e-9))
+    return {1: 0, 10: 0, 5: 1, 2: 2}.get(mantissa, 3)
+
+
+def readable_log_axis(axis, scale: str, lo: float, hi: float, max_labels: int = 6) -> None:
+    """Set spaced major ticks (:func:`spaced_ticks`) with :func:`tick_label` labels and unlabelled
+    minor ticks on a log or logit ``axis`` (an ``XAxis`` / ``YAxis``) over ``[lo, hi]``.
+
+    Matplotlib's own locators label 2, 3, 4, ... times a decade on short log axes and every
+    0.5 x 10^k on short logit axes; those labels collide.
+    """
+    ticks = spaced_ticks(lo, hi, scale, max_labels)
+    if len(ticks) < 2:  # too short for two nice values: keep matplotlib's ticks
+        return
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(FuncFormatter(tick_label))
+    axis.set_minor_formatter(NullFormatter())

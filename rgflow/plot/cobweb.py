@@ -11,9 +11,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib.lines import Line2D
-from matplotlib.ticker import NullFormatter
 
-from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
+from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, readable_log_axis, styled
 from rgflow.results import aitken_limit
 
 CLIP = 1e-12
@@ -112,10 +111,11 @@ def plot_cobweb(
     if scale != "linear":
         ax.set_xscale(scale)
         ax.set_yscale(scale)
-        ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlim(*lim)
     ax.set_ylim(*lim)
+    if scale != "linear":  # matplotlib's labels of short log / logit axes collide
+        for axis in (ax.xaxis, ax.yaxis):
+            readable_log_axis(axis, scale, *lim)
     ax.set_xlabel(f"{quantity} at generation g")
     ax.set_ylabel(f"{quantity} at generation g + {step}")
     handles += [

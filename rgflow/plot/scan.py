@@ -7,9 +7,8 @@ import math
 
 import numpy as np
 from matplotlib.lines import Line2D
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, styled
+from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, readable_log_axis, styled
 from rgflow.results import GROUP_KEYS, scan_groups
 from rgflow.schema import check_scan
 
@@ -19,39 +18,6 @@ PANELS = (
 )
 #: Preferred drift variable (the one the scan's class verdict uses), when the file has it.
 DRIFT_DISTANCE = ("drift_distance", "drift of log median distance to set / gen.")
-
-
-#: Widest eps range (in decades) whose log axis is labelled at 1, 2 and 5 times each decade;
-#: wider ranges are labelled at the decades only (more labels would run into each other).
-FINE_LABEL_DECADES = 2.0
-
-
-def _eps_label(x: float, _pos=None) -> str:
-    """Plain number (``0.02``) for an eps tick; ``2×10⁻⁴``-style mathtext outside [1e-3, 1e4)."""
-    if x <= 0:
-        return ""
-    if 1e-3 <= x < 1e4:
-        return f"{x:g}"
-    exponent = math.floor(math.log10(x) + 1e-9)
-    mantissa = round(x / 10.0**exponent)
-    if mantissa == 1:
-        return f"$10^{{{exponent}}}$"
-    return f"${mantissa}\\times10^{{{exponent}}}$"
-
-
-def _log_eps_axis(ax, lo: float, hi: float) -> None:
-    """Log eps axis over ``[lo, hi]`` with labels that never collide.
-
-    Matplotlib labels minor ticks (2, 3, 4, 6 times a decade) of short log axes, and those
-    labels overlap; with the minor labels off, an axis spanning about one decade keeps a single
-    label.  So short ranges get major ticks at 1, 2, 5 per decade and long ones the decades,
-    labelled by :func:`_eps_label`, and minor ticks stay unlabelled.
-    """
-    ax.set_xscale("log")
-    if math.log10(hi / lo) <= FINE_LABEL_DECADES:
-        ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-    ax.xaxis.set_major_formatter(FuncFormatter(_eps_label))
-    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _group_label(key: tuple, varying: set[str]) -> str:
@@ -183,7 +149,9 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
                 ax.axhline(0.0, color="0.5", lw=0.8, ls=":")
             x_here = eps_all[np.asarray(ds["dim"].values) == dim]
             if x_here.size and np.all(x_here > 0) and x_here.max() / x_here.min() > 3:
-                _log_eps_axis(ax, float(x_here.min()), float(x_here.max()))
+                ax.set_xscale("log")
+                # matplotlib labels the minor ticks of a short log axis, and they collide
+                readable_log_axis(ax.xaxis, "log", *ax.get_xlim())
             ax.set_xlabel("noise amplitude ε")
             ax.set_ylabel(ylabel)
             ax.set_title(f"d = {dim}")

@@ -12,6 +12,7 @@ from scipy import stats
 from rgflow import moments, results
 from rgflow.plot import cobweb
 from rgflow.plot.moments import plot_moment_flow
+from tests.plot.ticks import labels_apart, visible_tick_labels
 
 
 def _independent_moments(rows, cls, base):
@@ -122,6 +123,21 @@ def test_cobweb_points_and_fixed_points(scan_ds):
         star = next(ln for ln in ax.get_lines() if ln.get_gid() == f"fixed:{label}")
         assert star.get_xdata()[0] == star.get_ydata()[0]  # on the diagonal
     assert ax.get_xscale() == "logit"
+
+
+@pytest.mark.parametrize(
+    ("scale", "seq"),
+    [
+        ("logit", 0.002 + 0.03 * 0.5 ** np.arange(8)),  # about one decade near chi = 0
+        ("logit", 1 - 1e-2 * 0.2 ** np.arange(8)),  # decades towards chi = 1
+        ("log", 0.02 + 0.3 * 0.5 ** np.arange(8)),
+    ],
+)
+def test_cobweb_tick_labels_do_not_collide(scale, seq):
+    fig, ax = cobweb.plot_cobweb({"a": seq}, step=1, scale=scale)
+    for axis, along in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+        shown = visible_tick_labels(fig, axis)
+        assert len(shown) >= 2 and labels_apart(shown, along), shown
 
 
 def test_aitken_limit_is_exact_for_geometric_approach():

@@ -9,6 +9,7 @@ import xarray as xr
 from rgflow import results, schema
 from rgflow.plot import scan
 from rgflow.plot._style import VERDICT_COLOURS
+from tests.plot.ticks import labels_apart, visible_tick_labels
 
 
 def test_open_scan_round_trip(scan_file, scan_ds):
@@ -96,20 +97,6 @@ def test_summary_prefers_drift_distance(scan_ds):
     np.testing.assert_allclose([s[:, 1].min() for s in seg], ds["drift_distance_lo"].values[pts])
 
 
-def _visible_tick_labels(fig, axis):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    renderer = FigureCanvasAgg(fig).get_renderer()
-    fig.draw(renderer)
-    lo, hi = sorted(axis.get_view_interval())
-    shown = []
-    for tick in axis.get_major_ticks() + axis.get_minor_ticks():
-        label = tick.label1
-        if lo <= tick.get_loc() <= hi and label.get_visible() and label.get_text():
-            shown.append((label.get_text(), label.get_window_extent(renderer)))
-    return shown
-
-
 @pytest.mark.parametrize("eps", [(0.02, 0.2, 0.05), (1e-4, 0.3, 0.01)])
 def test_summary_log_eps_labels_do_not_collide(scan_ds, eps):
     """Log eps axes (one decade or several): several labels, none of them overlapping."""
@@ -118,8 +105,6 @@ def test_summary_log_eps_labels_do_not_collide(scan_ds, eps):
     for row in range(2):
         axis = grid[row, 0].xaxis
         assert grid[row, 0].get_xscale() == "log"
-        shown = _visible_tick_labels(fig, axis)
-        assert len(shown) >= 2, shown
-        boxes = sorted((box for _, box in shown), key=lambda b: b.x0)
-        assert all(a.x1 < b.x0 for a, b in zip(boxes, boxes[1:], strict=False)), shown
+        shown = visible_tick_labels(fig, axis)
+        assert len(shown) >= 2 and labels_apart(shown), shown
         assert all(not t.label1.get_text() for t in axis.get_minor_ticks())
