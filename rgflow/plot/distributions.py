@@ -136,10 +136,19 @@ def plot_distributions(
             ls=style,
             color=OKABE_ITO["orange"],
             lw=1.4,
-            label=f"{source}: {text}" if text else None,
+            label=text,
             gid=f"chi-quantile-{level:g}",
         )
-    ax.legend(loc="best", frameon=True, framealpha=0.8)
+    # below the axes: inside, the legend hides the tails the logit axis is there to show
+    ax.legend(
+        title=source,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.16),
+        ncols=3,
+        frameon=False,
+        handlelength=1.8,
+        columnspacing=1.0,
+    )
     if dim == 2:
         ax = flat[1]
         theta = {g: np.degrees(pj.principal_angle(rows)) for g, rows in history.items()}
@@ -174,7 +183,9 @@ def plot_distributions(
         ax.set_ylim(-0.02, 1.02)
         ax.set_ylabel("hyperbolic fraction P(det q < 0)")
         ax.set_xlabel("generation g")
-        ax.legend(loc="best")
+        # in the half the sample is not in ("best" is evaluated before the constrained layout
+        # and can land on the points)
+        ax.legend(loc="lower right" if np.nanmean(sample) > 0.5 else "upper right")
         ax.grid(alpha=0.3)
     cbar = fig.colorbar(mesh, ax=list(flat[: (2 if dim == 2 else 1)]), shrink=0.9)
     cbar.set_label("fraction of generation per bin")

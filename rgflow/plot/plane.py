@@ -134,14 +134,15 @@ def draw_plane_frame(ax, labels: bool = True) -> dict:
             color="black",
             lw=0.8,
         )
-        if labels:
+        if labels:  # anchored on the side away from the disk: centred labels cut the rim
+            c, s = round(math.cos(phi)), round(math.sin(phi))
             ax.text(
-                1.1 * math.cos(phi),
-                1.1 * math.sin(phi),
+                1.04 * c,
+                1.04 * s,
                 f"θ={theta_deg}°",
                 fontsize=7,
-                ha="center",
-                va="center",
+                ha={1: "left", -1: "right"}.get(c, "center"),
+                va={1: "bottom", -1: "top"}.get(s, "center"),
             )
     if labels:
         box = {"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5}
@@ -229,12 +230,29 @@ def _zoom_guides(ax, window) -> None:
         if np.any(ok):
             k = np.flatnonzero(ok)[np.argmin(pts[ok, 1] - 0.3 * pts[ok, 0])]
             text = f"1−χ={1 - chi:.0e}" if chi > 0.5 else f"χ={chi:.0e}"
+            # on the window's edge the text grows into the window (else it is cut by the frame
+            # or runs into the next panel); below a circle inside the window it hangs under it,
+            # shifted inwards near a side (a label is about 0.15 window widths long)
+            x, y = pts[k]
+            edge = 0.02 * width
+            if min(x - window[0], window[1] - x, y - window[2], window[3] - y) < edge:
+                ha = "right" if x > (window[0] + window[1]) / 2 else "left"
+                va = "top" if y > (window[2] + window[3]) / 2 else "bottom"
+            else:
+                ha = "center"
+                if window[1] - x < 0.1 * width:
+                    ha = "right"
+                elif x - window[0] < 0.1 * width:
+                    ha = "left"
+                va = "bottom" if y - window[2] < 0.06 * width else "top"
             ax.text(
-                pts[k, 0],
-                pts[k, 1],
+                x,
+                y,
                 text,
                 fontsize=6.5,
                 color="0.2",
+                ha=ha,
+                va=va,
                 bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.3},
             )
 

@@ -79,6 +79,31 @@ def test_zoomed_density_integrates_to_members_in_view():
     assert np.all(d.area <= cell * (1 + 1e-12))
 
 
+def test_labels_stay_in_their_panel_and_off_the_rim():
+    """Zoom-window guide labels lie inside the window; rim labels (theta) outside the disk."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    kw = {"eps": 0.02, "isotropic": 0.05, "angle": 0.3}
+    history = moments.population_history(2, "near_fpa", 1024, 4, seed=2, **kw)
+    fig, axes = plane.plot_constraint_plane(history, [0, 4])
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    zoomed = [ax for ax in axes if ax.rgflow_density.kind == "cartesian"]
+    assert zoomed
+    for ax in zoomed:
+        frame = ax.get_window_extent(renderer)
+        for text in ax.texts:
+            box = text.get_window_extent(renderer)
+            assert frame.x0 <= box.x0 and box.x1 <= frame.x1, text.get_text()
+            assert frame.y0 <= box.y0 and box.y1 <= frame.y1, text.get_text()
+    disk = axes[0]
+    to_data = disk.transData.inverted()
+    for text in (t for t in disk.texts if t.get_text().startswith("θ=")):
+        (x0, y0), (x1, y1) = to_data.transform(text.get_window_extent(renderer).get_points())
+        nearest = np.hypot(np.clip(0.0, x0, x1), np.clip(0.0, y0, y1))
+        assert nearest > 1.0, text.get_text()  # the whole label is off the unit rim
+
+
 def test_density_follows_population(history):
     """Members with chi < 1/2 are outside the parabolic ring: hyperbolic fraction agrees."""
     res = rg.run_pool(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
