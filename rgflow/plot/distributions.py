@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.colors import LogNorm
 
+from rgflow.moments import as_history, chi_of
 from rgflow.plot import projection as pj
 from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, new_grid, styled
-from rgflow.plot.data import as_history, chi_of
 
 #: chi is clipped into [CHI_FLOOR, 1 - CHI_FLOOR] for the logit axis (counts are kept).
 CHI_FLOOR = 1e-12
@@ -89,7 +89,7 @@ def plot_distributions(
         Canonical Mandel rows per generation (d = 2 ``(N, 1, 3)`` or d = 3 ``(N, 3, 6)``).
     stats : xarray.Dataset, optional
         Per-generation statistics (``run_pool(...).stats`` or
-        :func:`rgflow.plot.data.point_stats`): its chi quantiles and hyperbolic fraction (of the
+        :func:`rgflow.results.point_stats`): its chi quantiles and hyperbolic fraction (of the
         full population) are drawn over the heat maps.  Without it the sample's own quantiles
         are drawn.
     axes : sequence of axes, optional
@@ -136,10 +136,19 @@ def plot_distributions(
             ls=style,
             color=OKABE_ITO["orange"],
             lw=1.4,
-            label=f"{source}: {text}" if text else None,
+            label=text,
             gid=f"chi-quantile-{level:g}",
         )
-    ax.legend(loc="best", frameon=True, framealpha=0.8)
+    # below the axes: inside, the legend hides the tails the logit axis is there to show
+    ax.legend(
+        title=source,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.16),
+        ncols=3,
+        frameon=False,
+        handlelength=1.8,
+        columnspacing=1.0,
+    )
     if dim == 2:
         ax = flat[1]
         theta = {g: np.degrees(pj.principal_angle(rows)) for g, rows in history.items()}
@@ -174,7 +183,9 @@ def plot_distributions(
         ax.set_ylim(-0.02, 1.02)
         ax.set_ylabel("hyperbolic fraction P(det q < 0)")
         ax.set_xlabel("generation g")
-        ax.legend(loc="best")
+        # in the half the sample is not in ("best" is evaluated before the constrained layout
+        # and can land on the points)
+        ax.legend(loc="lower right" if np.nanmean(sample) > 0.5 else "upper right")
         ax.grid(alpha=0.3)
     cbar = fig.colorbar(mesh, ax=list(flat[: (2 if dim == 2 else 1)]), shrink=0.9)
     cbar.set_label("fraction of generation per bin")

@@ -10,9 +10,9 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.lines import Line2D
 
+from rgflow.moments import as_history
 from rgflow.plot import projection as pj
 from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, generation_colours, new_axes, new_grid, styled
-from rgflow.plot.data import as_history
 
 #: chi values of the thin guide circles.
 CHI_GUIDES = (0.9, 0.1)
@@ -134,14 +134,15 @@ def draw_plane_frame(ax, labels: bool = True) -> dict:
             color="black",
             lw=0.8,
         )
-        if labels:
+        if labels:  # anchored on the side away from the disk: centred labels cut the rim
+            c, s = round(math.cos(phi)), round(math.sin(phi))
             ax.text(
-                1.1 * math.cos(phi),
-                1.1 * math.sin(phi),
+                1.04 * c,
+                1.04 * s,
                 f"θ={theta_deg}°",
                 fontsize=7,
-                ha="center",
-                va="center",
+                ha={1: "left", -1: "right"}.get(c, "center"),
+                va={1: "bottom", -1: "top"}.get(s, "center"),
             )
     if labels:
         box = {"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5}
@@ -229,12 +230,29 @@ def _zoom_guides(ax, window) -> None:
         if np.any(ok):
             k = np.flatnonzero(ok)[np.argmin(pts[ok, 1] - 0.3 * pts[ok, 0])]
             text = f"1−χ={1 - chi:.0e}" if chi > 0.5 else f"χ={chi:.0e}"
+            # on the window's edge the text grows into the window (else it is cut by the frame
+            # or runs into the next panel); below a circle inside the window it hangs under it,
+            # shifted inwards near a side (a label is about 0.15 window widths long)
+            x, y = pts[k]
+            edge = 0.02 * width
+            if min(x - window[0], window[1] - x, y - window[2], window[3] - y) < edge:
+                ha = "right" if x > (window[0] + window[1]) / 2 else "left"
+                va = "top" if y > (window[2] + window[3]) / 2 else "bottom"
+            else:
+                ha = "center"
+                if window[1] - x < 0.1 * width:
+                    ha = "right"
+                elif x - window[0] < 0.1 * width:
+                    ha = "left"
+                va = "bottom" if y - window[2] < 0.06 * width else "top"
             ax.text(
-                pts[k, 0],
-                pts[k, 1],
+                x,
+                y,
                 text,
                 fontsize=6.5,
                 color="0.2",
+                ha=ha,
+                va=va,
                 bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.3},
             )
 
@@ -260,7 +278,7 @@ def plot_constraint_plane(
     ----------
     populations : mapping generation -> rows, or sequence of rows
         Canonical d = 2 Mandel rows ``(N, 1, 3)`` (or ``(N, 3)``) per generation, e.g. from
-        :func:`rgflow.plot.data.population_history` or a scan file's ``sample_rows``.
+        :func:`rgflow.moments.population_history` or a scan file's ``sample_rows``.
     generations : sequence of int, optional
         Generations to draw (default: up to four, spread over the available ones).
     axes : matplotlib axes, optional
