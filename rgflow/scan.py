@@ -60,6 +60,8 @@ AUTO_GENERATIONS: Final = {2: 60, 3: 120}
 MAX_GENERATIONS: Final = 400
 #: Smallest resolved projector distance (double precision); distances below count as on the set.
 DISTANCE_FLOOR: Final = 1e-15
+#: Smallest chart spread whose child / parent ratio is resolved (chart coordinates are O(1)).
+SPREAD_FLOOR: Final = 1e-8
 SCAN_FORMAT: Final = "rgflow-scan-2"
 SCAN_ENSEMBLES: Final = (
     "near_pressureless",
@@ -416,9 +418,15 @@ def mean_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float
 
 
 def contraction_of_run(chart_spread_median: np.ndarray, parent: np.ndarray) -> float:
-    """Geometric-mean contraction over generations 1..G of child / parent chart spread."""
+    """Geometric-mean contraction over generations 1..G of child / parent chart spread.
+
+    Generations whose parent spread is below ``SPREAD_FLOOR`` are left out: there the chart
+    coordinates (of order one) no longer resolve the spread in double precision, and a long
+    run of a contracting ensemble would otherwise read as neutral at its end.
+    """
     ratio = chart_spread_median[1:] / parent[1:]
-    ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
+    resolved = np.asarray(parent[1:], dtype=float) > SPREAD_FLOOR
+    ratio = ratio[np.isfinite(ratio) & (ratio > 0) & resolved]
     return float(np.exp(np.mean(np.log(ratio)))) if ratio.size else math.nan
 
 

@@ -212,9 +212,18 @@ def scan_cases(ds) -> dict[str, dict[str, Any]]:
             "landmark_slope": {k: float(v) for k, v in zip(names, p.landmark_slope.values,
                                                               strict=True)},
             "landmark_nearest": str(p.landmark_nearest.values),
-            "curve_distance_set": np.nanmean(
+            "curve_distance_set": _quiet_nanmean(
                 np.log(np.maximum(full["landmark_distance"].values[:, :, 0 if p.verdict_class
                                                                       == "fpa" else 1], 1e-15)),
                 axis=0),
         }
     return cases
+
+
+def _quiet_nanmean(values, axis=None):
+    """``np.nanmean`` without the all-NaN warning (a vanished distance is NaN throughout)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=axis)

@@ -115,7 +115,6 @@ study.write(
         "stability": verdicts,
         "d2_trajectories": trajectories,
         "findings": FINDINGS,
-        "paper_confrontation": summary["paper_claims"],
         "general_covariance_symbol": str(symbolic_covariance(2)),
     },
 )

@@ -37,7 +37,8 @@ EPS = (0.01, 0.1)
 NS = study.pick((2048,), (4096, 16384, 65536))
 AXIS_SCHEDULES = ("alternating", "random_axis")
 OBLIQUE_SCHEDULES = ("random_direction",)
-GENERATIONS = {"axis": study.pick(40, 120), "oblique": study.pick(40, 240), "d2": study.pick(40, 60)}
+GENERATIONS = {"axis": study.pick(40, 120), "oblique": study.pick(40, 240),
+               "d2": study.pick(40, 60)}
 REPLICAS = study.pick(3, 4)
 LATTICE_N = study.pick(2**9, 2**18)
 

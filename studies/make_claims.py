@@ -36,13 +36,26 @@ class Row:
     claim: str
     measured: str
     verdict: str
-    exact: bool
+    rule: str
+    basis: str
     source: str
+
+    @property
+    def exact(self) -> bool:
+        """Rests only on exact (symbolic) results: identical in fast and full mode."""
+        return self.basis in EXACT_BASES
 
     def markdown(self) -> str:
         cells = [self.id, f"*{self.section}*: {self.claim}", self.measured, self.verdict,
-                 "yes" if self.exact else "no", self.source]
+                 self.rule, self.basis, self.source]
         return "| " + " | ".join(c.replace("|", "\\|").replace("\n", " ") for c in cells) + " |"
+
+
+#: Bases of a verdict.  "exact": computed from exact (symbolic) results; "interpretation of
+#: exact results": a reading of exact results in the paper's terms, derived from them by the
+#: stated rule; "Monte Carlo": from simulation numbers with their standard errors; "none":
+#: nothing in the toolkit can test the claim.
+EXACT_BASES = ("exact", "interpretation of exact results")
 
 
 class Results:
@@ -84,17 +97,55 @@ def zc_row(res: Results, dim: int, rough: bool, spherical: bool) -> dict:
 
 
 # ----------------------------------------------------------------------------- the claims
-Claim = tuple[str, str, str, bool, Callable[[Results], tuple[str, str, str]]]
+Claim = tuple[str, str, str, str, Callable[[Results], dict[str, str]]]
 CLAIMS: list[Claim] = []
 
 
-def claim(cid: str, section: str, quote: str, exact: bool):
+def claim(cid: str, section: str, quote: str, basis: str | bool):
+    """Register a claim.  Its function returns ``measured``, ``verdict``, ``rule`` (how the
+    verdict follows from the numbers) and ``source``; the verdict is computed, never typed."""
+    if basis is True:
+        basis = "exact"
+    elif basis is False:
+        basis = "Monte Carlo"
+
     def deco(fn):
-        CLAIMS.append((cid, section, quote, exact, fn))
+        def wrapped(res):
+            out = fn(res)
+            if isinstance(out, tuple):  # (measured, verdict, source[, rule])
+                measured, verdict, source, *rule = out
+                out = {"measured": measured, "verdict": verdict, "source": source,
+                       "rule": rule[0] if rule else DEFAULT_RULES.get(cid, "")}
+            return out
+
+        CLAIMS.append((cid, section, quote, basis, wrapped))
         return fn
 
     return deco
 
+
+def within(x: dict, target: float, k: float = 3.0, floor: float = 0.0) -> bool:
+    """``|mean - target| <= k se + floor`` (a number and its standard error)."""
+    mean, se = x.get("mean"), x.get("se")
+    if mean is None or se is None or not math.isfinite(se):
+        return False
+    return abs(mean - target) <= k * se + floor
+
+
+DEFAULT_RULES = {
+    "P1": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
+    "P2": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
+    "P3": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
+    "P4": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
+    "P5": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
+    "P7": "reproduced if max |q_A + q_B| / |q_A| < 1e-10 over the geometries",
+    "P10": "reproduced if the exact identity and the exact rank check hold for x and y",
+    "P11": "reproduced if the exact identity and the exact rank check hold for x, y and z",
+    "N1": "reproduced if both maximal projector distances are below 1e-10",
+    "P12": "reproduced if F(Q, Q) is a gauge transform of Q exactly (every d and normal)",
+    "P13": "reproduced if the exact invariance identity holds",
+    "P14": "reproduced if the exact invariance identity holds",
+}
 
 MRS = "Marginally Rigid State"
 RSC = "Renormalisation of Stress Constraints"
@@ -147,7 +198,7 @@ def _p5(res):
 
 
 @claim("P6", "Experimental Test", "\"coordination number ... extrapolate to 3.1 ± 0.1 at the end "
-       "point density\"", False)
+       "point density\"", "none")
 def _p6(res):
     try:
         z = res.get("grains_ensembles", "rigidity")
@@ -155,7 +206,8 @@ def _p6(res):
     except Missing:
         text = "no experimental data in the toolkit"
     return (f"not testable with the toolkit (no experiment); generated packings are trivalent "
-            f"by construction ({text})", "open", "grains_ensembles.json: rigidity")
+            f"by construction ({text})", "open", "grains_ensembles.json: rigidity",
+            "open: the claim is about experiments, which the toolkit has no data on")
 
 
 @claim("P7", STC, "\"One has a choice of which grain in the unit cell to use, and they give equal "
@@ -175,8 +227,19 @@ def _p8(res):
     parts = [f"{k}: |<q>_L| ~ L^({v['exponent']:.2f} ± {v['exponent_error']:.2f}) "
              f"(shuffled control L^({v['control_exponent']:.2f} ± "
              f"{v['control_exponent_error']:.2f}))" for k, v in d.items()]
-    return ("; ".join(parts), "reproduced (faster than independent grains on disordered "
-            "networks)", "grains_ensembles.json: spatial_average")
+    decays = all(v["exponent"] + 3 * v["exponent_error"] < 0 for v in d.values())
+    faster = [k for k, v in d.items() if v["exponent"] + 3 * math.hypot(
+        v["exponent_error"], v["control_exponent_error"]) < v["control_exponent"]]
+    if not decays:
+        verdict = "not reproduced: the average does not decay on every network"
+    elif faster:
+        verdict = ("reproduced (decays faster than independent grains on "
+                   + ", ".join(faster) + ")")
+    else:
+        verdict = "reproduced (decays like independent grains)"
+    return ("; ".join(parts), verdict, "grains_ensembles.json: spatial_average",
+            "reproduced if every exponent + 3 errors < 0; 'faster' for networks whose exponent "
+            "is below the shuffled control's by more than 3 combined errors")
 
 
 @claim("P9", STC, "\"For the periodic lattice one can consistently adopt a choice of 'even' "
@@ -187,7 +250,23 @@ def _p9(res):
     parts = [f"{k}: odd loops {pm(v['odd_loop_fraction'])}, frustrated contacts "
              f"{pm(v['frustrated_fraction'])}, coherent after signs {pm(v['signed_average'])}"
              for k, v in d.items()]
-    return ("; ".join(parts), "reproduced", "grains_ensembles.json: signs")
+
+    def positive(x):
+        return x["mean"] > 3 * (x["se"] or 0.0) and x["mean"] > 0
+
+    lattice = d.get("lattice")
+    consistent = (lattice is not None and lattice["odd_loop_fraction"]["mean"] == 0
+                  and lattice["frustrated_fraction"]["mean"] == 0)
+    odd = [k for k, v in d.items() if positive(v["odd_loop_fraction"])]
+    frustrated_where_odd = all(positive(d[k]["frustrated_fraction"]) for k in odd)
+    none_without_odd = all(d[k]["frustrated_fraction"]["mean"] == 0 for k in d if k not in odd)
+    ok = consistent and odd and frustrated_where_odd and none_without_odd
+    return ("; ".join(parts),
+            "reproduced" if ok else "not reproduced (see the numbers)",
+            "grains_ensembles.json: signs",
+            "reproduced if the periodic lattice has no odd loops and no frustrated contact, every "
+            "network with odd loops (> 3 se) has frustrated contacts (> 3 se), and networks "
+            "without odd loops have none")
 
 
 @claim("P10", RSC, "\"In two dimensions ... the renormalisation simply yields p_kl = B(p'^-1_tt "
@@ -254,18 +333,40 @@ def _types(res, chart):
     return res.get("fixed_point_classes", "stability", chart, "types")
 
 
+def _part_b(res, dim, ensemble, eps, mode="pool"):
+    """The part-B scan case (largest N) of one ensemble, or Missing."""
+    cases = [v for v in res.get("mc_stability", "part_b").values()
+             if v["dim"] == dim and v["ensemble"] == ensemble and v["eps"] == eps
+             and v["mode"] == mode]
+    if not cases:
+        raise Missing(f"mc_stability part_b d={dim} {ensemble} eps={eps} {mode}")
+    return max(cases, key=lambda v: v["n"])
+
+
+def _case_text(c):
+    return (f"{c['verdict']} (contraction {pm(c['contraction'])}, late slope "
+            f"{pm(c['slope_late'], 2)}/gen over generations {c['window'][0]:.0f}-"
+            f"{c['window'][1]:.0f}, N={c['n']}, {c['generations']} generations)")
+
+
 @claim("P15", RSC, "\"These [pressureless] fixed points are linearly stable to fluctuations in "
        "d=2, by both analytic calculations ...\"", True)
 def _p15(res):
     st = res.get("fixed_point_classes", "stability", "d2_pressureless")
     acc = _types(res, "d2_pressureless")["all"]["accumulated_transverse"]
+    half = bool(st["linear_part_is_half_identity"])
+    verdict = ("reproduced: every fluctuation contracts by 1/sqrt2 per join (linear stability "
+               "of a fluctuation ensemble); the conserved mean offset is the automatic neutral "
+               "direction of the constant fixed points, not an instability"
+               if half else "corrected: the linear part is not I/2")
     return (f"linear part of every join = I/2 ({st['linear_part_is_half_identity']}): spread x "
-            f"{st['spread_factor_per_step']} per join, but a mean offset is conserved (every "
-            f"point is a constant fixed point); 2nd order: accumulated mean drift "
-            f"(dev_n, dev_s) = ({acc[0]}, {acc[1]}) x variance",
-            "corrected: fluctuations contract, but the class is only neutral (a mean offset "
-            "persists and a centred ensemble ends O(variance) off the point)",
-            "fixed_point_classes.json: stability/d2_pressureless")
+            f"{st['spread_factor_per_step']} per join; a mean offset is conserved (every point "
+            f"is a constant fixed point); 2nd order: accumulated mean drift (dev_n, dev_s) = "
+            f"({acc[0]}, {acc[1]}) x variance", verdict,
+            "fixed_point_classes.json: stability/d2_pressureless",
+            "reproduced if the exact linear part of every join is I/2 (fluctuations contract "
+            "by 1/sqrt2); the paper's 'stable' is read as stability of a fluctuation ensemble, "
+            "since an offset along the constant fixed points is conserved by construction")
 
 
 def _part_a(res, case, mode):
@@ -281,16 +382,24 @@ def _p15n(res):
     lat = _part_a(res, "d2_pressureless", "lattice")
     pool = _part_a(res, "d2_pressureless", "pool")
     off = _part_a(res, "d2_pressureless_offset", "lattice")
-    s = res.get("mc_stability", "summary")
-    lo, hi = s["contraction_range_part_b"]
-    return (f"chart spread contraction per join {lo:.3f}-{hi:.3f} (theory 0.707) over "
-            f"near_pressureless/near_fpa, pool and lattice; drift of dev_n measured/predicted "
-            f"= {pm(lat['ratio_measured_over_predicted'])} (lattice N={lat['n']}, eps="
-            f"{lat['eps']}), {pm(pool['ratio_measured_over_predicted'])} (pool N={pool['n']}); "
-            f"initial offset {off['initial_offset']} in dev_s ends at "
-            f"{pm(off['measured_final_offset'])} (predicted {off['predicted_final_offset']:.4g})",
-            "corrected: contraction 1/sqrt2 reproduced, but the offset persists (neutral, not "
-            "stable), as the exact recursion predicts", "mc_stability.json: part_a, part_b")
+    long = _part_b(res, 2, "near_pressureless", 0.01)
+    contraction_ok = within(long["contraction"], 2**-0.5, floor=0.01)
+    drift_ok = within(lat["ratio_measured_over_predicted"], 1.0)
+    offset_ok = within(off["measured_final_offset"], off["predicted_final_offset"])
+    ok = contraction_ok and drift_ok and offset_ok and long["verdict"] == "stable"
+    return (f"d=2 near_pressureless eps=0.01 to the asymptotic regime: {_case_text(long)}; "
+            f"drift of dev_n measured/predicted = {pm(lat['ratio_measured_over_predicted'])} "
+            f"(lattice N={lat['n']}, eps={lat['eps']}), "
+            f"{pm(pool['ratio_measured_over_predicted'])} (pool N={pool['n']}); initial offset "
+            f"{off['initial_offset']} in dev_s ends at {pm(off['measured_final_offset'])} "
+            f"(predicted {off['predicted_final_offset']:.4g})",
+            "reproduced: fluctuations contract by 1/sqrt2 and a centred ensemble settles on "
+            "the O(eps^2) floor (asymptotic verdict stable); an offset persists, as the exact "
+            "recursion predicts" if ok else "not reproduced (see the numbers)",
+            "mc_stability.json: part_a, part_b",
+            "reproduced if the long run's contraction is within 3 se + 0.01 of 1/sqrt2, its "
+            "asymptotic verdict is stable, the lattice drift ratio is within 3 se of 1 and the "
+            "offset ends within 3 se of the exact prediction")
 
 
 @claim("P16", RSC, "\"We find such [FPA] fixed points can be neutrally stable with respect to "
@@ -298,118 +407,307 @@ def _p15n(res):
        True)
 def _p16(res):
     t = _types(res, "d2_fpa")
-    return (f"linear order: isotropic mean offset conserved, spread x 1/sqrt(2) per join; 2nd "
-            f"order: accumulated isotropic drift {t['isotropic']['accumulated_transverse'][0]} "
-            f"x Var(iso) for q* = (a, -a, b) (x-first cycle); rotations of the axes: drift "
+    iso = t["isotropic"]["accumulated_transverse"][0]
+    st = res.get("fixed_point_classes", "stability", "d2_fpa")
+    half = bool(st["linear_part_is_half_identity"])
+    second = "" if str(iso) in ("0", "0.0") else (
+        "; at 2nd order a centred isotropic perturbation ends O(variance) off FPA (a finite "
+        "displacement that vanishes with the perturbation, not an instability)")
+    return (f"linear order: isotropic mean offset conserved, spread x 1/sqrt(2) per join "
+            f"(linear part I/2: {half}); 2nd order: accumulated isotropic drift {iso} x "
+            f"Var(iso) for q* = (a, -a, b) (x-first cycle); rotations of the axes: drift "
             f"{t['rotation']['accumulated_transverse'][0]}",
-            "reproduced at linear order; corrected at 2nd order: a centred isotropic "
-            "perturbation drifts a finite O(variance) distance off FPA",
-            "fixed_point_classes.json: stability/d2_fpa")
+            ("reproduced: neutral to small isotropic parts at linear order" + second)
+            if half else "corrected: the linear part is not I/2",
+            "fixed_point_classes.json: stability/d2_fpa",
+            "reproduced if the exact linear part is I/2 (an isotropic offset is conserved, "
+            "fluctuations contract); the 2nd-order clause is added when the exact accumulated "
+            "isotropic drift is non-zero")
 
 
 @claim("P16n", RSC, "FPA neutral to isotropic parts, d=2 (Monte Carlo)", False)
 def _p16n(res):
     lat = _part_a(res, "d2_fpa_isotropic", "lattice")
     pool = _part_a(res, "d2_fpa_isotropic", "pool")
+    ok = (within(lat["ratio_measured_over_predicted"], 1.0)
+          and within(lat["variance_ratio_per_step"], 0.5, floor=0.01))
     return (f"isotropic drift measured/predicted {pm(lat['ratio_measured_over_predicted'])} "
             f"(lattice N={lat['n']}, eps={lat['eps']}, predicted "
             f"{lat['predicted_final_transverse'][0]:.3g}), "
             f"{pm(pool['ratio_measured_over_predicted'])} (pool N={pool['n']}); variance ratio "
             f"per join {pm(lat['variance_ratio_per_step'])}",
-            "reproduced neutral + 2nd-order drift (the exact recursion is confirmed)",
-            "mc_stability.json: part_a")
+            "reproduced: neutral at linear order plus the exact 2nd-order drift" if ok
+            else "not reproduced (see the numbers)", "mc_stability.json: part_a",
+            "reproduced if the lattice drift ratio is within 3 se of 1 and the variance ratio "
+            "per join within 3 se + 0.01 of 1/2")
 
 
 @claim("P17", RSC, "\"... and with numerical indications in d=3\" (FPA)", False)
 def _p17(res):
     lat = _part_a(res, "d3_fpa_isotropic", "lattice")
-    b = res.get("mc_stability", "part_b")
-    small = [v for v in b.values() if v["dim"] == 3 and v["ensemble"] == "near_fpa"
-             and v["mode"] == "pool"]
-    lo_eps = min(small, key=lambda v: (v["eps"], -v["n"]))
-    hi_eps = max(small, key=lambda v: (v["eps"], v["n"]))
+    small = _part_b(res, 3, "near_fpa", 0.01)
+    large = _part_b(res, 3, "near_fpa", 0.1)
+    ok = (within(lat["ratio_measured_over_predicted"], 1.0)
+          and within(small["contraction"], 2**-0.5, floor=0.01)
+          and small["verdict"] in ("stable", "neutral"))
+    verdict = ("reproduced for small perturbations (contraction 1/sqrt2, exact 2nd-order "
+               f"drift, asymptotic verdict {small['verdict']})" if ok
+               else "not reproduced for small perturbations (see the numbers)")
+    if large["contraction"]["mean"] > 0.9:
+        verdict += ("; at eps = 0.1 fluctuations no longer contract (contraction "
+                    f"{large['contraction']['mean']:.2f}: outside the perturbative regime)")
     return (f"exact chart test: drift measured/predicted {pm(lat['ratio_measured_over_predicted'])}"
-            f" (lattice N={lat['n']}, eps={lat['eps']}); near_fpa pool N={lo_eps['n']}: eps="
-            f"{lo_eps['eps']}: contraction {pm(lo_eps['contraction'])}, drift of log distance "
-            f"{pm(lo_eps['drift_log_distance'])}/gen; eps={hi_eps['eps']}: contraction "
-            f"{pm(hi_eps['contraction'])}, drift {pm(hi_eps['drift_log_distance'])}/gen",
-            "reproduced for small perturbations (neutral + 2nd-order drift, as in d=2); at "
-            "eps = 0.1 fluctuations no longer contract (outside the perturbative regime)",
-            "mc_stability.json: part_a, part_b")
+            f" (lattice N={lat['n']}, eps={lat['eps']}); d=3 near_fpa eps=0.01: "
+            f"{_case_text(small)}; eps=0.1: {_case_text(large)}", verdict,
+            "mc_stability.json: part_a, part_b",
+            "reproduced if the lattice drift ratio is within 3 se of 1, the eps = 0.01 "
+            "contraction within 3 se + 0.01 of 1/sqrt2 and its asymptotic verdict stable or "
+            "neutral; the eps = 0.1 clause when its contraction exceeds 0.9")
 
 
 @claim("P18", RSC, "\"The stability of the unphysical pressureless fixed points and the only "
-       "marginal stability of the FPA fixed points\"", True)
+       "marginal stability of the FPA fixed points\"", "interpretation of exact results")
 def _p18(res):
-    pc = res.get("fixed_point_classes", "paper_confrontation", "difference_between_classes")
-    return (pc, "corrected: in d=2 both classes are neutral for the mean and contracting for "
-            "fluctuations; no stable-vs-marginal distinction",
-            "fixed_point_classes.json: paper_confrontation")
+    pl_half = bool(res.get("fixed_point_classes", "stability", "d2_pressureless",
+                           "linear_part_is_half_identity"))
+    fpa_half = bool(res.get("fixed_point_classes", "stability", "d2_fpa",
+                            "linear_part_is_half_identity"))
+    fixed_law = bool(res.get("fixed_point_classes", "invariance_all_hold",
+                             "admissible_stress_family"))
+    # the join is exactly the arithmetic mean in the chart of the normal, and the mean of two
+    # iid Cauchy variables is the same Cauchy variable: the disordered-axes law is fixed
+    chart_mean = bool(res.get("fixed_point_classes", "invariance_all_hold", "chart_mean"))
+    ok = pl_half and fpa_half and fixed_law and chart_mean
+    return ("d=2: the pressureless set is the single point q ~ I, so every ensemble near it is "
+            f"a narrow cloud, and its fluctuations contract by 1/sqrt2 per join (exact linear "
+            f"part I/2: {pl_half}); the FPA set is a circle of principal-axis angles: a narrow "
+            f"cloud at one FPA point also contracts (I/2: {fpa_half}), but an FPA ensemble with "
+            "disordered axes has tan 2 theta Cauchy distributed, an exact fixed law of the map "
+            f"(the join is the chart mean exactly: {chart_mean}), which does not contract at all",
+            "reproduced in the ensemble sense: pressureless attracts every nearby ensemble, "
+            "while FPA ensembles with disordered principal axes are only marginal (their axis "
+            "law is an exact fixed law); both classes conserve a mean offset along their "
+            "constant fixed points" if ok else "open (the exact results it rests on are "
+            "missing or changed)",
+            "fixed_point_classes.json: stability, findings",
+            "interpretation: reproduced if both exact linear parts are I/2 and the join is "
+            "exactly the chart mean (so a Cauchy axis law, stable under averaging, is a fixed "
+            "law); the Monte Carlo side is row P18n")
+
+
+@claim("P18n", RSC, "the contrast of P18 in numbers: narrow clouds vs FPA with disordered axes, "
+       "d=2", False)
+def _p18n(res):
+    narrow_p = _part_b(res, 2, "near_pressureless", 0.01)
+    narrow_f = _part_b(res, 2, "near_fpa", 0.01)
+    axes = _part_b(res, 2, "fpa_random_axes", 0.0)
+    contract = (within(narrow_p["contraction"], 2**-0.5, floor=0.01)
+                and within(narrow_f["contraction"], 2**-0.5, floor=0.01))
+    marginal = within(axes["contraction"], 1.0, floor=0.02) and not within(
+        axes["contraction"], 2**-0.5, floor=0.01)
+    return (f"contraction per join: near_pressureless {pm(narrow_p['contraction'])}, near_fpa "
+            f"{pm(narrow_f['contraction'])} (N={narrow_p['n']}); fpa_random_axes (disordered "
+            f"axes) {pm(axes['contraction'])} over its first {axes['generations']} generations "
+            f"(N={axes['n']}, before the pool distorts the Cauchy law, row N2)",
+            "reproduced: narrow clouds contract by 1/sqrt2, FPA ensembles with disordered axes "
+            "do not contract" if contract and marginal else
+            "not reproduced (see the numbers)", "mc_stability.json: part_b",
+            "reproduced if both narrow contractions are within 3 se + 0.01 of 1/sqrt2 and the "
+            "disordered-axes contraction is within 3 se + 0.02 of 1 and not of 1/sqrt2")
 
 
 @claim("P19", RSC, "\"we are not assured to have exhausted the fixed points\" (exact part)", True)
 def _p19(res):
     f = res.get("fixed_point_classes", "findings")
     ok = res.get("fixed_point_classes", "invariance_all_hold")
+    new = [k for k in ("admissible_stress_family", "implied_constraint_family") if ok.get(k)]
     return ("new exact invariant families: {Q : Q u = 0} for every symmetric u "
             f"({ok['admissible_stress_family']}) and {{Q : v in rowspace Q}} "
             f"({ok['implied_constraint_family']}); d=2: elliptic cone det q > 0 invariant, "
             "hyperbolic set not; d=2: every angular central Gaussian law is an exact fixed "
             "distribution. " + f["open"],
-            "confirmed and extended: more invariant sets and fixed distributions exist",
-            "fixed_point_classes.json: findings, invariance")
+            "confirmed and extended: more invariant sets exist" if new else "open",
+            "fixed_point_classes.json: findings, invariance",
+            "confirmed and extended if at least one exact invariance identity beyond the "
+            "paper's three classes holds")
 
 
 @claim("P19n", RSC, "\"not assured to have exhausted the fixed points\": where broad ensembles "
        "flow (Monte Carlo)", False)
 def _p19n(res):
     s = res.get("broad_flow", "summary")
-    return (s["text"], s["verdict"], "broad_flow.json: summary, cases")
+    short = s["cases_short"]
+    by = s["by_verdict"]
+    fixed = sorted(k for k, c in short.items() if c["verdict"].startswith("broad fixed"))
+    points = sorted(k for k, c in short.items() if c["verdict"] == "collapses to a point")
+    moving = sorted(k for k, c in short.items() if c["verdict"] == "still evolving")
+    limited = sorted(k for k, c in short.items() if c["trusted"] < c["generations"])
+    parts = []
+    if fixed:
+        parts.append("broad fixed distributions (not points): " + ", ".join(fixed))
+    if points:
+        parts.append("collapse to a point: " + ", ".join(points))
+    if moving:
+        parts.append("still evolving at the last trusted generation: " + ", ".join(moving))
+    verdict = ("new: " + "; ".join(parts) if by else "open")
+    if limited:
+        verdict += ("; pool-limited (N and N/4 disagree before the end): " + ", ".join(limited))
+    return (s["text"], verdict, "broad_flow.json: summary, cases",
+            "per case (broad_flow.py): a point if the median distance to the median "
+            "constraint is < 0.02; a fixed distribution if KS(chi_g, chi_g+d) is within 2x the "
+            "replica noise (or, with every member on the FPA set, if the width's late slope is "
+            "within 0.01/gen); else still evolving; read at the last generation at which N and "
+            "N/4 agree (Bonferroni t-test)")
 
 
 @claim("N2", "new: pool method", "how many generations a pool of size N supports", False)
 def _n2(res):
     s = res.get("pool_trust", "summary")
-    return (s["text"], s["verdict"], "pool_trust.json: summary")
+    lat = res.get("pool_trust", "lattice")
+    flat = abs(s["fit_slope"]) < 0.25
+    grows = s["fit_slope_ks_0.1"] > 0.5
+    clean = lat["max_ks_over_iid95"] < 1.0
+    parts = [("detectable distortion after a number of generations independent of N"
+              if flat else "detectable distortion later for larger N")
+             + f" (fit slope {s['fit_slope']:.2f} per log2 N)"]
+    if grows:
+        parts.append(f"gross distortion (KS > 0.1) after {s['fit_slope_ks_0.1']:.2f} log2 N "
+                     f"{s['fit_intercept_ks_0.1']:+.1f} generations")
+    parts.append("lattice mode shows none" if clean else "lattice mode distorts too")
+    return (s["text"], "new: " + "; ".join(parts), "pool_trust.json: summary",
+            "N-independent if |fit slope of the detection generation| < 0.25 per log2 N; "
+            "gross distortion grows with N if its fit slope > 0.5; lattice clean if its "
+            "maximal KS stays below the iid 95 % level")
 
 
-@claim("N3", "new: FPA with random axes, d=3", "the default scan's drift away from FPA "
-       "(about +0.06 per generation in log distance)", False)
+def _range(values, digits=2):
+    lo, hi = min(values), max(values)
+    return f"{lo:.{digits}g}" if lo == hi else f"{lo:.{digits}g} to {hi:.{digits}g}"
+
+
+@claim("N3", "new: FPA with random axes, d=3", "the first-wave claim: a drift away from FPA "
+       "(about +0.06 per generation in log distance, from a 12-generation fit)", False)
 def _n3(res):
     s = res.get("fpa_axes_drift", "summary")
-    return (s["text"], s["verdict"], "fpa_axes_drift.json: summary, cases")
+    cases = res.get("fpa_axes_drift", "cases")
+    axis, obl, lat, d2 = s["axis"], s["oblique"], s["lattice"], s["d2"]
+    text = []
+    for name, g in (("axis-aligned normals", axis), ("oblique normals", obl),
+                    ("lattice", lat), ("d=2 control", d2)):
+        text.append(
+            f"{name} ({', '.join(g['schedules'])}; N={', '.join(map(str, g['ns']))}; "
+            f"{'/'.join(map(str, g['generations']))} generations): verdicts "
+            f"{', '.join(g['verdicts'])}; early slope {_range(g['early_slope_range'])}, late "
+            f"{_range(g['late_slope_range'])}/gen; turnovers {g['n_turnovers']} of "
+            f"{g['n_cases']}" + (f" at g = {_range(g['turnover_range'], 3)}"
+                                 if g["turnover_range"] else "")
+            + f"; distance to the lab-aligned FPA point at the end "
+            f"{_range(g['lab_fpa_final_range'])}; chi median {_range(g['chi_final_range'])}")
+    parts = []
+    transient = axis["n_turnovers"] == axis["n_cases"] and axis["early_slope_range"][0] > 0
+    if axis["verdicts"] == ["stable"] and transient:
+        near = "onto the lab-aligned FPA point (admissible stresses diagonal in the joining " \
+               "frame)" if axis["nearest"] == ["lab_fpa"] else \
+               "towards " + ", ".join(axis["nearest"])
+        parts.append("with axis-aligned normals the early drift is a transient: growth then "
+                     f"decay, turnover at g = {_range(axis['turnover_range'], 3)}, then the "
+                     f"population approaches FPA (asymptotic verdict stable), converging {near}")
+    else:
+        parts.append("axis-aligned normals: " + ", ".join(axis["verdicts"]))
+    if obl["verdicts"] == ["unstable"]:
+        parts.append("with oblique normals it leaves FPA and settles away from it (chi median "
+                     f"{_range(obl['chi_final_range'])}; asymptotic verdict unstable)")
+    elif "unstable" in obl["verdicts"] or obl["early_slope_range"][0] > 0:
+        parts.append("with oblique normals it leaves FPA (verdicts "
+                     f"{', '.join(obl['verdicts'])}; chi median {_range(obl['chi_final_range'])}"
+                     f" at the end)")
+    else:
+        parts.append("oblique normals: " + ", ".join(obl["verdicts"]))
+    if set(lat["verdicts"]) <= {"transient", "pool-limited"}:
+        parts.append(f"lattice mode reaches only {lat['generations'][0]} generations: it sees "
+                     f"the early drift ({_range(lat['early_slope_range'])}/gen), not the "
+                     "asymptotics")
+    corrected = axis["verdicts"] == ["stable"] and transient
+    verdict = ("corrected: " if corrected else "new: ") + "; ".join(parts)
+    eps = sorted({c["eps"] for c in cases.values()})
+    verdict += f" (d=3 fpa_random_axes, isotropic 0, eps {_range(eps)})"
+    return (" | ".join(text), verdict, "fpa_axes_drift.json: summary, cases",
+            "per case, the asymptotic verdict of rgflow.verdicts (trusted horizon from N/4, "
+            "late vs previous window, turnover = early and late windows of opposite sign); "
+            "'corrected' if every axis-aligned case turns over from an early positive drift "
+            "to a stable late one; the nearest named constraint is the landmark closest at "
+            "the end")
+
+
+@claim("N6", "new: broad ensembles, d=3", "where broad ensembles end in d = 3 (Gaussian, broad "
+       "pressureless, random-frame FPA, FPA with a broad isotropic part), axis-aligned vs "
+       "oblique joining normals", False)
+def _n6(res):
+    cases = res.get("broad_flow", "cases")
+    d3 = {k: c for k, c in cases.items() if c["dim"] == 3}
+    if not d3:
+        raise Missing("broad_flow: no d = 3 cases")
+    parts = []
+    for c in d3.values():
+        parts.append(f"{c['ensemble']} {c['schedule']}: {c['verdict']} at g = "
+                     f"{c['verdict_generation']} (trusted {c['trusted_generations']} of "
+                     f"{c['generations']}), chi median {pm(c['chi_median_final'], 2)}, width "
+                     f"{pm(c['width_final'], 2)}, nearest {c['nearest_point']} "
+                     f"{c['landmark_final'][c['nearest_point']]:.2g}, FPA set "
+                     f"{c['landmark_final']['fpa_set']:.2g}")
+    by_schedule = {}
+    for c in d3.values():
+        by_schedule.setdefault(c["schedule"], set()).add(c["verdict"])
+    verdict = "new: " + "; ".join(f"{s}: {', '.join(sorted(v))}"
+                                  for s, v in sorted(by_schedule.items()))
+    return ("; ".join(parts), verdict, "broad_flow.json: cases",
+            "the per-case rules of row P19n, grouped by schedule")
 
 
 @claim("N4", "new: stress propagation, d=2", "does coarse-graining keep stress transmission "
        "wave-like (hyperbolic)?", False)
 def _n4(res):
     s = res.get("propagation_type", "summary")
-    return (s["text"], s["verdict"], "propagation_type.json: summary, cases")
+    drops, total = s["n_dropping"], s["n_cases"]
+    verdict = ("new: yes, every ensemble keeps its hyperbolic fraction" if drops == 0 else
+               "new: no, every ensemble loses hyperbolic members" if drops == total else
+               f"new: partly ({drops} of {total} runs lose more than 0.05 of hyperbolic "
+               "members; the elliptic cone is invariant, the hyperbolic set is not)")
+    return (s["text"], verdict, "propagation_type.json: summary, cases",
+            "counts the runs whose hyperbolic fraction falls by more than 0.05 from generation "
+            "0 to the last: none -> yes, all -> no, else partly")
 
 
 @claim("N5", "new: grain-level ensembles", "where constraints of real packing geometry flow", False)
 def _n5(res):
     s = res.get("grains_ensembles", "flow_summary")
+    flows = res.get("grains_ensembles", "flows")
+    verdicts = sorted({v for f in flows.values() for v in f.get("verdicts", [])})
     caveat = ("; caveat: these pool runs are longer than the generations a pool of this size "
-              "supports for heavy-tailed laws (row N2), so the pool verdicts are tentative; the "
-              "lattice-mode verdicts (no repeated ancestors) are the firmer ones")
-    return (s["text"], s["verdict"] + caveat, "grains_ensembles.json: flows")
+              "supports for heavy-tailed laws (row N2), so the pool verdicts are tentative")
+    return (s["text"], "new: real-geometry ensembles flow to " + ", ".join(verdicts) + caveat,
+            "grains_ensembles.json: flows",
+            "the set of per-run verdicts of rgflow.grains (narrow / broad by the spread of chi)")
 
 
 # ----------------------------------------------------------------------------- output
 def build_rows(res: Results) -> list[Row]:
     rows = []
-    for cid, section, quote, exact, fn in CLAIMS:
+    for cid, section, quote, basis, fn in CLAIMS:
         try:
-            measured, verdict, source = fn(res)
+            out = fn(res)
+            measured, verdict, source = out["measured"], out["verdict"], out["source"]
+            rule = out.get("rule", "")
         except Missing as exc:
             measured, verdict, source = f"result missing ({exc})", "open", "-"
-        rows.append(Row(cid, section, quote, measured, verdict, exact, source))
+            rule = "open: a number the verdict needs is missing"
+        rows.append(Row(cid, section, quote, measured, verdict, rule, basis, source))
     return rows
 
 
-HEADER = "| id | paper (section): claim | measured | verdict | exact | source |"
-RULE = "|---|---|---|---|---|---|"
+HEADER = ("| id | paper (section): claim | measured | verdict | rule (how the verdict follows) "
+          "| basis | source |")
+RULE = "|---|---|---|---|---|---|---|"
 
 
 def render(res: Results, rows: list[Row], results_label: str) -> str:
@@ -419,8 +717,11 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
         "Generated by `python studies/make_claims.py` from the JSON files in "
         f"`{results_label}`; do not edit by hand. Paper: Ball & Blumenfeld, \"From Plasticity "
         "to a Renormalisation Group\", Phil. Trans. R. Soc. A 361, 731 (2003). Uncertainties "
-        "are ± one standard error over independent replicas. *exact = yes*: the verdict rests "
-        "only on exact (symbolic) results, identical in fast and full mode.",
+        "are ± one standard error over independent replicas. Every verdict is computed from the "
+        "numbers by the rule in its row (`studies/make_claims.py`); *basis* says what it rests "
+        "on: *exact* (symbolic results, identical in fast and full mode), *interpretation of "
+        "exact results* (a reading in the paper's terms, derived from exact results by the "
+        "rule), *Monte Carlo* (simulation numbers with their standard errors), or *none*.",
         "",
         HEADER,
         RULE,
@@ -442,13 +743,14 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
 
 
 def exact_rows(markdown: str) -> dict[str, str]:
-    """``id -> row`` for the rows marked exact in a CLAIMS.md text."""
+    """``id -> row`` for the rows whose basis is exact (or an interpretation of exact
+    results) in a CLAIMS.md text."""
     out = {}
     for line in markdown.splitlines():
         if not line.startswith("| ") or line.startswith("| id ") or line.startswith("| file"):
             continue
         cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
-        if len(cells) == 6 and cells[4] == "yes":
+        if len(cells) == 7 and cells[5] in EXACT_BASES:
             out[cells[0]] = line
     return out
 

@@ -37,7 +37,7 @@
 # %%
 import numpy as np
 import sympy as sp
-from _common import Study, fmt, mean_se, plt
+from _common import Study, fmt, mean_se, plt, scan_cases
 
 import rgflow
 from rgflow import pool as pl
@@ -197,57 +197,50 @@ fig.tight_layout()
 study.save_figure(fig, "mean_drift")
 
 # %% [markdown]
-# ## Part B: the toolkit's near_pressureless and near_fpa ensembles
+# ## Part B: the toolkit's near_pressureless and near_fpa ensembles, to the asymptotic regime
+#
+# A scan (``rgflow.scan.run_scan``, ``generations="auto"``: pool d = 2 60 generations, d = 3
+# 120; lattice ``d log2 L - 2d``) over the standard ensembles, with replicas and the N/4
+# check.  The verdicts are the scan's asymptotic verdicts (``rgflow.verdicts``).  Also the
+# d = 2 FPA ensemble with disordered principal axes (``fpa_random_axes``, no isotropic part):
+# its axis law (``tan 2 theta`` standard Cauchy) is an exact fixed law, whose chart spread
+# should not contract at all (theory 1) — the contrast with a narrow single-axis cloud.
 
 # %%
 EPS_B = study.pick((0.01, 0.1), (0.01, 0.1))
-N_POOL_B = study.pick((4096,), (16384, 65536, 262144))
-GEN_B = study.pick(10, 16)
+N_POOL_B = study.pick((2048,), (16384, 65536))
+scans_b = [
+    scan.run_scan(dims=[2, 3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
+                  offset=[0.0], n=list(N_POOL_B), generations="auto", replicas=REPLICAS,
+                  seed=5, workers=1),
+    scan.run_scan(dims=[2], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
+                  offset=[0.0], n=[LATTICE_N[2]], modes=["lattice"], generations="auto",
+                  replicas=REPLICAS, seed=5, workers=1),
+    scan.run_scan(dims=[3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
+                  offset=[0.0], n=[LATTICE_N[3]], modes=["lattice"], generations="auto",
+                  replicas=REPLICAS, seed=5, workers=1),
+    scan.run_scan(dims=[2], ensembles=["fpa_random_axes"], eps=[0.0], offset=[0.0],
+                  n=list(N_POOL_B), generations=study.pick(6, 8), replicas=REPLICAS, seed=5,
+                  workers=1),
+]
 part_b = {}
-for dim in (2, 3):
-    for ensemble in ("near_pressureless", "near_fpa"):
-        cls = scan.CLASS_OF_ENSEMBLE[ensemble]
-        dist_name = {"fpa": "distance_fpa", "pressureless": "distance_pressureless"}[cls]
-        for eps in EPS_B:
-            configs = [("pool", n, GEN_B) for n in N_POOL_B]
-            configs.append(("lattice", LATTICE_N[dim],
-                            min(GEN_B, pl.max_lattice_generations(dim, LATTICE_N[dim]) - 4)))
-            for mode, n, gens in configs:
-                rows = []
-                for r in range(REPLICAS):
-                    res = rgflow.run_pool(dim, ensemble, n, gens, seed=7919 * r + dim, mode=mode,
-                                          eps=eps)
-                    st = res.stats
-                    dist = st[dist_name].values[:, MEDIAN]
-                    rows.append((
-                        scan.contraction_of_run(st["chart_spread"].values[:, MEDIAN],
-                                                st["parent_chart_spread"].values),
-                        scan.log_slope(dist), float(dist[0]), float(dist[-1]),
-                    ))
-                rows = np.array(rows)
-                key = f"d{dim}|{ensemble}|eps={eps}|{mode}|N={n}"
-                part_b[key] = {
-                    "dim": dim, "ensemble": ensemble, "eps": eps, "mode": mode, "n": n,
-                    "generations": gens, "replicas": REPLICAS,
-                    "contraction": mean_se(rows[:, 0]),
-                    "drift_log_distance": mean_se(rows[:, 1]),
-                    "distance_initial": mean_se(rows[:, 2]),
-                    "distance_final": mean_se(rows[:, 3]),
-                }
-                e = part_b[key]
-                print(f"{key:48s} contraction {fmt(e['contraction'])}  drift "
-                      f"{fmt(e['drift_log_distance'])}  dist {fmt(e['distance_initial'])} -> "
-                      f"{fmt(e['distance_final'])}")
+for ds in scans_b:
+    for label, case in scan_cases(ds).items():
+        case.pop("curve_distance_set")
+        part_b[label] = case
+        print(f"{label:48s} contraction {fmt(case['contraction'])}  late "
+              f"{fmt(case['slope_late'])}  {case['verdict']}")
 
 # %%
-contr = np.array([v["contraction"]["mean"] for v in part_b.values()])
+contr = np.array([v["contraction"]["mean"] for v in part_b.values()
+                  if v["ensemble"] != "fpa_random_axes"])
 contr_a = np.array([v["contraction_chart_spread"]["mean"] for v in part_a.values()])
 ratios = [v["ratio_measured_over_predicted"] for v in part_a.values()
           if "ratio_measured_over_predicted" in v]
 varr = np.array([v["variance_ratio_per_step"]["mean"] for v in part_a.values()])
 study.write(
     {"replicas": REPLICAS, "eps_a": EPS_A, "n_pool_a": N_POOL_A, "generations_a": GEN_A,
-     "lattice_n": LATTICE_N, "eps_b": EPS_B, "n_pool_b": N_POOL_B, "generations_b": GEN_B},
+     "lattice_n": LATTICE_N, "eps_b": EPS_B, "n_pool_b": N_POOL_B, "generations_b": "auto"},
     {
         "part_a": part_a,
         "part_b": part_b,

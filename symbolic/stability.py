@@ -458,27 +458,6 @@ def stability_summary(charts: Sequence[str] | None = None) -> dict[str, object]:
     all_charts = standard_charts()
     names = list(all_charts) if charts is None else list(charts)
     out: dict[str, object] = {name: analyse_chart(all_charts[name]) for name in names}
-    out["paper_claims"] = PAPER_CONFRONTATION
     return out
 
 
-PAPER_CONFRONTATION: dict[str, str] = {
-    "pressureless_d2_linearly_stable": "Partly confirmed. Linear order: fluctuations contract "
-    "(variance x1/2 per step) but a mean offset is conserved (every point is a constant fixed "
-    "point), so the point is neutral, not asymptotically stable. Second order: the mean drifts "
-    "by +-Var(dev_n)/2 per step (sign alternates with the normal) and an ensemble centred on "
-    "pressureless ends Var(dev_n)/3 off it (x-first cycle).",
-    "fpa_d2_neutral_to_isotropic": "Confirmed at linear order (isotropic mean offset conserved, "
-    "fluctuations contract). Second order: the isotropic mean drifts by +-Var(iso)/(2a) per step "
-    "(q* = (a,-a,b)), accumulating to Var(iso)/(3a) for the x-first cycle: the limit leaves FPA "
-    "by O(variance). Rotations of the principal axes are neutral directions along FPA.",
-    "difference_between_classes": "In d=2 the two classes behave alike: both neutral for the "
-    "mean, both contracting for fluctuations; the paper's 'stable' vs 'neutral' distinction is "
-    "not supported by the second-order ensemble analysis.",
-    "d3": "At the representative rational points both sets are neutral with nonzero "
-    "second-order transverse drift for perturbations that leave the set; perturbations along "
-    "the set (e.g. rotations) have zero transverse drift. General d=3 points remain open.",
-    "caveat": "Second-order results assume finite moments. Blocks near det Q_tt = 0 give "
-    "Cauchy-like chart coordinates; Cauchy-tailed fluctuations do not contract (see the d=2 "
-    "angular-central-Gaussian fixed laws in symbolic.fixed_points).",
-}

@@ -219,7 +219,7 @@ def test_d3_perturbations_along_the_set_do_not_leave_it(name: str) -> None:
 def test_summary_is_json_serialisable() -> None:
     summary = stability_summary(["d2_fpa", "d2_pressureless"])
     text = json.dumps(summary)
-    assert "paper_claims" in json.loads(text)
+    assert set(json.loads(text)) == {"d2_fpa", "d2_pressureless"}  # numbers only, no prose
     assert summary["d2_pressureless"]["types"]["isotropic"]["covariance"] is None
 
 

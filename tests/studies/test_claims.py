@@ -1,0 +1,116 @@
+"""CLAIMS.md verdicts are computed from the numbers: mutating the numbers a claim rests on
+changes its verdict (for every Monte Carlo claim and the exact ones that carry a reading)."""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDIES = ROOT / "studies"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"claims_{name}", STUDIES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+mc = _load("make_claims")
+
+
+def _results():
+    return mc.Results(STUDIES / "results" / "full")
+
+
+def _verdicts(res) -> dict[str, str]:
+    return {row.id: row.verdict for row in mc.build_rows(res)}
+
+
+def _part_b(r, dim, ensemble, eps):
+    cases = [v for v in r["mc_stability"]["results"]["part_b"].values()
+             if v["dim"] == dim and v["ensemble"] == ensemble and v["eps"] == eps
+             and v["mode"] == "pool"]
+    return max(cases, key=lambda v: v["n"])
+
+
+def _set(d, path, value):
+    for key in path[:-1]:
+        d = d[key]
+    d[path[-1]] = value
+
+
+def _every(mapping, fn):
+    for value in mapping.values():
+        fn(value)
+
+
+MUTATIONS = {
+    "P7": lambda r: _set(r, ["grains_ensembles", "results", "lattice_sign_check",
+                             "max_relative_sum"], 1e-3),
+    "P8": lambda r: _every(r["grains_ensembles"]["results"]["spatial_average"],
+                           lambda v: v.update(exponent=0.5)),
+    "P9": lambda r: _every(r["grains_ensembles"]["results"]["signs"],
+                           lambda v: v.update(frustrated_fraction={"mean": 0.0, "se": 0.0})),
+    "N1": lambda r: _set(r, ["block_map", "results", "max_distance_combine_vs_reference"], 1e-3),
+    "P15": lambda r: _set(r, ["fixed_point_classes", "results", "stability", "d2_pressureless",
+                              "linear_part_is_half_identity"], False),
+    "P15n": lambda r: _part_b(r, 2, "near_pressureless", 0.01).update(verdict="unstable"),
+    "P16": lambda r: _set(r, ["fixed_point_classes", "results", "stability", "d2_fpa",
+                              "linear_part_is_half_identity"], False),
+    "P16n": lambda r: [v["ratio_measured_over_predicted"].update(mean=2.0)
+                       for v in r["mc_stability"]["results"]["part_a"].values()
+                       if v["case"] == "d2_fpa_isotropic"],
+    "P17": lambda r: _part_b(r, 3, "near_fpa", 0.01).update(
+        contraction={"mean": 0.95, "se": 0.001}),
+    "P18": lambda r: _set(r, ["fixed_point_classes", "results", "invariance_all_hold",
+                              "chart_mean"], False),
+    "P18n": lambda r: _part_b(r, 2, "fpa_random_axes", 0.0).update(
+        contraction={"mean": 0.707, "se": 0.001}),
+    "P19": lambda r: r["fixed_point_classes"]["results"]["invariance_all_hold"].update(
+        admissible_stress_family=False, implied_constraint_family=False),
+    "P19n": lambda r: _every(r["broad_flow"]["results"]["summary"]["cases_short"],
+                             lambda v: v.update(verdict="collapses to a point")),
+    "N2": lambda r: _set(r, ["pool_trust", "results", "lattice", "max_ks_over_iid95"], 5.0),
+    "N3": lambda r: _set(r, ["fpa_axes_drift", "results", "summary", "axis", "verdicts"],
+                         ["unstable"]),
+    "N4": lambda r: _set(r, ["propagation_type", "results", "summary", "n_dropping"], 0),
+    "N5": lambda r: _every(r["grains_ensembles"]["results"]["flows"],
+                           lambda v: v.update(verdicts=["narrow"])),
+    "N6": lambda r: _every(r["broad_flow"]["results"]["cases"],
+                           lambda v: v.update(verdict="collapses to a point")),
+}
+
+
+def test_every_measured_claim_has_a_mutation():
+    measured = {cid for cid, _s, _q, basis, _f in mc.CLAIMS if basis == "Monte Carlo"}
+    assert measured <= set(MUTATIONS), sorted(measured - set(MUTATIONS))
+
+
+@pytest.mark.parametrize("cid", sorted(MUTATIONS))
+def test_mutating_the_numbers_changes_the_verdict(cid):
+    res = _results()
+    before = _verdicts(res)[cid]
+    assert not before.startswith("open"), f"{cid} has no result in the committed JSON"
+    mutated = copy.deepcopy(res)
+    MUTATIONS[cid](mutated.docs)
+    after = _verdicts(mutated)[cid]
+    assert after != before, f"{cid}: verdict unchanged by the mutation: {before}"
+
+
+def test_committed_claims_are_the_generated_ones():
+    text = mc.render(_results(), mc.build_rows(_results()), "studies/results/full")
+    assert text == (STUDIES / "CLAIMS.md").read_text()
+
+
+def test_every_row_states_its_rule_and_basis():
+    for row in mc.build_rows(_results()):
+        assert row.rule, row.id
+        assert row.basis in ("exact", "interpretation of exact results", "Monte Carlo",
+                             "none"), row.id
