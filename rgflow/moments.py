@@ -72,6 +72,7 @@ import numpy as np
 
 from rgflow import ensembles as ens
 from rgflow import representation as rep
+from rgflow.errors import InputError
 from rgflow.representation import isotropic_fraction_rows
 from rgflow.results import point_info, sample_history
 from rgflow.runner import run_pool
@@ -105,7 +106,7 @@ def class_of_ensemble(ensemble: str) -> str | None:
 
 def _check_class(cls: str) -> str:
     if cls not in CLASSES:
-        raise ValueError(f"class: expected 'fpa' or 'pressureless', got {cls!r}")
+        raise InputError(f"class: expected 'fpa' or 'pressureless', got {cls!r}")
     return cls
 
 
@@ -194,15 +195,15 @@ def chart_d3(cls: str, base: np.ndarray | None = None) -> ChartD3:
     else:
         rows = np.asarray(base, dtype=float)
         if rows.shape != (3, 6):
-            raise ValueError(f"base: expected d = 3 Mandel rows of shape (3, 6), got {rows.shape}")
+            raise InputError(f"base: expected d = 3 Mandel rows of shape (3, 6), got {rows.shape}")
         rows = rep.canonical_rows(rows, "base")
     if cls == "fpa":
         if np.max(np.abs(rows @ _ISO3)) > 1e-9:
-            raise ValueError("base: an FPA base must have traceless rows")
+            raise InputError("base: an FPA base must have traceless rows")
         first = _ISO3
     else:
         if abs(abs(rows[0] @ _ISO3) - 1.0) > 1e-9:
-            raise ValueError("base: a pressureless base must have the identity as its row 0")
+            raise InputError("base: a pressureless base must have the identity as its row 0")
         rows = rows.copy()
         rows[0] = _ISO3
         d = ens.pressureless_offset_direction(3)
@@ -429,14 +430,14 @@ def moment_trajectory(
     history = as_history(populations)
     widths = {r.shape[-1] for r in history.values()}
     if len(widths) != 1:
-        raise ValueError("populations: generations mix d = 2 and d = 3 rows")
+        raise InputError("populations: generations mix d = 2 and d = 3 rows")
     dim = 2 if widths.pop() == 3 else 3
     gens = np.array(sorted(history))
     chart = None
     if dim == 3:
         chart = base if isinstance(base, ChartD3) else chart_d3(cls, base)
         if chart.cls != cls:
-            raise ValueError(f"base: a chart of class {chart.cls!r}, not {cls!r}")
+            raise InputError(f"base: a chart of class {chart.cls!r}, not {cls!r}")
         base = None
     elif cls == "fpa" and base is None:
         base = fpa_base(history[int(gens[0])])
@@ -451,7 +452,7 @@ def moment_trajectory(
     if dim == 3:
         far = float(np.max(np.abs(means[0][list(chart.along)])))
         if not far <= ALONG_SET_LIMIT:
-            raise ValueError(
+            raise InputError(
                 f"populations: generation 0 lies far from the chart base (|median| along the "
                 f"set {far:.2g} > {ALONG_SET_LIMIT}); pass base= rows of its base constraint"
             )
@@ -499,7 +500,7 @@ def predicted_moments(traj: MomentTrajectory, start: int = 0, steps: int | None 
     the trajectory continue the alternating cycle.
     """
     if traj.normals is None:
-        raise ValueError("moment flow: no analytic recursion for a random schedule")
+        raise InputError("moment flow: no analytic recursion for a random schedule")
     steps = len(traj.generations) - 1 - start if steps is None else steps
     m = traj.mean[start].copy()
     c = traj.cov[start].copy()
@@ -625,13 +626,13 @@ def as_history(populations: Mapping[int, Any] | Any) -> dict[int, np.ndarray]:
         if arr.ndim == 2:
             arr = arr[:, None, :]
         if arr.ndim != 3 or arr.shape[-1] not in (3, 6):
-            raise ValueError(
+            raise InputError(
                 f"populations: generation {gen}: expected canonical Mandel rows (N, c, m), "
                 f"got shape {arr.shape}"
             )
         out[int(gen)] = arr
     if not out:
-        raise ValueError("populations: no generations given")
+        raise InputError("populations: no generations given")
     return dict(sorted(out.items()))
 
 

@@ -765,6 +765,18 @@ def assemble_dataset(
         finals[i, index] = f.landmark_final
         slopes[i, index] = f.landmark_slope
     variables["landmark_final"] = (("point", "landmark"), finals)
+    # where the population ends: its median constraint (replica 0 of the full pool, from the
+    # stored sample at the last sample generation not after the trusted horizon)
+    medians = np.full((len(points), 3, 6), np.nan)
+    for i, f in enumerate(fits):
+        end = f.asymptotic.trusted_generations if f.asymptotic is not None else budgets[i]
+        k = int(np.searchsorted(kept_all, end, side="right")) - 1
+        rows = samples[i, k]
+        c, m = (1, 3) if points[i].dim == 2 else (3, 6)
+        rows = rows[:, :c, :m][np.all(np.isfinite(rows[:, :c, :m]), axis=(1, 2))]
+        if rows.shape[0]:
+            medians[i, :c, :m] = vd.median_constraint(rows)
+    variables["median_constraint_final"] = (("point", "row", "component"), medians)
     variables["landmark_slope"] = (("point", "landmark"), slopes)
     coords = {
         "point": np.arange(len(points)),

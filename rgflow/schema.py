@@ -125,6 +125,11 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
         "1",
     ),
     "landmark_slope": ("late-window slope of log distance to each landmark", "1/generation"),
+    "median_constraint_final": (
+        "median constraint at the end (orthonormal Mandel rows; d = 2 uses row 0, components "
+        "0-2; NaN padded)",
+        "1",
+    ),
     "axes": ("'fixed' (one principal-axis frame) or 'disordered' (random frames)", ""),
     "verdict_fixed_window": (
         "format-1 verdict: drift over the whole run against +-verdict_tolerance (not asymptotic)",

@@ -155,6 +155,51 @@ def test_auto_generations_give_asymptotic_verdicts_d2(tmp_path):
     assert window in table and "neutral" in table
 
 
+@pytest.mark.slow
+def test_d3_random_axes_is_not_unstable_on_its_first_generations(tmp_path):
+    """The first-wave scan called d = 3 FPA with random axes unstable from 12 generations.
+    Run to 120: with axis-aligned normals the early drift turns over and the population
+    approaches FPA, ending at the lab-aligned FPA point."""
+    out = tmp_path / "d3"
+    res = rgflow(
+        "scan", "--dims", "3", "--ensembles", "fpa_random_axes", "--eps", "0.01", "--offset",
+        "0", "--n", "4096", "--generations", "120", "--replicas", "3", "--workers", "1",
+        "--quiet", "--no-figures", "--out", str(out),
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    ds = scan_io.read_results(out / "results.nc")
+    p = ds.isel(point=0)
+    assert str(p.verdict.values) != "unstable"
+    assert float(p.slope_early) > 0.02  # the transient the 12-generation fit saw
+    assert float(p.slope_late) < 0  # ... and its end
+    assert 10 < float(p.turnover_generation) < 60
+    assert "growth then decay" in str(p.detail.values)
+    assert str(p.landmark_nearest.values) == "lab_fpa"
+    assert str(p.axes.values) == "disordered"
+    # the median constraint at the end is the lab-aligned FPA point (rows yz, xz, xy)
+    rows = p.median_constraint_final.values
+    assert np.allclose(np.abs(rows @ rows.T), np.eye(3), atol=1e-8)
+    assert np.allclose(rows[:, :3], 0.0, atol=0.05)
+
+
+def test_run_scan_dataset_is_readable_by_show_and_plot(tmp_path):
+    """The notebook route: run_scan returns the Dataset; written to disk, the CLI reads it."""
+    ds = sc.run_scan(dims=[2], ensembles=["near_fpa"], eps=[0.01], n=4096, generations=8,
+                     replicas=2)
+    for name in ("verdict", "detail", "asymptotic", "window_start", "window_end",
+                 "trusted_generations", "landmark_final", "axes", "slope_late"):
+        assert name in ds, name
+        assert ds[name].attrs.get("description"), name
+    assert list(ds.verdict.values) == ["transient", "transient"]  # 8 generations: no regime
+    path = tmp_path / "results.nc"
+    scan_io.write_results(path, ds)
+    res = rgflow("show", str(path))
+    assert res.returncode == 0 and "transient" in res.stdout, res.stderr
+    res = rgflow("plot", str(path), "--kind", "summary", "--out", str(tmp_path / "figs"))
+    assert res.returncode == 0, res.stderr
+    assert list((tmp_path / "figs").glob("*.png"))
+
+
 def test_pure_fpa_stays_on_fpa(tmp_path):
     out = tmp_path / "fpa"
     res = rgflow(

@@ -16,6 +16,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
+from rgflow.errors import InputError
+
 #: Okabe & Ito (2008) palette for categories (safe for common colour-vision deficiencies).
 OKABE_ITO = {
     "black": "#000000",
@@ -83,7 +85,7 @@ def new_grid(axes, n: int, ncols: int, panel=(3.0, 3.0), **kwargs):
     if axes is not None:
         flat = np.atleast_1d(np.asarray(axes, dtype=object)).ravel()
         if flat.size < n:
-            raise ValueError(f"axes: need {n} axes, got {flat.size}")
+            raise InputError(f"axes: need {n} axes, got {flat.size}")
         return flat[0].figure, flat
     ncols = max(1, min(ncols, n))
     nrows = -(-n // ncols)

@@ -1,8 +1,8 @@
 """``rgflow plot FILE [--kind KIND ...] [--out DIR] [--format png|pdf|svg] [--point I ...]
 [--workers W]``.
 
-Registered by ``rgflow.cli`` via :func:`add_plot_parser`; errors are ``ValueError`` with a
-one-line message (the main CLI prints it and exits with status 2).
+Registered by ``rgflow.cli`` via :func:`add_plot_parser`; errors are
+:class:`rgflow.errors.InputError` with a one-line message (the main CLI prints it and exits with status 2).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import argparse
 import os
 from pathlib import Path
 
+from rgflow.errors import InputError
 from rgflow.plot.figures import FORMATS, KINDS, kind_figures, scan_figures
 from rgflow.schema import open_scan
 
@@ -53,7 +54,7 @@ def run_plot(args: argparse.Namespace) -> int:
     kinds = args.kind or []
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:
-        raise ValueError(f"kind: unknown {unknown[0]!r}; allowed: {', '.join(KINDS)}")
+        raise InputError(f"kind: unknown {unknown[0]!r}; allowed: {', '.join(KINDS)}")
     path = Path(args.file)
     ds = open_scan(path)
     out = Path(args.out) if args.out else path.parent / "figures"
@@ -61,7 +62,7 @@ def run_plot(args: argparse.Namespace) -> int:
     points = getattr(args, "point", None)
     workers = getattr(args, "workers", None)
     if workers is not None and workers < 1:
-        raise ValueError(f"workers: must be >= 1, got {workers}")
+        raise InputError(f"workers: must be >= 1, got {workers}")
     if not kinds and points is None:
         workers = workers or os.cpu_count() or 1
         written = scan_figures(ds, out, fmt, workers=workers, source=path)

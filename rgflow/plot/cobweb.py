@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.lines import Line2D
 
+from rgflow.errors import InputError
 from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, readable_log_axis, styled
 from rgflow.results import aitken_limit
 
@@ -45,9 +46,9 @@ def plot_cobweb(
     ``gid = "map:<label>"``, its fixed point ``"fixed:<label>"``.
     """
     if not sequences:
-        raise ValueError("cobweb: no sequences given")
+        raise InputError("cobweb: no sequences given")
     if step < 1:
-        raise ValueError(f"step: must be >= 1, got {step}")
+        raise InputError(f"step: must be >= 1, got {step}")
     fig, ax = new_axes(ax, figsize=(5.6, 4.8))
     lo, hi = np.inf, -np.inf
     handles = []
@@ -57,7 +58,7 @@ def plot_cobweb(
             x = np.clip(x, CLIP, 1 - CLIP)
         colour = CATEGORY_CYCLE[k % len(CATEGORY_CYCLE)]
         if x.size <= step:
-            raise ValueError(f"cobweb: sequence {label!r} has {x.size} terms, need > {step}")
+            raise InputError(f"cobweb: sequence {label!r} has {x.size} terms, need > {step}")
         xs, ys = x[:-step], x[step:]
         (pts,) = ax.plot(
             xs,
@@ -105,7 +106,7 @@ def plot_cobweb(
         pad = 0.05 * (hi - lo + 1e-12)
         lim = np.array([lo - pad, hi + pad])
     else:
-        raise ValueError(f"scale: expected 'logit', 'log' or 'linear', got {scale!r}")
+        raise InputError(f"scale: expected 'logit', 'log' or 'linear', got {scale!r}")
     diag = np.geomspace(*lim, 200) if scale != "linear" else np.linspace(*lim, 200)
     ax.plot(diag, diag, color="0.4", lw=1.0, ls="--", zorder=1)
     if scale != "linear":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from rgflow.errors import InputError
 from rgflow.moments import trajectories_from_scan
 from rgflow.plot._style import new_grid, save, styled
 from rgflow.plot.cobweb import plot_cobweb
@@ -27,7 +28,7 @@ def _slug(text: str) -> str:
 
 def _check_format(fmt: str) -> str:
     if fmt not in FORMATS:
-        raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+        raise InputError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     return fmt
 
 
@@ -52,16 +53,16 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
     fmt = _check_format(fmt)
     out = Path(out_dir)
     if kind not in KINDS:
-        raise ValueError(f"kind: unknown {kind!r}; allowed: {', '.join(KINDS)}")
+        raise InputError(f"kind: unknown {kind!r}; allowed: {', '.join(KINDS)}")
     all_points = list(range(ds.sizes["point"])) if points is None else list(points)
     bad = [p for p in all_points if not 0 <= p < ds.sizes["point"]]
     if bad:
-        raise ValueError(f"point: {bad[0]} out of range 0..{ds.sizes['point'] - 1}")
+        raise InputError(f"point: {bad[0]} out of range 0..{ds.sizes['point'] - 1}")
     d2_points = [p for p in all_points if p in select_points(ds, dim=2)]
     sel_dims = sorted({int(ds["dim"].values[p]) for p in all_points})
     where = "the file has" if points is None else "the selected points have"
     only = f"{where} only " + " and ".join(f"d = {d}" for d in sel_dims)
-    out.mkdir(parents=True, exist_ok=True)
+    _make_folder(out)
     written: list[Path] = []
 
     def emit(fig, name: str) -> None:
@@ -74,7 +75,7 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
         emit(fig, "scan_summary")
     elif kind == "plane":
         if not d2_points:
-            raise ValueError(f"kind: 'plane' needs a d = 2 point; {only}")
+            raise InputError(f"kind: 'plane' needs a d = 2 point; {only}")
         for p in d2_points[:MAX_POINT_FIGURES]:
             info = point_info(ds, p)
             fig, _ = plot_constraint_plane(sample_history(ds, p), title=f"{info['label']}")
@@ -89,7 +90,7 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
     elif kind == "moments":
         trajs = trajectories_from_scan(ds, all_points)
         if not trajs:
-            raise ValueError(
+            raise InputError(
                 "kind: 'moments' needs a point of a near_fpa or near_pressureless ensemble; "
                 f"{where} none"
             )
@@ -179,7 +180,7 @@ def scan_figures(
     """
     ds = check_scan(ds)
     if workers < 1:
-        raise ValueError(f"workers: must be >= 1, got {workers}")
+        raise InputError(f"workers: must be >= 1, got {workers}")
     fmt = _check_format(fmt)
     jobs = figure_jobs(ds)
     if workers == 1 or source is None or len(jobs) < 2:
@@ -187,7 +188,7 @@ def scan_figures(
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    _make_folder(Path(out_dir))
     with ProcessPoolExecutor(
         max_workers=min(workers, len(jobs)),
         mp_context=multiprocessing.get_context("spawn"),
@@ -205,3 +206,11 @@ def scan_figures(
             for future in futures.values():
                 future.cancel()
             raise
+
+
+def _make_folder(folder: Path) -> None:
+    """Create the figure folder, or say in one line why it cannot be."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"out: cannot create or write folder {folder} ({exc.strerror})") from None

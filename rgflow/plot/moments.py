@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.lines import Line2D
 
+from rgflow.errors import InputError
 from rgflow.moments import (
     COORDINATE_NAMES,
     MomentTrajectory,
@@ -81,17 +82,17 @@ def plot_moment_flow(
     """
     trajectories = list(trajectories)
     if not trajectories:
-        raise ValueError(
+        raise InputError(
             "moment flow: no trajectories of the FPA or pressureless class "
             "(near_fpa / near_pressureless ensembles)"
         )
     kinds = {(t.dim, t.cls) for t in trajectories}
     if len(kinds) != 1:
         got = ", ".join(f"{c} d = {d}" for d, c in sorted(kinds))
-        raise ValueError(f"moment flow: one class and dimension per diagram, got {got}")
+        raise InputError(f"moment flow: one class and dimension per diagram, got {got}")
     dim, cls = kinds.pop()
     if scale not in ("auto", "linear", "log"):
-        raise ValueError(f"scale: expected 'auto', 'linear' or 'log', got {scale!r}")
+        raise InputError(f"scale: expected 'auto', 'linear' or 'log', got {scale!r}")
     s0 = [float(t.spread[0]) for t in trajectories]
     if scale == "auto":
         scale = "log" if min(s0) > 0 and max(s0) > 10 * min(s0) else "linear"

@@ -10,6 +10,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.lines import Line2D
 
+from rgflow.errors import InputError
 from rgflow.moments import as_history
 from rgflow.plot import projection as pj
 from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, generation_colours, new_axes, new_grid, styled
@@ -301,7 +302,7 @@ def plot_constraint_plane(
     """
     history = as_history(populations)
     if any(rows.shape[-1] != 3 for rows in history.values()):
-        raise ValueError("populations: the constraint plane needs d = 2 constraints")
+        raise InputError("populations: the constraint plane needs d = 2 constraints")
     available = sorted(history)
     if generations is None:
         k = min(4, len(available))
@@ -309,7 +310,7 @@ def plot_constraint_plane(
         generations = [available[i] for i in idx]
     missing = [g for g in generations if g not in history]
     if missing:
-        raise ValueError(f"generations: {missing} not available (have {available})")
+        raise InputError(f"generations: {missing} not available (have {available})")
     if style == "scatter":
         fig, ax = new_axes(axes, figsize=(5.2, 4.6))
         frame = draw_plane_frame(ax)
@@ -327,11 +328,11 @@ def plot_constraint_plane(
             ax.set_title(title)
         return fig, ax
     if style != "density":
-        raise ValueError(f"style: expected 'density' or 'scatter', got {style!r}")
+        raise InputError(f"style: expected 'density' or 'scatter', got {style!r}")
     fig, flat = new_grid(axes, len(generations), ncols=4, panel=(3.0, 3.05))
     if isinstance(window, str):
         if window != "auto":
-            raise ValueError(f"window: expected 'auto', None or (x0, x1, y0, y1), got {window!r}")
+            raise InputError(f"window: expected 'auto', None or (x0, x1, y0, y1), got {window!r}")
         windows = {g: auto_window([history[g]]) for g in generations}
     else:
         windows = dict.fromkeys(generations, window)

@@ -38,6 +38,8 @@ from typing import Final
 
 import numpy as np
 
+from rgflow.errors import InputError
+
 SQRT2: Final = math.sqrt(2.0)
 #: Disk radius of the parabolic circle det q = 0 (chi = 1/2).
 PARABOLIC_RADIUS: Final = math.sqrt(1.0 - 1.0 / SQRT2)
@@ -49,14 +51,14 @@ def _unit_vectors(rows) -> np.ndarray:
     if arr.ndim >= 2 and arr.shape[-2:] == (1, 3):
         arr = arr[..., 0, :]
     if arr.shape[-1] != 3:
-        raise ValueError(
+        raise InputError(
             f"rows: the constraint plane is for d = 2 constraints (Mandel rows of length 3), "
             f"got shape {np.shape(rows)}"
         )
     arr = arr.reshape(-1, 3)
     norm = np.linalg.norm(arr, axis=1)
     if np.any(~np.isfinite(norm)) or np.any(norm == 0):
-        raise ValueError("rows: every constraint must be finite and nonzero")
+        raise InputError("rows: every constraint must be finite and nonzero")
     return arr / norm[:, None]
 
 
@@ -111,7 +113,7 @@ def from_disk(x, y) -> np.ndarray:
     y = np.asarray(y, dtype=float)
     r2 = x * x + y * y
     if np.any(r2 > 1.0 + 1e-12):
-        raise ValueError("from_disk: points must lie in the closed unit disk")
+        raise InputError("from_disk: points must lie in the closed unit disk")
     u_iso = 1.0 - np.clip(r2, 0.0, 1.0)
     lateral = np.sqrt(np.clip(1.0 - u_iso**2, 0.0, None))
     phi = np.arctan2(y, x)
@@ -126,7 +128,7 @@ def polar_edges(n_radial: int, n_angular: int) -> tuple[np.ndarray, np.ndarray]:
     ``chi``, so the histogram is a density of the RP^2 measure up to one constant factor.
     """
     if n_radial < 1 or n_angular < 1:
-        raise ValueError("bins: need at least one radial and one angular bin")
+        raise InputError("bins: need at least one radial and one angular bin")
     r_edges = np.sqrt(np.linspace(0.0, 1.0, n_radial + 1))
     phi_edges = np.linspace(-math.pi, math.pi, n_angular + 1)
     return r_edges, phi_edges

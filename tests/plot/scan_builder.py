@@ -153,7 +153,7 @@ def build_scan(
     )
     ds.attrs.update(
         {
-            "scan_format": sc.SCAN_FORMAT,
+            "scan_format": "rgflow-scan-1",  # the content is format 1 (older files stay readable),
             "provenance": json.dumps({"builder": "tests/plot/scan_builder.py", "seed": seed}),
             "seed": seed,
             "rgflow_version": rg.__version__,
