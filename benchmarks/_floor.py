@@ -17,16 +17,18 @@ import numpy as np
 
 from rgflow import blockmap as bm
 from rgflow import pool as pl
+from rgflow import statistics as st
 from rgflow._numba import jit
 from rgflow.kernels import observables as obs
 from rgflow.kernels import rng
+from rgflow.kernels import statistics as kst
 from rgflow.kernels.pool import gather_tile_d2, join_tile_d2, pool_step_stats_d2, store_tile_d2
 
 
 @jit(inline="always")
 def _checksum(keys, count):
     acc = 0
-    for q in range(obs.N_KEYS):
+    for q in range(kst.N_KEYS):
         for t in range(count):
             acc ^= keys[q, t]
     return acc
@@ -37,22 +39,22 @@ def floor_step_d2(
     pop, out, status, key, tangential, degenerate_tol, median_row, charts, refs, sink
 ):
     n = pop.shape[0]
-    for c in numba.prange(obs.N_STAT_CHUNKS):
-        lo = c * n // obs.N_STAT_CHUNKS
-        hi = (c + 1) * n // obs.N_STAT_CHUNKS
+    for c in numba.prange(kst.N_STAT_CHUNKS):
+        lo = c * n // kst.N_STAT_CHUNKS
+        hi = (c + 1) * n // kst.N_STAT_CHUNKS
         tile_a = np.empty((3, obs.TILE))
         tile_b = np.empty((3, obs.TILE))
         tile_o = np.empty((3, obs.TILE))
         status_t = np.empty(obs.TILE, dtype=np.int8)
         parents = np.empty((2, obs.TILE), dtype=np.int64)
-        vals, keys = obs.chunk_workspace()
+        vals, keys = kst.chunk_workspace()
         acc = 0
         for start in range(lo, hi, obs.TILE):
             count = min(obs.TILE, hi - start)
             gather_tile_d2(pop, key, start, count, n, tile_a, tile_b, parents)
             join_tile_d2(tile_a, tile_b, count, tangential, degenerate_tol, tile_o, status_t)
             acc += obs.observables_tile_d2(tile_o, count, median_row, charts, refs, vals)
-            obs.keys_of_tile(vals, keys, count)
+            kst.keys_of_tile(vals, keys, count)
             acc ^= _checksum(keys, count)
             store_tile_d2(tile_o, status_t, count, out, status, start)
         sink[c] = acc
@@ -63,17 +65,17 @@ def observables_only_d3(rows, tangentials, complements, columns, refs, median_ba
     """Every member's d = 3 observables and keys over stored rows (the separate pass, which
     d = 3 uses, without its counting and candidates)."""
     n = rows.shape[0]
-    for c in numba.prange(obs.N_STAT_CHUNKS):
-        lo = c * n // obs.N_STAT_CHUNKS
-        hi = (c + 1) * n // obs.N_STAT_CHUNKS
-        vals, keys = obs.chunk_workspace()
+    for c in numba.prange(kst.N_STAT_CHUNKS):
+        lo = c * n // kst.N_STAT_CHUNKS
+        hi = (c + 1) * n // kst.N_STAT_CHUNKS
+        vals, keys = kst.chunk_workspace()
         acc = 0
         for start in range(lo, hi, obs.TILE):
             count = min(obs.TILE, hi - start)
             obs.observables_tile_d3(
                 rows, start, count, tangentials, complements, columns, refs, median_basis, vals
             )
-            obs.keys_of_tile(vals, keys, count)
+            kst.keys_of_tile(vals, keys, count)
             acc ^= _checksum(keys, count)
         sink[c] = acc
 
@@ -83,10 +85,9 @@ def _generation_setup(rows: np.ndarray, dim: int):
     out)`` for joining normal x, charts x and y, with one output reused by every call (as
     ``run_pool`` alternates two buffers); ``tang`` and ``median_row`` are the d = 2 vectors."""
     n = rows.shape[0]
-    setup = pl._stat_setup(
-        pl.reference_sample(rows), rows[:: pl.flag_sample_stride(n, dim)], n, dim, 0, 1,
-        pl.QUANTILES,
-    )  # fmt: skip
+    setup = st.plan_statistics(
+        st.reference_sample(rows), rows[:: st.flag_sample_stride(n, dim)], n, dim, 0, 1
+    )
     key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
     tang = np.ascontiguousarray(bm.tangential_basis(0, dim)[:, 0])
     median_row = np.ascontiguousarray(setup.median_basis[:, 0])
@@ -97,23 +98,23 @@ def count_generation(rows: np.ndarray, dim: int):
     """Callable running one generation with the statistics pass's per-member work only: the
     floor plus the window histograms (every bin unflagged, so nothing is collected), with the
     references and windows computed once beforehand.  A lower bound of the histogram method
-    of ``rgflow.pool`` (no reference sample, prediction or selection)."""
+    of ``rgflow.statistics`` (no reference sample, prediction or selection)."""
     n, setup, key, tang, median_row, out = _generation_setup(rows, dim)
     none = np.zeros_like(setup.flags)
-    hist, cand, pos, hyper = pl._pass_buffers(n)
+    buffers = st.StatisticsWorkspace().pass_buffers(n)
     if dim == 2:
 
         def run():
             status = np.empty(n, dtype=np.int8)
             pool_step_stats_d2(
                 rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL, median_row,
-                setup.charts_d2, setup.refs, setup.binning, none, hist, cand, pos, hyper,
+                setup.charts_d2, setup.refs, setup.binning, none, *buffers,
             )  # fmt: skip
     else:
 
         def run():
             pl.pool_generation(rows, dim, 1, 0, 0, out=out)
-            pl._keys_pass(out, setup, none, (hist, cand, pos, hyper))
+            st.keys_pass(out, setup, none, buffers)
 
     return run
 
@@ -121,7 +122,7 @@ def count_generation(rows: np.ndarray, dim: int):
 def floor_generation(rows: np.ndarray, dim: int):
     """Callable running one floor generation of ``rows`` (joining normal x, charts x and y)."""
     n, setup, key, tang, median_row, out = _generation_setup(rows, dim)
-    sink = np.zeros(obs.N_STAT_CHUNKS, dtype=np.int64)
+    sink = np.zeros(kst.N_STAT_CHUNKS, dtype=np.int64)
     if dim == 2:
 
         def run():

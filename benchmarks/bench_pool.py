@@ -83,12 +83,15 @@ def main() -> None:
             key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
             # every candidate writes into one reused output, as run_pool alternates two buffers
             new = np.empty_like(rows)
+            ws = pl.StatisticsWorkspace()  # the statistics' work arrays, as run_pool keeps them
             timed = {
                 "engine": lambda r=rows, d=dim, o=new: pl.pool_generation(r, d, 1, 0, 0, out=o),
                 "roof": lambda f=flat, o=out, k=key: kpool.roofline_step(f, o, k),
-                "stats": lambda r=rows, d=dim: pl.population_statistics(r, d, 0, 1),
-                "fused": lambda r=rows, d=dim, o=new: pl.pool_generation_with_statistics(
-                    r, d, 1, 0, 0, 1, out=o
+                "stats": lambda r=rows, d=dim, w=ws: pl.population_statistics(
+                    r, d, 0, 1, workspace=w
+                ),
+                "fused": lambda r=rows, d=dim, o=new, w=ws: pl.pool_generation_with_statistics(
+                    r, d, 1, 0, 0, 1, out=o, workspace=w
                 ),
                 "floor": floor_generation(rows, dim),
                 "count": count_generation(rows, dim),

@@ -19,7 +19,7 @@ import numpy as np
 
 from rgflow import representation as rep
 from rgflow.kernels import join as _join
-from rgflow.kernels import pool as _pool
+from rgflow.kernels import tiles as _tiles
 
 #: A block whose canonical tangential matrix has ``|det Q_tt|`` below this is "degenerate"; the
 #: closed form then inverts the other block.  Pairs with both blocks below it go to the
@@ -227,7 +227,7 @@ def combine_rows(
         out = out[:, None, :]
     else:
         out = np.empty((npairs, 3, 6))
-        _pool.join_pairs_d3(rows1, rows2, tangential, out, status, DEGENERATE_TOL, rep.RANK_TOL)
+        _tiles.join_pairs_d3(rows1, rows2, tangential, out, status, DEGENERATE_TOL, rep.RANK_TOL)
     report = JoinReport(n_pairs=npairs)
     special = np.flatnonzero(status != _join.STATUS_OK)
     if special.size:

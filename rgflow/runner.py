@@ -197,12 +197,17 @@ def run_pool(
     def normal_of(generation: int):
         return pl.schedule_normal(schedule, dim, generation, seed, normal)
 
+    # work arrays of the statistics, owned by this run (released when it returns)
+    workspace = pl.StatisticsWorkspace()
+
     def record(state: np.ndarray, generation: int, counts: pl.StepCounts, stats=None) -> None:
         # own chart: the normal that produced this generation (generation 0: the first one);
         # next chart: the normal of the next join, whose spread is the next parent spread
         own = normal_of(max(generation, 1))
         if stats is None:
-            stats = pl.population_statistics(flat(state), dim, own, normal_of(generation + 1))
+            stats = pl.population_statistics(
+                flat(state), dim, own, normal_of(generation + 1), workspace=workspace
+            )
         parents = records.get("next_chart_spread")
         stats["parent_chart_spread"] = float(parents[-1][QUANTILE_MEDIAN]) if parents else math.nan
         stats["n_members"] = flat(state).shape[0]
@@ -240,7 +245,7 @@ def run_pool(
             parents = rows
             rows, counts, stats = pl.pool_generation_with_statistics(
                 rows, dim, generation, seed, normal_of(generation), normal_of(generation + 1),
-                out=spare,
+                out=spare, workspace=workspace,
             )  # fmt: skip
             made_here = generation > start + 1
             spare = parents if made_here and on_generation is None else None

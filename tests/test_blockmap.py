@@ -353,7 +353,7 @@ def test_tiled_pair_join_equals_the_per_pair_join_d3(n):
     statuses of the per-pair kernel bit for bit, on raw blocks with zeros, NaN, inf and
     dependent rows and on canonical blocks with singular tangential parts."""
     from rgflow.kernels import join as kjoin
-    from rgflow.kernels import pool as kpool
+    from rgflow.kernels import tiles as ktiles
 
     g = np.random.default_rng(n)
     oblique = np.array([0.3, -0.5, 0.81]) / np.linalg.norm([0.3, -0.5, 0.81])
@@ -371,7 +371,7 @@ def test_tiled_pair_join_equals_the_per_pair_join_d3(n):
             status = [np.empty(n, np.int8), np.empty(n, np.int8)]
             args = (tangential, bm.DEGENERATE_TOL, rep.RANK_TOL)
             kjoin.join_batch_d3(a, b, args[0], out[0], status[0], *args[1:])
-            kpool.join_pairs_d3(a, b, args[0], out[1], status[1], *args[1:])
+            ktiles.join_pairs_d3(a, b, args[0], out[1], status[1], *args[1:])
             np.testing.assert_array_equal(status[1], status[0])
             np.testing.assert_array_equal(out[1].view(np.int64), out[0].view(np.int64))
             seen.update(status[0].tolist())

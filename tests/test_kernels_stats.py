@@ -150,23 +150,23 @@ def _nasty_rows(g, n):
 @pytest.mark.parametrize("n", [5000, 100_003])
 def test_fitted_window_selects_exact_order_statistics(n):
     """The statistics' collection plan (a window fitted to a stride sample's brackets,
-    ``observables.plan_bins``) gives the sorted order statistics; the sample predicts every
+    ``kernels.statistics.plan_bins``) gives the sorted order statistics; the sample predicts every
     requested rank (no second pass) and the fitted windows collect few members."""
-    from rgflow import pool as pl
-    from rgflow.kernels import observables as obs
+    from rgflow import statistics as st
+    from rgflow.kernels import statistics as kst
 
     g = np.random.default_rng(n)
     keys = np.ascontiguousarray(_nasty_rows(g, n)).view(np.int64)
     k = np.floor(PROBS * (n - 1) + 0.5).astype(np.int64)
     ranks = np.repeat(k[None, :], keys.shape[0], axis=0)
     sample = np.ascontiguousarray(keys[:, :: max(1, n // 4000)])  # n = 5000: all members
-    binning, flags = pl._flags_from_sample(sample, ranks, n)
+    binning, flags = st._flags_from_sample(sample, ranks, n)
     chunks = 3
-    hist = np.empty((chunks, keys.shape[0], obs.WINDOW_BINS), dtype=np.int32)
+    hist = np.empty((chunks, keys.shape[0], kst.WINDOW_BINS), dtype=np.int32)
     cand = np.empty((keys.shape[0], n + chunks), dtype=np.int64)
     pos = np.empty((chunks, keys.shape[0]), dtype=np.int64)
-    obs.value_pass(keys, binning, flags, hist, cand, pos)
-    total, target_bin, target_off, complete = obs.plan_targets(hist, flags, ranks)
+    kst.value_pass(keys, binning, flags, hist, cand, pos)
+    total, target_bin, target_off, complete = kst.plan_targets(hist, flags, ranks)
     assert complete
     # fitted windows collect little more than the brackets: 29 % of the members for 4000
     # sampled members at 4 standard errors (a 16-bins-per-octave window would collect every
@@ -175,7 +175,7 @@ def test_fitted_window_selects_exact_order_statistics(n):
     collected = pos.sum(axis=0) / n
     bound = 0.35 if sample.shape[1] < n else 0.05
     assert collected[0] < bound and collected[6] < bound, collected
-    got = obs.select_ranks(
-        hist, cand, pos, obs.chunk_bases(n, chunks), binning, total, target_bin, target_off
+    got = kst.select_ranks(
+        hist, cand, pos, kst.chunk_bases(n, chunks), binning, total, target_bin, target_off
     )
     assert_array_equal(got, np.sort(keys, axis=1)[:, k])

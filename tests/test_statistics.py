@@ -11,6 +11,7 @@ import rgflow as rg
 from rgflow import ensembles as ens
 from rgflow import pool as pl
 from rgflow import representation as rep
+from rgflow import statistics as rst
 from tests.helpers import random_q
 
 
@@ -73,7 +74,7 @@ def test_oblique_normals_fused_equals_separate():
 def test_missed_prediction_falls_back_to_an_exact_second_pass(monkeypatch):
     """With no bins predicted, both paths need the second pass and still give the same exact
     quantiles as with a good prediction."""
-    real = pl._flags_from_sample
+    real = rst._flags_from_sample
 
     def predict_nothing(keys, ranks, n):
         binning, flags = real(keys, ranks, n)  # the fitted window, no bin flagged
@@ -83,7 +84,7 @@ def test_missed_prediction_falls_back_to_an_exact_second_pass(monkeypatch):
         rows = ens.draw_ensemble(dim, "gaussian", 12000, 2, None)
         good = pl.pool_generation_with_statistics(rows, dim, 1, 2, 0, 1)[2]
         with monkeypatch.context() as m:
-            m.setattr(pl, "_flags_from_sample", predict_nothing)
+            m.setattr(rst, "_flags_from_sample", predict_nothing)
             _assert_same(pl.pool_generation_with_statistics(rows, dim, 1, 2, 0, 1)[2], good)
             new = pl.pool_generation(rows, dim, 1, 2, 0)[0]
             _assert_same(pl.population_statistics(new, dim, 0, 1), good)
@@ -142,8 +143,8 @@ def test_distance_to_the_median_is_resolved_near_zero():
     rows = base + 1e-10 * g.normal(size=(10000, 3))
     canonical = rep.canonical_rows(rows[:, None, :])
     st = pl.population_statistics(canonical, 2, 0, 1)
-    charts = pl._chart_bases(2, 0, 1)
-    median = pl._reference_points(pl.reference_sample(canonical), 2, *charts)[0][:, 0]
+    charts = rst.chart_bases(2, 0, 1)
+    median = rst._reference_points(rst.reference_sample(canonical), 2, *charts)[0][:, 0]
     unit = canonical[:, 0]
     resid = unit - (unit @ median)[:, None] * median
     # unit rows carry rounding of ~1e-16: that, not cancellation, bounds the accuracy

@@ -1,6 +1,6 @@
 """Exact order statistics of large non-negative arrays without a full sort.
 
-The machinery of the per-generation statistics (``rgflow.kernels.observables``) applied to
+The machinery of the per-generation statistics (``rgflow.kernels.statistics``) applied to
 arbitrary values: the keys are the IEEE-754 bit patterns (monotone for non-negative doubles);
 pass 1 histograms them in the 8-bins-per-octave window, pass 2 collects the members of the bins
 that hold the requested ranks, and only those are selected.  Counts are integers, so the result
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from rgflow.kernels.observables import (
+from rgflow.kernels.statistics import (
     COARSE_SHIFT,
     KEY_SHIFT,
     WINDOW_BINS,
