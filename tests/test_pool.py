@@ -214,9 +214,7 @@ def test_bit_identical_for_any_thread_count():
         finally:
             numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     for a, b in zip(results[:2], results[2:], strict=True):
-        assert_array_equal(a.rows, b.rows)
-        for name in a.stats.data_vars:
-            assert_array_equal(a.stats[name].values, b.stats[name].values)
+        _assert_same_run(a, b)
 
 
 def test_same_seed_same_run_other_seed_other_run():
@@ -261,6 +259,88 @@ def test_reused_generation_buffers_change_nothing(dim, monkeypatch):
         pl.pool_generation(rows, dim, 1, 0, 0, out=rows)
     with pytest.raises(ValueError, match="out: must be a C-contiguous"):
         pl.pool_generation(rows, dim, 1, 0, 0, out=np.empty((99,) + rows.shape[1:]))
+
+
+def _assert_same_run(a, b) -> None:
+    assert_array_equal(a.rows, b.rows)
+    assert set(a.stats.data_vars) == set(b.stats.data_vars)
+    for name in a.stats.data_vars:
+        assert_array_equal(a.stats[name].values, b.stats[name].values, err_msg=name)
+
+
+def _large_arrays(value, limit: int, depth: int = 2) -> list[int]:
+    """Sizes of the arrays above ``limit`` bytes in ``value`` or in the containers it holds."""
+    if isinstance(value, np.ndarray):
+        return [value.nbytes] if value.nbytes > limit else []
+    if depth and isinstance(value, dict):
+        value = list(value.values())
+    if depth and isinstance(value, (list, tuple, set, frozenset)):
+        return [size for item in value for size in _large_arrays(item, limit, depth - 1)]
+    return []
+
+
+def test_no_large_buffer_outlives_a_run(monkeypatch):
+    """The statistics' work arrays belong to the run (``StatisticsWorkspace``): after
+    ``run_pool`` returns, no module of the engine or the statistics holds an array of more
+    than a few kB, and the run's workspace is gone."""
+    import gc
+    import importlib
+    import pkgutil
+    import weakref
+
+    import rgflow.kernels
+    from rgflow import runner
+    from rgflow import statistics as rst
+
+    made = []
+
+    class Recorded(rst.StatisticsWorkspace):
+        def __init__(self):
+            super().__init__()
+            made.append(weakref.ref(self))
+
+    monkeypatch.setattr(pl, "StatisticsWorkspace", Recorded)
+    for dim, n in ((2, 2**18), (3, 2**15)):
+        rg.run_pool(dim, "gaussian", n, 2, seed=1, progress=False)
+    assert made  # run_pool made a workspace per run ...
+    gc.collect()
+    assert all(ref() is None for ref in made)  # ... and released it
+    modules = [pl, rst, runner, rg.blockmap] + [
+        importlib.import_module(f"rgflow.kernels.{info.name}")
+        for info in pkgutil.iter_modules(rgflow.kernels.__path__)
+    ]
+    for module in modules:
+        for name, value in vars(module).items():
+            assert not _large_arrays(value, 8192), f"{module.__name__}.{name}"
+
+
+def test_concurrent_runs_in_threads_equal_serial_runs():
+    """Runs in three Python threads at once (d = 2 and 3, fused and separate statistics
+    passes, different sizes) give the results of the same runs one after the other: nothing
+    of a run is shared."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    configs = [
+        {"dim": 2, "ensemble": "gaussian", "n": 200_001, "generations": 3, "seed": 1},
+        {"dim": 3, "ensemble": "gaussian", "n": 30_000, "generations": 3, "seed": 2},
+        {"dim": 2, "ensemble": "near_fpa", "n": 5000, "generations": 5, "seed": 3, "eps": 0.01},
+        {
+            "dim": 3, "ensemble": "near_pressureless", "n": 8192, "generations": 4, "seed": 4,
+            "schedule": "random_direction",
+        },
+        {"dim": 2, "ensemble": "gaussian", "n": 70_000, "generations": 4, "seed": 5},
+    ]  # fmt: skip
+
+    def run(config):
+        return rg.run_pool(progress=False, **config)
+
+    serial = [run(config) for config in configs]
+    if numba.threading_layer() == "workqueue":
+        pytest.skip("the workqueue threading layer is not thread-safe")
+    with ThreadPoolExecutor(max_workers=3) as executor:
+        threaded = list(executor.map(run, configs))
+    for a, b in zip(serial, threaded, strict=True):
+        _assert_same_run(a, b)
 
 
 RUN_SCRIPT = textwrap.dedent(
