@@ -255,9 +255,9 @@ def pool_generation_with_statistics(
     d = 2: the flag sample of the new generation is joined first (its members' parents are
     known from the counter-based streams), so that the references and the bins to collect are
     known before the full join (``statistics.plan_statistics``); every new member's
-    observables are then computed while its row is in cache, and ``statistics.
-    finish_statistics`` selects the quantiles.  Pairs that leave the closed form, or a missed
-    rank, fall back to the separate pass.  Above ``FUSED_MAX_N_D2`` members the join is bound
+    observables are then computed while its row is in cache, and the quantiles are selected
+    from the pass (``statistics.finish_statistics``).  Pairs that leave the closed form, or a
+    missed rank, fall back to the separate pass.  Above ``FUSED_MAX_N_D2`` members the join is bound
     by its random memory accesses and a separate streaming pass over the new rows is cheaper
     than fusing (``bench_pool``), so the two are run one after the other.  d = 3: always one
     after the other; the join's arithmetic dominates, so fusing saves no memory traffic worth
@@ -290,7 +290,7 @@ def pool_generation_with_statistics(
         return separately(out)
     ref_step = reference_stride(n, dim) // flag_stride
     plan = _st.plan_statistics(sample[::ref_step], sample, n, dim, normal, next_normal, probs)
-    buffers = (workspace or StatisticsWorkspace()).pass_buffers(n)
+    buffers = _st.pass_buffers(n, workspace)
     status = np.empty(n, dtype=np.int8)
     _pool.pool_step_stats_d2(
         rows[:, 0, :], out[:, 0, :], status, key, tang, bm.DEGENERATE_TOL,
@@ -303,7 +303,7 @@ def pool_generation_with_statistics(
         _resolve_special(rows, out, special, parents, normal, dim, generation, seed, counts)
         # members changed after the fused pass: statistics of the final rows, separately
         return out, counts, population_statistics(out, dim, normal, next_normal, probs, workspace)
-    return out, counts, _st.finish_statistics(plan, buffers, out, workspace)
+    return out, counts, _st.finish_statistics(plan, buffers, out)
 
 
 def lattice_shape(dim: int, n: int) -> tuple[int, ...]:

@@ -91,8 +91,9 @@ class StatisticsWorkspace:
         self._arrays.clear()
 
 
-def _buffers(n: int, workspace: StatisticsWorkspace | None) -> PassBuffers:
-    return (workspace or StatisticsWorkspace()).pass_buffers(n)
+def pass_buffers(n: int, workspace: StatisticsWorkspace | None = None) -> PassBuffers:
+    """Work arrays of a pass over ``n`` members: ``workspace``'s, or fresh ones."""
+    return (StatisticsWorkspace() if workspace is None else workspace).pass_buffers(n)
 
 
 # ------------------------------------------------------------------------------ charts, samples
@@ -323,7 +324,7 @@ def _sample_keys(sample: np.ndarray, plan: StatisticsPlan) -> np.ndarray:
     (own buffers: a run's workspace keeps the population's size)."""
     s = sample.shape[0]
     every = np.ones((_kst.N_KEYS, _kst.WINDOW_BINS), dtype=np.uint8)
-    _, cand, pos, _ = keys_pass(np.ascontiguousarray(sample), plan, every, _buffers(s, None))
+    _, cand, pos, _ = keys_pass(np.ascontiguousarray(sample), plan, every, pass_buffers(s))
     return _kst.all_keys(cand, pos, s)
 
 
@@ -403,19 +404,14 @@ def _statistics_two_pass(
 
 
 def finish_statistics(
-    plan: StatisticsPlan,
-    passed: PassBuffers,
-    rows: np.ndarray,
-    workspace: StatisticsWorkspace | None = None,
+    plan: StatisticsPlan, passed: PassBuffers, rows: np.ndarray
 ) -> dict[str, np.ndarray | float]:
-    """The statistics from a pass with ``plan`` over the members ``rows`` (a fused or a
-    separate pass): the exact selection, or, if the plan missed a requested rank, a second
-    pass over ``rows`` that collects exactly the target bins (into ``workspace``)."""
+    """The statistics from a pass with ``plan`` over the members ``rows`` (fused into the join
+    or separate) that filled ``passed``: the exact selection, or, if the plan missed a
+    requested rank, a second pass over ``rows`` (into the same buffers) that collects exactly
+    the target bins."""
     result = _select(plan, *passed)
-    if result is None:
-        buffers = _buffers(rows.shape[0], workspace)
-        result = _statistics_two_pass(rows, plan, passed[0], buffers)
-    return result
+    return result if result is not None else _statistics_two_pass(rows, plan, passed[0], passed)
 
 
 def population_statistics(
@@ -473,8 +469,8 @@ def population_statistics(
     plan = plan_statistics(
         reference_sample(rows), flag_sample, n, dim, chart_normal, next_normal, probs
     )
-    buffers = _buffers(n, workspace)
-    return finish_statistics(plan, keys_pass(rows, plan, plan.flags, buffers), rows, workspace)
+    passed = keys_pass(rows, plan, plan.flags, pass_buffers(n, workspace))
+    return finish_statistics(plan, passed, rows)
 
 
 # ------------------------------------------------------------------------------ numpy reference
