@@ -169,3 +169,33 @@ def test_values_outside_the_histogram_window_are_exact():
     spread = np.linalg.norm(x - ref, axis=1)
     assert st["chart_spread"][-1] > 2.0**32
     assert_allclose(st["chart_spread"], _nearest_rank(spread), rtol=1e-9)
+
+
+def test_layers_import_only_downwards():
+    """One layer per concern: the block map does not depend on the pool's kernels, the
+    physics observables not on the statistics' keys, and the statistics not on the engine."""
+    import ast
+    from pathlib import Path
+
+    root = Path(rst.__file__).resolve().parent
+
+    def imported(relative: str) -> set[str]:
+        tree = ast.parse((root / relative).read_text())
+        names = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+                names.update(f"{node.module}.{alias.name}" for alias in node.names)
+            elif isinstance(node, ast.Import):
+                names.update(alias.name for alias in node.names)
+        return names
+
+    forbidden = {
+        "blockmap.py": {"rgflow.kernels.pool", "rgflow.pool", "rgflow.statistics"},
+        "statistics.py": {"rgflow.pool", "rgflow.kernels.pool", "rgflow.runner"},
+        "kernels/observables.py": {"rgflow.kernels.statistics", "rgflow.kernels.pool"},
+        "kernels/statistics.py": {"rgflow.kernels.pool", "rgflow.kernels.tiles"},
+        "kernels/tiles.py": {"rgflow.kernels.pool", "rgflow.kernels.statistics"},
+    }
+    for relative, bad in forbidden.items():
+        assert not imported(relative) & bad, relative
