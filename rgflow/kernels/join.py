@@ -237,7 +237,7 @@ def join_batch_d2(a, b, tangential, out, status, degenerate_tol):
 @jit(parallel=True)
 def join_batch_d3(a, b, tangential, out, status, degenerate_tol, rank_tol):
     """Join ``a[i]`` with ``b[i]`` for a batch of canonical d = 3 blocks ``(N, 3, 6)``, pair by
-    pair: the reference of the tile-wise ``kernels.pool.join_pairs_d3`` that ``combine`` uses
+    pair: the reference of the tile-wise ``kernels.tiles.join_pairs_d3`` that ``combine`` uses
     (bit-identical, tested)."""
     n = a.shape[0]
     for chunk in numba.prange(N_CHUNKS):

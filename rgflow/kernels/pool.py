@@ -135,7 +135,7 @@ def pool_step_stats_d2(
     pop, out, status, key, tangential, degenerate_tol,
     median_row, charts, refs, binning, flags, hist, cand, pos, hyperbolic,
 ):  # fmt: skip
-    """``pool_step_d2`` fused with the statistics pass of ``observables.keys_pass_d2``: the
+    """``pool_step_d2`` fused with the statistics pass of ``statistics.keys_pass_d2``: the
     observables of each new member are computed while its row is still in registers/L1."""
     n = pop.shape[0]
     for c in numba.prange(N_STAT_CHUNKS):
