@@ -22,6 +22,7 @@ import numpy as np
 from rgflow import blockmap as bm
 from rgflow import representation as rep
 from rgflow import statistics as _st
+from rgflow.errors import InputError
 from rgflow.kernels import join as _join
 from rgflow.kernels import pool as _pool
 from rgflow.kernels import rng as _rng
@@ -67,17 +68,17 @@ MAX_REDRAWS: Final = 64
 def check_schedule(schedule: str, dim: int, mode: str, normal: int | None = None) -> None:
     """Validate a joining schedule (ValueError naming the parameter)."""
     if schedule not in SCHEDULES:
-        raise ValueError(f"schedule: unknown {schedule!r}; allowed: {', '.join(SCHEDULES)}")
+        raise InputError(f"schedule: unknown {schedule!r}; allowed: {', '.join(SCHEDULES)}")
     if mode == "lattice" and schedule != "alternating":
-        raise ValueError(
+        raise InputError(
             "schedule: lattice mode halves the grid along x, y(, z) in turn and "
             "needs schedule='alternating'"
         )
     if schedule == "fixed":
         if normal is None or isinstance(normal, bool) or not isinstance(normal, (int, np.integer)):
-            raise ValueError(f"normal: schedule 'fixed' needs an axis index 0..{dim - 1}")
+            raise InputError(f"normal: schedule 'fixed' needs an axis index 0..{dim - 1}")
         if not 0 <= int(normal) < dim:
-            raise ValueError(f"normal: axis index must be in 0..{dim - 1}, got {normal}")
+            raise InputError(f"normal: axis index must be in 0..{dim - 1}, got {normal}")
 
 
 def schedule_normal(
@@ -85,7 +86,7 @@ def schedule_normal(
 ) -> int | np.ndarray:
     """Joining normal of ``generation`` (1-based): an axis index or a unit vector."""
     if generation < 1:
-        raise ValueError(f"generation: must be >= 1, got {generation}")
+        raise InputError(f"generation: must be >= 1, got {generation}")
     if schedule == "alternating":
         return (generation - 1) % dim
     if schedule == "fixed":
@@ -116,12 +117,12 @@ def _output_buffer(rows: np.ndarray, out: np.ndarray | None) -> np.ndarray:
     if out is None:
         return np.empty_like(rows)
     if out.shape != rows.shape or out.dtype != rows.dtype or not out.flags.c_contiguous:
-        raise ValueError(
+        raise InputError(
             f"out: must be a C-contiguous {rows.dtype} array of shape {rows.shape}, got "
             f"{out.dtype} {out.shape}"
         )
     if np.shares_memory(out, rows):
-        raise ValueError("out: must not overlap the parent population")
+        raise InputError("out: must not overlap the parent population")
     return out
 
 
@@ -168,7 +169,7 @@ def pair_indices(n: int, seed: int, generation: int) -> np.ndarray:
     population of ``n``: the counter-based draw of ``pool_generation`` (pairs that leave the
     closed form may later be redrawn there)."""
     if generation < 1:
-        raise ValueError(f"generation: must be >= 1, got {generation}")
+        raise InputError(f"generation: must be >= 1, got {generation}")
     key = _rng.generation_key(seed, _rng.PURPOSE_PAIRS, generation)
     return _pool.parent_indices(n, key, 0, n)
 
@@ -212,7 +213,7 @@ def lattice_generation(
     """
     axis = (generation - 1) % dim
     if grid.shape[axis] < 2:
-        raise ValueError(f"generations: the lattice has no pairs left along axis {'xyz'[axis]}")
+        raise InputError(f"generations: the lattice has no pairs left along axis {'xyz'[axis]}")
     moved = np.moveaxis(grid, axis, 0)
     first = np.ascontiguousarray(moved[0::2])
     second = np.ascontiguousarray(moved[1::2])
@@ -310,7 +311,7 @@ def lattice_shape(dim: int, n: int) -> tuple[int, ...]:
     """Grid shape ``(L,) * d`` of a lattice with ``n = L^d`` cells, ``L`` a power of 2."""
     side = round(n ** (1.0 / dim))
     if side**dim != n or side < 2 or side & (side - 1):
-        raise ValueError(
+        raise InputError(
             f"n: lattice mode needs n = L^{dim} cells with L a power of 2 >= 2, got n = {n}"
         )
     return (side,) * dim

@@ -25,6 +25,7 @@ from rgflow import ensembles as ens
 from rgflow import io as rio
 from rgflow import pool as pl
 from rgflow import representation as rep
+from rgflow.errors import InputError
 
 QUANTILE_MEDIAN = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
 QUANTILE_VARIABLES = (
@@ -70,10 +71,10 @@ class PoolResult:
 
 def _check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+        raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
     if value < low or (high is not None and value > high):
         rng = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"{name}: must be {rng}, got {value}")
+        raise InputError(f"{name}: must be {rng}, got {value}")
     return int(value)
 
 
@@ -133,21 +134,21 @@ def run_pool(
     PoolResult
     """
     if dim not in (2, 3) or isinstance(dim, bool):
-        raise ValueError(f"dim: must be 2 or 3, got {dim!r}")
+        raise InputError(f"dim: must be 2 or 3, got {dim!r}")
     n = _check_int("n", n, 2, 10**9)
     generations = _check_int("generations", generations, 1, 10**6)
     seed = _check_int("seed", seed, 0, 2**63 - 1)
     if mode not in pl.MODES:
-        raise ValueError(f"mode: unknown {mode!r}; allowed: {', '.join(pl.MODES)}")
+        raise InputError(f"mode: unknown {mode!r}; allowed: {', '.join(pl.MODES)}")
     pl.check_schedule(schedule, dim, mode, normal)
     grid_shape = pl.lattice_shape(dim, n) if mode == "lattice" else None
     if mode == "lattice" and generations > pl.max_lattice_generations(dim, n):
-        raise ValueError(
+        raise InputError(
             f"generations: a lattice of {n} cells supports at most "
             f"{pl.max_lattice_generations(dim, n)} generations, got {generations}"
         )
     if ensemble == "staggered" and mode != "lattice":
-        raise ValueError("ensemble: 'staggered' is a lattice-mode field; use mode='lattice'")
+        raise InputError("ensemble: 'staggered' is a lattice-mode field; use mode='lattice'")
     params = ens.check_parameters(ensemble, ensemble_params)
     population = params.pop("population", None)
     provenance = {
@@ -170,7 +171,7 @@ def run_pool(
         provenance["population_digest"] = _digest(rows)
     else:
         if population is not None:
-            raise ValueError("population: only for ensemble 'from_array'")
+            raise InputError("population: only for ensemble 'from_array'")
         rows = ens.draw_ensemble(dim, ensemble, n, seed, grid_shape, **params)
 
     records: dict[str, list] = {}

@@ -2,7 +2,8 @@
 [--workers W]``.
 
 Registered by ``rgflow.cli`` via :func:`add_plot_parser`; errors are
-:class:`rgflow.errors.InputError` with a one-line message (the main CLI prints it and exits with status 2).
+:class:`rgflow.errors.InputError` with a one-line message (the main CLI prints it and exits
+with status 2).
 """
 
 from __future__ import annotations
