@@ -115,12 +115,18 @@ for dim in (2, 3):
             width_slope = mean_se(vd.window_slopes(
                 log_median(full_stats, "distance_median"), max(0, end - 2 * lag * 3), end))
             chi_degenerate = spread["mean"] < 1e-12  # every member on the FPA set
-            # rules: a point if the median distance to the median constraint is below 0.02; a
-            # fixed distribution if KS(g, g + d) of chi is within 2x the replica noise and, for
-            # members all on the FPA set (chi = 0, KS blind), if the width's late log-slope is
-            # within RATE_TOLERANCE per generation; else still evolving
+            # rules: a point if the median distance to the median constraint (the width) is
+            # below 0.02; flowing to a point if the width's late log-slope is below
+            # -RATE_TOLERANCE by 2 standard errors; a fixed distribution if KS(g, g + d) of chi
+            # is within 2x the replica noise and, for members all on the FPA set (chi = 0, KS
+            # blind), if the width's late log-slope is within RATE_TOLERANCE per generation;
+            # else still evolving
+            shrinking = (width_slope["mean"] + 2 * (width_slope["se"] or 0.0)
+                         < -vd.RATE_TOLERANCE)
             if width["mean"] < 0.02:
                 verdict = "collapses to a point"
+            elif shrinking:
+                verdict = "flowing to a point (width still shrinking)"
             elif chi_degenerate:
                 verdict = ("broad fixed distribution (width flat)"
                            if abs(width_slope["mean"]) < vd.RATE_TOLERANCE

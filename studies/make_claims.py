@@ -540,6 +540,7 @@ def _p19n(res):
     by = s["by_verdict"]
     fixed = sorted(k for k, c in short.items() if c["verdict"].startswith("broad fixed"))
     points = sorted(k for k, c in short.items() if c["verdict"] == "collapses to a point")
+    flowing = sorted(k for k, c in short.items() if c["verdict"].startswith("flowing to a point"))
     moving = sorted(k for k, c in short.items() if c["verdict"] == "still evolving")
     limited = sorted(k for k, c in short.items() if c["trusted"] < c["generations"])
     parts = []
@@ -547,6 +548,10 @@ def _p19n(res):
         parts.append("broad fixed distributions (not points): " + ", ".join(fixed))
     if points:
         parts.append("collapse to a point: " + ", ".join(points))
+    if flowing:
+        parts.append("flowing to a point (width still shrinking): " + ", ".join(
+            f"{k} (nearest {short[k]['nearest']} {short[k]['nearest_distance']:.2g})"
+            for k in flowing))
     if moving:
         parts.append("still evolving at the last trusted generation: " + ", ".join(moving))
     verdict = ("new: " + "; ".join(parts) if by else "open")
@@ -554,7 +559,8 @@ def _p19n(res):
         verdict += ("; pool-limited (N and N/4 disagree before the end): " + ", ".join(limited))
     return (s["text"], verdict, "broad_flow.json: summary, cases",
             "per case (broad_flow.py): a point if the median distance to the median "
-            "constraint is < 0.02; a fixed distribution if KS(chi_g, chi_g+d) is within 2x the "
+            "constraint (width) is < 0.02; flowing to a point if the width's late log-slope is "
+            "below -0.01/gen by 2 se; a fixed distribution if KS(chi_g, chi_g+d) is within 2x the "
             "replica noise (or, with every member on the FPA set, if the width's late slope is "
             "within 0.01/gen); else still evolving; read at the last generation at which N and "
             "N/4 agree (Bonferroni t-test)")
