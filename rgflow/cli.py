@@ -189,8 +189,8 @@ def _cmd_scan(args: argparse.Namespace) -> int:
         )
 
     def done(task: sc.Task) -> None:
-        if bar is not None:
-            bar.update(100.0 * _task_cost(task) / total)
+        if bar is not None:  # escalated runs (pool-limited points at 4N) come on top
+            bar.update(min(100.0 * _task_cost(task) / total, max(100.0 - bar.n, 0.0)))
 
     try:
         ds = sc.run_scan(

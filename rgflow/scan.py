@@ -58,6 +58,8 @@ LANDMARK_SAMPLE: Final = 2048
 #: Generation budget of ``generations = "auto"`` in pool mode, per dimension.
 AUTO_GENERATIONS: Final = {2: 60, 3: 120}
 MAX_GENERATIONS: Final = 400
+#: Largest pool a pool-limited point is escalated to (four times N per round).
+MAX_ESCALATED_N: Final = 2**20
 #: Smallest resolved projector distance (double precision); distances below count as on the set.
 DISTANCE_FLOOR: Final = 1e-15
 #: Smallest chart spread whose child / parent ratio is resolved (chart coordinates are O(1)).
@@ -674,22 +676,35 @@ def _asymptotic_numbers(fit: PointVerdict) -> dict[str, float]:
     }
 
 
+def escalated_point(point: GridPoint) -> GridPoint | None:
+    """The same point with a four times larger pool (``None`` above ``MAX_ESCALATED_N`` or in
+    lattice mode, whose size fixes its generations)."""
+    if point.mode != "pool" or 4 * point.n > MAX_ESCALATED_N:
+        return None
+    return GridPoint(point.dim, point.ensemble, point.eps, point.offset, 4 * point.n,
+                     point.schedule, point.mode)  # fmt: skip
+
+
 def assemble_dataset(
     spec: ScanSpec,
     results: Mapping[str, Mapping[str, np.ndarray]],
     provenance: Mapping[str, Any] | None = None,
+    extra_points: Sequence[tuple[GridPoint, int]] = (),
 ):
     """The scan Dataset (schema :mod:`rgflow.schema`, format ``rgflow-scan-2``) from finished
     task arrays ``results[task.key()]``; the fits and verdicts run here.
 
     Points with a shorter generation budget than others are NaN-padded along ``generation``.
+    ``extra_points`` are ``(point, index of the grid point it escalates)`` pairs: runs of a
+    pool-limited grid point at a larger N (coordinate ``escalated_from``, -1 for grid points).
     """
     import xarray as xr
 
     from rgflow import __version__
     from rgflow import schema as sch
 
-    points = grid_points(spec)
+    points = grid_points(spec) + [p for p, _ in extra_points]
+    escalated_from = [-1] * (len(points) - len(extra_points)) + [i for _, i in extra_points]
     budgets = [generation_budget(p, spec.generations) for p in points]
     n_gen = max(budgets) + 1
     kept_all = np.unique(np.concatenate([sample_generations(g) for g in budgets]))
@@ -796,6 +811,7 @@ def assemble_dataset(
         "label": ("point", np.array([p.label() for p in points], dtype=object)),
         "generations": ("point", np.array(budgets)),
         "n_check": ("point", np.array([p.check_n for p in points])),
+        "escalated_from": ("point", np.array(escalated_from, dtype=int)),
     }
     ds = xr.Dataset(variables, coords=coords)
     ds.attrs.update(
@@ -824,6 +840,7 @@ def run_scan(
     scheduler: str | None = None,
     progress: bool = False,
     on_done: Any = None,
+    escalate: int | None = None,
     **grid: Any,
 ):
     """Run a stability scan and return its results as an ``xarray.Dataset``.
@@ -850,6 +867,11 @@ def run_scan(
         Show a progress bar over the runs.
     on_done : callable, optional
         Called with each finished :class:`Task`.
+    escalate : int, optional
+        Rounds of escalation: a pool-mode point whose verdict is ``pool-limited`` (the pool
+        could not go far enough: N and N/4 disagree) is run again at four times N, up to
+        ``MAX_ESCALATED_N``, as an extra point (``escalated_from`` names the grid point).
+        Default: 1 with ``generations="auto"``, else 0.
 
     Returns
     -------
@@ -894,17 +916,50 @@ def run_scan(
             tasks, folder, workers=workers, scheduler=scheduler, on_done=on_done,
             progress=progress,
         )  # fmt: skip
-        results = {t.key(): scan_io.load_task(folder, t) for t in tasks}
-        missing = [k for k, v in results.items() if v is None]
-        if missing:
-            raise RuntimeError(f"run_scan: {len(missing)} run(s) did not produce a result")
+        results = _load_results(scan_io, folder, tasks)
+        ds = assemble_dataset(spec, results)
+        rounds = (1 if spec.generations == "auto" else 0) if escalate is None else escalate
+        extra: list[tuple[GridPoint, int]] = []
+        grid_size = ds.sizes["point"]
+        for _ in range(rounds):
+            pending = []
+            for i, verdict in enumerate(ds.verdict.values):
+                point = (grid_points(spec) + [p for p, _ in extra])[i]
+                bigger = escalated_point(point) if verdict == "pool-limited" else None
+                origin = i if i < grid_size else extra[i - grid_size][1]
+                if bigger is not None and all(bigger != p for p, _ in extra):
+                    pending.append((bigger, origin))
+            if not pending:
+                break
+            new_tasks = [
+                Task(p, pool, r, generation_budget(p, spec.generations), spec.seed)
+                for p, _ in pending
+                for pool in range(len(POOLS))
+                for r in range(spec.replicas)
+            ]
+            execution.run_tasks(
+                new_tasks, folder, workers=workers, scheduler=scheduler, on_done=on_done,
+                progress=progress,
+            )  # fmt: skip
+            results.update(_load_results(scan_io, folder, new_tasks))
+            extra += pending
+            ds = assemble_dataset(spec, results, extra_points=extra)
         provenance = scan_io.run_provenance(
             start, time.strftime("%Y-%m-%dT%H:%M:%S%z"), n_workers, threads
         )
-        ds = assemble_dataset(spec, results, provenance)
+        ds = assemble_dataset(spec, results, provenance, extra_points=extra)
+        ds.attrs["escalation_rounds"] = rounds
         if out is not None:
             scan_io.write_results(folder / scan_io.RESULTS_NAME, ds)
         return ds
     finally:
         if out is None:
             shutil.rmtree(folder, ignore_errors=True)
+
+
+def _load_results(scan_io: Any, folder: Any, tasks: Sequence[Task]) -> dict[str, Any]:
+    results = {t.key(): scan_io.load_task(folder, t) for t in tasks}
+    missing = [k for k, v in results.items() if v is None]
+    if missing:
+        raise RuntimeError(f"run_scan: {len(missing)} run(s) did not produce a result")
+    return results

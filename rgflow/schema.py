@@ -130,6 +130,11 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
         "0-2; NaN padded)",
         "1",
     ),
+    "escalated_from": (
+        "grid point this point re-runs at four times N because it was pool-limited (-1: a "
+        "grid point)",
+        "",
+    ),
     "axes": ("'fixed' (one principal-axis frame) or 'disordered' (random frames)", ""),
     "verdict_fixed_window": (
         "format-1 verdict: drift over the whole run against +-verdict_tolerance (not asymptotic)",

@@ -555,6 +555,19 @@ def _p19n(res):
     if moving:
         parts.append("still evolving at the last trusted generation: " + ", ".join(moving))
     verdict = ("new: " + "; ".join(parts) if by else "open")
+    # row N2: a pool distorts a Cauchy-tailed law grossly after a * log2 N + b generations,
+    # and ends near a point (shared ancestors), whatever the N/4 check says
+    try:
+        trust = res.get("pool_trust", "summary")
+        n = res.get("broad_flow", "cases")[next(iter(short))]["n"]
+        horizon = trust["fit_slope_ks_0.1"] * math.log2(n) + trust["fit_intercept_ks_0.1"]
+    except (Missing, StopIteration, KeyError):
+        horizon = math.inf
+    suspect = [k for k in points + flowing if short[k]["generations"] > horizon]
+    if suspect:
+        verdict += (f"; caveat (row N2): a pool of N={n} distorts a Cauchy-tailed law after "
+                    f"about {horizon:.0f} generations and ends near a point, so the collapse of "
+                    + ", ".join(suspect) + " may be the pool's, not the map's")
     if limited:
         verdict += ("; pool-limited (N and N/4 disagree before the end): " + ", ".join(limited))
     return (s["text"], verdict, "broad_flow.json: summary, cases",
@@ -563,7 +576,8 @@ def _p19n(res):
             "below -0.01/gen by 2 se; a fixed distribution if KS(chi_g, chi_g+d) is within 2x the "
             "replica noise (or, with every member on the FPA set, if the width's late slope is "
             "within 0.01/gen); else still evolving; read at the last generation at which N and "
-            "N/4 agree (Bonferroni t-test)")
+            "N/4 agree (Bonferroni t-test); a point or a flow to one beyond row N2's "
+            "gross-distortion horizon is flagged as a possible pool artefact")
 
 
 @claim("N2", "new: pool method", "how many generations a pool of size N supports", False)

@@ -151,3 +151,28 @@ def test_landmarks_are_in_their_classes():
         assert_allclose(chi, 0.0, atol=1e-15)
         key = "pressureless" if dim == 2 else "lab_shear"
         assert_allclose(rg.isotropic_fraction(rg.rows_to_p(marks[key][None])), 1.0, atol=1e-15)
+
+
+def test_pool_limited_points_are_escalated_to_a_larger_pool(monkeypatch):
+    """Where the pool cannot go further, run_scan re-runs the point at four times N."""
+    from rgflow import scan as sc
+
+    original = sc.fit_point
+
+    def fit(point, runs):
+        fitted = original(point, runs)
+        if point.n == 1024:  # pretend the small pool disagreed with its N/4 check
+            fitted.verdict = "pool-limited"
+        return fitted
+
+    monkeypatch.setattr(sc, "fit_point", fit)
+    grid = {"dims": [2], "ensembles": ["near_fpa"], "eps": [0.01], "offset": [0.0],
+            "n": 1024, "generations": 6, "replicas": 2}
+    ds = sc.run_scan(escalate=1, **grid)
+    assert list(ds.n.values) == [1024, 4096]
+    assert list(ds.escalated_from.values) == [-1, 0]
+    assert list(ds.verdict.values) == ["pool-limited", "transient"]
+    # the escalated point is the grid point's own physics at 4N: its seeds are its own
+    again = sc.run_scan(**{**grid, "n": 4096}, escalate=0)
+    assert np.array_equal(again.chi.values[0], ds.chi.values[1], equal_nan=True)
+    assert sc.run_scan(escalate=0, **grid).sizes["point"] == 1
