@@ -23,7 +23,7 @@ from rgflow.errors import InputError
 
 PRESETS: dict[str, sc.ScanSpec] = {
     "default": sc.ScanSpec(),
-    "quick": sc.ScanSpec(eps=(0.01,), n=(4096,), generations=6, replicas=2),
+    "quick": sc.ScanSpec(eps=(0.01,), n=(4096,), replicas=2),  # auto generations, small N
 }
 CONFIG_TYPES: dict[str, tuple[type, ...]] = {
     "dims": (int,),

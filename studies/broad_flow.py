@@ -40,8 +40,9 @@ from rgflow import representation as rep
 from rgflow import verdicts as vd
 
 study = Study("broad_flow", "broad ensembles: fixed distribution or point")
-N = study.pick(4096, 65536)
+N = study.pick(2048, 65536)
 GENERATIONS = {2: study.pick(20, 60), 3: study.pick(24, 120)}
+DEGENERATE_GENERATIONS = study.pick(24, 30)
 REPLICAS = study.pick(2, 4)
 SAMPLE = study.pick(2048, 16384)
 ENSEMBLES = {
@@ -54,6 +55,17 @@ SCHEDULES = ("alternating", "random_direction")
 
 
 # %%
+def generations_of(dim, ensemble, schedule):
+    """The run length of one case.  Exactly traceless random-frame ensembles in d = 3 with
+    axis-aligned normals approach the lab-aligned FPA point, where axis joins are degenerate
+    and the first-principles join (an SVD per pair) dominates the cost: they run
+    ``DEGENERATE_GENERATIONS`` only (fpa_axes_drift.py covers the same flow at eps = 0.01 to
+    120 generations)."""
+    if dim == 3 and schedule == "alternating" and ensemble == "fpa_random_axes(iso=0,eps=0)":
+        return min(GENERATIONS[dim], DEGENERATE_GENERATIONS)
+    return GENERATIONS[dim]
+
+
 def chi_samples(dim, ensemble, params, schedule, seed, n):
     samples, landmarks = [], []
 
@@ -65,7 +77,8 @@ def chi_samples(dim, ensemble, params, schedule, seed, n):
         landmarks.append([marks[k] for k in vd.point_landmarks(dim)])
 
     name = ensemble.split("(")[0]
-    res = rgflow.run_pool(dim, name, n, GENERATIONS[dim], seed=seed, schedule=schedule,
+    res = rgflow.run_pool(dim, name, n, generations_of(dim, ensemble, schedule), seed=seed,
+                          schedule=schedule,
                           on_generation=collect, **params)
     return np.array(samples), res.stats, np.array(landmarks)
 
@@ -74,9 +87,9 @@ cases = {}
 curves = {}
 MEDIAN = int(np.flatnonzero(rgflow.pool.QUANTILES == 0.5)[0])
 for dim in (2, 3):
-    G = GENERATIONS[dim]
     for ensemble, params in ENSEMBLES.items():
         for schedule in SCHEDULES:
+            G = generations_of(dim, ensemble, schedule)
             reps = [chi_samples(dim, ensemble, params, schedule, 100 + r, N)
                     for r in range(REPLICAS)]
             quarter = [chi_samples(dim, ensemble, params, schedule, 500 + r, N // 4)[1]

@@ -34,7 +34,7 @@ from rgflow import scan
 
 study = Study("fpa_axes_drift", "d=3 fpa_random_axes: transient drift, asymptotics, landmarks")
 EPS = (0.01, 0.1)
-NS = study.pick((2048,), (4096, 16384, 65536))
+NS = study.pick((1024,), (4096, 16384, 65536))
 AXIS_SCHEDULES = ("alternating", "random_axis")
 OBLIQUE_SCHEDULES = ("random_direction",)
 GENERATIONS = {"axis": study.pick(40, 120), "oblique": study.pick(40, 240),

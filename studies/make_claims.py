@@ -625,13 +625,20 @@ def _n3(res):
             f"{_range(g['lab_fpa_final_range'])}; chi median {_range(g['chi_final_range'])}")
     parts = []
     transient = axis["n_turnovers"] == axis["n_cases"] and axis["early_slope_range"][0] > 0
-    if axis["verdicts"] == ["stable"] and transient:
+    axis_cases = {k: c for k, c in cases.items() if c.get("group") == "axis"}
+    limited = {k: c for k, c in axis_cases.items() if c["verdict"] == "pool-limited"}
+    decided = {c["verdict"] for k, c in axis_cases.items() if k not in limited}
+    if decided == {"stable"} and transient:
         near = "onto the lab-aligned FPA point (admissible stresses diagonal in the joining " \
                "frame)" if axis["nearest"] == ["lab_fpa"] else \
                "towards " + ", ".join(axis["nearest"])
         parts.append("with axis-aligned normals the early drift is a transient: growth then "
                      f"decay, turnover at g = {_range(axis['turnover_range'], 3)}, then the "
                      f"population approaches FPA (asymptotic verdict stable), converging {near}")
+        if limited:
+            parts[-1] += " (pool-limited, so not counted: " + ", ".join(
+                f"N={c['n']} {c['schedule']} eps={c['eps']} trusted to g = "
+                f"{c['trusted_generations']}" for c in limited.values()) + ")"
     else:
         parts.append("axis-aligned normals: " + ", ".join(axis["verdicts"]))
     if obl["verdicts"] == ["unstable"]:
@@ -647,7 +654,7 @@ def _n3(res):
         parts.append(f"lattice mode reaches only {lat['generations'][0]} generations: it sees "
                      f"the early drift ({_range(lat['early_slope_range'])}/gen), not the "
                      "asymptotics")
-    corrected = axis["verdicts"] == ["stable"] and transient
+    corrected = decided == {"stable"} and transient
     verdict = ("corrected: " if corrected else "new: ") + "; ".join(parts)
     eps = sorted({c["eps"] for c in cases.values()})
     verdict += f" (d=3 fpa_random_axes, isotropic 0, eps {_range(eps)})"
@@ -655,8 +662,8 @@ def _n3(res):
             "per case, the asymptotic verdict of rgflow.verdicts (trusted horizon from N/4, "
             "late vs previous window, turnover = early and late windows of opposite sign); "
             "'corrected' if every axis-aligned case turns over from an early positive drift "
-            "to a stable late one; the nearest named constraint is the landmark closest at "
-            "the end")
+            "and every one that is not pool-limited ends stable; the nearest named constraint "
+            "is the landmark closest at the end")
 
 
 @claim("N6", "new: broad ensembles, d=3", "where broad ensembles end in d = 3 (Gaussian, broad "
@@ -718,8 +725,8 @@ def build_rows(res: Results) -> list[Row]:
             out = fn(res)
             measured, verdict, source = out["measured"], out["verdict"], out["source"]
             rule = out.get("rule", "")
-        except Missing as exc:
-            measured, verdict, source = f"result missing ({exc})", "open", "-"
+        except (Missing, KeyError, IndexError, TypeError) as exc:  # older or partial JSON
+            measured, verdict, source = f"result missing ({type(exc).__name__}: {exc})", "open", "-"
             rule = "open: a number the verdict needs is missing"
         rows.append(Row(cid, section, quote, measured, verdict, rule, basis, source))
     return rows

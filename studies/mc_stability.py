@@ -208,7 +208,7 @@ study.save_figure(fig, "mean_drift")
 
 # %%
 EPS_B = study.pick((0.01, 0.1), (0.01, 0.1))
-N_POOL_B = study.pick((2048,), (16384, 65536))
+N_POOL_B = study.pick((1024,), (16384, 65536))
 scans_b = [
     scan.run_scan(dims=[2, 3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
                   offset=[0.0], n=list(N_POOL_B), generations="auto", replicas=REPLICAS,
