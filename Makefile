@@ -45,11 +45,11 @@ bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/bench_memory.py 2 10000000
 	$(BIN)/python benchmarks/bench_memory.py 3 2000000
 
-## Committed study results and studies/CLAIMS.md (about 15 minutes on 2 cores).
+## Committed study results and studies/CLAIMS.md (about 30 minutes on 2 cores).
 studies: $(STAMP)
 	$(BIN)/python studies/run_all.py --full
 
-## Fast mode into a scratch folder (what CI checks, about 2 minutes).
+## Fast mode into a scratch folder (what CI checks, about 5 minutes).
 studies-fast: $(STAMP)
 	$(BIN)/python studies/run_all.py --fast --out /tmp/rgflow-studies
 

@@ -160,16 +160,21 @@ def reference_projectors(
     rank = np.sum(sv > REFERENCE_RANK_TOL * scale, axis=1)
     projectors = np.empty((k, m, m))
     ranks = np.empty(k, dtype=np.int64)
-    for i in range(k):
-        null = vt[i, rank[i] :].T  # (2m, nullity)
-        averages = 0.5 * (null[:m] + null[m:])  # (m, nullity)
-        if averages.shape[1] == 0:
-            allowed = np.zeros((m, 0))
-        else:
-            u, s_av, _ = np.linalg.svd(averages, full_matrices=False)
-            allowed = u[:, s_av > REFERENCE_RANK_TOL * max(s_av[0], 1e-300)]
-        projectors[i] = np.eye(m) - allowed @ allowed.T
-        ranks[i] = m - allowed.shape[1]
+    # batched by the rank of the system, then by the dimension of the allowed averages (a
+    # population near a degenerate point sends most of its pairs here: no Python loop per pair)
+    for r in np.unique(rank):
+        members = np.flatnonzero(rank == r)
+        null = np.swapaxes(vt[members, r:], 1, 2)  # (k', 2m, nullity)
+        averages = 0.5 * (null[:, :m] + null[:, m:])  # (k', m, nullity)
+        if averages.shape[2] == 0:
+            projectors[members] = np.eye(m)
+            ranks[members] = m
+            continue
+        u, s_av, _ = np.linalg.svd(averages, full_matrices=False)
+        keep = s_av > REFERENCE_RANK_TOL * np.maximum(s_av[:, :1], 1e-300)
+        allowed = u * keep[:, None, :]  # columns beyond the allowed ones zeroed
+        projectors[members] = np.eye(m) - allowed @ np.swapaxes(allowed, 1, 2)
+        ranks[members] = m - np.sum(keep, axis=1)
     return projectors, ranks
 
 

@@ -484,11 +484,12 @@ def _p18(res):
             f"cloud at one FPA point also contracts (I/2: {fpa_half}), but an FPA ensemble with "
             "disordered axes has tan 2 theta Cauchy distributed, an exact fixed law of the map "
             f"(the join is the chart mean exactly: {chart_mean}), which does not contract at all",
-            "reproduced in the ensemble sense: pressureless attracts every nearby ensemble, "
-            "while FPA ensembles with disordered principal axes are only marginal (their axis "
-            "law is an exact fixed law); both classes conserve a mean offset along their "
-            "constant fixed points" if ok else "open (the exact results it rests on are "
-            "missing or changed)",
+            "reproduced in the ensemble sense: near the pressureless point (a single point in "
+            "d=2, with no direction along the set) every fluctuation ensemble contracts, while "
+            "FPA ensembles with disordered principal axes (disorder along the set) are only "
+            "marginal: their axis law is an exact fixed law; in both classes a mean offset is "
+            "conserved, as every constant is a fixed point"
+            if ok else "open (the exact results it rests on are missing or changed)",
             "fixed_point_classes.json: stability, findings",
             "interpretation: reproduced if both exact linear parts are I/2 and the join is "
             "exactly the chart mean (so a Cauchy axis law, stable under averaging, is a fixed "

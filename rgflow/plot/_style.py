@@ -38,6 +38,8 @@ VERDICT_COLOURS = {
     "stable": OKABE_ITO["bluish_green"],
     "neutral": OKABE_ITO["blue"],
     "unstable": OKABE_ITO["vermillion"],
+    "transient": OKABE_ITO["yellow"],
+    "pool-limited": "#999999",
     "undecided": "#999999",
 }
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")

@@ -54,6 +54,7 @@ def plot_cobweb(
     handles = []
     for k, (label, seq) in enumerate(sequences.items()):
         x = np.asarray(seq, dtype=float)
+        x = x[np.isfinite(x)]  # points with a shorter generation budget are NaN-padded
         if scale == "logit":
             x = np.clip(x, CLIP, 1 - CLIP)
         colour = CATEGORY_CYCLE[k % len(CATEGORY_CYCLE)]

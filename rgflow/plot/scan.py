@@ -20,6 +20,19 @@ PANELS = (
 DRIFT_DISTANCE = ("drift_distance", "drift of log median distance to set / gen.")
 
 
+#: Format 2: the late-window slope the asymptotic verdict rests on.
+LATE_SLOPE = ("slope_late", "late-window slope of log distance to set / gen.")
+
+
+def _with_late_interval(ds):
+    """``slope_late_lo`` / ``_hi``: the 95 % Student-t interval over replicas."""
+    from scipy import stats as sps
+
+    replicas = int(ds.sizes.get("replica", 2))
+    half = float(sps.t.ppf(0.975, max(replicas - 1, 1))) * ds["slope_late_se"]
+    return ds.assign(slope_late_lo=ds["slope_late"] - half, slope_late_hi=ds["slope_late"] + half)
+
+
 def _group_label(key: tuple, varying: set[str]) -> str:
     parts = [str(key[0])]
     for name, value in zip(GROUP_KEYS[1:], key[1:], strict=True):
@@ -32,11 +45,13 @@ def _group_label(key: tuple, varying: set[str]) -> str:
 def plot_scan_summary(ds, *, axes=None, title: str | None = None):
     """Contraction factor and drift against eps, one column per dimension in the scan.
 
-    The drift is ``drift_distance`` (log median distance to the invariant set, the quantity
-    of the scan's class verdict) when the file has it, else ``drift_chi``.
+    The drift is ``slope_late`` (format 2: the late-window slope of the log median distance to
+    the invariant set, on which the asymptotic verdict rests), else ``drift_distance`` (format
+    1: the whole-run slope), else ``drift_chi``.
 
     Markers: shape = ensemble, fill colour = verdict (hollow: pool-limited, i.e. the N and N/4
-    pools disagree); error bars: the 95 % confidence interval over replicas
+    pools disagree; format 2: the verdict says so); error bars: the 95 % confidence interval
+    over replicas
     (``*_lo`` .. ``*_hi``); black bars: the analytic contraction (``contraction_predicted``).
     Reference lines: kappa = 1 (no contraction), kappa = 1/sqrt2 (linear theory), drift 0.
 
@@ -55,13 +70,17 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
     ensembles = sorted({str(e) for e in ds["ensemble"].values})
     marker_of = {e: MARKERS[k % len(MARKERS)] for k, e in enumerate(ensembles)}
     verdicts = [str(v) for v in ds["verdict"].values]
-    limited = (
-        np.asarray(ds["pool_limited"].values, dtype=bool)
-        if "pool_limited" in ds
-        else np.zeros(eps_all.size, dtype=bool)
-    )
+    if "slope_late" in ds:  # format 2: the asymptotic verdict and its late window
+        limited = np.array([v == "pool-limited" for v in verdicts])
+    elif "pool_limited" in ds:
+        limited = np.asarray(ds["pool_limited"].values, dtype=bool)
+    else:
+        limited = np.zeros(eps_all.size, dtype=bool)
     panels = list(PANELS)
-    if all(f"{DRIFT_DISTANCE[0]}{s}" in ds for s in ("", "_lo", "_hi")):
+    if "slope_late" in ds:
+        ds = _with_late_interval(ds)
+        panels[1] = LATE_SLOPE
+    elif all(f"{DRIFT_DISTANCE[0]}{s}" in ds for s in ("", "_lo", "_hi")):
         panels[1] = DRIFT_DISTANCE
     for col, dim in enumerate(dims):
         groups = scan_groups(ds, dim)
