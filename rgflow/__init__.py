@@ -35,12 +35,15 @@ from rgflow.representation import (  # noqa: E402
     to_mandel,
 )
 from rgflow.runner import PoolResult, run_pool  # noqa: E402
+from rgflow.scan import ScanSpec, run_scan  # noqa: E402
 
 __all__ = [
     "ENSEMBLES",
     "DegenerateJoinError",
     "PoolResult",
+    "ScanSpec",
     "run_pool",
+    "run_scan",
     "JoinReport",
     "__version__",
     "admits_compressive_stress",

@@ -305,17 +305,21 @@ def _verdict_table_v1(ds) -> str:
             f"{_fmt(float(p.contraction))} [{_fmt(float(p.contraction_lo), 5)},"
             f"{_fmt(float(p.contraction_hi), 5)}]"
         )
+        # older format-1 files lack some variables: shown as '-'
+        drift = "drift_distance" if "drift_distance" in p else "drift_chi"
         d = (
-            f"{_fmt(float(p.drift_distance), 7)} [{_fmt(float(p.drift_distance_lo), 7)},"
-            f"{_fmt(float(p.drift_distance_hi), 7)}]"
+            f"{_fmt(_number(p, drift), 7)} [{_fmt(_number(p, drift + '_lo'), 7)},"
+            f"{_fmt(_number(p, drift + '_hi'), 7)}]"
         )
-        final = float(p.distance_final)
+        final = _number(p, "distance_final")
+        limited = _number(p, "pool_limited")
+        pool = "-" if not math.isfinite(limited) else ("LIM" if int(limited) else "ok")
         lines.append(
-            f"{str(p.label.values)[:54]:<54} {c:>24} {_fmt(float(p.contraction_predicted))} "
+            f"{str(p.label.values)[:54]:<54} {c:>24} "
+            f"{_fmt(_number(p, 'contraction_predicted'))} "
             f"{d:>26} {_fmt(_number(p, 'drift_predicted'))} "
-            f"{(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} "
-            f"{('LIM' if int(p.pool_limited) else 'ok'):>5} "
-            f"{str(p.verdict_fluctuations.values):>9} {str(p.verdict.values):>9}"
+            f"{(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} {pool:>5} "
+            f"{(_text(p, 'verdict_fluctuations') or '-'):>9} {str(p.verdict.values):>9}"
         )
     lines.append("")
     lines.append(

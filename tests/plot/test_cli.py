@@ -135,6 +135,15 @@ def test_main_cli_exit_status(scan_file, tmp_path, capsys):
     assert "unknown 'nope'" in err and "Traceback" not in err and err.count("\n") == 1
 
 
+def test_format_1_files_still_show(scan_file, capsys):
+    """Results written before the asymptotic verdicts (format rgflow-scan-1) keep opening."""
+    from rgflow.cli import main
+
+    assert main(["show", str(scan_file)]) == 0
+    out = capsys.readouterr().out
+    assert "contraction [95% CI]" in out and "drift/gen" in out  # the format-1 table
+
+
 def test_run_plot_moments_d3_and_no_class(scan_ds, tmp_path, capsys):
     path = tmp_path / "scan.nc"
     scan_ds.to_netcdf(path, engine="h5netcdf")
