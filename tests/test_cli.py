@@ -271,12 +271,24 @@ def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):
     assert scan_io.same_results(resumed, fresh)
 
 
+#: Slow enough (d = 3, about 0.3 s a run) that an interrupt after two runs arrives in time.
+SLOWER = [a if a not in ("2", "2048") else {"2": "3", "2048": "16384"}[a] for a in SMALL]
+
+
+@pytest.fixture(scope="module")
+def slower_scan(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("slower") / "out"
+    res = rgflow("scan", *SLOWER, "--out", str(out), "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    return out
+
+
 @pytest.mark.parametrize("workers", ["1", "2"])
-def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, small_scan, workers):
+def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, slower_scan, workers):
     out = tmp_path / f"interrupted-{workers}"
     exe = Path(sys.executable).with_name("rgflow")
     proc = subprocess.Popen(
-        [str(exe), "scan", *SMALL, "--out", str(out), "--workers", workers, "--quiet"],
+        [str(exe), "scan", *SLOWER, "--out", str(out), "--workers", workers, "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -288,15 +300,13 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, small_scan, workers):
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the scan finished before the interrupt arrived")
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, ("the scan was not interrupted", proc.returncode, err)
     assert "interrupted; run the same command again to resume" in err
     assert "Traceback" not in err
-    res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet")
+    res = rgflow("scan", *SLOWER, "--out", str(out), "--workers", "1", "--quiet")
     assert res.returncode == 0, res.stderr
     resumed = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
-    fresh = xr.open_dataset(small_scan / "results.nc", engine="h5netcdf").load()
+    fresh = xr.open_dataset(slower_scan / "results.nc", engine="h5netcdf").load()
     assert scan_io.same_results(resumed, fresh)
 
 
