@@ -923,11 +923,11 @@ def run_scan(
         grid_size = ds.sizes["point"]
         for _ in range(rounds):
             pending = []
-            for i, verdict in enumerate(ds.verdict.values):
-                point = (grid_points(spec) + [p for p, _ in extra])[i]
+            current = grid_points(spec) + [p for p, _ in extra]  # the Dataset's points
+            origins = list(range(grid_size)) + [origin for _, origin in extra]
+            for point, origin, verdict in zip(current, origins, ds.verdict.values, strict=True):
                 bigger = escalated_point(point) if verdict == "pool-limited" else None
-                origin = i if i < grid_size else extra[i - grid_size][1]
-                if bigger is not None and all(bigger != p for p, _ in extra):
+                if bigger is not None and bigger not in current:
                     pending.append((bigger, origin))
             if not pending:
                 break
