@@ -271,8 +271,9 @@ def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):
     assert scan_io.same_results(resumed, fresh)
 
 
-#: Slow enough (d = 3, about 0.3 s a run) that an interrupt after two runs arrives in time.
-SLOWER = [a if a not in ("2", "2048") else {"2": "3", "2048": "16384"}[a] for a in SMALL]
+#: Slow enough (d = 3, 60 generations: about a second a run) that an interrupt sent after two
+#: finished runs arrives while the others still run.
+SLOWER = [{"2": "3", "2048": "16384", "5": "60"}.get(a, a) for a in SMALL]
 
 
 @pytest.fixture(scope="module")
