@@ -293,6 +293,9 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, slower_scan, workers):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a job started in the background of a non-interactive shell (as CI may run us)
+        # inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 300
     while time.time() < deadline:
