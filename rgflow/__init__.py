@@ -19,6 +19,7 @@ from rgflow.blockmap import (  # noqa: E402
     tangential_basis,
 )
 from rgflow.ensembles import ENSEMBLES  # noqa: E402
+from rgflow.homogenize import Homogenized, homogenize  # noqa: E402
 from rgflow.representation import (  # noqa: E402
     admits_compressive_stress,
     canonical_p,
@@ -40,6 +41,7 @@ from rgflow.scan import ScanSpec, run_scan  # noqa: E402
 __all__ = [
     "ENSEMBLES",
     "DegenerateJoinError",
+    "Homogenized",
     "PoolResult",
     "ScanSpec",
     "run_pool",
@@ -52,6 +54,7 @@ __all__ = [
     "combine",
     "combine_reference",
     "from_mandel",
+    "homogenize",
     "isotropic_fraction",
     "p_to_q",
     "p_to_rows",
