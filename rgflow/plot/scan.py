@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, readable_log_axis, styled
-from rgflow.results import GROUP_KEYS, scan_groups
+from rgflow.results import group_keys, group_label, scan_groups
 from rgflow.schema import check_scan
 
 PANELS = (
@@ -33,12 +33,9 @@ def _with_late_interval(ds):
     return ds.assign(slope_late_lo=ds["slope_late"] - half, slope_late_hi=ds["slope_late"] + half)
 
 
-def _group_label(key: tuple, varying: set[str]) -> str:
-    parts = [str(key[0])]
-    for name, value in zip(GROUP_KEYS[1:], key[1:], strict=True):
-        if name in varying:
-            parts.append(f"{name}={value}")
-    return " ".join(parts)
+#: Line styles of the groups that share an ensemble (its marker) but differ in another
+#: coordinate (offset, N, schedule, mode): one per distinct value, named in the legend.
+LINE_STYLES = ("-", "--", ":", "-.", (0, (5, 1.5, 1, 1.5, 1, 1.5)), (0, (1, 3)), (0, (8, 3)))
 
 
 @styled
@@ -49,6 +46,9 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
     the invariant set, on which the asymptotic verdict rests), else ``drift_distance`` (format
     1: the whole-run slope), else ``drift_chi``.
 
+    One line per group of points that differ only in eps (:func:`rgflow.results.scan_groups`:
+    points of different ``offset``, ``n``, schedule or mode are never joined); line style = the
+    values of those coordinates, each line named in the legend (``near_fpa offset=0.01``).
     Markers: shape = ensemble, fill colour = verdict (hollow: pool-limited, i.e. the N and N/4
     pools disagree; format 2: the verdict says so); error bars: the 95 % confidence interval
     over replicas
@@ -66,9 +66,13 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
     fig, flat = new_grid(axes, 2 * len(dims), ncols=len(dims), panel=(4.2, 3.0))
     grid = np.asarray(flat[: 2 * len(dims)], dtype=object).reshape(2, len(dims))
     eps_all = np.asarray(ds["eps"].values, dtype=float)
-    varying = {k for k in GROUP_KEYS[1:] if len({str(v) for v in ds[k].values}) > 1}
     ensembles = sorted({str(e) for e in ds["ensemble"].values})
     marker_of = {e: MARKERS[k % len(MARKERS)] for k, e in enumerate(ensembles)}
+    # one line style per distinct value of the grouping coordinates other than the ensemble
+    every_group = [key for dim in dims for key in scan_groups(ds, dim)]
+    rests = list(dict.fromkeys(key[1:] for key in every_group))
+    style_of = {rest: LINE_STYLES[k % len(LINE_STYLES)] for k, rest in enumerate(rests)}
+    line_handles: dict[str, Line2D] = {}
     verdicts = [str(v) for v in ds["verdict"].values]
     if "slope_late" in ds:  # format 2: the asymptotic verdict and its late window
         limited = np.array([v == "pool-limited" for v in verdicts])
@@ -88,6 +92,8 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
             ax = grid[row, col]
             ax.rgflow_series = []
             for g, (key, pts) in enumerate(groups.items()):
+                label = group_label(ds, key)
+                style = style_of[key[1:]]
                 # small multiplicative dodge so groups at the same eps stay visible
                 x = eps_all[pts] * 10 ** (0.012 * (g - (len(groups) - 1) / 2))
                 y = np.asarray(ds[var].values, dtype=float)[pts]
@@ -97,14 +103,21 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
                     x,
                     y,
                     yerr=np.vstack([y - lo, hi - y]),
-                    fmt="-",
+                    fmt="",
+                    ls=style,
                     color="0.35",
                     lw=0.9,
                     capsize=3,
                     elinewidth=1.0,
                     zorder=2,
-                    gid=f"{var}:{key[0]}",
+                    gid=f"{var}:{label}",
+                    label=label,
                 )
+                line_handles.setdefault(
+                    label,
+                    Line2D([], [], color="0.35", lw=0.9, ls=style, marker=marker_of[key[0]],
+                           mfc="0.8", mec="k", ms=7, label=label),
+                )  # fmt: skip
                 for k, i in enumerate(pts):
                     colour = VERDICT_COLOURS.get(verdicts[i], VERDICT_COLOURS["undecided"])
                     ax.plot(
@@ -120,7 +133,8 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
                     )
                 ax.rgflow_series.append(
                     {
-                        "label": _group_label(key, varying),
+                        "label": label,
+                        "key": dict(zip(group_keys(ds), key, strict=True)),
                         "points": pts,
                         "eps": eps_all[pts],
                         "x": x,
@@ -175,10 +189,7 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
             ax.set_ylabel(ylabel)
             ax.set_title(f"d = {dim}")
             ax.grid(alpha=0.3)
-    shape_handles = [
-        Line2D([], [], marker=marker_of[e], ls="none", mfc="0.8", mec="k", ms=7, label=e)
-        for e in ensembles
-    ]
+    shape_handles = list(line_handles.values())
     used = [v for v in VERDICT_COLOURS if v in set(verdicts)]
     verdict_handles = [
         Line2D([], [], marker="o", ls="none", mfc=VERDICT_COLOURS[v], mec="k", ms=7, label=v)
@@ -203,7 +214,7 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
         handles=shape_handles + verdict_handles + extra,
         loc="outside right center",
         frameon=False,
-        title="ensemble / verdict",
+        title="line: points differing in ε\nfill: verdict",
     )
     if title:
         fig.suptitle(title)
