@@ -63,21 +63,56 @@ def _disk_area(x_edges: np.ndarray, y_edges: np.ndarray, sub: int = 8) -> np.nda
     return inside.mean(axis=(2, 3)) * cell
 
 
-def auto_window(populations, coverage: float = 0.995, margin: float = 0.15):
-    """Square zoom window ``(x0, x1, y0, y1)`` holding ``coverage`` of every population, or
-    ``None`` if that window is not much smaller than the disk (then the full disk is drawn)."""
-    lo, hi = [], []
+#: Largest half-width of a zoom window (disk units): a wider one draws the whole disk.
+MAX_HALF_WIDTH = 0.45
+#: Radius (disk units) around the densest part of a population that is taken as its main
+#: cluster when the population as a whole is too spread for a zoom.
+CLUSTER_RADIUS = 0.25
+#: A zoom onto the main cluster is used only if it holds at least this fraction of members.
+MIN_CLUSTER_FRACTION = 0.25
+
+
+def _quantile_window(x, y, coverage: float, margin: float):
     tail = (1.0 - coverage) / 2
-    for rows in populations:
-        x, y = pj.to_disk(rows)
-        lo.append([np.quantile(x, tail), np.quantile(y, tail)])
-        hi.append([np.quantile(x, 1 - tail), np.quantile(y, 1 - tail)])
-    lo, hi = np.min(lo, axis=0), np.max(hi, axis=0)
+    lo = np.array([np.quantile(x, tail), np.quantile(y, tail)])
+    hi = np.array([np.quantile(x, 1 - tail), np.quantile(y, 1 - tail)])
     centre = (lo + hi) / 2
     half = max(float(np.max(hi - lo)) / 2 * (1 + margin), 0.02)
-    if half > 0.45:
+    if half > MAX_HALF_WIDTH:
         return None
     return (centre[0] - half, centre[0] + half, centre[1] - half, centre[1] + half)
+
+
+def auto_window(populations, coverage: float = 0.995, margin: float = 0.15):
+    """Square zoom window ``(x0, x1, y0, y1)`` chosen from the members' quantiles, or ``None``
+    (draw the whole disk).
+
+    The window holds the central ``coverage`` of every population (per coordinate) when that
+    is much smaller than the disk.  Otherwise, if the members gather in a cluster (within
+    ``CLUSTER_RADIUS`` of the densest cell of a coarse grid) holding at least
+    ``MIN_CLUSTER_FRACTION`` of them, the window holds the central ``coverage`` of that
+    cluster: a population split into distant clusters (e.g. the two antipodal rim points of
+    one FPA constraint, which the disk draws apart) is zoomed on its largest one instead of
+    drawn as specks on the whole disk.  The members left outside are counted
+    (:attr:`PlaneDensity.n_outside`) and their share stated on the panel."""
+    points = [pj.to_disk(rows) for rows in populations]
+    x = np.concatenate([p[0] for p in points])
+    y = np.concatenate([p[1] for p in points])
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size == 0:
+        return None
+    whole = _quantile_window(x, y, coverage, margin)
+    if whole is not None:
+        return whole
+    counts, xe, ye = np.histogram2d(x, y, bins=16, range=[[-1.0, 1.0], [-1.0, 1.0]])
+    i, j = np.unravel_index(int(np.argmax(counts)), counts.shape)
+    cell = (x >= xe[i]) & (x <= xe[i + 1]) & (y >= ye[j]) & (y <= ye[j + 1])
+    cx, cy = float(np.median(x[cell])), float(np.median(y[cell]))
+    near = np.hypot(x - cx, y - cy) <= CLUSTER_RADIUS
+    if np.mean(near) < MIN_CLUSTER_FRACTION:
+        return None
+    return _quantile_window(x[near], y[near], coverage, margin)
 
 
 def draw_plane_frame(ax, labels: bool = True) -> dict:
@@ -272,6 +307,7 @@ def plot_constraint_plane(
     cmap: str = SEQUENTIAL,
     title: str | None = None,
     max_points: int = 1500,
+    population_n: int | Mapping[int, int] | None = None,
 ):
     """Populations of d = 2 constraints on the constraint plane (RP^2 as an equal-area disk).
 
@@ -292,7 +328,12 @@ def plot_constraint_plane(
         Zoom window in disk coordinates.  ``"auto"``: per panel, a square around 99.5 % of
         that generation's members when it is much smaller than the disk (square bins, circles
         of constant chi labelled), else the whole disk with equal-area polar bins (``None``).
-        A given window is shared by all panels.
+        A given window is shared by all panels.  A zoomed panel states in its x label the
+        percentage of the drawn members outside its frame.
+    population_n : int or mapping generation -> int, optional
+        Size of the population the rows are a sample of (a scan keeps a stride sample of at
+        most 2048 members of a population of ``N``).  Panel titles then read ``sample of M of
+        N = ...``; without it they give the number of members drawn, ``M members``.
 
     Returns
     -------
@@ -349,7 +390,7 @@ def plot_constraint_plane(
         window = windows[gen]
         artists = draw_plane_frame(ax, labels=ax is flat[0] and window is None)
         ax.rgflow_density = dens[gen]
-        ax.set_title(f"generation {gen}  (N = {dens[gen].n})")
+        ax.set_title(f"generation {gen}\n{_size_text(dens[gen].n, gen, population_n)}")
         if window is not None:
             ax.set_xlim(window[0], window[1])
             ax.set_ylim(window[2], window[3])
@@ -359,8 +400,8 @@ def plot_constraint_plane(
                 side.set_color("0.5")
             outside = dens[gen].n_outside
             ax.set_xlabel(
-                f"zoom ×{2 / (window[1] - window[0]):.0f}; "
-                f"{100 * outside / dens[gen].n:.1f} % outside view"
+                f"zoom ×{2 / (window[1] - window[0]):.0f}: {_percent(outside, dens[gen].n)} "
+                f"of the\n{dens[gen].n} drawn are outside the frame"
             )
     handles = [artists["fpa"], artists["parabolic"], artists["pressureless"]]
     fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
@@ -369,6 +410,26 @@ def plot_constraint_plane(
     if title:
         fig.suptitle(title)
     return fig, flat[: len(generations)]
+
+
+def _size_text(drawn: int, generation: int, population_n) -> str:
+    """``"sample of M of N = ..."`` (the population's size, when known) or ``"M members"``."""
+    total = population_n.get(generation) if isinstance(population_n, Mapping) else population_n
+    if total is None:
+        return f"{drawn} members"
+    if int(total) == drawn:
+        return f"all N = {drawn} members"
+    return f"sample of {drawn} of N = {int(total)}"
+
+
+def _percent(part: int, whole: int) -> str:
+    """A percentage that is never rounded to 0 or 100 when it is not."""
+    if part == 0 or whole == 0:
+        return "0 %"
+    value = 100 * part / whole
+    if value < 0.1:
+        return "< 0.1 %"
+    return f"{value:.1f} %"
 
 
 def densities(axes) -> Mapping[int, PlaneDensity]:
