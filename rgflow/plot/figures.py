@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from rgflow.errors import InputError
 from rgflow.moments import trajectories_from_scan
@@ -13,13 +17,49 @@ from rgflow.plot.distributions import plot_distributions
 from rgflow.plot.moments import move_legend, plot_moment_flow
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
-from rgflow.results import point_info, point_stats, sample_history, scan_families, select_points
+from rgflow.results import (
+    family_points,
+    point_info,
+    point_stats,
+    sample_history,
+    scan_families,
+    select_points,
+    trusted_generation,
+    verdict_label,
+)
 from rgflow.schema import check_scan, open_scan
 
 FORMATS = ("png", "pdf", "svg")
 KINDS = ("summary", "plane", "moments", "distributions", "cobweb")
-#: Per-point figures (plane, distributions) are written for at most this many points.
-MAX_POINT_FIGURES = 24
+#: Per-point figures (plane, distributions) of the standard set are written for at most this
+#: many points (the default scan has 36 grid points, and one escalated point at 4N for each
+#: pool-limited one); the others are listed as skipped, with the command that draws them.
+MAX_POINT_FIGURES = 80
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A figure that was not written: its name (the file name without the format suffix) and
+    why."""
+
+    figure: str
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.figure}: {self.reason}"
+
+
+class Figures(list):
+    """The paths of the figures written (a ``list`` of ``Path``), and ``skipped``: a list of
+    :class:`Skipped`, every figure of the set that was not written, with its reason."""
+
+    def __init__(self, paths: Iterable[Path] = (), skipped: Iterable[Skipped] = ()):
+        super().__init__(paths)
+        self.skipped = list(skipped)
+
+    def add(self, other: Figures) -> None:
+        self.extend(other)
+        self.skipped.extend(getattr(other, "skipped", ()))
 
 
 def _slug(text: str) -> str:
@@ -44,10 +84,32 @@ def _moment_figure(trajectories):
     return fig, axes
 
 
-def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[Path]:
-    """Write the figures of one ``kind`` for a scan dataset; returns the paths.
+def _plane_skip(p: int, dim: int) -> Skipped:
+    return Skipped(
+        f"plane_point{p:03d}", f"d = {dim} point: the constraint plane is the d = 2 figure"
+    )
 
-    Raises ``ValueError`` (one line) for an unknown kind or a kind the file cannot support.
+
+def _over_cap(kind: str, p: int) -> Skipped:
+    return Skipped(
+        f"{kind}_point{p:03d}",
+        f"the standard set draws at most {MAX_POINT_FIGURES} points; draw it with "
+        f"'rgflow plot FILE --kind {kind} --point {p}'",
+    )
+
+
+def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figures:
+    """Write the figures of one ``kind`` for a scan dataset.
+
+    ``points``: the points of the per-point kinds (``plane``, ``distributions``) and the
+    members of the families (``cobweb``) and moment diagrams; default every point (per-point
+    kinds: the first ``MAX_POINT_FIGURES``).  Returns a :class:`Figures`: the paths written,
+    and in ``.skipped`` every figure of the selection that was not written, with its reason
+    (a d = 3 point has no constraint plane; a point without a stored sample; a figure whose
+    data cannot be drawn).
+
+    Raises ``ValueError`` (one line) for an unknown kind or a kind the file cannot support at
+    all (no d = 2 point for ``plane``, no near-set point for ``moments``).
     """
     ds = check_scan(ds)
     fmt = _check_format(fmt)
@@ -58,35 +120,58 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
     bad = [p for p in all_points if not 0 <= p < ds.sizes["point"]]
     if bad:
         raise InputError(f"point: {bad[0]} out of range 0..{ds.sizes['point'] - 1}")
-    d2_points = [p for p in all_points if p in select_points(ds, dim=2)]
-    sel_dims = sorted({int(ds["dim"].values[p]) for p in all_points})
+    dims = [int(d) for d in ds["dim"].values]
+    d2_points = [p for p in all_points if dims[p] == 2]
+    sel_dims = sorted({dims[p] for p in all_points})
     where = "the file has" if points is None else "the selected points have"
     only = f"{where} only " + " and ".join(f"d = {d}" for d in sel_dims)
     _make_folder(out)
-    written: list[Path] = []
+    written = Figures()
 
-    def emit(fig, name: str) -> None:
+    def emit(name: str, draw) -> None:
+        try:
+            fig, _ = draw()
+        except InputError as exc:  # the data of this figure cannot be drawn: say so, go on
+            written.skipped.append(Skipped(name, f"cannot be drawn: {exc}"))
+            return
         path = out / f"{name}.{fmt}"
         save(fig, path, fmt)
         written.append(path)
 
+    def capped(kind_points: list[int]) -> list[int]:
+        if points is not None:
+            return kind_points
+        written.skipped.extend(_over_cap(kind, p) for p in kind_points[MAX_POINT_FIGURES:])
+        return kind_points[:MAX_POINT_FIGURES]
+
+    def sampled(name: str, p: int) -> dict | None:
+        history = sample_history(ds, p)
+        if not history:
+            written.skipped.append(Skipped(name, "the file stores no population sample of it"))
+            return None
+        return history
+
     if kind == "summary":
-        fig, _ = plot_scan_summary(ds, title="scan summary")
-        emit(fig, "scan_summary")
+        emit("scan_summary", lambda: plot_scan_summary(ds, title="scan summary"))
     elif kind == "plane":
         if not d2_points:
             raise InputError(f"kind: 'plane' needs a d = 2 point; {only}")
-        for p in d2_points[:MAX_POINT_FIGURES]:
-            info = point_info(ds, p)
-            fig, _ = plot_constraint_plane(sample_history(ds, p), title=f"{info['label']}")
-            emit(fig, f"plane_point{p:03d}")
+        written.skipped += [_plane_skip(p, dims[p]) for p in all_points if dims[p] != 2]
+        for p in capped(d2_points):
+            name = f"plane_point{p:03d}"
+            history = sampled(name, p)
+            if history is not None:
+                emit(name, lambda p=p, h=history: plot_constraint_plane(
+                    h, title=point_info(ds, p)["label"], population_n=_population_n(ds, p)
+                ))  # fmt: skip
     elif kind == "distributions":
-        for p in all_points[:MAX_POINT_FIGURES]:
-            info = point_info(ds, p)
-            fig, _ = plot_distributions(
-                sample_history(ds, p), point_stats(ds, p), title=f"{info['label']}"
-            )
-            emit(fig, f"distributions_point{p:03d}")
+        for p in capped(all_points):
+            name = f"distributions_point{p:03d}"
+            history = sampled(name, p)
+            if history is not None:
+                emit(name, lambda p=p, h=history: plot_distributions(
+                    h, point_stats(ds, p), title=point_info(ds, p)["label"]
+                ))  # fmt: skip
     elif kind == "moments":
         trajs = trajectories_from_scan(ds, all_points)
         if not trajs:
@@ -98,23 +183,51 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> list[
             for cls in ("fpa", "pressureless"):
                 group = [t for t in trajs if t.cls == cls and t.dim == dim]
                 if group:
-                    fig, _ = _moment_figure(group)
-                    emit(fig, f"moment_flow_{cls}" + ("_d3" if dim == 3 else ""))
+                    name = f"moment_flow_{cls}" + ("_d3" if dim == 3 else "")
+                    emit(name, lambda group=group: _moment_figure(group))
     elif kind == "cobweb":
-        families = scan_families(ds)
-        for name, members in families.items():
-            if points is not None:
-                keep = {point_info(ds, p)["eps"] for p in all_points}
-                members = {e: v for e, v in members.items() if e in keep}
+        sequences = scan_families(ds)
+        keep = set(all_points)
+        for name, members in family_points(ds).items():
+            members = {eps: i for eps, i in sorted(members.items()) if i in keep}
             if not members:
                 continue
             step = int(name.split()[0][2:]) if "alternating" in name else 1
-            seqs = {f"ε = {eps:g}": seq for eps, seq in sorted(members.items())}
-            if min(len(s) for s in seqs.values()) <= step:
+            seqs = {f"ε = {eps:g}": sequences[name][eps] for eps in members}
+            labels = dict(zip(seqs, members.values(), strict=True))
+            lengths = [int(np.count_nonzero(np.isfinite(s))) for s in seqs.values()]
+            if min(lengths) <= step:
                 step = 1
-            fig, _ = plot_cobweb(seqs, step=step, title=name)
-            emit(fig, f"cobweb_{_slug(name)}")
+            figure = f"cobweb_{_slug(name)}"
+            if min(lengths) <= step:
+                short = min(labels, key=lambda k: lengths[list(labels).index(k)])
+                written.skipped.append(
+                    Skipped(figure, f"{short} has {min(lengths)} finite generation(s), need 2")
+                )
+                continue
+            emit(figure, lambda name=name, seqs=seqs, labels=labels, step=step: plot_cobweb(
+                seqs,
+                step=step,
+                title=name,
+                verdicts={k: verdict_label(ds, i) for k, i in labels.items()},
+                trusted={k: trusted_generation(ds, i) for k, i in labels.items()},
+            ))  # fmt: skip
     return written
+
+
+def _population_n(ds, point: int) -> int | dict[int, int]:
+    """Size of the population the point's sample is drawn from: ``generation -> n_members``
+    of the full pool (replica 0, the one sampled), else the grid's ``n``."""
+    n = int(point_info(ds, point)["n"])
+    if "n_members" not in ds:
+        return n
+    counts = point_stats(ds, point)["n_members"]
+    sizes = {
+        int(g): int(c)
+        for g, c in zip(counts["generation"].values, counts.values, strict=True)
+        if np.isfinite(c)
+    }
+    return sizes or n
 
 
 #: Per-point figures per job when the figures are rendered in several processes.
@@ -129,7 +242,7 @@ def figure_jobs(ds) -> list[tuple[str, list[int] | None]]:
     ds = check_scan(ds)
     every = list(range(ds.sizes["point"]))
     per_point = {
-        "plane": [p for p in every if p in select_points(ds, dim=2)][:MAX_POINT_FIGURES],
+        "plane": select_points(ds, dim=2)[:MAX_POINT_FIGURES],
         "distributions": every[:MAX_POINT_FIGURES],
     }
     jobs: list[tuple[str, list[int] | None]] = []
@@ -142,13 +255,32 @@ def figure_jobs(ds) -> list[tuple[str, list[int] | None]]:
     return jobs
 
 
-def _job_figures(ds, kind: str, points, out_dir, fmt: str) -> list[Path]:
+def unlisted_figures(ds) -> list[Skipped]:
+    """The per-point figures that :func:`figure_jobs` leaves out, each with its reason: the
+    constraint plane of a d = 3 point, and the points beyond ``MAX_POINT_FIGURES``."""
+    ds = check_scan(ds)
+    dims = [int(d) for d in ds["dim"].values]
+    d2 = [p for p, d in enumerate(dims) if d == 2]
+    skipped = []
+    for p, dim in enumerate(dims):
+        if dim != 2:
+            skipped.append(_plane_skip(p, dim))
+        elif p in d2[MAX_POINT_FIGURES:]:
+            skipped.append(_over_cap("plane", p))
+        if p >= MAX_POINT_FIGURES:
+            skipped.append(_over_cap("distributions", p))
+    return skipped
+
+
+def _job_figures(ds, kind: str, points, out_dir, fmt: str) -> Figures:
     try:
         return kind_figures(ds, kind, out_dir, fmt, points)
     except ValueError as exc:
         if not str(exc).startswith("kind:"):
             raise
-        return []  # a kind the scan cannot support (e.g. no d = 2 point for 'plane')
+        # a kind the scan cannot support (e.g. no near-set point for 'moments')
+        reason = str(exc).removeprefix("kind: ").removeprefix(f"'{kind}' ")
+        return Figures(skipped=[Skipped(f"{kind} figures", reason)])
 
 
 _WORKER_SCAN = None
@@ -159,20 +291,20 @@ def _load_worker_scan(source: str) -> None:
     _WORKER_SCAN = open_scan(source)
 
 
-def _worker_job(kind: str, points, out_dir: str, fmt: str) -> list[Path]:
+def _worker_job(kind: str, points, out_dir: str, fmt: str) -> Figures:
     return _job_figures(_WORKER_SCAN, kind, points, out_dir, fmt)
 
 
-def scan_figures(
-    ds, out_dir, fmt: str = "png", *, workers: int = 1, source=None
-) -> list[Path]:
-    """Write the standard figures of a scan result into ``out_dir``; returns their paths.
+def scan_figures(ds, out_dir, fmt: str = "png", *, workers: int = 1, source=None) -> Figures:
+    """Write the standard figures of a scan result into ``out_dir``; returns their paths (a
+    :class:`Figures`, whose ``skipped`` names every figure of the set not written, with why).
 
     Summary, moment-flow diagrams (near-FPA / near-pressureless points; one per class and
     dimension: ``moment_flow_fpa``, ``moment_flow_pressureless`` for d = 2, the same with
     ``_d3`` for d = 3), cobwebs (one per family of points differing in eps), and per point (at
     most ``MAX_POINT_FIGURES``) the distributions against generation and, for d = 2, the
-    constraint plane.
+    constraint plane.  The figures not written are in ``.skipped`` (in the order of the
+    jobs, then :func:`unlisted_figures`).
 
     With ``workers > 1`` and ``source``, the scan's results file (whose contents ``ds`` is),
     the figures are rendered by that many spawned processes, each reading ``source`` once:
@@ -183,8 +315,12 @@ def scan_figures(
         raise InputError(f"workers: must be >= 1, got {workers}")
     fmt = _check_format(fmt)
     jobs = figure_jobs(ds)
+    result = Figures()
     if workers == 1 or source is None or len(jobs) < 2:
-        return [path for kind, pts in jobs for path in _job_figures(ds, kind, pts, out_dir, fmt)]
+        for kind, pts in jobs:
+            result.add(_job_figures(ds, kind, pts, out_dir, fmt))
+        result.skipped += unlisted_figures(ds)
+        return result
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -201,7 +337,10 @@ def scan_figures(
         order = sorted(range(len(jobs)), key=lambda j: rank.get(jobs[j][0], len(rank)))
         futures = {j: pool.submit(_worker_job, *jobs[j], str(out_dir), fmt) for j in order}
         try:
-            return [path for j in range(len(jobs)) for path in futures[j].result()]
+            for j in range(len(jobs)):
+                result.add(futures[j].result())
+            result.skipped += unlisted_figures(ds)
+            return result
         except BaseException:  # Ctrl-C or a failed job: start no further job
             for future in futures.values():
                 future.cancel()
