@@ -207,13 +207,16 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path)
     for fig in figures:
         print(f"figure:  {Path(fig).resolve()}")
+    from rgflow.plot.cli import print_skipped  # one line per figure not written, with why
+
+    print_skipped(figures)
     return 0
 
 
 def _figures(ds, out: Path, fmt: str, workers: int, source: Path) -> list[Path]:
     from rgflow.plot import scan_figures
 
-    return list(scan_figures(ds, out / "figures", fmt=fmt, workers=workers, source=source))
+    return scan_figures(ds, out / "figures", fmt=fmt, workers=workers, source=source)
 
 
 def _fmt(x: float, width: int = 6, digits: int = 3) -> str:

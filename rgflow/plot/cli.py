@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 
 from rgflow.errors import InputError
-from rgflow.plot.figures import FORMATS, KINDS, kind_figures, scan_figures
+from rgflow.plot.figures import FORMATS, KINDS, Figures, kind_figures, scan_figures
 from rgflow.schema import open_scan
 
 
@@ -51,7 +51,8 @@ def add_plot_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_plot(args: argparse.Namespace) -> int:
-    """Run ``rgflow plot``: write the figures and print their paths; 0 on success."""
+    """Run ``rgflow plot``: write the figures and print their paths, then one line per figure
+    not written with its reason (``skipped: NAME: REASON``); 0 on success."""
     kinds = args.kind or []
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:
@@ -68,9 +69,17 @@ def run_plot(args: argparse.Namespace) -> int:
         workers = workers or os.cpu_count() or 1
         written = scan_figures(ds, out, fmt, workers=workers, source=path)
     else:
-        written = []
+        written = Figures()
         for kind in kinds or KINDS:
-            written += kind_figures(ds, kind, out, fmt, points)
+            written.add(kind_figures(ds, kind, out, fmt, points))
     for fig in written:
         print(f"figure: {fig}")
+    print_skipped(written)
     return 0
+
+
+def print_skipped(figures) -> None:
+    """One line per figure of ``figures.skipped`` (a :class:`Figures`): ``skipped: NAME:
+    REASON`` (nothing for a plain list)."""
+    for item in getattr(figures, "skipped", ()):
+        print(f"skipped: {item}")

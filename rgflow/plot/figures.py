@@ -132,7 +132,7 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
         try:
             fig, _ = draw()
         except InputError as exc:  # the data of this figure cannot be drawn: say so, go on
-            written.skipped.append(Skipped(name, f"cannot be drawn: {exc}"))
+            written.skipped.append(Skipped(name, f"cannot be drawn ({exc})"))
             return
         path = out / f"{name}.{fmt}"
         save(fig, path, fmt)
@@ -161,17 +161,13 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
             name = f"plane_point{p:03d}"
             history = sampled(name, p)
             if history is not None:
-                emit(name, lambda p=p, h=history: plot_constraint_plane(
-                    h, title=point_info(ds, p)["label"], population_n=_population_n(ds, p)
-                ))  # fmt: skip
+                emit(name, lambda p=p, h=history: point_plane(ds, p, h))
     elif kind == "distributions":
         for p in capped(all_points):
             name = f"distributions_point{p:03d}"
             history = sampled(name, p)
             if history is not None:
-                emit(name, lambda p=p, h=history: plot_distributions(
-                    h, point_stats(ds, p), title=point_info(ds, p)["label"]
-                ))  # fmt: skip
+                emit(name, lambda p=p, h=history: point_distributions(ds, p, h))
     elif kind == "moments":
         trajs = trajectories_from_scan(ds, all_points)
         if not trajs:
@@ -186,33 +182,54 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
                     name = f"moment_flow_{cls}" + ("_d3" if dim == 3 else "")
                     emit(name, lambda group=group: _moment_figure(group))
     elif kind == "cobweb":
-        sequences = scan_families(ds)
         keep = set(all_points)
         for name, members in family_points(ds).items():
-            members = {eps: i for eps, i in sorted(members.items()) if i in keep}
-            if not members:
-                continue
-            step = int(name.split()[0][2:]) if "alternating" in name else 1
-            seqs = {f"ε = {eps:g}": sequences[name][eps] for eps in members}
-            labels = dict(zip(seqs, members.values(), strict=True))
-            lengths = [int(np.count_nonzero(np.isfinite(s))) for s in seqs.values()]
-            if min(lengths) <= step:
-                step = 1
-            figure = f"cobweb_{_slug(name)}"
-            if min(lengths) <= step:
-                short = min(labels, key=lambda k: lengths[list(labels).index(k)])
-                written.skipped.append(
-                    Skipped(figure, f"{short} has {min(lengths)} finite generation(s), need 2")
-                )
-                continue
-            emit(figure, lambda name=name, seqs=seqs, labels=labels, step=step: plot_cobweb(
-                seqs,
-                step=step,
-                title=name,
-                verdicts={k: verdict_label(ds, i) for k, i in labels.items()},
-                trusted={k: trusted_generation(ds, i) for k, i in labels.items()},
-            ))  # fmt: skip
+            if any(i in keep for i in members.values()):
+                emit(f"cobweb_{_slug(name)}", lambda name=name: family_cobweb(ds, name, keep))
     return written
+
+
+def point_plane(ds, point: int, history=None):
+    """The constraint-plane figure of one d = 2 point: titled with the point's label, the
+    panels with the sample size and the population's N (``n_members``)."""
+    history = sample_history(ds, point) if history is None else history
+    return plot_constraint_plane(
+        history, title=point_info(ds, point)["label"], population_n=_population_n(ds, point)
+    )
+
+
+def point_distributions(ds, point: int, history=None):
+    """The distributions figure of one point, with the full population's quantiles."""
+    history = sample_history(ds, point) if history is None else history
+    return plot_distributions(history, point_stats(ds, point), title=point_info(ds, point)["label"])
+
+
+def family_cobweb(ds, family: str, points=None):
+    """The cobweb of one family of :func:`rgflow.results.family_points` (its members among
+    ``points``, default all), every member labelled with its verdict from the file and its
+    trusted horizon.  Raises :class:`InputError` if a member has too few generations."""
+    members = {
+        eps: i
+        for eps, i in sorted(family_points(ds)[family].items())
+        if points is None or i in points
+    }
+    sequences = scan_families(ds)[family]
+    seqs = {f"ε = {eps:g}": sequences[eps] for eps in members}
+    labels = dict(zip(seqs, members.values(), strict=True))
+    step = int(family.split()[0][2:]) if "alternating" in family else 1
+    lengths = {k: int(np.count_nonzero(np.isfinite(s))) for k, s in seqs.items()}
+    if min(lengths.values()) <= step:
+        step = 1
+    short = min(lengths, key=lengths.__getitem__)
+    if lengths[short] <= step:
+        raise InputError(f"{short} has {lengths[short]} finite generation(s), need 2")
+    return plot_cobweb(
+        seqs,
+        step=step,
+        title=family,
+        verdicts={k: verdict_label(ds, i) for k, i in labels.items()},
+        trusted={k: trusted_generation(ds, i) for k, i in labels.items()},
+    )
 
 
 def _population_n(ds, point: int) -> int | dict[int, int]:

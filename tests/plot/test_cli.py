@@ -78,10 +78,15 @@ def test_run_plot_kinds_and_formats(scan_file, tmp_path, capsys):
 
 def test_run_plot_standard_set_with_workers(scan_file, tmp_path, capsys):
     assert run_plot(_parse(["plot", str(scan_file), "--out", str(tmp_path), "--workers", "2"])) == 0
-    printed = [line.split(": ", 1)[1] for line in capsys.readouterr().out.splitlines()]
+    lines = capsys.readouterr().out.splitlines()
+    printed = [line.split(": ", 1)[1] for line in lines if line.startswith("figure: ")]
     names = sorted(Path(p).name for p in printed)
     assert "scan_summary.png" in names and "moment_flow_fpa_d3.png" in names
     assert names == sorted(p.name for p in tmp_path.iterdir())  # every file, each printed once
+    # every other line names one figure not written, with its reason
+    skipped = [line for line in lines if not line.startswith("figure: ")]
+    reason = "d = 3 point: the constraint plane is the d = 2 figure"
+    assert skipped == [f"skipped: plane_point003: {reason}"]
 
 
 def test_run_plot_default_folder(scan_file, capsys):
