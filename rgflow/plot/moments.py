@@ -227,7 +227,7 @@ def plot_moment_flow(
         handles.append(
             Line2D([], [], color="0.3", marker="|", ls="none", ms=8, label="±1 SE of the medians")
         )
-    if not logx:
+    if not logx and s_max > 0:  # every spread 0 (eps = 0): matplotlib's own limits
         ax.set_xlim(-0.04 * s_max, 1.08 * s_max)
     ax.set_xlabel(names["x"])
     ax.set_ylabel(names["drift"] if relative else names["y"])

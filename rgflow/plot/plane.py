@@ -63,6 +63,8 @@ def _disk_area(x_edges: np.ndarray, y_edges: np.ndarray, sub: int = 8) -> np.nda
     return inside.mean(axis=(2, 3)) * cell
 
 
+#: Sub-samples per side of a zoom bin when its area inside the disk is measured.
+RIM_SUBSAMPLES = 8
 #: Largest half-width of a zoom window (disk units): a wider one draws the whole disk.
 MAX_HALF_WIDTH = 0.45
 #: Radius (disk units) around the densest part of a population that is taken as its main
@@ -217,12 +219,17 @@ def plane_density(
     y_edges = np.linspace(window[2], window[3], n_bins + 1)
     inside = (x >= x_edges[0]) & (x <= x_edges[-1]) & (y >= y_edges[0]) & (y <= y_edges[-1])
     counts = np.histogram2d(x[inside], y[inside], bins=(x_edges, y_edges))[0].astype(np.int64)
+    area = _disk_area(x_edges, y_edges, RIM_SUBSAMPLES)
+    # a bin the rim cuts so thinly that no sub-sample point is inside the disk, yet holding
+    # members (a population on the FPA set, chi = 0, sits on the rim): less than one sub-cell
+    cell = np.diff(x_edges)[:, None] * np.diff(y_edges)[None, :]
+    area = np.where((area == 0) & (counts > 0), cell / (2 * RIM_SUBSAMPLES**2), area)
     return PlaneDensity(
         int(generation),
         "cartesian",
         counts,
         (x_edges, y_edges),
-        _disk_area(x_edges, y_edges),
+        area,
         int(x.size),
         int(np.count_nonzero(~inside)),
     )
@@ -252,6 +259,7 @@ def _zoom_guides(ax, window) -> None:
     levels = [1 - 10.0**-k for k in range(1, 9)] + [10.0**-k for k in range(1, 9)]
     width = window[1] - window[0]
     shown = [c for c in levels if max(r_near, 0.12 * width) < float(pj.radius_of_chi(c)) < r_far]
+    placed: list[tuple[float, float]] = []  # label anchors: a label is ~0.15 widths long
     for chi in shown[:4]:
         r = float(pj.radius_of_chi(chi))
         ax.plot(r * np.cos(t), r * np.sin(t), color="0.45", lw=0.6, ls=":")
@@ -270,6 +278,9 @@ def _zoom_guides(ax, window) -> None:
             # or runs into the next panel); below a circle inside the window it hangs under it,
             # shifted inwards near a side (a label is about 0.15 window widths long)
             x, y = pts[k]
+            if any(abs(x - px) < 0.3 * width and abs(y - py) < 0.06 * width for px, py in placed):
+                continue  # it would print over a neighbour's label: the circle stays unlabelled
+            placed.append((x, y))
             edge = 0.02 * width
             if min(x - window[0], window[1] - x, y - window[2], window[3] - y) < edge:
                 ha = "right" if x > (window[0] + window[1]) / 2 else "left"
@@ -381,9 +392,14 @@ def plot_constraint_plane(
         g: plane_density(history[g], g, n_radial, n_angular, windows[g], n_bins)
         for g in generations
     }
-    peak = max(float(d.density.max()) for d in dens.values())
-    floor = min(float(d.density[d.density > 0].min()) for d in dens.values())
-    norm = LogNorm(vmin=max(floor, peak * 1e-4), vmax=peak)
+    positive = [d.density[d.density > 0] for d in dens.values()]
+    positive = [v for v in positive if v.size]
+    if positive:
+        peak = max(float(v.max()) for v in positive)
+        floor = min(float(v.min()) for v in positive)
+        norm = LogNorm(vmin=max(floor, peak * 1e-4), vmax=peak)
+    else:  # no member inside any frame (a given window): empty panels, stated below
+        norm = LogNorm(vmin=1e-2, vmax=1.0)
     mesh = None
     for ax, gen in zip(flat, generations, strict=False):
         mesh = _draw_density(ax, dens[gen], norm, cmap)
@@ -429,6 +445,8 @@ def _percent(part: int, whole: int) -> str:
     value = 100 * part / whole
     if value < 0.1:
         return "< 0.1 %"
+    if part < whole and value > 99.9:
+        return "> 99.9 %"
     return f"{value:.1f} %"
 
 

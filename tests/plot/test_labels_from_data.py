@@ -225,3 +225,18 @@ def test_skipped_figures_print_one_line_each(small_ds, tmp_path, capsys):
         f"skipped: plane_point{p:03d}: d = 3 point: the constraint plane is the d = 2 figure"
         for p in d3
     ]
+
+
+def test_plane_of_a_population_on_the_fpa_set_is_drawn():
+    """eps = 0 near_fpa: every member is the same constraint on the rim (chi = 0); it crashed
+    the figure step ("zero-size array").  Drawn, every member in the frame and counted."""
+    rows = np.repeat(pj.from_disk(np.array([1.0]), np.array([0.0]))[:, None, :], 256, axis=0)
+    fig, axes = plane.plot_constraint_plane({0: rows, 1: rows})
+    for ax in axes:
+        dens = ax.rgflow_density
+        assert dens.counts.sum() == 256 and dens.n_outside == 0
+        assert np.all(dens.density[dens.counts > 0] > 0)
+        assert "0 % of the\n256 drawn" in ax.get_xlabel()
+    # a given window that holds no member: empty panels, said so, no crash
+    fig, axes = plane.plot_constraint_plane({0: rows}, window=(-0.5, -0.4, 0.0, 0.1))
+    assert "100.0 % of the\n256 drawn" in axes[0].get_xlabel()
