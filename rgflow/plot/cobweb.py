@@ -82,11 +82,12 @@ def plot_cobweb(
     lo, hi = np.inf, -np.inf
     handles = []
     texts: dict[str, str] = {}
-    starred, hollow = False, False
+    starred, hollow, clipped = False, False, False
     for k, (label, seq) in enumerate(sequences.items()):
         x = np.asarray(seq, dtype=float)
         x = x[np.isfinite(x)]  # points with a shorter generation budget are NaN-padded
         if scale == "logit":
+            clipped = clipped or bool(np.any((x < CLIP) | (x > 1 - CLIP)))
             x = np.clip(x, CLIP, 1 - CLIP)
         colour = CATEGORY_CYCLE[k % len(CATEGORY_CYCLE)]
         if x.size <= step:
@@ -181,6 +182,11 @@ def plot_cobweb(
         handles.append(
             Line2D([], [], marker="o", ms=4.5, ls="none", mfc="white", mec="black",
                    label="past the trusted horizon (N and N/4 disagree)")
+        )  # fmt: skip
+    if clipped:
+        handles.append(
+            Line2D([], [], ls="none", color="none",
+                   label=f"values below {CLIP:g} (above 1 − {CLIP:g}) drawn at the axis end")
         )  # fmt: skip
     for handle in handles[len(texts) :]:
         texts[handle.get_label()] = handle.get_label()

@@ -153,3 +153,12 @@ def test_cobweb_bad_input():
         cobweb.plot_cobweb({"a": [0.1, 0.2]}, step=2)
     with pytest.raises(ValueError, match="scale"):
         cobweb.plot_cobweb({"a": [0.1, 0.2, 0.3]}, scale="cubic")
+
+
+def test_cobweb_says_where_values_are_clipped():
+    """chi = 0 exactly (eps = 0 on the FPA set) is drawn at the logit axis end, and said so."""
+    fig, ax = cobweb.plot_cobweb({"a": [0.0] * 5, "b": 0.01 * 0.5 ** np.arange(5)}, step=1)
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("drawn at the axis end" in t for t in texts)
+    fig, ax = cobweb.plot_cobweb({"b": 0.01 * 0.5 ** np.arange(5)}, step=1)
+    assert not any("axis end" in t.get_text() for t in ax.get_legend().get_texts())
