@@ -11,7 +11,13 @@ Every public plot function takes ``ax=`` (or ``axes=`` for small multiples) and 
 * :func:`plot_moment_flow` -- (fluctuation spread, off-set mean) per generation with the
   second-order recursion of :mod:`rgflow.moments` behind the Monte Carlo points.
 * :func:`plot_cobweb` -- return map of a scalar (median chi) with fixed points marked.
-* :func:`scan_figures` -- the standard set of figures of a scan result file.
+* :func:`scan_figures` -- the standard set of figures of a scan result file; what it returns
+  (a :class:`rgflow.plot.figures.Figures`) also names, in ``.skipped``, every figure of the set
+  not written, with the reason.
+
+What a figure says of the data (verdicts, limits, population sizes, shares outside a zoom) is
+read from the data it shows: the verdicts from the scan file (:mod:`rgflow.verdicts`), never a
+fixed phrase.
 
 The plots only draw: what they show is computed by :mod:`rgflow.moments` (moment trajectories,
 the recursion, population histories) and read from scan results by :mod:`rgflow.results`;

@@ -23,7 +23,8 @@ def add_plot_parser(subparsers) -> argparse.ArgumentParser:
         "plot",
         help="draw flow-diagram figures of a scan results file",
         description="Draw the figures of an rgflow scan result (netCDF). Without --kind the "
-        "standard set is written (the same as after 'rgflow scan').",
+        "standard set is written (the same as after 'rgflow scan'). Prints one 'figure: PATH' "
+        "line per figure written, then one 'skipped: NAME: REASON' line per figure not written.",
     )
     parser.add_argument("file", metavar="FILE", help="scan results file (netCDF)")
     parser.add_argument(
