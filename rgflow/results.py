@@ -168,7 +168,8 @@ def scan_groups(ds: xr.Dataset, dim: int) -> dict[tuple, list[int]]:
 
 
 def _order(item: tuple[tuple, list[int]]) -> tuple:
-    return tuple(str(v) if isinstance(v, str) else f"{float(v):024.12f}" for v in item[0])
+    """Sort key of a group: names alphabetically, numbers by value (negative offsets too)."""
+    return tuple((1, v, 0.0) if isinstance(v, str) else (0, "", float(v)) for v in item[0])
 
 
 def group_label(ds: xr.Dataset, key: tuple, *, always: tuple[str, ...] = ()) -> str:
