@@ -18,6 +18,28 @@ QUANTILE_STYLES = {0.5: "-", 0.1: "--", 0.9: "--", 0.01: ":", 0.99: ":"}
 QUANTILE_LABELS = {0.5: "median", 0.1: "10 / 90 %", 0.01: "1 / 99 %"}
 
 
+def _span(values) -> str:
+    lo, hi = int(min(values)), int(max(values))
+    return f"{lo}" if lo == hi else f"{lo}-{hi}"
+
+
+def _sample_text(hist: GenerationHistogram, stats) -> str:
+    """What the heat maps count: ``"sample of M of N = ..."`` when the statistics give the
+    population's size (``n_members``), else ``"M members"``."""
+    drawn = _span(hist.sizes)
+    if stats is None or "n_members" not in stats:
+        return f"{drawn} members per generation"
+    counts = np.asarray(stats["n_members"].values, dtype=float)
+    gens = np.asarray(stats["generation"].values, dtype=int)
+    shown = counts[np.isin(gens, hist.generations) & np.isfinite(counts)]
+    if shown.size == 0:
+        return f"{drawn} members per generation"
+    total = _span(shown)
+    if total == drawn:
+        return f"all N = {total} members"
+    return f"sample of {drawn} of N = {total}"
+
+
 @dataclass
 class GenerationHistogram:
     """Counts ``(n_bins, n_generations)`` of one observable (attached as ``ax.rgflow_histogram``).
@@ -63,8 +85,13 @@ def chi_edges(values: np.ndarray, n_bins: int = 60) -> np.ndarray:
 
 
 def _heatmap(ax, hist: GenerationHistogram, cmap, norm):
-    x_edges = np.concatenate([hist.generations - 0.5, [hist.generations[-1] + 0.5]])
-    frac = np.ma.masked_equal(hist.fraction, 0.0)
+    # one column per generation, blank where no sample was kept (a scan keeps every
+    # generation up to 12, then every 10th): a sampled column is never stretched over others
+    gens = np.arange(hist.generations[0], hist.generations[-1] + 1)
+    x_edges = np.concatenate([gens - 0.5, [gens[-1] + 0.5]])
+    full = np.zeros((hist.counts.shape[0], gens.size))
+    full[:, hist.generations - gens[0]] = hist.fraction
+    frac = np.ma.masked_equal(full, 0.0)
     mesh = ax.pcolormesh(x_edges, hist.edges, frac, cmap=cmap, norm=norm, rasterized=True)
     ax.set_facecolor("white")
     ax.rgflow_histogram = hist
@@ -98,7 +125,10 @@ def plot_distributions(
     Returns
     -------
     (fig, axes)
-        Heat-map axes carry a :class:`GenerationHistogram` as ``ax.rgflow_histogram``.
+        Heat-map axes carry a :class:`GenerationHistogram` as ``ax.rgflow_histogram``.  The
+        colour bar says what is counted: ``sample of M of N = ...`` when ``stats`` give the
+        population's size (``n_members``), else ``M members per generation`` (also as
+        ``axes[0].rgflow_sample_text``).
     """
     history = as_history(populations)
     dim = 2 if next(iter(history.values())).shape[-1] == 3 else 3
@@ -188,7 +218,9 @@ def plot_distributions(
         ax.legend(loc="lower right" if np.nanmean(sample) > 0.5 else "upper right")
         ax.grid(alpha=0.3)
     cbar = fig.colorbar(mesh, ax=list(flat[: (2 if dim == 2 else 1)]), shrink=0.9)
-    cbar.set_label("fraction of generation per bin")
+    counted = _sample_text(hist, stats)
+    cbar.set_label(f"fraction of generation per bin\n({counted})")
+    flat[0].rgflow_sample_text = counted
     if title:
         fig.suptitle(title)
     return fig, flat[:n_panels]

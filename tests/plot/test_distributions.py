@@ -71,3 +71,15 @@ def test_bad_populations():
         distributions.plot_distributions({0: np.ones((3, 4))})
     with pytest.raises(ValueError, match="no generations"):
         distributions.plot_distributions({})
+
+
+def test_unsampled_generations_are_blank_columns():
+    """A scan keeps samples at generations 0..12, 22, 32, ...: each sampled generation is one
+    column wide, the generations between them are blank (not the neighbour's column spread)."""
+    hist = moments.population_history(2, "near_fpa", 300, 5, seed=1, eps=0.1)
+    kept = {g: hist[g] for g in (0, 1, 5)}
+    fig, axes = distributions.plot_distributions(kept)
+    mesh = axes[0].collections[0]
+    frac = mesh.get_array().reshape(-1, 6)  # bins x generations 0..5
+    columns = ~np.all(np.ma.getmaskarray(frac), axis=0)
+    assert columns.tolist() == [True, True, False, False, False, True]

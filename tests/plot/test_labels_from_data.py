@@ -240,3 +240,14 @@ def test_plane_of_a_population_on_the_fpa_set_is_drawn():
     # a given window that holds no member: empty panels, said so, no crash
     fig, axes = plane.plot_constraint_plane({0: rows}, window=(-0.5, -0.4, 0.0, 0.1))
     assert "100.0 % of the\n256 drawn" in axes[0].get_xlabel()
+
+
+def test_distributions_say_sample_and_population_size(small_ds):
+    point = results.select_points(small_ds, dim=3)[0]
+    fig, axes = figures.point_distributions(small_ds, point)
+    n = int(small_ds["n"].values[point])
+    drawn = axes[0].rgflow_histogram.sizes
+    assert set(drawn.tolist()) == {min(n, sc.SAMPLE_MEMBERS)}
+    expected = f"all N = {n} members" if drawn[0] == n else f"sample of {drawn[0]} of N = {n}"
+    assert axes[0].rgflow_sample_text == expected
+    assert any(t.endswith(f"({expected})") for t in _texts(fig))  # the colour bar's label
