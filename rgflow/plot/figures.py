@@ -189,22 +189,27 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
     return written
 
 
-def point_plane(ds, point: int, history=None):
+def point_plane(ds, point: int, history=None, *, axes=None):
     """The constraint-plane figure of one d = 2 point: titled with the point's label, the
     panels with the sample size and the population's N (``n_members``)."""
     history = sample_history(ds, point) if history is None else history
     return plot_constraint_plane(
-        history, title=point_info(ds, point)["label"], population_n=_population_n(ds, point)
+        history,
+        axes=axes,
+        title=point_info(ds, point)["label"],
+        population_n=_population_n(ds, point),
     )
 
 
-def point_distributions(ds, point: int, history=None):
+def point_distributions(ds, point: int, history=None, *, axes=None):
     """The distributions figure of one point, with the full population's quantiles."""
     history = sample_history(ds, point) if history is None else history
-    return plot_distributions(history, point_stats(ds, point), title=point_info(ds, point)["label"])
+    return plot_distributions(
+        history, point_stats(ds, point), axes=axes, title=point_info(ds, point)["label"]
+    )
 
 
-def family_cobweb(ds, family: str, points=None):
+def family_cobweb(ds, family: str, points=None, *, ax=None):
     """The cobweb of one family of :func:`rgflow.results.family_points` (its members among
     ``points``, default all), every member labelled with its verdict from the file and its
     trusted horizon.  Raises :class:`InputError` if a member has too few generations."""
@@ -225,6 +230,7 @@ def family_cobweb(ds, family: str, points=None):
         raise InputError(f"{short} has {lengths[short]} finite generation(s), need 2")
     return plot_cobweb(
         seqs,
+        ax=ax,
         step=step,
         title=family,
         verdicts={k: verdict_label(ds, i) for k, i in labels.items()},

@@ -251,3 +251,16 @@ def test_distributions_say_sample_and_population_size(small_ds):
     expected = f"all N = {n} members" if drawn[0] == n else f"sample of {drawn[0]} of N = {n}"
     assert axes[0].rgflow_sample_text == expected
     assert any(t.endswith(f"({expected})") for t in _texts(fig))  # the colour bar's label
+
+
+def test_scan_figure_helpers_draw_on_given_axes(small_ds):
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    ax = fig.add_subplot()
+    name, _ = _family(small_ds)
+    assert figures.family_cobweb(small_ds, name, ax=ax) == (fig, ax)
+    fig3 = Figure()
+    axes = fig3.subplots(1, 3)
+    got, _ = figures.point_distributions(small_ds, 0, axes=axes)
+    assert got is fig3
