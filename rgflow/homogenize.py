@@ -346,8 +346,52 @@ class _Null:
     borders: int
 
 
+#: Pivot threshold of the factorisation under a nested-dissection ordering: small, so that the
+#: pivots stay on the diagonal and the ordering keeps its fill (the solve is checked by its
+#: residual, and repeated with the default ordering and threshold if that check fails).
+ND_PIVOT_THRESHOLD: Final = 0.01
+
+
+def _nested_dissection(matrix: sp.csc_matrix) -> np.ndarray:
+    """A fill-reducing symmetric ordering of the matrix graph (METIS nested dissection)."""
+    import pymetis  # only the d = 3 solves need it
+
+    graph = (abs(matrix) + abs(matrix).T).tocsr()
+    graph.setdiag(0)
+    graph.eliminate_zeros()
+    perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(graph.indptr, graph.indices))
+    return np.asarray(perm, dtype=np.int64)
+
+
+def _solve_bordered(bordered: sp.csc_matrix, rhs: np.ndarray, ordering: str) -> np.ndarray:
+    """Solve with SuperLU; nested dissection (d = 3 grids) or COLAMD (d = 2 grids).
+
+    Measured on Gaussian fields: the periodic 3-D operators at L = 16 factorise 4x faster
+    under nested dissection than under COLAMD; the 2-D ones 2x slower.
+    """
+    if ordering == "nested_dissection":
+        perm = _nested_dissection(bordered)
+        permuted = bordered[perm][:, perm].tocsc()
+        try:
+            lu = spla.splu(permuted, permc_spec="NATURAL", diag_pivot_thresh=ND_PIVOT_THRESHOLD)
+            solution = np.empty_like(rhs)
+            solution[perm] = lu.solve(rhs[perm])
+            defect = np.linalg.norm(bordered @ solution - rhs)
+            if np.all(np.isfinite(solution)) and defect <= 1e-10 * max(
+                1.0, float(np.linalg.norm(solution))
+            ):
+                return solution
+        except RuntimeError:
+            pass
+    return spla.splu(bordered).solve(rhs)
+
+
 def _null_space(
-    matrix: sp.spmatrix, gauge_blocks: list[tuple[int, int]], null_tol: float, borders: int
+    matrix: sp.spmatrix,
+    gauge_blocks: list[tuple[int, int]],
+    null_tol: float,
+    borders: int,
+    ordering: str = "colamd",
 ) -> _Null:
     """Right null space of a square sparse ``matrix`` by a bordered sparse LU.
 
@@ -375,7 +419,7 @@ def _null_space(
         rhs = np.zeros((size + r, r))
         rhs[size:] = np.eye(r)
         try:
-            solution = spla.splu(bordered).solve(rhs)
+            solution = _solve_bordered(bordered, rhs, ordering)
             ok = bool(np.all(np.isfinite(solution)))
             if ok:
                 # a bordered matrix that is singular in all but rounding (more null
@@ -491,14 +535,63 @@ def _homogenize_airy(rows, shape, stencil, rank_tol, null_tol, borders) -> Homog
                    **_null_info(null))  # fmt: skip
 
 
+def admissible_bases(rows: np.ndarray) -> np.ndarray:
+    """Orthonormal bases ``(cells, m, m - c)`` of the stresses each cell's constraint admits.
+
+    In plain tensor components (shear ``s_ab`` once), the unknowns of the staggered grid.
+    """
+    c, m = rows.shape[-2:]
+    dim = {3: 2, 6: 3}[m]
+    plain = rows * np.where([a == b for a, b in _components(dim)], 1.0, rep.SQRT2)
+    _, _, vt = np.linalg.svd(plain)  # (cells, m, m): the last m - c rows span the kernel
+    return np.swapaxes(vt[:, c:, :], 1, 2)
+
+
+def reduced_operator(
+    rows: np.ndarray, shape: tuple[int, ...]
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Force balance on the admissible stresses of every cell (the owned stencil only).
+
+    With the owned stencil a cell's constraints involve its own unknowns only, so the
+    stresses are ``s(x) = K(x) t(x)`` with ``K(x)`` a basis of what the cell admits
+    (:func:`admissible_bases`), and the problem is force balance on ``t``: ``(m - c)`` unknowns
+    per cell instead of ``m`` (d = 3: a square operator of 3 cells instead of 6 cells).
+    Returns the operator ``D`` (``d cells x (m - c) cells``) and ``K`` (``m cells x (m - c)
+    cells``, unknowns of :func:`staggered_operator` from ``t``).
+    """
+    dim = len(shape)
+    ncell = math.prod(shape)
+    m = rep.n_components(dim)
+    bases = admissible_bases(rows)  # (cells, m, f)
+    free = bases.shape[2]
+    cell = np.arange(ncell)
+    r_i = (np.arange(m)[:, None, None] * ncell + cell[None, None, :]).repeat(free, axis=1)
+    c_i = (np.arange(free)[None, :, None] * ncell + cell[None, None, :]).repeat(m, axis=0)
+    values = np.transpose(bases, (1, 2, 0))
+    basis = sp.csr_matrix(
+        (values.ravel(), (r_i.ravel(), c_i.ravel())), shape=(m * ncell, free * ncell)
+    )
+    balance = staggered_operator(rows, shape, "owned")[: dim * ncell]
+    return (balance @ basis).tocsr(), basis
+
+
+def _ordering(dim: int) -> str:
+    return "nested_dissection" if dim == 3 else "colamd"
+
+
 def _homogenize_staggered(rows, shape, stencil, rank_tol, null_tol, borders) -> Homogenized:
     dim = len(shape)
     m = rep.n_components(dim)
     ncell = math.prod(shape)
-    op = staggered_operator(rows, shape, stencil)
     # the summed force balance of each component vanishes identically: d left null vectors
     blocks = [(a * ncell, (a + 1) * ncell) for a in range(dim)]
-    null = _null_space(op, blocks, null_tol, borders)
+    if stencil == "owned":
+        op, basis = reduced_operator(rows, shape)
+        null = _null_space(op, blocks, null_tol, borders, _ordering(dim))
+        null = _Null(basis @ null.vectors, null.singular_values, null.residual, null.borders)
+    else:
+        op = staggered_operator(rows, shape, stencil)
+        null = _null_space(op, blocks, null_tol, borders, _ordering(dim))
     means = _mean_map(dim, ncell) @ null.vectors * math.sqrt(ncell)  # (m, k), O(1) scale
     if means.shape[1]:
         u, s_adm, _ = np.linalg.svd(means)
