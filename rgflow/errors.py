@@ -11,3 +11,11 @@ from __future__ import annotations
 
 class InputError(ValueError):
     """Bad user input; the message names the argument (or file) and what is allowed."""
+
+
+class OutputError(InputError):
+    """A file that cannot be written (disk full, no permission); the message names the file.
+
+    Reported like bad input (one line, exit status 2): the remedy is the user's (free space,
+    choose another folder), and nothing finished is lost.
+    """

@@ -89,6 +89,7 @@ def run_pool(
     mode: str = "pool",
     normal: int | None = None,
     checkpoint: str | os.PathLike | None = None,
+    restart: bool = False,
     progress: bool | None = None,
     on_generation: Callable[[int, np.ndarray], None] | None = None,
     **ensemble_params: Any,
@@ -120,7 +121,14 @@ def run_pool(
     checkpoint : path, optional
         After every generation the state is written here atomically; if the file exists the
         run resumes from it (it must belong to the same parameters and version, else
-        ``ValueError``).  The resumed run is bit-identical to an uninterrupted one.
+        ``ValueError``).  The resumed run is bit-identical to an uninterrupted one.  Before
+        use the checkpoint is validated (checksums of its arrays, shape, dtype, finiteness,
+        member count and generation consistent with these parameters); a damaged one raises
+        :class:`rgflow.io.CheckpointDamagedError` (an ``InputError`` naming the file).
+        Temporaries of writes of this checkpoint interrupted by a kill are removed first.
+    restart : bool
+        Ignore an existing ``checkpoint`` (damaged, or of other parameters) and start the run
+        from generation 0, overwriting it.
     progress : bool, optional
         Show a tqdm bar over generations (default: only for long runs on a terminal).
     on_generation : callable, optional
@@ -176,15 +184,17 @@ def run_pool(
 
     records: dict[str, list] = {}
     start = 0
-    if checkpoint is not None and Path(checkpoint).exists():
+    if checkpoint is not None:
+        rio.clean_stale_temporaries(Path(checkpoint).parent, Path(checkpoint).name)
+    if checkpoint is not None and Path(checkpoint).exists() and not restart:
         meta, arrays = rio.load_checkpoint(checkpoint)
         if meta.get("provenance") != json.loads(json.dumps(provenance)):
             raise rio.CheckpointMismatchError(
                 f"checkpoint: {checkpoint} belongs to other parameters or another rgflow version "
                 f"({_first_difference(meta.get('provenance', {}), provenance)}); "
-                "delete it or choose another path"
+                "delete it, choose another path, or pass restart=True"
             )
-        start = int(meta["generation"])
+        start = _check_checkpoint(checkpoint, meta, arrays, dim, n, generations, mode)
         rows = arrays["rows"]
         records = {k[len("stat_") :]: list(v) for k, v in arrays.items() if k.startswith("stat_")}
 
@@ -269,6 +279,48 @@ def _save(checkpoint, provenance, generation, rows, records) -> None:
     arrays = {"rows": rows}
     arrays.update({f"stat_{k}": np.asarray(v) for k, v in records.items()})
     rio.save_checkpoint(checkpoint, {"provenance": provenance, "generation": generation}, arrays)
+
+
+def _check_checkpoint(
+    path: str | os.PathLike,
+    meta: dict[str, Any],
+    arrays: dict[str, np.ndarray],
+    dim: int,
+    n: int,
+    generations: int,
+    mode: str,
+) -> int:
+    """The generation a checkpoint of these parameters resumes from, after checking that its
+    arrays are what such a run writes (``CheckpointDamagedError`` naming the file if not)."""
+
+    def damaged(what: str) -> rio.CheckpointDamagedError:
+        return rio._damaged(path, what)
+
+    generation = meta.get("generation")
+    if isinstance(generation, bool) or not isinstance(generation, int):
+        raise damaged(f"generation {generation!r} is not an integer")
+    if not 0 <= generation <= generations:
+        raise damaged(f"generation {generation} outside 0..{generations}")
+    rows = arrays.get("rows")
+    if rows is None:
+        raise damaged("no 'rows' array")
+    c, m = rep.n_constraints(dim), rep.n_components(dim)
+    members = n // 2**generation if mode == "lattice" else n
+    if rows.dtype != np.float64 or rows.shape[-2:] != (c, m):
+        raise damaged(f"rows of dtype {rows.dtype} and shape {rows.shape}, expected float64 "
+                      f"(..., {c}, {m})")  # fmt: skip
+    if mode == "pool" and rows.shape != (n, c, m):
+        raise damaged(f"{rows.shape[0] if rows.ndim else 0} members, expected n = {n}")
+    if mode == "lattice" and (rows.ndim != dim + 2 or math.prod(rows.shape[:-2]) != members):
+        raise damaged(f"rows of shape {rows.shape}, expected a {dim}-d grid of {members} cells")
+    if not np.all(np.isfinite(rows)):
+        raise damaged("rows contain NaN or inf")
+    if "stat_chi" not in arrays:
+        raise damaged("no statistics")
+    for name, values in arrays.items():
+        if name.startswith("stat_") and (values.ndim == 0 or values.shape[0] != generation + 1):
+            raise damaged(f"{name} has {values.shape[:1]} entries, expected {generation + 1}")
+    return generation
 
 
 def _digest(rows: np.ndarray) -> str:
