@@ -4,14 +4,36 @@ Layout of an output folder::
 
     OUT/scan.json          the scan's parameters (a folder belongs to one scan)
     OUT/tasks/KEY.npz      one finished run each (written atomically; resumption skips them)
+    OUT/tasks/KEY.claim    the process running that task now (host, pid, start time)
     OUT/results.nc         the assembled xarray.Dataset (h5netcdf), written atomically
+
+Faults:
+
+* every file is written to a temporary next to it and renamed (:func:`rgflow.io.atomic_write`):
+  a kill or a full disk leaves the previous file and every finished task intact; a failed
+  write is an :class:`~rgflow.errors.OutputError` naming the file (the scan resumes when run
+  again); ``results.nc`` is encoded in memory first, so h5py never writes to a full disk;
+  temporaries of killed writers are removed when a scan starts (only those of dead processes
+  of this host);
+* a task file that cannot be read (truncated, bit-flipped: the archive's CRC-32 no longer
+  matches) is an :class:`~rgflow.errors.InputError` naming it and saying what to do (delete it:
+  the next run reruns that task); it is never silently replaced;
+* a task is claimed before it runs (``KEY.claim``, created with ``O_CREAT | O_EXCL``), so that
+  scans of the same parameters into one folder share the work: each task runs once.  A claim
+  of a process of this host that is no longer alive is taken over; a claim of another host
+  never is (delete ``tasks/*.claim`` if that machine died).  Two processes that take over
+  the same stale claim at the same instant may both run the task: double work, never a wrong
+  or lost result.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
 import platform
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -35,11 +57,14 @@ def prepare_folder(out: Path, spec: sc.ScanSpec) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / TASKS_DIR).mkdir(exist_ok=True)
-        probe = out / ".write-test"
+        probe = out / f".write-test.{os.getpid()}"  # per process: scans may share a folder
         probe.write_text("ok")
         probe.unlink()
     except OSError as exc:
-        raise InputError(f"out: cannot write to folder {out} ({exc.strerror})") from None
+        full = " (disk full): free some space" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+        raise InputError(f"out: cannot write to folder {out} ({exc.strerror}){full}") from None
+    rio.clean_stale_temporaries(out)
+    rio.clean_stale_temporaries(out / TASKS_DIR)
     manifest = out / MANIFEST_NAME
     if manifest.exists():
         try:
@@ -66,15 +91,116 @@ def save_task(out: Path, task: sc.Task, arrays: Mapping[str, np.ndarray]) -> Non
 
 
 def load_task(out: Path, task: sc.Task) -> dict[str, np.ndarray] | None:
-    """A finished task's arrays, or None if it has not run (or its file is unreadable)."""
+    """A finished task's arrays, or None if it has not run.
+
+    Raises
+    ------
+    InputError
+        The task file exists but is damaged (truncated, corrupt, or not this task's arrays):
+        the message names it and says to delete it (the next run reruns that task).
+    """
     path = task_path(out, task)
     if not path.exists():
         return None
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError):
+            arrays = {k: data[k] for k in data.files}
+    except FileNotFoundError:
         return None
+    except Exception as exc:  # BadZipFile (bad CRC-32, truncated), ValueError, zlib.error, ...
+        raise _damaged_task(path, f"{type(exc).__name__}: {exc}") from None
+    chi = arrays.get("chi")
+    if chi is None or chi.ndim != 2 or chi.shape[0] != task.generations + 1:
+        got = "no 'chi'" if chi is None else f"'chi' of shape {chi.shape}"
+        raise _damaged_task(path, f"{got}, expected {task.generations + 1} generations")
+    return arrays
+
+
+def _damaged_task(path: Path, what: str) -> InputError:
+    return InputError(
+        f"scan: task file {path} is damaged ({what}); delete it and run the same command "
+        "again: the scan reruns that task"
+    )
+
+
+# ------------------------------------------------------------------------------ claims
+def claim_path(out: Path, task: sc.Task) -> Path:
+    return out / TASKS_DIR / f"{task.key()}.claim"
+
+
+def _claim_body() -> str:
+    pid = os.getpid()
+    return json.dumps({"host": rio._host(), "pid": pid, "start": rio.process_start_time(pid)})
+
+
+#: A claim file that is still empty or unreadable after this many seconds is stale (its
+#: writer died between creating and writing it).
+UNREADABLE_CLAIM_AGE = 30.0
+
+
+def claim_is_stale(path: Path) -> bool:
+    """Whether a claim belongs to a process of this host that is no longer alive."""
+    try:
+        text = path.read_text()
+        age = time.time() - path.stat().st_mtime
+    except FileNotFoundError:
+        return True
+    except OSError:
+        return False
+    try:
+        claim = json.loads(text)
+        host, pid, start = claim["host"], int(claim["pid"]), claim.get("start")
+    except (ValueError, KeyError, TypeError):
+        return age > UNREADABLE_CLAIM_AGE
+    if host != rio._host():
+        return False  # another machine: it cannot be checked, so it is never taken over
+    return not rio.pid_alive(pid, start)
+
+
+def claim_task(out: Path, task: sc.Task) -> bool:
+    """Claim ``task`` for this process (atomically); False if a live process holds it.
+
+    A stale claim (its process died) is taken over.
+    """
+    path = claim_path(out, task)
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            if not claim_is_stale(path):
+                return False
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+            continue
+        except OSError as exc:
+            raise rio.write_error(path, exc) from None
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(_claim_body())
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                path.unlink()
+            raise rio.write_error(path, exc) from None
+        return True
+    return False
+
+
+def release_task(out: Path, task: sc.Task) -> None:
+    """Remove this process's claim of ``task`` (never another process's)."""
+    path = claim_path(out, task)
+    try:
+        if json.loads(path.read_text()).get("pid") == os.getpid():
+            path.unlink()
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def task_is_orphaned(out: Path, task: sc.Task) -> bool:
+    """Whether a task has neither a result nor a live claim (its runner died)."""
+    if task_path(out, task).exists():
+        return False
+    path = claim_path(out, task)
+    return not path.exists() or claim_is_stale(path)
 
 
 def build_dataset(
@@ -87,21 +213,19 @@ def build_dataset(
 
 
 def write_results(path: Path, ds: xr.Dataset) -> None:
-    """Write the Dataset as netCDF (h5netcdf) atomically."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    """Write the Dataset as netCDF (h5netcdf) atomically.
+
+    The file is encoded in memory and then written to a temporary next to ``path`` and
+    renamed, so that a full disk never reaches h5py (which can crash on it) and leaves the
+    previous results file intact (:class:`~rgflow.errors.OutputError` naming the file).
+    """
     encoding = {
         name: {"zlib": True, "complevel": 4}
         for name, var in ds.data_vars.items()
         if var.dtype.kind == "f" and var.size > 1024
     }
-    try:
-        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    data = ds.to_netcdf(None, engine="h5netcdf", encoding=encoding)
+    rio.atomic_write(path, lambda fh: fh.write(data))
 
 
 def read_results(path: str | os.PathLike) -> xr.Dataset:

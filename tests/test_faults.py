@@ -8,6 +8,7 @@ finished lost, and a resumed result identical to an uninterrupted one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -15,6 +16,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -205,3 +207,314 @@ def test_corrupt_population_file_names_the_file(tmp_path, how):
     message = str(info.value)
     assert str(path) in message and "\n" not in message
     assert "pickled" not in message
+
+
+# ------------------------------------------------------------------------------ scans
+def rgflow_cli(*args: str, timeout: float = 300, env=None) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("rgflow")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rgflow.cli"]
+    return subprocess.run(
+        cmd + list(args), capture_output=True, text=True, timeout=timeout, env=env or ENV
+    )
+
+
+#: A tiny scan: 1 grid point x 2 pool sizes x 2 replicas = 4 runs of 3 generations.
+TINY = ["--dims", "2", "--ensembles", "near_fpa", "--eps", "0.01", "--offset", "0", "--n",
+        "256", "--generations", "3", "--replicas", "2", "--no-figures", "--quiet"]  # fmt: skip
+TINY_SPEC = {"dims": (2,), "ensembles": ("near_fpa",), "eps": (0.01,), "offset": (0.0,),
+             "n": (256,), "generations": 3, "replicas": 2}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def tiny_reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("tiny") / "out"
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def same_as(out: Path, reference: Path) -> bool:
+    from rgflow import scan_io
+
+    a = scan_io.read_results(out / "results.nc").load()
+    b = scan_io.read_results(reference / "results.nc").load()
+    return scan_io.same_results(a, b)
+
+
+def _descendants(root: int) -> set[int]:
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[-1].split()
+        except OSError:
+            continue
+        parents[int(stat.parent.name)] = int(fields[1])
+    found, frontier = set(), {root}
+    while frontier:
+        frontier = {pid for pid, ppid in parents.items() if ppid in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    return rio.pid_alive(pid)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find workers")
+def test_killing_the_scan_kills_its_workers(tmp_path):
+    """SIGKILL of ``rgflow scan --workers 2`` while both workers run: none survives."""
+    out = tmp_path / "killed"
+    slow = [{"256": "16384", "3": "40"}.get(a, a) for a in TINY]
+    slow[slow.index("--dims") + 1] = "3"
+    exe = Path(sys.executable).with_name("rgflow")
+    proc = subprocess.Popen(
+        [str(exe), "scan", *slow, "--out", str(out), "--workers", "2"],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    workers: set[int] = set()
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            claims = list((out / "tasks").glob("*.claim")) if (out / "tasks").exists() else []
+            workers = _descendants(proc.pid)
+            if len(claims) >= 2 and len(workers) >= 2:  # both workers are inside a run
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None and len(workers) >= 2, "the scan ended before the kill"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        deadline = time.time() + 5
+        while time.time() < deadline and any(_alive(p) for p in workers):
+            time.sleep(0.1)
+        survivors = [p for p in workers if _alive(p)]
+        assert not survivors, f"orphaned worker processes {survivors}"
+    finally:
+        for pid in workers:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+    # the folder resumes: the dead workers' claims are stale and taken over
+    res = rgflow_cli("scan", *slow, "--out", str(out), "--workers", "1", timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert not list((out / "tasks").glob("*.claim"))
+
+
+@pytest.mark.parametrize("how", ["truncated", "bit-flipped"])
+def test_damaged_task_file_is_named_and_rerun_after_deletion(tmp_path, tiny_reference, how):
+    out = tmp_path / "scan"
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    victim = sorted((out / "tasks").glob("*.npz"))[1]
+    data = bytearray(victim.read_bytes())
+    if how == "truncated":
+        victim.write_bytes(bytes(data[: len(data) // 2]))
+    else:  # a bit of the first array's data (its last byte, before the next member)
+        import zipfile
+
+        data[zipfile.ZipFile(victim).infolist()[1].header_offset - 1] ^= 0x04
+        victim.write_bytes(bytes(data))
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 2, res.stderr
+    line = one_line(res.stderr)
+    assert str(victim) in line and "is damaged" in line and "delete it" in line, line
+    victim.unlink()
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert same_as(out, tiny_reference)
+
+
+# ------------------------------------------------------------------------------ disk full
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real 8 MB filesystem (tmpfs) in ``tmp_path``; skipped where it cannot be mounted
+    (needs root or CAP_SYS_ADMIN: the simulated test below covers the same paths then)."""
+    mount = tmp_path / "small-disk"
+    mount.mkdir()
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(mount)],
+        capture_output=True,
+        text=True,
+    )
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({res.stderr.strip()})")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def _fill(disk: Path, keep: int) -> Path:
+    """Fill ``disk`` until only ``keep`` bytes are free."""
+    stat = os.statvfs(disk)
+    free = stat.f_bavail * stat.f_frsize
+    filler = disk / "filler"
+    with open(filler, "ab") as fh:
+        fh.write(b"\1" * max(0, free - keep))
+    return filler
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_disk_full_on_a_real_small_filesystem(small_disk, tiny_reference):
+    """A full tmpfs: a task write and the results write fail in one line (exit 2, no
+    segfault), every finished file stays as it was, and the scan resumes once space is free."""
+    out = small_disk / "scan"
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    tasks = sorted((out / "tasks").glob("*.npz"), key=lambda p: p.stat().st_size)
+    # 1. the disk is full when a task is written (one 4 kB page left: the write probe of the
+    # folder and the task's claim fit, its 4.3 kB file does not)
+    tasks[0].unlink()
+    before = _files(out)
+    filler = _fill(small_disk, 4096)
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    line = one_line(res.stderr)
+    assert "No space left on device" in line and str(tasks[0]) in line, line
+    assert "disk full" in line and "run the same command again" in line, line
+    assert _files(out) == before, "a finished file changed, or a temporary was left"
+    # 2. room for the task (a few kB) but not for results.nc (about 130 kB)
+    filler.unlink()
+    _fill(small_disk, 32 * 1024)
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 2, (res.returncode, res.stderr)  # -11 was the segfault
+    line = one_line(res.stderr)
+    assert f"cannot write {out / 'results.nc'}" in line and "disk full" in line, line
+    assert (out / "results.nc").read_bytes() == before["results.nc"]
+    assert tasks[0].exists() and not list(out.glob(".*.tmp"))
+    # 3. space freed: the same command finishes, with the uninterrupted scan's results
+    (small_disk / "filler").unlink()
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert same_as(out, tiny_reference)
+    # 4. a disk too full for the folder's write probe: one line too
+    _fill(small_disk, 0)
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 2 and "disk full" in one_line(res.stderr), res.stderr
+
+
+DISK_FULL_AT = textwrap.dedent(
+    """
+    import errno, os, sys
+    from rgflow import cli
+    fail_at = int(sys.argv[1])  # this fsync of an atomic write (a task, results.nc) fails
+    calls = []
+    real = os.fsync
+    def fsync(fd):
+        calls.append(fd)
+        if len(calls) == fail_at:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd)
+    os.fsync = fsync
+    sys.exit(cli.main(sys.argv[2:]))
+    """
+)
+
+
+def test_disk_full_simulated_at_the_kth_write(tmp_path, tiny_reference):
+    """ENOSPC simulated deterministically (``os.fsync`` of the k-th atomic write raises it, as
+    a full disk does at write, fsync or close): the same guarantees on any machine."""
+    out = tmp_path / "scan"
+
+    def scan_failing_at(k: int) -> str:
+        res = subprocess.run(
+            [sys.executable, "-c", DISK_FULL_AT, str(k), "scan", *TINY, "--out", str(out),
+             "--workers", "1"],
+            capture_output=True, text=True, env=ENV, timeout=300,
+        )  # fmt: skip
+        assert res.returncode == 2, (k, res.returncode, res.stderr)
+        assert not list(out.rglob(".*.tmp")), "a temporary was left behind"
+        return one_line(res.stderr)
+
+    # writes: scan.json, task 1, task 2, task 3 (fails): two tasks are kept
+    line = scan_failing_at(4)
+    assert "disk full" in line and str(out / "tasks") in line, line
+    assert len(list((out / "tasks").glob("*.npz"))) == 2
+    kept = _files(out)
+    # tasks 3 and 4, results.nc (fails): the tasks are kept, no partial results file
+    line = scan_failing_at(3)
+    assert f"cannot write {out / 'results.nc'}" in line and "disk full" in line, line
+    assert all(_files(out)[name] == data for name, data in kept.items())
+    assert len(list((out / "tasks").glob("*.npz"))) == 4 and not (out / "results.nc").exists()
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert same_as(out, tiny_reference)
+    # a rerun that cannot rewrite results.nc leaves the previous one as it was
+    kept = _files(out)
+    line = scan_failing_at(1)
+    assert f"cannot write {out / 'results.nc'}" in line, line
+    assert _files(out) == kept
+
+
+# ------------------------------------------------------------------------------ concurrency
+COUNTED_SCAN = textwrap.dedent(
+    """
+    import os, sys, time
+    from rgflow import cli
+    from rgflow import scan as sc
+    log, real = sys.argv[1], sc.run_task
+    def run_task(task, progress=False):
+        with open(log, "a") as fh:  # one line per run, appended atomically (O_APPEND)
+            fh.write(f"{task.key()} {os.getpid()}\\n")
+        time.sleep(1.0)  # slow enough that the two scans overlap
+        return real(task, progress)
+    sc.run_task = run_task
+    sys.exit(cli.main(sys.argv[2:]))
+    """
+)
+
+
+def test_two_identical_scans_into_one_folder_share_the_work(tmp_path, tiny_reference):
+    out, log = tmp_path / "shared", tmp_path / "runs.log"
+    more = [{"2": "3"}.get(a, a) if i == TINY.index("--replicas") + 1 else a
+            for i, a in enumerate(TINY)]  # fmt: skip  (3 replicas: 6 runs to share)
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", COUNTED_SCAN, str(log), "scan", *more, "--out", str(out),
+             "--workers", "1"],
+            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        for _ in range(2)
+    ]
+    results = [p.communicate(timeout=600) for p in procs]
+    for proc, (_, err) in zip(procs, results, strict=True):
+        assert proc.returncode == 0, err
+    runs = log.read_text().split()
+    keys, pids = runs[0::2], runs[1::2]
+    assert len(keys) == 6 and len(set(keys)) == 6, f"a task ran twice: {keys}"
+    assert len(set(pids)) == 2, "the second scan did not take part"
+    assert {p.name for p in (out / "tasks").iterdir()} == {f"{k}.npz" for k in keys}
+    # both finished with the same results (their verdict tables are identical)
+    assert results[0][0] == results[1][0] and "d=2 near_fpa eps=0.01 N=256" in results[0][0]
+    again = subprocess.run(
+        [sys.executable, "-c", COUNTED_SCAN, str(log), "scan", *more, "--out", str(out),
+         "--workers", "1"],
+        env=ENV, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert again.returncode == 0 and len(log.read_text().split()) == 12, "finished runs reran"
+
+
+def test_stale_claim_of_a_dead_process_is_taken_over(tmp_path, tiny_reference):
+    from rgflow import scan as sc
+    from rgflow import scan_io
+
+    out = tmp_path / "scan"
+    spec = sc.validate_spec(sc.ScanSpec(**TINY_SPEC))
+    scan_io.prepare_folder(out, spec)
+    tasks = sc.tasks_of(spec)
+    dead = json.dumps({"host": rio._host(), "pid": dead_pid(), "start": None})
+    scan_io.claim_path(out, tasks[0]).write_text(dead)
+    assert scan_io.claim_is_stale(scan_io.claim_path(out, tasks[0]))
+    assert scan_io.claim_task(out, tasks[1]) and not scan_io.claim_task(out, tasks[1])
+    scan_io.release_task(out, tasks[1])
+    foreign = json.dumps({"host": "another-machine", "pid": 1, "start": None})
+    scan_io.claim_path(out, tasks[2]).write_text(foreign)
+    assert not scan_io.claim_is_stale(scan_io.claim_path(out, tasks[2]))
+    scan_io.claim_path(out, tasks[2]).unlink()
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert not list((out / "tasks").glob("*.claim"))
+    assert same_as(out, tiny_reference)
