@@ -36,7 +36,11 @@ CONFIG_TYPES: dict[str, tuple[type, ...]] = {
     "modes": (str,),
     "replicas": (int,),
     "seed": (int,),
+    "sample_size": (int,),
 }
+#: Largest --n of ``rgflow demo`` (its arrays take about 1.5 kB a pair in d = 3).
+DEMO_MAX_N = 10**6
+SCALAR_KEYS = ("generations", "replicas", "seed", "sample_size")
 EXTRA_CONFIG = {"out": (str,), "workers": (int,), "preset": (str,)}
 
 
@@ -60,6 +64,24 @@ def _generations_arg(text: str) -> int | str:
         raise argparse.ArgumentTypeError(f"expected 'auto' or an integer, got {text!r}") from None
 
 
+def _int_range(low: int, high: int):
+    """An argparse type: an integer in ``[low, high]`` (the message names the range; argparse
+    prefixes the option's name)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer in [{low}, {high}], got {text!r}"
+            ) from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in [{low}, {high}], got {value}")
+        return value
+
+    return parse
+
+
 def _read_config(path: str) -> dict[str, Any]:
     file = Path(path)
     try:
@@ -77,7 +99,7 @@ def _read_config(path: str) -> dict[str, Any]:
             )
         types = allowed[key]
         values = value if isinstance(value, list) else [value]
-        scalar_only = key in ("generations", "replicas", "seed") or key in EXTRA_CONFIG
+        scalar_only = key in SCALAR_KEYS or key in EXTRA_CONFIG
         if scalar_only and isinstance(value, list):
             raise UsageError(f"--config: key {key!r} takes a single value, got a list")
         for v in values:
@@ -204,16 +226,45 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     # the verdicts first: a figure that fails never hides them
     print(verdict_table(ds))
     print(f"\nresults: {path.resolve()}")
-    figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path)
+    figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path, args)
     for fig in figures:
         print(f"figure:  {Path(fig).resolve()}")
     return 0
 
 
-def _figures(ds, out: Path, fmt: str, workers: int, source: Path) -> list[Path]:
+def _figures(ds, out: Path, fmt: str, workers: int, source: Path, args) -> list[Path]:
+    """The scan's figures; a figure that fails is named in one line on stderr (the verdicts and
+    the results file are complete by then) and the others are still written."""
     from rgflow.plot import scan_figures
 
-    return list(scan_figures(ds, out / "figures", fmt=fmt, workers=workers, source=source))
+    try:
+        return list(scan_figures(ds, out / "figures", fmt=fmt, workers=workers, source=source))
+    except InputError:
+        raise  # e.g. an unwritable figure folder: one line, exit 2
+    except Exception:
+        if getattr(args, "debug", False):
+            raise
+    # one figure failed: render them one by one, to write the others and name the failures
+    from rgflow.plot.figures import figure_jobs, kind_figures
+
+    written: list[Path] = []
+    for kind, points in figure_jobs(ds):
+        for job in [None] if points is None else [[p] for p in points]:
+            try:
+                written += kind_figures(ds, kind, out / "figures", fmt, job)
+            except Exception as exc:
+                if isinstance(exc, ValueError) and str(exc).startswith("kind:"):
+                    continue  # a kind this scan has no data for (as scan_figures skips it)
+                which = (
+                    kind if job is None else f"{kind} of point {job[0]} ({ds.label.values[job[0]]})"
+                )
+                print(
+                    f"rgflow: figure {which} not written: {type(exc).__name__}: {exc} (the "
+                    f"verdicts and {source} are complete; rgflow --debug plot {source} --kind "
+                    f"{kind} shows the traceback)",
+                    file=sys.stderr,
+                )
+    return written
 
 
 def _fmt(x: float, width: int = 6, digits: int = 3) -> str:
@@ -417,6 +468,14 @@ def _scan_parser(sub) -> None:
     )
     p.add_argument("--seed", type=int, help=f"scan seed; default {d.seed}; {lim['seed']}")
     p.add_argument(
+        "--sample-size",
+        type=int,
+        dest="sample_size",
+        metavar="M",
+        help=f"stored population sample per sample generation (most of the size of "
+        f"results.nc); default {d.sample_size}; {lim['sample_size']}",
+    )
+    p.add_argument(
         "--out",
         metavar="DIR",
         help="output folder (default rgflow-out/scan-<hash of the parameters>)",
@@ -452,8 +511,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_plot_parser(sub)
     demo = sub.add_parser("demo", help="join a few random ensembles and print what it finds")
-    demo.add_argument("--n", type=int, default=10000, help="pairs per ensemble (default 10000)")
-    demo.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    demo.add_argument(
+        "--n",
+        type=_int_range(1, DEMO_MAX_N),
+        default=10000,
+        help=f"pairs per ensemble, in [1, {DEMO_MAX_N}] (default 10000)",
+    )
+    demo.add_argument(
+        "--seed",
+        type=_int_range(0, 2**63 - 1),
+        default=0,
+        help="random seed, in [0, 2^63 - 1] (default 0)",
+    )
     demo.set_defaults(func=_cmd_demo)
     return parser
 

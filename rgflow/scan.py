@@ -49,6 +49,7 @@ from rgflow.runner import QUANTILE_VARIABLES as RUN_QUANTILE_VARIABLES
 TOLERANCE: Final = 0.05
 LINEAR_CONTRACTION: Final = 1.0 / math.sqrt(2.0)
 POOLS: Final = ("N", "N/4")
+#: Default members of the stored population sample (``ScanSpec.sample_size``).
 SAMPLE_MEMBERS: Final = 2048
 #: Generations 0..SAMPLE_DENSE keep a population sample each; later ones every SAMPLE_EVERY.
 SAMPLE_DENSE: Final = 12
@@ -95,7 +96,15 @@ GENERATION_VARIABLES: Final = ("parent_chart_spread", "hyperbolic_fraction", "n_
 
 @dataclass(frozen=True)
 class ScanSpec:
-    """Parameters of a scan (every field is a grid axis except generations, replicas, seed)."""
+    """Parameters of a scan (every field is a grid axis except generations, replicas, seed and
+    sample_size).
+
+    ``sample_size`` is the number of members of the population sample that replica 0 of the
+    full pool stores at each sample generation (a stride sample; what ``results.nc``'s
+    ``sample_rows`` holds and the distribution figures draw): it sets most of the size of
+    ``results.nc`` and ``tasks/``, and changes no statistic or verdict except the final median
+    constraint, which is taken from the sample.
+    """
 
     dims: tuple[int, ...] = (2, 3)
     ensembles: tuple[str, ...] = ("near_pressureless", "near_fpa", "fpa_random_axes")
@@ -107,9 +116,15 @@ class ScanSpec:
     modes: tuple[str, ...] = ("pool",)
     replicas: int = 4
     seed: int = 0
+    sample_size: int = SAMPLE_MEMBERS
 
     def to_json(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        """The parameters as JSON; ``sample_size`` only when it is not the default, so that
+        folders (and default ``--out`` names) of scans from before the option still match."""
+        fields = asdict(self)
+        if fields["sample_size"] == SAMPLE_MEMBERS:
+            del fields["sample_size"]
+        return json.dumps(fields, sort_keys=True)
 
 
 #: Allowed values and ranges, used by validation and by the CLI's --help.
@@ -127,6 +142,8 @@ LIMITS: Final[Mapping[str, str]] = {
     "modes": ", ".join(pl.MODES),
     "replicas": "integer in [2, 64]",
     "seed": "integer in [0, 2^63 - 1]",
+    "sample_size": "integer in [1, 10^7]: members of the population sample stored per sample "
+    "generation (replica 0 of N; at most N)",
 }
 
 
@@ -176,7 +193,11 @@ def validate_spec(spec: ScanSpec) -> ScanSpec:
             raise InputError(f"modes: unknown {m!r}; allowed: {LIMITS['modes']}")
     replicas = _int_in("replicas", spec.replicas, 2, 64)
     seed = _int_in("seed", spec.seed, 0, 2**63 - 1)
-    out = ScanSpec(dims, ensembles, eps, offsets, ns, generations, schedules, modes, replicas, seed)
+    sample_size = _int_in("sample_size", spec.sample_size, 1, 10**7)
+    out = ScanSpec(
+        dims, ensembles, eps, offsets, ns, generations, schedules, modes, replicas, seed,
+        sample_size,
+    )  # fmt: skip
     for point in grid_points(out):  # catches lattice sizes, staggered in pool mode, ...
         point.check()
     return out
@@ -290,6 +311,7 @@ class Task:
     replica: int
     generations: int
     scan_seed: int
+    sample_size: int = SAMPLE_MEMBERS
 
     @property
     def n(self) -> int:
@@ -303,6 +325,8 @@ class Task:
 
     def key(self) -> str:
         text = f"{self.point.key()}|{self.pool}|{self.replica}|{self.generations}|{self.scan_seed}"
+        if self.sample_size != SAMPLE_MEMBERS:  # keys of default-sample tasks stay as before
+            text += f"|sample={self.sample_size}"
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -325,7 +349,7 @@ def generation_budget(point: GridPoint, generations: int | str) -> int:
 
 def tasks_of(spec: ScanSpec) -> list[Task]:
     return [
-        Task(p, pool, r, generation_budget(p, spec.generations), spec.seed)
+        Task(p, pool, r, generation_budget(p, spec.generations), spec.seed, spec.sample_size)
         for p in grid_points(spec)
         for pool in range(len(POOLS))
         for r in range(spec.replicas)
@@ -347,15 +371,17 @@ def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
     stride sample of ``LANDMARK_SAMPLE`` members per generation; ``landmark_distance`` has
     shape ``(generation, landmark)`` in the order of :func:`rgflow.verdicts.landmark_names`
     (the two set distances are the engine's exact medians).  Replica 0 of the full pool also
-    keeps stride samples (<= ``SAMPLE_MEMBERS``) of its population at the generations of
-    :func:`sample_generations`, NaN-padded to ``(sample generation, member, 3, 6)``.
+    keeps stride samples (``task.sample_size`` members, at most ``task.n``) of its population
+    at the generations of :func:`sample_generations`, NaN-padded to ``(sample generation,
+    member, 3, 6)``.
     """
     from rgflow.runner import run_pool
 
     point = task.point
     keep = task.pool == 0 and task.replica == 0
     kept = sample_generations(task.generations)
-    samples = np.full((kept.size, SAMPLE_MEMBERS, 3, 6), np.nan) if keep else None
+    members = min(task.sample_size, task.n)
+    samples = np.full((kept.size, members, 3, 6), np.nan) if keep else None
     names = vd.landmark_names(point.dim)
     points = names[len(vd.SET_LANDMARKS) :]
     landmarks = np.full((task.generations + 1, len(names)), np.nan)
@@ -372,7 +398,7 @@ def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
         landmarks[generation, len(vd.SET_LANDMARKS) :] = [medians[k] for k in points]
         if keep and generation in kept:
             k = int(np.searchsorted(kept, generation))
-            sample = flat[:: max(1, flat.shape[0] // SAMPLE_MEMBERS)][:SAMPLE_MEMBERS]
+            sample = flat[:: max(1, flat.shape[0] // members)][:members]
             samples[k, : sample.shape[0], : sample.shape[1], : sample.shape[2]] = sample
 
     result = run_pool(
@@ -426,7 +452,8 @@ def contraction_of_run(chart_spread_median: np.ndarray, parent: np.ndarray) -> f
     coordinates (of order one) no longer resolve the spread in double precision, and a long
     run of a contracting ensemble would otherwise read as neutral at its end.
     """
-    ratio = chart_spread_median[1:] / parent[1:]
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 of an eps = 0 run
+        ratio = chart_spread_median[1:] / parent[1:]
     resolved = np.asarray(parent[1:], dtype=float) > SPREAD_FLOOR
     ratio = ratio[np.isfinite(ratio) & (ratio > 0) & resolved]
     return float(np.exp(np.mean(np.log(ratio)))) if ratio.size else math.nan
@@ -719,7 +746,8 @@ def assemble_dataset(
     for name in GENERATION_VARIABLES:
         data[name] = np.full(shape, np.nan)
     landmarks = np.full(shape + (n_land,), np.nan)
-    samples = np.full((len(points), kept_all.size, SAMPLE_MEMBERS, 3, 6), np.nan)
+    members = min(spec.sample_size, max(p.n for p in points))
+    samples = np.full((len(points), kept_all.size, members, 3, 6), np.nan)
     fits: list[PointVerdict] = []
     for i, point in enumerate(points):
         runs = []
@@ -728,7 +756,7 @@ def assemble_dataset(
         for pool in range(len(POOLS)):
             pool_runs = []
             for r in range(spec.replicas):
-                task = Task(point, pool, r, budgets[i], spec.seed)
+                task = Task(point, pool, r, budgets[i], spec.seed, spec.sample_size)
                 arrays = results[task.key()]
                 g = arrays["chi"].shape[0]
                 for name in QUANTILE_VARIABLES + GENERATION_VARIABLES:
@@ -739,7 +767,8 @@ def assemble_dataset(
                     kept = arrays.get(
                         "sample_generation", np.arange(arrays["sample_rows"].shape[0])
                     )
-                    samples[i, np.searchsorted(kept_all, kept)] = arrays["sample_rows"]
+                    rows = arrays["sample_rows"][:, :members]
+                    samples[i, np.searchsorted(kept_all, kept), : rows.shape[1]] = rows
                 pool_runs.append(arrays)
             runs.append(pool_runs)
         fits.append(fit_point(point, runs))
@@ -850,7 +879,8 @@ def run_scan(
     spec : ScanSpec, optional
         The scan's parameters; or give any of its fields as keywords (``dims=[2]``,
         ``ensembles=["near_fpa"]``, ``eps=[0.01]``, ``n=4096``, ``generations=8`` or
-        ``"auto"``, ``replicas=2``, ...), which override ``spec`` (default: the default scan).
+        ``"auto"``, ``replicas=2``, ``sample_size=512``, ...), which override ``spec``
+        (default: the default scan).
     out : path, optional
         Folder for the per-run files and ``results.nc``: a rerun with the same parameters
         resumes (finished runs are not repeated) and the Dataset is also written there, as
@@ -932,7 +962,14 @@ def run_scan(
             if not pending:
                 break
             new_tasks = [
-                Task(p, pool, r, generation_budget(p, spec.generations), spec.seed)
+                Task(
+                    p,
+                    pool,
+                    r,
+                    generation_budget(p, spec.generations),
+                    spec.seed,
+                    spec.sample_size,
+                )  # fmt: skip
                 for p, _ in pending
                 for pool in range(len(POOLS))
                 for r in range(spec.replicas)

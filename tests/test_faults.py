@@ -469,13 +469,27 @@ COUNTED_SCAN = textwrap.dedent(
 
 def test_two_identical_scans_into_one_folder_share_the_work(tmp_path, tiny_reference):
     out, log = tmp_path / "shared", tmp_path / "runs.log"
-    more = [{"2": "3"}.get(a, a) if i == TINY.index("--replicas") + 1 else a
-            for i, a in enumerate(TINY)]  # fmt: skip  (3 replicas: 6 runs to share)
+    more = [
+        {"2": "3"}.get(a, a) if i == TINY.index("--replicas") + 1 else a for i, a in enumerate(TINY)
+    ]  # fmt: skip  (3 replicas: 6 runs to share)
     procs = [
         subprocess.Popen(
-            [sys.executable, "-c", COUNTED_SCAN, str(log), "scan", *more, "--out", str(out),
-             "--workers", "1"],
-            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-c",
+                COUNTED_SCAN,
+                str(log),
+                "scan",
+                *more,
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+            ],
+            env=ENV,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )  # fmt: skip
         for _ in range(2)
     ]
@@ -518,3 +532,97 @@ def test_stale_claim_of_a_dead_process_is_taken_over(tmp_path, tiny_reference):
     assert res.returncode == 0, res.stderr
     assert not list((out / "tasks").glob("*.claim"))
     assert same_as(out, tiny_reference)
+
+
+# ------------------------------------------------------------------------------ options
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["demo", "--n", "0"], r"argument --n: must be in \[1, 1000000\], got 0"),
+        (["demo", "--n", "-5"], r"argument --n: must be in \[1, 1000000\], got -5"),
+        (["demo", "--n", "many"], r"argument --n: expected an integer in \[1, 1000000\]"),
+        (["demo", "--seed", "-1"], r"argument --seed: must be in \[0, 9223372036854775807\]"),
+        (["scan", "--sample-size", "0"], r"sample_size: must be in \[1, 10000000\], got 0"),
+    ],
+)
+def test_out_of_range_options_exit_2_naming_the_option(args, message):
+    res = rgflow_cli(*args)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert re.search(message, one_line(res.stderr)), res.stderr
+
+
+def test_eps_zero_and_tiny_eps_run_end_to_end(tmp_path):
+    """``--eps 0`` (no perturbation) and ``--eps 1e-300`` (below every resolved spread) run to
+    the verdict table and results file; a figure that cannot be drawn is named in one line."""
+    out = tmp_path / "eps"
+    args = [a for a in TINY if a != "--no-figures"]
+    args[args.index("--eps") + 1 : args.index("--eps") + 2] = ["0", "1e-300"]
+    res = rgflow_cli("scan", *args, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr and "internal error" not in res.stderr
+    assert "d=2 near_fpa eps=0 N=256" in res.stdout and "eps=1e-300" in res.stdout
+    assert (out / "results.nc").exists() and "figure:  " in res.stdout
+    for line in res.stderr.splitlines():
+        if line.startswith("rgflow: figure"):
+            assert re.match(r"rgflow: figure \w+ (of point \d+ \(.*\) )?not written: ", line)
+
+
+FAILING_FIGURE = textwrap.dedent(
+    """
+    import sys
+    from rgflow import cli
+    from rgflow.plot import figures
+    real = figures.kind_figures
+    def kind_figures(ds, kind, *args, **kwargs):
+        if kind == "cobweb":
+            raise RuntimeError("injected failure")
+        return real(ds, kind, *args, **kwargs)
+    figures.kind_figures = kind_figures
+    sys.exit(cli.main(sys.argv[1:]))
+    """
+)
+
+
+def test_a_failing_figure_never_hides_the_verdicts(tmp_path):
+    out = tmp_path / "fig"
+    args = [a for a in TINY if a != "--no-figures"]
+    res = subprocess.run(
+        [sys.executable, "-c", FAILING_FIGURE, "scan", *args, "--out", str(out), "--workers",
+         "1"],
+        capture_output=True, text=True, env=ENV, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "d=2 near_fpa eps=0.01 N=256" in res.stdout and "results: " in res.stdout
+    failed = [line for line in res.stderr.splitlines() if line.startswith("rgflow: figure")]
+    assert failed == [
+        f"rgflow: figure cobweb not written: RuntimeError: injected failure (the verdicts and "
+        f"{out / 'results.nc'} are complete; rgflow --debug plot {out / 'results.nc'} --kind "
+        "cobweb shows the traceback)"
+    ]
+    assert "Traceback" not in res.stderr
+    assert (out / "figures" / "scan_summary.png").exists()  # the other figures are written
+
+
+def test_sample_size_sets_the_stored_sample_and_nothing_else(tmp_path, tiny_reference):
+    from rgflow import scan as sc
+    from rgflow import scan_io
+
+    out = tmp_path / "small-sample"
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1", "--sample-size", "16")
+    assert res.returncode == 0, res.stderr
+    small = scan_io.read_results(out / "results.nc").load()
+    full = scan_io.read_results(tiny_reference / "results.nc").load()
+    assert small.sizes["member"] == 16 and full.sizes["member"] == 256  # at most N
+    assert np.isfinite(small.sample_rows.isel(sample_generation=0)[0, :, :1, :3]).all()
+    for name in ("verdict", "slope_late", "contraction", "chi", "landmark_distance"):
+        assert small[name].equals(full[name]), name
+    assert (out / "results.nc").stat().st_size < (tiny_reference / "results.nc").stat().st_size
+    assert json.loads((out / "scan.json").read_text())["sample_size"] == 16
+    # the default is left out of the manifest and of task keys: older folders still resume
+    assert "sample_size" not in json.loads((tiny_reference / "scan.json").read_text())
+    task = sc.tasks_of(sc.ScanSpec(**TINY_SPEC))[0]
+    legacy = f"{task.point.key()}|{task.pool}|{task.replica}|{task.generations}|{task.scan_seed}"
+    import hashlib
+
+    assert task.key() == hashlib.sha256(legacy.encode()).hexdigest()[:20]
+    assert sc.tasks_of(sc.ScanSpec(**{**TINY_SPEC, "sample_size": 16}))[0].key() != task.key()
