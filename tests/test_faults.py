@@ -130,6 +130,23 @@ def test_intact_checkpoint_resumes_identically(checkpoint):
         assert_array_equal(resumed.stats[name].values, fresh.stats[name].values)
 
 
+@pytest.mark.parametrize(("dim", "n"), [(2, 64 * 64), (3, 16**3)])
+def test_lattice_checkpoint_passes_the_checks_and_resumes_identically(tmp_path, dim, n):
+    """The structure check knows that a lattice halves its grid every generation."""
+    ckpt = tmp_path / "lattice.npz"
+    kwargs = {"seed": 1, "mode": "lattice", "progress": False}
+    rg.run_pool(dim, "gaussian", n, 3, checkpoint=ckpt, **kwargs)
+    meta, arrays = rio.load_checkpoint(ckpt)
+    meta["provenance"]["generations"] = 6
+    rio.save_checkpoint(ckpt, meta, arrays)
+    resumed = rg.run_pool(dim, "gaussian", n, 6, checkpoint=ckpt, **kwargs)
+    assert_array_equal(resumed.rows, rg.run_pool(dim, "gaussian", n, 6, **kwargs).rows)
+    arrays["rows"] = arrays["rows"][:2]  # a grid of the wrong size
+    rio.save_checkpoint(ckpt, meta, arrays)
+    with pytest.raises(rio.CheckpointDamagedError, match="expected a .-d grid of"):
+        rg.run_pool(dim, "gaussian", n, 6, checkpoint=ckpt, **kwargs)
+
+
 def test_legacy_checkpoint_without_checksums_is_read_with_a_warning(checkpoint):
     meta, arrays = rio.load_checkpoint(checkpoint)
     meta = {k: v for k, v in meta.items() if k != "checksums"}
