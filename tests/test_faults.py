@@ -413,6 +413,34 @@ def test_disk_full_on_a_real_small_filesystem(small_disk, tiny_reference):
     assert res.returncode == 2 and "disk full" in one_line(res.stderr), res.stderr
 
 
+def test_disk_full_in_a_worker_process(small_disk):
+    """The same with two worker processes: the worker's error reaches the command line as one
+    line, and no worker or temporary is left behind."""
+    out = small_disk / "scan"
+    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    for task in (out / "tasks").glob("*.npz"):
+        task.unlink()
+    (out / "results.nc").unlink()
+    _fill(small_disk, 4096)
+    exe = Path(sys.executable).with_name("rgflow")
+    proc = subprocess.Popen(
+        [str(exe), "scan", *TINY, "--out", str(out), "--workers", "2"],
+        env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    children: set[int] = set()
+    while proc.poll() is None:
+        children |= _descendants(proc.pid)
+        time.sleep(0.05)
+    _, err = proc.communicate()
+    assert proc.returncode == 2, (proc.returncode, err)
+    line = one_line(err)
+    assert "No space left on device" in line and str(out) in line, line
+    assert not list(out.rglob(".*.tmp")) and not list((out / "tasks").glob("*.claim"))
+    time.sleep(1.0)
+    assert not [p for p in children if _alive(p)], "a worker outlived the scan"
+
+
 DISK_FULL_AT = textwrap.dedent(
     """
     import errno, os, sys
