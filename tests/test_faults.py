@@ -12,6 +12,7 @@ import contextlib
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -320,8 +321,7 @@ def test_killing_the_scan_kills_its_workers(tmp_path):
 @pytest.mark.parametrize("how", ["truncated", "bit-flipped"])
 def test_damaged_task_file_is_named_and_rerun_after_deletion(tmp_path, tiny_reference, how):
     out = tmp_path / "scan"
-    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
-    assert res.returncode == 0, res.stderr
+    shutil.copytree(tiny_reference, out)  # a finished scan (as the CLI wrote it)
     victim = sorted((out / "tasks").glob("*.npz"))[1]
     data = bytearray(victim.read_bytes())
     if how == "truncated":
@@ -379,8 +379,7 @@ def test_disk_full_on_a_real_small_filesystem(small_disk, tiny_reference):
     """A full tmpfs: a task write and the results write fail in one line (exit 2, no
     segfault), every finished file stays as it was, and the scan resumes once space is free."""
     out = small_disk / "scan"
-    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
-    assert res.returncode == 0, res.stderr
+    shutil.copytree(tiny_reference, out)  # a finished scan (as the CLI wrote it)
     tasks = sorted((out / "tasks").glob("*.npz"), key=lambda p: p.stat().st_size)
     # 1. the disk is full when a task is written (one 4 kB page left: the write probe of the
     # folder and the task's claim fit, its 4.3 kB file does not)
@@ -413,12 +412,11 @@ def test_disk_full_on_a_real_small_filesystem(small_disk, tiny_reference):
     assert res.returncode == 2 and "disk full" in one_line(res.stderr), res.stderr
 
 
-def test_disk_full_in_a_worker_process(small_disk):
+def test_disk_full_in_a_worker_process(small_disk, tiny_reference):
     """The same with two worker processes: the worker's error reaches the command line as one
     line, and no worker or temporary is left behind."""
     out = small_disk / "scan"
-    res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
-    assert res.returncode == 0, res.stderr
+    shutil.copytree(tiny_reference, out)  # a finished scan (as the CLI wrote it)
     for task in (out / "tasks").glob("*.npz"):
         task.unlink()
     (out / "results.nc").unlink()
