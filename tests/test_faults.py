@@ -499,7 +499,14 @@ COUNTED_SCAN = textwrap.dedent(
     from rgflow import cli
     from rgflow import scan as sc
     log, real = sys.argv[1], sc.run_task
+    ready = log + f".ready.{os.getpid()}"
     def run_task(task, progress=False):
+        if not os.path.exists(ready):  # first run: wait (up to 60 s) until both scans run
+            open(ready, "w").close()
+            deadline = time.time() + 60
+            folder = os.path.dirname(log)
+            while time.time() < deadline and sum(".ready." in f for f in os.listdir(folder)) < 2:
+                time.sleep(0.05)
         with open(log, "a") as fh:  # one line per run, appended atomically (O_APPEND)
             fh.write(f"{task.key()} {os.getpid()}\\n")
         time.sleep(1.0)  # slow enough that the two scans overlap
