@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -309,8 +310,12 @@ def _job_figures(ds, kind: str, points, out_dir, fmt: str) -> Figures:
 _WORKER_SCAN = None
 
 
-def _load_worker_scan(source: str) -> None:
+def _load_worker_scan(source: str, parent: int | None = None) -> None:
     global _WORKER_SCAN
+    if parent is not None:  # a figure worker must not outlive the scan or plot process
+        from rgflow.execution import exit_with_parent
+
+        exit_with_parent(parent)
     _WORKER_SCAN = open_scan(source)
 
 
@@ -352,7 +357,7 @@ def scan_figures(ds, out_dir, fmt: str = "png", *, workers: int = 1, source=None
         max_workers=min(workers, len(jobs)),
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_load_worker_scan,
-        initargs=(str(source),),
+        initargs=(str(source), os.getpid()),
     ) as pool:
         # the slowest kinds first (measured on the default scan), so that no worker is left
         # with a long job at the end; the paths come back in the serial order

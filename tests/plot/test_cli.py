@@ -163,3 +163,18 @@ def test_run_plot_moments_d3_and_no_class(scan_ds, tmp_path, capsys):
     with pytest.raises(ValueError, match=match) as err:
         run_plot(_parse(argv))
     assert "\n" not in str(err.value)
+
+
+def test_figure_workers_are_tied_to_the_parent_process(monkeypatch, tmp_path):
+    # the mechanism (exit when the parent dies) is tested on scan workers in test_faults;
+    # this checks that the figure workers' initializer installs it with the parent's pid
+    import rgflow.execution as execution
+    from rgflow.plot import figures
+
+    seen = []
+    monkeypatch.setattr(execution, "exit_with_parent", lambda parent: seen.append(parent))
+    monkeypatch.setattr(figures, "open_scan", lambda source: source)
+    figures._load_worker_scan("results.nc", 4242)
+    assert seen == [4242]
+    figures._load_worker_scan("results.nc")
+    assert seen == [4242]
