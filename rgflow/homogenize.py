@@ -151,6 +151,24 @@ class Homogenized:
         return self.n_effective == self.n_block
 
     @property
+    def generic_nullity(self) -> int:
+        """The nullity of a generic field's operator: 1 for Airy (the gauge ``psi + const``),
+        ``m - c`` admissible stresses for the staggered grid; -1 (not measured) for residual."""
+        if self.method == "airy":
+            return 1
+        if self.method == "staggered":
+            return rep.n_components(self.dim) - self.n_block
+        return -1
+
+    @property
+    def degenerate(self) -> bool:
+        """True if the result is not that of a generic field: a count other than ``c``, or an
+        operator with more null directions than a generic field's (an extra mode that may or
+        may not add a constraint; read ``singular_values`` and ``null_singular_values``)."""
+        extra = self.generic_nullity >= 0 and self.nullity != self.generic_nullity
+        return self.n_effective != self.n_block or extra
+
+    @property
     def rank_gap(self) -> float:
         """Ratio of the smallest kept to the largest dropped singular value (inf if none)."""
         s = self.singular_values

@@ -154,8 +154,12 @@ def test_count_is_an_output_not_assumed():
         assert result.n_effective == 2, method
         assert result.p is None and not result.is_block_constraint
         assert result.rows.shape == (2, 3)
+        assert result.degenerate
     owned = homogenize(field)
     assert owned.n_effective == 1 and owned.p is not None
+    assert not owned.degenerate and owned.nullity == owned.generic_nullity == 1
+    staggered = homogenize(field, method="staggered")
+    assert staggered.nullity == staggered.generic_nullity == 2 and not staggered.degenerate
 
 
 def test_public_api_and_rule_on_a_lattice_field():
