@@ -54,7 +54,8 @@ class Row:
 #: Bases of a verdict.  "exact": computed from exact (symbolic) results; "interpretation of
 #: exact results": a reading of exact results in the paper's terms, derived from them by the
 #: stated rule; "Monte Carlo": from simulation numbers with their standard errors; "none":
-#: nothing in the toolkit can test the claim.
+#: nothing in the toolkit can test the claim; "direct solve": the exact effective constraint of
+#: random fields (rgflow.homogenize), with standard errors over replica fields.
 EXACT_BASES = ("exact", "interpretation of exact results")
 
 
@@ -716,6 +717,156 @@ def _n5(res):
     return (s["text"], "new: real-geometry ensembles flow to " + ", ".join(verdicts) + caveat,
             "grains_ensembles.json: flows",
             "the set of per-run verdicts of rgflow.grains (narrow / broad by the spread of chi)")
+
+
+DIRECT_RULE = ("a size is 'resolved' if the rule's error against the refined direct solve "
+               "exceeds 3x the refined solve's own error estimate (its last refinement step); "
+               "order in eps = least-squares slope of log error vs log eps; growth with L = "
+               "slope of log error vs log L (grows / decreases beyond 2 se and 0.1, else "
+               "saturates); refinement 'converges' if every ratio of successive median steps "
+               "exceeds 1.5")
+
+
+def _f(x, spec: str = ".2g") -> str:
+    """A number of the JSON (None for a fit with too few points) as text."""
+    return "n/a" if x is None else format(x, spec)
+
+
+def _nan(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _converges(ref) -> bool:
+    """Every ratio of successive median refinement steps above 1.5 (geometric decrease)."""
+    steps = ref["steps_median"]
+    return len(steps) >= 2 and all(a > 1.5 * b for a, b in zip(steps, steps[1:], strict=False))
+
+
+def _direct_case(res, key, name):
+    row = res.get("rule_vs_direct", "summary", key, name)
+    ref = res.get("rule_vs_direct", "refinement").get(f"{'d3' if key == 'd3' else 'd2'} {name}")
+    return row, ref
+
+
+@claim("N7", "new: the 2x1 rule against the direct solve, d=2 elliptic",
+       "how far is the paper's 'crude' 2x1 rule from the exact effective constraint of a "
+       "near-pressureless field (every cell elliptic)?", "direct solve")
+def _n7(res):
+    order = res.get("rule_vs_direct", "summary", "eps_order_d2_refined", "near_pressureless")
+    coarse = res.get("rule_vs_direct", "summary", "eps_order_d2", "near_pressureless")
+    parts, resolved_all, converging = [], True, True
+    for name in ("near_pressureless eps=0.01", "near_pressureless eps=0.03",
+                 "near_pressureless eps=0.1"):
+        row, ref = _direct_case(res, "d2", name)
+        resolved_all &= bool(row["resolved_sides"]) and row["resolved_sides"] == \
+            row["refined_sides"]
+        converging &= _converges(ref)
+        parts.append(f"{name}: error at L = {row['largest_side']} {pm(row['error_at_largest'], 2)}"
+                     f" ({row['growth']} with L, slope {_f(row['growth_fit']['slope'])} ± "
+                     f"{_f(row['growth_fit']['se'])}); refined truth resolved at L = "
+                     f"{row['resolved_sides']} of {row['refined_sides']}; refinement steps "
+                     f"{', '.join(f'{x:.1e}' for x in ref['steps_median'])}")
+    slope, se = _nan(order["slope"]), _nan(order["se"])
+    second = math.isfinite(slope) and abs(slope - 2.0) <= 3 * se + 0.2
+    verdict = (f"new: the rule's error is of order eps^{_f(order['slope'], '.2f')} (refined "
+               f"truth, L = {order['side']}; against the unrefined solve "
+               f"eps^{_f(coarse['slope'], '.2f')}, L = {coarse['side']})")
+    verdict += ", second order" if second else ", not second order"
+    verdict += ("; every refined size resolved" if resolved_all else
+                "; not every refined size resolved")
+    verdict += ("; the direct solve converges under refinement" if converging else
+                "; the direct solve does not converge under refinement for every eps")
+    return (" | ".join(parts), verdict, "rule_vs_direct.json: summary, refinement",
+            DIRECT_RULE + "; second order if |slope - 2| <= 3 se + 0.2")
+
+
+@claim("N8", "new: the 2x1 rule against the direct solve, d=2 hyperbolic and broad",
+       "near-FPA, FPA with random axes, Gaussian and grain-level fields: is there a converged "
+       "truth, and how far is the rule from it?", "direct solve")
+def _n8(res):
+    names = ("near_fpa eps=0.01", "near_fpa eps=0.03", "near_fpa eps=0.1", "fpa_random_axes",
+             "fpa_random_axes iso=0.1", "gaussian")
+    parts, unconverged, unresolved = [], [], []
+    for name in names:
+        row, ref = _direct_case(res, "d2", name)
+        if not _converges(ref):
+            unconverged.append(name)
+        if not row["resolved_sides"]:
+            unresolved.append(name)
+        parts.append(f"{name}: rule error (unrefined solve) at L = {row['largest_side']} "
+                     f"{pm(row['error_at_largest'], 2)}, {row['growth']} with L; refinement "
+                     f"steps {', '.join(f'{x:.2g}' for x in ref['steps_median'])} (hyperbolic "
+                     f"cells {ref['hyperbolic_fraction']:.2f}); resolved at L = "
+                     f"{row['resolved_sides']}; counts {row['counts']}")
+    grains = res.get("rule_vs_direct", "summary", "grains")
+    parts.append(f"grains (Voronoi): rule error at L = {grains['largest_side']} "
+                 f"{pm(grains['error_at_largest'], 2)}, counts {grains['counts']} (no refined "
+                 "truth: a grain field is its cells)")
+    verdict = (f"new: the direct solve does not converge under refinement for "
+               f"{len(unconverged)} of {len(names)} cases ({', '.join(unconverged) or 'none'}); "
+               f"the rule's error is resolved against a refined truth for "
+               f"{len(names) - len(unresolved)} of {len(names)}")
+    return (" | ".join(parts), verdict, "rule_vs_direct.json: summary, refinement",
+            DIRECT_RULE)
+
+
+@claim("N9", "new: the 2x1 rule against the direct solve, d=3",
+       "the same in d = 3, and whether the exact solution shares the RG's lab-aligned FPA "
+       "attractor (axis-aligned vs oblique joining)", "direct solve")
+def _n9(res):
+    scan = res.get("rule_vs_direct", "d3")
+    parts, closer = [], []
+    for name, by_side in scan.items():
+        row, ref = _direct_case(res, "d3", name)
+        big = by_side[str(row["largest_side"])]
+        parts.append(f"{name}: rule error at L = {row['largest_side']} "
+                     f"{pm(big.get('rule_error'), 2)}, oblique rule "
+                     f"{pm(big.get('oblique_rule_error'), 2)}; "
+                     f"distance to lab FPA exact {pm(big.get('exact_lab_fpa'), 2)}, rule "
+                     f"{pm(big.get('rule_lab_fpa'), 2)}, oblique rule "
+                     f"{pm(big.get('oblique_rule_lab_fpa'), 2)}; refinement "
+                     f"{'converges' if _converges(ref) else 'does not converge'}; counts "
+                     f"{row['counts']}")
+        ex, ru = big.get("exact_lab_fpa"), big.get("rule_lab_fpa")
+        if ex and ru and ru["mean"] + 3 * ru["se"] < ex["mean"] - 3 * ex["se"]:
+            closer.append(name)
+    verdict = ("new: the axis-aligned rule ends closer to the lab-aligned FPA point than the "
+               f"exact solve (beyond 3 se each) for {', '.join(closer)}" if closer else
+               "new: the axis-aligned rule is not closer to the lab-aligned FPA point than the "
+               "exact solve (within 3 se) in any case")
+    return (" | ".join(parts), verdict, "rule_vs_direct.json: d3, summary, refinement",
+            DIRECT_RULE + "; 'closer' if the rule's mean distance to lab FPA + 3 se is below "
+            "the exact one's - 3 se at the largest L")
+
+
+@claim("N10", "new: stability asked of the direct solve, d=2",
+       "near-pressureless and near-FPA fields: does the exact effective constraint of a field "
+       "of L x L cells approach the invariant set as the rule predicts (spread ~ 1/L, "
+       "displacement O(eps^2))?", "direct solve")
+def _n10(res):
+    parts, verdicts = [], []
+    for family, coord in (("near_pressureless", "pressureless"), ("near_fpa", "fpa")):
+        for eps in ("0.01", "0.03", "0.1"):
+            name = f"{family} eps={eps}"
+            row, ref = _direct_case(res, "d2", name)
+            ex, ru = row[f"exact_{coord}_final"], row[f"rule_{coord}_final"]
+            fe, fr = row[f"exact_{coord}_spread_fit"], row[f"rule_{coord}_spread_fit"]
+            parts.append(f"{name}: distance to the {coord} set at L = {row['largest_side']} "
+                         f"exact {pm(ex, 2)}, rule {pm(ru, 2)}; spread over replicas ~ L^"
+                         f"{_f(fe['slope'], '.2f')}±{_f(fe['se'], '.2f')} exact, L^"
+                         f"{_f(fr['slope'], '.2f')}±{_f(fr['se'], '.2f')} rule")
+            shrinking = _nan(fe["slope"]) + 2 * _nan(fe["se"]) < -0.5
+            farther = _nan(ex["mean"]) - 3 * _nan(ex["se"]) > _nan(ru["mean"]) + 3 * _nan(ru["se"])
+            converged = _converges(ref)
+            verdicts.append(f"{name}: exact spread {'shrinks' if shrinking else 'does not shrink'}"
+                            f"{', exact farther from the set than the rule' if farther else ''}"
+                            f"{'' if converged else ' (direct solve not converged)'}")
+    return (" | ".join(parts), "new: " + "; ".join(verdicts),
+            "rule_vs_direct.json: summary",
+            "set coordinates sqrt(1 - chi) (pressureless) and sqrt(chi) (FPA); the spread "
+            "'shrinks' if the slope of log(spread over replicas) vs log L + 2 se < -0.5 "
+            "(sizes L >= 8); 'farther' if exact mean - 3 se > rule mean + 3 se at the largest L; "
+            "convergence as in row N8")
 
 
 # ----------------------------------------------------------------------------- output

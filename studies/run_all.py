@@ -29,6 +29,7 @@ STUDIES = (
     "fpa_axes_drift",
     "propagation_type",
     "grains_ensembles",
+    "rule_vs_direct",
 )
 
 

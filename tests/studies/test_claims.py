@@ -85,11 +85,25 @@ MUTATIONS = {
                            lambda v: v.update(verdicts=["narrow"])),
     "N6": lambda r: _every(r["broad_flow"]["results"]["cases"],
                            lambda v: v.update(verdict="collapses to a point")),
+    "N7": lambda r: _set(r, ["rule_vs_direct", "results", "summary", "eps_order_d2_refined",
+                             "near_pressureless", "slope"], 1.0),
+    "N8": lambda r: _every(r["rule_vs_direct"]["results"]["refinement"],
+                           lambda v: v.update(steps_median=[1.0, 0.1, 0.01])),
+    "N10": lambda r: _every(r["rule_vs_direct"]["results"]["summary"]["d2"],
+                            lambda v: v.update(exact_pressureless_spread_fit={"slope": 0.0,
+                                                                              "se": 0.01},
+                                               exact_fpa_spread_fit={"slope": 0.0,
+                                                                     "se": 0.01})),
+    "N9": lambda r: _every(r["rule_vs_direct"]["results"]["d3"],
+                           lambda by: _every(by, lambda v: v.update(
+                               rule_lab_fpa={"mean": 0.0, "se": 0.0},
+                               exact_lab_fpa={"mean": 1.0, "se": 0.0}))),
 }
 
 
 def test_every_measured_claim_has_a_mutation():
-    measured = {cid for cid, _s, _q, basis, _f in mc.CLAIMS if basis == "Monte Carlo"}
+    measured = {cid for cid, _s, _q, basis, _f in mc.CLAIMS
+                if basis in ("Monte Carlo", "direct solve")}
     assert measured <= set(MUTATIONS), sorted(measured - set(MUTATIONS))
 
 
@@ -113,4 +127,4 @@ def test_every_row_states_its_rule_and_basis():
     for row in mc.build_rows(_results()):
         assert row.rule, row.id
         assert row.basis in ("exact", "interpretation of exact results", "Monte Carlo",
-                             "none"), row.id
+                             "direct solve", "none"), row.id

@@ -1,0 +1,413 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # How good is the 2x1 rule? The direct solve of whole fields against the hierarchical rule
+#
+# The paper calls its renormalisation "a crude model": two blocks, each assumed to carry a
+# uniform stress, are joined, and a grid is coarse-grained by alternating x and y (and z)
+# joins.  ``rgflow.homogenize`` solves force balance and every local constraint over a whole
+# periodic field and returns its exact effective constraint (for the discretisation stated in
+# its docstring: staggered stresses, the shear on each cell's owned edge).  Here the rule
+# (``hierarchical_rule``: the lattice mode on the same 2^k grid, same field) is measured
+# against it.
+#
+# * Part A, refinement: a "truth" must not depend on how finely a cell is resolved.  Every
+#   cell is split into s^d sub-cells with the same constraint, s = 1, 2, 4, 8 (d = 3: 1, 2,
+#   4), and the change of the effective constraint is measured.  The rule is compared only
+#   where the refinement change is well below the rule's error (rule stated with the result).
+# * Part B, d = 2: the rule's error (projector distance to the exact constraint) for
+#   k = 1..8 (L = 2..256), near-pressureless, near-FPA, FPA with random axes, Gaussian and
+#   grain-level (Voronoi packings) fields, at several disorder amplitudes, with replicas.
+# * Part C, the stability question asked of the exact solution: the distance of the
+#   effective constraint to the pressureless / FPA set against L, exact and rule.
+# * Part D, d = 3: the same for k = 1..4 (L = 2..16), plus the rule with random (oblique)
+#   joining directions, and the distance to the lab-aligned FPA point (the RG's d = 3
+#   attractor with axis-aligned normals).
+#
+# Run: `python studies/rule_vs_direct.py [--fast|--full]`.
+
+# %%
+import math
+
+import numpy as np
+from _common import Study, fmt, mean_se, plt
+
+from rgflow import ensembles as ens
+from rgflow import representation as rep
+from rgflow import verdicts
+from rgflow.grains import PackingError, grain_grid, voronoi_packing
+from rgflow.homogenize import hierarchical_rule, homogenize, refine_field
+
+study = Study("rule_vs_direct", "the 2x1 rule against the direct solve of whole fields")
+SEED = 2003
+D2_KS = study.pick((1, 2, 3), (1, 2, 3, 4, 5, 6, 7, 8))
+D3_KS = study.pick((1,), (1, 2, 3))
+#: The refined truth: each cell split into s^d sub-cells, s the largest power of 2 with
+#: L s <= this (and s <= 8); its change from s/2 to s estimates its own error (first order).
+REFINED_SIDE = {2: study.pick(16, 128), 3: study.pick(2, 8)}
+GRAIN_KS = study.pick((1,), (1, 2, 3, 4))
+
+
+def replicas_at(side, dim):
+    """Replicas per size: more where a solve is cheap (cost grows faster than the cells)."""
+    cells = side**dim
+    if study.fast:
+        return 3 if cells <= 256 else 2
+    return 8 if cells <= 4096 else 4 if cells <= 16384 else 2
+
+
+#: (name, ensemble, parameters): the d = 2 and d = 3 cases.
+CASES = [
+    ("near_pressureless eps=0.01", "near_pressureless", {"eps": 0.01}),
+    ("near_pressureless eps=0.03", "near_pressureless", {"eps": 0.03}),
+    ("near_pressureless eps=0.1", "near_pressureless", {"eps": 0.1}),
+    ("near_fpa eps=0.01", "near_fpa", {"eps": 0.01}),
+    ("near_fpa eps=0.03", "near_fpa", {"eps": 0.03}),
+    ("near_fpa eps=0.1", "near_fpa", {"eps": 0.1}),
+    ("fpa_random_axes", "fpa_random_axes", {}),
+    ("fpa_random_axes iso=0.1", "fpa_random_axes", {"isotropic": 0.1, "eps": 0.05}),
+    ("gaussian", "gaussian", {}),
+]
+D3_CASES = [c for c in CASES if c[0] in (
+    "near_pressureless eps=0.01", "near_pressureless eps=0.1", "near_fpa eps=0.01",
+    "near_fpa eps=0.1", "fpa_random_axes", "gaussian")]  # fmt: skip
+if study.fast:  # CI: the families the claims rows read, at the smallest sizes
+    D3_CASES = [c for c in D3_CASES if c[0] in ("near_pressureless eps=0.01", "near_fpa eps=0.01",
+                                                  "fpa_random_axes")]
+
+
+def draw_field(dim, ensemble, side, seed, **params):
+    rows = ens.draw_ensemble(dim, ensemble, side**dim, seed, **params)
+    return rep.rows_to_p(rows).reshape((side,) * dim + (dim,) * 4)
+
+
+def grain_field(k, seed):
+    """Grain-level field: a Voronoi packing of ~2 x 64^2 grains binned into 2^k x 2^k cells."""
+    return grain_grid(voronoi_packing(study.pick(32, 64) ** 2, seed=seed), k)
+
+
+def set_distances(p):
+    """Coordinates of the invariant sets: sqrt(chi) (0 on FPA), sqrt(1 - chi) (0 on
+    pressureless); chi = |P_q I/sqrt(d)|^2."""
+    chi = float(rep.isotropic_fraction(p))
+    return {"fpa": math.sqrt(max(chi, 0.0)), "pressureless": math.sqrt(max(1.0 - chi, 0.0))}
+
+
+def lab_fpa_distance(p):
+    rows = rep.canonical_rows(rep.p_to_rows(p))[None]
+    dim = p.shape[-1]
+    return float(verdicts.distances_to_point(rows, verdicts.point_landmarks(dim)["lab_fpa"])[0])
+
+
+def oblique_normals(dim, generations, seed):
+    rng = np.random.default_rng(seed)
+    normals = rng.standard_normal((generations, dim))
+    return list(normals / np.linalg.norm(normals, axis=1, keepdims=True))
+
+
+def refine_factor(dim, side):
+    s = 1
+    while 2 * s * side <= REFINED_SIDE[dim] and 2 * s <= 8:
+        s *= 2
+    return s
+
+
+def measure(field, seed, oblique=False):
+    """One field: exact solve (cells as given, and refined), the rule, their distances and the
+    set coordinates."""
+    dim = field.shape[-1]
+    exact = homogenize(field)
+    rule = hierarchical_rule(field)
+    out = {"n_effective": exact.n_effective, "rank_gap": exact.rank_gap,
+           "nullity": exact.nullity}  # fmt: skip
+    if exact.p is None:  # not a single block constraint: no rule comparison, counted
+        return out
+    out["rule_error"] = exact.distance_to(rule)
+    s = refine_factor(dim, field.shape[0])
+    if s > 1:
+        fine = homogenize(refine_field(field, s))
+        half = fine if s == 2 else homogenize(refine_field(field, s // 2))
+        half = exact if s == 2 else half
+        if fine.p is not None and half.p is not None:
+            out["refined_rule_error"] = fine.distance_to(rule)
+            out["refined_step"] = float(np.linalg.norm(fine.projector - half.projector))
+            out["refined_factor"] = s
+    out["exact_sets"] = set_distances(exact.p)
+    out["rule_sets"] = set_distances(rule)
+    if dim == 3:
+        out["exact_lab_fpa"] = lab_fpa_distance(exact.p)
+        out["rule_lab_fpa"] = lab_fpa_distance(rule)
+        if oblique:
+            generations = dim * int(round(math.log2(field.shape[0])))
+            rule_oblique = hierarchical_rule(field, oblique_normals(dim, generations, seed))
+            out["oblique_rule_error"] = exact.distance_to(rule_oblique)
+            out["oblique_rule_lab_fpa"] = lab_fpa_distance(rule_oblique)
+    return out
+
+
+def summarise(records):
+    keys = ["rule_error", "oblique_rule_error", "exact_lab_fpa", "rule_lab_fpa",
+            "oblique_rule_lab_fpa", "refined_rule_error", "refined_step"]  # fmt: skip
+    factors = sorted({r["refined_factor"] for r in records if "refined_factor" in r})
+    out = {"replicas": len(records), "refined_factor": factors[0] if factors else 1,
+           "n_effective": sorted({r["n_effective"] for r in records}),
+           "min_rank_gap": min(r["rank_gap"] for r in records)}  # fmt: skip
+    for key in keys:
+        vals = [r[key] for r in records if key in r]
+        if vals:
+            out[key] = mean_se(vals)
+    for which in ("exact_sets", "rule_sets"):
+        for s in ("fpa", "pressureless"):
+            vals = [r[which][s] for r in records if which in r]
+            if vals:
+                out[f"{which[:-5]}_{s}"] = mean_se(vals)
+                out[f"{which[:-5]}_{s}_spread"] = float(np.std(vals, ddof=1)) if len(vals) > 1 \
+                    else math.nan  # fmt: skip
+    return out
+
+
+# %% [markdown]
+# ## Part A: does the exact constraint converge when each cell is refined?
+#
+# Rule: with steps ``delta_s = |P(s) - P(2s)|``, the refinement is "converging" if every
+# ratio of successive (median) steps exceeds 1.5; the first-order tail estimate of the error
+# at s = 1, ``|P(1) - P(s_max)| + delta_last``, is the "discretisation error" quoted.  It is
+# reported per case and never assumed.
+
+# %%
+def refinement(dim, ensemble, params, side, factors, seeds):
+    runs = []
+    for seed in seeds:
+        field = draw_field(dim, ensemble, side, seed, **params)
+        projectors = [homogenize(refine_field(field, s)).projector for s in factors]
+        steps = [float(np.linalg.norm(a - b)) for a, b in zip(projectors, projectors[1:],
+                                                               strict=False)]
+        runs.append({
+            "steps": steps,
+            "error_estimate": float(np.linalg.norm(projectors[0] - projectors[-1])) + steps[-1],
+            "hyperbolic_fraction": float(np.mean(rep.propagation_type(field) == rep.HYPERBOLIC))
+            if dim == 2 else math.nan,
+        })  # fmt: skip
+    steps = np.array([r["steps"] for r in runs])
+    median = np.median(steps, axis=0)
+    last_ratio = float(median[-2] / max(median[-1], 1e-300)) if median.size > 1 else math.nan
+    return {
+        "side": side, "factors": list(factors), "seeds": list(seeds),
+        "steps_median": np.median(steps, axis=0).tolist(),
+        "last_ratio_median": last_ratio,
+        # every ratio of successive median steps above 1.5 (the rule of CLAIMS rows N7-N10)
+        "converging": bool(median.size > 1 and np.all(median[:-1] > 1.5 * median[1:])),
+        "error_estimate": mean_se([r["error_estimate"] for r in runs]),
+        "hyperbolic_fraction": float(np.mean([r["hyperbolic_fraction"] for r in runs])),
+    }  # fmt: skip
+
+
+REFINE = {2: (study.pick(4, 8), study.pick((1, 2, 4), (1, 2, 4, 8))),
+          3: (study.pick(2, 4), study.pick((1, 2, 3), (1, 2, 4)))}  # fmt: skip
+refine_results = {}
+for dim, cases in ((2, CASES), (3, D3_CASES)):
+    side, factors = REFINE[dim]
+    for name, ensemble, params in cases:
+        seeds = [SEED + i for i in range(study.pick(2 if dim == 2 else 1, 3 if dim == 2 else 2))]
+        refine_results[f"d{dim} {name}"] = refinement(dim, ensemble, params, side, factors, seeds)
+        r = refine_results[f"d{dim} {name}"]
+        print(f"refine d={dim} {name:30s} steps {np.round(r['steps_median'], 5)} "
+              f"ratio {r['last_ratio_median']:.2f} err {fmt(r['error_estimate'])}")
+
+
+# %% [markdown]
+# ## Parts B-D: the rule against the exact constraint, by size
+
+# %%
+def size_scan(dim, cases, ks, oblique):
+    out = {}
+    for name, ensemble, params in cases:
+        out[name] = {}
+        for k in ks:
+            side = 2**k
+            records = [measure(draw_field(dim, ensemble, side, SEED + 1000 * k + r, **params),
+                               SEED + r, oblique)
+                       for r in range(replicas_at(side, dim))]  # fmt: skip
+            out[name][side] = summarise(records)
+            s = out[name][side]
+            nan = {"mean": math.nan}
+            print(f"d={dim} {name:30s} L={side:4d} rule error "
+                  f"{fmt(s.get('rule_error', nan))} refined (s={s['refined_factor']}) "
+                  f"{fmt(s.get('refined_rule_error', nan))} step "
+                  f"{fmt(s.get('refined_step', nan))} counts {s['n_effective']}")
+    return out
+
+
+d2 = size_scan(2, CASES, D2_KS, oblique=False)
+d3 = size_scan(3, D3_CASES, D3_KS, oblique=True)
+grains = {}
+for k in GRAIN_KS:
+    records = []
+    for r in range(study.pick(2, 4)):
+        try:
+            records.append(measure(grain_field(k, SEED + r), SEED + r))
+        except PackingError as exc:  # an empty cell at this k: named, not hidden
+            print(f"grains k={k} replica {r}: {exc}")
+    if records:
+        grains[2**k] = summarise(records)
+        print(f"d=2 grains L={2**k:4d} rule error {fmt(grains[2**k]['rule_error'])}")
+
+
+# %% [markdown]
+# ## Derived numbers, each by a stated rule
+#
+# * order in eps: least-squares slope of log(rule error) against log(eps) at the largest L,
+#   over eps = 0.01, 0.03, 0.1 (near-pressureless and near-FPA);
+# * growth with L: slope of log(rule error) against log L over the sizes L >= 8 with its
+#   standard error from the fit; "grows" if slope > 2 se and > 0.1, "decreases" if
+#   < -2 se and < -0.1, else "saturates";
+# * trusted comparison: the rule's error at a case's refinement size exceeds 3x the
+#   refinement error estimate there (else the comparison is "not resolved");
+# * set distance scaling: slope of log(spread over replicas of the set coordinate) against
+#   log L, exact and rule (the rule predicts spread ~ 1/L, slope -1).
+
+# %%
+def loglog_slope(xs, ys):
+    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+    ok = np.isfinite(ys) & (ys > 0)
+    if np.count_nonzero(ok) < 3:
+        return {"slope": math.nan, "se": math.nan}
+    x, y = np.log(xs[ok]), np.log(ys[ok])
+    coef, cov = np.polyfit(x, y, 1, cov=True)
+    return {"slope": float(coef[0]), "se": float(math.sqrt(cov[0, 0]))}
+
+
+def growth_class(fit):
+    s, se = fit["slope"], fit["se"]
+    if not math.isfinite(s):
+        return "undetermined"
+    if s > 2 * se and s > 0.1:
+        return "grows"
+    if s < -2 * se and s < -0.1:
+        return "decreases"
+    return "saturates"
+
+
+def derived(scan, dim):
+    out = {}
+    for name, by_side in scan.items():
+        sides = sorted(by_side)
+        big = [s for s in sides if s >= 8]
+        err = [by_side[s].get("rule_error", {}).get("mean", math.nan) for s in big]
+        fit = loglog_slope(big, err)
+        row = {"growth_fit": fit, "growth": growth_class(fit),
+               "error_at_largest": by_side[sides[-1]].get("rule_error"),
+               "largest_side": sides[-1],
+               "counts": sorted({c for s in sides for c in by_side[s]["n_effective"]})}
+        # resolved sizes: the rule's error against the refined truth exceeds 3x that truth's
+        # own error estimate (its last refinement step)
+        resolved = [x for x in sides if "refined_rule_error" in by_side[x]
+                    and by_side[x]["refined_rule_error"]["mean"]
+                    > 3 * by_side[x]["refined_step"]["mean"]]  # fmt: skip
+        row["resolved_sides"] = resolved
+        row["refined_sides"] = [x for x in sides if "refined_rule_error" in by_side[x]]
+        if resolved:
+            row["refined_error_at_largest_resolved"] = by_side[resolved[-1]]["refined_rule_error"]
+            row["refined_step_at_largest_resolved"] = by_side[resolved[-1]]["refined_step"]
+        rfit = loglog_slope(resolved, [by_side[x]["refined_rule_error"]["mean"] for x in resolved]
+                            ) if len(resolved) >= 3 else {"slope": math.nan, "se": math.nan}
+        row["refined_growth_fit"] = rfit
+        row["refined_growth"] = growth_class(rfit)
+        for which in ("exact", "rule"):
+            for s in ("fpa", "pressureless"):
+                spreads = [by_side[x].get(f"{which}_{s}_spread", math.nan) for x in big]
+                row[f"{which}_{s}_spread_fit"] = loglog_slope(big, spreads)
+                row[f"{which}_{s}_final"] = by_side[sides[-1]].get(f"{which}_{s}")
+        out[name] = row
+    return out
+
+
+def eps_order(scan, family, key="rule_error"):
+    """Slope of log(error) against log(eps) at the largest L that has ``key`` for every eps."""
+    names = [n for n in scan if n.startswith(family + " eps=")]
+    sides = [x for x in (sorted(scan[names[0]]) if names else [])
+             if all(key in scan[n][x] for n in names)]  # fmt: skip
+    if not sides:
+        return {"side": None, "slope": math.nan, "se": math.nan}
+    side = sides[-1]
+    eps = [float(n.split("=")[1]) for n in names]
+    err = [scan[n][side][key]["mean"] for n in names]
+    fit = loglog_slope(eps, err) if len(eps) >= 3 else {"slope": math.nan, "se": math.nan}
+    return {"side": side, "eps": eps, "errors": err, **fit}
+
+
+summary = {
+    "d2": derived(d2, 2),
+    "d3": derived(d3, 3),
+    "grains": derived({"grains": grains}, 2)["grains"] if len(grains) >= 1 else None,
+    "eps_order_d2": {f: eps_order(d2, f) for f in ("near_pressureless", "near_fpa")},
+    "eps_order_d2_refined": {f: eps_order(d2, f, "refined_rule_error")
+                             for f in ("near_pressureless", "near_fpa")},
+    "eps_order_d3": {f: eps_order(d3, f) for f in ("near_pressureless", "near_fpa")},
+}
+for key in ("d2", "d3"):
+    for name, row in summary[key].items():
+        fit = row["growth_fit"]
+        print(key, name, row["growth"], f"{fit['slope']:.3g} +- {fit['se']:.2g}",
+              "resolved at", row["resolved_sides"], "refined growth", row["refined_growth"])
+print("eps order", summary["eps_order_d2"], summary["eps_order_d3"])
+
+# %% [markdown]
+# ## Figures: the rule's error against L (log-log, standard errors), and the weights of one
+# realisation
+
+# %%
+pyplot = plt()
+fig, axes = pyplot.subplots(1, 2, figsize=(10, 4))
+for ax, (dim, scan) in zip(axes, ((2, d2), (3, d3)), strict=True):
+    for name, by_side in scan.items():
+        sides = sorted(s for s in by_side if "rule_error" in by_side[s])
+        mean = [by_side[s]["rule_error"]["mean"] for s in sides]
+        se = [by_side[s]["rule_error"]["se"] for s in sides]
+        ax.errorbar(sides, mean, yerr=se, marker="o", ms=3, lw=1, capsize=2, label=name)
+    if dim == 2 and grains:
+        sides = sorted(grains)
+        ax.errorbar(sides, [grains[s]["rule_error"]["mean"] for s in sides],
+                    yerr=[grains[s]["rule_error"]["se"] for s in sides], marker="s", ms=3,
+                    lw=1, capsize=2, color="k", label="grains (Voronoi)")  # fmt: skip
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("L (cells per side)")
+    ax.set_ylabel("|P_rule - P_exact|")
+    ax.set_title(f"d = {dim}: 2x1 rule against the direct solve", fontsize=9)
+    ax.legend(fontsize=6)
+fig.tight_layout()
+study.save_figure(fig, "error")
+
+field = draw_field(2, "near_fpa", 64, SEED, eps=0.1)
+result = homogenize(field)
+fig, ax = pyplot.subplots(figsize=(5, 4))
+image = ax.imshow(result.weights.T, origin="lower", cmap="RdBu_r")
+fig.colorbar(image, ax=ax, label="solvability weight w(x) (mean 1)")
+ax.set_title("d = 2 near_fpa eps = 0.1, L = 64: p_eff = sum_x w(x) q(x)", fontsize=8)
+ax.set_xlabel("x cell")
+ax.set_ylabel("y cell")
+fig.tight_layout()
+study.save_figure(fig, "weights")
+
+study.write(
+    {"seed": SEED, "d2_ks": D2_KS, "d3_ks": D3_KS, "grain_ks": GRAIN_KS,
+     "cases": [c[0] for c in CASES], "d3_cases": [c[0] for c in D3_CASES],
+     "refine": {str(k): v for k, v in REFINE.items()}, "stencil": "owned"},
+    {"refinement": refine_results,
+     "d2": {n: {str(s): v for s, v in by.items()} for n, by in d2.items()},
+     "d3": {n: {str(s): v for s, v in by.items()} for n, by in d3.items()},
+     "grains": {str(s): v for s, v in grains.items()},
+     "summary": summary},
+)  # fmt: skip
