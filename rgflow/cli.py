@@ -369,6 +369,173 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------ homogenize
+def _homogenize_parser(sub) -> None:
+    from rgflow.homogenize import DEFAULT_STENCIL, METHODS, STENCILS
+    from rgflow.homogenize_batch import BATCH_ENSEMBLES
+
+    p = sub.add_parser(
+        "homogenize",
+        help="direct solve: the exact effective constraint of a field, against the 2x1 rule",
+        description="Solve force balance and the local constraints over a periodic field (an "
+        "ensemble's lattice-mode field, or a .npy file of full p tensors) for its exact "
+        "effective constraint; print it with the hierarchical 2x1 rule's constraint on the "
+        "same grid, their projector distance and the count of effective constraints with the "
+        "singular values that decide it. Several replicas: a table and mean +- standard error.",
+    )
+    p.add_argument("--dim", type=int, default=2, choices=(2, 3), help="dimension (default 2)")
+    p.add_argument("--ensemble", help=f"initial ensemble; allowed: {', '.join(BATCH_ENSEMBLES)}")
+    p.add_argument("--field", metavar="FILE.npy", help="a field of full p tensors instead")
+    p.add_argument(
+        "--side",
+        type=int,
+        default=16,
+        metavar="L",
+        help="cells per axis, a power of 2 (default 16)",
+    )
+    p.add_argument("--replicas", type=int, default=1, help="independent fields (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="batch seed (default 0)")
+    p.add_argument("--eps", type=float, help="ensemble amplitude (the ensemble's default)")
+    p.add_argument("--isotropic", type=float, help="isotropic part of near_fpa / fpa_random_axes")
+    p.add_argument("--offset", type=float, help="offset of near_pressureless")
+    p.add_argument("--refine", type=int, default=1, help="sub-cells per cell and axis (default 1)")
+    p.add_argument(
+        "--method", default="auto", choices=METHODS, help="linear algebra (default auto)"
+    )
+    p.add_argument(
+        "--stencil", default=DEFAULT_STENCIL, choices=tuple(STENCILS),
+        help=f"shear-stress stencil (default {DEFAULT_STENCIL})",
+    )  # fmt: skip
+    p.add_argument("--out", metavar="DIR", help="write homogenize.nc and figures here")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler instead")
+    p.add_argument(
+        "--format", default="png", choices=("png", "pdf", "svg"), help="figure format (default png)"
+    )
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.set_defaults(func=_cmd_homogenize)
+
+
+def _rows_text(rows, indent: str = "  ") -> str:
+    import numpy as np
+
+    rows = np.asarray(rows, float)
+    rows = rows[np.all(np.isfinite(rows), axis=-1)]
+    if rows.size == 0:
+        return f"{indent}(none)"
+    return "\n".join(indent + "[" + ", ".join(f"{x: .10f}" for x in r) + "]" for r in rows)
+
+
+def homogenize_report(ds) -> str:
+    """Plain text of a direct-solve Dataset: one field in full, or a table over replicas."""
+    import numpy as np
+
+    from rgflow.homogenize_batch import rule_error_summary
+
+    lines = [
+        f"rgflow homogenize: {ds.attrs.get('label', '')}, {ds.attrs.get('cells', '?')} cells, "
+        f"method {ds.attrs.get('method', '?')}, stencil {ds.attrs.get('stencil', '?')}, "
+        f"refine {ds.attrs.get('refine', 1)}"
+    ]
+    if ds.sizes["replica"] == 1:
+        r = ds.isel(replica=0)
+        sv = r.singular_values.values
+        sv = sv[np.isfinite(sv)]
+        lines += [
+            f"effective constraints: {int(r.n_effective)} (a block has c = {int(r.n_block)})",
+            "singular values: "
+            + ", ".join(f"{x:.6e}" for x in sv)
+            + f"; gap {float(r.rank_gap):.6g} (rank_tol {ds.attrs.get('rank_tol')})",
+            f"nullity {int(r.nullity)}, residual {float(r.residual):.3e}",
+            "p_eff (Mandel rows):",
+            _rows_text(r.rows_effective.values),
+            "rule p (Mandel rows):",
+            _rows_text(r.rows_rule.values),
+            f"projector distance |P_eff - P_rule| = {float(r.rule_distance):.10g}",
+            f"chi: exact {float(r.chi_exact):.10g}, rule {float(r.chi_rule):.10g}",
+        ]
+        if int(r.n_effective) != int(r.n_block):
+            lines.append(
+                "the effective constraint is no block constraint (n_effective != c): no "
+                "distance to the rule"
+            )
+        return "\n".join(lines)
+    header = f"{'replica':>7} {'n_eff':>5} {'gap':>10} {'nullity':>7} {'distance':>14} " \
+        f"{'chi exact':>12} {'chi rule':>12}"  # fmt: skip
+    lines += [header, "-" * len(header)]
+    for i in range(ds.sizes["replica"]):
+        r = ds.isel(replica=i)
+        lines.append(
+            f"{i:>7d} {int(r.n_effective):>5d} {float(r.rank_gap):>10.3g} {int(r.nullity):>7d} "
+            f"{float(r.rule_distance):>14.10g} {float(r.chi_exact):>12.5g} "
+            f"{float(r.chi_rule):>12.5g}"
+        )
+    s = rule_error_summary(ds)
+    lines.append(
+        f"rule distance: mean {s['mean']:.10g} +- {s['se']:.10g} (standard error) over "
+        f"{s['n']} replicas; {s['n_excluded']} excluded (n_effective != c)"
+    )
+    return "\n".join(lines)
+
+
+def _cmd_homogenize(args: argparse.Namespace) -> int:
+    from rgflow import homogenize_batch as hb
+    from rgflow import homogenize_io as hio
+
+    solve = {"method": args.method, "stencil": args.stencil}
+    if args.field is not None:
+        if args.ensemble is not None:
+            raise UsageError("rgflow homogenize: give --ensemble or --field, not both")
+        given = [n for n in ("eps", "isotropic", "offset") if getattr(args, n) is not None]
+        if given or args.replicas != 1:
+            extra = ", ".join(
+                f"--{n}" for n in given + (["replicas"] if args.replicas != 1 else [])
+            )
+            raise UsageError(f"rgflow homogenize: {extra} belong to an ensemble, not to --field")
+        field = hio.load_field(args.field)
+        ds = hio.homogenize_file(args.field, refine=args.refine, **solve)
+    elif args.ensemble is None:
+        raise UsageError("rgflow homogenize: give --ensemble NAME or --field FILE.npy")
+    else:
+        params = {n: getattr(args, n) for n in ("eps", "isotropic", "offset")}
+        params = {k: v for k, v in params.items() if v is not None}
+        ds = hb.homogenize_ensemble(
+            args.dim, args.ensemble, args.side, replicas=args.replicas, seed=args.seed,
+            refine=args.refine, workers=args.workers, scheduler=args.scheduler, **solve,
+            **params,
+        )  # fmt: skip
+        field = None
+    print(homogenize_report(ds))
+    if args.out is None:
+        return 0
+    out = Path(args.out)
+    path = hio.write_results(out / hio.RESULTS_NAME, ds)
+    print(f"\nresults: {path.resolve()}")
+    if args.no_figures:
+        return 0
+    from rgflow.homogenize import homogenize, refine_field
+    from rgflow.plot import homogenize as hp
+    from rgflow.plot._style import save
+
+    if field is None:
+        seed0 = int(ds.replica_seed.values[0])
+        field = hb.draw_field(args.dim, args.ensemble, args.side, seed0, **params)
+    fine = refine_field(field, args.refine) if args.refine != 1 else field
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    written = []
+    fig, _ = hp.solution_map(homogenize(fine, **solve))
+    written.append(figures / f"solution_map.{args.format}")
+    save(fig, written[-1])
+    if "side" in ds.attrs:
+        fig, _ = hp.rule_error(ds)
+        written.append(figures / f"rule_error.{args.format}")
+        save(fig, written[-1])
+    for file in written:
+        print(f"figure:  {file.resolve()}")
+    return 0
+
+
 # ------------------------------------------------------------------------------ parser
 def _scan_parser(sub) -> None:
     d = sc.ScanSpec()
@@ -454,6 +621,7 @@ def build_parser() -> argparse.ArgumentParser:
     from rgflow.plot.cli import add_plot_parser
 
     add_plot_parser(sub)
+    _homogenize_parser(sub)
     demo = sub.add_parser("demo", help="join a few random ensembles and print what it finds")
     demo.add_argument("--n", type=int, default=10000, help="pairs per ensemble (default 10000)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

@@ -67,7 +67,8 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
     "projector_effective": ("orthogonal projector onto the effective constraint (Mandel)", "1"),
     "projector_rule": ("orthogonal projector of the hierarchical 2x1 rule's constraint", "1"),
     "rows_effective": (
-        "orthonormal Mandel rows of the effective constraint (NaN padded to m rows)",
+        "Mandel rows of the effective constraint, canonical gauge as the rule's when "
+        "n_effective == n_block, else orthonormal (NaN padded to m rows)",
         "1",
     ),
     "rows_rule": ("canonical Mandel rows of the rule's constraint", "1"),
@@ -140,7 +141,10 @@ def solve_field(p_field, *, refine: int = 1, **solve: Any) -> dict[str, Any]:
     result = homogenize(fine, **solve)
     seconds = time.perf_counter() - begin
     rows = np.full((m, m), np.nan)
-    rows[: result.n_effective] = result.rows
+    if result.is_block_constraint:  # the gauge of the rule's rows, comparable row by row
+        rows[: result.n_effective] = rep.canonical_rows(rep.p_to_rows(result.p)[None])[0]
+    else:
+        rows[: result.n_effective] = result.rows
     sv = np.full(m, np.nan)
     k = min(m, result.singular_values.size)
     sv[:k] = result.singular_values[:k]
