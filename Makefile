@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic bench-memory studies studies-fast clean
+.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic bench-memory bench-homogenize studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,9 @@ bench-pool: $(STAMP)
 
 bench-symbolic: $(STAMP)
 	$(BIN)/python benchmarks/bench_symbolic.py
+
+bench-homogenize: $(STAMP)
+	$(BIN)/python benchmarks/bench_homogenize.py --big
 
 bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/bench_memory.py 2 10000000
