@@ -28,7 +28,7 @@ from rgflow.plot.figures import KINDS
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 TEXT = README.read_text(encoding="utf-8")
-COMMANDS = ("scan", "show", "plot", "demo")
+COMMANDS = ("scan", "show", "plot", "demo", "homogenize")
 FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
 SHELL_LANGS = ("", "sh", "bash", "shell", "console")
 OPTION = re.compile(r"(?<![\w-])(--[A-Za-z][\w-]*)")
