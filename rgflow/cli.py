@@ -389,9 +389,9 @@ def _homogenize_parser(sub) -> None:
     p.add_argument(
         "--side",
         type=int,
-        default=16,
+        nargs="+",
         metavar="L",
-        help="cells per axis, a power of 2 (default 16)",
+        help="cells per axis, a power of 2; several: one batch per side (default 16)",
     )
     p.add_argument("--replicas", type=int, default=1, help="independent fields (default 1)")
     p.add_argument("--seed", type=int, default=0, help="batch seed (default 0)")
@@ -483,10 +483,11 @@ def _cmd_homogenize(args: argparse.Namespace) -> int:
     from rgflow import homogenize_io as hio
 
     solve = {"method": args.method, "stencil": args.stencil}
+    sides = args.side or [16]
     if args.field is not None:
         if args.ensemble is not None:
             raise UsageError("rgflow homogenize: give --ensemble or --field, not both")
-        given = [n for n in ("eps", "isotropic", "offset") if getattr(args, n) is not None]
+        given = [n for n in ("eps", "isotropic", "offset", "side") if getattr(args, n) is not None]
         if given or args.replicas != 1:
             extra = ", ".join(
                 f"--{n}" for n in given + (["replicas"] if args.replicas != 1 else [])
@@ -499,13 +500,17 @@ def _cmd_homogenize(args: argparse.Namespace) -> int:
     else:
         params = {n: getattr(args, n) for n in ("eps", "isotropic", "offset")}
         params = {k: v for k, v in params.items() if v is not None}
-        ds = hb.homogenize_ensemble(
-            args.dim, args.ensemble, args.side, replicas=args.replicas, seed=args.seed,
-            refine=args.refine, workers=args.workers, scheduler=args.scheduler, **solve,
-            **params,
-        )  # fmt: skip
+        batches = [
+            hb.homogenize_ensemble(
+                args.dim, args.ensemble, side, replicas=args.replicas, seed=args.seed,
+                refine=args.refine, workers=args.workers, scheduler=args.scheduler, **solve,
+                **params,
+            )
+            for side in sides
+        ]  # fmt: skip
+        ds = batches[0] if len(batches) == 1 else hb.combine_sides(batches)
         field = None
-    print(homogenize_report(ds))
+    print("\n\n".join(homogenize_report(one) for one in hb.split_sides(ds)))
     if args.out is None:
         return 0
     out = Path(args.out)
@@ -517,9 +522,10 @@ def _cmd_homogenize(args: argparse.Namespace) -> int:
     from rgflow.plot import homogenize as hp
     from rgflow.plot._style import save
 
-    if field is None:
-        seed0 = int(ds.replica_seed.values[0])
-        field = hb.draw_field(args.dim, args.ensemble, args.side, seed0, **params)
+    if field is None:  # the first replica of the first side
+        first = hb.split_sides(ds)[0]
+        seed0 = int(first.replica_seed.values[0])
+        field = hb.draw_field(args.dim, args.ensemble, sides[0], seed0, **params)
     fine = refine_field(field, args.refine) if args.refine != 1 else field
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
@@ -527,7 +533,7 @@ def _cmd_homogenize(args: argparse.Namespace) -> int:
     fig, _ = hp.solution_map(homogenize(fine, **solve))
     written.append(figures / f"solution_map.{args.format}")
     save(fig, written[-1])
-    if "side" in ds.attrs:
+    if "side" in ds.attrs or "side" in ds.dims:
         fig, _ = hp.rule_error(ds)
         written.append(figures / f"rule_error.{args.format}")
         save(fig, written[-1])

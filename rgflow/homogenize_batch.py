@@ -472,3 +472,48 @@ def rule_error_summary(ds) -> dict[str, float]:
     mean = float(finite.mean()) if n else math.nan
     se = float(finite.std(ddof=1) / math.sqrt(n)) if n >= 2 else math.nan
     return {"mean": mean, "se": se, "n": n, "n_excluded": int(values.size - n)}
+
+
+# ------------------------------------------------------------------------------ several sides
+def combine_sides(datasets: Sequence[Any]):
+    """One Dataset of batches at several sides L (a new leading dimension ``side``).
+
+    Attributes common to every batch are kept; the per-side ones (``provenance``, ``cells``,
+    times) are in ``provenance_by_side`` (JSON, one entry per side).  :func:`split_sides`
+    gives the batches back.
+    """
+    import xarray as xr
+
+    datasets = list(datasets)
+    if not datasets:
+        raise InputError("combine_sides: no datasets")
+    sides = [int(ds.attrs["side"]) for ds in datasets]
+    if len(set(sides)) != len(sides):
+        raise InputError(f"combine_sides: each side once, got {sides}")
+    per_side = [dict(ds.attrs) for ds in datasets]
+    out = xr.concat(
+        datasets, dim="side", coords="different", compat="equals", combine_attrs="drop_conflicts"
+    )
+    out = out.assign_coords(side=("side", np.array(sides)))
+    out.attrs["provenance_by_side"] = json.dumps(per_side, sort_keys=True, default=str)
+    out.attrs.pop("side", None)
+    out.attrs["sides"] = sides
+    return out
+
+
+def split_sides(ds) -> list[Any]:
+    """The batches of a Dataset with a ``side`` dimension (itself, in a list, if it has none)."""
+    if "side" not in ds.dims:
+        return [ds]
+    per_side = json.loads(ds.attrs.get("provenance_by_side", "[]"))
+    out = []
+    for k, side in enumerate(ds.side.values):
+        one = ds.isel(side=k).drop_vars("side")
+        attrs = dict(ds.attrs)
+        attrs.pop("provenance_by_side", None)
+        attrs.pop("sides", None)
+        attrs.update(per_side[k] if k < len(per_side) else {})
+        attrs["side"] = int(side)
+        one.attrs = attrs
+        out.append(one)
+    return out

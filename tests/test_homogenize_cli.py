@@ -237,3 +237,38 @@ def test_real_entry_point_exit_codes(tmp_path):
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert bad.returncode == 2 and bad.stderr.startswith("rgflow: error:")
+
+
+def test_dask_scheduler_gives_the_same_dataset():
+    distributed = pytest.importorskip("dask.distributed")
+    one = homogenize_ensemble(2, "gaussian", 4, replicas=2, seed=2)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        remote = homogenize_ensemble(
+            2, "gaussian", 4, replicas=2, seed=2, scheduler=cluster.scheduler_address
+        )
+    assert remote.attrs["scheduler"] == cluster.scheduler_address
+    for name in ("rule_distance", "projector_effective", "n_effective", "chi_exact"):
+        assert_allclose(one[name].values, remote[name].values, rtol=0, atol=0)
+
+
+def test_several_sides_one_file_and_the_error_figure(capsys, tmp_path):
+    argv = ["homogenize", "--ensemble", "near_fpa", "--eps", "0.1", "--side", "4", "8",
+            "--replicas", "2", "--seed", "1", "--out", str(tmp_path)]  # fmt: skip
+    code, out, _ = _run(argv, capsys)
+    assert code == 0
+    ds = read_results(tmp_path / RESULTS_NAME)
+    assert ds.side.values.tolist() == [4, 8] and ds.attrs["sides"].tolist() == [4, 8]
+    means = re.findall(rf"mean ({NUMBER}) \+-", out)
+    for k, side in enumerate((4, 8)):
+        alone = homogenize_ensemble(2, "near_fpa", side, replicas=2, seed=1, eps=0.1)
+        assert_allclose(ds.rule_distance.values[k], alone.rule_distance.values, rtol=1e-12)
+        assert_allclose(ds.replica_seed.values[k], alone.replica_seed.values)
+        assert float(means[k]) == pytest.approx(float(alone.rule_distance.mean()), 1e-9)
+    from rgflow.homogenize_batch import split_sides
+
+    parts = split_sides(ds)
+    assert [p.attrs["side"] for p in parts] == [4, 8]
+    assert json.loads(parts[1].attrs["provenance"])["side"] == 8
+    assert (tmp_path / "figures" / "rule_error.png").stat().st_size > 1000

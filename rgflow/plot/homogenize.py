@@ -36,9 +36,10 @@ def _series_key(ds) -> tuple:
 
 def rule_error_series(data) -> list[dict]:
     """Per line of :func:`rule_error`: label, sides, means, standard errors, excluded counts."""
-    from rgflow.homogenize_batch import rule_error_summary
+    from rgflow.homogenize_batch import rule_error_summary, split_sides
 
-    datasets = [data] if not isinstance(data, Sequence) else list(data)
+    given = [data] if not isinstance(data, Sequence) else list(data)
+    datasets = [one for ds in given for one in split_sides(ds)]
     if not datasets:
         raise InputError("rule_error: no datasets")
     groups: dict[tuple, list] = {}
@@ -77,7 +78,9 @@ def rule_error(data, *, ax=None):
     ----------
     data : xarray.Dataset or sequence of them
         Results of :func:`rgflow.homogenize_batch.homogenize_ensemble` (one per side and
-        ensemble); Datasets with the same ensemble, parameters and solver options form one line.
+        ensemble), or of :func:`rgflow.homogenize_batch.combine_sides` (a ``side``
+        dimension, as ``rgflow homogenize --side 4 8 16`` writes); batches with the same
+        ensemble, parameters and solver options form one line.
     ax : matplotlib axes, optional
 
     Returns
