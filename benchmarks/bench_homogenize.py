@@ -61,30 +61,38 @@ def measure(dim: int, side: int) -> dict:
     result = homogenize(field)
     seconds = time.perf_counter() - begin
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    matrix = _laplacian(dim, side)
-    begin = time.perf_counter()
-    spla.splu(matrix)
-    baseline = time.perf_counter() - begin
-    return {
+    row = {
         "dim": dim,
         "side": side,
         "cells": side**dim,
         "seconds": seconds,
-        "baseline_seconds": baseline,
-        "ratio": seconds / baseline,
+        "baseline_seconds": math.nan,
+        "ratio": math.nan,
         "peak_rss_gib": peak / 2**30,
         "method": result.method,
         "n_effective": result.n_effective,
         "nullity": result.nullity,
         "residual": result.residual,
     }
+    print(json.dumps(row), flush=True)  # kept if the baseline runs out of time
+    matrix = _laplacian(dim, side)
+    begin = time.perf_counter()
+    spla.splu(matrix)
+    baseline = time.perf_counter() - begin
+    row.update(baseline_seconds=baseline, ratio=seconds / baseline)
+    return row
 
 
 def _run_one(dim: int, side: int, timeout: float) -> dict:
     cmd = [sys.executable, __file__, "--one", str(dim), str(side)]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
-    except subprocess.TimeoutExpired:
+    except subprocess.TimeoutExpired as exc:
+        text = exc.stdout.decode() if isinstance(exc.stdout, bytes) else (exc.stdout or "")
+        if text.strip():  # the solve finished, the baseline did not
+            row = json.loads(text.strip().splitlines()[-1])
+            row["baseline_note"] = f"baseline over {timeout:.0f} s"
+            return row
         return {"dim": dim, "side": side, "cells": side**dim, "error": f"over {timeout:.0f} s"}
     if done.returncode != 0:
         tail = (done.stderr.strip().splitlines() or ["?"])[-1]
