@@ -26,6 +26,7 @@ replica.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -432,7 +433,7 @@ def homogenize_field(p_field, *, refine: int = 1, **solve: Any):
     dim, shape, rows = field_rows(p_field)
     start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     result = solve_field(p_field, refine=refine, **options)
-    digest = __import__("hashlib").sha256(np.ascontiguousarray(rows).tobytes()).hexdigest()[:16]
+    digest = hashlib.sha256(np.ascontiguousarray(rows).tobytes()).hexdigest()[:16]
     attrs = {
         "provenance": json.dumps({"dim": dim, "shape": list(shape), "refine": refine, **options}),
         "dim": dim,
