@@ -603,7 +603,8 @@ def test_out_of_range_options_exit_2_naming_the_option(args, message):
 
 def test_eps_zero_and_tiny_eps_run_end_to_end(tmp_path):
     """``--eps 0`` (no perturbation) and ``--eps 1e-300`` (below every resolved spread) run to
-    the verdict table and results file; a figure that cannot be drawn is named in one line."""
+    the verdict table, the results file and every figure (the plane figure of a population on
+    the rim of the disk once failed: "zero-size array")."""
     out = tmp_path / "eps"
     args = [a for a in TINY if a != "--no-figures"]
     args[args.index("--eps") + 1 : args.index("--eps") + 2] = ["0", "1e-300"]
@@ -612,9 +613,7 @@ def test_eps_zero_and_tiny_eps_run_end_to_end(tmp_path):
     assert "Traceback" not in res.stderr and "internal error" not in res.stderr
     assert "d=2 near_fpa eps=0 N=256" in res.stdout and "eps=1e-300" in res.stdout
     assert (out / "results.nc").exists() and "figure:  " in res.stdout
-    for line in res.stderr.splitlines():
-        if line.startswith("rgflow: figure"):
-            assert re.match(r"rgflow: figure \w+ (of point \d+ \(.*\) )?not written: ", line)
+    assert "rgflow: figure" not in res.stderr, res.stderr  # no figure failed
 
 
 FAILING_FIGURE = textwrap.dedent(
