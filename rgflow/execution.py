@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
+from typing import Any
 
 from rgflow import scan as sc
 from rgflow import scan_io
@@ -188,19 +189,68 @@ def _run_local(
     return busy
 
 
-def _run_dask(
-    todo: Sequence[sc.Task], out: Path, scheduler: str, on_done: Callable[[sc.Task], None] | None
-) -> list[sc.Task]:
+def connect_dask(scheduler: str):
+    """A dask.distributed client of ``scheduler``; one-line errors if dask is missing or the
+    scheduler cannot be reached."""
     try:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client
     except ImportError:
         raise InputError(
             "scheduler: dask.distributed is not installed (pip install 'rgflow[dask]')"
         ) from None
     try:
-        client = Client(scheduler, timeout="10s")
+        return Client(scheduler, timeout="10s")
     except (OSError, TimeoutError) as exc:
         raise InputError(f"scheduler: cannot connect to {scheduler} ({exc})") from None
+
+
+def map_jobs(
+    fn: Callable[[Any], Any],
+    jobs: Sequence[Any],
+    *,
+    workers: int | None = 1,
+    scheduler: str | None = None,
+) -> list[Any]:
+    """``[fn(job) for job in jobs]`` on the scan's executor, results in order.
+
+    ``workers=1``: in this process (numba threads as :func:`plan_workers` plans them); more:
+    spawned local processes that exit with this one (a script must call this under
+    ``if __name__ == "__main__":``); ``scheduler``: a dask.distributed scheduler.  For jobs
+    without the scan's task files (the scan itself uses :func:`run_tasks`).
+    """
+    jobs = list(jobs)
+    if not jobs:
+        return []
+    if scheduler is not None:
+        client = connect_dask(scheduler)
+        try:
+            return client.gather([client.submit(fn, job, pure=False) for job in jobs])
+        finally:
+            client.close()
+    n_workers, threads = plan_workers(len(jobs), workers)
+    if n_workers == 1:
+        _init_worker(threads)
+        return [fn(job) for job in jobs]
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        n_workers, mp_context=ctx, initializer=_init_worker,
+        initargs=(threads, False, os.getpid()),
+    ) as pool:  # fmt: skip
+        futures = [pool.submit(fn, job) for job in jobs]
+        try:
+            return [f.result() for f in futures]
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _run_dask(
+    todo: Sequence[sc.Task], out: Path, scheduler: str, on_done: Callable[[sc.Task], None] | None
+) -> list[sc.Task]:
+    from dask.distributed import as_completed
+
+    client = connect_dask(scheduler)
     busy: list[sc.Task] = []
     claimed: list[sc.Task] = []  # this process writes the results: it holds the claims
     try:

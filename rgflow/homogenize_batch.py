@@ -31,7 +31,6 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Final
 
 import numpy as np
@@ -192,54 +191,11 @@ def map_tasks(
     workers: int | None = 1,
     scheduler: str | None = None,
 ) -> list[Any]:
-    """``[fn(job) for job in jobs]`` through the scan's executor, results in order.
-
-    ``workers=1``: in this process (numba threads as :func:`rgflow.execution.plan_workers`
-    plans them); more: spawned local processes (a script must call this under
-    ``if __name__ == "__main__":``); ``scheduler``: a dask.distributed scheduler.
-    """
-    import multiprocessing
-
+    """``[fn(job) for job in jobs]`` through the scan's executor, results in order (see
+    :func:`rgflow.execution.map_jobs`: local processes that exit with this one, or dask)."""
     from rgflow import execution
 
-    jobs = list(jobs)
-    if not jobs:
-        return []
-    if scheduler is not None:
-        return _map_dask(fn, jobs, scheduler)
-    n_workers, threads = execution.plan_workers(len(jobs), workers)
-    if n_workers == 1:
-        execution._init_worker(threads)
-        return [fn(job) for job in jobs]
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        n_workers, mp_context=ctx, initializer=execution._init_worker, initargs=(threads,)
-    ) as pool:
-        futures = [pool.submit(fn, job) for job in jobs]
-        try:
-            return [f.result() for f in futures]
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-
-
-def _map_dask(fn: Callable[[Any], Any], jobs: list[Any], scheduler: str) -> list[Any]:
-    try:
-        from dask.distributed import Client
-    except ImportError:
-        raise InputError(
-            "scheduler: dask.distributed is not installed (pip install 'rgflow[dask]')"
-        ) from None
-    try:
-        client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"scheduler: cannot connect to {scheduler} ({exc})") from None
-    try:
-        futures = [client.submit(fn, job, pure=False) for job in jobs]
-        return client.gather(futures)
-    finally:
-        client.close()
+    return execution.map_jobs(fn, jobs, workers=workers, scheduler=scheduler)
 
 
 # ------------------------------------------------------------------------------ datasets

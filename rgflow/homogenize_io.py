@@ -65,20 +65,11 @@ def write_results(path: str | os.PathLike, ds) -> Path:
 
 def read_results(path: str | os.PathLike):
     """Read a ``homogenize.nc`` into memory and check its format."""
-    import xarray as xr
-
     from rgflow.homogenize_batch import HOMOGENIZE_FORMAT
+    from rgflow.schema import read_netcdf
 
     file = Path(path)
-    if not file.is_file():
-        raise InputError(f"FILE: {file} does not exist")
-    try:
-        with xr.open_dataset(file, engine="h5netcdf") as handle:
-            ds = handle.load()
-    except Exception as exc:  # h5py/h5netcdf raise several types for foreign files
-        raise InputError(
-            f"FILE: {file} is not a readable netCDF file ({type(exc).__name__})"
-        ) from None
+    ds = read_netcdf(file, "an rgflow direct-solve result")
     if ds.attrs.get("homogenize_format") != HOMOGENIZE_FORMAT:
         raise InputError(f"FILE: {file} is not an rgflow direct-solve result ({HOMOGENIZE_FORMAT})")
     return ds

@@ -184,17 +184,21 @@ def check_scan(ds: Any, name: str = "dataset") -> xr.Dataset:
     return ds
 
 
-def open_scan(path: str | os.PathLike) -> xr.Dataset:
-    """Read a scan results file (netCDF via h5netcdf) into memory and check it."""
+def read_netcdf(path: str | os.PathLike, what: str = "an rgflow scan result") -> xr.Dataset:
+    """Read a results file (netCDF via h5netcdf) into memory; one-line errors naming it."""
     file = Path(path)
     if not file.is_file():
         raise InputError(f"FILE: {file} does not exist")
     try:
         with xr.open_dataset(file, engine="h5netcdf") as handle:
-            ds = handle.load()
+            return handle.load()
     except Exception as exc:  # h5py/h5netcdf raise several types for truncated or foreign files
         raise InputError(
             f"FILE: {file} is not a readable netCDF file ({type(exc).__name__}); truncated or "
-            "not an rgflow scan result"
+            f"not {what}"
         ) from None
-    return check_scan(ds, f"FILE: {file}")
+
+
+def open_scan(path: str | os.PathLike) -> xr.Dataset:
+    """Read a scan results file (netCDF via h5netcdf) into memory and check it."""
+    return check_scan(read_netcdf(path), f"FILE: {Path(path)}")
