@@ -19,6 +19,7 @@ import numpy as np
 
 from rgflow import representation as rep
 from rgflow.errors import InputError
+from rgflow.kernels import degenerate as _degenerate
 from rgflow.kernels import join as _join
 from rgflow.kernels import tiles as _tiles
 
@@ -178,6 +179,45 @@ def reference_projectors(
     return projectors, ranks
 
 
+def first_principles_rows(
+    rows1: np.ndarray,
+    rows2: np.ndarray,
+    normal,
+    dim: int,
+    idx1: np.ndarray | None = None,
+    idx2: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Compiled first-principles join of ``rows1[idx1]`` with ``rows2[idx2]`` (canonical Mandel
+    rows ``(N, c, m)``; default: pair ``i`` with ``i``), for any pair, degenerate or not.
+
+    The same composite as :func:`reference_projectors` (the linear algebra reduced to small
+    Gram-Schmidt steps, ``rgflow.kernels.degenerate``; projectors agree within about 1e-13 on
+    well-posed pairs, tested), in parallel, each pair independent of the thread count.
+
+    Returns canonical composite rows ``(k, c, m)`` (zero where the rank is not ``c``), the
+    ranks ``(k,)`` and the composite projectors ``(k, m, m)``.
+    """
+    c = rep.n_constraints(dim)
+    m = rep.n_components(dim)
+    if idx1 is None:
+        idx1 = np.arange(rows1.shape[0], dtype=np.int64)
+    if idx2 is None:
+        idx2 = np.arange(rows2.shape[0], dtype=np.int64)
+    idx1 = np.ascontiguousarray(idx1, dtype=np.int64)
+    idx2 = np.ascontiguousarray(idx2, dtype=np.int64)
+    k = idx1.shape[0]
+    out = np.empty((k, c, m))
+    ranks = np.empty(k, dtype=np.int64)
+    proj = np.empty((k, m, m))
+    _degenerate.first_principles_join(
+        np.ascontiguousarray(rows1, dtype=np.float64).reshape(-1, c, m), idx1,
+        np.ascontiguousarray(rows2, dtype=np.float64).reshape(-1, c, m), idx2,
+        np.ascontiguousarray(tangential_basis(normal, dim)), REFERENCE_RANK_TOL, out, ranks,
+        proj,
+    )  # fmt: skip
+    return out, ranks, proj
+
+
 def rows_from_projector(proj: np.ndarray, c: int) -> np.ndarray:
     """Canonical Mandel rows spanning the range of rank-``c`` projectors ``(..., m, m)``."""
     _, vecs = np.linalg.eigh(proj)
@@ -216,7 +256,7 @@ def combine_rows(
     Returns canonical composite rows ``(N, c, m)`` and a :class:`JoinReport`.  Rows of pairs whose
     composite has a rank other than ``c`` are NaN and listed in the report.
     """
-    n = normal_vector(normal, dim)
+    normal_vector(normal, dim)  # validates the normal
     tangential = tangential_basis(normal, dim)
     npairs = rows1.shape[0]
     status = np.empty(npairs, dtype=np.int8)
@@ -238,11 +278,14 @@ def combine_rows(
     special = np.flatnonzero(status != _join.STATUS_OK)
     if special.size:
         c = rep.n_constraints(dim)
-        proj, ranks = reference_projectors(rows1[special], rows2[special], n)
+        joined, ranks, proj = first_principles_rows(
+            rows1.reshape(npairs, c, -1), rows2.reshape(npairs, c, -1), normal, dim, special,
+            special,
+        )  # fmt: skip
         report.n_reference = int(special.size)
         good = ranks == c
         if np.any(good):
-            out[special[good]] = rows_from_projector(proj[good], c)
+            out[special[good]] = joined[good]
         bad = ~good
         report.rank_changed = special[bad]
         report.ranks = ranks[bad]

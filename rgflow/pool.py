@@ -159,7 +159,7 @@ def pool_generation(
     counts = StepCounts()
     special = np.flatnonzero(status != _join.STATUS_OK)
     if special.size:
-        parents = np.concatenate([_pool.parent_indices(n, key, int(i), 1) for i in special])
+        parents = _pool.parents_of(n, key, special)
         _resolve_special(rows, out, special, parents, normal, dim, generation, seed, counts)
     return out, counts
 
@@ -178,12 +178,13 @@ def _resolve_special(rows, out, special, parents, normal, dim, generation, seed,
     """First-principles route for doubly degenerate pairs; redraw rank-changing ones."""
     c = rep.n_constraints(dim)
     n = rows.shape[0]
-    normal_vec = bm.normal_vector(normal, dim)
-    proj, ranks = bm.reference_projectors(rows[parents[:, 0]], rows[parents[:, 1]], normal_vec)
+    joined, ranks, _ = bm.first_principles_rows(
+        rows, rows, normal, dim, parents[:, 0], parents[:, 1]
+    )
     counts.n_reference += int(special.size)
     good = ranks == c
     if np.any(good):
-        out[special[good]] = bm.rows_from_projector(proj[good], c)
+        out[special[good]] = joined[good]
     key = _rng.generation_key(seed, _rng.PURPOSE_REDRAW, generation)
     for i in special[~good]:
         # a composite with more than c equations is not a block constraint of this model: the
@@ -300,7 +301,7 @@ def pool_generation_with_statistics(
     counts = StepCounts()
     special = np.flatnonzero(status != _join.STATUS_OK)
     if special.size:
-        parents = np.concatenate([_pool.parent_indices(n, key, int(i), 1) for i in special])
+        parents = _pool.parents_of(n, key, special)
         _resolve_special(rows, out, special, parents, normal, dim, generation, seed, counts)
         # members changed after the fused pass: statistics of the final rows, separately
         return out, counts, population_statistics(out, dim, normal, next_normal, probs, workspace)

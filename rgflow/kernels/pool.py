@@ -259,6 +259,16 @@ def parent_indices(n, key, first, count):
     return out
 
 
+@jit
+def parents_of(n, key, members):
+    """The two parents ``(len(members), 2)`` of the given members (degenerate pairs)."""
+    out = np.empty((members.shape[0], 2), dtype=np.int64)
+    for i in range(members.shape[0]):
+        out[i, 0] = draw_index(key, members[i], 0, n)
+        out[i, 1] = draw_index(key, members[i], 1, n)
+    return out
+
+
 @jit(parallel=True)
 def roofline_step(pop, out, key):
     """Memory-access limit of a pool step: gather two random members, write their sum."""
