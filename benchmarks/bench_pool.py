@@ -20,13 +20,25 @@ the same with the window histograms added (the per-member work of the statistics
 method, without references, prediction or selection).  All figures are ratios against
 baselines measured in the same run; times are the best over 5 interleaved rounds (engine,
 roofline, statistics, fused, floor, count in turn).
+
+``--end-to-end``: ``run_pool(d, "gaussian", N, 30)`` as a user calls it (default statistics;
+also ``statistics="exact"``), beside 30 generations of the join alone (kernel only) and 30 of
+the roofline kernel, all timed in interleaved rounds in the same run.  Targets: d = 2, N = 10^6
+and 10^7, at least 0.5x the roofline; d = 3, N = 10^5 and 10^6, at least 0.7x the join alone.
+
+``--under-load``: ``run_pool(2, "gaussian", N, 30)`` at N = 10^5 and 10^6 quiet and under a
+competing load of one CPU-bound process per core that the benchmark starts and stops itself
+(rounds alternate quiet and loaded; the ratio of the medians).  Target: at most 2.5x.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import platform
+import statistics
+import time
 
 import numba
 import numpy as np
@@ -38,6 +50,7 @@ from rgflow import pool as pl
 from rgflow import representation as rep
 from rgflow.kernels import pool as kpool
 from rgflow.kernels import rng
+from rgflow.runner import run_pool
 
 
 def numpy_pool_step(rows: np.ndarray, gen: np.random.Generator, tangential: np.ndarray):
@@ -50,10 +63,120 @@ ROUNDS = 5
 ROUND_BUDGET = 0.3  # seconds of repeats per candidate and round (one call at least)
 
 
+GENERATIONS = 30
+
+
+def _clock(fn) -> float:
+    begin = time.perf_counter()
+    fn()
+    return time.perf_counter() - begin
+
+
+def end_to_end(rounds: int = 3) -> None:
+    """``run_pool`` end to end beside the join alone and the roofline (30 generations each)."""
+    print(
+        f"end to end: run_pool(d, 'gaussian', N, {GENERATIONS}) beside {GENERATIONS} "
+        "generations of the join alone and of the roofline; best of "
+        f"{rounds} interleaved rounds"
+    )
+    print(
+        f"{'d':>2} {'N':>9} {'run_pool Mj/s':>13} {'exact Mj/s':>10} {'join Mj/s':>9} "
+        f"{'roof Mj/s':>9} {'/ roof':>6} {'/ join':>6} {'exact/roof':>10} {'exact/join':>10}"
+    )
+    for dim, n in ((2, 10**6), (2, 10**7), (3, 10**5), (3, 10**6)):
+        rows = rep.canonical_rows(
+            np.random.default_rng(0).normal(size=(n, rep.n_constraints(dim), rep.n_components(dim)))
+        )
+        flat = np.ascontiguousarray(rows.reshape(n, -1))
+        bufs = [np.empty_like(rows), np.empty_like(rows)]
+        flat_out = np.empty_like(flat)
+
+        def join_alone(r=rows, d=dim, b=bufs):
+            parent = r
+            for g in range(1, GENERATIONS + 1):
+                parent, _ = pl.pool_generation(parent, d, g, 0, (g - 1) % d, out=b[g % 2])
+
+        def roof(f=flat, o=flat_out):
+            for g in range(1, GENERATIONS + 1):
+                kpool.roofline_step(f, o, rng.generation_key(0, rng.PURPOSE_PAIRS, g))
+
+        timed = {
+            "run_pool": lambda d=dim, n=n: run_pool(d, "gaussian", n, GENERATIONS, seed=0),
+            "exact": lambda d=dim, n=n: run_pool(
+                d, "gaussian", n, GENERATIONS, seed=0, statistics="exact"
+            ),
+            "join": join_alone,
+            "roof": roof,
+        }
+        run_pool(dim, "gaussian", 4096, 2, seed=0)  # compile
+        run_pool(dim, "gaussian", 4096, 2, seed=0, statistics="exact")
+        join_alone()
+        roof()
+        best = {name: math.inf for name in timed}
+        for _ in range(rounds):
+            for name, fn in timed.items():
+                best[name] = min(best[name], _clock(fn))
+        rate = {k: n * GENERATIONS / v / 1e6 for k, v in best.items()}
+        print(
+            f"{dim:>2} {n:>9,} {rate['run_pool']:>13.1f} {rate['exact']:>10.1f} "
+            f"{rate['join']:>9.1f} {rate['roof']:>9.1f} {rate['run_pool'] / rate['roof']:>6.2f} "
+            f"{rate['run_pool'] / rate['join']:>6.2f} {rate['exact'] / rate['roof']:>10.2f} "
+            f"{rate['exact'] / rate['join']:>10.2f}"
+        )
+    print("targets: d = 2 '/ roof' >= 0.5; d = 3 '/ join' >= 0.7")
+
+
+def _burn(stop) -> None:  # pragma: no cover - a competing process
+    x = 0
+    while not stop.is_set():
+        for _ in range(10000):
+            x += 1
+
+
+def under_load(rounds: int = 5) -> None:
+    """``run_pool`` quiet and under one CPU-bound process per core (started and stopped here)."""
+    cores = multiprocessing.cpu_count()
+    print(
+        f"under load: run_pool(2, 'gaussian', N, {GENERATIONS}), quiet and with {cores} "
+        f"CPU-bound competing processes; median of {rounds} alternating rounds"
+    )
+    print(f"{'N':>9} {'quiet s':>8} {'loaded s':>8} {'ratio':>6}")
+    ctx = multiprocessing.get_context("spawn")
+    for n in (10**5, 10**6):
+        run_pool(2, "gaussian", n, 2, seed=0)  # compile
+        quiet, loaded = [], []
+        for _ in range(rounds):
+            quiet.append(_clock(lambda n=n: run_pool(2, "gaussian", n, GENERATIONS, seed=0)))
+            stop = ctx.Event()
+            load = [ctx.Process(target=_burn, args=(stop,)) for _ in range(cores)]
+            for proc in load:
+                proc.start()
+            time.sleep(0.5)
+            try:
+                loaded.append(
+                    _clock(lambda n=n: run_pool(2, "gaussian", n, GENERATIONS, seed=0))
+                )
+            finally:
+                stop.set()
+                for proc in load:
+                    proc.join()
+        q, lo = statistics.median(quiet), statistics.median(loaded)
+        print(f"{n:>9,} {q:>8.3f} {lo:>8.3f} {lo / q:>6.2f}")
+    print("target: ratio <= 2.5")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="sizes 1e5 and 1e6 only")
+    parser.add_argument("--end-to-end", action="store_true", help="run_pool end to end only")
+    parser.add_argument("--under-load", action="store_true", help="run_pool under load only")
     args = parser.parse_args()
+    if args.end_to_end or args.under_load:
+        if args.end_to_end:
+            end_to_end()
+        if args.under_load:
+            under_load()
+        return
     sizes = {2: [10**5, 10**6] + ([] if args.quick else [10**7]), 3: [10**5, 10**6]}
     print(
         f"machine: {platform.node()} ({platform.machine()}), numba threads "

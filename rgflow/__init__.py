@@ -16,12 +16,14 @@ from rgflow.blockmap import (  # noqa: E402
     JoinReport,
     combine,
     combine_reference,
+    combine_rows,
     tangential_basis,
 )
 from rgflow.ensembles import ENSEMBLES  # noqa: E402
 from rgflow.representation import (  # noqa: E402
     admits_compressive_stress,
     canonical_p,
+    canonical_rows,
     characteristic_directions,
     from_mandel,
     isotropic_fraction,
@@ -48,9 +50,11 @@ __all__ = [
     "__version__",
     "admits_compressive_stress",
     "canonical_p",
+    "canonical_rows",
     "characteristic_directions",
     "combine",
     "combine_reference",
+    "combine_rows",
     "from_mandel",
     "isotropic_fraction",
     "p_to_q",

@@ -19,6 +19,7 @@ import numpy as np
 
 from rgflow import representation as rep
 from rgflow.errors import InputError
+from rgflow.kernels import combine_p as _combine_p
 from rgflow.kernels import degenerate as _degenerate
 from rgflow.kernels import join as _join
 from rgflow.kernels import tiles as _tiles
@@ -186,34 +187,39 @@ def first_principles_rows(
     dim: int,
     idx1: np.ndarray | None = None,
     idx2: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+    dest: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Compiled first-principles join of ``rows1[idx1]`` with ``rows2[idx2]`` (canonical Mandel
     rows ``(N, c, m)``; default: pair ``i`` with ``i``), for any pair, degenerate or not.
 
     The same composite as :func:`reference_projectors` (the linear algebra reduced to small
-    Gram-Schmidt steps, ``rgflow.kernels.degenerate``; projectors agree within about 1e-13 on
-    well-posed pairs, tested), in parallel, each pair independent of the thread count.
+    Gram-Schmidt steps, ``rgflow.kernels.degenerate``; projectors within ``1e-12 /
+    sigma_min(Q'_tt; Q''_tt)`` of the numpy SVD and closer to a 40-digit answer, tested), in
+    parallel, each pair independent of the thread count.
 
-    Returns canonical composite rows ``(k, c, m)`` (zero where the rank is not ``c``), the
-    ranks ``(k,)`` and the composite projectors ``(k, m, m)``.
+    Returns canonical composite rows (``out``, or a new ``(k, c, m)`` array zero where the rank
+    is not ``c``; pair ``p`` goes to row ``dest[p]``, default ``p``), the ranks ``(k,)`` and the
+    composite projectors ``(k, m, m)``.  Rows of pairs whose rank is not ``c`` are left as
+    they were in a given ``out``.
     """
     c = rep.n_constraints(dim)
     m = rep.n_components(dim)
-    if idx1 is None:
-        idx1 = np.arange(rows1.shape[0], dtype=np.int64)
-    if idx2 is None:
-        idx2 = np.arange(rows2.shape[0], dtype=np.int64)
-    idx1 = np.ascontiguousarray(idx1, dtype=np.int64)
-    idx2 = np.ascontiguousarray(idx2, dtype=np.int64)
-    k = idx1.shape[0]
-    out = np.empty((k, c, m))
+    k = rows1.shape[0] if idx1 is None else idx1.shape[0]
+    idx1 = np.arange(k, dtype=np.int64) if idx1 is None else idx1
+    idx2 = np.arange(k, dtype=np.int64) if idx2 is None else idx2
+    if out is None:
+        out = np.zeros((k, c, m))
+        dest = np.arange(k, dtype=np.int64)
     ranks = np.empty(k, dtype=np.int64)
     proj = np.empty((k, m, m))
     _degenerate.first_principles_join(
-        np.ascontiguousarray(rows1, dtype=np.float64).reshape(-1, c, m), idx1,
-        np.ascontiguousarray(rows2, dtype=np.float64).reshape(-1, c, m), idx2,
-        np.ascontiguousarray(tangential_basis(normal, dim)), REFERENCE_RANK_TOL, out, ranks,
-        proj,
+        np.ascontiguousarray(rows1, dtype=np.float64).reshape(-1, c, m),
+        np.ascontiguousarray(idx1, dtype=np.int64),
+        np.ascontiguousarray(rows2, dtype=np.float64).reshape(-1, c, m),
+        np.ascontiguousarray(idx2, dtype=np.int64),
+        np.ascontiguousarray(tangential_basis(normal, dim)), REFERENCE_RANK_TOL, out,
+        np.ascontiguousarray(dest, dtype=np.int64), ranks, proj,
     )  # fmt: skip
     return out, ranks, proj
 
@@ -251,7 +257,13 @@ def _prepare(p1, p2, normal) -> tuple[int, tuple[int, ...], np.ndarray, np.ndarr
 def combine_rows(
     rows1: np.ndarray, rows2: np.ndarray, normal, dim: int
 ) -> tuple[np.ndarray, JoinReport]:
-    """Join canonical Mandel rows ``(N, c, m)`` pairwise; the workhorse behind :func:`combine`.
+    """Join canonical Mandel rows ``(N, c, m)`` pairwise: the rows-level entry point of the
+    block map (``rgflow.combine_rows``), for users who hold Mandel rows rather than full ``p``.
+
+    ``rows1``, ``rows2`` must be in the canonical gauge (``rgflow.canonical_rows``: d = 2 unit
+    rows ``(N, 1, 3)``, d = 3 orthonormal rows ``(N, 3, 6)``); they are not checked, which is
+    what makes this route cheaper than :func:`combine` (no full tensors are read or written).
+    ``normal`` is an axis index or a unit vector, ``dim`` 2 or 3.
 
     Returns canonical composite rows ``(N, c, m)`` and a :class:`JoinReport`.  Rows of pairs whose
     composite has a rank other than ``c`` are NaN and listed in the report.
@@ -278,20 +290,59 @@ def combine_rows(
     special = np.flatnonzero(status != _join.STATUS_OK)
     if special.size:
         c = rep.n_constraints(dim)
-        joined, ranks, proj = first_principles_rows(
-            rows1.reshape(npairs, c, -1), rows2.reshape(npairs, c, -1), normal, dim, special,
-            special,
-        )  # fmt: skip
+        _, ranks, proj = first_principles_rows(
+            rows1, rows2, normal, dim, special, special, out, special
+        )
         report.n_reference = int(special.size)
-        good = ranks == c
-        if np.any(good):
-            out[special[good]] = joined[good]
-        bad = ~good
+        bad = ranks != c
         report.rank_changed = special[bad]
         report.ranks = ranks[bad]
         report.projectors = proj[bad]
         out[special[bad]] = np.nan
     return out, report
+
+
+def _combine_full(p1, p2, normal):
+    """``combine`` in one compiled pass over full ``p`` arrays of one shape (float64,
+    C-contiguous): ``(dim, batch, p, report)``, or None for inputs it does not take (other
+    dtypes or layouts, broadcasting) or that fail a check (the separate route then raises
+    the error that names them).  Bit-identical to the separate route."""
+    a, b = np.asarray(p1), np.asarray(p2)
+    if not (
+        a.dtype == np.float64 and b.dtype == np.float64 and a.shape == b.shape
+        and a.ndim >= 4 and a.flags.c_contiguous and b.flags.c_contiguous
+    ):  # fmt: skip
+        return None
+    dim = rep.dimension_of_p(a, "p1")
+    tangential = tangential_basis(normal, dim)
+    batch = a.shape[:-4]
+    fa = a.reshape((-1,) + (dim,) * 4)
+    fb = b.reshape((-1,) + (dim,) * 4)
+    out = np.empty_like(fa)
+    codes = np.empty(fa.shape[0], dtype=np.int8)
+    if dim == 2:
+        _combine_p.combine_p_d2(
+            fa, fb, np.ascontiguousarray(tangential[:, 0]), DEGENERATE_TOL, rep.SYMMETRY_TOL,
+            out, codes,
+        )  # fmt: skip
+    else:
+        _combine_p.combine_p_d3(
+            fa, fb, tangential, DEGENERATE_TOL, rep.RANK_TOL, rep.SYMMETRY_TOL, out, codes
+        )
+    if np.any((codes != 0) & (codes != _combine_p.CODE_SPECIAL)):
+        return None
+    report = JoinReport(n_pairs=fa.shape[0])
+    special = np.flatnonzero(codes == _combine_p.CODE_SPECIAL)
+    if special.size:
+        rows1 = rep.canonical_rows(rep.p_to_rows(fa[special]), "p1")
+        rows2 = rep.canonical_rows(rep.p_to_rows(fb[special]), "p2")
+        joined, sub = combine_rows(rows1, rows2, normal, dim)
+        out[special] = rep.rows_to_p(joined)
+        report.n_reference = sub.n_reference
+        report.rank_changed = special[sub.rank_changed]
+        report.ranks = sub.ranks
+        report.projectors = sub.projectors
+    return dim, batch, out, report
 
 
 def combine(
@@ -330,8 +381,13 @@ def combine(
     """
     if degenerate not in ("raise", "report"):
         raise InputError(f"degenerate: expected 'raise' or 'report', got {degenerate!r}")
-    dim, batch, _n, rows1, rows2 = _prepare(p1, p2, normal)
-    out, report = combine_rows(rows1, rows2, normal, dim)
+    fast = _combine_full(p1, p2, normal)
+    if fast is not None:
+        dim, batch, p, report = fast
+    else:
+        dim, batch, _n, rows1, rows2 = _prepare(p1, p2, normal)
+        out, report = combine_rows(rows1, rows2, normal, dim)
+        p = rep.rows_to_p(out)
     if report.rank_changed.size and degenerate == "raise":
         i = int(report.rank_changed[0])
         raise DegenerateJoinError(
@@ -339,8 +395,6 @@ def combine(
             f"composite of {int(report.ranks[0])} constraints instead of "
             f"{rep.n_constraints(dim)} (first at flat index {i}); use degenerate='report'"
         )
-    c, m = out.shape[-2:]
-    p = rep.rows_to_p(out)
     p[report.rank_changed] = np.nan  # explicit: these composites are not a single p
     p = p.reshape(batch + p.shape[1:])
     if degenerate == "report":

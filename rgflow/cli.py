@@ -137,8 +137,13 @@ def _warm_up(spec: sc.ScanSpec, quiet: bool) -> None:
             flush=True,
         )
     begin = time.perf_counter()
+    from rgflow import blockmap as bm
+
     for dim in spec.dims:
         run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
+        # the first-principles join of degenerate pairs (most pairs near the FPA attractor)
+        rows = run_pool(dim, "gaussian", 16, 1, seed=0, progress=False).rows
+        bm.first_principles_rows(rows, rows[::-1], 0, dim)
         if "lattice" in spec.modes:
             run_pool(dim, "gaussian", 4**dim if dim == 2 else 8**2, 2, seed=0, mode="lattice")
     if not quiet and not cached:

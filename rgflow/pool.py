@@ -34,6 +34,7 @@ from rgflow.statistics import (
     population_statistics,
     reference_sample,
     reference_stride,
+    subsample_stride,
 )
 
 __all__ = [
@@ -178,13 +179,11 @@ def _resolve_special(rows, out, special, parents, normal, dim, generation, seed,
     """First-principles route for doubly degenerate pairs; redraw rank-changing ones."""
     c = rep.n_constraints(dim)
     n = rows.shape[0]
-    joined, ranks, _ = bm.first_principles_rows(
-        rows, rows, normal, dim, parents[:, 0], parents[:, 1]
-    )
+    _, ranks, _ = bm.first_principles_rows(
+        rows, rows, normal, dim, parents[:, 0], parents[:, 1], out, special
+    )  # writes the rank-c composites into out
     counts.n_reference += int(special.size)
     good = ranks == c
-    if np.any(good):
-        out[special[good]] = joined[good]
     key = _rng.generation_key(seed, _rng.PURPOSE_REDRAW, generation)
     for i in special[~good]:
         # a composite with more than c equations is not a block constraint of this model: the
@@ -247,9 +246,13 @@ def pool_generation_with_statistics(
     probs: np.ndarray = QUANTILES,
     out: np.ndarray | None = None,
     workspace: StatisticsWorkspace | None = None,
+    members: int | None = None,
 ) -> tuple[np.ndarray, StepCounts, dict[str, np.ndarray | float]]:
     """``pool_generation`` and ``population_statistics(new, dim, normal, next_normal)``, in d = 2
     in one compiled pass (identical results).
+
+    ``members`` (optional): statistics of the stride subsample of at most that many new
+    members (``statistics.subsample_stride``), after the join; default every member.
 
     ``out`` as in ``pool_generation``; ``workspace`` (optional) holds the statistics' work
     arrays between calls (``run_pool`` makes one per run), else they are allocated per call.
@@ -274,6 +277,10 @@ def pool_generation_with_statistics(
         stats = population_statistics(out, dim, normal, next_normal, probs, workspace)
         return out, counts, stats
 
+    if members is not None and n > members:
+        out, counts = pool_generation(rows, dim, generation, seed, normal, out)
+        sub = np.ascontiguousarray(out[:: subsample_stride(n, members)])
+        return out, counts, population_statistics(sub, dim, normal, next_normal, probs, workspace)
     if dim == 3 or n > FUSED_MAX_N_D2:
         return separately(out)
     tangential = bm.tangential_basis(normal, dim)

@@ -25,6 +25,7 @@ from rgflow import ensembles as ens
 from rgflow import io as rio
 from rgflow import pool as pl
 from rgflow import representation as rep
+from rgflow import statistics as st
 from rgflow.errors import InputError
 
 QUANTILE_MEDIAN = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
@@ -37,6 +38,9 @@ QUANTILE_VARIABLES = (
     "chart_spread",
     "next_chart_spread",
 )
+#: Default of ``run_pool(statistics=...)``.
+DEFAULT_STATISTICS = "subsample"
+STATISTICS = ("subsample", "exact")
 SCALAR_VARIABLES = ("parent_chart_spread", "n_members", "n_reference", "n_redrawn")
 D2_VARIABLES = ("hyperbolic_fraction", "compressive_fraction")
 
@@ -91,6 +95,8 @@ def run_pool(
     checkpoint: str | os.PathLike | None = None,
     progress: bool | None = None,
     on_generation: Callable[[int, np.ndarray], None] | None = None,
+    statistics: str | None = None,
+    reuse_buffers: bool = False,
     **ensemble_params: Any,
 ) -> PoolResult:
     """Iterate a disordered ensemble of block constraints with the 2x1 block map.
@@ -126,6 +132,17 @@ def run_pool(
     on_generation : callable, optional
         Called as ``on_generation(generation, rows)`` with the canonical rows of generation 0
         and of every new generation (for example to keep samples of the population).
+    statistics : {"subsample", "exact"}, optional
+        Pool mode: per-generation quantiles over a stride subsample of at most
+        ``statistics.SUBSAMPLE_MEMBERS`` (65536) members of each generation (default; every
+        member when the population is not larger), or over every member; lattice mode is
+        always exact (its cells are spatially correlated).  The subsample's
+        size and the standard error of each quantile's population level are in the
+        Dataset's attrs (``statistics_members``, ``quantile_level_error``).
+    reuse_buffers : bool
+        With ``on_generation``: the callback keeps no reference to the ``rows`` it is given
+        (it copies what it keeps), so that the run may reuse their memory for a later
+        generation, as it does without a callback (spares page faults).
     **ensemble_params
         Parameters of the ensemble (e.g. ``eps``, ``isotropic``, ``angle``).
 
@@ -141,6 +158,12 @@ def run_pool(
     if mode not in pl.MODES:
         raise InputError(f"mode: unknown {mode!r}; allowed: {', '.join(pl.MODES)}")
     pl.check_schedule(schedule, dim, mode, normal)
+    statistics = DEFAULT_STATISTICS if statistics is None else statistics
+    if statistics not in STATISTICS:
+        raise InputError(
+            f"statistics: unknown {statistics!r}; allowed: {', '.join(STATISTICS)}"
+        )
+    members = st.SUBSAMPLE_MEMBERS if statistics == "subsample" else None
     grid_shape = pl.lattice_shape(dim, n) if mode == "lattice" else None
     if mode == "lattice" and generations > pl.max_lattice_generations(dim, n):
         raise InputError(
@@ -160,6 +183,7 @@ def run_pool(
         "schedule": schedule,
         "mode": mode,
         "normal": normal,
+        "statistics": statistics,
         "ensemble_params": params,
         "rgflow_version": __version__,
     }
@@ -206,8 +230,12 @@ def run_pool(
         # next chart: the normal of the next join, whose spread is the next parent spread
         own = normal_of(max(generation, 1))
         if stats is None:
+            members_now = flat(state)
+            if mode == "pool" and members is not None and members_now.shape[0] > members:
+                step = st.subsample_stride(members_now.shape[0], members)
+                members_now = np.ascontiguousarray(members_now[::step])
             stats = pl.population_statistics(
-                flat(state), dim, own, normal_of(generation + 1), workspace=workspace
+                members_now, dim, own, normal_of(generation + 1), workspace=workspace
             )
         parents = records.get("next_chart_spread")
         stats["parent_chart_spread"] = float(parents[-1][QUANTILE_MEDIAN]) if parents else math.nan
@@ -246,10 +274,11 @@ def run_pool(
             parents = rows
             rows, counts, stats = pl.pool_generation_with_statistics(
                 rows, dim, generation, seed, normal_of(generation), normal_of(generation + 1),
-                out=spare, workspace=workspace,
+                out=spare, workspace=workspace, members=members,
             )  # fmt: skip
             made_here = generation > start + 1
-            spare = parents if made_here and on_generation is None else None
+            lent = on_generation is not None and not reuse_buffers
+            spare = parents if made_here and not lent else None
         else:
             rows, counts = pl.lattice_generation(rows, dim, generation)
         record(rows, generation, counts, stats)
@@ -260,7 +289,16 @@ def run_pool(
             bar.update(1)
     if bar is not None:
         bar.close()
-    return PoolResult(stats=_dataset(records, provenance, dim), rows=rows, params=provenance)
+    ds = _dataset(records, provenance, dim)
+    # the lattice's cells are spatially correlated (no simple random subsample): always exact
+    n_stat = n
+    if mode == "pool" and members is not None:
+        n_stat = len(range(0, n, st.subsample_stride(n, members)))
+    ds.attrs["statistics_members"] = n_stat
+    ds.attrs["quantile_level_error"] = json.dumps(
+        [float(x) for x in st.quantile_level_error(n, n_stat, pl.QUANTILES)]
+    )
+    return PoolResult(stats=ds, rows=rows, params=provenance)
 
 
 def _save(checkpoint, provenance, generation, rows, records) -> None:

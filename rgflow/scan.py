@@ -385,6 +385,7 @@ def run_task(task: Task, progress: bool = False) -> dict[str, np.ndarray]:
         mode=point.mode,
         progress=progress,
         on_generation=collect,
+        reuse_buffers=True,  # collect copies what it keeps
         **point.ensemble_params(),
     )
     ds = result.stats

@@ -43,6 +43,12 @@ REFERENCE_SAMPLE: Final = 4096
 #: Members whose observables predict the histogram bins to collect: ``N / 64`` within
 #: these bounds (more members, narrower brackets, fewer members collected).
 FLAG_SAMPLE: Final = (4096, 65536)
+#: Members whose statistics ``run_pool`` computes by default (``statistics="subsample"``): a
+#: stride subsample of at most this many members of each generation; every member when the
+#: population is not larger.  Pool members are exchangeable, so a stride subsample is a simple
+#: random sample and a reported p-quantile sits at population level p within a standard error
+#: of ``sqrt(p (1 - p) (1 - S / N) / S)`` (:func:`quantile_level_error`).
+SUBSAMPLE_MEMBERS: Final = 65536
 #: Half-width of the sample brackets that decide which bins to collect, in sample standard
 #: errors of a quantile's rank (a miss costs a second pass, never a wrong result).
 BRACKET_Z: Final = 4.0
@@ -138,6 +144,20 @@ def flag_sample_stride(n: int, dim: int) -> int:
     lo, hi = FLAG_SAMPLE
     size = min(max(n // 64, lo), hi)
     return max(1, n // size)
+
+
+def subsample_stride(n: int, members: int) -> int:
+    """Stride of the statistics subsample of at most ``members`` of ``n`` members."""
+    return max(1, -(-n // members))
+
+
+def quantile_level_error(n: int, sample: int, probs: np.ndarray = QUANTILES) -> np.ndarray:
+    """Standard error of the population level of nearest-rank quantiles at ``probs`` taken
+    from a simple random sample of ``sample`` of ``n`` members (0 when it is every member)."""
+    probs = np.asarray(probs, dtype=float)
+    if sample >= n:
+        return np.zeros_like(probs)
+    return np.sqrt(probs * (1.0 - probs) * (1.0 - sample / n) / sample)
 
 
 def reference_stride(n: int, dim: int) -> int:

@@ -26,36 +26,41 @@ PAIRS3 = np.array([[0, 0], [1, 1], [2, 2], [1, 2], [0, 2], [0, 1]], dtype=np.int
 ROW_PLANE3 = np.array([[1, 2], [2, 0], [0, 1]], dtype=np.int64)
 
 
-@jit(parallel=True)
-def check_p(p, tol, codes):
-    """Per-member error code of flattened full tensors ``p`` ``(N, d, d, d, d)``."""
-    n, d = p.shape[0], p.shape[1]
-    for i in numba.prange(n):
-        x = p[i]
-        scale = 0.0
-        code = CODE_OK
+@jit(inline="always")
+def check_member(p, i, tol):
+    """Error code of member ``i`` of flattened full tensors ``p`` ``(N, d, d, d, d)``."""
+    d = p.shape[1]
+    scale = 0.0
+    code = CODE_OK
+    for a in range(d):
+        for b in range(d):
+            for k in range(d):
+                for l in range(d):
+                    v = p[i, a, b, k, l]
+                    if not np.isfinite(v):
+                        code = CODE_NONFINITE
+                    elif abs(v) > scale:
+                        scale = abs(v)
+    if code == CODE_OK and scale == 0.0:
+        code = CODE_ZERO
+    if code == CODE_OK:
+        limit = tol * scale
         for a in range(d):
             for b in range(d):
                 for k in range(d):
                     for l in range(d):
-                        v = x[a, b, k, l]
-                        if not np.isfinite(v):
-                            code = CODE_NONFINITE
-                        elif abs(v) > scale:
-                            scale = abs(v)
-        if code == CODE_OK and scale == 0.0:
-            code = CODE_ZERO
-        if code == CODE_OK:
-            limit = tol * scale
-            for a in range(d):
-                for b in range(d):
-                    for k in range(d):
-                        for l in range(d):
-                            if abs(x[a, b, k, l] + x[b, a, k, l]) > limit:
-                                code = CODE_NOT_ANTISYMMETRIC
-                            elif code == CODE_OK and abs(x[a, b, k, l] - x[a, b, l, k]) > limit:
-                                code = CODE_NOT_SYMMETRIC
-        codes[i] = code
+                        if abs(p[i, a, b, k, l] + p[i, b, a, k, l]) > limit:
+                            code = CODE_NOT_ANTISYMMETRIC
+                        elif code == CODE_OK and abs(p[i, a, b, k, l] - p[i, a, b, l, k]) > limit:
+                            code = CODE_NOT_SYMMETRIC
+    return code
+
+
+@jit(parallel=True)
+def check_p(p, tol, codes):
+    """Per-member error code of flattened full tensors ``p`` ``(N, d, d, d, d)``."""
+    for i in numba.prange(p.shape[0]):
+        codes[i] = check_member(p, i, tol)
 
 
 @jit(parallel=True)

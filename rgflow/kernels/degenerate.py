@@ -99,11 +99,13 @@ def _complete_basis(basis, nbasis, dim, trial):
 
 
 @jit(inline="always")
-def first_principles_pair(q1, q2, tangential, rank_tol, work, rows_out, proj_out):
-    """Composite of blocks ``q1``, ``q2`` (``c x m`` canonical rows) from first principles.
+def first_principles_pair(rows1, i1, rows2, i2, tangential, rank_tol, work, rows_out, proj, ip):
+    """Composite of blocks ``rows1[i1]``, ``rows2[i2]`` (``c x m`` canonical rows) from first
+    principles (module docs).
 
     Writes the orthonormal composite rows into ``rows_out[0:rank]`` and the composite projector
-    into ``proj_out`` (``m x m``); returns the rank (``c`` for a block constraint).
+    into ``proj[ip]`` (``m x m``); returns the rank (``c`` for a block constraint).  Arrays and
+    indices rather than views: views in a loop cost numba more than this arithmetic.
     """
     kcols, kbasis, trial, gw, cbasis = work
     m, c = tangential.shape
@@ -114,8 +116,8 @@ def first_principles_pair(q1, q2, tangential, rank_tol, work, rows_out, proj_out
             a = 0.0
             b = 0.0
             for k in range(m):
-                a += q1[r, k] * tangential[k, j]
-                b += q2[r, k] * tangential[k, j]
+                a += rows1[i1, r, k] * tangential[k, j]
+                b += rows2[i2, r, k] * tangential[k, j]
             kcols[j, r] = -a
             kcols[j, c + r] = b
     rank_k = _orthonormalise_into(kcols, c, two_c, kbasis, 0, rank_tol)
@@ -124,12 +126,12 @@ def first_principles_pair(q1, q2, tangential, rank_tol, work, rows_out, proj_out
     count = two_c - rank_k
     largest = 0.0
     for a in range(count):
-        w = kbasis[rank_k + a]
         nrm2 = 0.0
         for k in range(m):
             s = 0.0
             for r in range(c):
-                s += q1[r, k] * w[r] + q2[r, k] * w[c + r]
+                s += rows1[i1, r, k] * kbasis[rank_k + a, r]
+                s += rows2[i2, r, k] * kbasis[rank_k + a, c + r]
             gw[a, k] = s
             nrm2 += s * s
         largest = max(largest, nrm2)
@@ -139,7 +141,7 @@ def first_principles_pair(q1, q2, tangential, rank_tol, work, rows_out, proj_out
             acc = 0.0
             for a in range(rank):
                 acc += cbasis[a, i] * cbasis[a, j]
-            proj_out[i, j] = acc
+            proj[ip, i, j] = acc
     for a in range(min(rank, rows_out.shape[0])):
         for k in range(m):
             rows_out[a, k] = cbasis[a, k]
@@ -159,13 +161,16 @@ def pair_work(m, c):
 
 
 @jit(parallel=True)
-def first_principles_join(rows1, idx1, rows2, idx2, tangential, rank_tol, out, ranks, proj):
+def first_principles_join(
+    rows1, idx1, rows2, idx2, tangential, rank_tol, out, dest, ranks, proj
+):
     """Join ``rows1[idx1[p]]`` with ``rows2[idx2[p]]`` (canonical ``(N, c, m)`` rows) for every
     ``p`` from first principles.
 
-    Outputs: ``out[p]`` the canonical composite rows (d = 2: unit norm, largest component
-    positive; d = 3: orthonormal) where ``ranks[p] == c``, else zero; ``ranks[p]`` the number of
-    independent composite constraints; ``proj[p]`` the composite projector ``(m, m)``.
+    Outputs: ``out[dest[p]]`` the canonical composite rows (d = 2: unit norm, largest component
+    positive; d = 3: orthonormal) where ``ranks[p] == c`` (untouched elsewhere); ``ranks[p]``
+    the number of independent composite constraints; ``proj[p]`` the composite projector
+    ``(m, m)``.
     """
     npairs = idx1.shape[0]
     m, c = tangential.shape
@@ -174,22 +179,19 @@ def first_principles_join(rows1, idx1, rows2, idx2, tangential, rank_tol, out, r
         rows_out = np.empty((2 * c, m))
         for p in range(chunk * npairs // N_CHUNKS, (chunk + 1) * npairs // N_CHUNKS):
             rank = first_principles_pair(
-                rows1[idx1[p]], rows2[idx2[p]], tangential, rank_tol, work, rows_out, proj[p]
+                rows1, idx1[p], rows2, idx2[p], tangential, rank_tol, work, rows_out, proj, p
             )
             ranks[p] = rank
             if rank == c:
+                o = dest[p]
                 if c == 1:
                     big = rows_out[0, 0]
                     for k in range(1, m):
                         big = rows_out[0, k] if abs(rows_out[0, k]) > abs(big) else big
                     sign = math.copysign(1.0, big)
                     for k in range(m):
-                        out[p, 0, k] = rows_out[0, k] * sign
+                        out[o, 0, k] = rows_out[0, k] * sign
                 else:
                     for r in range(c):
                         for k in range(m):
-                            out[p, r, k] = rows_out[r, k]
-            else:
-                for r in range(c):
-                    for k in range(m):
-                        out[p, r, k] = 0.0
+                            out[o, r, k] = rows_out[r, k]
