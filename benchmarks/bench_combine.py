@@ -4,6 +4,9 @@ Run by hand (``make bench`` or ``python benchmarks/bench_combine.py [--n N]``). 
 the same canonical Mandel rows, so the ratio measures the kernel, not the conversions; the
 end-to-end ``rgflow.combine`` on full ``p`` arrays is reported too.  Figures are ratios against
 the numpy baseline measured in the same run (the machine is shared and noisy); best of 3.
+``combine`` on full ``p`` arrays is compared with the time of its memory traffic, numpy's
+``np.add(p1, p2)`` into a fresh array (read two ``p`` arrays, write one), measured in the same
+run; target: at most 2x.
 """
 
 from __future__ import annotations
@@ -40,7 +43,12 @@ def main() -> None:
         t_kernel = best_of(lambda r1=rows1, r2=rows2, d=dim: bm.combine_rows(r1, r2, 0, d))
         t_numpy = best_of(lambda r1=rows1, r2=rows2, t=tang: numpy_join(r1, r2, t))
         p1, p2 = rep.rows_to_p(rows1), rep.rows_to_p(rows2)
-        t_full = best_of(lambda a=p1, b=p2: rg.combine(a, b, 0), repeats=1)
+        rg.combine(p1[:10], p2[:10], 0)  # compile
+        t_full = best_of(lambda a=p1, b=p2: rg.combine(a, b, 0), repeats=3)
+        # memory traffic of combine: read two p arrays, write one (a fresh array, as combine
+        # returns), timed as numpy's streaming add in the same run
+        t_stream = best_of(lambda a=p1, b=p2: np.add(a, b), repeats=3)
+        t_rows = best_of(lambda r1=rows1, r2=rows2, d=dim: rg.combine_rows(r1, r2, 0, d))
         ours, _ = bm.combine_rows(rows1, rows2, 0, dim)
         check = np.max(
             np.abs(
@@ -51,7 +59,9 @@ def main() -> None:
         print(
             f"d = {dim} (c = {c}, m = {m}): kernel {t_kernel * 1e3:8.1f} ms, numpy "
             f"{t_numpy * 1e3:8.1f} ms, speed-up x{t_numpy / t_kernel:6.1f}  "
-            f"[target >= 10]; end-to-end combine on p arrays {t_full * 1e3:8.1f} ms; "
+            f"[target >= 10]; end-to-end combine on p arrays {t_full * 1e3:8.1f} ms, "
+            f"stream (read 2, write 1 p array) {t_stream * 1e3:8.1f} ms, ratio "
+            f"{t_full / t_stream:5.2f} [target <= 2]; combine_rows {t_rows * 1e3:7.1f} ms; "
             f"max |dP| vs numpy {check:.1e}"
         )
 

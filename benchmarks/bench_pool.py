@@ -72,7 +72,7 @@ def _clock(fn) -> float:
     return time.perf_counter() - begin
 
 
-def end_to_end(rounds: int = 3) -> None:
+def end_to_end(rounds: int = 2) -> None:
     """``run_pool`` end to end beside the join alone and the roofline (30 generations each)."""
     print(
         f"end to end: run_pool(d, 'gaussian', N, {GENERATIONS}) beside {GENERATIONS} "
@@ -133,7 +133,7 @@ def _burn(stop) -> None:  # pragma: no cover - a competing process
             x += 1
 
 
-def under_load(rounds: int = 5) -> None:
+def under_load(rounds: int = 3) -> None:
     """``run_pool`` quiet and under one CPU-bound process per core (started and stopped here)."""
     cores = multiprocessing.cpu_count()
     print(

@@ -4,7 +4,16 @@ Core numerics (representation, block map) live here; see ``rgflow.representation
 ``rgflow.blockmap``.  The derivation engine is the sibling package ``symbolic``.
 """
 
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+# numba's OpenMP threading layer: idle threads wait passively (sleep) instead of spinning, unless
+# the user chose otherwise.  On a machine whose cores are shared, spinning threads take CPU from
+# the thread that holds the work: measured with run_pool(2, "gaussian", N, 30), passive waiting
+# was 4.5x faster at N = 10^5 and 1.8x at 10^6 beside other users' jobs, and kept the slow-down
+# under one CPU-bound process per core at 1.7x and 2.3x (docs/performance.md).  Set before
+# numba loads its OpenMP library (at the first parallel kernel call).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 try:
     __version__ = version("rgflow")
