@@ -828,15 +828,17 @@ def _n9(res):
                      f"{'converges' if _converges(ref) else 'does not converge'}; counts "
                      f"{row['counts']}")
         ex, ru = big.get("exact_lab_fpa"), big.get("rule_lab_fpa")
-        if ex and ru and ru["mean"] + 3 * ru["se"] < ex["mean"] - 3 * ex["se"]:
-            closer.append(name)
+        if ex and ru:
+            gap = _nan(ex["mean"]) - _nan(ru["mean"])
+            if gap > 3 * math.hypot(_nan(ex["se"]), _nan(ru["se"])) and gap > 0.1:
+                closer.append(name)
     verdict = ("new: the axis-aligned rule ends closer to the lab-aligned FPA point than the "
-               f"exact solve (beyond 3 se each) for {', '.join(closer)}" if closer else
-               "new: the axis-aligned rule is not closer to the lab-aligned FPA point than the "
-               "exact solve (within 3 se) in any case")
+               f"exact solve for {', '.join(closer)}" if closer else
+               "new: the axis-aligned rule is not materially closer to the lab-aligned FPA point "
+               "than the exact solve in any case (L <= 16, far short of the RG's approach)")
     return (" | ".join(parts), verdict, "rule_vs_direct.json: d3, summary, refinement",
-            DIRECT_RULE + "; 'closer' if the rule's mean distance to lab FPA + 3 se is below "
-            "the exact one's - 3 se at the largest L")
+            DIRECT_RULE + "; 'closer' if the exact minus the rule's mean distance to lab FPA "
+            "at the largest L exceeds both 3 combined se and 0.1")
 
 
 @claim("N10", "new: stability asked of the direct solve, d=2",

@@ -31,7 +31,8 @@
 #   grain-level (Voronoi packings) fields, at several disorder amplitudes, with replicas.
 # * Part C, the stability question asked of the exact solution: the distance of the
 #   effective constraint to the pressureless / FPA set against L, exact and rule.
-# * Part D, d = 3: the same for k = 1..4 (L = 2..16), plus the rule with random (oblique)
+# * Part D, d = 3: the same for k = 1..4 (L = 2..16; L = 32 is beyond the solver's reach
+#   here, see the benchmark), plus the rule with random (oblique)
 #   joining directions, and the distance to the lab-aligned FPA point (the RG's d = 3
 #   attractor with axis-aligned normals).
 #
@@ -52,7 +53,7 @@ from rgflow.homogenize import hierarchical_rule, homogenize, refine_field
 study = Study("rule_vs_direct", "the 2x1 rule against the direct solve of whole fields")
 SEED = 2003
 D2_KS = study.pick((1, 2, 3), (1, 2, 3, 4, 5, 6, 7, 8))
-D3_KS = study.pick((1,), (1, 2, 3))
+D3_KS = study.pick((1,), (1, 2, 3, 4))
 #: The refined truth: each cell split into s^d sub-cells, s the largest power of 2 with
 #: L s <= this (and s <= 8); its change from s/2 to s estimates its own error (first order).
 REFINED_SIDE = {2: study.pick(16, 128), 3: study.pick(2, 8)}
@@ -64,6 +65,8 @@ def replicas_at(side, dim):
     cells = side**dim
     if study.fast:
         return 3 if cells <= 256 else 2
+    if dim == 3:  # a d = 3 L = 16 solve takes 20-50 s on this machine
+        return 8 if cells <= 512 else 2
     return 8 if cells <= 4096 else 4 if cells <= 16384 else 2
 
 
