@@ -493,6 +493,7 @@ def _finish(
     null_singular_values,
     residual,
     borders,
+    admissible: np.ndarray | None = None,
     **extra,
 ) -> Homogenized:
     m = rep.n_components(dim)
@@ -517,7 +518,8 @@ def _finish(
         null_singular_values=null_singular_values,
         residual=residual,
         borders=borders,
-        tolerances={"rank_tol": rank_tol, "null_tol": null_tol},
+        tolerances={"rank_tol": rank_tol, "null_tol": null_tol}
+        | ({} if admissible is None else {"admissible_singular_values": admissible.tolist()}),
         **extra,
     )
 
@@ -612,9 +614,9 @@ def _homogenize_staggered(rows, shape, stencil, rank_tol, null_tol, borders) -> 
         null = _null_space(op, blocks, null_tol, borders, _ordering(dim))
     means = _mean_map(dim, ncell) @ null.vectors * math.sqrt(ncell)  # (m, k), O(1) scale
     if means.shape[1]:
-        u, s_adm, _ = np.linalg.svd(means)
+        u, s_adm, vt = np.linalg.svd(means)
     else:
-        u, s_adm = np.eye(m), np.zeros(0)
+        u, s_adm, vt = np.eye(m), np.zeros(0), np.zeros((0, 0))
     n_admissible = int(np.sum(s_adm > rank_tol))
     rows_eff = u[:, n_admissible:].T  # the complement of the admissible mean stresses
     # singular values of the defect map: 1 on the effective rows, the admissible directions'
@@ -622,21 +624,13 @@ def _homogenize_staggered(rows, shape, stencil, rank_tol, null_tol, borders) -> 
     svals = np.concatenate([np.ones(m - n_admissible), np.sort(s_adm)[::-1][n_admissible:]])
     fluct = None
     if n_admissible:
-        _, _, vt = np.linalg.svd(means)
         first = null.vectors @ vt[0]
         fluct = first.reshape((m,) + shape).copy()
         for k, (a, b) in enumerate(_components(dim)):
             if a != b:
                 fluct[k] *= rep.SQRT2
-    result = _finish(dim, shape, "staggered", rows_eff, svals, rank_tol, null_tol,
-                     fluctuation=fluct, **_null_info(null))  # fmt: skip
-    return _with_admissible(result, s_adm)
-
-
-def _with_admissible(result: Homogenized, s_adm: np.ndarray) -> Homogenized:
-    tol = dict(result.tolerances)
-    tol["admissible_singular_values"] = s_adm.tolist()
-    return Homogenized(**{**result.__dict__, "tolerances": tol})
+    return _finish(dim, shape, "staggered", rows_eff, svals, rank_tol, null_tol,
+                   fluctuation=fluct, admissible=s_adm, **_null_info(null))  # fmt: skip
 
 
 def _homogenize_residual(rows, shape, stencil, rank_tol, null_tol) -> Homogenized:

@@ -30,12 +30,13 @@ import hashlib
 import json
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Final
 
 import numpy as np
 
 from rgflow import ensembles as ens
+from rgflow import execution
 from rgflow import representation as rep
 from rgflow.errors import InputError
 from rgflow.homogenize import (
@@ -183,21 +184,6 @@ def _ensemble_task(job: tuple) -> dict[str, Any]:
     return solve_field(draw_field(dim, ensemble, side, seed, **params), refine=refine, **solve)
 
 
-# ------------------------------------------------------------------------------ executor
-def map_tasks(
-    fn: Callable[[Any], Any],
-    jobs: Sequence[Any],
-    *,
-    workers: int | None = 1,
-    scheduler: str | None = None,
-) -> list[Any]:
-    """``[fn(job) for job in jobs]`` through the scan's executor, results in order (see
-    :func:`rgflow.execution.map_jobs`: local processes that exit with this one, or dask)."""
-    from rgflow import execution
-
-    return execution.map_jobs(fn, jobs, workers=workers, scheduler=scheduler)
-
-
 # ------------------------------------------------------------------------------ datasets
 def _check_int(name: str, value: Any, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
@@ -303,7 +289,7 @@ def homogenize_ensemble(
         Each cell split into ``refine^d`` sub-cells for the direct solve (the rule joins the
         original cells).
     workers, scheduler
-        Executor (:func:`map_tasks`): one task per replica.  Default: serial.
+        Executor (:func:`rgflow.execution.map_jobs`): one task per replica.  Default: serial.
     method, stencil, rank_tol, null_tol, borders
         Passed to :func:`rgflow.homogenize.homogenize` (its defaults when None).
     **params
@@ -323,7 +309,7 @@ def homogenize_ensemble(
     >>> ds.n_effective.values.tolist()
     [1, 1]
     """
-    from rgflow import execution, scan_io
+    from rgflow import scan_io
 
     if dim not in (2, 3) or isinstance(dim, bool):
         raise InputError(f"dim: must be 2 or 3, got {dim!r}")
@@ -343,7 +329,7 @@ def homogenize_ensemble(
     jobs = [(dim, ensemble, side, s, params, refine, solve) for s in seeds]
     n_workers, threads = execution.plan_workers(len(jobs), workers if scheduler is None else 1)
     start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    results = map_tasks(_ensemble_task, jobs, workers=workers, scheduler=scheduler)
+    results = execution.map_jobs(_ensemble_task, jobs, workers=workers, scheduler=scheduler)
     run = scan_io.run_provenance(start, time.strftime("%Y-%m-%dT%H:%M:%S%z"), n_workers, threads)
     if scheduler is not None:
         run.update(workers="dask", scheduler=scheduler)
