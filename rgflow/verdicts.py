@@ -356,16 +356,28 @@ def landmark_medians(
     """Median distance of a population sample to each point landmark and to ``start``.
 
     The set distances (FPA, pressureless) come from the engine's exact statistics, not from
-    here.  ``start`` is the median constraint of generation 0 (NaN if ``None``).
+    here.  ``start`` is the median constraint of generation 0 (NaN if ``None``).  Every
+    landmark's distances come from one product of the sample with the stacked landmark rows
+    (the scan calls this every generation): the values of :func:`distances_to_point` up to
+    rounding.
     """
     flat = np.asarray(rows, dtype=float).reshape(-1, *rows.shape[-2:])
-    flat = flat[np.all(np.isfinite(flat), axis=(1, 2))]
-    out: dict[str, float] = {}
-    out["start"] = (
-        float(np.median(distances_to_point(flat, start, orthonormal)))
-        if start is not None
-        else math.nan
-    )
-    for name, landmark in point_landmarks(dim).items():
-        out[name] = float(np.median(distances_to_point(flat, landmark, orthonormal)))
+    if not np.isfinite(flat).all():
+        flat = flat[np.all(np.isfinite(flat), axis=(1, 2))]
+    landmarks = dict(point_landmarks(dim))
+    if start is not None:
+        landmarks = {"start": np.asarray(start, dtype=float), **landmarks}
+    out: dict[str, float] = {"start": math.nan}
+    basis = flat if orthonormal else np.swapaxes(np.linalg.qr(np.swapaxes(flat, 1, 2))[0], 1, 2)
+    stacked = np.concatenate(list(landmarks.values()), axis=0)  # (sum of k, m)
+    sizes = np.array([mark.shape[0] for mark in landmarks.values()])
+    n, c, m = basis.shape
+    # one (n c, m) x (m, sum of k) product: batched 3 x 6 products cost more in numpy
+    products = (basis.reshape(n * c, m) @ stacked.T).reshape(n, c, -1)
+    squares = np.einsum("nck,nck->nk", products, products)  # (n, sum of k)
+    overlap = np.add.reduceat(squares, np.concatenate([[0], np.cumsum(sizes)[:-1]]), axis=1)
+    distances = np.sqrt(np.maximum(c + sizes - 2.0 * overlap, 0.0))
+    medians = np.median(distances, axis=0) if flat.shape[0] else np.full(sizes.size, np.nan)
+    for name, value in zip(landmarks, medians, strict=True):
+        out[name] = float(value)
     return out

@@ -48,7 +48,7 @@ def test_quantiles_do_not_depend_on_work_split():
 
 @pytest.mark.parametrize("n", [1, 2, 3, 63, 64, 65, 4096, 4097])
 def test_reference_medians_match_numpy(n):
-    """The radix-select medians equal ``np.median`` exactly (mean of the two middle values for
+    """The bucket-select medians equal ``np.median`` exactly (mean of the two middle values for
     even n), on columns that defeat a naive digit split: signs, tiny and concentrated values,
     ties, signed zeros."""
     g = np.random.default_rng(n)
@@ -65,6 +65,36 @@ def test_reference_medians_match_numpy(n):
         axis=1,
     )
     assert_array_equal(column_medians(x), np.median(x, axis=0))
+
+
+def _median_by_order_keys(col: np.ndarray) -> float:
+    """Median in the IEEE total order (``-0.0`` below ``+0.0``) by a numpy sort of the order
+    keys: an independent route that fixes the sign of a zero median."""
+    bits = col.view(np.int64)
+    keys = np.sort(np.where(bits >= 0, bits, bits ^ np.int64(0x7FFFFFFFFFFFFFFF)))
+    back = np.where(keys >= 0, keys, keys ^ np.int64(0x7FFFFFFFFFFFFFFF)).view(np.float64)
+    lo, hi = (col.size - 1) // 2, col.size // 2
+    return back[lo] if keys[lo] == keys[hi] else (back[lo] + back[hi]) / 2.0
+
+
+@pytest.mark.parametrize("n", [2, 65, 4096, 4097])
+def test_reference_medians_fix_the_sign_of_zero(n):
+    """Bit patterns, not just values: atoms of signed zeros beside other values, and spans the
+    buckets cannot resolve (1e-310 apart, 1e300 apart), give the order-key median."""
+    g = np.random.default_rng(100 + n)
+    x = np.stack(
+        [
+            np.where(g.random(n) < 0.5, -0.0, 0.0),
+            np.where(g.random(n) < 0.45, -0.0, np.where(g.random(n) < 0.5, 0.0, 1.0)),
+            np.where(g.random(n) < 0.5, -1e-310, 1e-310) * g.random(n),
+            np.where(g.random(n) < 0.5, -1e300, 1e300) * g.random(n),
+            np.round(g.normal(size=n)) * 0.0 - np.round(g.normal(size=n)) * 0.0,
+        ],
+        axis=1,
+    )
+    got = column_medians(x)
+    want = np.array([_median_by_order_keys(np.ascontiguousarray(x[:, j])) for j in range(5)])
+    assert_array_equal(got.view(np.int64), want.view(np.int64))
 
 
 def test_reference_medians_leave_out_non_finite_entries():

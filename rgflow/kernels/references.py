@@ -1,12 +1,17 @@
-"""Exact order statistics of a few thousand values by radix select, compiled.
+"""Exact order statistics of a few thousand values, compiled.
 
 Two users: the statistics' reference points (median constraint, chart medians), elementwise
 medians of a stride sample of about 4096 members (10 columns in d = 2, 39 in d = 3), and the
-final selection inside the statistics' target bins (``observables.select_ranks``).  A radix
-select on the order-preserving integer image of each double reads the values a few times and
-sorts only the last few dozen survivors; numba's ``np.median`` (quickselect on a copy) costs
-2.5x more here, a full sort of a target bin about 2x more, and both were visible parts of a
-generation at N = 10^5.
+final selection inside the statistics' target bins (``observables.select_ranks``).
+
+* ``select_key``: radix select on the order-preserving integer image of each double; it reads
+  the values a few times and sorts only the last few dozen survivors (numba's ``np.median``,
+  quickselect on a copy, cost 2.5x more, a full sort of a target bin about 2x more).
+* ``median_of``: bucket select on the values (equal slices of the survivors' range), then the
+  order keys of the few survivors.  The radix select's top digits are sign and exponent, which
+  do not split a column of concentrated values (a narrow ensemble's projector entries): it
+  took up to six rounds there, and the medians were the largest single cost of a d = 3
+  generation at N = 32768 (28 %, one thread).  Both give the same order statistic.
 """
 
 from __future__ import annotations
@@ -69,34 +74,100 @@ def select_key(keys, rank, work):
     return survivors[rank]
 
 
+#: Buckets of one round of the median's bucket select: one per ``BUCKET_FILL`` values (a few
+#: dozen survivors for a smooth distribution, fewer buckets to clear and scan), at most
+#: ``MEDIAN_BUCKETS``.
+MEDIAN_BUCKETS = 4096
+BUCKET_FILL = 8
+
+
+@jit
+def _bucket_round(vals, count, r_lo, r_hi, work, hist):
+    """One round of the bucket select of order statistics ``r_lo <= r_hi`` of ``vals[:count]``:
+    the values in the buckets between those of the two ranks are moved to the front of
+    ``vals``.  Returns ``(kept, values below them)``; ``kept == count`` if no round can
+    narrow them (equal values, or a span that the buckets cannot resolve).
+
+    Buckets are equal slices of ``[min, max]``: ``floor((v - min) * scale)`` is monotone in
+    ``v`` (IEEE rounding is monotone), so a bucket holds a contiguous range of the order.
+    """
+    vmin = vals[0]
+    vmax = vals[0]
+    for i in range(1, count):
+        v = vals[i]
+        vmin = min(vmin, v)
+        vmax = max(vmax, v)
+    nb = min(max(count // BUCKET_FILL, 2), MEDIAN_BUCKETS)
+    scale = (nb - 1) / (vmax - vmin) if vmax > vmin else 0.0
+    if not (scale > 0.0 and scale < np.inf):  # one value, or a span too wide or too narrow
+        return count, 0
+    hist[:nb] = 0
+    for i in range(count):
+        hist[min(np.int64((vals[i] - vmin) * scale), nb - 1)] += 1
+    below = 0
+    b = 0
+    while below + hist[b] <= r_lo:
+        below += hist[b]
+        b += 1
+    first = b
+    below_first = below
+    while below + hist[b] <= r_hi:
+        below += hist[b]
+        b += 1
+    last = b
+    kept = 0
+    for i in range(count):
+        v = vals[i]
+        bucket = min(np.int64((v - vmin) * scale), nb - 1)
+        work[kept] = v
+        kept += (bucket >= first) & (bucket <= last)
+    for i in range(kept):
+        vals[i] = work[i]
+    return kept, below_first
+
+
 @jit
 def median_of(col, keys, work):
     """Median of a finite column (mean of the two middle values for an even length, as
-    ``np.median``); ``keys`` and ``work`` are scratch of the column's size."""
+    ``np.median``), exact; ``col`` is overwritten, ``keys`` and ``work`` are scratch of its
+    size.
+
+    Bucket select on the values (rounds of equal slices of the survivors' range narrow the
+    two middle ranks to a few dozen values), then the survivors are ordered by their IEEE
+    order keys (``-0.0`` below ``+0.0``, as the radix select of ``select_key``), which is
+    also the fall-back when the buckets cannot narrow them.
+    """
     n = col.shape[0]
-    bits = col.view(np.int64)
-    for i in range(n):
-        keys[i] = order_key(bits[i])
     lo_rank = (n - 1) // 2
-    lo_key = select_key(keys, lo_rank, work)
+    hi_rank = lo_rank if n % 2 == 1 else lo_rank + 1
+    hist = np.empty(MEDIAN_BUCKETS, dtype=np.int64)
+    count = n
+    while count > SORT_BELOW:
+        # the key scratch holds the survivors' values during the rounds
+        kept, below = _bucket_round(col, count, lo_rank, hi_rank, keys.view(np.float64), hist)
+        if kept == count:
+            break
+        count = kept
+        lo_rank -= below
+        hi_rank -= below
+    bits = col.view(np.int64)
+    for i in range(count):
+        keys[i] = order_key(bits[i])
+    if count > SORT_BELOW:
+        lo_key = select_key(keys[:count], lo_rank, work)
+        hi_key = lo_key if hi_rank == lo_rank else select_key(keys[:count], hi_rank, work)
+    else:
+        head = keys[:count]
+        head.sort()
+        lo_key = head[lo_rank]
+        hi_key = head[hi_rank]
     pair = np.empty(2, dtype=np.int64)
     values = pair.view(np.float64)
     pair[0] = order_key(lo_key)
-    lo = values[0]
-    if n % 2 == 1:
-        return lo
-    # upper middle: the lower one again if it is repeated past the middle, else the next key
-    at_most = 0
-    nxt = np.int64(0x7FFFFFFFFFFFFFFF)
-    for i in range(n):
-        k = keys[i]
-        at_most += k <= lo_key
-        if k > lo_key and k < nxt:
-            nxt = k
-    if at_most > lo_rank + 1:
-        return lo
-    pair[1] = order_key(nxt)
-    return (lo + values[1]) / 2.0
+    pair[1] = order_key(hi_key)
+    if hi_key == lo_key:
+        return values[0]
+    return (values[0] + values[1]) / 2.0
 
 
 @jit(parallel=True)
