@@ -205,7 +205,7 @@ def draw_ensemble(
         )
     else:
         raise InputError("ensemble: 'from_array' populations are given, not drawn")
-    return rep.canonical_rows(raw, f"ensemble {ensemble!r}")
+    return rep.canonical_rows(raw, f"ensemble {ensemble!r}", copy=False)  # raw is ours
 
 
 def rows_from_population(

@@ -34,7 +34,6 @@ from rgflow.statistics import (
     population_statistics,
     reference_sample,
     reference_stride,
-    subsample_stride,
 )
 
 __all__ = [
@@ -279,7 +278,7 @@ def pool_generation_with_statistics(
 
     if members is not None and n > members:
         out, counts = pool_generation(rows, dim, generation, seed, normal, out)
-        sub = np.ascontiguousarray(out[:: subsample_stride(n, members)])
+        sub = _st.stride_subsample(out, members, workspace)
         return out, counts, population_statistics(sub, dim, normal, next_normal, probs, workspace)
     if dim == 3 or n > FUSED_MAX_N_D2:
         return separately(out)

@@ -183,14 +183,17 @@ def rows_to_p(rows) -> np.ndarray:
     return p.reshape(arr.shape[:-2] + (dim,) * 4)
 
 
-def canonical_rows(rows, name: str = "p") -> np.ndarray:
+def canonical_rows(rows, name: str = "p", *, copy: bool = True) -> np.ndarray:
     """Canonical gauge of Mandel rows ``(..., c, m)`` (a new array).
 
     d = 2: unit norm, the largest-magnitude Mandel component positive.  d = 3: rows
     orthonormalised by Gram-Schmidt in their given order.  Raises ``ValueError`` naming
     ``name`` if a constraint is zero or its rows are dependent (relative ``RANK_TOL``).
+    ``copy=False`` lets a C-contiguous float64 ``rows`` be rewritten in place (for arrays the
+    caller owns, e.g. a freshly drawn ensemble: the copy of a large population costs page
+    faults).
     """
-    arr = np.array(rows, dtype=np.float64, copy=True)
+    arr = np.array(rows, dtype=np.float64, copy=True if copy else None, order="C")
     c, m = arr.shape[-2:]
     flat = np.ascontiguousarray(arr.reshape(-1, c, m))
     ok = np.empty(flat.shape[0], dtype=np.bool_)

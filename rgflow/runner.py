@@ -242,8 +242,7 @@ def run_pool(
         if stats is None:
             members_now = flat(state)
             if mode == "pool" and members is not None and members_now.shape[0] > members:
-                step = st.subsample_stride(members_now.shape[0], members)
-                members_now = np.ascontiguousarray(members_now[::step])
+                members_now = st.stride_subsample(members_now, members, workspace)
             stats = pl.population_statistics(
                 members_now, dim, own, normal_of(generation + 1), workspace=workspace
             )

@@ -151,6 +151,20 @@ def subsample_stride(n: int, members: int) -> int:
     return max(1, -(-n // members))
 
 
+def stride_subsample(
+    rows: np.ndarray, members: int, workspace: StatisticsWorkspace | None = None
+) -> np.ndarray:
+    """The stride subsample of at most ``members`` of ``rows`` ``(N, c, m)``
+    (``rows[::subsample_stride(N, members)]``) as a C-contiguous array: ``workspace``'s buffer
+    (reused by the generations of a run) or a new one."""
+    n = rows.shape[0]
+    stride = subsample_stride(n, members)
+    shape = (len(range(0, n, stride)),) + rows.shape[1:]
+    out = np.empty(shape) if workspace is None else workspace.array("subsample", shape, float)
+    _kst.gather_stride(rows, stride, out)
+    return out
+
+
 def quantile_level_error(n: int, sample: int, probs: np.ndarray = QUANTILES) -> np.ndarray:
     """Standard error of the population level of nearest-rank quantiles at ``probs`` taken
     from a simple random sample of ``sample`` of ``n`` members (0 when it is every member)."""

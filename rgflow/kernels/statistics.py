@@ -182,6 +182,18 @@ def value_pass(bits, binning, flags, hist, cand, pos):
             accumulate_tile(keys, count, binning, flags, hist[c], cand, lo + c, pos[c])
 
 
+@jit(parallel=True)
+def gather_stride(rows, stride, out):
+    """``out[i] = rows[i * stride]``: a stride subsample ``(S, c, m)`` copied into a reused
+    buffer, members in parallel (numpy's strided copy runs on one core)."""
+    s, c, m = out.shape
+    for i in numba.prange(s):
+        j = i * stride
+        for a in range(c):
+            for r in range(m):
+                out[i, a, r] = rows[j, a, r]
+
+
 def chunk_bases(n: int, n_chunks: int) -> np.ndarray:
     """First candidate slot of each chunk: chunk ``c`` starts at ``c N // C + c``."""
     return np.array([c * n // n_chunks + c for c in range(n_chunks)], dtype=np.int64)
