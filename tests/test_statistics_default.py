@@ -85,3 +85,37 @@ def test_default_scan_subset_verdicts_unchanged_by_subsample_statistics(monkeypa
         width = exact[f"{name}_hi"].values - exact[f"{name}_lo"].values  # 95 % interval
         finite = np.isfinite(a) & np.isfinite(b)
         assert np.all(np.abs(a - b)[finite] <= width[finite]), name
+
+
+def _scan_d3(monkeypatch, statistics: str, members: int):
+    monkeypatch.setattr(runner, "DEFAULT_STATISTICS", statistics)
+    monkeypatch.setattr(st, "SUBSAMPLE_MEMBERS", members)
+    return sc.run_scan(
+        dims=[3], ensembles=["near_pressureless", "near_fpa", "fpa_random_axes"],
+        eps=[0.01], offset=[0.0], escalate=0,
+    )  # fmt: skip
+
+
+def test_default_scan_d3_subset_verdicts_unchanged_by_subsample_statistics(monkeypatch):
+    """The d = 3 counterpart (eps = 0.01, offset 0, N = 32768, auto generations: 120,
+    4 replicas): statistics of 8192 members against every member.  In the default scan itself
+    only escalated runs (4N = 131072 members) are subsampled, and by 2 only."""
+    exact = _scan_d3(monkeypatch, "exact", st.SUBSAMPLE_MEMBERS)
+    sub = _scan_d3(monkeypatch, "subsample", 8192)
+    assert list(sub.verdict.values) == list(exact.verdict.values)
+    assert list(sub.verdict_class.values) == list(exact.verdict_class.values)
+    for name in ("contraction", "drift_distance"):
+        a, b = exact[name].values, sub[name].values
+        width = exact[f"{name}_hi"].values - exact[f"{name}_lo"].values  # 95 % interval
+        finite = np.isfinite(a) & np.isfinite(b)
+        assert np.all(np.abs(a - b)[finite] <= width[finite]), name
+
+
+def test_default_scan_pools_are_within_the_exact_subsample():
+    """The default scan's pools (N and N / 4) have every member in their statistics under the
+    default: the subsample only acts above ``SUBSAMPLE_MEMBERS``."""
+    spec = sc.validate_spec(sc.ScanSpec())
+    sizes = {task.n for task in sc.tasks_of(spec)}
+    assert max(sizes) <= st.SUBSAMPLE_MEMBERS
+    res = run_pool(3, "gaussian", max(sizes), 1, seed=0)
+    assert res.stats.attrs["statistics_members"] == max(sizes)
