@@ -219,11 +219,16 @@ def write_results(path: Path, ds: xr.Dataset) -> None:
     renamed, so that a full disk never reaches h5py (which can crash on it) and leaves the
     previous results file intact (:class:`~rgflow.errors.OutputError` naming the file).
     """
-    encoding = {
-        name: {"zlib": True, "complevel": 4}
-        for name, var in ds.data_vars.items()
-        if var.dtype.kind == "f" and var.size > 1024
-    }
+    # Light compression with byte shuffling: the stored population samples (most of the file)
+    # are random doubles, whose deflate gains little beyond the NaN padding, and level 4 made
+    # writing and reading them several seconds of a default scan; one chunk per sampled
+    # population instead of HDF5's default tiny chunks.
+    encoding: dict[str, dict[str, Any]] = {}
+    for name, var in ds.data_vars.items():
+        if var.dtype.kind == "f" and var.size > 1024:
+            encoding[name] = {"zlib": True, "complevel": 1, "shuffle": True}
+            if name == "sample_rows" and var.ndim >= 4:
+                encoding[name]["chunksizes"] = (1,) * (var.ndim - 3) + var.shape[-3:]
     data = ds.to_netcdf(None, engine="h5netcdf", encoding=encoding)
     rio.atomic_write(path, lambda fh: fh.write(data))
 
