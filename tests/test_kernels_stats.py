@@ -209,3 +209,43 @@ def test_fitted_window_selects_exact_order_statistics(n):
         hist, cand, pos, kst.chunk_bases(n, chunks), binning, total, target_bin, target_off
     )
     assert_array_equal(got, np.sort(keys, axis=1)[:, k])
+
+
+def test_reference_columns_d3_are_those_of_the_per_member_chart_solve():
+    """The tile-wise reference columns (projector upper triangle, chart coordinates of both
+    charts) are bit-identical to the per-member route (``_projector_row``, ``chart_d3``),
+    singular charts (inf) included, for axis-aligned and oblique normals."""
+    import math
+
+    import numba
+
+    from rgflow import representation as rep
+    from rgflow import statistics as st
+    from rgflow.kernels import observables as obs
+
+    @numba.njit
+    def per_member(rows, upper_k, upper_l, tangentials, complements):
+        n, k = rows.shape[0], upper_k.shape[0]
+        out = np.empty((n, k + 18))
+        scratch = np.empty((3, 3, 3))
+        x = np.empty((3, 3))
+        for i in range(n):
+            obs._projector_row(rows, i, upper_k, upper_l, out, 0)
+            for h in range(2):
+                regular = obs.chart_d3(rows, i, tangentials[h], complements[h], x, scratch)
+                for a in range(3):
+                    for b in range(3):
+                        out[i, k + 9 * h + 3 * a + b] = x[a, b] if regular else math.inf
+        return out
+
+    g = np.random.default_rng(11)
+    rows = rep.canonical_rows(g.normal(size=(1500, 3, 6)))
+    rows[7] = np.eye(6)[:3]  # normal stresses only: Q T singular in every axis chart
+    upper = st._upper_triangle(6)
+    for normals in ((0, 1), (1, 2), (2, 0), (np.array([0.6, 0.8, 0.0]), 1)):
+        tangentials, complements = st.chart_bases(3, *normals)
+        got = obs.reference_columns_d3(rows, *upper, tangentials, complements)
+        want = per_member(rows, *upper, tangentials, complements)
+        if np.ndim(normals[0]) == 0:
+            assert np.isinf(got[7, 21:]).all()
+        assert_array_equal(got.view(np.int64), want.view(np.int64))

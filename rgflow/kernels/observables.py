@@ -326,23 +326,114 @@ def reference_columns_d2(rows, upper_k, upper_l, charts):
     return out
 
 
+@jit(inline="always")
+def _chart_columns_tile_d3(q, count, tangential, complement, res):
+    """Chart coordinates ``X = adj(Q T) (Q N) / det(Q T)`` of the member tile ``q`` into
+    ``res[0:9, :count]`` (row-major entries of ``X``; all inf where ``det(Q T) = 0``).
+
+    The arithmetic of ``chart_d3`` in the same order (products summed from 0.0 over all six
+    components, the adjugate of ``join._det_adj3``), written per member on scalars so that
+    the loop over the tile's members vectorises: the values are bit-identical.
+    """
+    for t in range(count):
+        t00 = 0.0
+        t01 = 0.0
+        t02 = 0.0
+        t10 = 0.0
+        t11 = 0.0
+        t12 = 0.0
+        t20 = 0.0
+        t21 = 0.0
+        t22 = 0.0
+        u00 = 0.0
+        u01 = 0.0
+        u02 = 0.0
+        u10 = 0.0
+        u11 = 0.0
+        u12 = 0.0
+        u20 = 0.0
+        u21 = 0.0
+        u22 = 0.0
+        for k in range(6):
+            r0 = q[k, t]
+            r1 = q[6 + k, t]
+            r2 = q[12 + k, t]
+            b0 = tangential[k, 0]
+            b1 = tangential[k, 1]
+            b2 = tangential[k, 2]
+            c0 = complement[k, 0]
+            c1 = complement[k, 1]
+            c2 = complement[k, 2]
+            t00 += r0 * b0
+            t01 += r0 * b1
+            t02 += r0 * b2
+            t10 += r1 * b0
+            t11 += r1 * b1
+            t12 += r1 * b2
+            t20 += r2 * b0
+            t21 += r2 * b1
+            t22 += r2 * b2
+            u00 += r0 * c0
+            u01 += r0 * c1
+            u02 += r0 * c2
+            u10 += r1 * c0
+            u11 += r1 * c1
+            u12 += r1 * c2
+            u20 += r2 * c0
+            u21 += r2 * c1
+            u22 += r2 * c2
+        a00 = t11 * t22 - t12 * t21
+        a01 = t02 * t21 - t01 * t22
+        a02 = t01 * t12 - t02 * t11
+        a10 = t12 * t20 - t10 * t22
+        a11 = t00 * t22 - t02 * t20
+        a12 = t02 * t10 - t00 * t12
+        a20 = t10 * t21 - t11 * t20
+        a21 = t01 * t20 - t00 * t21
+        a22 = t00 * t11 - t01 * t10
+        det = t00 * a00 + t01 * a10 + t02 * a20
+        singular = det == 0.0
+        res[0, t] = math.inf if singular else (((0.0 + a00 * u00) + a01 * u10) + a02 * u20) / det
+        res[1, t] = math.inf if singular else (((0.0 + a00 * u01) + a01 * u11) + a02 * u21) / det
+        res[2, t] = math.inf if singular else (((0.0 + a00 * u02) + a01 * u12) + a02 * u22) / det
+        res[3, t] = math.inf if singular else (((0.0 + a10 * u00) + a11 * u10) + a12 * u20) / det
+        res[4, t] = math.inf if singular else (((0.0 + a10 * u01) + a11 * u11) + a12 * u21) / det
+        res[5, t] = math.inf if singular else (((0.0 + a10 * u02) + a11 * u12) + a12 * u22) / det
+        res[6, t] = math.inf if singular else (((0.0 + a20 * u00) + a21 * u10) + a22 * u20) / det
+        res[7, t] = math.inf if singular else (((0.0 + a20 * u01) + a21 * u11) + a22 * u21) / det
+        res[8, t] = math.inf if singular else (((0.0 + a20 * u02) + a21 * u12) + a22 * u22) / det
+
+
 @jit(parallel=True)
 def reference_columns_d3(rows, upper_k, upper_l, tangentials, complements):
     """Columns whose medians are the reference points of a d = 3 sample ``(s, 3, 6)``: the
     projector's upper triangle (21), then the chart coordinates ``X`` (row-major, 9 per
-    chart, all inf where ``Q_tt`` is singular) in both charts, members in parallel."""
+    chart, all inf where ``Q_tt`` is singular) in both charts, members in parallel, tile by
+    tile (``_chart_columns_tile_d3``: the values of ``chart_d3``)."""
     n = rows.shape[0]
     k = upper_k.shape[0]
     out = np.empty((n, k + 18))
     n_chunks = 8
     for c in numba.prange(n_chunks):
-        scratch = np.empty((3, 3, 3))
-        x = np.empty((3, 3))
-        for i in range(c * n // n_chunks, (c + 1) * n // n_chunks):
-            _projector_row(rows, i, upper_k, upper_l, out, 0)
+        q = np.empty((18, _TILE_PAD))
+        res = np.empty((k + 18, _TILE_PAD))
+        lo = c * n // n_chunks
+        hi = (c + 1) * n // n_chunks
+        for first in range(lo, hi, TILE):
+            count = min(TILE, hi - first)
+            _member_tile_d3(rows, first, count, q)
+            for e in range(k):
+                kk = upper_k[e]
+                ll = upper_l[e]
+                for t in range(count):  # the sum of _projector_row, in its order
+                    res[e, t] = ((0.0 + q[kk, t] * q[ll, t]) + q[6 + kk, t] * q[6 + ll, t]) + (
+                        q[12 + kk, t] * q[12 + ll, t]
+                    )
             for h in range(2):
-                regular = chart_d3(rows, i, tangentials[h], complements[h], x, scratch)
-                for a in range(3):
-                    for b in range(3):
-                        out[i, k + 9 * h + 3 * a + b] = x[a, b] if regular else math.inf
+                _chart_columns_tile_d3(
+                    q, count, tangentials[h], complements[h], res[k + 9 * h : k + 9 * h + 9]
+                )
+            for t in range(count):
+                for e in range(k + 18):
+                    out[first + t, e] = res[e, t]
     return out
