@@ -7,14 +7,17 @@ final selection inside the statistics' target bins (``observables.select_ranks``
 * ``select_key``: radix select on the order-preserving integer image of each double; it reads
   the values a few times and sorts only the last few dozen survivors (numba's ``np.median``,
   quickselect on a copy, cost 2.5x more, a full sort of a target bin about 2x more).
-* ``median_of``: bucket select on the values (equal slices of the survivors' range), then the
-  order keys of the few survivors.  The radix select's top digits are sign and exponent, which
-  do not split a column of concentrated values (a narrow ensemble's projector entries): it
-  took up to six rounds there, and the medians were the largest single cost of a d = 3
-  generation at N = 32768 (28 %, one thread).  Both give the same order statistic.
+* ``median_of``: bucket select on the values (equal slices of a range from a small stride
+  sample, then of the survivors' range), then the order keys of the few survivors.  The radix
+  select's top digits are sign and exponent, which do not split a column of concentrated
+  values (a narrow ensemble's projector entries): it took up to six rounds there, and the
+  medians were the largest single cost of a d = 3 generation at N = 32768 (28 %, one
+  thread).  Both give the same order statistic.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -79,31 +82,38 @@ def select_key(keys, rank, work):
 #: ``MEDIAN_BUCKETS``.
 MEDIAN_BUCKETS = 4096
 BUCKET_FILL = 8
+#: Values of the stride sample whose order statistics bound the first round's buckets
+#: (columns of at least ``RANGE_SAMPLE_FROM`` values): over ``[min, max]`` heavy tails (chart
+#: coordinates) put most values into one bucket and cost extra rounds.
+RANGE_SAMPLE = 128
+RANGE_SAMPLE_FROM = 1024
 
 
 @jit
-def _bucket_round(vals, count, r_lo, r_hi, work, hist):
-    """One round of the bucket select of order statistics ``r_lo <= r_hi`` of ``vals[:count]``:
-    the values in the buckets between those of the two ranks are moved to the front of
-    ``vals``.  Returns ``(kept, values below them)``; ``kept == count`` if no round can
-    narrow them (equal values, or a span that the buckets cannot resolve).
+def _bucket_round(vals, count, r_lo, r_hi, work, hist, lo, hi):
+    """One round of the bucket select of order statistics ``r_lo <= r_hi`` of ``vals[:count]``
+    with buckets over ``[lo, hi]`` (``lo < hi``): the values in the buckets from that of
+    ``r_lo`` to that of ``r_hi`` are moved to the front of ``vals``.  Returns ``(kept, values
+    below them)``; ``kept == count`` if the round narrowed nothing.
 
-    Buckets are equal slices of ``[min, max]``: ``floor((v - min) * scale)`` is monotone in
-    ``v`` (IEEE rounding is monotone), so a bucket holds a contiguous range of the order.
+    Bucket 0 takes the values below ``lo``, the last bucket those above ``hi``, the others
+    are equal slices of ``[lo, hi]``: ``1 + floor((v - lo) * scale)`` is monotone in ``v``
+    (IEEE rounding is monotone), so every bucket holds a contiguous range of the order.  The
+    bucket indices are computed once, in a loop that vectorises.
     """
-    vmin = vals[0]
-    vmax = vals[0]
-    for i in range(1, count):
-        v = vals[i]
-        vmin = min(vmin, v)
-        vmax = max(vmax, v)
-    nb = min(max(count // BUCKET_FILL, 2), MEDIAN_BUCKETS)
-    scale = (nb - 1) / (vmax - vmin) if vmax > vmin else 0.0
-    if not (scale > 0.0 and scale < np.inf):  # one value, or a span too wide or too narrow
+    nb = min(max(count // BUCKET_FILL, 4), MEDIAN_BUCKETS)
+    scale = (nb - 2) / (hi - lo)
+    if not (scale > 0.0 and scale < np.inf):  # a span too wide or too narrow to slice
         return count, 0
+    top = float(nb - 2)
+    index = np.empty(count, dtype=np.int32)
+    for i in range(count):
+        v = vals[i]
+        z = min(max((v - lo) * scale, -1.0), top)  # below lo: -1, i.e. bucket 0
+        index[i] = np.int32(z + 1.0) if v <= hi else np.int32(nb - 1)
     hist[:nb] = 0
     for i in range(count):
-        hist[min(np.int64((vals[i] - vmin) * scale), nb - 1)] += 1
+        hist[index[i]] += 1
     below = 0
     b = 0
     while below + hist[b] <= r_lo:
@@ -117,13 +127,27 @@ def _bucket_round(vals, count, r_lo, r_hi, work, hist):
     last = b
     kept = 0
     for i in range(count):
-        v = vals[i]
-        bucket = min(np.int64((v - vmin) * scale), nb - 1)
-        work[kept] = v
+        bucket = index[i]
+        work[kept] = vals[i]
         kept += (bucket >= first) & (bucket <= last)
     for i in range(kept):
         vals[i] = work[i]
     return kept, below_first
+
+
+@jit
+def _sample_bounds(vals, count, r_lo, r_hi):
+    """Two values of a stride sample of ``vals[:count]`` that bracket its ranks ``r_lo ..
+    r_hi`` with 3 standard errors of a sample rank (and 2 places) on either side."""
+    step = count // RANGE_SAMPLE
+    sample = np.empty(RANGE_SAMPLE)
+    for j in range(RANGE_SAMPLE):
+        sample[j] = vals[j * step]
+    sample.sort()
+    half = 3.0 * math.sqrt(0.25 * RANGE_SAMPLE) + 2.0
+    first = max(np.int64(r_lo / (count - 1) * (RANGE_SAMPLE - 1) - half), 0)
+    last = min(np.int64(r_hi / (count - 1) * (RANGE_SAMPLE - 1) + half) + 1, RANGE_SAMPLE - 1)
+    return sample[first], sample[last]
 
 
 @jit
@@ -132,21 +156,36 @@ def median_of(col, keys, work):
     ``np.median``), exact; ``col`` is overwritten, ``keys`` and ``work`` are scratch of its
     size.
 
-    Bucket select on the values (rounds of equal slices of the survivors' range narrow the
-    two middle ranks to a few dozen values), then the survivors are ordered by their IEEE
-    order keys (``-0.0`` below ``+0.0``, as the radix select of ``select_key``), which is
-    also the fall-back when the buckets cannot narrow them.
+    Bucket select on the values: a first round over the range that a stride sample gives for
+    the two middle ranks, then rounds over the survivors' ``[min, max]``, until a few dozen
+    remain; they are ordered by their IEEE order keys (``-0.0`` below ``+0.0``, as the radix
+    select ``select_key``, which is the fall-back when the buckets cannot narrow them).
     """
     n = col.shape[0]
     lo_rank = (n - 1) // 2
     hi_rank = lo_rank if n % 2 == 1 else lo_rank + 1
     hist = np.empty(MEDIAN_BUCKETS, dtype=np.int64)
+    fwork = keys.view(np.float64)  # the key scratch holds the survivors during the rounds
     count = n
+    sampled = n >= RANGE_SAMPLE_FROM
     while count > SORT_BELOW:
-        # the key scratch holds the survivors' values during the rounds
-        kept, below = _bucket_round(col, count, lo_rank, hi_rank, keys.view(np.float64), hist)
-        if kept == count:
+        if sampled:
+            lo, hi = _sample_bounds(col, count, lo_rank, hi_rank)
+        else:
+            lo = col[0]
+            hi = col[0]
+            for i in range(1, count):
+                lo = min(lo, col[i])
+                hi = max(hi, col[i])
+        if not hi > lo:
+            if sampled:  # the sample saw one value: bound by the extremes instead
+                sampled = False
+                continue
+            break  # every survivor has one value (e.g. zeros of either sign)
+        kept, below = _bucket_round(col, count, lo_rank, hi_rank, fwork, hist, lo, hi)
+        if kept == count and not sampled:
             break
+        sampled = False
         count = kept
         lo_rank -= below
         hi_rank -= below
