@@ -157,10 +157,16 @@ def stride_subsample(
     """The stride subsample of at most ``members`` of ``rows`` ``(N, c, m)``
     (``rows[::subsample_stride(N, members)]``) as a C-contiguous array: ``workspace``'s buffer
     (reused by the generations of a run) or a new one."""
+    return _gathered(rows, subsample_stride(rows.shape[0], members), "subsample", workspace)
+
+
+def _gathered(
+    rows: np.ndarray, stride: int, name: str, workspace: StatisticsWorkspace | None
+) -> np.ndarray:
+    """``rows[::stride]`` as a C-contiguous array (``workspace``'s buffer ``name`` if given)."""
     n = rows.shape[0]
-    stride = subsample_stride(n, members)
     shape = (len(range(0, n, stride)),) + rows.shape[1:]
-    out = np.empty(shape) if workspace is None else workspace.array("subsample", shape, float)
+    out = np.empty(shape) if workspace is None else workspace.array(name, shape, float)
     _kst.gather_stride(rows, stride, out)
     return out
 
@@ -310,6 +316,21 @@ def _selection_columns(tangentials: np.ndarray, complements: np.ndarray) -> np.n
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _cached_selection(dim: int, own, nxt) -> np.ndarray:
+    columns = _selection_columns(*_chart_bases(dim, own, nxt))
+    columns.setflags(write=False)
+    return columns
+
+
+def _chart_selection(
+    dim: int, chart_normal: int | np.ndarray, next_normal: int | np.ndarray
+) -> np.ndarray:
+    """``_selection_columns`` of the charts of ``chart_normal`` and ``next_normal`` (read-only,
+    cached like :func:`chart_bases`: a schedule repeats a few normals)."""
+    return _cached_selection(dim, _normal_key(chart_normal), _normal_key(next_normal))
+
+
 def plan_statistics(
     sample: np.ndarray,
     flag_sample: np.ndarray,
@@ -346,7 +367,7 @@ def plan_statistics(
     ranks, chi_at, omc_at = _stat_ranks(n, probs)
     plan = StatisticsPlan(
         dim, n, median_basis, np.ascontiguousarray(tangentials),
-        np.ascontiguousarray(complements), _selection_columns(tangentials, complements), refs,
+        np.ascontiguousarray(complements), _chart_selection(dim, chart_normal, next_normal), refs,
         ranks, chi_at, omc_at, probs,
     )  # fmt: skip
     plan.binning, plan.flags = _flags_from_sample(_sample_keys(flag_sample, plan), ranks, n)
@@ -499,10 +520,12 @@ def population_statistics(
     n = rows.shape[0]
     next_normal = chart_normal if next_normal is None else next_normal
     probs = np.ascontiguousarray(probs, dtype=float)
-    flag_sample = rows[:: flag_sample_stride(n, dim)]
-    plan = plan_statistics(
-        reference_sample(rows), flag_sample, n, dim, chart_normal, next_normal, probs
-    )
+    # the reference sample is part of the flag sample (reference_stride): one gathered copy
+    flag_stride = flag_sample_stride(n, dim)
+    flag_sample = _gathered(rows, flag_stride, "flag_sample", workspace)
+    ref_step = reference_stride(n, dim) // flag_stride
+    sample = flag_sample if ref_step == 1 else np.ascontiguousarray(flag_sample[::ref_step])
+    plan = plan_statistics(sample, flag_sample, n, dim, chart_normal, next_normal, probs)
     passed = keys_pass(rows, plan, plan.flags, pass_buffers(n, workspace))
     return finish_statistics(plan, passed, rows)
 
