@@ -46,6 +46,7 @@ from _floor import count_generation, floor_generation
 from _numpy_reference import best_of, numpy_join
 
 from rgflow import blockmap as bm
+from rgflow import ensembles as ens
 from rgflow import pool as pl
 from rgflow import representation as rep
 from rgflow.kernels import pool as kpool
@@ -83,6 +84,7 @@ def end_to_end(rounds: int = 2) -> None:
         f"{'d':>2} {'N':>9} {'run_pool Mj/s':>13} {'exact Mj/s':>10} {'join Mj/s':>9} "
         f"{'roof Mj/s':>9} {'/ roof':>6} {'/ join':>6} {'exact/roof':>10} {'exact/join':>10}"
     )
+    shares = []
     for dim, n in ((2, 10**6), (2, 10**7), (3, 10**5), (3, 10**6)):
         rows = rep.canonical_rows(
             np.random.default_rng(0).normal(size=(n, rep.n_constraints(dim), rep.n_components(dim)))
@@ -107,6 +109,8 @@ def end_to_end(rounds: int = 2) -> None:
             ),
             "join": join_alone,
             "roof": roof,
+            # the parts of run_pool beside the join: the initial draw, once per run
+            "draw": lambda d=dim, n=n: ens.draw_ensemble(d, "gaussian", n, 0),
         }
         run_pool(dim, "gaussian", 4096, 2, seed=0)  # compile
         run_pool(dim, "gaussian", 4096, 2, seed=0, statistics="exact")
@@ -117,6 +121,11 @@ def end_to_end(rounds: int = 2) -> None:
             for name, fn in timed.items():
                 best[name] = min(best[name], _clock(fn))
         rate = {k: n * GENERATIONS / v / 1e6 for k, v in best.items()}
+        # what run_pool spends beside the join, as fractions of its time: the draw, and the
+        # rest (statistics of every generation and generation 0, bookkeeping)
+        draw_share = best["draw"] / best["run_pool"]
+        rest_share = (best["run_pool"] - best["join"] - best["draw"]) / best["run_pool"]
+        shares.append((dim, n, draw_share, rest_share, best["join"] / best["run_pool"]))
         print(
             f"{dim:>2} {n:>9,} {rate['run_pool']:>13.1f} {rate['exact']:>10.1f} "
             f"{rate['join']:>9.1f} {rate['roof']:>9.1f} {rate['run_pool'] / rate['roof']:>6.2f} "
@@ -124,6 +133,9 @@ def end_to_end(rounds: int = 2) -> None:
             f"{rate['exact'] / rate['join']:>10.2f}"
         )
     print("targets: d = 2 '/ roof' >= 0.5; d = 3 '/ join' >= 0.7")
+    print("run_pool's time: join / draw / the rest (statistics, bookkeeping)")
+    for dim, n, draw_share, rest_share, join_share in shares:
+        print(f"{dim:>2} {n:>9,} {join_share:6.2f} {draw_share:6.2f} {rest_share:6.2f}")
 
 
 def _burn(stop) -> None:  # pragma: no cover - a competing process
