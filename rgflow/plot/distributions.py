@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.colors import LogNorm
+from matplotlib.ticker import NullLocator
 
 from rgflow.moments import as_history, chi_of
 from rgflow.plot import projection as pj
@@ -141,6 +142,8 @@ def plot_distributions(
     hist = _histogram("chi", chi, chi_edges(np.concatenate(list(chi.values())), n_bins))
     mesh = _heatmap(ax, hist, cmap, norm)
     ax.set_yscale("logit")
+    # unlabelled minor ticks over a dozen decades: a third of the figure's drawing time
+    ax.yaxis.set_minor_locator(NullLocator())
     ax.set_ylim(hist.edges[0], hist.edges[-1])
     ax.set_ylabel("isotropic fraction χ (logit scale)")
     ax.set_xlabel("generation g")
@@ -219,6 +222,7 @@ def plot_distributions(
         ax.grid(alpha=0.3)
     cbar = fig.colorbar(mesh, ax=list(flat[: (2 if dim == 2 else 1)]), shrink=0.9)
     counted = _sample_text(hist, stats)
+    cbar.ax.yaxis.set_minor_locator(NullLocator())
     cbar.set_label(f"fraction of generation per bin\n({counted})")
     flat[0].rgflow_sample_text = counted
     if title:
