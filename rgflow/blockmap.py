@@ -316,8 +316,9 @@ def _combine_full(p1, p2, normal):
     dim = rep.dimension_of_p(a, "p1")
     tangential = tangential_basis(normal, dim)
     batch = a.shape[:-4]
-    fa = a.reshape((-1,) + (dim,) * 4)
-    fb = b.reshape((-1,) + (dim,) * 4)
+    # flat (N, d**4) views: the kernel works on the entries of each member in order
+    fa = a.reshape(-1, dim**4)
+    fb = b.reshape(-1, dim**4)
     out = np.empty_like(fa)
     codes = np.empty(fa.shape[0], dtype=np.int8)
     if dim == 2:
@@ -331,6 +332,9 @@ def _combine_full(p1, p2, normal):
         )
     if np.any((codes != 0) & (codes != _combine_p.CODE_SPECIAL)):
         return None
+    fa = fa.reshape((-1,) + (dim,) * 4)
+    fb = fb.reshape((-1,) + (dim,) * 4)
+    out = out.reshape(fa.shape)
     report = JoinReport(n_pairs=fa.shape[0])
     special = np.flatnonzero(codes == _combine_p.CODE_SPECIAL)
     if special.size:

@@ -1,122 +1,311 @@
-"""``rgflow.combine`` on full ``p`` arrays in one compiled pass per pair.
+"""``rgflow.combine`` on full ``p`` arrays in one compiled pass, tile by tile.
 
-Per pair: the input checks of ``convert.check_p``, the Mandel rows (``convert.p_to_rows_*``),
-the canonical gauge (``join.canonicalise_row_d2`` / ``join.orthonormalise_work``), the closed-form
-join (``join.join_pair_d2`` / ``join.join_pair_d3``) and the full composite tensor
-(``convert.rows_to_p_*``), the same arithmetic in the same order as the separate passes, so the
-result is bit-identical to them.  Each full tensor is read once and the composite written once:
-the memory traffic of reading two and writing one ``p`` array.  A pair whose check fails, or
-that leaves the closed form, gets a nonzero code and is finished (or reported) by the caller.
+Each chunk of pairs is processed in tiles of ``TILE`` consecutive pairs held in
+structure-of-arrays buffers (entry ``e`` of member ``t`` in ``buf[e, t]``), so that every step
+is a loop over the members that vectorises: the input checks of ``convert.check_p``, the Mandel
+rows (``convert.p_to_rows_*``), the canonical gauge (``join.canonicalise_row_d2`` /
+``join.orthonormalise_work``, in d = 3 by ``tiles._orthonormalise_tile_d3``), the closed-form
+join (``join.join_pair_d2`` / ``tiles.join_tile_d3``) and the full composite tensor
+(``convert.rows_to_p_*``).  Every member gets the same arithmetic in the same order as in the
+separate passes, so the result is bit-identical to them.  Each full tensor is read once and
+the composite written once: the memory traffic of reading two and writing one ``p`` array.
+
+A pair whose check fails, or that leaves the closed form, gets a nonzero code and is finished
+(or reported) by the caller; its row of ``out`` is then undefined.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
 
 from rgflow._numba import jit
-from rgflow.kernels.convert import PAIRS2, PAIRS3, ROW_PLANE3, SQRT2, check_member
-from rgflow.kernels.join import (
-    STATUS_OK,
-    canonicalise_row_d2,
-    join_pair_d2,
-    join_pair_d3,
-    join_work,
-    orthonormalise_work,
+from rgflow.kernels.convert import (
+    CODE_NONFINITE,
+    CODE_NOT_ANTISYMMETRIC,
+    CODE_NOT_SYMMETRIC,
+    CODE_OK,
+    CODE_ZERO,
+    PAIRS2,
+    PAIRS3,
+    ROW_PLANE3,
+    SQRT2,
 )
+from rgflow.kernels.tiles import _orthonormalise_tile_d3, join_tile_d3
 
 CODE_RANK = 5  # the rows of an input are zero or dependent (canonical_rows would raise)
 CODE_SPECIAL = 6  # the pair leaves the closed form (both degenerate, or rank lost)
 N_CHUNKS = 256  # fixed work split: results never depend on the thread count
 
+# Members per tile.  A d = 3 tile of one input (81 x TILE_PAD doubles) and the row tiles stay
+# in L1; the padding keeps the row stride of the tiles off a power of two.
+TILE = 32
+TILE_PAD = TILE + 8
+
+
+def _flat(d, a, b, k, l):
+    return ((a * d + b) * d + k) * d + l
+
+
+def _tables(d):
+    """Flat entry pairs of the checks and the gather table of the composite write.
+
+    ``anti``: ``(e(a,b,k,l), e(b,a,k,l))`` for ``a <= b`` (``|p_abkl + p_bakl|`` is symmetric
+    in ``a, b``, so half the pairs suffice; ``a == b`` tests ``|2 p_aakl|``); ``sym``:
+    ``(e(a,b,k,l), e(a,b,l,k))`` for ``k < l`` (``k == l`` is zero).  The checks only take
+    maxima over these, so their order is free.  ``src``/``sign``: composite entry ``e`` is
+    ``sign[e] * vals[src[e]]`` with ``vals`` the Mandel-scaled rows and a final zero row.
+    """
+    rng = range(d)
+    anti = [(_flat(d, a, b, k, l), _flat(d, b, a, k, l))
+            for a in rng for b in rng if a <= b for k in rng for l in rng]  # fmt: skip
+    sym = [(_flat(d, a, b, k, l), _flat(d, a, b, l, k))
+           for a in rng for b in rng for k in rng for l in rng if k < l]  # fmt: skip
+    pairs = PAIRS2 if d == 2 else PAIRS3
+    planes = np.array([[0, 1]]) if d == 2 else ROW_PLANE3
+    m = pairs.shape[0]
+    zero = planes.shape[0] * m
+    src = np.full(d**4, zero, dtype=np.int64)
+    sign = np.ones(d**4)
+    for a in range(planes.shape[0]):
+        u, v = planes[a]
+        for r in range(m):
+            k, l = pairs[r]
+            for e, s in (
+                (_flat(d, u, v, k, l), 1.0), (_flat(d, u, v, l, k), 1.0),
+                (_flat(d, v, u, k, l), -1.0), (_flat(d, v, u, l, k), -1.0),
+            ):  # fmt: skip
+                src[e] = a * m + r
+                sign[e] = s
+    return np.array(anti, dtype=np.int64), np.array(sym, dtype=np.int64), src, sign
+
+
+ANTI2, SYM2, SRC2, SIGN2 = _tables(2)
+ANTI3, SYM3, SRC3, SIGN3 = _tables(3)
+# entries (u, v, k, l), (v, u, k, l) and Mandel weight of d = 3 row entry 6 a + r
+ROWS3 = np.array(
+    [[_flat(3, ROW_PLANE3[a, 0], ROW_PLANE3[a, 1], PAIRS3[r, 0], PAIRS3[r, 1]),
+      _flat(3, ROW_PLANE3[a, 1], ROW_PLANE3[a, 0], PAIRS3[r, 0], PAIRS3[r, 1])]
+     for a in range(3) for r in range(6)],
+    dtype=np.int64,
+)  # fmt: skip
+OFFDIAG3 = np.array([PAIRS3[r, 0] != PAIRS3[r, 1] for a in range(3) for r in range(6)])
+
+
+@jit(inline="always")
+def _load_tile(p, start, count, pt):
+    """``pt[e, t] = p[start + t, e]`` (the transpose into a structure-of-arrays tile)."""
+    ne = p.shape[1]
+    for t in range(count):
+        for e in range(ne):
+            pt[e, t] = p[start + t, e]
+
+
+@jit(inline="always")
+def _check_tile(pt, ne, count, anti, sym, tol, acc, code):
+    """``convert.check_member`` of every member of a tile, ``code[t]`` (same codes).
+
+    ``check_member`` gives: non-finite; else zero; else not antisymmetric if any
+    ``|p_abkl + p_bakl| > tol * max|p|``; else not symmetric if any ``|p_abkl - p_ablk|`` is.
+    Here the same as maxima (exact and order-free; with all entries finite no sum is NaN).
+    ``acc`` ``(4, TILE_PAD)`` is scratch.
+    """
+    inf = np.inf
+    for t in range(count):
+        acc[0, t] = 0.0  # max |p|
+        acc[1, t] = 0.0  # sum of p * 0: NaN iff an entry is non-finite
+        acc[2, t] = 0.0  # max |p_abkl + p_bakl|
+        acc[3, t] = 0.0  # max |p_abkl - p_ablk|
+    for e in range(ne):
+        for t in range(count):
+            v = pt[e, t]
+            a = abs(v)
+            acc[0, t] = a if a > acc[0, t] else acc[0, t]
+            acc[1, t] += v * 0.0
+    for j in range(anti.shape[0]):
+        e1 = anti[j, 0]
+        e2 = anti[j, 1]
+        for t in range(count):
+            a = abs(pt[e1, t] + pt[e2, t])
+            acc[2, t] = a if a > acc[2, t] else acc[2, t]
+    for j in range(sym.shape[0]):
+        e1 = sym[j, 0]
+        e2 = sym[j, 1]
+        for t in range(count):
+            a = abs(pt[e1, t] - pt[e2, t])
+            acc[3, t] = a if a > acc[3, t] else acc[3, t]
+    for t in range(count):
+        limit = tol * acc[0, t]
+        c = CODE_OK
+        c = CODE_NOT_SYMMETRIC if acc[3, t] > limit else c
+        c = CODE_NOT_ANTISYMMETRIC if acc[2, t] > limit else c
+        c = CODE_ZERO if acc[0, t] == 0.0 else c
+        c = CODE_NONFINITE if not (acc[1, t] == 0.0 and acc[0, t] < inf) else c
+        code[t] = c
+
+
+@jit(inline="always")
+def _store_tile(vals, src, sign, count, start, out):
+    """Composite entries ``out[start + t, e] = sign[e] * vals[src[e], t]`` (member by member,
+    so that each composite is written once, in order)."""
+    ne = out.shape[1]
+    for t in range(count):
+        for e in range(ne):
+            out[start + t, e] = sign[e] * vals[src[e], t]
+
+
+# ------------------------------------------------------------------------------------ d = 2
+@jit(inline="always")
+def _rows_tile_d2(pt, count, q):
+    """Mandel row ``q = p_01`` (``convert.p_to_rows_d2``) of each member into ``q`` ``(3, .)``."""
+    e0 = 4 + 0  # (0, 1, 0, 0)
+    e1 = 4 + 3  # (0, 1, 1, 1)
+    e2 = 4 + 1  # (0, 1, 0, 1)
+    for t in range(count):
+        q[0, t] = 1.0 * pt[e0, t]
+        q[1, t] = 1.0 * pt[e1, t]
+        q[2, t] = SQRT2 * pt[e2, t]
+
+
+@jit(inline="always")
+def _canonicalise_tile_d2(q, count, ok):
+    """``join.canonicalise_row_d2`` of each member (rows where ``ok`` is False are garbage)."""
+    for t in range(count):
+        r0 = q[0, t]
+        r1 = q[1, t]
+        r2 = q[2, t]
+        nrm2 = r0 * r0 + r1 * r1 + r2 * r2
+        big = r0
+        big = r1 if abs(r1) > abs(big) else big
+        big = r2 if abs(r2) > abs(big) else big
+        scale = math.copysign(1.0 / math.sqrt(nrm2), big)
+        q[0, t] = r0 * scale
+        q[1, t] = r1 * scale
+        q[2, t] = r2 * scale
+        ok[t] = nrm2 > 0.0
+
+
+@jit(inline="always")
+def _join_tile_d2(qa, qb, count, tangential, degenerate_tol, res, degenerate):
+    """The closed form of ``join.join_pair_d2`` before its final gauge, into ``res``."""
+    c0 = tangential[0]
+    c1 = tangential[1]
+    c2 = tangential[2]
+    for t in range(count):
+        a0, a1, a2 = qa[0, t], qa[1, t], qa[2, t]
+        b0, b1, b2 = qb[0, t], qb[1, t], qb[2, t]
+        a_tt = a0 * c0 + a1 * c1 + a2 * c2
+        b_tt = b0 * c0 + b1 * c1 + b2 * c2
+        degenerate[t] = (abs(a_tt) < degenerate_tol) & (abs(b_tt) < degenerate_tol)
+        res[0, t] = b_tt * a0 + a_tt * b0
+        res[1, t] = b_tt * a1 + a_tt * b1
+        res[2, t] = b_tt * a2 + a_tt * b2
+
 
 @jit(parallel=True)
 def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
-    """``out[i]`` = composite ``p`` of ``p1[i]``, ``p2[i]`` (``(N, 2, 2, 2, 2)``); ``codes[i]``."""
+    """``out[i]`` = composite ``p`` of ``p1[i]``, ``p2[i]`` (flat ``(N, 16)``); ``codes[i]``."""
     n = p1.shape[0]
     for chunk in numba.prange(N_CHUNKS):
-        rows = np.empty((2, 3))
-        res = np.empty((1, 3))
-        for i in range(chunk * n // N_CHUNKS, (chunk + 1) * n // N_CHUNKS):
-            code = check_member(p1, i, symmetry_tol)
-            if code == 0:
-                code = check_member(p2, i, symmetry_tol)
-            if code == 0:
-                for r in range(3):
-                    k, l = PAIRS2[r, 0], PAIRS2[r, 1]
-                    w = 1.0 if k == l else SQRT2
-                    rows[0, r] = w * p1[i, 0, 1, k, l]
-                    rows[1, r] = w * p2[i, 0, 1, k, l]
-                if not (canonicalise_row_d2(rows, 0) and canonicalise_row_d2(rows, 1)):
-                    code = CODE_RANK
-            if code == 0:
-                status = join_pair_d2(rows, 0, rows, 1, tangential, res, 0, degenerate_tol)
-                if status != STATUS_OK:
-                    code = CODE_SPECIAL
-            codes[i] = code
-            if code != 0:
-                continue
-            for a in range(2):
-                for b in range(2):
-                    for k in range(2):
-                        for l in range(2):
-                            out[i, a, b, k, l] = 0.0
-            for r in range(3):
-                k, l = PAIRS2[r, 0], PAIRS2[r, 1]
-                val = res[0, r] if k == l else res[0, r] / SQRT2
-                out[i, 0, 1, k, l] = val
-                out[i, 0, 1, l, k] = val
-                out[i, 1, 0, k, l] = -val
-                out[i, 1, 0, l, k] = -val
+        lo = chunk * n // N_CHUNKS
+        hi = (chunk + 1) * n // N_CHUNKS
+        pt = np.empty((16, TILE_PAD))
+        acc = np.empty((4, TILE_PAD))
+        qa = np.empty((3, TILE_PAD))
+        qb = np.empty((3, TILE_PAD))
+        vals = np.empty((4, TILE_PAD))
+        code1 = np.empty(TILE, dtype=np.int8)
+        code2 = np.empty(TILE, dtype=np.int8)
+        ok1 = np.empty(TILE, dtype=np.bool_)
+        ok2 = np.empty(TILE, dtype=np.bool_)
+        ok = np.empty(TILE, dtype=np.bool_)
+        degenerate = np.empty(TILE, dtype=np.bool_)
+        for start in range(lo, hi, TILE):
+            count = min(TILE, hi - start)
+            _load_tile(p1, start, count, pt)
+            _check_tile(pt, 16, count, ANTI2, SYM2, symmetry_tol, acc, code1)
+            _rows_tile_d2(pt, count, qa)
+            _load_tile(p2, start, count, pt)
+            _check_tile(pt, 16, count, ANTI2, SYM2, symmetry_tol, acc, code2)
+            _rows_tile_d2(pt, count, qb)
+            _canonicalise_tile_d2(qa, count, ok1)
+            _canonicalise_tile_d2(qb, count, ok2)
+            _join_tile_d2(qa, qb, count, tangential, degenerate_tol, vals, degenerate)
+            _canonicalise_tile_d2(vals, count, ok)
+            for t in range(count):
+                # composite entries: q_00, q_11, q_01 / sqrt2 (rows_to_p_d2), and zero
+                vals[2, t] = vals[2, t] / SQRT2
+                vals[3, t] = 0.0
+                c = code1[t] if code1[t] != CODE_OK else code2[t]
+                if c == CODE_OK and not (ok1[t] and ok2[t]):
+                    c = CODE_RANK
+                if c == CODE_OK and (degenerate[t] or not ok[t]):
+                    c = CODE_SPECIAL
+                codes[start + t] = c
+            _store_tile(vals, SRC2, SIGN2, count, start, out)
+
+
+# ------------------------------------------------------------------------------------ d = 3
+@jit(inline="always")
+def _rows_tile_d3(pt, count, q):
+    """Mandel rows ``q_a = 1/2 eps_ija p_ij`` (``convert.p_to_rows_d3``) into ``q`` ``(18, .)``."""
+    for j in range(18):
+        e1 = ROWS3[j, 0]
+        e2 = ROWS3[j, 1]
+        w = SQRT2 if OFFDIAG3[j] else 1.0
+        for t in range(count):
+            q[j, t] = w * 0.5 * (pt[e1, t] - pt[e2, t])
 
 
 @jit(parallel=True)
 def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out, codes):
-    """``out[i]`` = composite ``p`` of ``p1[i]``, ``p2[i]`` (``(N, 3, 3, 3, 3)``); ``codes[i]``."""
+    """``out[i]`` = composite ``p`` of ``p1[i]``, ``p2[i]`` (flat ``(N, 81)``); ``codes[i]``."""
     n = p1.shape[0]
     for chunk in numba.prange(N_CHUNKS):
-        rows = np.empty((2, 3, 6))
-        w1 = np.empty((3, 6))
-        w2 = np.empty((3, 6))
-        res = np.empty((1, 3, 6))
-        work = join_work()
-        for i in range(chunk * n // N_CHUNKS, (chunk + 1) * n // N_CHUNKS):
-            code = check_member(p1, i, symmetry_tol)
-            if code == 0:
-                code = check_member(p2, i, symmetry_tol)
-            if code == 0:
-                for a in range(3):
-                    u, v = ROW_PLANE3[a, 0], ROW_PLANE3[a, 1]
-                    for r in range(6):
-                        k, l = PAIRS3[r, 0], PAIRS3[r, 1]
-                        w = 1.0 if k == l else SQRT2
-                        w1[a, r] = w * 0.5 * (p1[i, u, v, k, l] - p1[i, v, u, k, l])
-                        w2[a, r] = w * 0.5 * (p2[i, u, v, k, l] - p2[i, v, u, k, l])
-                if orthonormalise_work(w1, rank_tol) and orthonormalise_work(w2, rank_tol):
-                    rows[0] = w1
-                    rows[1] = w2
-                else:
-                    code = CODE_RANK
-            if code == 0:
-                status = join_pair_d3(
-                    rows, 0, rows, 1, tangential, res, 0, degenerate_tol, rank_tol, work
-                )
-                if status != STATUS_OK:
-                    code = CODE_SPECIAL
-            codes[i] = code
-            if code != 0:
-                continue
-            for a in range(3):
-                for b in range(3):
-                    for k in range(3):
-                        for l in range(3):
-                            out[i, a, b, k, l] = 0.0
-            for a in range(3):
-                u, v = ROW_PLANE3[a, 0], ROW_PLANE3[a, 1]
-                for r in range(6):
-                    k, l = PAIRS3[r, 0], PAIRS3[r, 1]
-                    val = res[0, a, r] if k == l else res[0, a, r] / SQRT2
-                    out[i, u, v, k, l] = val
-                    out[i, u, v, l, k] = val
-                    out[i, v, u, k, l] = -val
-                    out[i, v, u, l, k] = -val
+        lo = chunk * n // N_CHUNKS
+        hi = (chunk + 1) * n // N_CHUNKS
+        pt = np.empty((81, TILE_PAD))
+        acc = np.empty((4, TILE_PAD))
+        raw = np.empty((18, TILE_PAD))
+        qa = np.empty((18, TILE_PAD))
+        qb = np.empty((18, TILE_PAD))
+        coef = np.empty((10, TILE_PAD))
+        w = np.empty((18, TILE_PAD))
+        vals = np.empty((19, TILE_PAD))
+        code1 = np.empty(TILE, dtype=np.int8)
+        code2 = np.empty(TILE, dtype=np.int8)
+        ok1 = np.empty(TILE, dtype=np.bool_)
+        ok2 = np.empty(TILE, dtype=np.bool_)
+        ok = np.empty(TILE, dtype=np.bool_)
+        swap = np.empty(TILE, dtype=np.bool_)
+        degenerate = np.empty(TILE, dtype=np.bool_)
+        for start in range(lo, hi, TILE):
+            count = min(TILE, hi - start)
+            _load_tile(p1, start, count, pt)
+            _check_tile(pt, 81, count, ANTI3, SYM3, symmetry_tol, acc, code1)
+            _rows_tile_d3(pt, count, raw)
+            _orthonormalise_tile_d3(raw, count, rank_tol, qa, ok1)
+            _load_tile(p2, start, count, pt)
+            _check_tile(pt, 81, count, ANTI3, SYM3, symmetry_tol, acc, code2)
+            _rows_tile_d3(pt, count, raw)
+            _orthonormalise_tile_d3(raw, count, rank_tol, qb, ok2)
+            join_tile_d3(
+                qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
+                vals, ok,
+            )  # fmt: skip
+            for j in range(18):
+                if OFFDIAG3[j]:
+                    # composite entries: q_akl, off-diagonal kl / sqrt2 (rows_to_p_d3)
+                    for t in range(count):
+                        vals[j, t] = vals[j, t] / SQRT2
+            for t in range(count):
+                vals[18, t] = 0.0
+                c = code1[t] if code1[t] != CODE_OK else code2[t]
+                if c == CODE_OK and not (ok1[t] and ok2[t]):
+                    c = CODE_RANK
+                if c == CODE_OK and (degenerate[t] or not ok[t]):
+                    c = CODE_SPECIAL
+                codes[start + t] = c
+            _store_tile(vals, SRC3, SIGN3, count, start, out)
