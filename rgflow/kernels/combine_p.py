@@ -28,7 +28,6 @@ from rgflow.kernels.convert import (
     CODE_NOT_SYMMETRIC,
     CODE_OK,
     CODE_ZERO,
-    PAIRS2,
     PAIRS3,
     ROW_PLANE3,
     SQRT2,
@@ -50,40 +49,23 @@ def _flat(d, a, b, k, l):
 
 
 def _tables(d):
-    """Flat entry pairs of the checks and the gather table of the composite write.
+    """Flat entry pairs of the checks.
 
     ``anti``: ``(e(a,b,k,l), e(b,a,k,l))`` for ``a <= b`` (``|p_abkl + p_bakl|`` is symmetric
     in ``a, b``, so half the pairs suffice; ``a == b`` tests ``|2 p_aakl|``); ``sym``:
     ``(e(a,b,k,l), e(a,b,l,k))`` for ``k < l`` (``k == l`` is zero).  The checks only take
-    maxima over these, so their order is free.  ``src``/``sign``: composite entry ``e`` is
-    ``sign[e] * vals[src[e]]`` with ``vals`` the Mandel-scaled rows and a final zero row.
+    maxima over these, so their order is free.
     """
     rng = range(d)
     anti = [(_flat(d, a, b, k, l), _flat(d, b, a, k, l))
             for a in rng for b in rng if a <= b for k in rng for l in rng]  # fmt: skip
     sym = [(_flat(d, a, b, k, l), _flat(d, a, b, l, k))
            for a in rng for b in rng for k in rng for l in rng if k < l]  # fmt: skip
-    pairs = PAIRS2 if d == 2 else PAIRS3
-    planes = np.array([[0, 1]]) if d == 2 else ROW_PLANE3
-    m = pairs.shape[0]
-    zero = planes.shape[0] * m
-    src = np.full(d**4, zero, dtype=np.int64)
-    sign = np.ones(d**4)
-    for a in range(planes.shape[0]):
-        u, v = planes[a]
-        for r in range(m):
-            k, l = pairs[r]
-            for e, s in (
-                (_flat(d, u, v, k, l), 1.0), (_flat(d, u, v, l, k), 1.0),
-                (_flat(d, v, u, k, l), -1.0), (_flat(d, v, u, l, k), -1.0),
-            ):  # fmt: skip
-                src[e] = a * m + r
-                sign[e] = s
-    return np.array(anti, dtype=np.int64), np.array(sym, dtype=np.int64), src, sign
+    return np.array(anti, dtype=np.int64), np.array(sym, dtype=np.int64)
 
 
-ANTI2, SYM2, SRC2, SIGN2 = _tables(2)
-ANTI3, SYM3, SRC3, SIGN3 = _tables(3)
+ANTI2, SYM2 = _tables(2)
+ANTI3, SYM3 = _tables(3)
 # entries (u, v, k, l), (v, u, k, l) and Mandel weight of d = 3 row entry 6 a + r
 ROWS3 = np.array(
     [[_flat(3, ROW_PLANE3[a, 0], ROW_PLANE3[a, 1], PAIRS3[r, 0], PAIRS3[r, 1]),
@@ -95,12 +77,54 @@ OFFDIAG3 = np.array([PAIRS3[r, 0] != PAIRS3[r, 1] for a in range(3) for r in ran
 
 
 @jit(inline="always")
-def _load_tile(p, start, count, pt):
+def _t9(p, i, base, pt, t):
+    # nine entries of member i into column t; straight-line code with constant offsets,
+    # so that the transpose is scalar loads and stores (a loop over the entries vectorises
+    # into scatter stores, several times slower)
+    pt[base, t] = p[i, base]
+    pt[base + 1, t] = p[i, base + 1]
+    pt[base + 2, t] = p[i, base + 2]
+    pt[base + 3, t] = p[i, base + 3]
+    pt[base + 4, t] = p[i, base + 4]
+    pt[base + 5, t] = p[i, base + 5]
+    pt[base + 6, t] = p[i, base + 6]
+    pt[base + 7, t] = p[i, base + 7]
+    pt[base + 8, t] = p[i, base + 8]
+
+
+@jit(inline="always")
+def _t4(p, i, base, pt, t):
+    pt[base, t] = p[i, base]
+    pt[base + 1, t] = p[i, base + 1]
+    pt[base + 2, t] = p[i, base + 2]
+    pt[base + 3, t] = p[i, base + 3]
+
+
+@jit(inline="always")
+def _load_tile_d2(p, start, count, pt):
     """``pt[e, t] = p[start + t, e]`` (the transpose into a structure-of-arrays tile)."""
-    ne = p.shape[1]
     for t in range(count):
-        for e in range(ne):
-            pt[e, t] = p[start + t, e]
+        i = start + t
+        _t4(p, i, 0, pt, t)
+        _t4(p, i, 4, pt, t)
+        _t4(p, i, 8, pt, t)
+        _t4(p, i, 12, pt, t)
+
+
+@jit(inline="always")
+def _load_tile_d3(p, start, count, pt):
+    """``pt[e, t] = p[start + t, e]`` (the transpose into a structure-of-arrays tile)."""
+    for t in range(count):
+        i = start + t
+        _t9(p, i, 0, pt, t)
+        _t9(p, i, 9, pt, t)
+        _t9(p, i, 18, pt, t)
+        _t9(p, i, 27, pt, t)
+        _t9(p, i, 36, pt, t)
+        _t9(p, i, 45, pt, t)
+        _t9(p, i, 54, pt, t)
+        _t9(p, i, 63, pt, t)
+        _t9(p, i, 72, pt, t)
 
 
 @jit(inline="always")
@@ -147,13 +171,67 @@ def _check_tile(pt, ne, count, anti, sym, tol, acc, code):
 
 
 @jit(inline="always")
-def _store_tile(vals, src, sign, count, start, out):
-    """Composite entries ``out[start + t, e] = sign[e] * vals[src[e], t]`` (member by member,
-    so that each composite is written once, in order)."""
-    ne = out.shape[1]
+def _put9(out, i, base, x0, x1, x2, x3, x4, x5):
+    # entries (k, l) of one (i, j) of the composite from its Mandel-scaled row: kl order
+    # 00 01 02 10 11 12 20 21 22 is Mandel 0 5 4 5 1 3 4 3 2 (PAIRS3); straight-line stores
+    out[i, base] = x0
+    out[i, base + 1] = x5
+    out[i, base + 2] = x4
+    out[i, base + 3] = x5
+    out[i, base + 4] = x1
+    out[i, base + 5] = x3
+    out[i, base + 6] = x4
+    out[i, base + 7] = x3
+    out[i, base + 8] = x2
+
+
+@jit(inline="always")
+def _store_tile_d3(vals, count, start, out):
+    """Composite ``p_ijkl = eps_ija q_akl`` of each member (``convert.rows_to_p_d3``) from
+    the Mandel-scaled rows ``vals`` ``(18, .)``; each composite written once, in order."""
     for t in range(count):
-        for e in range(ne):
-            out[start + t, e] = sign[e] * vals[src[e], t]
+        i = start + t
+        # plane a = 0: (1, 2); a = 1: (2, 0); a = 2: (0, 1) (ROW_PLANE3)
+        a0, a1, a2 = vals[0, t], vals[1, t], vals[2, t]
+        a3, a4, a5 = vals[3, t], vals[4, t], vals[5, t]
+        b0, b1, b2 = vals[6, t], vals[7, t], vals[8, t]
+        b3, b4, b5 = vals[9, t], vals[10, t], vals[11, t]
+        c0, c1, c2 = vals[12, t], vals[13, t], vals[14, t]
+        c3, c4, c5 = vals[15, t], vals[16, t], vals[17, t]
+        _put9(out, i, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (0, 0)
+        _put9(out, i, 9, c0, c1, c2, c3, c4, c5)  # (0, 1)
+        _put9(out, i, 18, -b0, -b1, -b2, -b3, -b4, -b5)  # (0, 2)
+        _put9(out, i, 27, -c0, -c1, -c2, -c3, -c4, -c5)  # (1, 0)
+        _put9(out, i, 36, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (1, 1)
+        _put9(out, i, 45, a0, a1, a2, a3, a4, a5)  # (1, 2)
+        _put9(out, i, 54, b0, b1, b2, b3, b4, b5)  # (2, 0)
+        _put9(out, i, 63, -a0, -a1, -a2, -a3, -a4, -a5)  # (2, 1)
+        _put9(out, i, 72, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (2, 2)
+
+
+@jit(inline="always")
+def _store_tile_d2(vals, count, start, out):
+    """Composite ``p_ijkl = eps_ij q_kl`` of each member (``convert.rows_to_p_d2``) from the
+    Mandel-scaled row ``vals`` ``(3, .)``; each composite written once, in order."""
+    for t in range(count):
+        i = start + t
+        x0, x1, x2 = vals[0, t], vals[1, t], vals[2, t]
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        out[i, 2] = 0.0
+        out[i, 3] = 0.0
+        out[i, 4] = x0
+        out[i, 5] = x2
+        out[i, 6] = x2
+        out[i, 7] = x1
+        out[i, 8] = -x0
+        out[i, 9] = -x2
+        out[i, 10] = -x2
+        out[i, 11] = -x1
+        out[i, 12] = 0.0
+        out[i, 13] = 0.0
+        out[i, 14] = 0.0
+        out[i, 15] = 0.0
 
 
 # ------------------------------------------------------------------------------------ d = 2
@@ -215,7 +293,7 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
         acc = np.empty((4, TILE_PAD))
         qa = np.empty((3, TILE_PAD))
         qb = np.empty((3, TILE_PAD))
-        vals = np.empty((4, TILE_PAD))
+        vals = np.empty((3, TILE_PAD))
         code1 = np.empty(TILE, dtype=np.int8)
         code2 = np.empty(TILE, dtype=np.int8)
         ok1 = np.empty(TILE, dtype=np.bool_)
@@ -224,10 +302,10 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
         degenerate = np.empty(TILE, dtype=np.bool_)
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            _load_tile(p1, start, count, pt)
+            _load_tile_d2(p1, start, count, pt)
             _check_tile(pt, 16, count, ANTI2, SYM2, symmetry_tol, acc, code1)
             _rows_tile_d2(pt, count, qa)
-            _load_tile(p2, start, count, pt)
+            _load_tile_d2(p2, start, count, pt)
             _check_tile(pt, 16, count, ANTI2, SYM2, symmetry_tol, acc, code2)
             _rows_tile_d2(pt, count, qb)
             _canonicalise_tile_d2(qa, count, ok1)
@@ -235,16 +313,15 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
             _join_tile_d2(qa, qb, count, tangential, degenerate_tol, vals, degenerate)
             _canonicalise_tile_d2(vals, count, ok)
             for t in range(count):
-                # composite entries: q_00, q_11, q_01 / sqrt2 (rows_to_p_d2), and zero
+                # composite entries: q_00, q_11, q_01 / sqrt2 (rows_to_p_d2)
                 vals[2, t] = vals[2, t] / SQRT2
-                vals[3, t] = 0.0
                 c = code1[t] if code1[t] != CODE_OK else code2[t]
                 if c == CODE_OK and not (ok1[t] and ok2[t]):
                     c = CODE_RANK
                 if c == CODE_OK and (degenerate[t] or not ok[t]):
                     c = CODE_SPECIAL
                 codes[start + t] = c
-            _store_tile(vals, SRC2, SIGN2, count, start, out)
+            _store_tile_d2(vals, count, start, out)
 
 
 # ------------------------------------------------------------------------------------ d = 3
@@ -273,7 +350,7 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
         qb = np.empty((18, TILE_PAD))
         coef = np.empty((10, TILE_PAD))
         w = np.empty((18, TILE_PAD))
-        vals = np.empty((19, TILE_PAD))
+        vals = np.empty((18, TILE_PAD))
         code1 = np.empty(TILE, dtype=np.int8)
         code2 = np.empty(TILE, dtype=np.int8)
         ok1 = np.empty(TILE, dtype=np.bool_)
@@ -283,11 +360,11 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
         degenerate = np.empty(TILE, dtype=np.bool_)
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            _load_tile(p1, start, count, pt)
+            _load_tile_d3(p1, start, count, pt)
             _check_tile(pt, 81, count, ANTI3, SYM3, symmetry_tol, acc, code1)
             _rows_tile_d3(pt, count, raw)
             _orthonormalise_tile_d3(raw, count, rank_tol, qa, ok1)
-            _load_tile(p2, start, count, pt)
+            _load_tile_d3(p2, start, count, pt)
             _check_tile(pt, 81, count, ANTI3, SYM3, symmetry_tol, acc, code2)
             _rows_tile_d3(pt, count, raw)
             _orthonormalise_tile_d3(raw, count, rank_tol, qb, ok2)
@@ -301,11 +378,10 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
                     for t in range(count):
                         vals[j, t] = vals[j, t] / SQRT2
             for t in range(count):
-                vals[18, t] = 0.0
                 c = code1[t] if code1[t] != CODE_OK else code2[t]
                 if c == CODE_OK and not (ok1[t] and ok2[t]):
                     c = CODE_RANK
                 if c == CODE_OK and (degenerate[t] or not ok[t]):
                     c = CODE_SPECIAL
                 codes[start + t] = c
-            _store_tile(vals, SRC3, SIGN3, count, start, out)
+            _store_tile_d3(vals, count, start, out)
