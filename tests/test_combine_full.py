@@ -85,3 +85,60 @@ def test_combine_rows_is_the_rows_level_entry_point():
     assert report.n_pairs == 100
     assert np.array_equal(rg.rows_to_p(joined), rg.combine(p1, p2, 0))
     assert np.array_equal(joined, bm.combine_rows(rows1, rows2, 0, 3)[0])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fused_kernel_codes_are_those_of_check_p(dim):
+    """The fused pass detects exactly the members that ``convert.check_p`` flags, with the
+    same code (first p1's, then p2's), however a member is broken."""
+    from rgflow.kernels import combine_p, convert
+
+    rng = np.random.default_rng(7 + dim)
+    n = 400
+    p1, p2 = random_p(rng, n, dim), random_p(rng, n, dim)
+    flat1 = p1.reshape(n, -1)
+    flat2 = p2.reshape(n, -1)
+    entries = dim**4
+    for i in range(0, n, 3):
+        target = flat1 if i % 2 else flat2
+        e = int(rng.integers(entries))
+        kind = i % 11
+        if kind == 0:
+            target[i, e] = np.nan
+        elif kind == 1:
+            target[i, e] = -np.inf
+        elif kind == 2:
+            target[i] = 0.0
+        elif kind == 3:
+            target[i, e] += 1e-3 * np.max(np.abs(target[i]))  # breaks a symmetry
+        elif kind == 4:
+            target[i, e] += 1e-11 * np.max(np.abs(target[i]))  # within the tolerance
+        elif kind == 5:
+            target[i] *= 1e300  # entries near overflow: sums overflow to inf
+        elif kind == 6:
+            target[i, :] = 0.0
+            target[i, e] = 1.0  # one entry: not antisymmetric (or a diagonal one)
+        elif kind == 7:
+            target[i] *= 1e-310  # subnormal entries
+    codes1 = np.empty(n, dtype=np.int8)
+    codes2 = np.empty(n, dtype=np.int8)
+    convert.check_p(p1.reshape((n,) + (dim,) * 4), rep.SYMMETRY_TOL, codes1)
+    convert.check_p(p2.reshape((n,) + (dim,) * 4), rep.SYMMETRY_TOL, codes2)
+    expected = np.where(codes1 != 0, codes1, codes2)
+    tangential = bm.tangential_basis(0, dim)
+    out = np.empty_like(flat1)
+    codes = np.empty(n, dtype=np.int8)
+    if dim == 2:
+        combine_p.combine_p_d2(
+            flat1, flat2, np.ascontiguousarray(tangential[:, 0]), bm.DEGENERATE_TOL,
+            rep.SYMMETRY_TOL, out, codes,
+        )  # fmt: skip
+    else:
+        combine_p.combine_p_d3(
+            flat1, flat2, tangential, bm.DEGENERATE_TOL, rep.RANK_TOL, rep.SYMMETRY_TOL, out,
+            codes,
+        )  # fmt: skip
+    checked = codes < combine_p.CODE_RANK
+    assert np.array_equal(np.where(checked, codes, 0), expected)
+    assert np.all(expected[~checked] == 0)
+    assert len(set(expected.tolist())) >= 4

@@ -76,98 +76,163 @@ ROWS3 = np.array(
 OFFDIAG3 = np.array([PAIRS3[r, 0] != PAIRS3[r, 1] for a in range(3) for r in range(6)])
 
 
-@jit(inline="always")
-def _t9(p, i, base, pt, t):
-    # nine entries of member i into column t; straight-line code with constant offsets,
-    # so that the transpose is scalar loads and stores (a loop over the entries vectorises
-    # into scatter stores, several times slower)
-    pt[base, t] = p[i, base]
-    pt[base + 1, t] = p[i, base + 1]
-    pt[base + 2, t] = p[i, base + 2]
-    pt[base + 3, t] = p[i, base + 3]
-    pt[base + 4, t] = p[i, base + 4]
-    pt[base + 5, t] = p[i, base + 5]
-    pt[base + 6, t] = p[i, base + 6]
-    pt[base + 7, t] = p[i, base + 7]
-    pt[base + 8, t] = p[i, base + 8]
+# ------------------------------------------------------------------------------- the checks
+# The check of a member is read straight from its row of ``p`` (no transpose): a fast test,
+# straight-line code over groups of entries, that proves ``check_member`` would return
+# CODE_OK; members it cannot prove (invalid inputs, in practice) get the exact check.
+#
+# Fast test, per member: the anti sums |p_abkl + p_bakl| (a <= b) cover every entry, so their
+# sum is finite iff every entry is finite and no sum overflows; L = max |p_abkl| (a < b) is a
+# lower bound of max |p|.  If the sum is finite, L > 0 and every anti and sym value is at most
+# tol * L (<= tol * max |p|), check_member finds nothing: CODE_OK.  Two sets of accumulators
+# halve the dependency chains of the maxima and the sum.
+
+
+@jit
+def _max(a, m):
+    return a if a > m else m
+
+
+@jit
+def _g4(x1, x2, x3, x4, am, su, sm, lm):
+    # (a,b,k,l), (b,a,k,l), (a,b,l,k), (b,a,l,k) with a < b, k < l
+    a1 = abs(x1 + x2)
+    a2 = abs(x3 + x4)
+    am = _max(_max(a1, a2), am)
+    su += a1 + a2
+    sm = _max(_max(abs(x1 - x3), abs(x2 - x4)), sm)
+    lm = _max(_max(abs(x1), abs(x3)), lm)
+    return am, su, sm, lm
+
+
+@jit
+def _g2(x1, x2, am, su, sm, lm):
+    # (a,b,k,k), (b,a,k,k) with a < b
+    a1 = abs(x1 + x2)
+    am = _max(a1, am)
+    su += a1
+    lm = _max(abs(x1), lm)
+    return am, su, sm, lm
+
+
+@jit
+def _gd2(x1, x3, am, su, sm, lm):
+    # (a,a,k,l), (a,a,l,k) with k < l
+    a1 = abs(x1 + x1)
+    a2 = abs(x3 + x3)
+    am = _max(_max(a1, a2), am)
+    su += a1 + a2
+    sm = _max(abs(x1 - x3), sm)
+    return am, su, sm, lm
+
+
+@jit
+def _gd1(x1, am, su, sm, lm):
+    # (a,a,k,k)
+    a1 = abs(x1 + x1)
+    am = _max(a1, am)
+    su += a1
+    return am, su, sm, lm
+
+
+@jit
+def _fast_ok(tol, am, su, sm, lm, bm, sv, tm, mm):
+    am = _max(bm, am)
+    sm = _max(tm, sm)
+    lm = _max(mm, lm)
+    limit = tol * lm
+    return (su + sv < np.inf) & (lm > 0.0) & (am <= limit) & (sm <= limit)
 
 
 @jit(inline="always")
-def _t4(p, i, base, pt, t):
-    pt[base, t] = p[i, base]
-    pt[base + 1, t] = p[i, base + 1]
-    pt[base + 2, t] = p[i, base + 2]
-    pt[base + 3, t] = p[i, base + 3]
+def _fast_check_d2(p, i, tol):
+    """True if ``check_member`` of row ``i`` of flat ``p`` ``(N, 16)`` is surely CODE_OK."""
+    am = su = sm = lm = bm = sv = tm = mm = 0.0
+    am, su, sm, lm = _gd1(p[i, 0], am, su, sm, lm)
+    am, su, sm, lm = _gd2(p[i, 1], p[i, 2], am, su, sm, lm)
+    am, su, sm, lm = _gd1(p[i, 3], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 4], p[i, 8], am, su, sm, lm)
+    bm, sv, tm, mm = _g4(p[i, 5], p[i, 9], p[i, 6], p[i, 10], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g2(p[i, 7], p[i, 11], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 12], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 13], p[i, 14], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 15], bm, sv, tm, mm)
+    return _fast_ok(tol, am, su, sm, lm, bm, sv, tm, mm)
 
 
 @jit(inline="always")
-def _load_tile_d2(p, start, count, pt):
-    """``pt[e, t] = p[start + t, e]`` (the transpose into a structure-of-arrays tile)."""
-    for t in range(count):
-        i = start + t
-        _t4(p, i, 0, pt, t)
-        _t4(p, i, 4, pt, t)
-        _t4(p, i, 8, pt, t)
-        _t4(p, i, 12, pt, t)
+def _fast_check_d3(p, i, tol):
+    """True if ``check_member`` of row ``i`` of flat ``p`` ``(N, 81)`` is surely CODE_OK."""
+    am = su = sm = lm = bm = sv = tm = mm = 0.0
+    am, su, sm, lm = _gd1(p[i, 0], am, su, sm, lm)
+    am, su, sm, lm = _gd2(p[i, 1], p[i, 3], am, su, sm, lm)
+    am, su, sm, lm = _gd2(p[i, 2], p[i, 6], am, su, sm, lm)
+    am, su, sm, lm = _gd1(p[i, 4], am, su, sm, lm)
+    am, su, sm, lm = _gd2(p[i, 5], p[i, 7], am, su, sm, lm)
+    am, su, sm, lm = _gd1(p[i, 8], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 9], p[i, 27], am, su, sm, lm)
+    am, su, sm, lm = _g4(p[i, 10], p[i, 28], p[i, 12], p[i, 30], am, su, sm, lm)
+    am, su, sm, lm = _g4(p[i, 11], p[i, 29], p[i, 15], p[i, 33], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 13], p[i, 31], am, su, sm, lm)
+    am, su, sm, lm = _g4(p[i, 14], p[i, 32], p[i, 16], p[i, 34], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 17], p[i, 35], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 18], p[i, 54], am, su, sm, lm)
+    am, su, sm, lm = _g4(p[i, 19], p[i, 55], p[i, 21], p[i, 57], am, su, sm, lm)
+    am, su, sm, lm = _g4(p[i, 20], p[i, 56], p[i, 24], p[i, 60], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 22], p[i, 58], am, su, sm, lm)
+    am, su, sm, lm = _g4(p[i, 23], p[i, 59], p[i, 25], p[i, 61], am, su, sm, lm)
+    am, su, sm, lm = _g2(p[i, 26], p[i, 62], am, su, sm, lm)
+    bm, sv, tm, mm = _gd1(p[i, 36], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 37], p[i, 39], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 38], p[i, 42], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 40], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 41], p[i, 43], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 44], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g2(p[i, 45], p[i, 63], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g4(p[i, 46], p[i, 64], p[i, 48], p[i, 66], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g4(p[i, 47], p[i, 65], p[i, 51], p[i, 69], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g2(p[i, 49], p[i, 67], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g4(p[i, 50], p[i, 68], p[i, 52], p[i, 70], bm, sv, tm, mm)
+    bm, sv, tm, mm = _g2(p[i, 53], p[i, 71], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 72], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 73], p[i, 75], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 74], p[i, 78], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 76], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd2(p[i, 77], p[i, 79], bm, sv, tm, mm)
+    bm, sv, tm, mm = _gd1(p[i, 80], bm, sv, tm, mm)
+    return _fast_ok(tol, am, su, sm, lm, bm, sv, tm, mm)
 
 
 @jit(inline="always")
-def _load_tile_d3(p, start, count, pt):
-    """``pt[e, t] = p[start + t, e]`` (the transpose into a structure-of-arrays tile)."""
-    for t in range(count):
-        i = start + t
-        _t9(p, i, 0, pt, t)
-        _t9(p, i, 9, pt, t)
-        _t9(p, i, 18, pt, t)
-        _t9(p, i, 27, pt, t)
-        _t9(p, i, 36, pt, t)
-        _t9(p, i, 45, pt, t)
-        _t9(p, i, 54, pt, t)
-        _t9(p, i, 63, pt, t)
-        _t9(p, i, 72, pt, t)
-
-
-@jit(inline="always")
-def _check_tile(pt, ne, count, anti, sym, tol, acc, code):
-    """``convert.check_member`` of every member of a tile, ``code[t]`` (same codes).
+def _check_exact(p, i, anti, sym, tol):
+    """``convert.check_member`` of row ``i`` of flat ``p`` ``(N, d**4)`` (same codes).
 
     ``check_member`` gives: non-finite; else zero; else not antisymmetric if any
     ``|p_abkl + p_bakl| > tol * max|p|``; else not symmetric if any ``|p_abkl - p_ablk|`` is.
     Here the same as maxima (exact and order-free; with all entries finite no sum is NaN).
-    ``acc`` ``(4, TILE_PAD)`` is scratch.
     """
-    inf = np.inf
-    for t in range(count):
-        acc[0, t] = 0.0  # max |p|
-        acc[1, t] = 0.0  # sum of p * 0: NaN iff an entry is non-finite
-        acc[2, t] = 0.0  # max |p_abkl + p_bakl|
-        acc[3, t] = 0.0  # max |p_abkl - p_ablk|
-    for e in range(ne):
-        for t in range(count):
-            v = pt[e, t]
-            a = abs(v)
-            acc[0, t] = a if a > acc[0, t] else acc[0, t]
-            acc[1, t] += v * 0.0
+    scale = 0.0
+    finite = True
+    for e in range(p.shape[1]):
+        a = abs(p[i, e])
+        finite = finite and a < np.inf
+        scale = _max(a, scale)
+    am = 0.0
     for j in range(anti.shape[0]):
-        e1 = anti[j, 0]
-        e2 = anti[j, 1]
-        for t in range(count):
-            a = abs(pt[e1, t] + pt[e2, t])
-            acc[2, t] = a if a > acc[2, t] else acc[2, t]
+        am = _max(abs(p[i, anti[j, 0]] + p[i, anti[j, 1]]), am)
+    sm = 0.0
     for j in range(sym.shape[0]):
-        e1 = sym[j, 0]
-        e2 = sym[j, 1]
-        for t in range(count):
-            a = abs(pt[e1, t] - pt[e2, t])
-            acc[3, t] = a if a > acc[3, t] else acc[3, t]
-    for t in range(count):
-        limit = tol * acc[0, t]
-        c = CODE_OK
-        c = CODE_NOT_SYMMETRIC if acc[3, t] > limit else c
-        c = CODE_NOT_ANTISYMMETRIC if acc[2, t] > limit else c
-        c = CODE_ZERO if acc[0, t] == 0.0 else c
-        c = CODE_NONFINITE if not (acc[1, t] == 0.0 and acc[0, t] < inf) else c
-        code[t] = c
+        sm = _max(abs(p[i, sym[j, 0]] - p[i, sym[j, 1]]), sm)
+    limit = tol * scale
+    if not finite:
+        return CODE_NONFINITE
+    if scale == 0.0:
+        return CODE_ZERO
+    if am > limit:
+        return CODE_NOT_ANTISYMMETRIC
+    if sm > limit:
+        return CODE_NOT_SYMMETRIC
+    return CODE_OK
 
 
 @jit(inline="always")
@@ -236,15 +301,12 @@ def _store_tile_d2(vals, count, start, out):
 
 # ------------------------------------------------------------------------------------ d = 2
 @jit(inline="always")
-def _rows_tile_d2(pt, count, q):
-    """Mandel row ``q = p_01`` (``convert.p_to_rows_d2``) of each member into ``q`` ``(3, .)``."""
-    e0 = 4 + 0  # (0, 1, 0, 0)
-    e1 = 4 + 3  # (0, 1, 1, 1)
-    e2 = 4 + 1  # (0, 1, 0, 1)
-    for t in range(count):
-        q[0, t] = 1.0 * pt[e0, t]
-        q[1, t] = 1.0 * pt[e1, t]
-        q[2, t] = SQRT2 * pt[e2, t]
+def _rows_d2(p, i, q, t):
+    """Mandel row ``q = p_01`` (``convert.p_to_rows_d2``) of row ``i`` of flat ``p`` into
+    ``q[:, t]``: entries (0, 1, 0, 0), (0, 1, 1, 1), (0, 1, 0, 1)."""
+    q[0, t] = 1.0 * p[i, 4]
+    q[1, t] = 1.0 * p[i, 7]
+    q[2, t] = SQRT2 * p[i, 5]
 
 
 @jit(inline="always")
@@ -289,8 +351,6 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
     for chunk in numba.prange(N_CHUNKS):
         lo = chunk * n // N_CHUNKS
         hi = (chunk + 1) * n // N_CHUNKS
-        pt = np.empty((16, TILE_PAD))
-        acc = np.empty((4, TILE_PAD))
         qa = np.empty((3, TILE_PAD))
         qb = np.empty((3, TILE_PAD))
         vals = np.empty((3, TILE_PAD))
@@ -302,12 +362,14 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
         degenerate = np.empty(TILE, dtype=np.bool_)
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            _load_tile_d2(p1, start, count, pt)
-            _check_tile(pt, 16, count, ANTI2, SYM2, symmetry_tol, acc, code1)
-            _rows_tile_d2(pt, count, qa)
-            _load_tile_d2(p2, start, count, pt)
-            _check_tile(pt, 16, count, ANTI2, SYM2, symmetry_tol, acc, code2)
-            _rows_tile_d2(pt, count, qb)
+            for t in range(count):
+                i = start + t
+                sure = _fast_check_d2(p1, i, symmetry_tol)
+                code1[t] = CODE_OK if sure else _check_exact(p1, i, ANTI2, SYM2, symmetry_tol)
+                sure = _fast_check_d2(p2, i, symmetry_tol)
+                code2[t] = CODE_OK if sure else _check_exact(p2, i, ANTI2, SYM2, symmetry_tol)
+                _rows_d2(p1, i, qa, t)
+                _rows_d2(p2, i, qb, t)
             _canonicalise_tile_d2(qa, count, ok1)
             _canonicalise_tile_d2(qb, count, ok2)
             _join_tile_d2(qa, qb, count, tangential, degenerate_tol, vals, degenerate)
@@ -326,14 +388,12 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
 
 # ------------------------------------------------------------------------------------ d = 3
 @jit(inline="always")
-def _rows_tile_d3(pt, count, q):
-    """Mandel rows ``q_a = 1/2 eps_ija p_ij`` (``convert.p_to_rows_d3``) into ``q`` ``(18, .)``."""
+def _rows_d3(p, i, q, t):
+    """Mandel rows ``q_a = 1/2 eps_ija p_ij`` (``convert.p_to_rows_d3``) of row ``i`` of flat
+    ``p`` into ``q[:, t]``."""
     for j in range(18):
-        e1 = ROWS3[j, 0]
-        e2 = ROWS3[j, 1]
         w = SQRT2 if OFFDIAG3[j] else 1.0
-        for t in range(count):
-            q[j, t] = w * 0.5 * (pt[e1, t] - pt[e2, t])
+        q[j, t] = w * 0.5 * (p[i, ROWS3[j, 0]] - p[i, ROWS3[j, 1]])
 
 
 @jit(parallel=True)
@@ -343,9 +403,8 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
     for chunk in numba.prange(N_CHUNKS):
         lo = chunk * n // N_CHUNKS
         hi = (chunk + 1) * n // N_CHUNKS
-        pt = np.empty((81, TILE_PAD))
-        acc = np.empty((4, TILE_PAD))
-        raw = np.empty((18, TILE_PAD))
+        raw1 = np.empty((18, TILE_PAD))
+        raw2 = np.empty((18, TILE_PAD))
         qa = np.empty((18, TILE_PAD))
         qb = np.empty((18, TILE_PAD))
         coef = np.empty((10, TILE_PAD))
@@ -360,14 +419,16 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
         degenerate = np.empty(TILE, dtype=np.bool_)
         for start in range(lo, hi, TILE):
             count = min(TILE, hi - start)
-            _load_tile_d3(p1, start, count, pt)
-            _check_tile(pt, 81, count, ANTI3, SYM3, symmetry_tol, acc, code1)
-            _rows_tile_d3(pt, count, raw)
-            _orthonormalise_tile_d3(raw, count, rank_tol, qa, ok1)
-            _load_tile_d3(p2, start, count, pt)
-            _check_tile(pt, 81, count, ANTI3, SYM3, symmetry_tol, acc, code2)
-            _rows_tile_d3(pt, count, raw)
-            _orthonormalise_tile_d3(raw, count, rank_tol, qb, ok2)
+            for t in range(count):
+                i = start + t
+                sure = _fast_check_d3(p1, i, symmetry_tol)
+                code1[t] = CODE_OK if sure else _check_exact(p1, i, ANTI3, SYM3, symmetry_tol)
+                sure = _fast_check_d3(p2, i, symmetry_tol)
+                code2[t] = CODE_OK if sure else _check_exact(p2, i, ANTI3, SYM3, symmetry_tol)
+                _rows_d3(p1, i, raw1, t)
+                _rows_d3(p2, i, raw2, t)
+            _orthonormalise_tile_d3(raw1, count, rank_tol, qa, ok1)
+            _orthonormalise_tile_d3(raw2, count, rank_tol, qb, ok2)
             join_tile_d3(
                 qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
                 vals, ok,
