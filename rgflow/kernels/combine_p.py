@@ -390,10 +390,26 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
 @jit(inline="always")
 def _rows_d3(p, i, q, t):
     """Mandel rows ``q_a = 1/2 eps_ija p_ij`` (``convert.p_to_rows_d3``) of row ``i`` of flat
-    ``p`` into ``q[:, t]``."""
-    for j in range(18):
-        w = SQRT2 if OFFDIAG3[j] else 1.0
-        q[j, t] = w * 0.5 * (p[i, ROWS3[j, 0]] - p[i, ROWS3[j, 1]])
+    ``p`` into ``q[:, t]``: ``w 1/2 (p_uvkl - p_vukl)`` (``ROWS3``), written out (a loop over
+    the rows vectorises into gathers and scatters)."""
+    q[0, t] = 0.5 * (p[i, 45] - p[i, 63])
+    q[1, t] = 0.5 * (p[i, 49] - p[i, 67])
+    q[2, t] = 0.5 * (p[i, 53] - p[i, 71])
+    q[3, t] = SQRT2 * 0.5 * (p[i, 50] - p[i, 68])
+    q[4, t] = SQRT2 * 0.5 * (p[i, 47] - p[i, 65])
+    q[5, t] = SQRT2 * 0.5 * (p[i, 46] - p[i, 64])
+    q[6, t] = 0.5 * (p[i, 54] - p[i, 18])
+    q[7, t] = 0.5 * (p[i, 58] - p[i, 22])
+    q[8, t] = 0.5 * (p[i, 62] - p[i, 26])
+    q[9, t] = SQRT2 * 0.5 * (p[i, 59] - p[i, 23])
+    q[10, t] = SQRT2 * 0.5 * (p[i, 56] - p[i, 20])
+    q[11, t] = SQRT2 * 0.5 * (p[i, 55] - p[i, 19])
+    q[12, t] = 0.5 * (p[i, 9] - p[i, 27])
+    q[13, t] = 0.5 * (p[i, 13] - p[i, 31])
+    q[14, t] = 0.5 * (p[i, 17] - p[i, 35])
+    q[15, t] = SQRT2 * 0.5 * (p[i, 14] - p[i, 32])
+    q[16, t] = SQRT2 * 0.5 * (p[i, 11] - p[i, 29])
+    q[17, t] = SQRT2 * 0.5 * (p[i, 10] - p[i, 28])
 
 
 @jit(parallel=True)
