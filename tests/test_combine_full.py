@@ -142,3 +142,17 @@ def test_fused_kernel_codes_are_those_of_check_p(dim):
     assert np.array_equal(np.where(checked, codes, 0), expected)
     assert np.all(expected[~checked] == 0)
     assert len(set(expected.tolist())) >= 4
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fused_combine_independent_of_thread_count(dim):
+    numba = pytest.importorskip("numba")
+    rng = np.random.default_rng(11 + dim)
+    p1, p2 = random_p(rng, 5000, dim), random_p(rng, 5000, dim)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = rg.combine(p1, p2, 0)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(single, rg.combine(p1, p2, 0))
