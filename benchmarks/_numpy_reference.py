@@ -38,3 +38,18 @@ def best_of(fn, repeats: int = 5, budget: float = 2.0) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def best_of_interleaved(fn_a, fn_b, repeats: int = 3) -> tuple[float, float]:
+    """Best wall times of ``fn_a`` and ``fn_b`` called alternately ``repeats`` times each, so
+    that a change of the machine's load during the measurement affects both alike."""
+    times_a: list[float] = []
+    times_b: list[float] = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn_a()
+        times_a.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        fn_b()
+        times_b.append(time.perf_counter() - t0)
+    return min(times_a), min(times_b)

@@ -6,7 +6,7 @@ end-to-end ``rgflow.combine`` on full ``p`` arrays is reported too.  Figures are
 the numpy baseline measured in the same run (the machine is shared and noisy); best of 3.
 ``combine`` on full ``p`` arrays is compared with the time of its memory traffic, numpy's
 ``np.add(p1, p2)`` into a fresh array (read two ``p`` arrays, write one), measured in the same
-run; target: at most 2x.
+run (the two called alternately, best of 3 each); target: at most 2x.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import platform
 
 import numba
 import numpy as np
-from _numpy_reference import best_of, numpy_join
+from _numpy_reference import best_of, best_of_interleaved, numpy_join
 
 import rgflow as rg
 from rgflow import blockmap as bm
@@ -44,10 +44,11 @@ def main() -> None:
         t_numpy = best_of(lambda r1=rows1, r2=rows2, t=tang: numpy_join(r1, r2, t))
         p1, p2 = rep.rows_to_p(rows1), rep.rows_to_p(rows2)
         rg.combine(p1[:10], p2[:10], 0)  # compile
-        t_full = best_of(lambda a=p1, b=p2: rg.combine(a, b, 0), repeats=3)
         # memory traffic of combine: read two p arrays, write one (a fresh array, as combine
-        # returns), timed as numpy's streaming add in the same run
-        t_stream = best_of(lambda a=p1, b=p2: np.add(a, b), repeats=3)
+        # returns), timed as numpy's streaming add in the same run, alternating with combine
+        t_full, t_stream = best_of_interleaved(
+            lambda a=p1, b=p2: rg.combine(a, b, 0), lambda a=p1, b=p2: np.add(a, b), repeats=3
+        )
         t_rows = best_of(lambda r1=rows1, r2=rows2, d=dim: rg.combine_rows(r1, r2, 0, d))
         ours, _ = bm.combine_rows(rows1, rows2, 0, dim)
         check = np.max(
