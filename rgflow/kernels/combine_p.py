@@ -144,7 +144,7 @@ def _fast_ok(tol, am, su, sm, lm, bm, sv, tm, mm):
     return (su + sv < np.inf) & (lm > 0.0) & (am <= limit) & (sm <= limit)
 
 
-@jit(inline="always")
+@jit
 def _fast_check_d2(p, i, tol):
     """True if ``check_member`` of row ``i`` of flat ``p`` ``(N, 16)`` is surely CODE_OK."""
     am = su = sm = lm = bm = sv = tm = mm = 0.0
@@ -160,7 +160,7 @@ def _fast_check_d2(p, i, tol):
     return _fast_ok(tol, am, su, sm, lm, bm, sv, tm, mm)
 
 
-@jit(inline="always")
+@jit
 def _fast_check_d3(p, i, tol):
     """True if ``check_member`` of row ``i`` of flat ``p`` ``(N, 81)`` is surely CODE_OK."""
     am = su = sm = lm = bm = sv = tm = mm = 0.0
@@ -203,7 +203,7 @@ def _fast_check_d3(p, i, tol):
     return _fast_ok(tol, am, su, sm, lm, bm, sv, tm, mm)
 
 
-@jit(inline="always")
+@jit
 def _check_exact(p, i, anti, sym, tol):
     """``convert.check_member`` of row ``i`` of flat ``p`` ``(N, d**4)`` (same codes).
 
