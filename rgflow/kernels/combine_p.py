@@ -32,7 +32,7 @@ from rgflow.kernels.convert import (
     ROW_PLANE3,
     SQRT2,
 )
-from rgflow.kernels.tiles import _orthonormalise_tile_d3, join_tile_d3
+from rgflow.kernels.tiles import _orthonormalise_tile_d3, join_tile_d3, prefetch_row
 
 CODE_RANK = 5  # the rows of an input are zero or dependent (canonical_rows would raise)
 CODE_SPECIAL = 6  # the pair leaves the closed form (both degenerate, or rank lost)
@@ -370,6 +370,12 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
                 code2[t] = CODE_OK if sure else _check_exact(p2, i, ANTI2, SYM2, symmetry_tol)
                 _rows_d2(p1, i, qa, t)
                 _rows_d2(p2, i, qb, t)
+                if i + TILE < n:
+                    # the members of the next tile (a prefetch is only a hint, never faults)
+                    prefetch_row(p1, i + TILE, 0)
+                    prefetch_row(p1, i + TILE, 64)
+                    prefetch_row(p2, i + TILE, 0)
+                    prefetch_row(p2, i + TILE, 64)
             _canonicalise_tile_d2(qa, count, ok1)
             _canonicalise_tile_d2(qb, count, ok2)
             _join_tile_d2(qa, qb, count, tangential, degenerate_tol, vals, degenerate)
@@ -443,6 +449,14 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
                 code2[t] = CODE_OK if sure else _check_exact(p2, i, ANTI3, SYM3, symmetry_tol)
                 _rows_d3(p1, i, raw1, t)
                 _rows_d3(p2, i, raw2, t)
+                if i + TILE < n:
+                    # the members of the next tile: 648 bytes span at most 11 cache lines
+                    # (a prefetch is only a hint, never faults)
+                    for off in range(0, 648, 64):
+                        prefetch_row(p1, i + TILE, off)
+                        prefetch_row(p2, i + TILE, off)
+                    prefetch_row(p1, i + TILE, 647)
+                    prefetch_row(p2, i + TILE, 647)
             _orthonormalise_tile_d3(raw1, count, rank_tol, qa, ok1)
             _orthonormalise_tile_d3(raw2, count, rank_tol, qb, ok2)
             join_tile_d3(
