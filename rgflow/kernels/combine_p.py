@@ -1,14 +1,17 @@
 """``rgflow.combine`` on full ``p`` arrays in one compiled pass, tile by tile.
 
-Each chunk of pairs is processed in tiles of ``TILE`` consecutive pairs held in
-structure-of-arrays buffers (entry ``e`` of member ``t`` in ``buf[e, t]``), so that every step
-is a loop over the members that vectorises: the input checks of ``convert.check_p``, the Mandel
-rows (``convert.p_to_rows_*``), the canonical gauge (``join.canonicalise_row_d2`` /
-``join.orthonormalise_work``, in d = 3 by ``tiles._orthonormalise_tile_d3``), the closed-form
-join (``join.join_pair_d2`` / ``tiles.join_tile_d3``) and the full composite tensor
-(``convert.rows_to_p_*``).  Every member gets the same arithmetic in the same order as in the
-separate passes, so the result is bit-identical to them.  Each full tensor is read once and
-the composite written once: the memory traffic of reading two and writing one ``p`` array.
+Each chunk of pairs is processed in tiles of ``TILE`` consecutive pairs.  Per member, read
+straight from its row of the flat ``p`` arrays: the input checks of ``convert.check_p`` (a fast
+test that proves the result CODE_OK, the exact check otherwise) and the Mandel rows
+(``convert.p_to_rows_*``), stored into structure-of-arrays tiles (entry ``e`` of member ``t``
+in ``buf[e, t]``).  Per tile, as loops over the members that vectorise: the canonical gauge
+(``join.canonicalise_row_d2`` / ``join.orthonormalise_work``, in d = 3 by
+``tiles._orthonormalise_tile_d3``), the closed-form join (``join.join_pair_d2`` /
+``tiles.join_tile_d3``) and the Mandel scaling of the composite; then the full composite
+tensors (``convert.rows_to_p_*``), member by member.  Every member gets the same arithmetic in
+the same order as in the separate passes, so the result is bit-identical to them.  Each full
+tensor is read once and the composite written once: the memory traffic of reading two and
+writing one ``p`` array.
 
 A pair whose check fails, or that leaves the closed form, gets a nonzero code and is finished
 (or reported) by the caller; its row of ``out`` is then undefined.
@@ -38,8 +41,8 @@ CODE_RANK = 5  # the rows of an input are zero or dependent (canonical_rows woul
 CODE_SPECIAL = 6  # the pair leaves the closed form (both degenerate, or rank lost)
 N_CHUNKS = 256  # fixed work split: results never depend on the thread count
 
-# Members per tile.  A d = 3 tile of one input (81 x TILE_PAD doubles) and the row tiles stay
-# in L1; the padding keeps the row stride of the tiles off a power of two.
+# Members per tile (the tiles of rows and scratch stay in L1); the padding keeps the row
+# stride of the tiles off a power of two.
 TILE = 32
 TILE_PAD = TILE + 8
 
