@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from rgflow._numba import jit
-from rgflow.kernels.join import STATUS_BOTH_DEGENERATE, STATUS_OK, join_work
+from rgflow.kernels.join import STATUS_BOTH_DEGENERATE, STATUS_OK
 from rgflow.kernels.observables import TILE, observables_tile_d2
 from rgflow.kernels.rng import draw_index
 from rgflow.kernels.statistics import (
@@ -26,28 +26,9 @@ from rgflow.kernels.statistics import (
     chunk_workspace,
     keys_of_tile,
 )
-from rgflow.kernels.tiles import (
-    JOIN_PAD_D3,
-    JOIN_TILE_D3,
-    fix_up_tile_d3,
-    gather_soa_d3,
-    join_tile_d3,
-    store_tile_d3,
-)
+from rgflow.kernels.tiles import join_chunk_d3, parents_tile
 
 N_CHUNKS = 256
-
-
-@jit(inline="always")
-def parents_tile(key, first, count, n, parents):
-    """Parent indices ``(2, TILE)`` of members ``first .. first+count-1``.
-
-    A loop of its own (pure arithmetic on two outputs) so that the hashing vectorises in
-    every kernel that uses it, whatever else the kernel touches.
-    """
-    for t in range(count):
-        parents[0, t] = draw_index(key, first + t, 0, n)
-        parents[1, t] = draw_index(key, first + t, 1, n)
 
 
 @jit(inline="always")
@@ -216,37 +197,10 @@ def pool_step_d3(pop, out, status, key, tangential, degenerate_tol, rank_tol):
     """
     n = pop.shape[0]
     for c in numba.prange(N_CHUNKS):
-        lo = c * n // N_CHUNKS
-        hi = (c + 1) * n // N_CHUNKS
-        work = join_work()
-        parents = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
-        ahead = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
-        qa = np.empty((18, JOIN_PAD_D3))
-        qb = np.empty((18, JOIN_PAD_D3))
-        coef = np.empty((10, JOIN_PAD_D3))
-        w = np.empty((18, JOIN_PAD_D3))
-        res = np.empty((18, JOIN_PAD_D3))
-        swap = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        degenerate = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        ok = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        parents_tile(key, lo, min(JOIN_TILE_D3, hi - lo), n, ahead)
-        for start in range(lo, hi, JOIN_TILE_D3):
-            count = min(JOIN_TILE_D3, hi - start)
-            parents, ahead = ahead, parents
-            # the next tile's parents: drawn now, prefetched while this tile is joined
-            after = start + JOIN_TILE_D3
-            count_ahead = max(0, min(JOIN_TILE_D3, hi - after))
-            parents_tile(key, after, count_ahead, n, ahead)
-            gather_soa_d3(pop, pop, parents, count, qa, qb, ahead, count_ahead)
-            join_tile_d3(
-                qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
-                res, ok,
-            )  # fmt: skip
-            store_tile_d3(res, ok, degenerate, count, out, status, start, pop, ahead, count_ahead)
-            fix_up_tile_d3(
-                pop, pop, parents, count, start, out, status, tangential, degenerate_tol,
-                rank_tol, work,
-            )  # fmt: skip
+        join_chunk_d3(
+            pop, pop, True, key, c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS, tangential,
+            degenerate_tol, rank_tol, out, status,
+        )  # fmt: skip
 
 
 @jit

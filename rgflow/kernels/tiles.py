@@ -27,6 +27,7 @@ from rgflow.kernels.join import (
     join_pair_d3,
     join_work,
 )
+from rgflow.kernels.rng import draw_index
 
 N_CHUNKS = 256  # fixed work split of join_pairs_d3: results never depend on the thread count
 
@@ -77,6 +78,18 @@ def prefetch_row(typingctx, arr, i, offset):
         return context.get_dummy_value()
 
     return types.void(arr, i, offset), codegen
+
+
+@jit(inline="always")
+def parents_tile(key, first, count, n, parents):
+    """Parent indices ``(2, TILE)`` of members ``first .. first+count-1``.
+
+    A loop of its own (pure arithmetic on two outputs) so that the hashing vectorises in
+    every kernel that uses it, whatever else the kernel touches.
+    """
+    for t in range(count):
+        parents[0, t] = draw_index(key, first + t, 0, n)
+        parents[1, t] = draw_index(key, first + t, 1, n)
 
 
 # Members per d = 3 join tile.  Small tiles keep the scratch tiles in L1 and let the prefetch
@@ -408,6 +421,81 @@ def fix_up_tile_d3(pa, pb, parents, count, first, out, status, tangential, degen
             )  # fmt: skip
 
 
+@jit
+def join_chunk_d3(pa, pb, drawn, key, lo, hi, tangential, degenerate_tol, rank_tol, out, status):
+    """Members ``lo .. hi-1`` of a batch of d = 3 joins, tile by tile: rows into ``out``,
+    statuses into ``status`` (one chunk of ``join_pairs_d3`` or of a pool generation).
+
+    Parameters
+    ----------
+    pa, pb : (N, 3, 6) float64
+        Where the first and the second parents are (the population twice in the pool).
+    drawn : bool
+        True: member ``i`` joins ``pa[draw_index(key, i, 0, N)]`` and
+        ``pb[draw_index(key, i, 1, N)]`` (a pool generation; the next tile's parents are
+        prefetched); False: it joins ``pa[i]`` and ``pb[i]``.  The callers pass a constant:
+        numba then compiles one specialisation per value, each without the branches on it (a
+        runtime flag, one compilation, cost the joins 10-20 % of their time).
+    key : uint64
+        Generation key of the pair draw (unused when ``drawn`` is False).
+    lo, hi : int
+        The chunk's members.
+    tangential : (6, 3) float64
+        Tangential basis of the joining normal.
+    degenerate_tol, rank_tol : float
+        As in ``join.join_pair_d3``.
+    out : (N, 3, 6) float64
+        Output rows (zero where both blocks are degenerate).
+    status : (N,) int8
+        Output statuses.
+
+    Notes
+    -----
+    A plain function called by the parallel kernels, not inlined into their ``prange`` body:
+    there numba's parfor passes took about 40 s to compile the tile code, per kernel
+    (measured); the plain pipeline takes about a third of that.  The scratch tiles stay local
+    to this function, so LLVM knows they alias nothing and the member loops still vectorise
+    (a separately compiled tile join taking them as arguments ran 2x slower).
+    """
+    n = pa.shape[0]
+    work = join_work()
+    parents = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
+    ahead = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
+    qa = np.empty((18, JOIN_PAD_D3))
+    qb = np.empty((18, JOIN_PAD_D3))
+    coef = np.empty((10, JOIN_PAD_D3))
+    w = np.empty((18, JOIN_PAD_D3))
+    res = np.empty((18, JOIN_PAD_D3))
+    swap = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+    degenerate = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+    ok = np.empty(JOIN_TILE_D3, dtype=np.bool_)
+    if drawn:
+        parents_tile(key, lo, min(JOIN_TILE_D3, hi - lo), n, ahead)
+    for start in range(lo, hi, JOIN_TILE_D3):
+        count = min(JOIN_TILE_D3, hi - start)
+        count_ahead = 0
+        if drawn:
+            parents, ahead = ahead, parents
+            # the next tile's parents: drawn now, prefetched while this tile is joined
+            after = start + JOIN_TILE_D3
+            count_ahead = max(0, min(JOIN_TILE_D3, hi - after))
+            parents_tile(key, after, count_ahead, n, ahead)
+        else:
+            for t in range(count):
+                parents[0, t] = start + t
+                parents[1, t] = start + t
+        gather_soa_d3(pa, pb, parents, count, qa, qb, ahead, count_ahead)
+        join_tile_d3(
+            qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
+            res, ok,
+        )  # fmt: skip
+        store_tile_d3(res, ok, degenerate, count, out, status, start, pb, ahead, count_ahead)
+        fix_up_tile_d3(
+            pa, pb, parents, count, start, out, status, tangential, degenerate_tol, rank_tol,
+            work,
+        )  # fmt: skip
+
+
 @jit(parallel=True)
 def join_pairs_d3(a, b, tangential, out, status, degenerate_tol, rank_tol):
     """Join ``a[i]`` with ``b[i]`` for a batch of canonical d = 3 blocks ``(N, 3, 6)``
@@ -415,30 +503,7 @@ def join_pairs_d3(a, b, tangential, out, status, degenerate_tol, rank_tol):
     pairs, bit-identical per member to ``join.join_batch_d3``."""
     n = a.shape[0]
     for c in numba.prange(N_CHUNKS):
-        lo = c * n // N_CHUNKS
-        hi = (c + 1) * n // N_CHUNKS
-        work = join_work()
-        parents = np.empty((2, JOIN_TILE_D3), dtype=np.int64)
-        qa = np.empty((18, JOIN_PAD_D3))
-        qb = np.empty((18, JOIN_PAD_D3))
-        coef = np.empty((10, JOIN_PAD_D3))
-        w = np.empty((18, JOIN_PAD_D3))
-        res = np.empty((18, JOIN_PAD_D3))
-        swap = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        degenerate = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        ok = np.empty(JOIN_TILE_D3, dtype=np.bool_)
-        for start in range(lo, hi, JOIN_TILE_D3):
-            count = min(JOIN_TILE_D3, hi - start)
-            for t in range(count):
-                parents[0, t] = start + t
-                parents[1, t] = start + t
-            gather_soa_d3(a, b, parents, count, qa, qb, parents, 0)
-            join_tile_d3(
-                qa, qb, count, tangential, degenerate_tol, rank_tol, coef, swap, degenerate, w,
-                res, ok,
-            )  # fmt: skip
-            store_tile_d3(res, ok, degenerate, count, out, status, start, b, parents, 0)
-            fix_up_tile_d3(
-                a, b, parents, count, start, out, status, tangential, degenerate_tol, rank_tol,
-                work,
-            )  # fmt: skip
+        join_chunk_d3(
+            a, b, False, np.uint64(0), c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS, tangential,
+            degenerate_tol, rank_tol, out, status,
+        )  # fmt: skip
