@@ -105,10 +105,16 @@ def canonicalise_d3(rows, ok, rank_tol):
     for chunk in numba.prange(N_CHUNKS):
         w = np.empty((3, 6))
         for i in range(chunk * n // N_CHUNKS, (chunk + 1) * n // N_CHUNKS):
-            w[:, :] = rows[i]
+            # element loops, not slice assignments: those compile numba's shape checks with
+            # their error messages (string formatting), 60 % of this kernel's compile time
+            for a in range(3):
+                for k in range(6):
+                    w[a, k] = rows[i, a, k]
             ok[i] = orthonormalise_work(w, rank_tol)
             if ok[i]:
-                rows[i] = w
+                for a in range(3):
+                    for k in range(6):
+                        rows[i, a, k] = w[a, k]
 
 
 @jit(inline="always")
