@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
+import os
 import sys
 import time
 import tomllib
@@ -134,41 +135,23 @@ def _default_out(spec: sc.ScanSpec) -> Path:
     return Path("rgflow-out") / f"scan-{digest}"
 
 
-def _kernels_cached() -> bool:
-    """Whether compiled kernels are in numba's cache (else the first run compiles them)."""
-    import numba
-
-    from rgflow import _numba  # noqa: F401  (sets numba's cache folder)
-
-    if not _numba.CACHE:
-        return False
-    folder = Path(numba.config.CACHE_DIR or "")
-    return folder.is_dir() and any(folder.rglob("*.nbi"))
-
-
 def _warm_up(spec: sc.ScanSpec, quiet: bool) -> None:
-    """Compile (or load) the kernels in this process before the runs start, announcing a
-    first compilation, so that the progress bar's estimate never counts it."""
-    from rgflow.runner import run_pool
+    """Compile (or load) the kernels before the runs start, announcing a first compilation,
+    so that the progress bar's estimate never counts it."""
+    from rgflow import _numba, warmup
 
-    cached = _kernels_cached()
-    if not quiet and not cached:
+    compiling = not warmup.kernels_cached(spec.dims)
+    parallel = compiling and _numba.CACHE and 3 in spec.dims and (os.cpu_count() or 1) >= 2
+    if not quiet and compiling:
+        how = "in 2 processes, about 1 minute" if parallel else "about 1-2 minutes"
         print(
             "rgflow scan: compiling the numba kernels (first run on this machine, or the "
-            "kernels changed): about 3-6 minutes; later runs load them from the cache",
+            f"kernels changed): {how}; later runs load them from the cache",
             flush=True,
         )
     begin = time.perf_counter()
-    from rgflow import blockmap as bm
-
-    for dim in spec.dims:
-        run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
-        # the first-principles join of degenerate pairs (most pairs near the FPA attractor)
-        rows = run_pool(dim, "gaussian", 16, 1, seed=0, progress=False).rows
-        bm.first_principles_rows(rows, rows[::-1], 0, dim)
-        if "lattice" in spec.modes:
-            run_pool(dim, "gaussian", 4**dim if dim == 2 else 8**2, 2, seed=0, mode="lattice")
-    if not quiet and not cached:
+    warmup.warm_up(spec.dims, spec.modes, spec.ensembles, parallel=parallel)
+    if not quiet and compiling:
         print(f"rgflow scan: kernels compiled in {time.perf_counter() - begin:.0f} s", flush=True)
 
 

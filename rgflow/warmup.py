@@ -1,0 +1,177 @@
+"""Compiling (or loading) the numba kernels of a scan before its runs start.
+
+On a fresh numba cache the first scan compiles every kernel it uses.  :func:`warm_up` does it
+in two processes at once on an empty cache (the machine this project runs on has 2 cores):
+this process compiles the d = 3 pool step (the biggest kernel), the first-principles join and
+the lattice mode's tile join by direct kernel calls (:func:`compile_direct`), while a spawned
+process compiles everything else through small real runs (:func:`compile_runs`).  Both write
+numba's cache (one index file per function: safe for writers of different functions); the two
+sets are disjoint by construction, and the spawned process waits for this one before a run
+that uses one of its kernels.  Then :func:`serial_warm_up` in this process loads every kernel
+from the cache and compiles whatever is still missing, so that the scan's worker processes
+find all of them cached.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+#: Qualified names of kernels whose cache index files tell that the scan's kernels are cached
+#: (the biggest of each dimension; a partly filled cache still counts as cached).
+MARKERS: dict[int, tuple[str, ...]] = {
+    2: ("pool_step_stats_d2",),
+    3: ("pool_step_d3", "join_chunk_d3", "keys_pass_d3"),
+}
+
+
+def kernels_cached(dims: Sequence[int] = (2, 3)) -> bool:
+    """Whether numba's cache holds the kernels of a scan over ``dims`` (else the first run
+    compiles them)."""
+    import numba
+
+    from rgflow import _numba
+
+    if not _numba.CACHE:
+        return False
+    folder = Path(numba.config.CACHE_DIR or "")
+    if not folder.is_dir():
+        return False
+    names = [m for d in dims for m in MARKERS.get(d, ())]
+    return all(any(folder.rglob(f"*.{name}-*.nbi")) for name in names)
+
+
+def _rows(n: int, dim: int, seed: int) -> np.ndarray:
+    """Orthonormal rows ``(n, c, m)`` made with numpy only: inputs for compiling the joins
+    without touching a kernel that the other process compiles."""
+    g = np.random.default_rng(seed)
+    if dim == 2:
+        rows = g.normal(size=(n, 1, 3))
+        return np.ascontiguousarray(rows / np.linalg.norm(rows, axis=-1, keepdims=True))
+    q, _ = np.linalg.qr(g.normal(size=(n, 6, 3)))
+    return np.ascontiguousarray(np.swapaxes(q, -1, -2))
+
+
+def compile_direct(dims: Sequence[int], modes: Sequence[str], d3_done=None) -> None:
+    """Compile, by direct kernel calls with the argument types of the scan's calls, the
+    first-principles join and (d = 3) the canonical gauge and the pool step, then set
+    ``d3_done`` (if given); then, for the lattice mode in d = 3, the tile join of
+    ``blockmap.combine_rows``.  Inputs are made with numpy only, so that no kernel of the
+    other process is touched."""
+    from rgflow import blockmap as bm
+    from rgflow import representation as rep
+    from rgflow.kernels import join as kjoin
+    from rgflow.kernels import pool as kpool
+    from rgflow.kernels import tiles as ktiles
+
+    for dim in sorted(dims):
+        rows = _rows(16, dim, 0)
+        # the join of degenerate pairs (most pairs near the FPA attractor)
+        bm.first_principles_rows(rows, rows[::-1], 0, dim)
+    if 3 not in dims:
+        return
+    rows = _rows(64, 3, 0)
+    out = np.empty_like(rows)
+    status = np.empty(rows.shape[0], dtype=np.int8)
+    # as rgflow.representation.canonical_rows calls it
+    kjoin.canonicalise_d3(rows.copy(), np.empty(rows.shape[0], dtype=np.bool_), rep.RANK_TOL)
+    tangential = bm.tangential_basis(0, 3)
+    tols = (bm.DEGENERATE_TOL, rep.RANK_TOL)
+    # as rgflow.pool.pool_generation calls it (the key: a generation key, np.uint64)
+    kpool.pool_step_d3(rows, out, status, np.uint64(1), tangential, *tols)
+    if d3_done is not None:
+        d3_done.set()
+    if "lattice" in modes:
+        ktiles.join_pairs_d3(rows, _rows(64, 3, 1), tangential, out, status, *tols)
+
+
+def compile_runs(
+    dims: Sequence[int],
+    modes: Sequence[str],
+    ensembles: Sequence[str] = (),
+    d3_done=None,
+    joins_done=None,
+) -> None:
+    """Compile (or load) the other kernels of a scan through small real runs and draws of its
+    ``ensembles``; waits for ``d3_done`` / ``joins_done`` (if given: set by
+    :func:`compile_direct` in the other process) before the d = 3 runs that use the kernels
+    compiled there."""
+    from rgflow import ensembles as ens
+    from rgflow.runner import run_pool
+
+    drawn = [e for e in ensembles if e not in ("gaussian", "staggered", "from_array")]
+    for dim in sorted(dims):
+        for ensemble in drawn:  # their draw kernels (the runs below draw gaussian ones)
+            ens.draw_ensemble(dim, ensemble, 64, 0)
+        if dim == 3 and d3_done is not None:
+            d3_done.wait()
+        run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
+        if "lattice" in modes:
+            if dim == 3 and joins_done is not None:
+                joins_done.wait()
+            n = 4**dim if dim == 2 else 8**2
+            run_pool(dim, "gaussian", n, 2, seed=0, mode="lattice", progress=False)
+
+
+def serial_warm_up(
+    dims: Sequence[int], modes: Sequence[str], ensembles: Sequence[str] = ()
+) -> None:
+    """Compile (or load) the kernels of a scan over ``dims``, ``modes`` and ``ensembles`` in
+    this process."""
+    compile_direct(dims, modes)
+    compile_runs(dims, modes, ensembles)
+
+
+def _child(dims, modes, ensembles, d3_done, joins_done, parent: int) -> None:
+    from rgflow import execution
+
+    execution.exit_with_parent(parent)  # an interrupted or killed scan takes it along
+    compile_runs(dims, modes, ensembles, d3_done, joins_done)
+
+
+def warm_up(
+    dims: Sequence[int],
+    modes: Sequence[str],
+    ensembles: Sequence[str] = (),
+    parallel: bool | None = None,
+) -> None:
+    """Compile (or load) the kernels of a scan over ``dims``, ``modes`` and ``ensembles``
+    before its runs.
+
+    ``parallel`` (default: when the cache is on and does not hold the kernels yet, the scan
+    has d = 3 and the machine has at least 2 cores): compile in this and one spawned process
+    at once, then load all of them here.  Else :func:`serial_warm_up`.
+    """
+    from rgflow import _numba
+
+    if parallel is None:
+        parallel = (
+            _numba.CACHE and 3 in dims and (os.cpu_count() or 1) >= 2 and not kernels_cached(dims)
+        )
+    if parallel:
+        ctx = multiprocessing.get_context("spawn")
+        d3_done, joins_done = ctx.Event(), ctx.Event()
+        child = ctx.Process(
+            target=_child,
+            args=(tuple(dims), tuple(modes), tuple(ensembles), d3_done, joins_done, os.getpid()),
+            name="rgflow-compile",
+            daemon=True,
+        )
+        child.start()
+        try:
+            compile_direct(dims, modes, d3_done)
+        finally:
+            d3_done.set()  # never leave the other process waiting
+            joins_done.set()
+            try:
+                child.join()
+            finally:
+                if child.is_alive():  # interrupted while waiting
+                    child.terminate()
+                    child.join()
+    # load everything here (and compile whatever the other process did not, e.g. if it died)
+    serial_warm_up(dims, modes, ensembles)
