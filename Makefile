@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic bench-memory bench-homogenize studies studies-fast clean
+.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,7 +30,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
 
 ## Benchmarks (by hand; figures are ratios against baselines measured in the same run).
-bench: bench-combine bench-pool bench-symbolic
+bench: bench-combine bench-pool bench-symbolic bench-compile
 
 bench-combine: $(STAMP)
 	cd benchmarks && ../$(BIN)/python bench_combine.py
@@ -40,6 +40,9 @@ bench-pool: $(STAMP)
 
 bench-symbolic: $(STAMP)
 	$(BIN)/python benchmarks/bench_symbolic.py
+
+bench-compile: $(STAMP)
+	$(BIN)/python benchmarks/bench_compile.py --rounds 2
 
 bench-homogenize: $(STAMP)
 	$(BIN)/python benchmarks/bench_homogenize.py --big

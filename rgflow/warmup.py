@@ -2,14 +2,14 @@
 
 On a fresh numba cache the first scan compiles every kernel it uses.  :func:`warm_up` does it
 in two processes at once on an empty cache (the machine this project runs on has 2 cores):
-this process compiles the d = 3 pool step (the biggest kernel), the first-principles join and
-the lattice mode's tile join by direct kernel calls (:func:`compile_direct`), while a spawned
-process compiles everything else through small real runs (:func:`compile_runs`).  Both write
-numba's cache (one index file per function: safe for writers of different functions); the two
-sets are disjoint by construction, and the spawned process waits for this one before a run
-that uses one of its kernels.  Then :func:`serial_warm_up` in this process loads every kernel
-from the cache and compiles whatever is still missing, so that the scan's worker processes
-find all of them cached.
+this process compiles the d = 3 pool step (the biggest kernel), the ensembles' draws, the
+first-principles join and the lattice mode's tile join by direct kernel calls
+(:func:`compile_direct`), while a spawned process compiles everything else through small real
+runs (:func:`compile_runs`).  Both write numba's cache (one index file per function: safe for
+writers of different functions); the two sets are disjoint by construction, and the spawned
+process waits for this one before a run that uses one of its kernels.  Then
+:func:`serial_warm_up` in this process loads every kernel from the cache and compiles whatever
+is still missing, so that the scan's worker processes find all of them cached.
 """
 
 from __future__ import annotations
@@ -56,57 +56,52 @@ def _rows(n: int, dim: int, seed: int) -> np.ndarray:
     return np.ascontiguousarray(np.swapaxes(q, -1, -2))
 
 
-def compile_direct(dims: Sequence[int], modes: Sequence[str], d3_done=None) -> None:
-    """Compile, by direct kernel calls with the argument types of the scan's calls, the
-    first-principles join and (d = 3) the canonical gauge and the pool step, then set
-    ``d3_done`` (if given); then, for the lattice mode in d = 3, the tile join of
-    ``blockmap.combine_rows``.  Inputs are made with numpy only, so that no kernel of the
-    other process is touched."""
+def compile_direct(
+    dims: Sequence[int], modes: Sequence[str], ensembles: Sequence[str] = (), d3_done=None
+) -> None:
+    """Compile, by direct kernel calls with the argument types of the scan's calls, the d = 3
+    canonical gauge and pool step, then set ``d3_done`` (if given); then the draws of the
+    scan's ``ensembles``, the first-principles join and, for the lattice mode in d = 3, the
+    tile join of ``blockmap.combine_rows``.  Inputs are made with numpy only, so that no kernel
+    of the other process is compiled here (the draws load two small ones, the generation key
+    and the d = 2 gauge, that it compiled in its first seconds)."""
     from rgflow import blockmap as bm
+    from rgflow import ensembles as ens
     from rgflow import representation as rep
     from rgflow.kernels import join as kjoin
     from rgflow.kernels import pool as kpool
     from rgflow.kernels import tiles as ktiles
 
-    for dim in sorted(dims):
-        rows = _rows(16, dim, 0)
-        # the join of degenerate pairs (most pairs near the FPA attractor)
-        bm.first_principles_rows(rows, rows[::-1], 0, dim)
-    if 3 not in dims:
-        return
     rows = _rows(64, 3, 0)
     out = np.empty_like(rows)
     status = np.empty(rows.shape[0], dtype=np.int8)
-    # as rgflow.representation.canonical_rows calls it
-    kjoin.canonicalise_d3(rows.copy(), np.empty(rows.shape[0], dtype=np.bool_), rep.RANK_TOL)
     tangential = bm.tangential_basis(0, 3)
     tols = (bm.DEGENERATE_TOL, rep.RANK_TOL)
-    # as rgflow.pool.pool_generation calls it (the key: a generation key, np.uint64)
-    kpool.pool_step_d3(rows, out, status, np.uint64(1), tangential, *tols)
+    if 3 in dims:  # first: the other process waits for these before its d = 3 runs
+        # as rgflow.representation.canonical_rows calls it
+        kjoin.canonicalise_d3(rows.copy(), np.empty(rows.shape[0], dtype=np.bool_), rep.RANK_TOL)
+        # as rgflow.pool.pool_generation calls it (the key: a generation key, np.uint64)
+        kpool.pool_step_d3(rows, out, status, np.uint64(1), tangential, *tols)
     if d3_done is not None:
         d3_done.set()
-    if "lattice" in modes:
+    for dim in sorted(dims):
+        for ensemble in ensembles:
+            if ensemble not in ("gaussian", "staggered", "from_array"):  # not drawn here
+                ens.draw_ensemble(dim, ensemble, 64, 0)
+        # the join of degenerate pairs (most pairs near the FPA attractor)
+        pairs = _rows(16, dim, 0)
+        bm.first_principles_rows(pairs, pairs[::-1], 0, dim)
+    if 3 in dims and "lattice" in modes:
         ktiles.join_pairs_d3(rows, _rows(64, 3, 1), tangential, out, status, *tols)
 
 
-def compile_runs(
-    dims: Sequence[int],
-    modes: Sequence[str],
-    ensembles: Sequence[str] = (),
-    d3_done=None,
-    joins_done=None,
-) -> None:
-    """Compile (or load) the other kernels of a scan through small real runs and draws of its
-    ``ensembles``; waits for ``d3_done`` / ``joins_done`` (if given: set by
-    :func:`compile_direct` in the other process) before the d = 3 runs that use the kernels
-    compiled there."""
-    from rgflow import ensembles as ens
+def compile_runs(dims: Sequence[int], modes: Sequence[str], d3_done=None, joins_done=None) -> None:
+    """Compile (or load) the other kernels of a scan through small real runs (of the gaussian
+    ensemble); waits for ``d3_done`` / ``joins_done`` (if given: set by :func:`compile_direct`
+    in the other process) before the d = 3 runs that use the kernels compiled there."""
     from rgflow.runner import run_pool
 
-    drawn = [e for e in ensembles if e not in ("gaussian", "staggered", "from_array")]
     for dim in sorted(dims):
-        for ensemble in drawn:  # their draw kernels (the runs below draw gaussian ones)
-            ens.draw_ensemble(dim, ensemble, 64, 0)
         if dim == 3 and d3_done is not None:
             d3_done.wait()
         run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
@@ -122,15 +117,15 @@ def serial_warm_up(
 ) -> None:
     """Compile (or load) the kernels of a scan over ``dims``, ``modes`` and ``ensembles`` in
     this process."""
-    compile_direct(dims, modes)
-    compile_runs(dims, modes, ensembles)
+    compile_direct(dims, modes, ensembles)
+    compile_runs(dims, modes)
 
 
-def _child(dims, modes, ensembles, d3_done, joins_done, parent: int) -> None:
+def _child(dims, modes, d3_done, joins_done, parent: int) -> None:
     from rgflow import execution
 
     execution.exit_with_parent(parent)  # an interrupted or killed scan takes it along
-    compile_runs(dims, modes, ensembles, d3_done, joins_done)
+    compile_runs(dims, modes, d3_done, joins_done)
 
 
 def warm_up(
@@ -157,13 +152,13 @@ def warm_up(
         d3_done, joins_done = ctx.Event(), ctx.Event()
         child = ctx.Process(
             target=_child,
-            args=(tuple(dims), tuple(modes), tuple(ensembles), d3_done, joins_done, os.getpid()),
+            args=(tuple(dims), tuple(modes), d3_done, joins_done, os.getpid()),
             name="rgflow-compile",
             daemon=True,
         )
         child.start()
         try:
-            compile_direct(dims, modes, d3_done)
+            compile_direct(dims, modes, ensembles, d3_done)
         finally:
             d3_done.set()  # never leave the other process waiting
             joins_done.set()
