@@ -143,7 +143,8 @@ def _warm_up(spec: sc.ScanSpec, quiet: bool) -> None:
     compiling = not warmup.kernels_cached(spec.dims)
     parallel = compiling and _numba.CACHE and 3 in spec.dims and (os.cpu_count() or 1) >= 2
     if not quiet and compiling:
-        how = "in 2 processes, about 1 minute" if parallel else "about 1-2 minutes"
+        # measured on the project's 2-core machine, shared with other jobs: 1.5-2 minutes
+        how = "in 2 processes, about 1.5-2 minutes" if parallel else "about 1-2 minutes"
         print(
             "rgflow scan: compiling the numba kernels (first run on this machine, or the "
             f"kernels changed): {how}; later runs load them from the cache",
