@@ -60,11 +60,12 @@ def compile_direct(
     dims: Sequence[int], modes: Sequence[str], ensembles: Sequence[str] = (), d3_done=None
 ) -> None:
     """Compile, by direct kernel calls with the argument types of the scan's calls, the d = 3
-    canonical gauge and pool step, then set ``d3_done`` (if given); then the draws of the
-    scan's ``ensembles``, the first-principles join and, for the lattice mode in d = 3, the
-    tile join of ``blockmap.combine_rows``.  Inputs are made with numpy only, so that no kernel
-    of the other process is compiled here (the draws load two small ones, the generation key
-    and the d = 2 gauge, that it compiled in its first seconds)."""
+    canonical gauge and pool step and the parents of special members, then set ``d3_done``
+    (if given); then the draws of the scan's ``ensembles``, the first-principles join and, for
+    the lattice mode in d = 3, the tile join of ``blockmap.combine_rows``.  Inputs are made
+    with numpy only, so that no kernel of the other process is compiled here (the draws load
+    two small ones, the generation key and the d = 2 gauge, that it compiled in its first
+    seconds)."""
     from rgflow import blockmap as bm
     from rgflow import ensembles as ens
     from rgflow import representation as rep
@@ -82,6 +83,9 @@ def compile_direct(
         kjoin.canonicalise_d3(rows.copy(), np.empty(rows.shape[0], dtype=np.bool_), rep.RANK_TOL)
         # as rgflow.pool.pool_generation calls it (the key: a generation key, np.uint64)
         kpool.pool_step_d3(rows, out, status, np.uint64(1), tangential, *tols)
+    # the parents of a generation's special members (pool_generation, any dimension): a scan
+    # meets them (the first default scan compiled this in its runs), these small runs do not
+    kpool.parents_of(rows.shape[0], np.uint64(1), np.arange(2, dtype=np.int64))
     if d3_done is not None:
         d3_done.set()
     for dim in sorted(dims):
