@@ -73,11 +73,15 @@ def window_slopes(log_series: np.ndarray, start: int, end: int) -> np.ndarray:
     """Per-replica least-squares slope of ``log_series[:, start:end + 1]`` against generation.
 
     ``log_series`` has shape ``(replica, generation)``; non-finite entries are skipped (a
-    replica with fewer than two finite points gives NaN).
+    replica with fewer than two finite points gives NaN, and so does every replica when the
+    window does not exist: ``start < 0`` or ``end < start``).
     """
     series = np.atleast_2d(np.asarray(log_series, dtype=float))
-    gen = np.arange(start, end + 1, dtype=float)
     out = np.full(series.shape[0], np.nan)
+    end = min(end, series.shape[1] - 1)
+    if start < 0 or end < start:  # no such window (a run too short for the schedule's cycle)
+        return out
+    gen = np.arange(start, end + 1, dtype=float)
     for r, row in enumerate(series[:, start : end + 1]):
         ok = np.isfinite(row)
         if np.count_nonzero(ok) >= 2:

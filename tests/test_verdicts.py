@@ -176,3 +176,12 @@ def test_pool_limited_points_are_escalated_to_a_larger_pool(monkeypatch):
     again = sc.run_scan(**{**grid, "n": 4096}, escalate=0)
     assert np.array_equal(again.chi.values[0], ds.chi.values[1], equal_nan=True)
     assert sc.run_scan(escalate=0, **grid).sizes["point"] == 1
+
+
+def test_window_slopes_of_a_window_that_does_not_exist_are_nan():
+    """A run too short for the schedule's cycle gives windows such as (-1, 1): no slope (it
+    raised an IndexError inside ``rgflow scan --generations 4`` in d = 3)."""
+    series = np.log(np.array([[1.0, 0.5, 0.25, 0.125, 0.0625]] * 3))
+    assert np.all(np.isnan(vd.window_slopes(series, -1, 1)))
+    assert np.all(np.isnan(vd.window_slopes(series, 3, 2)))
+    assert_allclose(vd.window_slopes(series, 0, 4), np.log(0.5), rtol=1e-12)
