@@ -77,9 +77,15 @@ def test_default_scan_subset_verdicts_unchanged_by_subsample_statistics(monkeypa
     member.  The verdicts agree and the fitted rates within their stated uncertainties."""
     exact = _scan(monkeypatch, "exact", st.SUBSAMPLE_MEMBERS)
     sub = _scan(monkeypatch, "subsample", 8192)
+    _assert_same_verdicts(exact, sub)
+    assert list(sub.verdict_fluctuations.values) == list(exact.verdict_fluctuations.values)
+
+
+def _assert_same_verdicts(exact, sub) -> None:
+    """Verdicts and rate classes equal; contraction and drift within the exact run's 95 %
+    interval width."""
     assert list(sub.verdict.values) == list(exact.verdict.values)
     assert list(sub.verdict_class.values) == list(exact.verdict_class.values)
-    assert list(sub.verdict_fluctuations.values) == list(exact.verdict_fluctuations.values)
     for name in ("contraction", "drift_distance"):
         a, b = exact[name].values, sub[name].values
         width = exact[f"{name}_hi"].values - exact[f"{name}_lo"].values  # 95 % interval
@@ -102,13 +108,7 @@ def test_default_scan_d3_subset_verdicts_unchanged_by_subsample_statistics(monke
     only escalated runs (4N = 131072 members) are subsampled, and by 2 only."""
     exact = _scan_d3(monkeypatch, "exact", st.SUBSAMPLE_MEMBERS)
     sub = _scan_d3(monkeypatch, "subsample", 8192)
-    assert list(sub.verdict.values) == list(exact.verdict.values)
-    assert list(sub.verdict_class.values) == list(exact.verdict_class.values)
-    for name in ("contraction", "drift_distance"):
-        a, b = exact[name].values, sub[name].values
-        width = exact[f"{name}_hi"].values - exact[f"{name}_lo"].values  # 95 % interval
-        finite = np.isfinite(a) & np.isfinite(b)
-        assert np.all(np.abs(a - b)[finite] <= width[finite]), name
+    _assert_same_verdicts(exact, sub)
 
 
 def test_default_scan_pools_are_within_the_exact_subsample():
