@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
-import os
 import sys
 import time
 import tomllib
@@ -138,10 +137,10 @@ def _default_out(spec: sc.ScanSpec) -> Path:
 def _warm_up(spec: sc.ScanSpec, quiet: bool) -> None:
     """Compile (or load) the kernels before the runs start, announcing a first compilation,
     so that the progress bar's estimate never counts it."""
-    from rgflow import _numba, warmup
+    from rgflow import warmup
 
     compiling = not warmup.kernels_cached(spec.dims)
-    parallel = compiling and _numba.CACHE and 3 in spec.dims and (os.cpu_count() or 1) >= 2
+    parallel = warmup.compiles_in_parallel(spec.dims, cached=not compiling)
     if not quiet and compiling:
         # measured on the project's 2-core machine, shared with other jobs: 1.5-2 minutes
         how = "in 2 processes, about 1.5-2 minutes" if parallel else "about 1-2 minutes"

@@ -336,6 +336,26 @@ def median_constraint(rows: np.ndarray) -> np.ndarray:
     return vectors[:, -c:].T.copy()
 
 
+def _orthonormal(flat: np.ndarray, orthonormal: bool) -> np.ndarray:
+    """Members ``(n, c, m)`` with orthonormal rows (QR unless they already are)."""
+    if orthonormal:
+        return flat
+    return np.swapaxes(np.linalg.qr(np.swapaxes(flat, 1, 2))[0], 1, 2)
+
+
+def _distances(basis: np.ndarray, landmarks: list[np.ndarray]) -> np.ndarray:
+    """Projector distances ``(n, L)`` of orthonormal members ``(n, c, m)`` to landmarks with
+    orthonormal rows ``(k_l, m)``: ``|P - P_L|^2 = c + k - 2 |Q L^T|^2``, every landmark from
+    one ``(n c, m) x (m, sum k)`` product (batched 3 x 6 products cost more in numpy)."""
+    n, c, m = basis.shape
+    stacked = np.concatenate(landmarks, axis=0)
+    sizes = np.array([mark.shape[0] for mark in landmarks])
+    products = (basis.reshape(n * c, m) @ stacked.T).reshape(n, c, -1)
+    squares = np.einsum("nck,nck->nk", products, products)  # (n, sum of k)
+    overlap = np.add.reduceat(squares, np.concatenate([[0], np.cumsum(sizes)[:-1]]), axis=1)
+    return np.sqrt(np.maximum(c + sizes - 2.0 * overlap, 0.0))
+
+
 def distances_to_point(
     rows: np.ndarray, landmark: np.ndarray, orthonormal: bool = False
 ) -> np.ndarray:
@@ -345,13 +365,7 @@ def distances_to_point(
     ``orthonormal`` says they already are (canonical rows of the engine are).
     """
     flat = np.asarray(rows, dtype=float).reshape(-1, *rows.shape[-2:])
-    if orthonormal:
-        basis = np.swapaxes(flat, 1, 2)
-    else:
-        basis = np.linalg.qr(np.swapaxes(flat, 1, 2))[0]  # (n, m, c)
-    overlap = np.einsum("nmc,km->nck", basis, landmark)
-    c, k = flat.shape[1], landmark.shape[0]
-    return np.sqrt(np.maximum(c + k - 2.0 * np.sum(overlap**2, axis=(1, 2)), 0.0))
+    return _distances(_orthonormal(flat, orthonormal), [np.asarray(landmark, dtype=float)])[:, 0]
 
 
 def landmark_medians(
@@ -360,10 +374,8 @@ def landmark_medians(
     """Median distance of a population sample to each point landmark and to ``start``.
 
     The set distances (FPA, pressureless) come from the engine's exact statistics, not from
-    here.  ``start`` is the median constraint of generation 0 (NaN if ``None``).  Every
-    landmark's distances come from one product of the sample with the stacked landmark rows
-    (the scan calls this every generation): the values of :func:`distances_to_point` up to
-    rounding.
+    here.  ``start`` is the median constraint of generation 0 (NaN if ``None``).  Members with
+    a non-finite entry are left out.
     """
     flat = np.asarray(rows, dtype=float).reshape(-1, *rows.shape[-2:])
     if not np.isfinite(flat).all():
@@ -372,16 +384,9 @@ def landmark_medians(
     if start is not None:
         landmarks = {"start": np.asarray(start, dtype=float), **landmarks}
     out: dict[str, float] = {"start": math.nan}
-    basis = flat if orthonormal else np.swapaxes(np.linalg.qr(np.swapaxes(flat, 1, 2))[0], 1, 2)
-    stacked = np.concatenate(list(landmarks.values()), axis=0)  # (sum of k, m)
-    sizes = np.array([mark.shape[0] for mark in landmarks.values()])
-    n, c, m = basis.shape
-    # one (n c, m) x (m, sum of k) product: batched 3 x 6 products cost more in numpy
-    products = (basis.reshape(n * c, m) @ stacked.T).reshape(n, c, -1)
-    squares = np.einsum("nck,nck->nk", products, products)  # (n, sum of k)
-    overlap = np.add.reduceat(squares, np.concatenate([[0], np.cumsum(sizes)[:-1]]), axis=1)
-    distances = np.sqrt(np.maximum(c + sizes - 2.0 * overlap, 0.0))
-    medians = np.median(distances, axis=0) if flat.shape[0] else np.full(sizes.size, np.nan)
-    for name, value in zip(landmarks, medians, strict=True):
+    if flat.shape[0] == 0:
+        return out | {name: math.nan for name in landmarks}
+    distances = _distances(_orthonormal(flat, orthonormal), list(landmarks.values()))
+    for name, value in zip(landmarks, np.median(distances, axis=0), strict=True):
         out[name] = float(value)
     return out

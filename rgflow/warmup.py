@@ -45,6 +45,17 @@ def kernels_cached(dims: Sequence[int] = (2, 3)) -> bool:
     return all(any(folder.rglob(f"*.{name}-*.nbi")) for name in names)
 
 
+def compiles_in_parallel(dims: Sequence[int], cached: bool | None = None) -> bool:
+    """Whether :func:`warm_up` compiles in two processes: the cache is on and does not hold
+    the kernels yet (``cached``, default :func:`kernels_cached`), the scan has d = 3 and the
+    machine has at least 2 cores."""
+    from rgflow import _numba
+
+    if not (_numba.CACHE and 3 in dims and (os.cpu_count() or 1) >= 2):
+        return False
+    return not (kernels_cached(dims) if cached is None else cached)
+
+
 def _rows(n: int, dim: int, seed: int) -> np.ndarray:
     """Orthonormal rows ``(n, c, m)`` made with numpy only: inputs for compiling the joins
     without touching a kernel that the other process compiles."""
@@ -101,8 +112,9 @@ def compile_direct(
 
 def compile_runs(dims: Sequence[int], modes: Sequence[str], d3_done=None, joins_done=None) -> None:
     """Compile (or load) the other kernels of a scan through small real runs (of the gaussian
-    ensemble); waits for ``d3_done`` / ``joins_done`` (if given: set by :func:`compile_direct`
-    in the other process) before the d = 3 runs that use the kernels compiled there."""
+    ensemble); waits for ``d3_done`` (set by :func:`compile_direct` in the other process) and
+    ``joins_done`` (set when it has finished) before the d = 3 runs that use the kernels
+    compiled there."""
     from rgflow.runner import run_pool
 
     for dim in sorted(dims):
@@ -141,16 +153,11 @@ def warm_up(
     """Compile (or load) the kernels of a scan over ``dims``, ``modes`` and ``ensembles``
     before its runs.
 
-    ``parallel`` (default: when the cache is on and does not hold the kernels yet, the scan
-    has d = 3 and the machine has at least 2 cores): compile in this and one spawned process
-    at once, then load all of them here.  Else :func:`serial_warm_up`.
+    ``parallel`` (default :func:`compiles_in_parallel`): compile in this and one spawned
+    process at once, then load all of them here.  Else :func:`serial_warm_up`.
     """
-    from rgflow import _numba
-
     if parallel is None:
-        parallel = (
-            _numba.CACHE and 3 in dims and (os.cpu_count() or 1) >= 2 and not kernels_cached(dims)
-        )
+        parallel = compiles_in_parallel(dims)
     if parallel:
         ctx = multiprocessing.get_context("spawn")
         d3_done, joins_done = ctx.Event(), ctx.Event()
