@@ -278,8 +278,8 @@ def pool_generation_with_statistics(
 
     if members is not None and n > members:
         out, counts = pool_generation(rows, dim, generation, seed, normal, out)
-        sub = _st.stride_subsample(out, members, workspace)
-        return out, counts, population_statistics(sub, dim, normal, next_normal, probs, workspace)
+        stats = population_statistics(out, dim, normal, next_normal, probs, workspace, members)
+        return out, counts, stats
     if dim == 3 or n > FUSED_MAX_N_D2:
         return separately(out)
     tangential = bm.tangential_basis(normal, dim)

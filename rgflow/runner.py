@@ -240,12 +240,11 @@ def run_pool(
         # next chart: the normal of the next join, whose spread is the next parent spread
         own = normal_of(max(generation, 1))
         if stats is None:
-            members_now = flat(state)
-            if mode == "pool" and members is not None and members_now.shape[0] > members:
-                members_now = st.stride_subsample(members_now, members, workspace)
+            # the lattice's cells are spatially correlated (no simple random subsample)
             stats = pl.population_statistics(
-                members_now, dim, own, normal_of(generation + 1), workspace=workspace
-            )
+                flat(state), dim, own, normal_of(generation + 1), workspace=workspace,
+                members=members if mode == "pool" else None,
+            )  # fmt: skip
         parents = records.get("next_chart_spread")
         stats["parent_chart_spread"] = float(parents[-1][QUANTILE_MEDIAN]) if parents else math.nan
         stats["n_members"] = flat(state).shape[0]

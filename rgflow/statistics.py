@@ -476,6 +476,7 @@ def population_statistics(
     next_normal: int | np.ndarray | None = None,
     probs: np.ndarray = QUANTILES,
     workspace: StatisticsWorkspace | None = None,
+    members: int | None = None,
 ) -> dict[str, np.ndarray | float]:
     """Per-generation statistics of a population (robust: quantiles, no means).
 
@@ -493,6 +494,9 @@ def population_statistics(
         Quantile levels, ascending (default ``QUANTILES``).
     workspace : StatisticsWorkspace, optional
         Work arrays to reuse (one per run); fresh ones if not given.
+    members : int, optional
+        Statistics of the stride subsample of at most that many members
+        (:func:`stride_subsample`); default every member.
 
     Returns
     -------
@@ -517,6 +521,8 @@ def population_statistics(
     pass into the join and gives identical results; :func:`reference_statistics` is the
     plain-numpy route.
     """
+    if members is not None and rows.shape[0] > members:
+        rows = stride_subsample(rows, members, workspace)
     n = rows.shape[0]
     next_normal = chart_normal if next_normal is None else next_normal
     probs = np.ascontiguousarray(probs, dtype=float)
