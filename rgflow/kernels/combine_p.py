@@ -26,14 +26,10 @@ import numpy as np
 
 from rgflow._numba import jit
 from rgflow.kernels.convert import (
-    CODE_NONFINITE,
-    CODE_NOT_ANTISYMMETRIC,
-    CODE_NOT_SYMMETRIC,
     CODE_OK,
-    CODE_ZERO,
     PAIRS3,
-    ROW_PLANE3,
     SQRT2,
+    check_member,
 )
 from rgflow.kernels.tiles import _orthonormalise_tile_d3, join_tile_d3, prefetch_row
 
@@ -47,35 +43,7 @@ TILE = 32
 TILE_PAD = TILE + 8
 
 
-def _flat(d, a, b, k, l):
-    return ((a * d + b) * d + k) * d + l
-
-
-def _tables(d):
-    """Flat entry pairs of the checks.
-
-    ``anti``: ``(e(a,b,k,l), e(b,a,k,l))`` for ``a <= b`` (``|p_abkl + p_bakl|`` is symmetric
-    in ``a, b``, so half the pairs suffice; ``a == b`` tests ``|2 p_aakl|``); ``sym``:
-    ``(e(a,b,k,l), e(a,b,l,k))`` for ``k < l`` (``k == l`` is zero).  The checks only take
-    maxima over these, so their order is free.
-    """
-    rng = range(d)
-    anti = [(_flat(d, a, b, k, l), _flat(d, b, a, k, l))
-            for a in rng for b in rng if a <= b for k in rng for l in rng]  # fmt: skip
-    sym = [(_flat(d, a, b, k, l), _flat(d, a, b, l, k))
-           for a in rng for b in rng for k in rng for l in rng if k < l]  # fmt: skip
-    return np.array(anti, dtype=np.int64), np.array(sym, dtype=np.int64)
-
-
-ANTI2, SYM2 = _tables(2)
-ANTI3, SYM3 = _tables(3)
-# entries (u, v, k, l), (v, u, k, l) and Mandel weight of d = 3 row entry 6 a + r
-ROWS3 = np.array(
-    [[_flat(3, ROW_PLANE3[a, 0], ROW_PLANE3[a, 1], PAIRS3[r, 0], PAIRS3[r, 1]),
-      _flat(3, ROW_PLANE3[a, 1], ROW_PLANE3[a, 0], PAIRS3[r, 0], PAIRS3[r, 1])]
-     for a in range(3) for r in range(6)],
-    dtype=np.int64,
-)  # fmt: skip
+# Mandel weight of d = 3 row entry 6 a + r: off-diagonal components carry sqrt 2
 OFFDIAG3 = np.array([PAIRS3[r, 0] != PAIRS3[r, 1] for a in range(3) for r in range(6)])
 
 
@@ -207,35 +175,10 @@ def _fast_check_d3(p, i, tol):
 
 
 @jit
-def _check_exact(p, i, anti, sym, tol):
-    """``convert.check_member`` of row ``i`` of flat ``p`` ``(N, d**4)`` (same codes).
-
-    ``check_member`` gives: non-finite; else zero; else not antisymmetric if any
-    ``|p_abkl + p_bakl| > tol * max|p|``; else not symmetric if any ``|p_abkl - p_ablk|`` is.
-    Here the same as maxima (exact and order-free; with all entries finite no sum is NaN).
-    """
-    scale = 0.0
-    finite = True
-    for e in range(p.shape[1]):
-        a = abs(p[i, e])
-        finite = finite and a < np.inf
-        scale = _max(a, scale)
-    am = 0.0
-    for j in range(anti.shape[0]):
-        am = _max(abs(p[i, anti[j, 0]] + p[i, anti[j, 1]]), am)
-    sm = 0.0
-    for j in range(sym.shape[0]):
-        sm = _max(abs(p[i, sym[j, 0]] - p[i, sym[j, 1]]), sm)
-    limit = tol * scale
-    if not finite:
-        return CODE_NONFINITE
-    if scale == 0.0:
-        return CODE_ZERO
-    if am > limit:
-        return CODE_NOT_ANTISYMMETRIC
-    if sm > limit:
-        return CODE_NOT_SYMMETRIC
-    return CODE_OK
+def _check_exact(p, i, d, tol):
+    """``convert.check_member`` of row ``i`` of flat ``p`` ``(N, d**4)``: its codes, by calling
+    it on the full-tensor view (compiled once here, not inlined at every call site)."""
+    return check_member(p.reshape((p.shape[0], d, d, d, d)), i, tol)
 
 
 @jit(inline="always")
@@ -368,9 +311,9 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
             for t in range(count):
                 i = start + t
                 sure = _fast_check_d2(p1, i, symmetry_tol)
-                code1[t] = CODE_OK if sure else _check_exact(p1, i, ANTI2, SYM2, symmetry_tol)
+                code1[t] = CODE_OK if sure else _check_exact(p1, i, 2, symmetry_tol)
                 sure = _fast_check_d2(p2, i, symmetry_tol)
-                code2[t] = CODE_OK if sure else _check_exact(p2, i, ANTI2, SYM2, symmetry_tol)
+                code2[t] = CODE_OK if sure else _check_exact(p2, i, 2, symmetry_tol)
                 _rows_d2(p1, i, qa, t)
                 _rows_d2(p2, i, qb, t)
                 if i + TILE < n:
@@ -399,7 +342,7 @@ def combine_p_d2(p1, p2, tangential, degenerate_tol, symmetry_tol, out, codes):
 @jit(inline="always")
 def _rows_d3(p, i, q, t):
     """Mandel rows ``q_a = 1/2 eps_ija p_ij`` (``convert.p_to_rows_d3``) of row ``i`` of flat
-    ``p`` into ``q[:, t]``: ``w 1/2 (p_uvkl - p_vukl)`` (``ROWS3``), written out (a loop over
+    ``p`` into ``q[:, t]``: ``w 1/2 (p_uvkl - p_vukl)``, written out (a loop over
     the rows vectorises into gathers and scatters)."""
     q[0, t] = 0.5 * (p[i, 45] - p[i, 63])
     q[1, t] = 0.5 * (p[i, 49] - p[i, 67])
@@ -447,9 +390,9 @@ def combine_p_d3(p1, p2, tangential, degenerate_tol, rank_tol, symmetry_tol, out
             for t in range(count):
                 i = start + t
                 sure = _fast_check_d3(p1, i, symmetry_tol)
-                code1[t] = CODE_OK if sure else _check_exact(p1, i, ANTI3, SYM3, symmetry_tol)
+                code1[t] = CODE_OK if sure else _check_exact(p1, i, 3, symmetry_tol)
                 sure = _fast_check_d3(p2, i, symmetry_tol)
-                code2[t] = CODE_OK if sure else _check_exact(p2, i, ANTI3, SYM3, symmetry_tol)
+                code2[t] = CODE_OK if sure else _check_exact(p2, i, 3, symmetry_tol)
                 _rows_d3(p1, i, raw1, t)
                 _rows_d3(p2, i, raw2, t)
                 if i + TILE < n:
