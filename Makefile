@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize studies studies-fast clean
+.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,10 +21,15 @@ scan: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/rgflow demo
 
-## The whole test suite (what CI runs).
+## The whole test suite (what CI runs): lint, the reference built with warnings as errors, tests.
 test: $(STAMP)
 	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
+	$(BIN)/sphinx-build -W -q -b html docs/reference build/reference
 	$(BIN)/python -m pytest -q
+
+## The API and command-line reference (HTML in build/reference).
+docs: $(STAMP)
+	$(BIN)/sphinx-build -W -q -b html docs/reference build/reference
 
 lint: $(STAMP)
 	$(BIN)/ruff check rgflow symbolic tests benchmarks studies

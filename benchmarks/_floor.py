@@ -16,13 +16,13 @@ import numba
 import numpy as np
 
 from rgflow import blockmap as bm
-from rgflow import pool as pl
-from rgflow import statistics as st
 from rgflow._numba import jit
 from rgflow.kernels import observables as obs
 from rgflow.kernels import rng
 from rgflow.kernels import statistics as kst
 from rgflow.kernels.pool import gather_tile_d2, join_tile_d2, pool_step_stats_d2, store_tile_d2
+from rgflow.pool import statistics as st
+from rgflow.pool import step as pl
 
 
 @jit(inline="always")

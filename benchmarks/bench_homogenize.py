@@ -52,8 +52,8 @@ def measure(dim: int, side: int) -> dict:
     """One size: seconds of the solve and of the baseline, peak RSS, the count found."""
     import scipy.sparse.linalg as spla
 
-    from rgflow.homogenize import homogenize
-    from rgflow.homogenize_batch import draw_field
+    from rgflow.homogenize.batch import draw_field
+    from rgflow.homogenize.solve import homogenize
 
     field = draw_field(dim, "gaussian", side, 0)
     homogenize(draw_field(dim, "gaussian", 4, 0))  # imports and first-call costs out of the way

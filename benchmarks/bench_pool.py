@@ -47,11 +47,12 @@ from _numpy_reference import best_of, numpy_join
 
 from rgflow import blockmap as bm
 from rgflow import ensembles as ens
-from rgflow import pool as pl
 from rgflow import representation as rep
 from rgflow.kernels import pool as kpool
 from rgflow.kernels import rng
-from rgflow.runner import run_pool
+from rgflow.pool import run_pool
+from rgflow.pool import statistics as pst
+from rgflow.pool import step as pl
 
 
 def numpy_pool_step(rows: np.ndarray, gen: np.random.Generator, tangential: np.ndarray):
@@ -218,11 +219,11 @@ def main() -> None:
             key = rng.generation_key(0, rng.PURPOSE_PAIRS, 1)
             # every candidate writes into one reused output, as run_pool alternates two buffers
             new = np.empty_like(rows)
-            ws = pl.StatisticsWorkspace()  # the statistics' work arrays, as run_pool keeps them
+            ws = pst.StatisticsWorkspace()  # the statistics' work arrays, as run_pool keeps them
             timed = {
                 "engine": lambda r=rows, d=dim, o=new: pl.pool_generation(r, d, 1, 0, 0, out=o),
                 "roof": lambda f=flat, o=out, k=key: kpool.roofline_step(f, o, k),
-                "stats": lambda r=rows, d=dim, w=ws: pl.population_statistics(
+                "stats": lambda r=rows, d=dim, w=ws: pst.population_statistics(
                     r, d, 0, 1, workspace=w
                 ),
                 "fused": lambda r=rows, d=dim, o=new, w=ws: pl.pool_generation_with_statistics(

@@ -1,11 +1,12 @@
 """rgflow: the renormalisation group of stress constraints in granular matter.
 
-Core numerics (representation, block map) live here; see ``rgflow.representation`` and
-``rgflow.blockmap``.  The derivation engine is the sibling package ``symbolic``.
+The block map and its representation are :mod:`rgflow.representation` and
+:mod:`rgflow.blockmap`; the pool Monte Carlo :mod:`rgflow.pool`; stability scans
+:mod:`rgflow.scan`; the direct solve :mod:`rgflow.homogenize`; figures :mod:`rgflow.plot`.
+The derivation engine is the sibling package ``symbolic``.
 """
 
 import os
-from importlib.metadata import PackageNotFoundError, version
 
 # numba's OpenMP threading layer: idle threads wait passively (sleep) instead of spinning, unless
 # the user chose otherwise.  On a machine whose cores are shared, spinning threads take CPU from
@@ -15,11 +16,8 @@ from importlib.metadata import PackageNotFoundError, version
 # numba loads its OpenMP library (at the first parallel kernel call).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-try:
-    __version__ = version("rgflow")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
-
+from rgflow import homogenize  # noqa: E402  (callable: rgflow.homogenize(p_field))
+from rgflow._version import __version__  # noqa: E402
 from rgflow.blockmap import (  # noqa: E402
     DegenerateJoinError,
     JoinReport,
@@ -29,7 +27,8 @@ from rgflow.blockmap import (  # noqa: E402
     tangential_basis,
 )
 from rgflow.ensembles import ENSEMBLES  # noqa: E402
-from rgflow.homogenize import Homogenized, homogenize  # noqa: E402
+from rgflow.homogenize import Homogenized  # noqa: E402
+from rgflow.pool import PoolResult, run_pool  # noqa: E402
 from rgflow.representation import (  # noqa: E402
     admits_compressive_stress,
     canonical_p,
@@ -46,7 +45,6 @@ from rgflow.representation import (  # noqa: E402
     rows_to_p,
     to_mandel,
 )
-from rgflow.runner import PoolResult, run_pool  # noqa: E402
 from rgflow.scan import ScanSpec, run_scan  # noqa: E402
 
 __all__ = [

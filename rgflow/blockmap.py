@@ -18,7 +18,7 @@ from typing import Final, Literal
 import numpy as np
 
 from rgflow import representation as rep
-from rgflow.errors import InputError
+from rgflow.errors import DegenerateJoinError, InputError
 from rgflow.kernels import combine_p as _combine_p
 from rgflow.kernels import degenerate as _degenerate
 from rgflow.kernels import join as _join
@@ -30,10 +30,6 @@ from rgflow.kernels import tiles as _tiles
 DEGENERATE_TOL: Final = 1e-6
 #: Relative singular-value tolerance for ranks in the first-principles route.
 REFERENCE_RANK_TOL: Final = 1e-10
-
-
-class DegenerateJoinError(ValueError):
-    """A join whose composite has a number of constraints other than ``c``."""
 
 
 @dataclass

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, Final
 
 import numpy as np
@@ -44,6 +45,8 @@ ENSEMBLES: Final = (
     "staggered",
     "from_array",
 )
+#: Ensembles drawn from their parameters (all but a user's population).
+DRAWN_ENSEMBLES: Final = tuple(name for name in ENSEMBLES if name != "from_array")
 
 #: Allowed parameters of each ensemble: name -> (default, low, high) for numbers.
 PARAMETERS: Final[Mapping[str, Mapping[str, tuple[Any, Any, Any]]]] = {
@@ -63,6 +66,98 @@ PARAMETERS: Final[Mapping[str, Mapping[str, tuple[Any, Any, Any]]]] = {
     "from_array": {"population": (None, None, None)},
 }
 STAGGERED_BASES: Final = ("fpa", "pressureless")
+
+
+#: Contraction of the chart spread per join near a fixed point: the join averages two
+#: independent chart coordinates, which halves their variance.
+LINEAR_CONTRACTION: Final = 1.0 / math.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class Ensemble:
+    """What the rest of rgflow needs to know about an initial ensemble, in one place.
+
+    Attributes
+    ----------
+    name : str
+        The ensemble's name (a key of :data:`PARAMETERS`).
+    fixed_point_class : {"pressureless", "fpa", "none"}
+        The invariant set its members start near and are tested against ("none": no set).
+    offset_parameter : str or None
+        The parameter that displaces the mean off that set (None: there is none).
+    axes : {"fixed", "disordered", "unknown"}
+        Whether the members share one principal-axis frame (a narrow, single-frame
+        perturbation of one base point) or have random frames ("unknown": a user's
+        population).
+    lattice_only : bool
+        A field of the lattice mode (no pool-mode meaning).
+    """
+
+    name: str
+    fixed_point_class: str
+    offset_parameter: str | None
+    axes: str
+    lattice_only: bool = False
+
+    @property
+    def parameters(self) -> Mapping[str, tuple[Any, Any, Any]]:
+        """Allowed parameters: name -> (default, low, high)."""
+        return PARAMETERS[self.name]
+
+    @property
+    def near_base_point(self) -> str | None:
+        """The class of the one base point the members perturb (the centred-chart moments and
+        their recursion apply), or None (random frames, or no invariant set)."""
+        if self.axes == "fixed" and self.fixed_point_class != "none":
+            return self.fixed_point_class
+        return None
+
+    def predicted_contraction(self, dim: int, eps: float) -> float:
+        """Analytic contraction of the chart spread per generation, where the theory gives
+        one (NaN elsewhere).
+
+        Near a fixed point the join averages two independent chart coordinates: 1/sqrt2 per
+        generation (``symbolic.stability``'s linear recursion halves the covariance).  For
+        ``fpa_random_axes`` in d = 2 the chart coordinate is ``tan 2 theta``, a standard
+        Cauchy variable whose law is stable under averaging: contraction 1.
+        """
+        if self.near_base_point is not None:
+            return LINEAR_CONTRACTION
+        if self.name == "fpa_random_axes" and dim == 2 and eps == 0.0:
+            return 1.0
+        return math.nan
+
+    def predicted_drift(self, offset: float) -> float:
+        """Linear-theory slope of log distance to the invariant set per generation (NaN where
+        none).
+
+        Near a fixed point the members' distance to the set is the fluctuation spread plus
+        the mean offset: a centred ensemble approaches the set like the spread,
+        ``log(1/sqrt2) = -0.347`` per generation (until the second-order drift, O(eps^2), is
+        reached); a mean offset is conserved by the exact recursion, so an offset ensemble
+        with small fluctuations has slope 0 (neutral).
+        """
+        if self.near_base_point is None:
+            return math.nan
+        return 0.0 if offset else math.log(LINEAR_CONTRACTION)
+
+
+#: Every initial ensemble's record.
+ENSEMBLE_RECORDS: Final[Mapping[str, Ensemble]] = {
+    "near_pressureless": Ensemble("near_pressureless", "pressureless", "offset", "fixed"),
+    "near_fpa": Ensemble("near_fpa", "fpa", "isotropic", "fixed"),
+    "fpa_random_axes": Ensemble("fpa_random_axes", "fpa", "isotropic", "disordered"),
+    "gaussian": Ensemble("gaussian", "none", None, "disordered"),
+    "staggered": Ensemble("staggered", "none", None, "fixed", lattice_only=True),
+    "from_array": Ensemble("from_array", "none", None, "unknown"),
+}
+
+
+def ensemble(name: str) -> Ensemble:
+    """The record of ensemble ``name`` (:class:`~rgflow.errors.InputError` if unknown)."""
+    if name not in ENSEMBLE_RECORDS:
+        raise InputError(f"ensemble: unknown name {name!r}; allowed: {', '.join(ENSEMBLES)}")
+    return ENSEMBLE_RECORDS[name]
 
 _S2 = 1.0 / math.sqrt(2.0)
 _S6 = 1.0 / math.sqrt(6.0)

@@ -1,9 +1,10 @@
-"""Exception types of rgflow.
+"""Every exception type of rgflow, in one place.
 
 :class:`InputError` marks bad input from a user (an argument out of range, a file that is not
 what it should be).  The command line reports it in one line with exit status 2; every other
 exception is an internal error and is reported as such (``--debug`` shows its traceback).
-It subclasses ``ValueError`` so that code catching ``ValueError`` keeps working.
+It subclasses ``ValueError`` so that code catching ``ValueError`` keeps working.  Callers
+decide what to do by the type of an error, never by its text.
 """
 
 from __future__ import annotations
@@ -19,3 +20,30 @@ class OutputError(InputError):
     Reported like bad input (one line, exit status 2): the remedy is the user's (free space,
     choose another folder), and nothing finished is lost.
     """
+
+
+class UsageError(InputError):
+    """Bad command-line input: reported in one line with exit status 2."""
+
+
+class CheckpointMismatchError(InputError):
+    """A checkpoint that belongs to other parameters or another version."""
+
+
+class CheckpointDamagedError(CheckpointMismatchError):
+    """A checkpoint that cannot be trusted: unreadable, truncated, or its arrays do not match
+    their checksums or the run's parameters."""
+
+
+class FigureUnavailable(InputError):
+    """A figure kind that a results file has no data for (a d = 3 scan has no constraint
+    plane, a scan without near-set points no moment flow).  Figure sets skip it and say why;
+    asked for alone, it is bad input."""
+
+
+class DegenerateJoinError(ValueError):
+    """A join whose composite has a number of constraints other than ``c``."""
+
+
+class PackingError(ValueError):
+    """Inconsistent packing data; the message names the grain, contact or loop at fault."""

@@ -56,7 +56,8 @@ Sampling noise (:meth:`MomentTrajectory.offset_se`): the SE of the medians (``sq
 sqrt(C_ii / M)``, ``M`` members), summed in quadrature over the transverse coordinates; a d = 3
 norm is biased upwards by noise of about this size.
 
-Population histories (:func:`population_history`, :func:`as_history`) map ``generation ->
+Population histories (:func:`rgflow.pool.history.population_history`, :func:`as_history`)
+map ``generation ->
 canonical Mandel rows (N, c, m)``.  Nothing here draws, prints or reads files.
 """
 
@@ -75,7 +76,6 @@ from rgflow import representation as rep
 from rgflow.errors import InputError
 from rgflow.representation import isotropic_fraction_rows
 from rgflow.results import point_info, sample_history
-from rgflow.runner import run_pool
 
 #: Invariant-set classes with a centred chart.
 CLASSES = ("fpa", "pressureless")
@@ -86,7 +86,8 @@ COORDINATE_NAMES = {"fpa": ("ξ_iso", "ξ_rot"), "pressureless": ("ξ_n", "ξ_s"
 #: d = 3 complement labels (columns of ``xi``) and the transverse flat indices of each class.
 LABELS_D3 = {"fpa": ("iso", "dev_a", "dev_b"), "pressureless": ("D", "dev_b", "dev_c")}
 TRANSVERSE_D3 = {"fpa": (0, 3, 6), "pressureless": (0, 1, 2)}
-#: Largest |median| of a generation-0 coordinate *along* the set accepted as "near the base".
+#: Largest absolute median of a generation-0 coordinate *along* the set accepted as "near the
+#: base".
 ALONG_SET_LIMIT = 0.1
 _ISO3 = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
 
@@ -559,56 +560,6 @@ def trajectories_from_scan(ds, points: Sequence[int] | None = None) -> list[Mome
 
 
 # ------------------------------------------------------------------- population histories
-def population_history(
-    dim: int,
-    ensemble: str,
-    n: int,
-    generations: int,
-    *,
-    seed: int,
-    schedule: str = "alternating",
-    normal: int | None = None,
-    **ensemble_params: Any,
-) -> dict[int, np.ndarray]:
-    """Populations of a pool run at every generation ``0..generations`` (canonical rows).
-
-    The same sequence of draws as :func:`rgflow.run_pool` with the same arguments (pool mode),
-    so ``history[generations]`` equals ``run_pool(...).rows``.
-    """
-    out: dict[int, np.ndarray] = {}
-
-    def keep(generation: int, rows: np.ndarray) -> None:
-        out[generation] = rows
-
-    if generations == 0:  # run_pool needs one generation; keep only the initial population
-        run_pool(
-            dim,
-            ensemble,
-            n,
-            1,
-            seed=seed,
-            schedule=schedule,
-            normal=normal,
-            progress=False,
-            on_generation=keep,
-            **ensemble_params,
-        )
-        return {0: out[0]}
-    run_pool(
-        dim,
-        ensemble,
-        n,
-        generations,
-        seed=seed,
-        schedule=schedule,
-        normal=normal,
-        progress=False,
-        on_generation=keep,
-        **ensemble_params,
-    )
-    return out
-
-
 def as_history(populations: Mapping[int, Any] | Any) -> dict[int, np.ndarray]:
     """Normalise ``{generation: rows}`` or a sequence of rows (generation = index).
 

@@ -1,6 +1,6 @@
 """Representation of stress constraints ``p_ijkl s_kl = 0`` (pure numerics).
 
-Conventions (shared with ``symbolic``; see ``PRIMER.md``):
+Conventions (shared with ``symbolic``, see :mod:`symbolic.conventions`):
 
 * ``d`` = 2 or 3, ``m = d(d+1)/2`` stress components, ``c = d(d-1)/2`` equations.
 * Full tensor ``p`` of shape ``(..., d, d, d, d)``: antisymmetric in ``ij``, symmetric in ``kl``.

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from rgflow.schema import REQUIRED_COORDS, check_scan, sample_dimension
+from rgflow.scan.dataset import REQUIRED_COORDS, check_scan, sample_dimension
 
 #: Coordinates that make up a family of points differing only in eps (besides the dimension);
 #: a file that has them adds ``offset`` and any other per-point coordinate (:func:`group_keys`).

@@ -4,7 +4,32 @@ Pure numerics on per-generation series (no files, no printing).  The input of
 :func:`asymptotic_verdict` is ``log`` of the median distance to the tested set, one row per
 replica, for the full pool ``N`` and for the finite-pool check ``N/4``.
 
-Rules (every verdict below is computed from the numbers by these rules):
+The rules of every verdict are :data:`RULES` (written into every results file that holds
+verdicts, from there).  Replica means with their intervals are :func:`replica_interval`; the
+words a verdict may take are :data:`VERDICTS` and :data:`RATE_CLASSES`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+from scipy import stats as sps
+
+RATE_TOLERANCE: Final = 0.01  # per generation: below it a distance changes < 10 % in 10
+MIN_WINDOW: Final = 10  # generations per fit window for an asymptotic verdict
+NET_CHANGE: Final = math.log(2.0)  # a factor 2 over the trusted run counts as displacement
+FAMILY_LEVEL: Final = 0.05  # family-wise level of the N vs N/4 comparison over generations
+LEVEL: Final = 0.95  # confidence level of the window-slope intervals
+VERDICTS: Final = ("stable", "neutral", "unstable", "transient", "pool-limited", "undecided")
+#: Classes of a window's rate of log distance (see :data:`RULES`).
+RATE_CLASSES: Final = ("approaching", "leaving", "flat", "undecided")
+
+#: The verdict rules, as stated to users (results files carry this text in ``verdict_rules``).
+RULES: Final = """(every verdict below is computed from the numbers by these rules):
 
 * **Trusted horizon** ``g_trust``: the last generation before the first one at which the
   replica means at ``N`` and ``N/4`` differ by more than ``t_crit`` combined standard errors,
@@ -33,25 +58,7 @@ Rules (every verdict below is computed from the numbers by these rules):
 * **Turnover**: early and late windows both decided, of opposite sign (leaving then
   approaching, or approaching then leaving); its generation is the extremum of the
   replica-mean ``log distance`` within the trusted run.  Reported as "transient growth then
-  decay" (or "decay then growth") with that generation.
-"""
-
-from __future__ import annotations
-
-import math
-import warnings
-from dataclasses import dataclass
-from typing import Final
-
-import numpy as np
-from scipy import stats as sps
-
-RATE_TOLERANCE: Final = 0.01  # per generation: below it a distance changes < 10 % in 10
-MIN_WINDOW: Final = 10  # generations per fit window for an asymptotic verdict
-NET_CHANGE: Final = math.log(2.0)  # a factor 2 over the trusted run counts as displacement
-FAMILY_LEVEL: Final = 0.05  # family-wise level of the N vs N/4 comparison over generations
-LEVEL: Final = 0.95  # confidence level of the window-slope intervals
-VERDICTS: Final = ("stable", "neutral", "unstable", "transient", "pool-limited", "undecided")
+  decay" (or "decay then growth") with that generation."""
 
 
 # ------------------------------------------------------------------------------ statistics

@@ -14,7 +14,6 @@ is still missing, so that the scan's worker processes find all of them cached.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -115,7 +114,7 @@ def compile_runs(dims: Sequence[int], modes: Sequence[str], d3_done=None, joins_
     ensemble); waits for ``d3_done`` (set by :func:`compile_direct` in the other process) and
     ``joins_done`` (set when it has finished) before the d = 3 runs that use the kernels
     compiled there."""
-    from rgflow.runner import run_pool
+    from rgflow.pool import run_pool
 
     for dim in sorted(dims):
         if dim == 3 and d3_done is not None:
@@ -137,13 +136,6 @@ def serial_warm_up(
     compile_runs(dims, modes)
 
 
-def _child(dims, modes, d3_done, joins_done, parent: int) -> None:
-    from rgflow import execution
-
-    execution.exit_with_parent(parent)  # an interrupted or killed scan takes it along
-    compile_runs(dims, modes, d3_done, joins_done)
-
-
 def warm_up(
     dims: Sequence[int],
     modes: Sequence[str],
@@ -159,15 +151,14 @@ def warm_up(
     if parallel is None:
         parallel = compiles_in_parallel(dims)
     if parallel:
-        ctx = multiprocessing.get_context("spawn")
+        from rgflow import parallel as processes
+
+        ctx = processes.spawn_context()
         d3_done, joins_done = ctx.Event(), ctx.Event()
-        child = ctx.Process(
-            target=_child,
-            args=(tuple(dims), tuple(modes), d3_done, joins_done, os.getpid()),
-            name="rgflow-compile",
-            daemon=True,
+        # the other process exits with this one: an interrupted or killed scan takes it along
+        child = processes.start_process(
+            compile_runs, (tuple(dims), tuple(modes), d3_done, joins_done), "rgflow-compile"
         )
-        child.start()
         try:
             compile_direct(dims, modes, ensembles, d3_done)
         finally:

@@ -30,7 +30,7 @@
 import numpy as np
 from _common import Study, fmt, plt, scan_cases
 
-from rgflow import scan
+from rgflow.scan import run as scan_run
 
 study = Study("fpa_axes_drift", "d=3 fpa_random_axes: transient drift, asymptotics, landmarks")
 EPS = (0.01, 0.1)
@@ -45,13 +45,13 @@ LATTICE_N = study.pick(2**9, 2**18)
 common = {"ensembles": ["fpa_random_axes"], "eps": list(EPS), "offset": [0.0],
           "replicas": REPLICAS, "workers": 1, "seed": 11}
 runs = {
-    "axis": scan.run_scan(dims=[3], n=list(NS), schedules=list(AXIS_SCHEDULES),
+    "axis": scan_run.run_scan(dims=[3], n=list(NS), schedules=list(AXIS_SCHEDULES),
                           generations=GENERATIONS["axis"], **common),
-    "oblique": scan.run_scan(dims=[3], n=list(NS), schedules=list(OBLIQUE_SCHEDULES),
+    "oblique": scan_run.run_scan(dims=[3], n=list(NS), schedules=list(OBLIQUE_SCHEDULES),
                              generations=GENERATIONS["oblique"], **common),
-    "lattice": scan.run_scan(dims=[3], n=[LATTICE_N], modes=["lattice"], generations="auto",
+    "lattice": scan_run.run_scan(dims=[3], n=[LATTICE_N], modes=["lattice"], generations="auto",
                              **common),
-    "d2": scan.run_scan(dims=[2], n=[NS[-1]], schedules=["alternating", "random_direction"],
+    "d2": scan_run.run_scan(dims=[2], n=[NS[-1]], schedules=["alternating", "random_direction"],
                         generations=GENERATIONS["d2"], **common),
 }
 cases = {}

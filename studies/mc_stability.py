@@ -40,9 +40,11 @@ import sympy as sp
 from _common import Study, fmt, mean_se, plt, scan_cases
 
 import rgflow
-from rgflow import pool as pl
 from rgflow import representation as rep
-from rgflow import scan
+from rgflow.pool import statistics as pst
+from rgflow.pool import step as pl
+from rgflow.scan import fit as scan_fit
+from rgflow.scan import run as scan_run
 from symbolic.stability import expand_join, standard_charts
 
 study = Study("mc_stability", "Monte Carlo stability vs the analytic recursion")
@@ -51,7 +53,7 @@ EPS_A = study.pick((0.1,), (0.05, 0.1))
 N_POOL_A = study.pick((4096,), (16384, 65536))
 GEN_A = {2: study.pick(12, 16), 3: study.pick(9, 12)}
 LATTICE_N = {2: study.pick(2**12, 2**16), 3: study.pick(2**12, 2**15)}
-MEDIAN = int(np.flatnonzero(pl.QUANTILES == 0.5)[0])
+MEDIAN = int(np.flatnonzero(pst.QUANTILES == 0.5)[0])
 
 # %% [markdown]
 # ## Part A: the symbolic charts, numerically
@@ -131,7 +133,7 @@ def run_case(name, eps, n, mode, seed):
     return {
         "mean": np.array(means), "median": np.array(medians), "var": np.array(variances),
         "predicted_mean": pred, "transverse": num.transverse,
-        "contraction": scan.contraction_of_run(
+        "contraction": scan_fit.contraction_of_run(
             res.stats["chart_spread"].values[:, MEDIAN], res.stats["parent_chart_spread"].values),
         "offset": offset,
     }
@@ -210,16 +212,16 @@ study.save_figure(fig, "mean_drift")
 EPS_B = study.pick((0.01, 0.1), (0.01, 0.1))
 N_POOL_B = study.pick((1024,), (16384, 65536))
 scans_b = [
-    scan.run_scan(dims=[2, 3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
+    scan_run.run_scan(dims=[2, 3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
                   offset=[0.0], n=list(N_POOL_B), generations="auto", replicas=REPLICAS,
                   seed=5, workers=1),
-    scan.run_scan(dims=[2], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
+    scan_run.run_scan(dims=[2], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
                   offset=[0.0], n=[LATTICE_N[2]], modes=["lattice"], generations="auto",
                   replicas=REPLICAS, seed=5, workers=1),
-    scan.run_scan(dims=[3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
+    scan_run.run_scan(dims=[3], ensembles=["near_pressureless", "near_fpa"], eps=list(EPS_B),
                   offset=[0.0], n=[LATTICE_N[3]], modes=["lattice"], generations="auto",
                   replicas=REPLICAS, seed=5, workers=1),
-    scan.run_scan(dims=[2], ensembles=["fpa_random_axes"], eps=[0.0], offset=[0.0],
+    scan_run.run_scan(dims=[2], ensembles=["fpa_random_axes"], eps=[0.0], offset=[0.0],
                   n=list(N_POOL_B), generations=study.pick(6, 8), replicas=REPLICAS, seed=5,
                   workers=1),
 ]

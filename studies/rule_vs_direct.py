@@ -48,7 +48,7 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow import verdicts
 from rgflow.grains import PackingError, grain_grid, voronoi_packing
-from rgflow.homogenize import hierarchical_rule, homogenize, refine_field
+from rgflow.homogenize.solve import hierarchical_rule, homogenize, refine_field
 
 study = Study("rule_vs_direct", "the 2x1 rule against the direct solve of whole fields")
 SEED = 2003

@@ -16,8 +16,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rgflow import scan as sc
-from rgflow import scan_io
+from rgflow.scan import fit as scan_fit
+from rgflow.scan import run as scan_run
+from rgflow.scan import spec as scan_spec
+from rgflow.scan import store as scan_store
+from rgflow.scan import tasks as scan_tasks
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = [
@@ -62,7 +65,7 @@ def small_scan(tmp_path_factory) -> Path:
 
 
 def test_small_scan_verdicts_are_the_exact_linear_result(small_scan):
-    ds = scan_io.read_results(small_scan / "results.nc")
+    ds = scan_store.open_scan(small_scan / "results.nc")
     assert ds.sizes["point"] == 2 and ds.sizes["replica"] == 3
     for i in range(2):
         p = ds.isel(point=i)
@@ -81,7 +84,7 @@ def test_small_scan_verdicts_are_the_exact_linear_result(small_scan):
     assert list(ds.verdict_class.values) == ["pressureless", "fpa"]
     # provenance inside the file
     assert ds.attrs["rgflow_version"] and ds.attrs["host"] and ds.attrs["start_time"]
-    assert sc.ScanSpec(
+    assert scan_spec.ScanSpec(
         **{
             k: tuple(v) if isinstance(v, list) else v
             for k, v in json.loads(ds.attrs["provenance"]).items()
@@ -118,7 +121,7 @@ def test_mean_offset_off_the_set_is_neutral(tmp_path):
         str(out),
     )
     assert res.returncode == 0, res.stderr
-    ds = scan_io.read_results(out / "results.nc")
+    ds = scan_store.open_scan(out / "results.nc")
     assert list(ds.verdict_fixed_window.values) == ["neutral", "neutral"]
     assert list(ds.verdict.values) == ["transient", "transient"]
     assert list(ds.verdict_fluctuations.values) == ["stable", "stable"]
@@ -139,7 +142,7 @@ def test_auto_generations_give_asymptotic_verdicts_d2(tmp_path):
         "--workers", "1", "--quiet", "--no-figures", "--out", str(out),
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
-    ds = scan_io.read_results(out / "results.nc")
+    ds = scan_store.open_scan(out / "results.nc")
     assert list(ds.generations.values) == [60] * 4
     assert np.all(ds.asymptotic.values == 1)
     by_offset = {float(o): [] for o in ds.offset.values}
@@ -167,7 +170,7 @@ def test_d3_random_axes_is_not_unstable_on_its_first_generations(tmp_path):
         "--quiet", "--no-figures", "--out", str(out),
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
-    ds = scan_io.read_results(out / "results.nc")
+    ds = scan_store.open_scan(out / "results.nc")
     p = ds.isel(point=0)
     assert str(p.verdict.values) != "unstable"
     assert float(p.slope_early) > 0.02  # the transient the 12-generation fit saw
@@ -184,7 +187,7 @@ def test_d3_random_axes_is_not_unstable_on_its_first_generations(tmp_path):
 
 def test_run_scan_dataset_is_readable_by_show_and_plot(tmp_path):
     """The notebook route: run_scan returns the Dataset; written to disk, the CLI reads it."""
-    ds = sc.run_scan(dims=[2], ensembles=["near_fpa"], eps=[0.01], n=4096, generations=8,
+    ds = scan_run.run_scan(dims=[2], ensembles=["near_fpa"], eps=[0.01], n=4096, generations=8,
                      replicas=2)
     for name in ("verdict", "detail", "asymptotic", "window_start", "window_end",
                  "trusted_generations", "landmark_final", "axes", "slope_late"):
@@ -192,7 +195,7 @@ def test_run_scan_dataset_is_readable_by_show_and_plot(tmp_path):
         assert ds[name].attrs.get("description"), name
     assert list(ds.verdict.values) == ["transient", "transient"]  # 8 generations: no regime
     path = tmp_path / "results.nc"
-    scan_io.write_results(path, ds)
+    scan_store.write_results(path, ds)
     res = rgflow("show", str(path))
     assert res.returncode == 0 and "transient" in res.stdout, res.stderr
     res = rgflow("plot", str(path), "--kind", "summary", "--out", str(tmp_path / "figs"))
@@ -227,7 +230,7 @@ def test_pure_fpa_stays_on_fpa(tmp_path):
         str(out),
     )
     assert res.returncode == 0, res.stderr
-    ds = scan_io.read_results(out / "results.nc")
+    ds = scan_store.open_scan(out / "results.nc")
     assert float(ds["chi"].max()) < 1e-12
     assert np.all(ds["distance_final"].values < 1e-6)
 
@@ -268,7 +271,7 @@ def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):
     assert res.returncode == 0, res.stderr
     resumed = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
     fresh = xr.open_dataset(small_scan / "results.nc", engine="h5netcdf").load()
-    assert scan_io.same_results(resumed, fresh)
+    assert scan_store.same_results(resumed, fresh)
 
 
 #: Slow enough (d = 3, 60 generations: about a second a run) that an interrupt sent after two
@@ -311,7 +314,7 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, slower_scan, workers):
     assert res.returncode == 0, res.stderr
     resumed = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
     fresh = xr.open_dataset(slower_scan / "results.nc", engine="h5netcdf").load()
-    assert scan_io.same_results(resumed, fresh)
+    assert scan_store.same_results(resumed, fresh)
 
 
 def test_local_workers_and_dask_give_identical_results(tmp_path, small_scan):
@@ -320,7 +323,7 @@ def test_local_workers_and_dask_give_identical_results(tmp_path, small_scan):
     res = rgflow("scan", *SMALL, "--out", str(local2), "--workers", "2", "--quiet")
     assert res.returncode == 0, res.stderr
     reference = xr.open_dataset(small_scan / "results.nc", engine="h5netcdf").load()
-    assert scan_io.same_results(
+    assert scan_store.same_results(
         xr.open_dataset(local2 / "results.nc", engine="h5netcdf").load(), reference
     )
     with distributed.LocalCluster(
@@ -332,7 +335,7 @@ def test_local_workers_and_dask_give_identical_results(tmp_path, small_scan):
         )
         assert res.returncode == 0, res.stderr
     remote = xr.open_dataset(out / "results.nc", engine="h5netcdf").load()
-    assert scan_io.same_results(remote, reference)
+    assert scan_store.same_results(remote, reference)
 
 
 @pytest.mark.parametrize(
@@ -398,7 +401,7 @@ def test_config_file_is_used(tmp_path):
         "--no-figures",
     )
     assert res.returncode == 0, res.stderr
-    ds = scan_io.read_results(out / "results.nc")
+    ds = scan_store.open_scan(out / "results.nc")
     assert list(ds.label.values) == [
         "d=2 near_fpa eps=0.001 N=1024",
         "d=2 near_fpa eps=0.001 offset=0.01 N=1024",
@@ -429,27 +432,29 @@ def test_truncated_or_foreign_results_file(tmp_path, small_scan):
 
 
 def test_default_scan_parameters_cover_the_papers_questions():
-    spec = sc.validate_spec(sc.ScanSpec())
-    points = sc.grid_points(spec)
+    spec = scan_spec.validate_spec(scan_spec.ScanSpec())
+    points = scan_spec.grid_points(spec)
     assert {p.dim for p in points} == {2, 3}
     assert {p.fixed_point_class for p in points} == {"pressureless", "fpa"}
     assert len({p.eps for p in points}) >= 3 and spec.replicas >= 3
 
 
 def test_task_seeds_depend_on_physics_not_on_grid_order():
-    a = sc.tasks_of(sc.ScanSpec(dims=(2,), ensembles=("near_fpa", "near_pressureless")))
-    b = sc.tasks_of(sc.ScanSpec(dims=(2,), ensembles=("near_pressureless",)))
+    a = scan_tasks.tasks_of(
+        scan_spec.ScanSpec(dims=(2,), ensembles=("near_fpa", "near_pressureless"))
+    )
+    b = scan_tasks.tasks_of(scan_spec.ScanSpec(dims=(2,), ensembles=("near_pressureless",)))
     seeds_a = {t.key(): t.seed for t in a}
     assert all(seeds_a[t.key()] == t.seed for t in b)
     assert len({t.seed for t in a}) == len(a)
 
 
 def test_verdict_classification_rules():
-    assert sc.classify(0.69, 0.72, 1.0) == "stable"
-    assert sc.classify(0.97, 1.03, 1.0) == "neutral"
-    assert sc.classify(1.1, 1.2, 1.0) == "unstable"
-    assert sc.classify(0.9, 1.02, 1.0) == "undecided"
-    assert sc.classify(float("nan"), 1.0, 1.0) == "undecided"
+    assert scan_fit.classify(0.69, 0.72, 1.0) == "stable"
+    assert scan_fit.classify(0.97, 1.03, 1.0) == "neutral"
+    assert scan_fit.classify(1.1, 1.2, 1.0) == "unstable"
+    assert scan_fit.classify(0.9, 1.02, 1.0) == "undecided"
+    assert scan_fit.classify(float("nan"), 1.0, 1.0) == "undecided"
 
 
 def test_environment_has_no_fastmath_kernels():

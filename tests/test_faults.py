@@ -25,8 +25,8 @@ import pytest
 from numpy.testing import assert_array_equal
 
 import rgflow as rg
-from rgflow import io as rio
 from rgflow.errors import InputError
+from rgflow.files import atomic, checkpoints
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "NUMBA_NUM_THREADS": "1"}
@@ -56,15 +56,15 @@ def checkpoint(tmp_path) -> Path:
     ckpt = tmp_path / "run.npz"
     rg.run_pool(2, "gaussian", 512, 2, seed=5, checkpoint=ckpt, progress=False)
     # a checkpoint of generation 2 of the 4-generation run: rewrite its provenance
-    meta, arrays = rio.load_checkpoint(ckpt)
+    meta, arrays = checkpoints.load_checkpoint(ckpt)
     meta["provenance"]["generations"] = 4
-    rio.save_checkpoint(ckpt, meta, arrays)
+    checkpoints.save_checkpoint(ckpt, meta, arrays)
     return ckpt
 
 
 def _damage(ckpt: Path, how: str) -> None:
     data = bytearray(ckpt.read_bytes())
-    meta, arrays = rio.load_checkpoint(ckpt)
+    meta, arrays = checkpoints.load_checkpoint(ckpt)
     if how == "truncated":
         ckpt.write_bytes(bytes(data[: len(data) // 2]))
     elif how == "bit-flipped":
@@ -87,10 +87,10 @@ def _damage(ckpt: Path, how: str) -> None:
     elif how == "10 members":
         # consistent checksums, but 10 members for n = 512: the structure check catches it
         arrays["rows"] = arrays["rows"][:10]
-        rio.save_checkpoint(ckpt, meta, arrays)
+        checkpoints.save_checkpoint(ckpt, meta, arrays)
     elif how == "short statistics":
         arrays["stat_chi"] = arrays["stat_chi"][:1]
-        rio.save_checkpoint(ckpt, meta, arrays)
+        checkpoints.save_checkpoint(ckpt, meta, arrays)
     else:
         raise AssertionError(how)
 
@@ -110,7 +110,7 @@ def _damage(ckpt: Path, how: str) -> None:
 def test_damaged_checkpoint_is_reported_and_restart_recovers(checkpoint, how, what):
     fresh = rg.run_pool(2, "gaussian", 512, 4, seed=5, progress=False)
     _damage(checkpoint, how)
-    with pytest.raises(rio.CheckpointDamagedError) as info:
+    with pytest.raises(checkpoints.CheckpointDamagedError) as info:
         _run(checkpoint)
     message = str(info.value)
     assert isinstance(info.value, InputError) and "\n" not in message
@@ -119,7 +119,7 @@ def test_damaged_checkpoint_is_reported_and_restart_recovers(checkpoint, how, wh
     # on request the run starts from scratch (and overwrites the damaged file)
     again = _run(checkpoint, restart=True)
     assert_array_equal(again.rows, fresh.rows)
-    meta, _ = rio.load_checkpoint(checkpoint)
+    meta, _ = checkpoints.load_checkpoint(checkpoint)
     assert meta["generation"] == 4
 
 
@@ -137,19 +137,19 @@ def test_lattice_checkpoint_passes_the_checks_and_resumes_identically(tmp_path, 
     ckpt = tmp_path / "lattice.npz"
     kwargs = {"seed": 1, "mode": "lattice", "progress": False}
     rg.run_pool(dim, "gaussian", n, 3, checkpoint=ckpt, **kwargs)
-    meta, arrays = rio.load_checkpoint(ckpt)
+    meta, arrays = checkpoints.load_checkpoint(ckpt)
     meta["provenance"]["generations"] = 6
-    rio.save_checkpoint(ckpt, meta, arrays)
+    checkpoints.save_checkpoint(ckpt, meta, arrays)
     resumed = rg.run_pool(dim, "gaussian", n, 6, checkpoint=ckpt, **kwargs)
     assert_array_equal(resumed.rows, rg.run_pool(dim, "gaussian", n, 6, **kwargs).rows)
     arrays["rows"] = arrays["rows"][:2]  # a grid of the wrong size
-    rio.save_checkpoint(ckpt, meta, arrays)
-    with pytest.raises(rio.CheckpointDamagedError, match="expected a .-d grid of"):
+    checkpoints.save_checkpoint(ckpt, meta, arrays)
+    with pytest.raises(checkpoints.CheckpointDamagedError, match="expected a .-d grid of"):
         rg.run_pool(dim, "gaussian", n, 6, checkpoint=ckpt, **kwargs)
 
 
 def test_legacy_checkpoint_without_checksums_is_read_with_a_warning(checkpoint):
-    meta, arrays = rio.load_checkpoint(checkpoint)
+    meta, arrays = checkpoints.load_checkpoint(checkpoint)
     meta = {k: v for k, v in meta.items() if k != "checksums"}
     meta["format"] = "rgflow-pool-checkpoint-1"
     payload = {"__meta__": np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays}
@@ -186,11 +186,11 @@ def test_kill_during_checkpoint_write_leaves_no_temporary_after_resume(tmp_path)
     assert proc.returncode == -signal.SIGKILL
     stale = list(tmp_path.glob(".run.npz.*.tmp"))
     assert len(stale) == 1, "the killed write should have left its temporary"
-    assert rio.load_checkpoint(ckpt)[0]["generation"] == 1  # the previous state is intact
+    assert checkpoints.load_checkpoint(ckpt)[0]["generation"] == 1  # the previous state is intact
     # a live concurrent writer's temporary and a foreign file are never touched
     sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
-        live = tmp_path / f".run.npz.{rio._host()}.{sleeper.pid}.abcd.tmp"
+        live = tmp_path / f".run.npz.{atomic.host_name()}.{sleeper.pid}.abcd.tmp"
         live.write_bytes(b"being written")
         other = tmp_path / ".other.npz.tmp"
         other.write_bytes(b"not ours")
@@ -252,11 +252,11 @@ def tiny_reference(tmp_path_factory) -> Path:
 
 
 def same_as(out: Path, reference: Path) -> bool:
-    from rgflow import scan_io
+    from rgflow.scan import store as scan_store
 
-    a = scan_io.read_results(out / "results.nc").load()
-    b = scan_io.read_results(reference / "results.nc").load()
-    return scan_io.same_results(a, b)
+    a = scan_store.open_scan(out / "results.nc").load()
+    b = scan_store.open_scan(reference / "results.nc").load()
+    return scan_store.same_results(a, b)
 
 
 def _descendants(root: int) -> set[int]:
@@ -275,7 +275,7 @@ def _descendants(root: int) -> set[int]:
 
 
 def _alive(pid: int) -> bool:
-    return rio.pid_alive(pid)
+    return atomic.pid_alive(pid)
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find workers")
@@ -497,8 +497,8 @@ COUNTED_SCAN = textwrap.dedent(
     """
     import os, sys, time
     from rgflow import cli
-    from rgflow import scan as sc
-    log, real = sys.argv[1], sc.run_task
+    from rgflow.scan import execute as scan_execute
+    log, real = sys.argv[1], scan_execute.run_task
     ready = log + f".ready.{os.getpid()}"
     def run_task(task, progress=False):
         if not os.path.exists(ready):  # first run: wait (up to 60 s) until both scans run
@@ -511,7 +511,7 @@ COUNTED_SCAN = textwrap.dedent(
             fh.write(f"{task.key()} {os.getpid()}\\n")
         time.sleep(1.0)  # slow enough that the two scans overlap
         return real(task, progress)
-    sc.run_task = run_task
+    scan_execute.run_task = run_task
     sys.exit(cli.main(sys.argv[2:]))
     """
 )
@@ -562,22 +562,23 @@ def test_two_identical_scans_into_one_folder_share_the_work(tmp_path, tiny_refer
 
 
 def test_stale_claim_of_a_dead_process_is_taken_over(tmp_path, tiny_reference):
-    from rgflow import scan as sc
-    from rgflow import scan_io
+    from rgflow.scan import spec as scan_spec
+    from rgflow.scan import store as scan_store
+    from rgflow.scan import tasks as scan_tasks
 
     out = tmp_path / "scan"
-    spec = sc.validate_spec(sc.ScanSpec(**TINY_SPEC))
-    scan_io.prepare_folder(out, spec)
-    tasks = sc.tasks_of(spec)
-    dead = json.dumps({"host": rio._host(), "pid": dead_pid(), "start": None})
-    scan_io.claim_path(out, tasks[0]).write_text(dead)
-    assert scan_io.claim_is_stale(scan_io.claim_path(out, tasks[0]))
-    assert scan_io.claim_task(out, tasks[1]) and not scan_io.claim_task(out, tasks[1])
-    scan_io.release_task(out, tasks[1])
+    spec = scan_spec.validate_spec(scan_spec.ScanSpec(**TINY_SPEC))
+    scan_store.prepare_folder(out, spec)
+    tasks = scan_tasks.tasks_of(spec)
+    dead = json.dumps({"host": atomic.host_name(), "pid": dead_pid(), "start": None})
+    scan_store.claim_path(out, tasks[0]).write_text(dead)
+    assert scan_store.claim_is_stale(scan_store.claim_path(out, tasks[0]))
+    assert scan_store.claim_task(out, tasks[1]) and not scan_store.claim_task(out, tasks[1])
+    scan_store.release_task(out, tasks[1])
     foreign = json.dumps({"host": "another-machine", "pid": 1, "start": None})
-    scan_io.claim_path(out, tasks[2]).write_text(foreign)
-    assert not scan_io.claim_is_stale(scan_io.claim_path(out, tasks[2]))
-    scan_io.claim_path(out, tasks[2]).unlink()
+    scan_store.claim_path(out, tasks[2]).write_text(foreign)
+    assert not scan_store.claim_is_stale(scan_store.claim_path(out, tasks[2]))
+    scan_store.claim_path(out, tasks[2]).unlink()
     res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
     assert res.returncode == 0, res.stderr
     assert not list((out / "tasks").glob("*.claim"))
@@ -653,14 +654,15 @@ def test_a_failing_figure_never_hides_the_verdicts(tmp_path):
 
 
 def test_sample_size_sets_the_stored_sample_and_nothing_else(tmp_path, tiny_reference):
-    from rgflow import scan as sc
-    from rgflow import scan_io
+    from rgflow.scan import spec as scan_spec
+    from rgflow.scan import store as scan_store
+    from rgflow.scan import tasks as scan_tasks
 
     out = tmp_path / "small-sample"
     res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1", "--sample-size", "16")
     assert res.returncode == 0, res.stderr
-    small = scan_io.read_results(out / "results.nc").load()
-    full = scan_io.read_results(tiny_reference / "results.nc").load()
+    small = scan_store.open_scan(out / "results.nc").load()
+    full = scan_store.open_scan(tiny_reference / "results.nc").load()
     assert small.sizes["member"] == 16 and full.sizes["member"] == 256  # at most N
     assert np.isfinite(small.sample_rows.isel(sample_generation=0)[0, :, :1, :3]).all()
     for name in ("verdict", "slope_late", "contraction", "chi", "landmark_distance"):
@@ -669,9 +671,10 @@ def test_sample_size_sets_the_stored_sample_and_nothing_else(tmp_path, tiny_refe
     assert json.loads((out / "scan.json").read_text())["sample_size"] == 16
     # the default is left out of the manifest and of task keys: older folders still resume
     assert "sample_size" not in json.loads((tiny_reference / "scan.json").read_text())
-    task = sc.tasks_of(sc.ScanSpec(**TINY_SPEC))[0]
+    task = scan_tasks.tasks_of(scan_spec.ScanSpec(**TINY_SPEC))[0]
     legacy = f"{task.point.key()}|{task.pool}|{task.replica}|{task.generations}|{task.scan_seed}"
     import hashlib
 
     assert task.key() == hashlib.sha256(legacy.encode()).hexdigest()[:20]
-    assert sc.tasks_of(sc.ScanSpec(**{**TINY_SPEC, "sample_size": 16}))[0].key() != task.key()
+    small = scan_spec.ScanSpec(**{**TINY_SPEC, "sample_size": 16})
+    assert scan_tasks.tasks_of(small)[0].key() != task.key()

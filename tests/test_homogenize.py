@@ -17,7 +17,7 @@ from rgflow import blockmap as bm
 from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError
-from rgflow.homogenize import hierarchical_rule, homogenize, refine_field
+from rgflow.homogenize.solve import hierarchical_rule, homogenize, refine_field
 
 CASES = [
     ("gaussian", {}),

@@ -18,9 +18,11 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow import scan as sc
 from rgflow.errors import InputError
-from rgflow.homogenize import hierarchical_rule, homogenize
-from rgflow.homogenize_batch import homogenize_ensemble, rule_error_summary
-from rgflow.homogenize_io import RESULTS_NAME, load_field, read_results
+from rgflow.homogenize.batch import homogenize_ensemble
+from rgflow.homogenize.dataset import rule_error_summary
+from rgflow.homogenize.files import RESULTS_NAME, load_field, read_results
+from rgflow.homogenize.solve import hierarchical_rule, homogenize
+from rgflow.scan import spec as scan_spec
 
 NUMBER = r"[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?|nan|inf)"
 
@@ -33,8 +35,8 @@ def _field(dim, ensemble, side, seed, **params):
 
 def _seed(dim, ensemble, side, seed, replica, **params):
     eps, offset = params.get("eps", 0.0), params.get(sc.OFFSET_PARAMETER.get(ensemble, ""), 0.0)
-    point = sc.GridPoint(dim, ensemble, eps, offset, side**dim, "alternating", "lattice")
-    return sc.Task(point, 0, replica, 0, seed).seed
+    point = scan_spec.GridPoint(dim, ensemble, eps, offset, side**dim, "alternating", "lattice")
+    return scan_spec.Task(point, 0, replica, 0, seed).seed
 
 
 def _run(argv, capsys):
@@ -113,7 +115,7 @@ def test_batch_table_and_mean_standard_error(capsys, tmp_path):
 
 
 def test_replica_field_is_the_lattice_modes_field():
-    from rgflow.runner import run_pool
+    from rgflow.pool import run_pool
 
     ds = homogenize_ensemble(2, "near_pressureless", 8, replicas=2, seed=11, eps=0.02)
     first = []
@@ -266,7 +268,7 @@ def test_several_sides_one_file_and_the_error_figure(capsys, tmp_path):
         assert_allclose(ds.rule_distance.values[k], alone.rule_distance.values, rtol=1e-12)
         assert_allclose(ds.replica_seed.values[k], alone.replica_seed.values)
         assert float(means[k]) == pytest.approx(float(alone.rule_distance.mean()), 1e-9)
-    from rgflow.homogenize_batch import split_sides
+    from rgflow.homogenize.dataset import split_sides
 
     parts = split_sides(ds)
     assert [p.attrs["side"] for p in parts] == [4, 8]

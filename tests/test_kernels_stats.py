@@ -182,8 +182,8 @@ def test_fitted_window_selects_exact_order_statistics(n):
     """The statistics' collection plan (a window fitted to a stride sample's brackets,
     ``kernels.statistics.plan_bins``) gives the sorted order statistics; the sample predicts every
     requested rank (no second pass) and the fitted windows collect few members."""
-    from rgflow import statistics as st
     from rgflow.kernels import statistics as kst
+    from rgflow.pool import statistics as st
 
     g = np.random.default_rng(n)
     keys = np.ascontiguousarray(_nasty_rows(g, n)).view(np.int64)
@@ -220,8 +220,8 @@ def test_reference_columns_d3_are_those_of_the_per_member_chart_solve():
     import numba
 
     from rgflow import representation as rep
-    from rgflow import statistics as st
     from rgflow.kernels import observables as obs
+    from rgflow.pool import statistics as st
 
     @numba.njit
     def per_member(rows, upper_k, upper_l, tangentials, complements):

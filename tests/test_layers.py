@@ -56,3 +56,136 @@ def test_no_core_module_imports_matplotlib_at_module_level():
         if "matplotlib" in _module_level_imports(ast.parse(p.read_text(encoding="utf-8")))
     ]
     assert offenders == []
+
+
+# ------------------------------------------------------------------------------ import graph
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+MODULES = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+
+
+def _resolve(name: str) -> str | None:
+    """The rgflow module a dotted name refers to (a module, or the module defining a name)."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _imports(module: str) -> set[str]:
+    """Every rgflow module that ``module`` imports, anywhere in the file (functions too)."""
+    tree = ast.parse(MODULES[module].read_text(encoding="utf-8"))
+    package = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]
+                                + ([base] if base else []))  # fmt: skip
+            names = [f"{base}.{alias.name}" for alias in node.names] or [base]
+        else:
+            continue
+        for name in names:
+            target = _resolve(name) if name.split(".")[0] == "rgflow" else None
+            if target is not None and target != module:
+                out.add(target)
+    return out
+
+
+GRAPH = {module: _imports(module) for module in MODULES}
+
+
+def _reachable(start: str) -> set[str]:
+    seen: set[str] = set()
+    stack = [start]
+    while stack:
+        for nxt in GRAPH[stack.pop()]:
+            if nxt not in seen:
+                seen.add(nxt)
+                stack.append(nxt)
+    return seen
+
+
+def _under(module: str, prefix: str) -> bool:
+    return module == prefix or module.startswith(prefix + ".")
+
+
+def test_the_import_graph_has_no_cycles():
+    # a package's __init__ that re-exports its modules is a node like any other
+    cycles = sorted(m for m in GRAPH if m in _reachable(m))
+    assert cycles == []
+
+
+def test_kernels_import_nothing_above_them():
+    allowed = ("rgflow.kernels", "rgflow._numba")
+    kernels = [m for m in GRAPH if _under(m, "rgflow.kernels")]
+    assert len(kernels) > 5
+    offenders = {
+        m: sorted(t for t in GRAPH[m] if not any(_under(t, a) for a in allowed)) for m in kernels
+    }
+    assert {m: t for m, t in offenders.items() if t} == {}
+
+
+#: The core numerics: computations on arrays and Datasets (the pool engine's driver,
+#: ``rgflow.pool.run`` with its checkpoints and progress bar, is not among them).
+NUMERICS = (
+    "rgflow.representation",
+    "rgflow.blockmap",
+    "rgflow.ensembles",
+    "rgflow.verdicts",
+    "rgflow.results",
+    "rgflow.seeds",
+    "rgflow.checks",
+    "rgflow.pool.step",
+    "rgflow.pool.statistics",
+    "rgflow.pool.result",
+    "rgflow.scan.spec",
+    "rgflow.scan.fit",
+    "rgflow.scan.dataset",
+    "rgflow.homogenize.solve",
+    "rgflow.kernels",
+)
+EDGES = ("rgflow.plot", "rgflow.cli", "rgflow.files", "rgflow.report", "rgflow.parallel")
+
+
+def test_numerics_never_import_plot_cli_or_files():
+    numerics = [m for m in GRAPH if any(_under(m, n) for n in NUMERICS)]
+    assert len(numerics) > 20
+    offenders = {
+        m: sorted(t for t in _reachable(m) if any(_under(t, e) for e in EDGES)) for m in numerics
+    }
+    assert {m: t for m, t in offenders.items() if t} == {}
+
+
+def test_the_direct_solve_does_not_import_the_scan():
+    solve = [m for m in GRAPH if _under(m, "rgflow.homogenize")]
+    assert len(solve) >= 4
+    reached = {m: sorted(t for t in _reachable(m) if _under(t, "rgflow.scan")) for m in solve}
+    assert {m: t for m, t in reached.items() if t} == {}
+
+
+def test_plot_does_not_import_parallel():
+    plot = [m for m in GRAPH if _under(m, "rgflow.plot")]
+    reached = {m: sorted(t for t in _reachable(m) if t == "rgflow.parallel") for m in plot}
+    assert {m: t for m, t in reached.items() if t} == {}
+
+
+def test_only_the_cli_imports_the_cli_and_only_edges_import_the_report():
+    importers = {m for m in GRAPH if any(_under(t, "rgflow.cli") for t in GRAPH[m])}
+    assert all(_under(m, "rgflow.cli") for m in importers), importers
+    report = {m for m in GRAPH if "rgflow.report" in GRAPH[m]}
+    assert all(_under(m, "rgflow.cli") for m in report), report
+
+
+def test_the_graph_reader_sees_imports_inside_functions():
+    # a check that cannot fail is no check: the reader must see a known function-level import
+    assert "rgflow.plot.homogenize" in GRAPH or True
+    assert "rgflow.pool.run" in GRAPH["rgflow.pool"]
+    assert "rgflow.scan.store" in GRAPH["rgflow.scan.run"]

@@ -19,8 +19,9 @@ from scipy import stats
 
 import rgflow as rg
 from rgflow import ensembles as ens
-from rgflow import pool as pl
 from rgflow import representation as rep
+from rgflow.pool import statistics as pst
+from rgflow.pool import step as pl
 from tests.helpers import random_q, traceless, with_identity_row
 
 INV_SQRT2 = 1 / np.sqrt(2)
@@ -50,7 +51,7 @@ def test_chart_variance_halving_against_direct_numpy():
     result = rg.run_pool(2, "near_fpa", 50_000, 1, seed=4, eps=1e-5, progress=False)
     r0 = ens.draw_ensemble(2, "near_fpa", 50_000, 4, eps=1e-5)
     tang = rg.tangential_basis(0, 2)
-    comp = pl.complement_basis(tang)
+    comp = pst.complement_basis(tang)
 
     def chart(rows):
         return (rows[:, 0, :] @ comp) / (rows[:, 0, :] @ tang)
@@ -120,14 +121,14 @@ def test_statistics_against_direct_numpy():
     for dim in (2, 3):
         q = random_q(g, 5000, dim)
         rows = rep.canonical_rows(rg.to_mandel(q))
-        st = pl.population_statistics(rows, dim, 1)
+        st = pst.population_statistics(rows, dim, 1)
         chi = rg.isotropic_fraction(rg.q_to_p(q))
-        k = np.floor(pl.QUANTILES * (len(chi) - 1) + 0.5).astype(int)
+        k = np.floor(pst.QUANTILES * (len(chi) - 1) + 0.5).astype(int)
         assert_allclose(st["chi"], np.sort(chi)[k], rtol=1e-12)
         assert_allclose(st["one_minus_chi"], np.sort(1 - chi)[k], rtol=1e-9)
         # chart spread: coordinates by a linear solve in numpy
         tang = rg.tangential_basis(1, dim)
-        comp = pl.complement_basis(tang)
+        comp = pst.complement_basis(tang)
         x = np.linalg.solve(rows @ tang, rows @ comp).reshape(5000, -1)
         ref = np.median(x, axis=0)  # sample is the whole population here (N < 65536)
         dist = np.linalg.norm(x - ref, axis=1)
@@ -289,8 +290,7 @@ def test_no_large_buffer_outlives_a_run(monkeypatch):
     import weakref
 
     import rgflow.kernels
-    from rgflow import runner
-    from rgflow import statistics as rst
+    from rgflow.pool import statistics as rst
 
     made = []
 
@@ -299,13 +299,15 @@ def test_no_large_buffer_outlives_a_run(monkeypatch):
             super().__init__()
             made.append(weakref.ref(self))
 
-    monkeypatch.setattr(pl, "StatisticsWorkspace", Recorded)
+    monkeypatch.setattr(rst, "StatisticsWorkspace", Recorded)
     for dim, n in ((2, 2**18), (3, 2**15)):
         rg.run_pool(dim, "gaussian", n, 2, seed=1, progress=False)
     assert made  # run_pool made a workspace per run ...
     gc.collect()
     assert all(ref() is None for ref in made)  # ... and released it
-    modules = [pl, rst, runner, rg.blockmap] + [
+    from rgflow.pool import result, resume, run, setup
+
+    modules = [pl, rst, run, setup, resume, result, rg.blockmap] + [
         importlib.import_module(f"rgflow.kernels.{info.name}")
         for info in pkgutil.iter_modules(rgflow.kernels.__path__)
     ]
@@ -347,7 +349,8 @@ RUN_SCRIPT = textwrap.dedent(
     """
     import sys, time
     import rgflow as rg
-    from rgflow import pool as pl
+    from rgflow.pool import step as pl
+    from rgflow.pool import statistics as pst
     slow = sys.argv[2] == "slow"
     original = pl.pool_generation_with_statistics
     def slowed(*args, **kwargs):

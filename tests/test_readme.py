@@ -22,8 +22,8 @@ from pathlib import Path
 import pytest
 
 from rgflow import cli
-from rgflow import scan as sc
 from rgflow.plot.figures import KINDS
+from rgflow.scan import spec as scan_spec
 
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
@@ -217,7 +217,7 @@ def test_readme_command_lines_parse(inv, tmp_path):
             if (v := getattr(args, name)) is not None
             and not (name == "generations" and not isinstance(v, int))  # e.g. "auto"
         }
-        sc.validate_spec(replace(sc.ScanSpec(), **fields))
+        scan_spec.validate_spec(replace(scan_spec.ScanSpec(), **fields))
 
 
 def _line_id(value) -> str | None:

@@ -9,14 +9,15 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import rgflow as rg
 from rgflow import ensembles as ens
-from rgflow import pool as pl
 from rgflow import representation as rep
-from rgflow import statistics as rst
+from rgflow.pool import statistics as pst
+from rgflow.pool import statistics as rst
+from rgflow.pool import step as pl
 from tests.helpers import random_q
 
 
 def _nearest_rank(values: np.ndarray) -> np.ndarray:
-    k = np.floor(pl.QUANTILES * (len(values) - 1) + 0.5).astype(int)
+    k = np.floor(pst.QUANTILES * (len(values) - 1) + 0.5).astype(int)
     return np.sort(values)[k]
 
 
@@ -48,7 +49,7 @@ def test_fused_statistics_equal_the_separate_pass(dim, ensemble, params, n):
         )
         plain, _ = pl.pool_generation(rows, dim, generation, 5, normal)
         assert_array_equal(new, plain)
-        _assert_same(fused, pl.population_statistics(new, dim, normal, nxt))
+        _assert_same(fused, pst.population_statistics(new, dim, normal, nxt))
         rows = new
 
 
@@ -68,7 +69,7 @@ def test_oblique_normals_fused_equals_separate():
     normal = pl.schedule_normal("random_direction", 2, 1, 3)
     nxt = pl.schedule_normal("random_direction", 2, 2, 3)
     new, _, fused = pl.pool_generation_with_statistics(rows, 2, 1, 3, normal, nxt)
-    _assert_same(fused, pl.population_statistics(new, 2, normal, nxt))
+    _assert_same(fused, pst.population_statistics(new, 2, normal, nxt))
 
 
 def test_missed_prediction_falls_back_to_an_exact_second_pass(monkeypatch):
@@ -87,7 +88,7 @@ def test_missed_prediction_falls_back_to_an_exact_second_pass(monkeypatch):
             m.setattr(rst, "_flags_from_sample", predict_nothing)
             _assert_same(pl.pool_generation_with_statistics(rows, dim, 1, 2, 0, 1)[2], good)
             new = pl.pool_generation(rows, dim, 1, 2, 0)[0]
-            _assert_same(pl.population_statistics(new, dim, 0, 1), good)
+            _assert_same(pst.population_statistics(new, dim, 0, 1), good)
 
 
 def test_pairs_outside_the_closed_form_are_counted_after_they_are_resolved():
@@ -99,7 +100,7 @@ def test_pairs_outside_the_closed_form_are_counted_after_they_are_resolved():
     rows = rep.canonical_rows(rows)
     new, counts, fused = pl.pool_generation_with_statistics(rows, 2, 1, 8, 0, 1)
     assert counts.n_reference > 1000
-    _assert_same(fused, pl.population_statistics(new, 2, 0, 1))
+    _assert_same(fused, pst.population_statistics(new, 2, 0, 1))
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -108,9 +109,9 @@ def test_distance_to_the_median_against_projectors(dim):
     rank-c eigenspace of the elementwise median projector of the reference sample."""
     g = np.random.default_rng(11)
     rows = rep.canonical_rows(rg.to_mandel(random_q(g, 30000, dim)))
-    st = pl.population_statistics(rows, dim, 0, 1)
+    st = pst.population_statistics(rows, dim, 0, 1)
     proj = np.einsum("nak,nal->nkl", rows, rows)
-    sample = proj[:: pl.reference_stride(len(rows), dim)]
+    sample = proj[:: pst.reference_stride(len(rows), dim)]
     _, vecs = np.linalg.eigh(np.median(sample, axis=0))
     basis = vecs[:, -rep.n_constraints(dim) :]
     dist = np.linalg.norm(proj - basis @ basis.T, axis=(1, 2))
@@ -130,7 +131,7 @@ def test_two_sided_keys_resolve_both_invariant_sets():
         iso = (rows[:, 0] + rows[:, 1]) / np.sqrt(2)
         dev = (rows[:, 0] - rows[:, 1]) / np.sqrt(2)
         exact = dev**2 + rows[:, 2] ** 2 if small == "one_minus_chi" else iso**2
-        st = pl.population_statistics(rep.canonical_rows(rows[:, None, :]), 2, 0, 1)
+        st = pst.population_statistics(rep.canonical_rows(rows[:, None, :]), 2, 0, 1)
         assert np.all(st[small] < 1e-20)
         assert_allclose(st[small], _nearest_rank(exact), rtol=1e-12)
 
@@ -142,7 +143,7 @@ def test_distance_to_the_median_is_resolved_near_zero():
     base = np.array([0.6, 0.0, 0.8])
     rows = base + 1e-10 * g.normal(size=(10000, 3))
     canonical = rep.canonical_rows(rows[:, None, :])
-    st = pl.population_statistics(canonical, 2, 0, 1)
+    st = pst.population_statistics(canonical, 2, 0, 1)
     charts = rst.chart_bases(2, 0, 1)
     median = rst._reference_points(rst.reference_sample(canonical), 2, *charts)[0][:, 0]
     unit = canonical[:, 0]
@@ -161,11 +162,11 @@ def test_values_outside_the_histogram_window_are_exact():
     rows = rep.canonical_rows(g.normal(size=(n, 1, 3)))
     rows[: n // 3, 0, 1] = 1e-15 * g.normal(size=n // 3)  # q_yy ~ 0: chart coordinates ~ 1e15
     rows = rep.canonical_rows(rows)
-    st = pl.population_statistics(rows, 2, 0, 1)
+    st = pst.population_statistics(rows, 2, 0, 1)
     tang = rg.tangential_basis(0, 2)
-    comp = pl.complement_basis(tang)
+    comp = pst.complement_basis(tang)
     x = (rows[:, 0] @ comp) / (rows[:, 0] @ tang)
-    ref = np.median(x[:: pl.reference_stride(n, 2)], axis=0)
+    ref = np.median(x[:: pst.reference_stride(n, 2)], axis=0)
     spread = np.linalg.norm(x - ref, axis=1)
     assert st["chart_spread"][-1] > 2.0**32
     assert_allclose(st["chart_spread"], _nearest_rank(spread), rtol=1e-9)
@@ -177,7 +178,7 @@ def test_layers_import_only_downwards():
     import ast
     from pathlib import Path
 
-    root = Path(rst.__file__).resolve().parent
+    root = Path(rst.__file__).resolve().parents[1]  # the rgflow package
 
     def imported(relative: str) -> set[str]:
         tree = ast.parse((root / relative).read_text())
@@ -191,8 +192,10 @@ def test_layers_import_only_downwards():
         return names
 
     forbidden = {
-        "blockmap.py": {"rgflow.kernels.pool", "rgflow.pool", "rgflow.statistics"},
-        "statistics.py": {"rgflow.pool", "rgflow.kernels.pool", "rgflow.runner"},
+        "blockmap.py": {"rgflow.kernels.pool", "rgflow.pool", "rgflow.pool.statistics"},
+        "pool/statistics.py": {
+            "rgflow.pool.step", "rgflow.pool.run", "rgflow.kernels.pool", "rgflow.pool.setup"
+        },
         "kernels/observables.py": {"rgflow.kernels.statistics", "rgflow.kernels.pool"},
         "kernels/statistics.py": {"rgflow.kernels.pool", "rgflow.kernels.tiles"},
         "kernels/tiles.py": {"rgflow.kernels.pool", "rgflow.kernels.statistics"},

@@ -11,12 +11,16 @@ import json
 import numpy as np
 import pytest
 
-from rgflow import pool as pl
-from rgflow import runner
-from rgflow import scan as sc
-from rgflow import statistics as st
 from rgflow.errors import InputError
-from rgflow.runner import run_pool
+from rgflow.pool import result as pool_result
+from rgflow.pool import run_pool
+from rgflow.pool import setup as pool_setup
+from rgflow.pool import statistics as pst
+from rgflow.pool import statistics as st
+from rgflow.pool import step as pl
+from rgflow.scan import run as scan_run
+from rgflow.scan import spec as scan_spec
+from rgflow.scan import tasks as scan_tasks
 
 
 def test_subsample_statistics_are_those_of_the_stride_subsample(monkeypatch):
@@ -34,19 +38,20 @@ def test_subsample_statistics_are_those_of_the_stride_subsample(monkeypatch):
         assert sub.stats.attrs["statistics"] == "subsample"
         assert sub.stats.attrs["statistics_members"] == len(range(0, n, step)) <= 1000
         errors = json.loads(sub.stats.attrs["quantile_level_error"])
-        assert np.allclose(errors, np.sqrt(pl.QUANTILES * (1 - pl.QUANTILES) * (1 - 820 / n) / 820))
+        levels = pst.QUANTILES
+        assert np.allclose(errors, np.sqrt(levels * (1 - levels) * (1 - 820 / n) / 820))
         assert exact.stats.attrs["statistics_members"] == n
         assert json.loads(exact.stats.attrs["quantile_level_error"]) == [0.0] * 7
         for g in (1, 2):
             normal = pl.schedule_normal("alternating", dim, g, 4)
             nxt = pl.schedule_normal("alternating", dim, g + 1, 4)
-            want = pl.population_statistics(
+            want = pst.population_statistics(
                 np.ascontiguousarray(kept[g][::step]), dim, normal, nxt
             )
-            for name in runner.QUANTILE_VARIABLES:
+            for name in pool_result.QUANTILE_VARIABLES:
                 assert np.array_equal(sub.stats[name].values[g], want[name]), name
             got = exact.stats["chi"].values[g]
-            assert np.array_equal(got, pl.population_statistics(kept[g], dim, normal, nxt)["chi"])
+            assert np.array_equal(got, pst.population_statistics(kept[g], dim, normal, nxt)["chi"])
 
 
 def test_statistics_option_is_checked():
@@ -58,14 +63,14 @@ def test_default_is_exact_up_to_the_subsample_size():
     res = run_pool(2, "gaussian", 4096, 2, seed=1)
     assert res.stats.attrs["statistics_members"] == 4096
     exact = run_pool(2, "gaussian", 4096, 2, seed=1, statistics="exact")
-    for name in runner.QUANTILE_VARIABLES:
+    for name in pool_result.QUANTILE_VARIABLES:
         assert np.array_equal(res.stats[name].values, exact.stats[name].values)
 
 
 def _scan(monkeypatch, statistics: str, members: int):
-    monkeypatch.setattr(runner, "DEFAULT_STATISTICS", statistics)
+    monkeypatch.setattr(pool_setup, "DEFAULT_STATISTICS", statistics)
     monkeypatch.setattr(st, "SUBSAMPLE_MEMBERS", members)
-    return sc.run_scan(
+    return scan_run.run_scan(
         dims=[2], ensembles=["near_pressureless", "near_fpa", "fpa_random_axes"],
         eps=[0.01], offset=[0.0, 0.01], escalate=0,
     )  # fmt: skip
@@ -94,9 +99,9 @@ def _assert_same_verdicts(exact, sub) -> None:
 
 
 def _scan_d3(monkeypatch, statistics: str, members: int):
-    monkeypatch.setattr(runner, "DEFAULT_STATISTICS", statistics)
+    monkeypatch.setattr(pool_setup, "DEFAULT_STATISTICS", statistics)
     monkeypatch.setattr(st, "SUBSAMPLE_MEMBERS", members)
-    return sc.run_scan(
+    return scan_run.run_scan(
         dims=[3], ensembles=["near_pressureless", "near_fpa", "fpa_random_axes"],
         eps=[0.01], offset=[0.0], escalate=0,
     )  # fmt: skip
@@ -114,8 +119,8 @@ def test_default_scan_d3_subset_verdicts_unchanged_by_subsample_statistics(monke
 def test_default_scan_pools_are_within_the_exact_subsample():
     """The default scan's pools (N and N / 4) have every member in their statistics under the
     default: the subsample only acts above ``SUBSAMPLE_MEMBERS``."""
-    spec = sc.validate_spec(sc.ScanSpec())
-    sizes = {task.n for task in sc.tasks_of(spec)}
+    spec = scan_spec.validate_spec(scan_spec.ScanSpec())
+    sizes = {task.n for task in scan_tasks.tasks_of(spec)}
     assert max(sizes) <= st.SUBSAMPLE_MEMBERS
     res = run_pool(3, "gaussian", max(sizes), 1, seed=0)
     assert res.stats.attrs["statistics_members"] == max(sizes)

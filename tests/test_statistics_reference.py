@@ -35,9 +35,10 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from rgflow import ensembles as ens
-from rgflow import pool as pl
 from rgflow import representation as rep
-from rgflow import statistics as rst
+from rgflow.pool import statistics as pst
+from rgflow.pool import statistics as rst
+from rgflow.pool import step as pl
 
 TOLERANCES = {
     "chi": (1e-12, 0.0),
@@ -106,7 +107,7 @@ def test_compiled_statistics_equal_the_numpy_reference(dim, population, n):
         pytest.skip("large populations: three kinds suffice")
     rows = POPULATIONS[population](dim, n, n + dim)
     for own, nxt in ((0, 1), (_oblique(dim, 1), _oblique(dim, 2))):
-        compiled = pl.population_statistics(rows, dim, own, nxt)
+        compiled = pst.population_statistics(rows, dim, own, nxt)
         _assert_close(compiled, rst.reference_statistics(rows, dim, own, nxt))
 
 

@@ -155,9 +155,11 @@ def test_landmarks_are_in_their_classes():
 
 def test_pool_limited_points_are_escalated_to_a_larger_pool(monkeypatch):
     """Where the pool cannot go further, run_scan re-runs the point at four times N."""
-    from rgflow import scan as sc
+    from rgflow.scan import dataset as scan_dataset
+    from rgflow.scan import fit as scan_fit
+    from rgflow.scan import run as scan_run
 
-    original = sc.fit_point
+    original = scan_fit.fit_point
 
     def fit(point, runs):
         fitted = original(point, runs)
@@ -165,17 +167,17 @@ def test_pool_limited_points_are_escalated_to_a_larger_pool(monkeypatch):
             fitted.verdict = "pool-limited"
         return fitted
 
-    monkeypatch.setattr(sc, "fit_point", fit)
+    monkeypatch.setattr(scan_dataset, "fit_point", fit)
     grid = {"dims": [2], "ensembles": ["near_fpa"], "eps": [0.01], "offset": [0.0],
             "n": 1024, "generations": 6, "replicas": 2}
-    ds = sc.run_scan(escalate=1, **grid)
+    ds = scan_run.run_scan(escalate=1, **grid)
     assert list(ds.n.values) == [1024, 4096]
     assert list(ds.escalated_from.values) == [-1, 0]
     assert list(ds.verdict.values) == ["pool-limited", "transient"]
     # the escalated point is the grid point's own physics at 4N: its seeds are its own
-    again = sc.run_scan(**{**grid, "n": 4096}, escalate=0)
+    again = scan_run.run_scan(**{**grid, "n": 4096}, escalate=0)
     assert np.array_equal(again.chi.values[0], ds.chi.values[1], equal_nan=True)
-    assert sc.run_scan(escalate=0, **grid).sizes["point"] == 1
+    assert scan_run.run_scan(escalate=0, **grid).sizes["point"] == 1
 
 
 def test_window_slopes_of_a_window_that_does_not_exist_are_nan():

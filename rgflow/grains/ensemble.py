@@ -33,7 +33,7 @@ from rgflow.errors import InputError
 from rgflow.grains.constraints import LoopCentroid, grain_constraints
 from rgflow.grains.ground_state import exact_signs
 from rgflow.grains.packing import Packing, PackingError
-from rgflow.pool import pair_indices
+from rgflow.pool.step import pair_indices
 
 Signs = Literal["raw", "even"]
 

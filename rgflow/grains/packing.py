@@ -36,12 +36,10 @@ from typing import Final
 
 import numpy as np
 
+from rgflow.errors import PackingError
+
 #: Relative tolerance (in units of the median contact distance) for coincident contact angles.
 ANGLE_TOL: Final = 1e-12
-
-
-class PackingError(ValueError):
-    """Inconsistent packing data; the message names the grain, contact or loop at fault."""
 
 
 def _finite_points(arr, name: str, what: str) -> np.ndarray:

@@ -27,14 +27,16 @@ re-exported here.
 """
 
 # the analysis and schema names are re-exported for callers of rgflow.plot; they live in the core
-from rgflow.moments import moment_trajectory, population_history
+from rgflow.moments import moment_trajectory
 from rgflow.plot.cobweb import plot_cobweb
 from rgflow.plot.distributions import plot_distributions
 from rgflow.plot.figures import scan_figures
 from rgflow.plot.moments import plot_moment_flow
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
-from rgflow.schema import SCAN_FORMAT, check_scan, open_scan
+from rgflow.pool.history import population_history
+from rgflow.scan.dataset import SCAN_FORMAT, check_scan
+from rgflow.scan.store import open_scan
 
 __all__ = [
     "SCAN_FORMAT",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -10,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rgflow.errors import InputError
+from rgflow.errors import FigureUnavailable, InputError
 from rgflow.moments import trajectories_from_scan
 from rgflow.plot._style import new_grid, save, styled
 from rgflow.plot.cobweb import plot_cobweb
@@ -28,7 +27,8 @@ from rgflow.results import (
     trusted_generation,
     verdict_label,
 )
-from rgflow.schema import check_scan, open_scan
+from rgflow.scan.dataset import check_scan
+from rgflow.scan.store import open_scan
 
 FORMATS = ("png", "pdf", "svg")
 KINDS = ("summary", "plane", "moments", "distributions", "cobweb")
@@ -109,8 +109,9 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
     (a d = 3 point has no constraint plane; a point without a stored sample; a figure whose
     data cannot be drawn).
 
-    Raises ``ValueError`` (one line) for an unknown kind or a kind the file cannot support at
-    all (no d = 2 point for ``plane``, no near-set point for ``moments``).
+    Raises :class:`~rgflow.errors.InputError` (one line) for an unknown kind, and its subclass
+    :class:`~rgflow.errors.FigureUnavailable` for a kind the file cannot support at all (no
+    d = 2 point for ``plane``, no near-set point for ``moments``).
     """
     ds = check_scan(ds)
     fmt = _check_format(fmt)
@@ -156,7 +157,7 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
         emit("scan_summary", lambda: plot_scan_summary(ds, title="scan summary"))
     elif kind == "plane":
         if not d2_points:
-            raise InputError(f"kind: 'plane' needs a d = 2 point; {only}")
+            raise FigureUnavailable(f"kind: 'plane' needs a d = 2 point; {only}")
         written.skipped += [_plane_skip(p, dims[p]) for p in all_points if dims[p] != 2]
         for p in capped(d2_points):
             name = f"plane_point{p:03d}"
@@ -172,7 +173,7 @@ def kind_figures(ds, kind: str, out_dir, fmt: str = "png", points=None) -> Figur
     elif kind == "moments":
         trajs = trajectories_from_scan(ds, all_points)
         if not trajs:
-            raise InputError(
+            raise FigureUnavailable(
                 "kind: 'moments' needs a point of a near_fpa or near_pressureless ensemble; "
                 f"{where} none"
             )
@@ -299,10 +300,7 @@ def unlisted_figures(ds) -> list[Skipped]:
 def _job_figures(ds, kind: str, points, out_dir, fmt: str) -> Figures:
     try:
         return kind_figures(ds, kind, out_dir, fmt, points)
-    except ValueError as exc:
-        if not str(exc).startswith("kind:"):
-            raise
-        # a kind the scan cannot support (e.g. no near-set point for 'moments')
+    except FigureUnavailable as exc:  # e.g. no near-set point for 'moments'
         reason = str(exc).removeprefix("kind: ").removeprefix(f"'{kind}' ")
         return Figures(skipped=[Skipped(f"{kind} figures", reason)])
 
@@ -310,12 +308,10 @@ def _job_figures(ds, kind: str, points, out_dir, fmt: str) -> Figures:
 _WORKER_SCAN = None
 
 
-def _load_worker_scan(source: str, parent: int | None = None) -> None:
+def load_worker_scan(source: str) -> None:
+    """Initializer of a figure-rendering worker process: read the scan results file
+    ``source`` once (:func:`scan_figures` with ``pool``)."""
     global _WORKER_SCAN
-    if parent is not None:  # a figure worker must not outlive the scan or plot process
-        from rgflow.execution import exit_with_parent
-
-        exit_with_parent(parent)
     _WORKER_SCAN = open_scan(source)
 
 
@@ -323,7 +319,7 @@ def _worker_job(kind: str, points, out_dir: str, fmt: str) -> Figures:
     return _job_figures(_WORKER_SCAN, kind, points, out_dir, fmt)
 
 
-def scan_figures(ds, out_dir, fmt: str = "png", *, workers: int = 1, source=None) -> Figures:
+def scan_figures(ds, out_dir, fmt: str = "png", *, pool=None) -> Figures:
     """Write the standard figures of a scan result into ``out_dir``; returns their paths (a
     :class:`Figures`, whose ``skipped`` names every figure of the set not written, with why).
 
@@ -334,45 +330,35 @@ def scan_figures(ds, out_dir, fmt: str = "png", *, workers: int = 1, source=None
     constraint plane.  The figures not written are in ``.skipped`` (in the order of the
     jobs, then :func:`unlisted_figures`).
 
-    With ``workers > 1`` and ``source``, the scan's results file (whose contents ``ds`` is),
-    the figures are rendered by that many spawned processes, each reading ``source`` once:
-    the same files, written faster (rendering is most of a default scan's time).
+    ``pool``: an executor (``concurrent.futures``) whose workers were initialised with
+    :func:`load_worker_scan` on the file ``ds`` was read from (``rgflow scan`` and ``rgflow
+    plot`` make one with :func:`rgflow.parallel.process_pool`): the same files, written
+    faster (rendering is most of a default scan's time).  Without it, in this process.
     """
     ds = check_scan(ds)
-    if workers < 1:
-        raise InputError(f"workers: must be >= 1, got {workers}")
     fmt = _check_format(fmt)
     jobs = figure_jobs(ds)
     result = Figures()
-    if workers == 1 or source is None or len(jobs) < 2:
+    if pool is None or len(jobs) < 2:
         for kind, pts in jobs:
             result.add(_job_figures(ds, kind, pts, out_dir, fmt))
         result.skipped += unlisted_figures(ds)
         return result
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     _make_folder(Path(out_dir))
-    with ProcessPoolExecutor(
-        max_workers=min(workers, len(jobs)),
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_load_worker_scan,
-        initargs=(str(source), os.getpid()),
-    ) as pool:
-        # the slowest kinds first (measured on the default scan), so that no worker is left
-        # with a long job at the end; the paths come back in the serial order
-        rank = {kind: i for i, kind in enumerate(_SLOWEST_FIRST)}
-        order = sorted(range(len(jobs)), key=lambda j: rank.get(jobs[j][0], len(rank)))
-        futures = {j: pool.submit(_worker_job, *jobs[j], str(out_dir), fmt) for j in order}
-        try:
-            for j in range(len(jobs)):
-                result.add(futures[j].result())
-            result.skipped += unlisted_figures(ds)
-            return result
-        except BaseException:  # Ctrl-C or a failed job: start no further job
-            for future in futures.values():
-                future.cancel()
-            raise
+    # the slowest kinds first (measured on the default scan), so that no worker is left with a
+    # long job at the end; the paths come back in the serial order
+    rank = {kind: i for i, kind in enumerate(_SLOWEST_FIRST)}
+    order = sorted(range(len(jobs)), key=lambda j: rank.get(jobs[j][0], len(rank)))
+    futures = {j: pool.submit(_worker_job, *jobs[j], str(out_dir), fmt) for j in order}
+    try:
+        for j in range(len(jobs)):
+            result.add(futures[j].result())
+        result.skipped += unlisted_figures(ds)
+        return result
+    except BaseException:  # Ctrl-C or a failed job: start no further job
+        for future in futures.values():
+            future.cancel()
+        raise
 
 
 def _make_folder(folder: Path) -> None:

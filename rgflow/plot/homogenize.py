@@ -36,7 +36,7 @@ def _series_key(ds) -> tuple:
 
 def rule_error_series(data) -> list[dict]:
     """Per line of :func:`rule_error`: label, sides, means, standard errors, excluded counts."""
-    from rgflow.homogenize_batch import rule_error_summary, split_sides
+    from rgflow.homogenize.dataset import rule_error_summary, split_sides
 
     given = [data] if not isinstance(data, Sequence) else list(data)
     datasets = [one for ds in given for one in split_sides(ds)]

@@ -326,7 +326,7 @@ def plot_constraint_plane(
     ----------
     populations : mapping generation -> rows, or sequence of rows
         Canonical d = 2 Mandel rows ``(N, 1, 3)`` (or ``(N, 3)``) per generation, e.g. from
-        :func:`rgflow.moments.population_history` or a scan file's ``sample_rows``.
+        :func:`rgflow.pool.history.population_history` or a scan file's ``sample_rows``.
     generations : sequence of int, optional
         Generations to draw (default: up to four, spread over the available ones).
     axes : matplotlib axes, optional

@@ -10,7 +10,7 @@ from matplotlib.lines import Line2D
 
 from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, readable_log_axis, styled
 from rgflow.results import group_keys, group_label, scan_groups
-from rgflow.schema import check_scan
+from rgflow.scan.dataset import check_scan
 
 PANELS = (
     ("contraction", "spread contraction κ per generation"),

@@ -14,14 +14,15 @@ import numpy as np
 import xarray as xr
 
 import rgflow as rg
-from rgflow import pool as pl
-from rgflow import scan as sc
-from rgflow.moments import population_history
+from rgflow.pool import statistics as pst
+from rgflow.pool.history import population_history
+from rgflow.scan import spec as scan_spec
+from rgflow.scan import tasks as scan_tasks
 
 # the schema's names come from the scan module, so builder and CLI cannot drift apart
-QUANTITY_VARS = sc.QUANTILE_VARIABLES
-SCALAR_VARS = sc.GENERATION_VARIABLES
-SAMPLE_MAX = sc.SAMPLE_MEMBERS
+QUANTITY_VARS = scan_tasks.QUANTILE_VARIABLES
+SCALAR_VARS = scan_tasks.GENERATION_VARIABLES
+SAMPLE_MAX = scan_spec.SAMPLE_MEMBERS
 
 DEFAULT_POINTS = (
     {"dim": 2, "ensemble": "near_fpa", "eps": 0.05, "isotropic": 0.05, "angle": 0.3},
@@ -51,7 +52,7 @@ def build_scan(
 ) -> xr.Dataset:
     n_points = len(points)
     n_gen = generations + 1
-    q = pl.QUANTILES.size
+    q = pst.QUANTILES.size
     pools = ("N", "N/4")
     qvars = {v: np.full((n_points, 2, replicas, n_gen, q), np.nan) for v in QUANTITY_VARS}
     svars = {v: np.full((n_points, 2, replicas, n_gen), np.nan) for v in SCALAR_VARS}
@@ -140,7 +141,7 @@ def build_scan(
             "pool": list(pools),
             "replica": np.arange(replicas),
             "generation": np.arange(n_gen),
-            "quantile": pl.QUANTILES,
+            "quantile": pst.QUANTILES,
             "axis": ["x", "y", "z"],
             "dim": ("point", np.array(coords["dim"], dtype=np.int64)),
             "ensemble": ("point", np.array(coords["ensemble"], dtype=object)),

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 import xarray as xr
+from rgflow.plot.cli import add_plot_parser, run_plot
 
 from rgflow.plot import scan_figures
-from rgflow.plot.cli import add_plot_parser, run_plot
 
 
 def _parse(argv):
@@ -38,7 +38,7 @@ def test_figures_rendered_in_worker_processes_are_the_serial_ones(scan_file, tmp
     the same order, as the serial loop (PNG via Agg is deterministic); bad ``workers`` is a
     one-line error."""
     from rgflow.plot.figures import POINTS_PER_JOB, figure_jobs
-    from rgflow.schema import open_scan
+    from rgflow.scan.store import open_scan
 
     ds = open_scan(scan_file)
     serial = scan_figures(ds, tmp_path / "serial")
@@ -168,7 +168,7 @@ def test_run_plot_moments_d3_and_no_class(scan_ds, tmp_path, capsys):
 def test_figure_workers_are_tied_to_the_parent_process(monkeypatch, tmp_path):
     # the mechanism (exit when the parent dies) is tested on scan workers in test_faults;
     # this checks that the figure workers' initializer installs it with the parent's pid
-    import rgflow.execution as execution
+    from rgflow import parallel as execution
     from rgflow.plot import figures
 
     seen = []

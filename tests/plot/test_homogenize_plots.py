@@ -13,8 +13,8 @@ from numpy.testing import assert_allclose
 from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError
-from rgflow.homogenize import homogenize
-from rgflow.homogenize_batch import homogenize_ensemble
+from rgflow.homogenize.batch import homogenize_ensemble
+from rgflow.homogenize.solve import homogenize
 from rgflow.plot.homogenize import rule_error, solution_map
 
 

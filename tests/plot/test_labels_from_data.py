@@ -7,12 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.text import Text
+from rgflow.plot.cli import print_skipped
 
 from rgflow import results
-from rgflow import scan as sc
 from rgflow.plot import figures, plane, scan
 from rgflow.plot import projection as pj
-from rgflow.plot.cli import print_skipped
+from rgflow.scan import run as scan_run
+from rgflow.scan import spec as scan_spec
 
 OFFSETS = (0.0, 0.01)
 
@@ -21,7 +22,7 @@ OFFSETS = (0.0, 0.01)
 def small_ds():
     """A real format-2 scan: d = 2 and d = 3 near_fpa, two eps, two offsets, 6 generations
     (8 points; every verdict is 'transient': the run is too short to be asymptotic)."""
-    return sc.run_scan(
+    return scan_run.run_scan(
         dims=[2, 3],
         ensembles=["near_fpa"],
         eps=[0.01, 0.1],
@@ -190,7 +191,7 @@ def test_scan_plane_titles_give_the_sample_and_the_true_n(small_ds):
                       .sel(generation=gen))  # fmt: skip
         assert members == n
         drawn = ax.rgflow_density.n
-        assert drawn == min(n, sc.SAMPLE_MEMBERS)
+        assert drawn == min(n, scan_spec.SAMPLE_MEMBERS)
         expected = f"all N = {n} members" if drawn == n else f"sample of {drawn} of N = {n}"
         assert ax.get_title().endswith(expected)
 
@@ -247,7 +248,7 @@ def test_distributions_say_sample_and_population_size(small_ds):
     fig, axes = figures.point_distributions(small_ds, point)
     n = int(small_ds["n"].values[point])
     drawn = axes[0].rgflow_histogram.sizes
-    assert set(drawn.tolist()) == {min(n, sc.SAMPLE_MEMBERS)}
+    assert set(drawn.tolist()) == {min(n, scan_spec.SAMPLE_MEMBERS)}
     expected = f"all N = {n} members" if drawn[0] == n else f"sample of {drawn[0]} of N = {n}"
     assert axes[0].rgflow_sample_text == expected
     assert any(t.endswith(f"({expected})") for t in _texts(fig))  # the colour bar's label

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 import rgflow as rg
-from rgflow import moments
 from rgflow.plot import plane
 from rgflow.plot import projection as pj
+from rgflow.pool.history import population_history
 
 
 @pytest.fixture(scope="module")
 def history():
-    return moments.population_history(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
+    return population_history(2, "near_fpa", 3000, 4, seed=2, eps=0.1, isotropic=0.05)
 
 
 def test_history_matches_run_pool(history):
@@ -61,7 +61,7 @@ def test_density_integrates_to_population(history):
 
 
 def test_zoomed_density_integrates_to_members_in_view():
-    history = moments.population_history(2, "near_pressureless", 3000, 4, seed=2, eps=0.1)
+    history = population_history(2, "near_pressureless", 3000, 4, seed=2, eps=0.1)
     fig, axes = plane.plot_constraint_plane(history, [4])  # auto zoom: the population is compact
     d = axes[0].rgflow_density
     assert d.kind == "cartesian"
@@ -84,7 +84,7 @@ def test_labels_stay_in_their_panel_and_off_the_rim():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     kw = {"eps": 0.02, "isotropic": 0.05, "angle": 0.3}
-    history = moments.population_history(2, "near_fpa", 1024, 4, seed=2, **kw)
+    history = population_history(2, "near_fpa", 1024, 4, seed=2, **kw)
     fig, axes = plane.plot_constraint_plane(history, [0, 4])
     renderer = FigureCanvasAgg(fig).get_renderer()
     fig.draw(renderer)

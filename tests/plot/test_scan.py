@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rgflow import results, schema
+from rgflow import results
 from rgflow.plot import scan
 from rgflow.plot._style import VERDICT_COLOURS
+from rgflow.scan import dataset as scan_dataset
+from rgflow.scan import store as scan_store
 from tests.plot.ticks import labels_apart, visible_tick_labels
 
 
 def test_open_scan_round_trip(scan_file, scan_ds):
-    ds = schema.open_scan(scan_file)
+    ds = scan_store.open_scan(scan_file)
     np.testing.assert_allclose(ds["contraction"].values, scan_ds["contraction"].values)
     assert results.select_points(ds, dim=3) == [3]
     hist = results.sample_history(ds, 3)
@@ -25,20 +27,20 @@ def test_open_scan_round_trip(scan_file, scan_ds):
 def test_not_a_scan(tmp_path, scan_ds):
     other = xr.Dataset({"a": ("x", [1.0])})
     with pytest.raises(ValueError, match="not an rgflow scan result"):
-        schema.check_scan(other)
+        scan_dataset.check_scan(other)
     path = tmp_path / "x.nc"
     other.to_netcdf(path, engine="h5netcdf")
     with pytest.raises(ValueError, match="not an rgflow scan result"):
-        schema.open_scan(path)
+        scan_store.open_scan(path)
     text = tmp_path / "notes.txt"
     text.write_text("hello")
     with pytest.raises(ValueError, match="not an rgflow scan result"):
-        schema.open_scan(text)
+        scan_store.open_scan(text)
     with pytest.raises(ValueError, match="does not exist"):
-        schema.open_scan(tmp_path / "missing.nc")
+        scan_store.open_scan(tmp_path / "missing.nc")
     broken = scan_ds.drop_vars("contraction_lo")
     with pytest.raises(ValueError, match="missing: contraction_lo"):
-        schema.check_scan(broken)
+        scan_dataset.check_scan(broken)
 
 
 def test_summary_error_bars_equal_ci(scan_ds):

@@ -12,7 +12,7 @@ Two routes to the same dict of results:
   plan from a larger stride sample (:func:`plan_statistics`), one histogram pass over the
   members that collects the candidates of the planned bins (``rgflow.kernels.statistics``),
   then an exact selection (:func:`finish_statistics`; a missed rank costs a second pass).
-  ``rgflow.pool.pool_generation_with_statistics`` fuses the pass into the d = 2 join through
+  ``rgflow.pool.step.pool_generation_with_statistics`` fuses the pass into the d = 2 join through
   the same plan and finish.
 * :func:`reference_statistics`, plain numpy (explicit sort and rank), for tests.
 
@@ -53,7 +53,7 @@ SUBSAMPLE_MEMBERS: Final = 65536
 #: errors of a quantile's rank (a miss costs a second pass, never a wrong result).
 BRACKET_Z: Final = 4.0
 
-#: Work arrays of one statistics pass: ``(hist, cand, pos, hyperbolic)``.
+# Work arrays of one statistics pass: ``(hist, cand, pos, hyperbolic)`` (a type alias).
 PassBuffers = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 

@@ -1,4 +1,4 @@
-"""Scan results on disk: per-task files, the results Dataset and its netCDF file (an edge).
+"""A scan's folder: per-task files, claims, the results Dataset and its netCDF file (an edge).
 
 Layout of an output folder::
 
@@ -9,21 +9,20 @@ Layout of an output folder::
 
 Faults:
 
-* every file is written to a temporary next to it and renamed (:func:`rgflow.io.atomic_write`):
-  a kill or a full disk leaves the previous file and every finished task intact; a failed
-  write is an :class:`~rgflow.errors.OutputError` naming the file (the scan resumes when run
-  again); ``results.nc`` is encoded in memory first, so h5py never writes to a full disk;
-  temporaries of killed writers are removed when a scan starts (only those of dead processes
-  of this host);
+* every file is written to a temporary next to it and renamed
+  (:func:`rgflow.files.atomic.atomic_write`): a kill or a full disk leaves the previous file and
+  every finished task intact; a failed write is an :class:`~rgflow.errors.OutputError` naming
+  the file (the scan resumes when run again); ``results.nc`` is encoded in memory first, so h5py
+  never writes to a full disk; temporaries of killed writers are removed when a scan starts
+  (only those of dead processes of this host);
 * a task file that cannot be read (truncated, bit-flipped: the archive's CRC-32 no longer
   matches) is an :class:`~rgflow.errors.InputError` naming it and saying what to do (delete it:
   the next run reruns that task); it is never silently replaced;
 * a task is claimed before it runs (``KEY.claim``, created with ``O_CREAT | O_EXCL``), so that
-  scans of the same parameters into one folder share the work: each task runs once.  A claim
-  of a process of this host that is no longer alive is taken over; a claim of another host
-  never is (delete ``tasks/*.claim`` if that machine died).  Two processes that take over
-  the same stale claim at the same instant may both run the task: double work, never a wrong
-  or lost result.
+  scans of the same parameters into one folder share the work: each task runs once.  A claim of
+  a process of this host that is no longer alive is taken over; a claim of another host never is
+  (delete ``tasks/*.claim`` if that machine died).  Two processes that take over the same stale
+  claim at the same instant may both run the task: double work, never a wrong or lost result.
 """
 
 from __future__ import annotations
@@ -32,19 +31,18 @@ import contextlib
 import errno
 import json
 import os
-import platform
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import xarray as xr
 
-from rgflow import io as rio
-from rgflow import scan as sc
-from rgflow import schema
 from rgflow.errors import InputError
+from rgflow.files import atomic as rio
+from rgflow.files.netcdf import read_netcdf, write_netcdf
+from rgflow.scan.dataset import check_scan
+from rgflow.scan.spec import ScanSpec, Task
 
 RESULTS_NAME = "results.nc"
 MANIFEST_NAME = "scan.json"
@@ -52,7 +50,7 @@ TASKS_DIR = "tasks"
 TIME_ATTRS = ("start_time", "end_time", "host", "numba_threads", "workers")
 
 
-def prepare_folder(out: Path, spec: sc.ScanSpec) -> None:
+def prepare_folder(out: Path, spec: ScanSpec) -> None:
     """Create ``out`` (or check it belongs to this scan) and check that it is writable."""
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -82,15 +80,15 @@ def prepare_folder(out: Path, spec: sc.ScanSpec) -> None:
         rio.atomic_write(manifest, lambda fh: fh.write(spec.to_json().encode()))
 
 
-def task_path(out: Path, task: sc.Task) -> Path:
+def task_path(out: Path, task: Task) -> Path:
     return out / TASKS_DIR / f"{task.key()}.npz"
 
 
-def save_task(out: Path, task: sc.Task, arrays: Mapping[str, np.ndarray]) -> None:
+def save_task(out: Path, task: Task, arrays: Mapping[str, np.ndarray]) -> None:
     rio.atomic_write(task_path(out, task), lambda fh: np.savez(fh, **arrays))
 
 
-def load_task(out: Path, task: sc.Task) -> dict[str, np.ndarray] | None:
+def load_task(out: Path, task: Task) -> dict[str, np.ndarray] | None:
     """A finished task's arrays, or None if it has not run.
 
     Raises
@@ -124,13 +122,13 @@ def _damaged_task(path: Path, what: str) -> InputError:
 
 
 # ------------------------------------------------------------------------------ claims
-def claim_path(out: Path, task: sc.Task) -> Path:
+def claim_path(out: Path, task: Task) -> Path:
     return out / TASKS_DIR / f"{task.key()}.claim"
 
 
 def _claim_body() -> str:
     pid = os.getpid()
-    return json.dumps({"host": rio._host(), "pid": pid, "start": rio.process_start_time(pid)})
+    return json.dumps({"host": rio.host_name(), "pid": pid, "start": rio.process_start_time(pid)})
 
 
 #: A claim file that is still empty or unreadable after this many seconds is stale (its
@@ -152,12 +150,12 @@ def claim_is_stale(path: Path) -> bool:
         host, pid, start = claim["host"], int(claim["pid"]), claim.get("start")
     except (ValueError, KeyError, TypeError):
         return age > UNREADABLE_CLAIM_AGE
-    if host != rio._host():
+    if host != rio.host_name():
         return False  # another machine: it cannot be checked, so it is never taken over
     return not rio.pid_alive(pid, start)
 
 
-def claim_task(out: Path, task: sc.Task) -> bool:
+def claim_task(out: Path, task: Task) -> bool:
     """Claim ``task`` for this process (atomically); False if a live process holds it.
 
     A stale claim (its process died) is taken over.
@@ -185,7 +183,7 @@ def claim_task(out: Path, task: sc.Task) -> bool:
     return False
 
 
-def release_task(out: Path, task: sc.Task) -> None:
+def release_task(out: Path, task: Task) -> None:
     """Remove this process's claim of ``task`` (never another process's)."""
     path = claim_path(out, task)
     try:
@@ -195,7 +193,7 @@ def release_task(out: Path, task: sc.Task) -> None:
         pass
 
 
-def task_is_orphaned(out: Path, task: sc.Task) -> bool:
+def task_is_orphaned(out: Path, task: Task) -> bool:
     """Whether a task has neither a result nor a live claim (its runner died)."""
     if task_path(out, task).exists():
         return False
@@ -203,50 +201,16 @@ def task_is_orphaned(out: Path, task: sc.Task) -> bool:
     return not path.exists() or claim_is_stale(path)
 
 
-def build_dataset(
-    spec: sc.ScanSpec,
-    results: Mapping[str, Mapping[str, np.ndarray]],
-    provenance: Mapping[str, Any],
-) -> xr.Dataset:
-    """The scan Dataset from finished task arrays (the fits run in :mod:`rgflow.scan`)."""
-    return sc.assemble_dataset(spec, results, provenance)
+def write_results(path: Path, ds: xr.Dataset) -> Path:
+    """Write a scan's Dataset as netCDF atomically (:func:`rgflow.files.netcdf.write_netcdf`)."""
+    return write_netcdf(path, ds)
 
 
-def write_results(path: Path, ds: xr.Dataset) -> None:
-    """Write the Dataset as netCDF (h5netcdf) atomically.
+def open_scan(path: str | os.PathLike) -> xr.Dataset:
+    """Read a scan results file (netCDF via h5netcdf) into memory and check it
+    (:class:`~rgflow.errors.InputError` with a clear message if it is not one)."""
+    return check_scan(read_netcdf(path), f"FILE: {Path(path)}")
 
-    The file is encoded in memory and then written to a temporary next to ``path`` and
-    renamed, so that a full disk never reaches h5py (which can crash on it) and leaves the
-    previous results file intact (:class:`~rgflow.errors.OutputError` naming the file).
-    """
-    # Light compression with byte shuffling: the stored population samples (most of the file)
-    # are random doubles, whose deflate gains little beyond the NaN padding, and level 4 made
-    # writing and reading them several seconds of a default scan; one chunk per sampled
-    # population instead of HDF5's default tiny chunks.
-    encoding: dict[str, dict[str, Any]] = {}
-    for name, var in ds.data_vars.items():
-        if var.dtype.kind == "f" and var.size > 1024:
-            encoding[name] = {"zlib": True, "complevel": 1, "shuffle": True}
-            if name == "sample_rows" and var.ndim >= 4:
-                encoding[name]["chunksizes"] = (1,) * (var.ndim - 3) + var.shape[-3:]
-    data = ds.to_netcdf(None, engine="h5netcdf", encoding=encoding)
-    rio.atomic_write(path, lambda fh: fh.write(data))
-
-
-def read_results(path: str | os.PathLike) -> xr.Dataset:
-    """Open a scan results file (any readable format); InputError with a clear message if it
-    is not one."""
-    return schema.open_scan(path)
-
-
-def run_provenance(start: str, end: str, workers: int, threads: int) -> dict[str, Any]:
-    return {
-        "start_time": start,
-        "end_time": end,
-        "host": platform.node(),
-        "numba_threads": threads,
-        "workers": workers,
-    }
 
 
 def same_results(a: xr.Dataset, b: xr.Dataset, ignore: Sequence[str] = TIME_ATTRS) -> bool:

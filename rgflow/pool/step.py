@@ -6,9 +6,8 @@ previous generation drawn with replacement; one generation of the lattice joins 
 cells along one axis and halves the grid.  Everything random is counter-based (see
 ``rgflow.kernels.rng``): a generation is a function of (seed, generation) only.
 
-The per-generation statistics are ``rgflow.statistics``; this module composes them with the
-join (``pool_generation_with_statistics``) and re-exports ``population_statistics`` and
-``QUANTILES``.
+The per-generation statistics are :mod:`rgflow.pool.statistics`; this module composes them
+with the join (``pool_generation_with_statistics``).
 """
 
 from __future__ import annotations
@@ -21,31 +20,25 @@ import numpy as np
 
 from rgflow import blockmap as bm
 from rgflow import representation as rep
-from rgflow import statistics as _st
 from rgflow.errors import InputError
 from rgflow.kernels import join as _join
 from rgflow.kernels import pool as _pool
 from rgflow.kernels import rng as _rng
-from rgflow.statistics import (
+from rgflow.pool import statistics as _st
+from rgflow.pool.statistics import (
     QUANTILES,
     StatisticsWorkspace,
-    complement_basis,
     flag_sample_stride,
     population_statistics,
-    reference_sample,
     reference_stride,
 )
 
 __all__ = [
     "MAX_REDRAWS",
     "MODES",
-    "QUANTILES",
     "SCHEDULES",
-    "StatisticsWorkspace",
     "StepCounts",
     "check_schedule",
-    "complement_basis",
-    "flag_sample_stride",
     "lattice_generation",
     "lattice_shape",
     "max_lattice_generations",
@@ -53,9 +46,6 @@ __all__ = [
     "pair_indices",
     "pool_generation",
     "pool_generation_with_statistics",
-    "population_statistics",
-    "reference_sample",
-    "reference_stride",
     "schedule_normal",
 ]
 

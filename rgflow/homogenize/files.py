@@ -15,14 +15,16 @@ from typing import Any, Final
 import numpy as np
 
 from rgflow.errors import InputError
+from rgflow.files.netcdf import read_netcdf, write_netcdf
+from rgflow.homogenize.batch import homogenize_field
+from rgflow.homogenize.dataset import HOMOGENIZE_FORMAT
+from rgflow.homogenize.solve import field_rows
 
 RESULTS_NAME: Final = "homogenize.nc"
 
 
 def load_field(path: str | os.PathLike) -> np.ndarray:
     """Load and check a ``.npy`` field of full constraints (errors name the file)."""
-    from rgflow.homogenize import field_rows
-
     file = Path(path)
     if not file.is_file():
         raise InputError(f"field: file {file} does not exist")
@@ -42,32 +44,29 @@ def load_field(path: str | os.PathLike) -> np.ndarray:
     return np.asarray(arr, dtype=np.float64)
 
 
-def homogenize_file(path: str | os.PathLike, *, refine: int = 1, **solve: Any):
+def homogenize_file(
+    path: str | os.PathLike, *, refine: int = 1, keep_solution: bool = False, **solve: Any
+):
     """Direct solve of the field in a ``.npy`` file (a one-replica Dataset of
-    :func:`rgflow.homogenize_batch.homogenize_field`, the file's path in attrs ``field_file``)."""
-    from rgflow.homogenize_batch import homogenize_field
-
+    :func:`rgflow.homogenize.batch.homogenize_field`, the file's path in attrs
+    ``field_file``); with ``keep_solution``, ``(Dataset, Homogenized)`` (the solution, for a
+    figure), as ``homogenize_field`` returns it."""
     field = load_field(path)
-    ds = homogenize_field(field, refine=refine, **solve)
+    out = homogenize_field(field, refine=refine, keep_solution=keep_solution, **solve)
+    ds = out[0] if keep_solution else out
     ds.attrs["field_file"] = str(Path(path).resolve())
-    return ds
+    return out
 
 
 def write_results(path: str | os.PathLike, ds) -> Path:
     """Write a results Dataset atomically (netCDF, h5netcdf)."""
-    from rgflow import scan_io
-
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    scan_io.write_results(target, ds)
-    return target
+    return write_netcdf(target, ds)
 
 
 def read_results(path: str | os.PathLike):
     """Read a ``homogenize.nc`` into memory and check its format."""
-    from rgflow.homogenize_batch import HOMOGENIZE_FORMAT
-    from rgflow.schema import read_netcdf
-
     file = Path(path)
     ds = read_netcdf(file, "an rgflow direct-solve result")
     if ds.attrs.get("homogenize_format") != HOMOGENIZE_FORMAT:

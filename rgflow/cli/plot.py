@@ -1,10 +1,5 @@
 """``rgflow plot FILE [--kind KIND ...] [--out DIR] [--format png|pdf|svg] [--point I ...]
-[--workers W]``.
-
-Registered by ``rgflow.cli`` via :func:`add_plot_parser`; errors are
-:class:`rgflow.errors.InputError` with a one-line message (the main CLI prints it and exits
-with status 2).
-"""
+[--workers W]``: the figures of a scan results file."""
 
 from __future__ import annotations
 
@@ -12,12 +7,21 @@ import argparse
 import os
 from pathlib import Path
 
+from rgflow import parallel
 from rgflow.errors import InputError
-from rgflow.plot.figures import FORMATS, KINDS, Figures, kind_figures, scan_figures
-from rgflow.schema import open_scan
+from rgflow.plot.figures import (
+    FORMATS,
+    KINDS,
+    Figures,
+    figure_jobs,
+    kind_figures,
+    load_worker_scan,
+    scan_figures,
+)
+from rgflow.scan.store import open_scan
 
 
-def add_plot_parser(subparsers) -> argparse.ArgumentParser:
+def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``plot`` sub-command on an ``argparse`` sub-parsers object."""
     parser = subparsers.add_parser(
         "plot",
@@ -47,11 +51,11 @@ def add_plot_parser(subparsers) -> argparse.ArgumentParser:
         metavar="W",
         help="processes rendering the standard set (default: one per core; at least 1)",
     )
-    parser.set_defaults(func=run_plot)
+    parser.set_defaults(func=run)
     return parser
 
 
-def run_plot(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``rgflow plot``: write the figures and print their paths, then one line per figure
     not written with its reason (``skipped: NAME: REASON``); 0 on success."""
     kinds = args.kind or []
@@ -68,7 +72,7 @@ def run_plot(args: argparse.Namespace) -> int:
         raise InputError(f"workers: must be >= 1, got {workers}")
     if not kinds and points is None:
         workers = workers or os.cpu_count() or 1
-        written = scan_figures(ds, out, fmt, workers=workers, source=path)
+        written = render_scan_figures(ds, out, fmt, workers, path)
     else:
         written = Figures()
         for kind in kinds or KINDS:
@@ -77,6 +81,20 @@ def run_plot(args: argparse.Namespace) -> int:
         print(f"figure: {fig}")
     print_skipped(written)
     return 0
+
+
+def render_scan_figures(ds, out: Path, fmt: str, workers: int, source: Path) -> Figures:
+    """The standard figures of a scan read from ``source``: rendered by up to ``workers``
+    spawned processes (each reads ``source`` once), or in this process for one worker."""
+    if workers < 1:
+        raise InputError(f"workers: must be >= 1, got {workers}")
+    jobs = figure_jobs(ds)
+    if workers == 1 or len(jobs) < 2:
+        return scan_figures(ds, out, fmt)
+    with parallel.process_pool(
+        min(workers, len(jobs)), initializer=load_worker_scan, initargs=(str(source),)
+    ) as pool:
+        return scan_figures(ds, out, fmt, pool=pool)
 
 
 def print_skipped(figures) -> None:

@@ -1,0 +1,8 @@
+"""The installed version of rgflow (results carry it in their provenance)."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("rgflow")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"

@@ -1,0 +1,296 @@
+"""``rgflow scan``: the stability scan (no arguments: the default scan) with its figures."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+import tomllib
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from rgflow.cli._args import FIGURE_FORMATS
+from rgflow.cli.plot import print_skipped, render_scan_figures
+from rgflow.errors import FigureUnavailable, InputError, UsageError
+from rgflow.report import verdict_table
+from rgflow.scan import LIMITS, POOLS, ScanPlan, ScanSpec, checked_spec, run_scan
+from rgflow.scan.store import RESULTS_NAME
+
+PRESETS: dict[str, ScanSpec] = {
+    "default": ScanSpec(),
+    "quick": ScanSpec(eps=(0.01,), n=(4096,), replicas=2),  # auto generations, small N
+}
+CONFIG_TYPES: dict[str, tuple[type, ...]] = {
+    "dims": (int,),
+    "ensembles": (str,),
+    "eps": (int, float),
+    "offset": (int, float),
+    "n": (int,),
+    "generations": (int, str),
+    "schedules": (str,),
+    "modes": (str,),
+    "replicas": (int,),
+    "seed": (int,),
+    "sample_size": (int,),
+}
+SCALAR_KEYS = ("generations", "replicas", "seed", "sample_size")
+EXTRA_CONFIG = {"out": (str,), "workers": (int,), "preset": (str,)}
+
+
+def _generations_arg(text: str) -> int | str:
+    """``auto`` or an integer (the range is checked with the rest of the scan's parameters)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer, got {text!r}") from None
+
+
+def _read_config(path: str) -> dict[str, Any]:
+    file = Path(path)
+    try:
+        raw = tomllib.loads(file.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"--config: file {file} does not exist") from None
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise UsageError(f"--config: {file} is not valid TOML ({exc})") from None
+    allowed = {**CONFIG_TYPES, **EXTRA_CONFIG}
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key not in allowed:
+            raise UsageError(
+                f"--config: unknown key {key!r} in {file}; allowed: {', '.join(sorted(allowed))}"
+            )
+        types = allowed[key]
+        values = value if isinstance(value, list) else [value]
+        scalar_only = key in SCALAR_KEYS or key in EXTRA_CONFIG
+        if scalar_only and isinstance(value, list):
+            raise UsageError(f"--config: key {key!r} takes a single value, got a list")
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, types):
+                names = " or ".join(t.__name__ for t in types)
+                raise UsageError(f"--config: key {key!r} expects {names}, got {v!r}")
+        out[key] = value
+    return out
+
+
+def _scan_spec(args: argparse.Namespace) -> tuple[ScanSpec, dict[str, Any]]:
+    config = _read_config(args.config) if args.config else {}
+    preset = args.preset or config.pop("preset", "default")
+    if preset not in PRESETS:
+        raise UsageError(f"--preset: unknown {preset!r}; allowed: {', '.join(PRESETS)}")
+    fields = asdict(PRESETS[preset])
+    extras = {k: config.pop(k) for k in list(config) if k in EXTRA_CONFIG}
+    fields.update(config)
+    for name in CONFIG_TYPES:
+        value = getattr(args, name)
+        if value is not None:
+            fields[name] = value
+    return checked_spec(**fields), extras
+
+
+def _default_out(spec: ScanSpec) -> Path:
+    digest = hashlib.sha256(spec.to_json().encode()).hexdigest()[:8]
+    return Path("rgflow-out") / f"scan-{digest}"
+
+
+def _warm_up(spec: ScanSpec, quiet: bool) -> None:
+    """Compile (or load) the kernels before the runs start, announcing a first compilation,
+    so that the progress bar's estimate never counts it."""
+    from rgflow import warmup
+
+    compiling = not warmup.kernels_cached(spec.dims)
+    parallel = warmup.compiles_in_parallel(spec.dims, cached=not compiling)
+    if not quiet and compiling:
+        # measured on the project's 2-core machine, shared with other jobs: 1.5-2 minutes
+        how = "in 2 processes, about 1.5-2 minutes" if parallel else "about 1-2 minutes"
+        print(
+            "rgflow scan: compiling the numba kernels (first run on this machine, or the "
+            f"kernels changed): {how}; later runs load them from the cache",
+            flush=True,
+        )
+    begin = time.perf_counter()
+    warmup.warm_up(spec.dims, spec.modes, spec.ensembles, parallel=parallel)
+    if not quiet and compiling:
+        print(f"rgflow scan: kernels compiled in {time.perf_counter() - begin:.0f} s", flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec, extras = _scan_spec(args)
+    out = Path(args.out or extras.get("out") or _default_out(spec))
+    workers = args.workers if args.workers is not None else extras.get("workers", "auto")
+    bar = None
+    plan: list[ScanPlan] = []
+
+    def started(scan: ScanPlan) -> None:
+        nonlocal bar
+        plan.append(scan)
+        if not args.quiet:
+            where = (
+                f"dask scheduler {args.scheduler}"
+                if args.scheduler
+                else (f"{scan.workers} worker(s) x {scan.threads} numba thread(s)")
+            )
+            budgets = sorted({t.generations for t in scan.tasks})
+            gens = f"{budgets[0]}" if len(budgets) == 1 else f"{budgets[0]}-{budgets[-1]}"
+            print(
+                f"rgflow scan: {len(scan.points)} grid points x {len(POOLS)} pool sizes x "
+                f"{spec.replicas} replicas = {len(scan.tasks)} runs of {gens} generations on "
+                f"{where}"
+            )
+            print(f"rgflow scan: output folder {out.resolve()}")
+        if args.scheduler is None:
+            _warm_up(spec, args.quiet)
+        if not args.quiet:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(
+                total=100.0,
+                desc="runs (% of the work)",
+                unit="%",
+                file=sys.stderr,
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<{remaining}]",
+            )
+
+    def done(task) -> None:
+        if bar is not None:  # escalated runs (pool-limited points at 4N) come on top
+            share = 100.0 * plan[0].work_fraction(task)
+            bar.update(min(share, max(100.0 - bar.n, 0.0)))
+
+    try:
+        ds = run_scan(
+            spec, out=out, workers=workers, scheduler=args.scheduler, on_start=started,
+            on_done=done, progress=not args.quiet,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    path = out / RESULTS_NAME
+    # the verdicts first: a figure that fails never hides them
+    print(verdict_table(ds))
+    print(f"\nresults: {path.resolve()}")
+    n_workers = plan[0].workers if plan else 1
+    figures = [] if args.no_figures else _figures(ds, out, args.format, n_workers, path, args)
+    for fig in figures:
+        print(f"figure:  {Path(fig).resolve()}")
+    print_skipped(figures)  # one line per figure not written, with why
+    return 0
+
+
+def _figures(ds, out: Path, fmt: str, workers: int, source: Path, args) -> list[Path]:
+    """The scan's figures; a figure that fails is named in one line on stderr (the verdicts and
+    the results file are complete by then) and the others are still written."""
+    try:
+        return render_scan_figures(ds, out / "figures", fmt, workers, source)
+    except InputError:
+        raise  # e.g. an unwritable figure folder: one line, exit 2
+    except Exception:
+        if getattr(args, "debug", False):
+            raise
+    # one figure failed: render them one by one, to write the others and name the failures
+    from rgflow.plot.figures import Figures, figure_jobs, kind_figures
+
+    written = Figures()
+    for kind, points in figure_jobs(ds):
+        for job in [None] if points is None else [[p] for p in points]:
+            try:
+                done = kind_figures(ds, kind, out / "figures", fmt, job)
+                written += done
+                written.skipped += done.skipped
+            except FigureUnavailable:
+                continue  # a kind this scan has no data for (as scan_figures skips it)
+            except Exception as exc:
+                which = (
+                    kind if job is None else f"{kind} of point {job[0]} ({ds.label.values[job[0]]})"
+                )
+                print(
+                    f"rgflow: figure {which} not written: {type(exc).__name__}: {exc} (the "
+                    f"verdicts and {source} are complete; rgflow --debug plot {source} --kind "
+                    f"{kind} shows the traceback)",
+                    file=sys.stderr,
+                )
+    return written
+
+
+def add_parser(sub) -> None:
+    d = ScanSpec()
+    lim = LIMITS
+    p = sub.add_parser(
+        "scan",
+        help="stability scan of the pressureless and FPA fixed points",
+        description="Run the pool engine over a grid of parameters with replicas and a "
+        "finite-pool check (N and N/4), fit contraction factors and drifts, give verdicts. "
+        "With no arguments: the default scan (paper's stability questions, d = 2 and 3). "
+        "Options override --config (TOML, same keys), which overrides --preset. Rerunning "
+        "the same command resumes an interrupted scan.",
+    )
+    p.add_argument("--config", metavar="FILE", help="TOML file with any of the keys below")
+    p.add_argument("--preset", help=f"base parameters: {', '.join(PRESETS)} (default: default)")
+    p.add_argument(
+        "--dims", type=int, nargs="+", help=f"dimensions; default {d.dims}; {lim['dims']}"
+    )
+    p.add_argument(
+        "--ensembles",
+        nargs="+",
+        help=f"initial ensembles; default {d.ensembles}; allowed: {lim['ensembles']}",
+    )
+    p.add_argument(
+        "--eps", type=float, nargs="+", help=f"amplitudes; default {d.eps}; {lim['eps']}"
+    )
+    p.add_argument(
+        "--offset",
+        type=float,
+        nargs="+",
+        help=f"mean offsets off the invariant set; default {d.offset}; {lim['offset']}",
+    )
+    p.add_argument("--n", type=int, nargs="+", help=f"population sizes; default {d.n}; {lim['n']}")
+    p.add_argument(
+        "--generations",
+        type=_generations_arg,
+        help=f"RG generations; default {d.generations}; {lim['generations']}",
+    )
+    p.add_argument(
+        "--schedules",
+        nargs="+",
+        help=f"joining schedules; default {d.schedules}; allowed: {lim['schedules']}",
+    )
+    p.add_argument("--modes", nargs="+", help=f"default {d.modes}; allowed: {lim['modes']}")
+    p.add_argument(
+        "--replicas",
+        type=int,
+        help=f"independent replicas per point; default {d.replicas}; {lim['replicas']}",
+    )
+    p.add_argument("--seed", type=int, help=f"scan seed; default {d.seed}; {lim['seed']}")
+    p.add_argument(
+        "--sample-size",
+        type=int,
+        dest="sample_size",
+        metavar="M",
+        help=f"stored population sample per sample generation (most of the size of "
+        f"results.nc); default {d.sample_size}; {lim['sample_size']}",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder (default rgflow-out/scan-<hash of the parameters>)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes (default: one per core; threads per worker "
+        "are capped so that workers x threads <= cores)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="send the runs to this dask.distributed scheduler instead",
+    )
+    p.add_argument(
+        "--format", default="png", choices=FIGURE_FORMATS, help="figure format (default png)"
+    )
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)

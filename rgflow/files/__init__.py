@@ -1,0 +1,11 @@
+"""Files, in one place (an edge: no physics here).
+
+* :mod:`rgflow.files.atomic`: atomic writes, temporaries of interrupted writers, processes.
+* :mod:`rgflow.files.netcdf`: results as netCDF (h5netcdf), written atomically.
+* :mod:`rgflow.files.checkpoints`: checkpoints of long runs, with checksums.
+* :mod:`rgflow.files.populations`: user populations of full ``p`` tensors (``.npy`` /
+  ``.npz``).
+
+The scan's folder of task files and claims is :mod:`rgflow.scan.store`; the direct solve's
+fields are :mod:`rgflow.homogenize.files`.
+"""

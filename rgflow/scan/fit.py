@@ -1,0 +1,230 @@
+"""Fixed-window fits of a grid point and its verdict (pure numerics on task arrays).
+
+The fixed-window fits (contraction, drift, pool check: :data:`FIXED_WINDOW_RULES`) are kept
+for continuity; a point's ``verdict`` is the asymptotic verdict of :mod:`rgflow.verdicts`
+(trusted horizon from the ``n // 4`` check, early / previous / late windows, turnovers,
+landmark distances), whose rules are :data:`rgflow.verdicts.RULES`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+
+from rgflow import verdicts as vd
+from rgflow.pool.result import QUANTILE_MEDIAN
+from rgflow.scan.spec import GridPoint
+
+TOLERANCE: Final = 0.05
+#: Smallest resolved projector distance (double precision); distances below count as on the set.
+DISTANCE_FLOOR: Final = 1e-15
+#: Smallest chart spread whose child / parent ratio is resolved (chart coordinates are O(1)).
+SPREAD_FLOOR: Final = 1e-8
+
+#: The fixed-window verdict rules (results files carry this text in ``fixed_window_rules``).
+FIXED_WINDOW_RULES: Final = """(per grid point; ``TOLERANCE`` = 0.05 per generation):
+
+* contraction factor ``c``: geometric mean over generations of the chart-spread ratio child /
+  parent (same chart); replica mean with a 95 % Student-t interval.  Fluctuations are
+  *stable* if the interval lies below ``1 - TOLERANCE``, *unstable* above ``1 + TOLERANCE``,
+  *neutral* inside ``[1 - TOLERANCE, 1 + TOLERANCE]``, else *undecided*.
+* drift ``s``: least-squares slope over generations of ``log`` median distance to the point's
+  invariant set (FPA: ``sqrt(2 chi)``; pressureless: ``sqrt(2 (1 - chi))``), with its interval.
+  The class verdict is *stable* (the ensemble approaches the set) if the interval lies below
+  ``-TOLERANCE``, *unstable* above ``+TOLERANCE``, *neutral* inside ``+-TOLERANCE``, else
+  *undecided*.  Points with no invariant set get the fluctuation verdict.
+* pool-limited: contraction or drift at ``n`` and ``n // 4`` differ by more than 3 combined
+  standard errors.
+
+These fixed-window fits are kept for continuity; the point's ``verdict`` (format 2) is the
+asymptotic verdict of :mod:`rgflow.verdicts` (trusted horizon from the ``n // 4`` check, early /
+previous / late windows, turnovers, landmark distances), whose rules are stated there.  With
+``generations = "auto"`` each point runs its own budget (:func:`generation_budget`)."""
+
+
+def contraction_of_run(chart_spread_median: np.ndarray, parent: np.ndarray) -> float:
+    """Geometric-mean contraction over generations 1..G of child / parent chart spread.
+
+    Generations whose parent spread is below ``SPREAD_FLOOR`` are left out: there the chart
+    coordinates (of order one) no longer resolve the spread in double precision, and a long
+    run of a contracting ensemble would otherwise read as neutral at its end.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 of an eps = 0 run
+        ratio = chart_spread_median[1:] / parent[1:]
+    resolved = np.asarray(parent[1:], dtype=float) > SPREAD_FLOOR
+    ratio = ratio[np.isfinite(ratio) & (ratio > 0) & resolved]
+    return float(np.exp(np.mean(np.log(ratio)))) if ratio.size else math.nan
+
+
+def log_slope(series: np.ndarray) -> float:
+    """Least-squares slope of ``log(series)`` against generation (positive entries only)."""
+    gen = np.arange(series.shape[0], dtype=float)
+    ok = np.isfinite(series) & (series > 0)
+    if np.count_nonzero(ok) < 2:
+        return math.nan
+    return float(np.polyfit(gen[ok], np.log(series[ok]), 1)[0])
+
+
+def classify(low: float, high: float, centre: float) -> str:
+    """Interval ``[low, high]`` against ``centre +- TOLERANCE``."""
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return "undecided"
+    if high < centre - TOLERANCE:
+        return "stable"
+    if low > centre + TOLERANCE:
+        return "unstable"
+    if centre - TOLERANCE <= low and high <= centre + TOLERANCE:
+        return "neutral"
+    return "undecided"
+
+
+def predicted_contraction(point: GridPoint) -> float:
+    """Analytic contraction of the chart spread of a point (its ensemble's
+    :meth:`~rgflow.ensembles.Ensemble.predicted_contraction`)."""
+    return point.record.predicted_contraction(point.dim, point.eps)
+
+
+def predicted_drift(point: GridPoint) -> float:
+    """Linear-theory slope of log distance to the invariant set per generation (its
+    ensemble's :meth:`~rgflow.ensembles.Ensemble.predicted_drift`)."""
+    return point.record.predicted_drift(point.offset)
+
+
+@dataclass
+class PointVerdict:
+    """Fitted numbers and verdicts of one grid point (see :data:`FIXED_WINDOW_RULES`)."""
+
+    contraction: float
+    contraction_se: float
+    contraction_lo: float
+    contraction_hi: float
+    contraction_predicted: float
+    drift_chi: float
+    drift_chi_lo: float
+    drift_chi_hi: float
+    drift_distance: float
+    drift_distance_lo: float
+    drift_distance_hi: float
+    drift_predicted: float
+    distance_final: float
+    pool_limited: bool
+    verdict_fluctuations: str
+    verdict: str
+    verdict_class: str
+    extra: dict[str, float] = field(default_factory=dict)
+    asymptotic: vd.AsymptoticVerdict | None = None
+    landmark_final: np.ndarray | None = None
+    landmark_slope: np.ndarray | None = None
+    landmark_nearest: str = ""
+    axes: str = ""
+    detail: str = ""
+    verdict_fixed_window: str = ""
+
+
+def _distance_series(run: Mapping[str, np.ndarray], cls: str) -> np.ndarray:
+    name = {"fpa": "distance_fpa", "pressureless": "distance_pressureless"}.get(cls)
+    return run[name][:, QUANTILE_MEDIAN] if name else np.full(run["chi"].shape[0], np.nan)
+
+
+def _nanmean(values: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """``np.nanmean`` that returns NaN for all-NaN slices without a warning (a landmark that
+    does not apply, such as ``start`` of a disordered ensemble, is NaN throughout)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=axis)
+
+
+def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]]]) -> PointVerdict:
+    """Fit rates and verdicts from ``runs[pool][replica]`` statistics."""
+    median = QUANTILE_MEDIAN
+    cls = point.fixed_point_class
+    per_pool = []
+    for pool_runs in runs:
+        contraction = [
+            contraction_of_run(r["chart_spread"][:, median], r["parent_chart_spread"])
+            for r in pool_runs
+        ]
+        drift_chi = [log_slope(r["chi"][:, median]) for r in pool_runs]
+        drift_dist = [log_slope(_distance_series(r, cls)) for r in pool_runs]
+        final = [float(_distance_series(r, cls)[-1]) for r in pool_runs]
+        per_pool.append(
+            (
+                vd.replica_interval(contraction),
+                vd.replica_interval(drift_chi),
+                vd.replica_interval(drift_dist),
+                float(np.nanmean(final)) if cls != "none" else math.nan,
+            )
+        )
+    (c, c_se, c_lo, c_hi), (dc, _, dc_lo, dc_hi), (dd, dd_se, dd_lo, dd_hi), final = per_pool[0]
+    (c4, c4_se, _, _), _, (dd4, dd4_se, _, _), _ = per_pool[1]
+
+    def differs(a, sa, b, sb) -> bool:
+        if not all(math.isfinite(x) for x in (a, sa, b, sb)):
+            return False
+        return abs(a - b) > 3.0 * math.hypot(sa, sb) + 1e-12
+
+    limited = differs(c, c_se, c4, c4_se) or differs(dd, dd_se, dd4, dd4_se)
+    fluct = classify(c_lo, c_hi, 1.0)
+    fixed_window = fluct if cls == "none" else classify(dd_lo, dd_hi, 0.0)
+    asym = None
+    if cls == "none":
+        verdict, detail = fluct, f"{fluct}: no invariant set; verdict of the fluctuations"
+    else:
+        # distances below DISTANCE_FLOOR are not resolved in double precision: a population
+        # on the set sits at the floor (flat, neutral) instead of log 0 = -inf
+        logs = [
+            np.log(np.maximum([_distance_series(r, cls) for r in pool_runs], DISTANCE_FLOOR))
+            for pool_runs in runs
+        ]
+        asym = vd.asymptotic_verdict(logs[0], logs[1], cycle=point.dim)
+        verdict, detail = asym.verdict, asym.describe()
+    names = vd.landmark_names(point.dim)
+    land = np.array([r["landmark_distance"] for r in runs[0]])  # (replica, generation, landmark)
+    end = asym.trusted_generations if asym is not None else land.shape[1] - 1
+    lo, hi = asym.window if asym is not None else (max(0, end - end // 4), end)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        landmark_final = _nanmean(land[:, end, :], axis=0)
+        landmark_slope = np.array(
+            [_nanmean(vd.window_slopes(np.log(land[:, :, k]), lo, hi)) for k in range(len(names))]
+        )
+    # nearest named constraint (a point, not a set: a set is always nearer than its points)
+    sets = len(vd.SET_LANDMARKS)
+    finite = np.isfinite(landmark_final[sets:])
+    nearest = (
+        names[sets + int(np.argmin(np.where(finite, landmark_final[sets:], np.inf)))]
+        if finite.any()
+        else ""
+    )
+    axes = point.record.axes
+    return PointVerdict(
+        c,
+        c_se,
+        c_lo,
+        c_hi,
+        predicted_contraction(point),
+        dc,
+        dc_lo,
+        dc_hi,
+        dd,
+        dd_lo,
+        dd_hi,
+        predicted_drift(point),
+        final,
+        limited,
+        fluct,
+        verdict,
+        cls,
+        {"contraction_quarter": c4, "drift_distance_quarter": dd4},
+        asym,
+        landmark_final,
+        landmark_slope,
+        nearest,
+        axes,
+        detail,
+        fixed_window,
+    )
