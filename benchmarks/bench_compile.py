@@ -9,7 +9,7 @@ system of the subprocess and its children.  Target: the warm-up of the default s
 
 ``--old-tree DIR`` adds a third run per round: the warm-up of the code in ``DIR`` (e.g. a
 ``git archive`` of an older commit; imported through ``PYTHONPATH``), its own
-``rgflow.cli._warm_up`` for the default scan.
+``rgflow.cli._warm_up`` (trees before the CLI became a package) for the default scan.
 
 Usage: ``python benchmarks/bench_compile.py [--rounds R] [--lattice] [--old-tree DIR]``.
 """

@@ -22,6 +22,8 @@ from pathlib import Path
 import pytest
 
 from rgflow import cli
+from rgflow.cli import scan_config
+from rgflow.errors import UsageError
 from rgflow.plot.figures import KINDS
 from rgflow.scan import spec as scan_spec
 
@@ -156,8 +158,9 @@ def test_readme_command_options_exist(inv):
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_readme_command_sections_match_parsers(command):
-    """The section of each command names exactly that command's options."""
+def test_readme_command_sections_name_only_real_options(command):
+    """The section of each command names only that command's options (the full list is the
+    generated reference's, test_every_option_is_documented_in_the_reference)."""
     section = _command_sections()[command]
     spans = _code_spans(section)
     for _, body in _blocks(SHELL_LANGS):
@@ -166,7 +169,22 @@ def test_readme_command_sections_match_parsers(command):
     written = {opt for span in spans for opt in OPTION.findall(span)}
     options = _option_strings(_parsers()[1][command]) - {"-h", "--help"}
     assert written - {"--help"} <= options, f"rgflow {command}: unknown {written - options}"
-    assert options <= written, f"rgflow {command}: undocumented {sorted(options - written)}"
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_option_is_documented_in_the_reference(command):
+    """The reference renders each command's parser (sphinx-argparse on build_parser), so an
+    option is documented there exactly when it has a help text: every option must have one."""
+    reference = (REPO / "docs" / "reference" / "cli.rst").read_text()
+    assert ":module: rgflow.cli" in reference and ":func: build_parser" in reference
+    parser = _parsers()[1][command]
+    assert parser.description or parser.format_usage()
+    undocumented = [
+        action.option_strings or [action.dest]
+        for action in parser._actions
+        if action.help in (None, "", argparse.SUPPRESS) and action.dest != "help"
+    ]
+    assert undocumented == [], f"rgflow {command}: options without help {undocumented}"
 
 
 def test_readme_bare_options_exist():
@@ -204,16 +222,16 @@ def test_readme_command_lines_parse(inv, tmp_path):
         argv[argv.index(config[0])] = str(path)
     try:
         args = cli.build_parser().parse_args(argv)
-    except (cli.UsageError, SystemExit) as exc:
+    except (UsageError, SystemExit) as exc:
         pytest.fail(f"README command {inv.source!r} is rejected: {exc}")
     if inv.command == "plot":
         for kind in args.kind or []:
             assert kind in KINDS, f"{inv.source!r}: kind {kind!r} not in {KINDS}"
     if inv.command == "scan":
-        assert (args.preset or "default") in cli.PRESETS, inv.source
+        assert (args.preset or "default") in scan_config.PRESETS, inv.source
         fields = {
             name: tuple(v) if isinstance(v, list) else v
-            for name in cli.CONFIG_TYPES
+            for name in scan_config.CONFIG_TYPES
             if (v := getattr(args, name)) is not None
             and not (name == "generations" and not isinstance(v, int))  # e.g. "auto"
         }
@@ -229,7 +247,7 @@ def test_readme_toml_is_a_valid_config(line, body, tmp_path):
     path = tmp_path / "config.toml"
     path.write_text(body)
     args = cli.build_parser().parse_args(["scan", "--config", str(path)])
-    cli._scan_spec(args)  # raises UsageError / ValueError on an unknown key or a bad value
+    scan_config.scan_spec(args)  # raises UsageError / ValueError on an unknown key or a bad value
 
 
 def test_readme_make_targets_exist():

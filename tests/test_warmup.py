@@ -18,9 +18,11 @@ SCAN = [
 WARM_UP = """
 import sys
 from rgflow import cli, warmup
-spec, _ = cli._scan_spec(cli.build_parser().parse_args(["scan", *sys.argv[1:]]))
+from rgflow.cli.scan import _warm_up
+from rgflow.cli.scan_config import scan_spec
+spec, _ = scan_spec(cli.build_parser().parse_args(["scan", *sys.argv[1:]]))
 assert not warmup.kernels_cached(spec.dims), "the fresh cache folder is not empty"
-cli._warm_up(spec, quiet=False)
+_warm_up(spec, quiet=False)
 assert warmup.kernels_cached(spec.dims)
 """
 

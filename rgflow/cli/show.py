@@ -10,7 +10,7 @@ from rgflow.scan.store import open_scan
 
 def add_parser(sub) -> None:
     show = sub.add_parser("show", help="print the verdict table of a scan results file")
-    show.add_argument("file", metavar="FILE")
+    show.add_argument("file", metavar="FILE", help="scan results file (netCDF, results.nc)")
     show.set_defaults(func=run)
 
 
