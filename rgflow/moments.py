@@ -93,16 +93,14 @@ _ISO3 = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
 
 
 def class_of_ensemble(ensemble: str) -> str | None:
-    """Invariant-set class of an ensemble that is a small perturbation of one base point.
+    """Invariant-set class of an ensemble that is a small perturbation of one base point
+    (:attr:`rgflow.ensembles.Ensemble.near_base_point`; None for other ensembles).
 
     ``fpa_random_axes`` has Haar-random principal axes (not near one base constraint; O(1)
     Cauchy-like chart spread), so the centred-chart moments and the recursion do not apply.
     """
-    if ensemble == "near_fpa":
-        return "fpa"
-    if ensemble == "near_pressureless":
-        return "pressureless"
-    return None
+    record = ens.ENSEMBLE_RECORDS.get(ensemble)
+    return record.near_base_point if record is not None else None
 
 
 def _check_class(cls: str) -> str:

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import pytest
 import xarray as xr
-from rgflow.plot.cli import add_plot_parser, run_plot
 
+from rgflow.cli.plot import add_parser as add_plot_parser
+from rgflow.cli.plot import render_scan_figures
+from rgflow.cli.plot import run as run_plot
 from rgflow.plot import scan_figures
 
 
@@ -42,14 +44,14 @@ def test_figures_rendered_in_worker_processes_are_the_serial_ones(scan_file, tmp
 
     ds = open_scan(scan_file)
     serial = scan_figures(ds, tmp_path / "serial")
-    parallel = scan_figures(ds, tmp_path / "parallel", workers=2, source=scan_file)
+    parallel = render_scan_figures(ds, tmp_path / "parallel", "png", 2, scan_file)
     assert [p.name for p in parallel] == [p.name for p in serial]
     for a, b in zip(serial, parallel, strict=True):
         assert a.read_bytes() == b.read_bytes(), a.name
     jobs = figure_jobs(ds)
     assert len(jobs) > 2 and all(len(pts or []) <= POINTS_PER_JOB for _, pts in jobs)
     with pytest.raises(ValueError, match="workers: must be >= 1"):
-        scan_figures(ds, tmp_path / "x", workers=0)
+        render_scan_figures(ds, tmp_path / "x", "png", 0, scan_file)
 
 
 def test_run_plot_kinds_and_formats(scan_file, tmp_path, capsys):
@@ -168,13 +170,14 @@ def test_run_plot_moments_d3_and_no_class(scan_ds, tmp_path, capsys):
 def test_figure_workers_are_tied_to_the_parent_process(monkeypatch, tmp_path):
     # the mechanism (exit when the parent dies) is tested on scan workers in test_faults;
     # this checks that the figure workers' initializer installs it with the parent's pid
-    from rgflow import parallel as execution
+    from rgflow import parallel
     from rgflow.plot import figures
 
     seen = []
-    monkeypatch.setattr(execution, "exit_with_parent", lambda parent: seen.append(parent))
-    monkeypatch.setattr(figures, "open_scan", lambda source: source)
-    figures._load_worker_scan("results.nc", 4242)
-    assert seen == [4242]
-    figures._load_worker_scan("results.nc")
-    assert seen == [4242]
+    monkeypatch.setattr(parallel, "exit_with_parent", lambda parent: seen.append(parent))
+    monkeypatch.setattr(figures, "open_scan", lambda source: f"read {source}")
+    monkeypatch.setattr(figures, "_WORKER_SCAN", None)
+    parallel._init_worker(None, 4242, figures.load_worker_scan, ("results.nc",))
+    assert seen == [4242] and figures._WORKER_SCAN == "read results.nc"
+    parallel._init_worker(None, None, figures.load_worker_scan, ("other.nc",))
+    assert seen == [4242] and figures._WORKER_SCAN == "read other.nc"

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.text import Text
-from rgflow.plot.cli import print_skipped
 
 from rgflow import results
+from rgflow.cli.plot import print_skipped
 from rgflow.plot import figures, plane, scan
 from rgflow.plot import projection as pj
 from rgflow.scan import run as scan_run
