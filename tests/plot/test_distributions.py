@@ -9,12 +9,13 @@ import rgflow as rg
 from rgflow import moments
 from rgflow.plot import distributions
 from rgflow.plot import projection as pj
+from rgflow.pool.history import population_history
 
 
 @pytest.fixture(scope="module")
 def run():
     kw = dict(eps=0.1, isotropic=0.05, angle=0.3)
-    hist = moments.population_history(2, "near_fpa", 2000, 5, seed=4, **kw)
+    hist = population_history(2, "near_fpa", 2000, 5, seed=4, **kw)
     res = rg.run_pool(2, "near_fpa", 2000, 5, seed=4, **kw)
     return hist, res.stats
 
@@ -49,7 +50,7 @@ def test_columns_sum_to_sample_and_quantiles_match(run):
 
 
 def test_d3_has_one_panel_and_sample_quantiles():
-    hist = moments.population_history(3, "near_fpa", 500, 2, seed=1, eps=0.05)
+    hist = population_history(3, "near_fpa", 500, 2, seed=1, eps=0.05)
     fig, axes = distributions.plot_distributions(hist)
     assert len(axes) == 1
     med = next(ln for ln in axes[0].get_lines() if ln.get_gid() == "chi-quantile-0.5")
@@ -76,7 +77,7 @@ def test_bad_populations():
 def test_unsampled_generations_are_blank_columns():
     """A scan keeps samples at generations 0..12, 22, 32, ...: each sampled generation is one
     column wide, the generations between them are blank (not the neighbour's column spread)."""
-    hist = moments.population_history(2, "near_fpa", 300, 5, seed=1, eps=0.1)
+    hist = population_history(2, "near_fpa", 300, 5, seed=1, eps=0.1)
     kept = {g: hist[g] for g in (0, 1, 5)}
     fig, axes = distributions.plot_distributions(kept)
     mesh = axes[0].collections[0]

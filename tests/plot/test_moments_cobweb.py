@@ -12,6 +12,7 @@ from scipy import stats
 from rgflow import moments, results
 from rgflow.plot import cobweb
 from rgflow.plot.moments import plot_moment_flow
+from rgflow.pool.history import population_history
 from tests.plot.ticks import labels_apart, visible_tick_labels
 
 
@@ -83,7 +84,7 @@ def test_mc_follows_second_order_recursion(ensemble, params, cls, seed):
     """
     residual, drift = [], []
     for r in range(MC_REPLICAS):
-        hist = moments.population_history(2, ensemble, 40_000, MC_GENERATIONS, seed=seed + r,
+        hist = population_history(2, ensemble, 40_000, MC_GENERATIONS, seed=seed + r,
                                        **params)  # fmt: skip
         t = moments.moment_trajectory(hist, cls, ensemble)
         pm, pc = moments.predicted_moments(t)

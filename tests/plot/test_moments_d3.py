@@ -18,6 +18,7 @@ from rgflow import moments
 from rgflow import representation as rep
 from rgflow.plot.figures import kind_figures
 from rgflow.plot.moments import plot_moment_flow
+from rgflow.pool.history import population_history
 from symbolic.stability import CentredChart
 
 ISO = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
@@ -201,7 +202,7 @@ def test_d3_mc_follows_the_second_order_recursion(ensemble, cls, eps, n, seed):
     """
     spread_dev, mean_res, drift = [], [], []
     for r in range(MC_REPLICAS):
-        hist = moments.population_history(3, ensemble, n, MC_GENERATIONS, seed=seed + r, eps=eps)
+        hist = population_history(3, ensemble, n, MC_GENERATIONS, seed=seed + r, eps=eps)
         traj = moments.moment_trajectory(hist, cls)
         pm, pc = moments.predicted_moments(traj)
         np.testing.assert_allclose(pc[-1], pc[0] / 2**MC_GENERATIONS)
@@ -231,7 +232,7 @@ def test_d3_moment_figure_and_bad_input(scan_ds, tmp_path):
     assert path.name == "moment_flow_fpa_d3.png" and path.read_bytes()[:4] == b"\x89PNG"
     # a rotated near_fpa is not near the default base: a clear error, and fine with its base
     kw = {"eps": 0.01, "isotropic": 0.02, "angle": 0.5}
-    hist = moments.population_history(3, "near_fpa", 2000, 1, seed=1, **kw)
+    hist = population_history(3, "near_fpa", 2000, 1, seed=1, **kw)
     with pytest.raises(ValueError, match="far from the chart base") as err:
         moments.moment_trajectory(hist, "fpa")
     assert "\n" not in str(err.value)
@@ -254,7 +255,7 @@ def test_d3_log_axes_for_decades_of_eps():
     analytic drift curve leaves out generation 0 (drift 0) instead of diving off the axes."""
     trajs = []
     for eps in (0.001, 0.03):
-        hist = moments.population_history(3, "near_pressureless", 2000, 3, seed=2, eps=eps)
+        hist = population_history(3, "near_pressureless", 2000, 3, seed=2, eps=eps)
         trajs.append(moments.moment_trajectory(hist, "pressureless", f"eps {eps}"))
     fig, ax = plot_moment_flow(trajs, relative=True)
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rgflow as rg
-from rgflow import moments
 from rgflow.plot import projection as pj
+from rgflow.pool.history import population_history
 
 finite = st.floats(-10, 10, allow_nan=False)
 
@@ -73,7 +73,7 @@ def test_principal_angle():
 
 def test_equal_area_uniform_measure():
     """Rotation-invariant Gaussian constraints are uniform on RP^2: equal bins, equal counts."""
-    rows = moments.population_history(2, "gaussian", 40000, 0, seed=5)[0]
+    rows = population_history(2, "gaussian", 40000, 0, seed=5)[0]
     counts = pj.disk_histogram(rows, 4, 8)
     assert counts.sum() == 40000
     expected = 40000 / counts.size
