@@ -98,7 +98,7 @@ def count_generation(rows: np.ndarray, dim: int):
     """Callable running one generation with the statistics pass's per-member work only: the
     floor plus the window histograms (every bin unflagged, so nothing is collected), with the
     references and windows computed once beforehand.  A lower bound of the histogram method
-    of ``rgflow.statistics`` (no reference sample, prediction or selection)."""
+    of ``rgflow.pool.statistics`` (no reference sample, prediction or selection)."""
     n, setup, key, tang, median_row, out = _generation_setup(rows, dim)
     none = np.zeros_like(setup.flags)
     buffers = st.StatisticsWorkspace().pass_buffers(n)

@@ -3,7 +3,7 @@
 Run by hand: ``make bench-pool`` or ``python benchmarks/bench_pool.py [--quick]``.  In one run,
 for each size it measures member-joins per second of
 
-* the engine (``rgflow.pool.pool_generation``: counter-based pair draw, join, canonical gauge),
+* the engine (``rgflow.pool.step.pool_generation``: counter-based pair draw, join, canonical gauge),
 * a plain-numpy vectorised pool step (``Generator.integers`` pairs, fancy-index gather, the same
   closed form), and
 * a roofline kernel that only draws the same two random members and writes their sum (the

@@ -38,6 +38,7 @@ from _common import Study, fmt, ks_distance, mean_se, plt
 import rgflow
 from rgflow import representation as rep
 from rgflow import verdicts as vd
+from rgflow.pool.result import QUANTILE_MEDIAN
 
 study = Study("broad_flow", "broad ensembles: fixed distribution or point")
 N = study.pick(2048, 65536)
@@ -85,7 +86,7 @@ def chi_samples(dim, ensemble, params, schedule, seed, n):
 
 cases = {}
 curves = {}
-MEDIAN = int(np.flatnonzero(rgflow.pool.QUANTILES == 0.5)[0])
+MEDIAN = QUANTILE_MEDIAN
 for dim in (2, 3):
     for ensemble, params in ENSEMBLES.items():
         for schedule in SCHEDULES:
