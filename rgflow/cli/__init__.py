@@ -16,13 +16,19 @@ from rgflow.cli import demo, homogenize, plot, scan, show
 from rgflow.cli._args import Parser
 from rgflow.errors import InputError
 
+#: What ``rgflow --help`` says first (plain text: it is printed, not rendered).
+DESCRIPTION = (
+    "rgflow: the renormalisation group of stress constraints in granular matter (Ball & "
+    "Blumenfeld 2003). With no command it runs the default stability scan with its figures. "
+    "Bad input gives a one-line message and exit status 2 (--debug shows the traceback)."
+)
 #: The commands, in the order of ``rgflow --help``; each module has add_parser and run.
 COMMANDS = (scan, show, plot, homogenize, demo)
 
 
 def build_parser() -> Parser:
     """The ``rgflow`` argument parser with every command."""
-    parser = Parser(prog="rgflow", description=__doc__)
+    parser = Parser(prog="rgflow", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for command in COMMANDS:
