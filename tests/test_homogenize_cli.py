@@ -16,7 +16,6 @@ from numpy.testing import assert_allclose
 from rgflow import cli
 from rgflow import ensembles as ens
 from rgflow import representation as rep
-from rgflow import scan as sc
 from rgflow.errors import InputError
 from rgflow.homogenize.batch import homogenize_ensemble
 from rgflow.homogenize.dataset import rule_error_summary
@@ -34,7 +33,8 @@ def _field(dim, ensemble, side, seed, **params):
 
 
 def _seed(dim, ensemble, side, seed, replica, **params):
-    eps, offset = params.get("eps", 0.0), params.get(sc.OFFSET_PARAMETER.get(ensemble, ""), 0.0)
+    name = ens.ensemble(ensemble).offset_parameter or ""
+    eps, offset = params.get("eps", 0.0), params.get(name, 0.0)
     point = scan_spec.GridPoint(dim, ensemble, eps, offset, side**dim, "alternating", "lattice")
     return scan_spec.Task(point, 0, replica, 0, seed).seed
 

@@ -20,6 +20,7 @@ from scipy import stats
 import rgflow as rg
 from rgflow import ensembles as ens
 from rgflow import representation as rep
+from rgflow.files import checkpoints
 from rgflow.pool import statistics as pst
 from rgflow.pool import step as pl
 from tests.helpers import random_q, traceless, with_identity_row
@@ -371,13 +372,13 @@ def test_kill_minus_9_and_resume_is_bit_identical(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline:
         if ckpt.exists():
-            meta, _ = rg.io.load_checkpoint(ckpt)
+            meta, _ = checkpoints.load_checkpoint(ckpt)
             if meta["generation"] >= 3:
                 break
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    meta, _ = rg.io.load_checkpoint(ckpt)
+    meta, _ = checkpoints.load_checkpoint(ckpt)
     assert 3 <= meta["generation"] < 12, "the run was not killed mid-way"
     # resume to the end, then compare with an uninterrupted in-process run
     out = subprocess.run(
@@ -402,9 +403,9 @@ def test_mismatching_checkpoint_is_never_reused(tmp_path):
     with pytest.raises(ValueError, match="checkpoint: .* other parameters.*seed"):
         rg.run_pool(2, "gaussian", 1000, 2, seed=2, checkpoint=ckpt, progress=False)
     # another version: tamper with the recorded version
-    meta, arrays = rg.io.load_checkpoint(ckpt)
+    meta, arrays = checkpoints.load_checkpoint(ckpt)
     meta["provenance"]["rgflow_version"] = "0.0.1"
-    rg.io.save_checkpoint(ckpt, meta, arrays)
+    checkpoints.save_checkpoint(ckpt, meta, arrays)
     with pytest.raises(ValueError, match="rgflow_version"):
         rg.run_pool(2, "gaussian", 1000, 2, seed=1, checkpoint=ckpt, progress=False)
     junk = tmp_path / "junk.npz"
