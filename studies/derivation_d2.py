@@ -36,6 +36,7 @@ from symbolic.fixed_points import (
     quadric_midpoint_identity,
 )
 from symbolic.notebook import show
+from symbolic.symmetries import SCHEDULES, symmetries, symmetry_algebra, trivial_comparisons
 
 start = time.perf_counter()
 
@@ -76,6 +77,32 @@ for key, text in FINDINGS.items():
 # %%
 for row in coordination_table():
     print(row)
+
+# %% [markdown]
+# ## Exact symmetries of the join, and the comparisons they make trivial
+#
+# A linear map $R$ of Mandel space with $F_n(R q', R q'') \propto R\,F_n(q', q'')$ for every
+# normal of a schedule commutes with the whole pool iteration: an ensemble and its image are
+# one measurement.  `symbolic.symmetries` searches every signed permutation of the Mandel
+# components (lab axis flips and swaps, and flips of single components such as
+# $q_{yy} \to -q_{yy}$), deciding each exactly; `symmetry_algebra` gives the continuous
+# (non-orthogonal) symmetries, all maps whose transpose keeps the tangential jump space of
+# every normal.  With the normals $x, y$ the mirror $q_{yy} \to -q_{yy}$ maps the pressureless
+# point $(1, 1, 0)$ onto the lab-aligned FPA point $(1, -1, 0)$; an oblique normal removes it.
+
+# %%
+for normals in (["x", "y"], ["x", "y", (1, 1)], [(1, 1)]):
+    group = symmetries(2, normals)
+    show(f"normals {normals}: finite group", list(group.names))
+    show(f"normals {normals}: non-lab elements",
+         [group.name_of(e) for e in group.non_lab()])
+    show(f"normals {normals}: dimension of the symmetry algebra",
+         len(symmetry_algebra(2, normals)))
+for schedule in SCHEDULES:
+    for entry in trivial_comparisons(2, schedule):
+        print(f"- {schedule}: {entry['a']} ~ {entry['b']} by {entry['map']} "
+              f"({entry['kind']}; orthogonal {entry['orthogonal']}); "
+              f"perturbations map {entry['perturbation_map']}")
 
 # %%
 elapsed = time.perf_counter() - start

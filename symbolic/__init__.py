@@ -4,13 +4,16 @@ Public entry points (stable names):
 
 * :func:`block_map` -- the 2x1 block map derived from force balance, as sympy objects.
 * :func:`critical_coordination` -- exact marginal-rigidity coordination ``z_c = 2 f / g``.
+* :func:`symmetries` -- exact linear symmetries of the joins with given normals;
+  :func:`trivial_comparisons` -- which fixed-point comparisons a schedule's symmetry makes one.
 
 Modules: :mod:`symbolic.conventions` (Mandel order, tangential components, exact projectors),
 :mod:`symbolic.derivation` (the derivation and its identity checks),
 :mod:`symbolic.fixed_points` (constant, pressureless, FPA and further invariant sets),
 :mod:`symbolic.stability` (second-order ensemble stability),
 :mod:`symbolic.drift` (exact drift Hessians at numeric base points, for :mod:`rgflow.moments`),
-:mod:`symbolic.rigidity` (coordination counting).
+:mod:`symbolic.rigidity` (coordination counting),
+:mod:`symbolic.symmetries` (exact linear symmetries of the join, per schedule).
 """
 
 from symbolic.derivation import (
@@ -23,6 +26,7 @@ from symbolic.derivation import (
 )
 from symbolic.rigidity import coordination_table, critical_coordination, paper_disagreements
 from symbolic.stability import stability_summary
+from symbolic.symmetries import symmetries, trivial_comparisons
 
 __all__ = [
     "BlockMap",
@@ -34,5 +38,7 @@ __all__ = [
     "identity_residual",
     "paper_disagreements",
     "stability_summary",
+    "symmetries",
+    "trivial_comparisons",
     "verify_identity",
 ]
