@@ -1,0 +1,396 @@
+"""Growth rates of kicked ensembles under the pool flow, with their errors and verdict rules.
+
+A *kick* is the amplitude of one ensemble parameter (:data:`KICK_PARAMETERS`): the noise
+``eps`` around a base on the invariant set, a mean ``offset`` / ``angle`` / ``isotropic`` part.
+For every kick and replica a pool run gives, per generation, the median over the members of an
+*observable*:
+
+``distance``
+    projector distance to the ensemble's invariant set (``distance_fpa = sqrt(2 chi)`` or
+    ``distance_pressureless = sqrt(2 (1 - chi))`` of ``rg.run_pool``'s statistics);
+``width``
+    projector distance to the population's median constraint (``distance_median``);
+``offset``
+    ``||median_i P_i - P_ref||``: the Frobenius distance between the member-wise median of the
+    projectors and the projector of the unkicked base (a mean offset, gauge-free).
+
+The growth ``rate`` is the least-squares slope of ``log(median observable)`` per generation
+over the fitted window, averaged over replicas; its standard error is the replicas' standard
+deviation over ``sqrt(replicas)``.  Rules (each can fail, and is written into the result):
+
+* trusted horizon: the last generation before the first two consecutive generations at which
+  the replica means of the log observable for pools of ``N`` and ``N / 4`` differ by more than
+  :data:`HORIZON_Z` combined standard errors (finite-population effects become visible);
+* rounding floor: generations whose median observable is below :data:`ROUNDING_FLOOR` leave the
+  window (rounding, not the flow, sets such values);
+* linear regime: the kicks span at least :data:`LINEAR_DECADES` decades and every kick's rate
+  agrees with the smallest kick's within :data:`LINEAR_Z` combined standard errors.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from typing import Any, Final
+
+import numpy as np
+import xarray as xr
+
+import rgflow as rg
+from rgflow.errors import InputError
+
+OBSERVABLES: Final = ("distance", "width", "offset")
+#: Ensemble parameter that the kick sets, per ensemble and observable.
+KICK_PARAMETERS: Final = {
+    "near_fpa": {"distance": "eps", "width": "eps", "offset": "angle"},
+    "near_pressureless": {"distance": "eps", "width": "eps", "offset": "offset"},
+    "fpa_random_axes": {"distance": "eps", "width": "eps", "offset": "isotropic"},
+}
+#: Invariant set whose distance is the ``distance`` observable.
+INVARIANT_SETS: Final = {
+    "near_fpa": "fpa",
+    "fpa_random_axes": "fpa",
+    "near_pressureless": "pressureless",
+}
+#: Trusted-horizon threshold, in combined standard errors of the N and N/4 replica means.
+HORIZON_Z: Final = 4.0
+#: Linear-regime agreement threshold, in combined standard errors of two kicks' rates.
+LINEAR_Z: Final = 3.0
+#: Decades of kick a linear-regime verdict needs.
+LINEAR_DECADES: Final = 3.0
+#: Median observables below this are rounding, not flow.
+ROUNDING_FLOOR: Final = 1e-12
+
+HORIZON_RULE: Final = (
+    f"horizon = last generation before the first two consecutive generations where "
+    f"|mean_N - mean_N/4| of log(median observable) over replicas > {HORIZON_Z:g} "
+    f"sqrt(se_N^2 + se_N/4^2)"
+)
+LINEAR_RULE: Final = (
+    f"linear iff log10(max kick / min kick) >= {LINEAR_DECADES:g} and every kick's rate "
+    f"agrees with the smallest kick's within {LINEAR_Z:g} sqrt(se_i^2 + se_min^2)"
+)
+WINDOW_RULE: Final = (
+    f"rate = mean over replicas of the least-squares slope of log(median observable) on the "
+    f"window [start, stop], stop = min(requested stop, trusted horizon, last generation with "
+    f"median observable >= {ROUNDING_FLOOR:g}); se = std(ddof=1) / sqrt(replicas)"
+)
+
+
+def replica_seed(seed: int, kick_index: int, replica: int, size_index: int = 0) -> int:
+    """Seed of one run: a deterministic function of (seed, kick index, replica, pool size).
+
+    ``size_index`` 0 is the pool of ``N``, 1 the pool of ``N / 4`` of the trusted horizon.
+    """
+    state = np.random.SeedSequence([int(seed), int(kick_index), int(replica), int(size_index)])
+    return int(state.generate_state(1, dtype=np.uint64)[0] % np.uint64(2**63 - 1))
+
+
+def _projectors(rows: np.ndarray) -> np.ndarray:
+    # canonical rows are orthonormal (d = 3) or unit (d = 2): P = Q^T Q
+    return np.einsum("nci,ncj->nij", rows, rows)
+
+
+def _reference_projector(dim: int, ensemble: str, kick_parameter: str,
+                         params: dict[str, Any]) -> np.ndarray:
+    """Projector of the unkicked, noiseless base of the ensemble."""
+    base_params = dict(params)
+    base_params[kick_parameter] = 0.0
+    if "eps" in rg.ensembles.PARAMETERS[ensemble]:
+        base_params["eps"] = 0.0
+    kept = []
+    rg.run_pool(dim, ensemble, 2, 1, seed=0, progress=False,
+                on_generation=lambda g, rows: kept.append(rows[0].copy()) if g == 0 else None,
+                **base_params)
+    return _projectors(kept[0][None])[0]
+
+
+def _offset(rows: np.ndarray, reference: np.ndarray) -> float:
+    return float(np.linalg.norm(np.median(_projectors(rows), axis=0) - reference))
+
+
+def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, seed: int,
+            observable: str, kick_parameter: str, kick: float, params: dict[str, Any],
+            normal: int | None, reference: np.ndarray | None) -> np.ndarray:
+    """Median observable per generation (``generations + 1`` values) of one pool run."""
+    run_params = dict(params)
+    run_params[kick_parameter] = kick
+    values: list[float] = []
+    callback = None
+    if observable == "offset":
+        def callback(_generation: int, rows: np.ndarray) -> None:
+            values.append(_offset(rows, reference))
+    res = rg.run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
+                      normal=normal, progress=False, on_generation=callback,
+                      reuse_buffers=True, **run_params)
+    if observable == "offset":
+        return np.asarray(values)
+    name = ("distance_median" if observable == "width"
+            else f"distance_{INVARIANT_SETS[ensemble]}")
+    return res.stats[name].sel(quantile=0.5).to_numpy().astype(float)
+
+
+def _slope(gens: np.ndarray, logs: np.ndarray) -> float:
+    if gens.size < 2 or not np.all(np.isfinite(logs)):
+        return math.nan
+    g = gens - gens.mean()
+    return float(np.sum(g * (logs - logs.mean())) / np.sum(g * g))
+
+
+def _mean_se(x: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    mean = np.mean(x, axis=axis)
+    se = np.std(x, axis=axis, ddof=1) / math.sqrt(x.shape[axis])
+    return mean, se
+
+
+def trusted_horizon(log_n: np.ndarray, log_quarter: np.ndarray) -> int:
+    """Trusted horizon from replica log observables ``(replicas, generations + 1)`` of N, N/4.
+
+    See :data:`HORIZON_RULE`; generations with non-finite values count as disagreeing.
+    """
+    m1, s1 = _mean_se(log_n)
+    m2, s2 = _mean_se(log_quarter)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = np.abs(m1 - m2) / np.sqrt(s1**2 + s2**2)
+    bad = ~(z <= HORIZON_Z)  # NaN counts as disagreement
+    last = log_n.shape[1] - 1
+    for g in range(1, last + 1):
+        if bad[g] and (g == last or bad[g + 1]):
+            return g - 1
+    return last
+
+
+def linear_verdict(kicks: np.ndarray, rates: np.ndarray, errors: np.ndarray
+                   ) -> tuple[bool, np.ndarray]:
+    """Linear-regime verdict and per-kick agreement with the smallest kick (:data:`LINEAR_RULE`)."""
+    order = np.argsort(kicks)
+    ref = order[0]
+    with np.errstate(invalid="ignore"):
+        tol = LINEAR_Z * np.sqrt(errors**2 + errors[ref] ** 2)
+        agrees = np.abs(rates - rates[ref]) <= np.maximum(tol, 1e-12)
+    span = math.log10(float(np.max(kicks)) / float(np.min(kicks)))
+    return bool(span >= LINEAR_DECADES and np.all(agrees)), agrees
+
+
+def _check(dim: int, ensemble: str, schedule: str, kicks: Sequence[float], n: int,
+           generations: int, replicas: int, observable: str) -> np.ndarray:
+    if dim not in (2, 3) or isinstance(dim, bool):
+        raise InputError(f"dim: must be 2 or 3, got {dim!r}")
+    if ensemble not in KICK_PARAMETERS:
+        raise InputError(f"ensemble: growth rates need one of {', '.join(KICK_PARAMETERS)}, "
+                         f"got {ensemble!r}")
+    if observable not in OBSERVABLES:
+        raise InputError(f"observable: expected one of {', '.join(OBSERVABLES)}, "
+                         f"got {observable!r}")
+    arr = np.asarray(kicks, dtype=float)
+    if arr.ndim != 1 or arr.size < 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise InputError(f"kicks: expected a list of positive finite numbers, got {kicks!r}")
+    if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 2:
+        raise InputError(f"replicas: must be an integer >= 2 (standard errors), got {replicas!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 8:
+        raise InputError(f"n: must be an integer >= 8 (the horizon uses N / 4), got {n!r}")
+    if isinstance(generations, bool) or not isinstance(generations, int) or generations < 2:
+        raise InputError(f"generations: must be an integer >= 2, got {generations!r}")
+    return arr
+
+
+def growth_rates(
+    dim: int,
+    ensemble: str,
+    schedule: str,
+    kicks: Sequence[float],
+    *,
+    n: int,
+    generations: int,
+    replicas: int,
+    seed: int,
+    observable: str = "distance",
+    window: tuple[int, int] | None = None,
+    kick_parameter: str | None = None,
+    normal: int | None = None,
+    **ensemble_params: Any,
+) -> xr.Dataset:
+    """Growth rate per generation of the log median of an observable, per kick size.
+
+    Parameters
+    ----------
+    dim : {2, 3}
+    ensemble : {"near_fpa", "near_pressureless", "fpa_random_axes"}
+    schedule : {"alternating", "fixed", "random_axis", "random_direction"}
+        Joining schedule (``fixed`` needs ``normal``).
+    kicks : sequence of float
+        Kick sizes: values of ``kick_parameter`` (default :data:`KICK_PARAMETERS`).
+    n : int
+        Pool size ``N`` (the trusted horizon also runs ``N // 4``).
+    generations : int
+        Generations per run.
+    replicas : int
+        Independent runs per kick (>= 2).
+    seed : int
+        Base seed; run seeds are :func:`replica_seed` ``(seed, kick index, replica, size)``.
+    observable : {"distance", "width", "offset"}
+        See the module docstring.
+    window : (int, int), optional
+        Requested fit window ``[start, stop]`` of generations (default ``[dim, generations]``);
+        ``stop`` is cut at the trusted horizon and at the rounding floor.
+    kick_parameter : str, optional
+        Ensemble parameter the kick sets (overrides :data:`KICK_PARAMETERS`).
+    normal : int, optional
+        Axis of the ``fixed`` schedule.
+    **ensemble_params
+        Further ensemble parameters held fixed (e.g. ``eps`` for an ``offset`` study).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``kick`` (and ``replica``, ``generation``): ``rate``, ``rate_error``,
+        ``window_start``, ``window_stop``, ``horizon``, ``agrees_with_smallest_kick``,
+        ``replica_rate``, ``log_observable`` (replica means, N) and ``log_observable_quarter``
+        (N / 4); scalar ``linear``.  The rules and all parameters are in ``attrs``.
+    """
+    kick_arr = _check(dim, ensemble, schedule, kicks, n, generations, replicas, observable)
+    kick_parameter = kick_parameter or KICK_PARAMETERS[ensemble][observable]
+    params = rg.ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: 0.0})
+    params.pop(kick_parameter)
+    start, stop = (dim, generations) if window is None else (int(window[0]), int(window[1]))
+    if not 0 <= start < stop <= generations:
+        raise InputError(f"window: expected 0 <= start < stop <= {generations}, got {window!r}")
+    reference = (_reference_projector(dim, ensemble, kick_parameter, params)
+                 if observable == "offset" else None)
+    quarter = n // 4
+    n_k, gens = kick_arr.size, np.arange(generations + 1)
+    logs = np.full((n_k, replicas, generations + 1), np.nan)
+    logs_q = np.full_like(logs, np.nan)
+    for i, kick in enumerate(kick_arr):
+        for r in range(replicas):
+            for size_index, size, out in ((0, n, logs), (1, quarter, logs_q)):
+                series = _series(dim, ensemble, schedule, size, generations,
+                                 replica_seed(seed, i, r, size_index), observable,
+                                 kick_parameter, float(kick), params, normal, reference)
+                with np.errstate(divide="ignore"):
+                    out[i, r] = np.log(series)
+    rate = np.full(n_k, np.nan)
+    rate_error = np.full(n_k, np.nan)
+    replica_rate = np.full((n_k, replicas), np.nan)
+    horizon = np.zeros(n_k, dtype=int)
+    w_stop = np.zeros(n_k, dtype=int)
+    floor = math.log(ROUNDING_FLOOR)
+    for i in range(n_k):
+        horizon[i] = trusted_horizon(logs[i], logs_q[i])
+        above = np.all(logs[i] >= floor, axis=0)
+        last_ok = int(np.argmin(above)) - 1 if not np.all(above) else generations
+        w_stop[i] = min(stop, horizon[i], last_ok)
+        sel = (gens >= start) & (gens <= w_stop[i])
+        for r in range(replicas):
+            replica_rate[i, r] = _slope(gens[sel], logs[i, r, sel])
+        if np.all(np.isfinite(replica_rate[i])):
+            rate[i], rate_error[i] = (float(x) for x in _mean_se(replica_rate[i]))
+    linear, agrees = linear_verdict(kick_arr, rate, rate_error)
+    mean_logs, _ = _mean_se(logs, axis=1)
+    mean_logs_q, _ = _mean_se(logs_q, axis=1)
+    ds = xr.Dataset(
+        {
+            "rate": (("kick",), rate),
+            "rate_error": (("kick",), rate_error),
+            "window_start": (("kick",), np.full(n_k, start)),
+            "window_stop": (("kick",), w_stop),
+            "horizon": (("kick",), horizon),
+            "agrees_with_smallest_kick": (("kick",), agrees),
+            "replica_rate": (("kick", "replica"), replica_rate),
+            "log_observable": (("kick", "generation"), mean_logs),
+            "log_observable_quarter": (("kick", "generation"), mean_logs_q),
+            "linear": ((), linear),
+        },
+        coords={"kick": kick_arr, "replica": np.arange(replicas), "generation": gens},
+    )
+    ds.attrs.update({
+        "dim": dim, "ensemble": ensemble, "schedule": schedule, "n": n, "n_quarter": quarter,
+        "generations": generations, "replicas": replicas, "seed": seed,
+        "observable": observable, "kick_parameter": kick_parameter,
+        "normal": json.dumps(normal), "ensemble_params": json.dumps(params),
+        "requested_window": json.dumps([start, stop]),
+        "rate_rule": WINDOW_RULE, "horizon_rule": HORIZON_RULE, "linear_rule": LINEAR_RULE,
+        "rgflow_version": rg.__version__,
+    })
+    ds["rate"].attrs["description"] = "growth rate per generation of log(median observable)"
+    return ds
+
+
+def _schedule_normals(dim: int, schedule: str, count: int, rng: np.random.Generator,
+                      normal: int | None) -> list[Any]:
+    if schedule == "alternating":
+        return [k % dim for k in range(count)]
+    if schedule == "fixed":
+        if normal is None:
+            raise InputError(f"normal: schedule 'fixed' needs an axis index 0..{dim - 1}")
+        return [int(normal)] * count
+    if schedule == "random_axis":
+        return [int(a) for a in rng.integers(0, dim, count)]
+    if schedule == "random_direction":
+        vecs = rng.standard_normal((count, dim))
+        return list(vecs / np.linalg.norm(vecs, axis=1, keepdims=True))
+    raise InputError(f"schedule: unknown {schedule!r}")
+
+
+def fresh_parent_rate(
+    dim: int,
+    ensemble: str,
+    schedule: str,
+    kick: float,
+    *,
+    n: int,
+    normals: int,
+    seed: int,
+    observable: str = "distance",
+    kick_parameter: str | None = None,
+    normal: int | None = None,
+    **ensemble_params: Any,
+) -> dict[str, float]:
+    """Single-step growth estimate: fresh parents from the kicked law, joined once.
+
+    For each of ``normals`` joining normals drawn from the schedule's law, ``n`` parents are
+    drawn afresh from the kicked ensemble, ``n`` random pairs (with replacement, as in the
+    pool) are joined with that normal by ``rg.combine``, and ``log(median observable of the
+    children / median of the parents)`` is recorded.  Returns the mean over normals and its
+    standard error.  ``distance`` and ``offset`` only (``width`` needs the pool's median
+    constraint).  This route shares no code with the pool iteration but ``rg.combine``; it
+    measures the growth of the kicked law's own shape, which equals the pool's asymptotic rate
+    only if that shape is already the growing one.
+    """
+    if observable not in ("distance", "offset"):
+        raise InputError(f"observable: fresh_parent_rate supports 'distance' and 'offset', "
+                         f"got {observable!r}")
+    _check(dim, ensemble, schedule, [kick], max(n, 8), 2, 2, observable)
+    if isinstance(normals, bool) or not isinstance(normals, int) or normals < 2:
+        raise InputError(f"normals: must be an integer >= 2, got {normals!r}")
+    kick_parameter = kick_parameter or KICK_PARAMETERS[ensemble][observable]
+    params = rg.ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: 0.0})
+    params.pop(kick_parameter)
+    reference = (_reference_projector(dim, ensemble, kick_parameter, params)
+                 if observable == "offset" else None)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
+    ratios = []
+    for k, nrm in enumerate(_schedule_normals(dim, schedule, normals, rng, normal)):
+        kept = []
+        rg.run_pool(dim, ensemble, n, 1, seed=replica_seed(seed, k, 0, 2), progress=False,
+                    on_generation=lambda g, rows, kept=kept: (
+                        kept.append(rows.copy()) if g == 0 else None),
+                    **{**params, kick_parameter: float(kick)})
+        parents = kept[0]
+        a = rng.integers(0, n, n)
+        b = rng.integers(0, n, n)
+        p = rg.rows_to_p(parents)
+        children = rg.canonical_rows(rg.p_to_rows(rg.combine(p[a], p[b], nrm)))
+
+        def obs(rows: np.ndarray) -> float:
+            if observable == "offset":
+                return _offset(rows, reference)
+            chi = rg.isotropic_fraction(rg.rows_to_p(rows))
+            value = chi if INVARIANT_SETS[ensemble] == "fpa" else 1.0 - chi
+            return float(np.median(np.sqrt(2.0 * value)))
+
+        ratios.append(math.log(obs(children) / obs(parents)))
+    arr = np.asarray(ratios)
+    return {"rate": float(arr.mean()), "rate_error": float(arr.std(ddof=1) / math.sqrt(arr.size)),
+            "normals": int(arr.size), "n": int(n), "kick": float(kick)}
