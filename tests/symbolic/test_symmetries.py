@@ -212,3 +212,18 @@ def test_perturbation_map_matches_the_chart_by_hand():
     # (1, 1, 0) + e (1, -1, 0) -> (1, -1, 0) + e (1, 1, 0); (1, 1, 0) + e (0, 0, 1) -> the
     # rotation direction (0, 0, 2) with coordinate 1/2
     assert m == sp.Matrix([[1, 0], [0, sp.Rational(1, 2)]])
+
+
+def test_d3_axis_algebra_maps_lab_pressureless_onto_lab_fpa():
+    # not a signed permutation (no sign pattern makes tr I vanish) but a diagonal scaling of
+    # the Mandel components, an element of the continuous algebra: I -> diag(1, 1, -2)
+    pts = landmarks(3)
+    r = sp.diag(1, 1, -2, 1, 1, 1)
+    assert in_symmetry_algebra(r, 3, [0, 1, 2])
+    assert same_row_space(sp.Matrix(pts["pressureless_lab"]) * r.T, sp.Matrix(pts["fpa_lab"]))
+    assert all(verify_directly(r, 3, a) for a in range(3))
+    assert _numeric_commutator(_float(r), 3, 1, n=300) < 1e-10
+    # no element of the finite group does it
+    g = symmetries(3, [0, 1, 2])
+    assert not any(same_row_space(sp.Matrix(pts["pressureless_lab"]) * e.T,
+                                  sp.Matrix(pts["fpa_lab"])) for e in g)
