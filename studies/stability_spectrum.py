@@ -33,13 +33,19 @@ import numpy as np
 from _common import Study, jsonable
 
 import rgflow as rg
-from rgflow.stability import HORIZON_Z, fresh_parent_rate, growth_rates, replica_seed
+from rgflow.stability import (
+    HORIZON_Z,
+    RATE_RESOLUTION,
+    fresh_parent_rate,
+    growth_rates,
+    replica_seed,
+)
 from symbolic.symmetries import SCHEDULES, schedule_symmetries
 
 study = Study("stability_spectrum", __doc__ or "")
 SEED = 20261218
-#: Verdict rule of a rate (can fail both ways): stable if rate + Z se < 0, unstable if
-#: rate - Z se > 0, else neutral; Z below.
+#: Verdict rule of a rate (can fail both ways): stable if rate + Z se < -RATE_RESOLUTION,
+#: unstable if rate - Z se > RATE_RESOLUTION, else neutral; Z below.
 VERDICT_Z = 3.0
 #: Two rates agree iff |r1 - r2| <= AGREE_Z sqrt(se1^2 + se2^2).
 AGREE_Z = 3.0
@@ -49,9 +55,9 @@ def verdict(rate: float, se: float) -> str:
     """stable / neutral / unstable from a rate and its standard error (rule above)."""
     if not (math.isfinite(rate) and math.isfinite(se)):
         return "undetermined"
-    if rate + VERDICT_Z * se < 0:
+    if rate + VERDICT_Z * se < -RATE_RESOLUTION:
         return "stable"
-    if rate - VERDICT_Z * se > 0:
+    if rate - VERDICT_Z * se > RATE_RESOLUTION:
         return "unstable"
     return "neutral"
 
@@ -105,6 +111,21 @@ print(f"spread over N and kick: {spread_a['min']:+.4f} .. {spread_a['max']:+.4f}
       f"independent of N and kick (rule): {spread_a['independent_of_n_and_kick']}")
 
 # %% [markdown]
+# ## A2. More replicas and a larger pool (full mode): is the rate N-dependent?
+
+# %%
+part_a2 = {}
+if not study.fast:
+    for n in (4096, 16384, 65536, 262144):
+        ds = growth_rates(3, "fpa_random_axes", "random_direction", [KICKS_A[0]], n=n,
+                          generations=GEN_A, replicas=8, seed=SEED + 1, observable="distance",
+                          window=WINDOW_A)
+        part_a2[str(n)] = summarise(ds)[0]
+        row = part_a2[str(n)]
+        print(f"A2 N = {n:6d}: rate {row['rate']:+.4f} +- {row['rate_error']:.4f} /gen, "
+              f"window {row['window']}, horizon {row['horizon']}")
+
+# %% [markdown]
 # ## B. Independent single-step routes
 #
 # (i) fresh parents drawn from the kicked law, joined once (`fresh_parent_rate`); this sees
@@ -118,13 +139,7 @@ N_B = SIZES[-1]
 NORMALS_B = study.pick(8, 32)
 fresh = fresh_parent_rate(3, "fpa_random_axes", "random_direction", KICKS_A[0], n=N_B,
                           normals=NORMALS_B, seed=SEED, observable="distance")
-G_EVOLVED = WINDOW_A[0] + 10
-kept: dict[int, np.ndarray] = {}
-rg.run_pool(3, "fpa_random_axes", N_B, G_EVOLVED, seed=replica_seed(SEED, 99, 0),
-            schedule="random_direction", eps=KICKS_A[0], progress=False,
-            on_generation=lambda g, rows: kept.__setitem__(g, rows.copy()) if g == G_EVOLVED
-            else None)
-parents = kept[G_EVOLVED]
+G_EVOLVED = (WINDOW_A[0] + 5, (WINDOW_A[0] + GEN_A) // 2, GEN_A - 5)
 rng = np.random.default_rng(np.random.SeedSequence([SEED, 5]))
 
 
@@ -132,18 +147,32 @@ def median_distance_fpa(rows: np.ndarray) -> float:
     return float(np.median(np.sqrt(2.0 * rg.isotropic_fraction(rg.rows_to_p(rows)))))
 
 
-ratios = []
-p_par = rg.rows_to_p(parents)
-d_par = median_distance_fpa(parents)
-for _ in range(NORMALS_B):
-    vec = rng.standard_normal(3)
-    a, b = rng.integers(0, N_B, N_B), rng.integers(0, N_B, N_B)
-    joined = rg.combine(p_par[a], p_par[b], vec / np.linalg.norm(vec))
-    child = rg.canonical_rows(rg.p_to_rows(joined))
-    ratios.append(math.log(median_distance_fpa(child) / d_par))
-evolved = {"rate": float(np.mean(ratios)),
-           "rate_error": float(np.std(ratios, ddof=1) / math.sqrt(len(ratios))),
-           "generation": G_EVOLVED, "normals": NORMALS_B, "n": N_B}
+def one_step_log_ratio(parents: np.ndarray) -> float:
+    """Mean over NORMALS_B fresh random normals of log(median child / median parent)."""
+    p_par = rg.rows_to_p(parents)
+    d_par = median_distance_fpa(parents)
+    out = []
+    for _ in range(NORMALS_B):
+        vec = rng.standard_normal(3)
+        a, b = rng.integers(0, N_B, N_B), rng.integers(0, N_B, N_B)
+        joined = rg.combine(p_par[a], p_par[b], vec / np.linalg.norm(vec))
+        out.append(math.log(median_distance_fpa(rg.canonical_rows(rg.p_to_rows(joined)))
+                            / d_par))
+    return float(np.mean(out))
+
+
+# one value per (replica, generation): the population-to-population spread is in the error
+values = []
+for r in range(REPL_A):
+    kept: dict[int, np.ndarray] = {}
+    rg.run_pool(3, "fpa_random_axes", N_B, G_EVOLVED[-1], seed=replica_seed(SEED, 99, r),
+                schedule="random_direction", eps=KICKS_A[0], progress=False,
+                on_generation=lambda g, rows, kept=kept: kept.__setitem__(g, rows.copy())
+                if g in G_EVOLVED else None)
+    values.extend(one_step_log_ratio(kept[g]) for g in G_EVOLVED)
+evolved = {"rate": float(np.mean(values)),
+           "rate_error": float(np.std(values, ddof=1) / math.sqrt(len(values))),
+           "generations": G_EVOLVED, "replicas": REPL_A, "normals": NORMALS_B, "n": N_B}
 pool_ref = part_a[str(N_B)]["kicks"][0]
 part_b = {
     "kicked_law_single_step": fresh,
@@ -154,7 +183,7 @@ part_b = {
     "rule": f"agree iff |r1 - r2| <= {AGREE_Z:g} sqrt(se1^2 + se2^2)",
 }
 print(f"single step, kicked law: {fresh['rate']:+.4f} +- {fresh['rate_error']:.4f}; evolved law "
-      f"(generation {G_EVOLVED}): {evolved['rate']:+.4f} +- {evolved['rate_error']:.4f}; pool "
+      f"(generations {G_EVOLVED}): {evolved['rate']:+.4f} +- {evolved['rate_error']:.4f}; pool "
       f"{pool_ref['rate']:+.4f} +- {pool_ref['rate_error']:.4f}")
 print(f"agree with the pool (rule): kicked {part_b['kicked_law_agrees_with_pool']}, evolved "
       f"{part_b['evolved_law_agrees_with_pool']}")
@@ -239,11 +268,13 @@ for key, entry in symmetry.items():
         print(f"{key}: {cmp['a']} ~ {cmp['b']} by {cmp['map']} (orthogonal {cmp['orthogonal']})")
 
 # %%
+VERDICT_RULE = (f"stable if rate + {VERDICT_Z:g} se < -{RATE_RESOLUTION:g}, unstable if "
+                f"rate - {VERDICT_Z:g} se > {RATE_RESOLUTION:g}, else neutral")
 study.write(
     {"seed": SEED, "sizes": SIZES, "kicks_a": KICKS_A, "generations_a": GEN_A,
      "replicas_a": REPL_A, "window_a": WINDOW_A, "n_c": N_C, "generations_c": GEN_C,
-     "replicas_c": REPL_C, "verdict_rule": f"stable if rate + {VERDICT_Z:g} se < 0, unstable "
-     f"if rate - {VERDICT_Z:g} se > 0, else neutral", "horizon_z": HORIZON_Z},
+     "replicas_c": REPL_C, "verdict_rule": VERDICT_RULE, "horizon_z": HORIZON_Z},
     jsonable({"part_a_d3_fpa_random_frames_random_direction": part_a, "spread_a": spread_a,
+              "part_a2_replicas_8": part_a2,
               "part_b_single_step": part_b, "table": table, "symmetries": symmetry}),
 )

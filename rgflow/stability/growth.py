@@ -24,7 +24,8 @@ deviation over ``sqrt(replicas)``.  Rules (each can fail, and is written into th
 * rounding floor: generations whose median observable is below :data:`ROUNDING_FLOOR` leave the
   window (rounding, not the flow, sets such values);
 * linear regime: the kicks span at least :data:`LINEAR_DECADES` decades and every kick's rate
-  agrees with the smallest kick's within :data:`LINEAR_Z` combined standard errors.
+  agrees with the smallest kick's within :data:`LINEAR_Z` combined standard errors (or within
+  :data:`RATE_RESOLUTION`, for rates with vanishing errors).
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ LINEAR_Z: Final = 3.0
 LINEAR_DECADES: Final = 3.0
 #: Median observables below this are rounding, not flow.
 ROUNDING_FLOOR: Final = 1e-12
+#: Rates closer than this (per generation: one e-fold in 10^4 generations, beyond every run
+#: here) are not distinguished by the linear rule, however small their standard errors.
+RATE_RESOLUTION: Final = 1e-4
 
 HORIZON_RULE: Final = (
     f"horizon = last generation before the first two consecutive generations where "
@@ -69,7 +73,8 @@ HORIZON_RULE: Final = (
 )
 LINEAR_RULE: Final = (
     f"linear iff log10(max kick / min kick) >= {LINEAR_DECADES:g} and every kick's rate "
-    f"agrees with the smallest kick's within {LINEAR_Z:g} sqrt(se_i^2 + se_min^2)"
+    f"agrees with the smallest kick's within max({LINEAR_Z:g} sqrt(se_i^2 + se_min^2), "
+    f"{RATE_RESOLUTION:g})"
 )
 WINDOW_RULE: Final = (
     f"rate = mean over replicas of the least-squares slope of log(median observable) on the "
@@ -168,7 +173,7 @@ def linear_verdict(kicks: np.ndarray, rates: np.ndarray, errors: np.ndarray
     ref = order[0]
     with np.errstate(invalid="ignore"):
         tol = LINEAR_Z * np.sqrt(errors**2 + errors[ref] ** 2)
-        agrees = np.abs(rates - rates[ref]) <= np.maximum(tol, 1e-12)
+        agrees = np.abs(rates - rates[ref]) <= np.maximum(tol, RATE_RESOLUTION)
     span = math.log10(float(np.max(kicks)) / float(np.min(kicks)))
     return bool(span >= LINEAR_DECADES and np.all(agrees)), agrees
 
