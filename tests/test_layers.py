@@ -150,6 +150,7 @@ NUMERICS = (
     "rgflow.scan.fit",
     "rgflow.scan.dataset",
     "rgflow.homogenize.solve",
+    "rgflow.homogenize.dataset",
     "rgflow.kernels",
 )
 EDGES = ("rgflow.plot", "rgflow.cli", "rgflow.files", "rgflow.report", "rgflow.parallel")

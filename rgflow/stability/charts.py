@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-import rgflow as rg
 from rgflow.errors import InputError
+from rgflow.pool import run_pool
 
 
 def chart_coordinates(rows: np.ndarray, base: np.ndarray, complement: np.ndarray) -> np.ndarray:
@@ -84,6 +84,6 @@ def chart_moments(
         means.append(xi.mean(axis=0))
         covs.append(np.cov(xi, rowvar=False).reshape(xi.shape[1], xi.shape[1]))
 
-    rg.run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
+    run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
                 on_generation=collect, reuse_buffers=True, progress=False, **ensemble_params)
     return np.asarray(means), np.asarray(covs)

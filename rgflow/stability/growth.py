@@ -7,7 +7,7 @@ For every kick and replica a pool run gives, per generation, the median over the
 
 ``distance``
     projector distance to the ensemble's invariant set (``distance_fpa = sqrt(2 chi)`` or
-    ``distance_pressureless = sqrt(2 (1 - chi))`` of ``rg.run_pool``'s statistics);
+    ``distance_pressureless = sqrt(2 (1 - chi))`` of ``run_pool``'s statistics);
 ``width``
     projector distance to the population's median constraint (``distance_median``);
 ``offset``
@@ -38,8 +38,12 @@ from typing import Any, Final
 import numpy as np
 import xarray as xr
 
-import rgflow as rg
+from rgflow import ensembles
+from rgflow._version import __version__
+from rgflow.blockmap import combine
 from rgflow.errors import InputError
+from rgflow.pool import run_pool
+from rgflow.representation import canonical_rows, isotropic_fraction, p_to_rows, rows_to_p
 
 OBSERVABLES: Final = ("distance", "width", "offset")
 #: Ensemble parameter that the kick sets, per ensemble and observable.
@@ -102,10 +106,10 @@ def _reference_projector(dim: int, ensemble: str, kick_parameter: str,
     """Projector of the unkicked, noiseless base of the ensemble."""
     base_params = dict(params)
     base_params[kick_parameter] = 0.0
-    if "eps" in rg.ensembles.PARAMETERS[ensemble]:
+    if "eps" in ensembles.PARAMETERS[ensemble]:
         base_params["eps"] = 0.0
     kept = []
-    rg.run_pool(dim, ensemble, 2, 1, seed=0, progress=False,
+    run_pool(dim, ensemble, 2, 1, seed=0, progress=False,
                 on_generation=lambda g, rows: kept.append(rows[0].copy()) if g == 0 else None,
                 **base_params)
     return _projectors(kept[0][None])[0]
@@ -126,7 +130,7 @@ def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, se
     if observable == "offset":
         def callback(_generation: int, rows: np.ndarray) -> None:
             values.append(_offset(rows, reference))
-    res = rg.run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
+    res = run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
                       normal=normal, progress=False, on_generation=callback,
                       reuse_buffers=True, **run_params)
     if observable == "offset":
@@ -256,7 +260,7 @@ def growth_rates(
     """
     kick_arr = _check(dim, ensemble, schedule, kicks, n, generations, replicas, observable)
     kick_parameter = kick_parameter or KICK_PARAMETERS[ensemble][observable]
-    params = rg.ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: 0.0})
+    params = ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: 0.0})
     params.pop(kick_parameter)
     start, stop = (dim, generations) if window is None else (int(window[0]), int(window[1]))
     if not 0 <= start < stop <= generations:
@@ -316,7 +320,7 @@ def growth_rates(
         "normal": json.dumps(normal), "ensemble_params": json.dumps(params),
         "requested_window": json.dumps([start, stop]),
         "rate_rule": WINDOW_RULE, "horizon_rule": HORIZON_RULE, "linear_rule": LINEAR_RULE,
-        "rgflow_version": rg.__version__,
+        "rgflow_version": __version__,
     })
     ds["rate"].attrs["description"] = "growth rate per generation of log(median observable)"
     return ds
@@ -356,10 +360,10 @@ def fresh_parent_rate(
 
     For each of ``normals`` joining normals drawn from the schedule's law, ``n`` parents are
     drawn afresh from the kicked ensemble, ``n`` random pairs (with replacement, as in the
-    pool) are joined with that normal by ``rg.combine``, and ``log(median observable of the
+    pool) are joined with that normal by ``combine``, and ``log(median observable of the
     children / median of the parents)`` is recorded.  Returns the mean over normals and its
     standard error.  ``distance`` and ``offset`` only (``width`` needs the pool's median
-    constraint).  This route shares no code with the pool iteration but ``rg.combine``; it
+    constraint).  This route shares no code with the pool iteration but ``combine``; it
     measures the growth of the kicked law's own shape, which equals the pool's asymptotic rate
     only if that shape is already the growing one.
     """
@@ -370,7 +374,7 @@ def fresh_parent_rate(
     if isinstance(normals, bool) or not isinstance(normals, int) or normals < 2:
         raise InputError(f"normals: must be an integer >= 2, got {normals!r}")
     kick_parameter = kick_parameter or KICK_PARAMETERS[ensemble][observable]
-    params = rg.ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: 0.0})
+    params = ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: 0.0})
     params.pop(kick_parameter)
     reference = (_reference_projector(dim, ensemble, kick_parameter, params)
                  if observable == "offset" else None)
@@ -378,20 +382,20 @@ def fresh_parent_rate(
     ratios = []
     for k, nrm in enumerate(_schedule_normals(dim, schedule, normals, rng, normal)):
         kept = []
-        rg.run_pool(dim, ensemble, n, 1, seed=replica_seed(seed, k, 0, 2), progress=False,
+        run_pool(dim, ensemble, n, 1, seed=replica_seed(seed, k, 0, 2), progress=False,
                     on_generation=lambda g, rows, kept=kept: (
                         kept.append(rows.copy()) if g == 0 else None),
                     **{**params, kick_parameter: float(kick)})
         parents = kept[0]
         a = rng.integers(0, n, n)
         b = rng.integers(0, n, n)
-        p = rg.rows_to_p(parents)
-        children = rg.canonical_rows(rg.p_to_rows(rg.combine(p[a], p[b], nrm)))
+        p = rows_to_p(parents)
+        children = canonical_rows(p_to_rows(combine(p[a], p[b], nrm)))
 
         def obs(rows: np.ndarray) -> float:
             if observable == "offset":
                 return _offset(rows, reference)
-            chi = rg.isotropic_fraction(rg.rows_to_p(rows))
+            chi = isotropic_fraction(rows_to_p(rows))
             value = chi if INVARIANT_SETS[ensemble] == "fpa" else 1.0 - chi
             return float(np.median(np.sqrt(2.0 * value)))
 
