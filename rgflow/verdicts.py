@@ -61,6 +61,31 @@ RULES: Final = """(every verdict below is computed from the numbers by these rul
   decay" (or "decay then growth") with that generation."""
 
 
+#: Growth-rate verdicts (:func:`rate_verdict`): standard errors a rate must clear, and the
+#: smallest rate that counts (one e-fold in 10^4 generations, beyond every run here).
+RATE_VERDICT_Z: Final = 3.0
+RATE_RESOLUTION: Final = 1e-4
+#: The rule of :func:`rate_verdict`, as stated to users (results files carry it).
+RATE_VERDICT_RULE: Final = (
+    f"growth rate r (per generation of log median observable) with standard error se: stable "
+    f"if r + {RATE_VERDICT_Z:g} se < -{RATE_RESOLUTION:g}, unstable if r - {RATE_VERDICT_Z:g} "
+    f"se > +{RATE_RESOLUTION:g}, neutral otherwise; undecided if r or se is not finite"
+)
+
+
+def rate_verdict(rate: float, se: float) -> str:
+    """``stable`` / ``neutral`` / ``unstable`` (``undecided``) of a growth rate and its standard
+    error (:data:`RATE_VERDICT_RULE`): the one rule by which every stability statement of a
+    perturbation reads a rate."""
+    if not (math.isfinite(rate) and math.isfinite(se)):
+        return "undecided"
+    if rate + RATE_VERDICT_Z * se < -RATE_RESOLUTION:
+        return "stable"
+    if rate - RATE_VERDICT_Z * se > RATE_RESOLUTION:
+        return "unstable"
+    return "neutral"
+
+
 # ------------------------------------------------------------------------------ statistics
 def replica_interval(values: np.ndarray) -> tuple[float, float, float, float]:
     """Mean, standard error and 95 % Student-t interval over replicas (NaNs dropped)."""

@@ -148,6 +148,70 @@ DEFAULT_RULES = {
     "P14": "reproduced if the exact invariance identity holds",
 }
 
+
+# ----------------------------------------------------------------------------- growth rates
+# Stability statements read growth rates from studies/stability_spectrum.py's table, each
+# through rgflow.verdicts.rate_verdict (stable if r + 3 se < -1e-4, unstable if r - 3 se >
+# 1e-4, else neutral): a rule that separates stable, neutral and unstable from the numbers.
+RATE_RULE = ("each rate r +- se is read by rgflow.verdicts.rate_verdict: stable if r + 3 se < "
+             "-1e-4/gen, unstable if r - 3 se > +1e-4/gen, else neutral")
+#: (observable, kick parameter) -> what the perturbation is, in a reader's words.
+PERTURBATIONS = {
+    ("width", "eps"): "fluctuation width",
+    ("distance", "eps"): "centred cloud's distance to the set",
+    ("distance", "isotropic"): "isotropic offset off FPA",
+    ("distance", "offset"): "mean offset off the set",
+    ("offset", "offset"): "mean offset along the constants",
+    ("offset", "angle"): "axis rotation along the FPA set",
+}
+
+
+def _rate_verdict(kick: dict) -> str:
+    from rgflow.verdicts import rate_verdict
+
+    return rate_verdict(float(kick["rate"]), float(kick["rate_error"]))
+
+
+def _spectrum(res, dim: int, point: str) -> list[dict]:
+    rows = [r for r in res.get("stability_spectrum", "table")
+            if r["dim"] == dim and r["fixed_point"] == point]
+    if not rows:
+        raise Missing(f"stability_spectrum table: d={dim} {point}")
+    return rows
+
+
+def _classes(rows: list[dict]) -> dict[tuple[str, str], dict[str, tuple[str, dict]]]:
+    """(observable, kick parameter) -> schedule -> (verdict of the smallest kick, that kick)."""
+    out: dict = {}
+    for r in rows:
+        kick = r["kicks"][0]
+        out.setdefault((r["observable"], r["kick_parameter"]), {})[r["schedule"]] = (
+            _rate_verdict(kick), kick)
+    return out
+
+
+def _rate_text(kick: dict) -> str:
+    return f"{kick['rate']:+.4f} ± {kick['rate_error']:.4f}"
+
+
+def _class_text(classes) -> str:
+    parts = []
+    for key, by in classes.items():
+        name = PERTURBATIONS.get(key, "/".join(key))
+        verdicts = sorted({v for v, _ in by.values()})
+        rates = ", ".join(f"{s} {_rate_text(k)}" for s, (_, k) in sorted(by.items()))
+        parts.append(f"{name}: {'/'.join(verdicts)} ({rates})")
+    return "; ".join(parts)
+
+
+def _mirror(res, schedule: str) -> bool:
+    """Whether the exact symmetry group of the d = 2 join under ``schedule`` holds the mirror
+    q_yy -> -q_yy that sends the pressureless point onto the lab-aligned FPA point."""
+    elements = res.get("stability_spectrum", "symmetries", f"d2_{schedule}", "pointwise",
+                       "elements")
+    return any(e["name"] == "q_yy -> -q_yy" for e in elements)
+
+
 MRS = "Marginally Rigid State"
 RSC = "Renormalisation of Stress Constraints"
 STC = "Stress Transmission Calculations"
@@ -350,24 +414,24 @@ def _case_text(c):
             f"{c['window'][1]:.0f}, N={c['n']}, {c['generations']} generations)")
 
 
-@claim("P15", RSC, "\"These [pressureless] fixed points are linearly stable to fluctuations in "
-       "d=2, by both analytic calculations ...\"", True)
+@claim("P15", RSC, "\"The pressureless fixed point is linearly stable\" (d=2)",
+       "Monte Carlo")
 def _p15(res):
-    st = res.get("fixed_point_classes", "stability", "d2_pressureless")
-    acc = _types(res, "d2_pressureless")["all"]["accumulated_transverse"]
-    half = bool(st["linear_part_is_half_identity"])
-    verdict = ("reproduced: every fluctuation contracts by 1/sqrt2 per join (linear stability "
-               "of a fluctuation ensemble); the conserved mean offset is the automatic neutral "
-               "direction of the constant fixed points, not an instability"
-               if half else "corrected: the linear part is not I/2")
-    return (f"linear part of every join = I/2 ({st['linear_part_is_half_identity']}): spread x "
-            f"{st['spread_factor_per_step']} per join; a mean offset is conserved (every point "
-            f"is a constant fixed point); 2nd order: accumulated mean drift (dev_n, dev_s) = "
-            f"({acc[0]}, {acc[1]}) x variance", verdict,
-            "fixed_point_classes.json: stability/d2_pressureless",
-            "reproduced if the exact linear part of every join is I/2 (fluctuations contract "
-            "by 1/sqrt2); the paper's 'stable' is read as stability of a fluctuation ensemble, "
-            "since an offset along the constant fixed points is conserved by construction")
+    classes = _classes(_spectrum(res, 2, "pressureless"))
+    fluct = [v for key in (("width", "eps"), ("distance", "eps")) for v, _ in classes[key].values()]
+    offset = [v for v, _ in classes[("offset", "offset")].values()]
+    if all(v == "stable" for v in fluct + offset):
+        verdict = "reproduced: every perturbation decays"
+    elif all(v == "stable" for v in fluct) and all(v == "neutral" for v in offset):
+        verdict = ("reinterpreted: stable to fluctuations (they decay at ln(1/sqrt2) per join), "
+                   "neutral to a mean offset (every constant is a fixed point): the same "
+                   "classes as the FPA points (rows P16, P18)")
+    else:
+        bad = sorted({v for v in fluct + offset if v not in ("stable", "neutral")})
+        verdict = f"not reproduced: a perturbation is {'/'.join(bad) or 'undecided'}"
+    return (_class_text(classes), verdict, "stability_spectrum.json: table (d=2 pressureless)",
+            RATE_RULE + "; reproduced if every perturbation is stable; reinterpreted if the "
+            "fluctuations are stable and the mean offset neutral; else not reproduced")
 
 
 def _part_a(res, case, mode):
@@ -405,25 +469,20 @@ def _p15n(res):
 
 @claim("P16", RSC, "\"We find such [FPA] fixed points can be neutrally stable with respect to "
        "the perturbation of small isotropic parts in p_ijkl, by analytic calculations in d=2\"",
-       True)
+       "Monte Carlo")
 def _p16(res):
-    t = _types(res, "d2_fpa")
-    iso = t["isotropic"]["accumulated_transverse"][0]
-    st = res.get("fixed_point_classes", "stability", "d2_fpa")
-    half = bool(st["linear_part_is_half_identity"])
-    second = "" if str(iso) in ("0", "0.0") else (
-        "; at 2nd order a centred isotropic perturbation ends O(variance) off FPA (a finite "
-        "displacement that vanishes with the perturbation, not an instability)")
-    return (f"linear order: isotropic mean offset conserved, spread x 1/sqrt(2) per join "
-            f"(linear part I/2: {half}); 2nd order: accumulated isotropic drift {iso} x "
-            f"Var(iso) for q* = (a, -a, b) (x-first cycle); rotations of the axes: drift "
-            f"{t['rotation']['accumulated_transverse'][0]}",
-            ("reproduced: neutral to small isotropic parts at linear order" + second)
-            if half else "corrected: the linear part is not I/2",
-            "fixed_point_classes.json: stability/d2_fpa",
-            "reproduced if the exact linear part is I/2 (an isotropic offset is conserved, "
-            "fluctuations contract); the 2nd-order clause is added when the exact accumulated "
-            "isotropic drift is non-zero")
+    classes = _classes(_spectrum(res, 2, "fpa_lab"))
+    iso = classes[("distance", "isotropic")]
+    verdicts = {v for v, _ in iso.values()}
+    verdict = ("reproduced: an isotropic offset is neutral (its rate is 0 within errors under "
+               "every schedule)" if verdicts == {"neutral"} else
+               f"corrected: an isotropic offset is {'/'.join(sorted(verdicts))}")
+    exact = res.get("fixed_point_classes", "stability", "d2_fpa")
+    return (_class_text(classes) + f"; exact linear part of every join I/2: "
+            f"{bool(exact['linear_part_is_half_identity'])}", verdict,
+            "stability_spectrum.json: table (d=2 fpa_lab); fixed_point_classes.json",
+            RATE_RULE + "; reproduced if the isotropic-offset rate is neutral under every "
+            "schedule, else corrected with its class")
 
 
 @claim("P16n", RSC, "FPA neutral to isotropic parts, d=2 (Monte Carlo)", False)
@@ -445,56 +504,54 @@ def _p16n(res):
 
 @claim("P17", RSC, "\"... and with numerical indications in d=3\" (FPA)", False)
 def _p17(res):
-    lat = _part_a(res, "d3_fpa_isotropic", "lattice")
-    small = _part_b(res, 3, "near_fpa", 0.01)
-    large = _part_b(res, 3, "near_fpa", 0.1)
-    ok = (within(lat["ratio_measured_over_predicted"], 1.0)
-          and within(small["contraction"], 2**-0.5, floor=0.01)
-          and small["verdict"] in ("stable", "neutral"))
-    verdict = ("reproduced for small perturbations (contraction 1/sqrt2, exact 2nd-order "
-               f"drift, asymptotic verdict {small['verdict']})" if ok
-               else "not reproduced for small perturbations (see the numbers)")
-    if large["contraction"]["mean"] > 0.9:
-        verdict += ("; at eps = 0.1 fluctuations no longer contract (contraction "
-                    f"{large['contraction']['mean']:.2f}: outside the perturbative regime)")
-    return (f"exact chart test: drift measured/predicted {pm(lat['ratio_measured_over_predicted'])}"
-            f" (lattice N={lat['n']}, eps={lat['eps']}); d=3 near_fpa eps=0.01: "
-            f"{_case_text(small)}; eps=0.1: {_case_text(large)}", verdict,
-            "mc_stability.json: part_a, part_b",
-            "reproduced if the lattice drift ratio is within 3 se of 1, the eps = 0.01 "
-            "contraction within 3 se + 0.01 of 1/sqrt2 and its asymptotic verdict stable or "
-            "neutral; the eps = 0.1 clause when its contraction exceeds 0.9")
+    narrow = _classes(_spectrum(res, 3, "fpa"))
+    frames = _classes(_spectrum(res, 3, "fpa_random_frames"))
+    fluct = [v for key in (("width", "eps"), ("distance", "eps")) for v, _ in narrow[key].values()]
+    iso = {v for v, _ in narrow[("distance", "isotropic")].values()}
+    ok = all(v == "stable" for v in fluct) and iso == {"neutral"}
+    verdict = ("reproduced for narrow single-frame clouds (fluctuations stable, an isotropic "
+               "offset neutral)" if ok else "not reproduced for narrow clouds (see the numbers)")
+    unstable = {s: k for key, by in frames.items() for s, (v, k) in by.items() if v == "unstable"}
+    if unstable:
+        verdict += ("; new: FPA with random frames is unstable (" + ", ".join(
+            f"{s} {_rate_text(k)}/gen" for s, k in sorted(unstable.items())) + "), under "
+            "axis-aligned and oblique joining alike (rows N3, N12)")
+    return ("narrow: " + _class_text(narrow) + "; random frames: " + _class_text(frames),
+            verdict, "stability_spectrum.json: table (d=3 fpa, fpa_random_frames)",
+            RATE_RULE + "; reproduced for narrow clouds if both fluctuation rates are stable "
+            "and the isotropic offset neutral under every schedule; the random-frames clause "
+            "is added for every unstable random-frames rate")
 
 
 @claim("P18", RSC, "\"The stability of the unphysical pressureless fixed points and the only "
-       "marginal stability of the FPA fixed points\"", "interpretation of exact results")
+       "marginal stability of the FPA fixed points\"", "Monte Carlo")
 def _p18(res):
-    pl_half = bool(res.get("fixed_point_classes", "stability", "d2_pressureless",
-                           "linear_part_is_half_identity"))
-    fpa_half = bool(res.get("fixed_point_classes", "stability", "d2_fpa",
-                            "linear_part_is_half_identity"))
-    fixed_law = bool(res.get("fixed_point_classes", "invariance_all_hold",
-                             "admissible_stress_family"))
-    # the join is exactly the arithmetic mean in the chart of the normal, and the mean of two
-    # iid Cauchy variables is the same Cauchy variable: the disordered-axes law is fixed
-    chart_mean = bool(res.get("fixed_point_classes", "invariance_all_hold", "chart_mean"))
-    ok = pl_half and fpa_half and fixed_law and chart_mean
-    return ("d=2: the pressureless set is the single point q ~ I, so every ensemble near it is "
-            f"a narrow cloud, and its fluctuations contract by 1/sqrt2 per join (exact linear "
-            f"part I/2: {pl_half}); the FPA set is a circle of principal-axis angles: a narrow "
-            f"cloud at one FPA point also contracts (I/2: {fpa_half}), but an FPA ensemble with "
-            "disordered axes has tan 2 theta Cauchy distributed, an exact fixed law of the map "
-            f"(the join is the chart mean exactly: {chart_mean}), which does not contract at all",
-            "reproduced in the ensemble sense: near the pressureless point (a single point in "
-            "d=2, with no direction along the set) every fluctuation ensemble contracts, while "
-            "FPA ensembles with disordered principal axes (disorder along the set) are only "
-            "marginal: their axis law is an exact fixed law; in both classes a mean offset is "
-            "conserved, as every constant is a fixed point"
-            if ok else "open (the exact results it rests on are missing or changed)",
-            "fixed_point_classes.json: stability, findings",
-            "interpretation: reproduced if both exact linear parts are I/2 and the join is "
-            "exactly the chart mean (so a Cauchy axis law, stable under averaging, is a fixed "
-            "law); the Monte Carlo side is row P18n")
+    press = _classes(_spectrum(res, 2, "pressureless"))
+    lab = _classes(_spectrum(res, 2, "fpa_lab"))
+    axes = _classes(_spectrum(res, 2, "fpa_random_axes"))
+    same = {}
+    for key in (("width", "eps"), ("distance", "eps")):
+        same[key] = all(press[key][s][0] == lab[key][s][0] for s in press[key] if s in lab[key])
+    mirrored = [s for s in ("alternating", "random_axis") if _mirror(res, s)]
+    broken = not _mirror(res, "random_direction")
+    axis_law = {s: v for s, (v, _) in axes[("distance", "eps")].items()}
+    differs_narrow = not all(same.values())
+    if differs_narrow and broken:
+        verdict = "reproduced: narrow clouds near the two points have different classes"
+    else:
+        verdict = ("not reproduced for narrow clouds: near the pressureless and the lab FPA "
+                   "point they have the same classes under every schedule"
+                   + (f" (under {' and '.join(mirrored)} they are mirror images by q_yy -> "
+                      "-q_yy, one measurement)" if mirrored else "")
+                   + "; reinterpreted: the marginality is that of disorder along the FPA set, "
+                   "which the single pressureless point does not have: FPA with disordered "
+                   "axes is " + ", ".join(f"{v} under {s}" for s, v in sorted(axis_law.items())))
+    return ("pressureless: " + _class_text(press) + " | lab FPA: " + _class_text(lab)
+            + " | disordered axes: " + _class_text(axes), verdict,
+            "stability_spectrum.json: table (d=2), symmetries",
+            RATE_RULE + "; reproduced if some fluctuation class of the pressureless point "
+            "differs from the lab FPA point's under a schedule without the mirror symmetry; "
+            "else not reproduced, with the classes of FPA with disordered axes")
 
 
 @claim("P18n", RSC, "the contrast of P18 in numbers: narrow clouds vs FPA with disordered axes, "
@@ -540,12 +597,31 @@ def _p19n(res):
     s = res.get("broad_flow", "summary")
     short = s["cases_short"]
     by = s["by_verdict"]
-    fixed = sorted(k for k, c in short.items() if c["verdict"].startswith("broad fixed"))
+    # a "broad fixed" law whose distance to its invariant set grows (a growth rate of the
+    # stability table, read by rgflow.verdicts.rate_verdict) is unstable, whatever its width
+    unstable = {}
+    for key in short:
+        dim, ensemble, schedule = key.split("|")[0], key.split("|")[1], key.split("|")[-1]
+        point = {"d2": "fpa_random_axes", "d3": "fpa_random_frames"}.get(dim)
+        if (not ensemble.startswith("fpa_random_axes(iso=0,eps=0)") or point is None
+                or not short[key]["verdict"].startswith("broad fixed")):
+            continue  # a flow to a point stays one (it may leave FPA first: row N3)
+        for row in res.get("stability_spectrum", "table"):
+            if (f"d{row['dim']}" == dim and row["fixed_point"] == point
+                    and row["schedule"] == schedule and row["observable"] == "distance"
+                    and row["kick_parameter"] == "eps"
+                    and _rate_verdict(row["kicks"][0]) == "unstable"):
+                unstable[key] = row["kicks"][0]
+    fixed = sorted(k for k, c in short.items()
+                   if c["verdict"].startswith("broad fixed") and k not in unstable)
     points = sorted(k for k, c in short.items() if c["verdict"] == "collapses to a point")
     flowing = sorted(k for k, c in short.items() if c["verdict"].startswith("flowing to a point"))
     moving = sorted(k for k, c in short.items() if c["verdict"] == "still evolving")
     limited = sorted(k for k, c in short.items() if c["trusted"] < c["generations"])
     parts = []
+    if unstable:
+        parts.append("unstable (the distance to FPA grows; stability table): " + ", ".join(
+            f"{k} ({_rate_text(v)}/gen)" for k, v in sorted(unstable.items())))
     if fixed:
         parts.append("broad fixed distributions (not points): " + ", ".join(fixed))
     if points:
@@ -572,8 +648,10 @@ def _p19n(res):
                     + ", ".join(suspect) + " may be the pool's, not the map's")
     if limited:
         verdict += ("; pool-limited (N and N/4 disagree before the end): " + ", ".join(limited))
-    return (s["text"], verdict, "broad_flow.json: summary, cases",
-            "per case (broad_flow.py): a point if the median distance to the median "
+    return (s["text"], verdict, "broad_flow.json: summary, cases; stability_spectrum.json",
+            "a case whose growth rate of the distance to its invariant set is unstable by "
+            "rgflow.verdicts.rate_verdict (stability table) is unstable; otherwise, per case "
+            "(broad_flow.py): a point if the median distance to the median "
             "constraint (width) is < 0.02; flowing to a point if the width's late log-slope is "
             "below -0.01/gen by 2 se; a fixed distribution if KS(chi_g, chi_g+d) is within 2x the "
             "replica noise (or, with every member on the FPA set, if the width's late slope is "
@@ -872,6 +950,78 @@ def _n10(res):
 
 
 # ----------------------------------------------------------------------------- output
+
+
+
+@claim("N11", "new: d = 3 pressureless", "d = 3 near-pressureless at eps = 0.1 leaves the "
+       "pressureless set", False)
+def _n11(res):
+    case = _part_b(res, 3, "near_pressureless", 0.1)
+    late = case["slope_late"]
+    kick = {"rate": late["mean"], "rate_error": late["se"]}
+    verdict_rate = _rate_verdict(kick)
+    chi0, chi1 = case["chi_median_initial"]["mean"], case["chi_median_final"]["mean"]
+    verdict = {"unstable": "new: leaves the pressureless set (the distance to it grows)",
+               "stable": "new: returns to the pressureless set",
+               "neutral": "new: neither leaves nor returns within the trusted run"}.get(
+        verdict_rate, "open")
+    return (f"N={case['n']}, {case['generations']} generations, {case['replicas']} replicas: "
+            f"median chi {chi0:.3f} -> {chi1:.3f}; late slope of log distance to the set "
+            f"{_rate_text(kick)}/gen (generations {case['window'][0]:.0f}-"
+            f"{case['window'][1]:.0f}, trusted to {case['trusted_generations']}); nearest "
+            f"named point at the end {case['landmark_nearest']}", verdict,
+            "mc_stability.json: part_b",
+            RATE_RULE + " (the late-window slope of the largest N)")
+
+
+@claim("N12", "new: d = 3 FPA", "d = 3 FPA with random frames under oblique joining "
+       "(random_direction): the growth rate, its N and kick dependence, a second route", False)
+def _n12(res):
+    part = res.get("stability_spectrum", "part_a_d3_fpa_random_frames_random_direction")
+    spread = res.get("stability_spectrum", "spread_a")
+    single = res.get("stability_spectrum", "part_b_single_step")
+    cells, verdicts = [], set()
+    for n, by in part.items():
+        for kick in by["kicks"] if isinstance(by, dict) and "kicks" in by else by:
+            verdicts.add(_rate_verdict(kick))
+            cells.append(f"N={n} kick {kick['kick']:.0e}: {_rate_text(kick)}")
+    evolved = single["evolved_law_single_step"]
+    pool = single["pool_rate"]
+    agree = abs(evolved["rate"] - pool["rate"]) <= 3 * math.hypot(evolved["rate_error"],
+                                                                  pool["rate_error"])
+    if verdicts == {"unstable"}:
+        verdict = ("new: unstable at every N and kick (rates " + f"{spread['min']:+.3f} to "
+                   f"{spread['max']:+.3f}/gen)")
+        verdict += ("; independent of N and kick within errors" if spread[
+            "independent_of_n_and_kick"] else "; the rate is not independent of N within "
+            "errors (the smallest pool is lower)")
+        verdict += ("; a fresh-parents single step on the evolved law agrees" if agree else
+                    "; the fresh-parents single step disagrees")
+    else:
+        verdict = "not established: " + "/".join(sorted(verdicts))
+    return ("; ".join(cells) + f"; single step (fresh parents, evolved law) "
+            f"{_rate_text(evolved)} vs pool {_rate_text(pool)}", verdict,
+            "stability_spectrum.json: part_a, spread_a, part_b_single_step",
+            RATE_RULE + "; new-unstable if every (N, kick) rate is unstable; independence: "
+            "every pair within 3 combined se; the second route agrees if within 3 combined se")
+
+
+@claim("N13", "new: symmetry", "an exact symmetry of the d = 2 join makes the pressureless and "
+       "the lab-aligned FPA comparisons one measurement", True)
+def _n13(res):
+    on = {s: _mirror(res, s) for s in ("alternating", "random_axis", "random_direction")}
+    holds = [s for s, v in on.items() if v]
+    verdict = ("new: with axis-aligned normals (" + ", ".join(holds) + ") the join commutes "
+               "exactly with q_yy -> -q_yy, which sends the pressureless point (1, 1, 0) onto "
+               "the lab FPA point (1, -1, 0); oblique normals (random_direction) break it"
+               if holds and not on["random_direction"] else
+               "open: the mirror symmetry is not as expected")
+    return (", ".join(f"{s}: {'holds' if v else 'broken'}" for s, v in on.items()), verdict,
+            "stability_spectrum.json: symmetries (symbolic.symmetries, exact)",
+            "new if the exact symmetry group of the schedule's normals holds q_yy -> -q_yy for "
+            "the axis-aligned schedules and not for random_direction")
+
+
 def build_rows(res: Results) -> list[Row]:
     rows = []
     for cid, section, quote, basis, fn in CLAIMS:

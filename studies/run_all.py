@@ -30,6 +30,7 @@ STUDIES = (
     "propagation_type",
     "grains_ensembles",
     "rule_vs_direct",
+    "stability_spectrum",
 )
 
 

@@ -33,9 +33,9 @@ import numpy as np
 from _common import Study, jsonable
 
 import rgflow as rg
+from rgflow import verdicts as vd
 from rgflow.stability import (
     HORIZON_Z,
-    RATE_RESOLUTION,
     fresh_parent_rate,
     growth_rates,
     replica_seed,
@@ -44,22 +44,11 @@ from symbolic.symmetries import SCHEDULES, schedule_symmetries
 
 study = Study("stability_spectrum", __doc__ or "")
 SEED = 20261218
-#: Verdict rule of a rate (can fail both ways): stable if rate + Z se < -RATE_RESOLUTION,
-#: unstable if rate - Z se > RATE_RESOLUTION, else neutral; Z below.
-VERDICT_Z = 3.0
 #: Two rates agree iff |r1 - r2| <= AGREE_Z sqrt(se1^2 + se2^2).
 AGREE_Z = 3.0
-
-
-def verdict(rate: float, se: float) -> str:
-    """stable / neutral / unstable from a rate and its standard error (rule above)."""
-    if not (math.isfinite(rate) and math.isfinite(se)):
-        return "undetermined"
-    if rate + VERDICT_Z * se < -RATE_RESOLUTION:
-        return "stable"
-    if rate - VERDICT_Z * se > RATE_RESOLUTION:
-        return "unstable"
-    return "neutral"
+#: A rate's verdict: rgflow.verdicts.rate_verdict (its rule: RATE_VERDICT_RULE there).
+verdict = vd.rate_verdict
+VERDICT_RULE = vd.RATE_VERDICT_RULE
 
 
 def agree(a: dict, b: dict) -> bool:
@@ -268,8 +257,6 @@ for key, entry in symmetry.items():
         print(f"{key}: {cmp['a']} ~ {cmp['b']} by {cmp['map']} (orthogonal {cmp['orthogonal']})")
 
 # %%
-VERDICT_RULE = (f"stable if rate + {VERDICT_Z:g} se < -{RATE_RESOLUTION:g}, unstable if "
-                f"rate - {VERDICT_Z:g} se > {RATE_RESOLUTION:g}, else neutral")
 study.write(
     {"seed": SEED, "sizes": SIZES, "kicks_a": KICKS_A, "generations_a": GEN_A,
      "replicas_a": REPL_A, "window_a": WINDOW_A, "n_c": N_C, "generations_c": GEN_C,

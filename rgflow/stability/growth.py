@@ -39,6 +39,7 @@ import numpy as np
 import xarray as xr
 
 from rgflow import ensembles
+from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.blockmap import combine
 from rgflow.errors import InputError
@@ -68,7 +69,7 @@ LINEAR_DECADES: Final = 3.0
 ROUNDING_FLOOR: Final = 1e-12
 #: Rates closer than this (per generation: one e-fold in 10^4 generations, beyond every run
 #: here) are not distinguished by the linear rule, however small their standard errors.
-RATE_RESOLUTION: Final = 1e-4
+RATE_RESOLUTION: Final = vd.RATE_RESOLUTION
 
 HORIZON_RULE: Final = (
     f"horizon = last generation before the first two consecutive generations where "

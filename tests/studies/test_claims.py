@@ -46,6 +46,16 @@ def _set(d, path, value):
     d[path[-1]] = value
 
 
+def _rates(r, dim, point, observable, rate, kick_parameter=None):
+    """Set every rate of the stability table's rows of (dim, point, observable) to ``rate``
+    with a tiny standard error."""
+    for row in r["stability_spectrum"]["results"]["table"]:
+        if (row["dim"], row["fixed_point"], row["observable"]) == (dim, point, observable) and (
+                kick_parameter is None or row["kick_parameter"] == kick_parameter):
+            for kick in row["kicks"]:
+                kick.update(rate=rate, rate_error=1e-6)
+
+
 def _every(mapping, fn):
     for value in mapping.values():
         fn(value)
@@ -59,18 +69,14 @@ MUTATIONS = {
     "P9": lambda r: _every(r["grains_ensembles"]["results"]["signs"],
                            lambda v: v.update(frustrated_fraction={"mean": 0.0, "se": 0.0})),
     "N1": lambda r: _set(r, ["block_map", "results", "max_distance_combine_vs_reference"], 1e-3),
-    "P15": lambda r: _set(r, ["fixed_point_classes", "results", "stability", "d2_pressureless",
-                              "linear_part_is_half_identity"], False),
+    "P15": lambda r: _rates(r, 2, "pressureless", "offset", -0.1),
     "P15n": lambda r: _part_b(r, 2, "near_pressureless", 0.01).update(verdict="unstable"),
-    "P16": lambda r: _set(r, ["fixed_point_classes", "results", "stability", "d2_fpa",
-                              "linear_part_is_half_identity"], False),
+    "P16": lambda r: _rates(r, 2, "fpa_lab", "distance", 0.1, kick_parameter="isotropic"),
     "P16n": lambda r: [v["ratio_measured_over_predicted"].update(mean=2.0)
                        for v in r["mc_stability"]["results"]["part_a"].values()
                        if v["case"] == "d2_fpa_isotropic"],
-    "P17": lambda r: _part_b(r, 3, "near_fpa", 0.01).update(
-        contraction={"mean": 0.95, "se": 0.001}),
-    "P18": lambda r: _set(r, ["fixed_point_classes", "results", "invariance_all_hold",
-                              "chart_mean"], False),
+    "P17": lambda r: _rates(r, 3, "fpa", "width", 0.1),
+    "P18": lambda r: _rates(r, 2, "pressureless", "width", 0.0),
     "P18n": lambda r: _part_b(r, 2, "fpa_random_axes", 0.0).update(
         contraction={"mean": 0.707, "se": 0.001}),
     "P19": lambda r: r["fixed_point_classes"]["results"]["invariance_all_hold"].update(
@@ -98,6 +104,13 @@ MUTATIONS = {
                            lambda by: _every(by, lambda v: v.update(
                                rule_lab_fpa={"mean": 0.0, "se": 0.0},
                                exact_lab_fpa={"mean": 1.0, "se": 0.0}))),
+    "N11": lambda r: _part_b(r, 3, "near_pressureless", 0.1).update(
+        slope_late={"mean": -0.05, "se": 0.001}),
+    "N12": lambda r: _every(
+        r["stability_spectrum"]["results"]["part_a_d3_fpa_random_frames_random_direction"],
+        lambda v: [k.update(rate=-0.05) for k in v["kicks"]]),
+    "N13": lambda r: r["stability_spectrum"]["results"]["symmetries"]["d2_random_direction"][
+        "pointwise"]["elements"].append({"name": "q_yy -> -q_yy", "lab_map": False}),
 }
 
 
