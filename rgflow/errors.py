@@ -19,3 +19,17 @@ class OutputError(InputError):
     Reported like bad input (one line, exit status 2): the remedy is the user's (free space,
     choose another folder), and nothing finished is lost.
     """
+
+
+class MixedTypeFieldError(InputError):
+    """A response field whose cells are not all of one propagation type (or some parabolic).
+
+    Neither the depth march (hyperbolic) nor the boundary-value solve (elliptic) is well posed
+    for such a field; the message names the offending cells and their types.
+    """
+
+
+class NearHorizontalCharacteristicError(InputError):
+    """A hyperbolic field with characteristics so close to horizontal (``|q_xx|`` small) that
+    the depth march would need more sub-steps per row than allowed; the message names the cells.
+    """

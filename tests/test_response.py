@@ -1,0 +1,250 @@
+"""Point-load response (rgflow.response): exact solutions, sum rules, typed refusals.
+
+Exact solutions derived from force balance ``d_z t + d_x (A t) = 0``, ``t = (s_xz, s_zz)``,
+``A = [[-2 q_xz/q_xx, -q_zz/q_xx], [1, 0]]``: ``A`` has eigenvectors ``(s, 1)`` for the slopes
+``s`` (roots of ``q_xx s^2 + 2 q_xz s + q_zz = 0``), so a load ``(F_x, F_z)`` splits into rays
+of ``s_zz`` weights ``w_+ = (F_x - s_- F_z)/(s_+ - s_-)``, ``w_- = F_z - w_+``, carried along
+``x0 + s z``; on a ray ``s_xx = s^2 w``, hence ``sum s_xx = s_+^2 w_+ + s_-^2 w_-``
+(``-(q_zz/q_xx) F_z`` for ``F_x = 0``).  Crossing into a layer of slopes ``(r_-, r_+)`` a ray of
+slope ``s`` splits as ``(s, 1) = c_+ (r_+, 1) + c_- (r_-, 1)``,
+``c_+ = (s - r_-)/(r_+ - r_-)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rgflow import ensembles as ens
+from rgflow import representation as rep
+from rgflow.errors import InputError, MixedTypeFieldError, NearHorizontalCharacteristicError
+from rgflow.response import point_load
+
+
+def constant_field(q, n_cols, n_rows):
+    return np.broadcast_to(rep.q_to_p(np.asarray(q, float)[None]), (n_cols, n_rows, 2, 2, 2, 2))
+
+
+def q_with_slopes(s_minus, s_plus):
+    """``q`` (``q_xx = 1``) whose characteristic slopes are ``s_minus``, ``s_plus``."""
+    return np.array([[1.0, -(s_plus + s_minus) / 2], [-(s_plus + s_minus) / 2, s_plus * s_minus]])
+
+
+def window(x, centre, half=12):
+    return np.abs(x - centre) <= half
+
+
+def lorentzian(n_cols, x0, z, a, b, force=1.0, images=60):
+    """Periodised half-space response (F/pi) b z / ((x - a z)^2 + b^2 z^2)."""
+    x = np.arange(n_cols)[:, None] - x0 + n_cols * np.arange(-images, images + 1)[None]
+    return (force / np.pi * b * z / ((x - a * z) ** 2 + (b * z) ** 2)).sum(1)
+
+
+def disordered(ensemble, n_cols, n_rows, seed, **params):
+    rows = ens.draw_ensemble(2, ensemble, n_cols * n_rows, seed, **params)
+    return rep.rows_to_p(rows).reshape(n_cols, n_rows, 2, 2, 2, 2)
+
+
+# ------------------------------------------------------------------------- hyperbolic, exact
+def test_constant_fpa_gives_two_exact_rays():
+    """q = diag(1, -1): slopes +-1, Courant number 1, so the march is the exact shift."""
+    n_cols, n_rows, x0 = 64, 24, 30
+    r = point_load(constant_field([[1, 0], [0, -1]], n_cols, n_rows), x0)
+    assert r.method == "march"
+    assert np.all(r.substeps == 1)
+    for z in range(1, n_rows + 1):
+        expected = np.zeros(n_cols)
+        expected[[x0 - z, x0 + z]] = 0.5
+        np.testing.assert_allclose(r.stress[z, :, 1, 1], expected, atol=1e-12)
+        # the right-going ray carries s_xz = +F/2, the left-going -F/2
+        assert r.stress[z, x0 + z, 0, 1] == pytest.approx(0.5, abs=1e-12)
+        assert r.stress[z, x0 - z, 0, 1] == pytest.approx(-0.5, abs=1e-12)
+    np.testing.assert_allclose(r.row_sums[:, 2], 1.0, atol=1e-10)
+    np.testing.assert_allclose(r.row_sums[:, 1], 0.0, atol=1e-10)
+
+
+@pytest.mark.parametrize("limiter", ["vanleer", "none"])
+def test_constant_hyperbolic_ray_weights_centres_and_sigma_xx(limiter):
+    s_minus, s_plus = -0.5, 0.8
+    q = q_with_slopes(s_minus, s_plus)
+    n_cols, n_rows, x0 = 256, 64, 100
+    r = point_load(constant_field(q, n_cols, n_rows), x0, limiter=limiter)
+    x = np.arange(n_cols)
+    szz = r.stress[n_rows, :, 1, 1]
+    w_plus, w_minus = -s_minus / (s_plus - s_minus), s_plus / (s_plus - s_minus)
+    for weight, slope in ((w_plus, s_plus), (w_minus, s_minus)):
+        centre = x0 + slope * n_rows
+        near = window(x, centre)
+        assert szz[near].sum() == pytest.approx(weight, abs=1e-3)
+        assert abs((x[near] * szz[near]).sum() / szz[near].sum() - centre) < 1.0
+    # every plane: sum s_xx = -(q_zz/q_xx) F exactly (sum s_xz = 0 is conserved)
+    np.testing.assert_allclose(r.row_sums[:, 0], -q[1, 1] / q[0, 0], atol=1e-8)
+    rays = r.rays
+    np.testing.assert_allclose(rays["weight"][1:], [[w_minus, w_plus]] * n_rows, atol=1e-10)
+    np.testing.assert_allclose(rays["centre"][n_rows], x0 + n_rows * np.array([s_minus, s_plus]),
+                               atol=1.0)  # fmt: skip
+
+
+def test_negative_ray_when_slopes_have_one_sign():
+    """s_- = 0.3, s_+ = 0.9: w_+ = -s_-/(s_+ - s_-) = -0.5 < 0, w_- = 1.5."""
+    q = q_with_slopes(0.3, 0.9)
+    n_cols, n_rows, x0 = 256, 100, 40
+    r = point_load(constant_field(q, n_cols, n_rows), x0)
+    x = np.arange(n_cols)
+    szz = r.stress[n_rows, :, 1, 1]
+    assert szz[window(x, x0 + 0.9 * n_rows)].sum() == pytest.approx(-0.5, abs=1e-3)
+    assert szz[window(x, x0 + 0.3 * n_rows)].sum() == pytest.approx(1.5, abs=1e-3)
+    assert r.negative_mass[n_rows] == pytest.approx(0.5, abs=1e-3)
+    assert r.negative_mass[0] == 0.0
+
+
+def test_laminate_ray_splitting_recursion():
+    """Two layers (q depends on z only): each ray of the top layer splits in two at the
+    interface; the four bottom rays have the recursion's weights and positions."""
+    top, bottom = (-0.5, 0.8), (-0.9, 0.6)
+    n_cols, h_top, h_bottom, x0 = 256, 60, 30, 128
+    field = np.concatenate(
+        [constant_field(q_with_slopes(*top), n_cols, h_top),
+         constant_field(q_with_slopes(*bottom), n_cols, h_bottom)], axis=1)  # fmt: skip
+    r = point_load(field, x0)
+    lo, hi = bottom
+    expected = []
+    for s, w in ((top[1], -top[0] / (top[1] - top[0])), (top[0], top[1] / (top[1] - top[0]))):
+        c_plus = (s - lo) / (hi - lo)
+        for slope, share in ((hi, c_plus), (lo, 1 - c_plus)):
+            expected.append((x0 + s * h_top + slope * h_bottom, w * share))
+    x = np.arange(n_cols)
+    szz = r.stress[h_top + h_bottom, :, 1, 1]
+    centres = sorted(c for c, _ in expected)
+    assert min(np.diff(centres)) > 30  # the four rays are resolved
+    for centre, weight in expected:
+        near = window(x, centre)
+        assert szz[near].sum() == pytest.approx(weight, abs=2e-3)
+        assert abs((x[near] * szz[near]).sum() / szz[near].sum() - centre) < 1.0
+
+
+# ------------------------------------------------------------------------- sum rules
+def test_sum_rules_on_a_disordered_hyperbolic_field():
+    """sum s_zz = F_z and sum s_xz = F_x on every plane: the march is conservative."""
+    field = disordered("near_fpa", 96, 48, seed=5, eps=0.1)
+    r = point_load(field, 40, force=(0.3, 1.0))
+    np.testing.assert_allclose(r.row_sums[:, 2], 1.0, atol=1e-10)
+    np.testing.assert_allclose(r.row_sums[:, 1], 0.3, atol=1e-10)
+    assert np.all(r.substeps >= 1)
+
+
+@pytest.mark.parametrize("limiter,tol", [("none", 1e-9), ("unlimited", 1e-9), ("vanleer", 0.03)])
+def test_second_moment_curvature_is_twice_sum_sigma_xx(limiter, tol):
+    """d^2 M2/dz^2 = 2 sum s_xx (constant field, before wrap-around).  The linear schemes add a
+    numerical variance linear in z, invisible to the second difference: exact to rounding.
+    The limiter is nonlinear: its extra variance is stated at 3 % of 2 sum s_xx (measured
+    1.4 %)."""
+    q = q_with_slopes(-0.5, 0.8)
+    n_cols, n_rows, x0 = 256, 80, 128
+    r = point_load(constant_field(q, n_cols, n_rows), x0, limiter=limiter)
+    m2 = r.m2
+    curvature = m2[2:] - 2 * m2[1:-1] + m2[:-2]
+    twice = 2 * r.row_sums[1:-1, 0]
+    assert np.max(np.abs(curvature - twice)[4:]) <= tol * np.max(np.abs(twice))
+    # first moment: dM1/dz = sum s_xz = 0 here, so the centre stays at the load (the linear
+    # schemes move each ray's centroid exactly; the limiter's bias, measured 0.06, within 0.1)
+    np.testing.assert_allclose(r.centre, x0, atol=1e-9 if limiter != "vanleer" else 0.1)
+
+
+def test_response_is_local_before_the_rays_wrap():
+    """Changing cells outside the discrete cone of dependence changes nothing inside it."""
+    n_cols, n_rows, x0 = 256, 20, 128
+    field = disordered("near_fpa", n_cols, n_rows, seed=11, eps=0.05).copy()
+    base = point_load(field, x0)
+    # a sub-step updates a cell from its neighbours up to 2 cells away (limiter's upwind wave)
+    reach = int(2 * base.substeps.sum()) + 2
+    far = np.abs(np.arange(n_cols) - x0) > reach
+    assert far.any()
+    field[far] = disordered("near_fpa", n_cols, n_rows, seed=12, eps=0.05)[far]
+    other = point_load(field, x0)
+    near = ~far
+    np.testing.assert_array_equal(other.stress[:, near], base.stress[:, near])
+
+
+# ------------------------------------------------------------------------- elliptic
+@pytest.mark.parametrize("q", [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.3], [0.3, 0.5]],
+                               [[0.5, -0.2], [-0.2, 2.0]]])  # fmt: skip
+def test_constant_elliptic_field_gives_the_half_space_lorentzian(q):
+    """(F/pi) b z / ((x - a z)^2 + b^2 z^2), a = -q_xz/q_xx, b = sqrt(det q)/|q_xx|, periodised:
+    within 3 % (L1) at depths 8..32 (H = 128: the base's influence ~ exp(-2 pi b (2H - z)/L)
+    < 2e-3; the discretisation error is second order, 1-3 % at z = 4, < 1 % from z = 8)."""
+    q = np.asarray(q)
+    n_cols, n_rows, x0 = 128, 128, 40
+    r = point_load(constant_field(q, n_cols, n_rows), x0)
+    assert r.method == "elliptic"
+    a, b = -q[0, 1] / q[0, 0], np.sqrt(np.linalg.det(q)) / abs(q[0, 0])
+    for z in (8, 16, 24, 32):
+        exact = lorentzian(n_cols, x0, z, a, b)
+        assert np.abs(r.stress[z, :, 1, 1] - exact).sum() / exact.sum() < 0.03
+    np.testing.assert_allclose(r.row_sums[:, 2], 1.0, atol=1e-10)
+    # the centre drifts like the (periodised) Lorentzian's
+    exact = lorentzian(n_cols, x0, 16, a, b)
+    dx = (np.arange(n_cols) - x0 + n_cols // 2) % n_cols - n_cols // 2
+    assert r.centre[16] == pytest.approx(x0 + (dx * exact).sum() / exact.sum(), abs=0.2)
+
+
+# ------------------------------------------------------------------------- typed refusals
+def test_mixed_type_field_is_refused_naming_cells_and_types():
+    field = np.concatenate([constant_field([[1, 0], [0, -1]], 8, 3),
+                            constant_field([[1, 0], [0, 1]], 8, 2)], axis=1)  # fmt: skip
+    with pytest.raises(MixedTypeFieldError, match=r"hyperbolic.*\(0, 0\).*elliptic.*\(0, 3\)"):
+        point_load(field, 2)
+
+
+def test_parabolic_cells_are_refused():
+    field = constant_field([[1, 0], [0, -1]], 8, 4).copy()
+    field[3, 2] = rep.q_to_p(np.array([[[[1.0, 0.0], [0.0, 0.0]]]]))[0]
+    with pytest.raises(MixedTypeFieldError, match=r"parabolic.*\(3, 2\)"):
+        point_load(field, 2)
+
+
+def test_near_horizontal_characteristics_are_refused_naming_cells():
+    field = constant_field([[1, 0], [0, -1]], 8, 4).copy()
+    field[5, 1] = rep.q_to_p(np.array([[[[1e-4, 0.0], [0.0, -1.0]]]]))[0]  # slope 100
+    with pytest.raises(NearHorizontalCharacteristicError, match=r"\(5, 1\)"):
+        point_load(field, 2)
+    r = point_load(field, 2, max_substeps=128)  # allowed when the sub-steps are granted
+    assert r.substeps[1] == 100
+    np.testing.assert_allclose(r.row_sums[:, 2], 1.0, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"p_field": np.zeros((8, 4, 2, 2))}, "p_field: expected shape"),
+        ({"p_field": np.zeros((8, 4, 3, 3, 3, 3))}, "p_field: expected shape"),
+        ({"x0": 8}, "x0"),
+        ({"x0": 1.5}, "x0"),
+        ({"force": (0.0, np.nan)}, "force"),
+        ({"force": (0.0, 0.0)}, "force"),
+        ({"method": "elliptic"}, "method"),
+        ({"method": "fourier"}, "method"),
+        ({"limiter": "superbee"}, "limiter"),
+        ({"max_substeps": 0}, "max_substeps"),
+    ],
+)
+def test_bad_input_is_refused(kwargs, match):
+    args = {"p_field": constant_field([[1, 0], [0, -1]], 8, 4), "x0": 2}
+    args.update(kwargs)
+    with pytest.raises(InputError, match=match):
+        point_load(**args)
+
+
+def test_non_finite_field_is_refused():
+    field = constant_field([[1, 0], [0, -1]], 8, 4).copy()
+    field[1, 1, 0, 1, 0, 0] = np.inf
+    with pytest.raises(InputError, match="non-finite"):
+        point_load(field, 2)
+
+
+def test_elliptic_solve_refuses_a_tangential_load_and_march_on_elliptic():
+    field = constant_field([[1, 0], [0, 1]], 8, 4)
+    with pytest.raises(InputError, match="F_x = 0"):
+        point_load(field, 2, force=(0.5, 1.0))
+    with pytest.raises(MixedTypeFieldError, match="'march' is not well posed"):
+        point_load(field, 2, method="march")
