@@ -19,7 +19,7 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError, MixedTypeFieldError, NearHorizontalCharacteristicError
 from rgflow.homogenize import homogenize, refine_field
-from rgflow.response import point_load
+from rgflow.response import point_load, surface_load
 
 
 def constant_field(q, n_cols, n_rows):
@@ -310,3 +310,19 @@ def test_random_elliptic_tile_response_approaches_refined_homogenize():
         distances.append(np.abs(profile[32] - lorentzian(128, 64, 32, *_lorentzian_ab(q))).sum())
     assert distances[1] < 0.02
     assert distances[1] < 0.5 * distances[0]
+
+
+@pytest.mark.parametrize("ensemble", ["near_fpa", "near_pressureless"])
+def test_surface_load_is_the_superposition_of_point_loads(ensemble):
+    """Both problems are linear in the load: a distributed load is the sum of point loads."""
+    field = disordered(ensemble, 32, 16, seed=2, eps=0.1)
+    fx = 0.2 if ensemble == "near_fpa" else 0.0
+    traction = np.zeros((32, 2))
+    traction[5] = (fx, 1.0)
+    traction[20] = (0.0, -0.5)
+    total = surface_load(field, traction)
+    parts = point_load(field, 5, (fx, 1.0)).stress + point_load(field, 20, (0.0, -0.5)).stress
+    np.testing.assert_allclose(total.stress, parts, atol=1e-12)
+    assert total.force == pytest.approx((fx, 0.5))
+    with pytest.raises(InputError, match="traction"):
+        surface_load(field, np.zeros((31, 2)))

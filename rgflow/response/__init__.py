@@ -7,6 +7,6 @@ stress under a point load on the free surface.  Hyperbolic fields are marched in
 rays, negative mass) are in :mod:`rgflow.response.functionals`.
 """
 
-from rgflow.response.core import METHODS, Response, point_load
+from rgflow.response.core import METHODS, Response, point_load, surface_load
 
-__all__ = ["METHODS", "Response", "point_load"]
+__all__ = ["METHODS", "Response", "point_load", "surface_load"]

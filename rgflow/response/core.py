@@ -154,6 +154,42 @@ def point_load(
     >>> r.method, float(r.stress[16, 16, 1, 1]), float(r.stress[16, 48, 1, 1])
     ('march', 0.5, 0.5)
     """
+    n_cols = int(np.shape(p_field)[0]) if np.ndim(p_field) >= 1 else 0
+    x0, force = check_load(x0, force, n_cols)
+    surface = np.zeros((n_cols, 2))
+    surface[x0] = force
+    return surface_load(p_field, surface, method, x0=x0, limiter=limiter,
+                        max_substeps=max_substeps)  # fmt: skip
+
+
+def surface_load(
+    p_field,
+    traction,
+    method: Method = "auto",
+    *,
+    x0: int | None = None,
+    limiter: str = march.DEFAULT_LIMITER,
+    max_substeps: int = MAX_SUBSTEPS,
+) -> Response:
+    """Response of a slab (d = 2) to a distributed load on its surface (linear in the load).
+
+    Parameters
+    ----------
+    p_field : array_like, shape (L, H, 2, 2, 2, 2)
+        As in :func:`point_load`.
+    traction : array_like, shape (L, 2)
+        ``(s_xz, s_zz)`` of every column on the surface plane (for ``"elliptic"`` the shear
+        column must be zero: the boundary-value problem takes the normal load only).
+    method, limiter, max_substeps
+        As in :func:`point_load`.
+    x0 : int, optional
+        Origin of the moments (default: the column of the largest ``|s_zz|``).
+
+    Returns
+    -------
+    Response
+        ``force`` is the total ``(sum s_xz, sum s_zz)`` of the load.
+    """
     if method not in METHODS:
         raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     if isinstance(max_substeps, bool) or not isinstance(max_substeps, (int, np.integer)) or (
@@ -161,7 +197,21 @@ def point_load(
     ):
         raise InputError(f"max_substeps: must be an integer >= 1, got {max_substeps!r}")
     cells = validate_field(p_field)
-    x0, force = check_load(x0, force, cells.shape[0])
+    n_cols = cells.shape[0]
+    try:
+        surface = np.array(traction, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"traction: expected a real array of shape ({n_cols}, 2)") from None
+    if surface.shape != (n_cols, 2) or not np.all(np.isfinite(surface)):
+        raise InputError(
+            f"traction: expected finite values of shape ({n_cols}, 2), got {surface.shape}"
+        )
+    if not np.any(surface):
+        raise InputError("traction: the load is zero everywhere")
+    if x0 is None:
+        x0 = int(np.argmax(np.abs(surface[:, 1])))
+    x0, _ = check_load(x0, (0.0, 1.0), n_cols)
+    force = (float(surface[:, 0].sum()), float(surface[:, 1].sum()))
     kind = field_type(cells)
     wanted = {rep.HYPERBOLIC: "march", rep.ELLIPTIC: "elliptic"}[kind]
     if method == "auto":
@@ -172,20 +222,20 @@ def point_load(
             f"field; use {wanted!r} (or 'auto')"
         )
     if method == "march":
-        traction, slopes, substeps = march.march_traction(
-            cells, x0, force, limiter=limiter, max_substeps=int(max_substeps)
+        planes, slopes, substeps = march.march_traction(
+            cells, surface, limiter=limiter, max_substeps=int(max_substeps)
         )
         details = {"limiter": limiter, "surface": "both traction components given",
                    "bottom": "none (Cauchy problem in depth)"}  # fmt: skip
-        return Response(plane_stress(cells, traction), "march", cells.types, x0, force,
+        return Response(plane_stress(cells, planes), "march", cells.types, x0, force,
                         slopes, substeps, details)  # fmt: skip
-    if force[0] != 0.0:
+    if np.any(surface[:, 0]):
         raise InputError(
             "force: the elliptic boundary-value problem takes the normal load only "
-            f"(F_x = 0; the surface shear is the solution's reaction), got {force!r}"
+            f"(F_x = 0; the surface shear is the solution's reaction), got F_x = {force[0]!r}"
         )
-    traction = elliptic.solve_traction(cells, x0, force[1])
-    details = {"surface": "s_zz = F_z delta(x - x0); shear free",
+    planes = elliptic.solve_traction(cells, surface[:, 1])
+    details = {"surface": "s_zz given; shear free (the solution's reaction)",
                "bottom": "frictionless base below plane H (s_xz = 0)"}  # fmt: skip
-    return Response(plane_stress(cells, traction), "elliptic", cells.types, x0, force,
+    return Response(plane_stress(cells, planes), "elliptic", cells.types, x0, force,
                     None, None, details)  # fmt: skip

@@ -27,16 +27,15 @@ DEFAULT_LIMITER: Final = "vanleer"
 
 def march_traction(
     field: Field2,
-    x0: int,
-    force: tuple[float, float],
+    surface: np.ndarray,
     *,
     limiter: str = DEFAULT_LIMITER,
     max_substeps: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Traction ``(H + 1, L, 2)`` on every plane, the slopes ``(H, L, 2)`` and sub-steps ``(H,)``.
 
-    ``field`` must be hyperbolic (checked by the caller); ``force = (F_x, F_z)`` is applied
-    as the traction ``(s_xz, s_zz)`` of column ``x0`` on plane 0.
+    ``field`` must be hyperbolic (checked by the caller); ``surface`` ``(L, 2)`` is the
+    traction ``(s_xz, s_zz)`` on plane 0 (the load).
     """
     if limiter not in LIMITERS:
         raise InputError(f"limiter: expected one of {', '.join(LIMITERS)}, got {limiter!r}")
@@ -46,8 +45,7 @@ def march_traction(
     with np.errstate(divide="ignore", invalid="ignore"):
         a11 = np.ascontiguousarray(-2.0 * field.qxz / field.qxx)
         a12 = np.ascontiguousarray(-field.qzz / field.qxx)
-    t0 = np.zeros((n_cols, 2))
-    t0[x0] = force
+    t0 = np.ascontiguousarray(surface, dtype=np.float64)
     out = np.empty((n_rows + 1, n_cols, 2))
     _k.march_d2(a11, a12, np.ascontiguousarray(slopes), substeps, t0, LIMITERS[limiter], out)
     return out, slopes, substeps
