@@ -314,14 +314,17 @@ def test_random_elliptic_tile_response_approaches_refined_homogenize():
 
 @pytest.mark.parametrize("ensemble", ["near_fpa", "near_pressureless"])
 def test_surface_load_is_the_superposition_of_point_loads(ensemble):
-    """Both problems are linear in the load: a distributed load is the sum of point loads."""
+    """Both problems are linear in the load: a distributed load is the sum of point loads (for
+    the march with a linear scheme: the wave limiter makes the second-order march nonlinear)."""
     field = disordered(ensemble, 32, 16, seed=2, eps=0.1)
+    opts = {"limiter": "unlimited"} if ensemble == "near_fpa" else {}
     fx = 0.2 if ensemble == "near_fpa" else 0.0
     traction = np.zeros((32, 2))
     traction[5] = (fx, 1.0)
     traction[20] = (0.0, -0.5)
-    total = surface_load(field, traction)
-    parts = point_load(field, 5, (fx, 1.0)).stress + point_load(field, 20, (0.0, -0.5)).stress
+    total = surface_load(field, traction, **opts)
+    parts = (point_load(field, 5, (fx, 1.0), **opts).stress
+             + point_load(field, 20, (0.0, -0.5), **opts).stress)  # fmt: skip
     np.testing.assert_allclose(total.stress, parts, atol=1e-12)
     assert total.force == pytest.approx((fx, 0.5))
     with pytest.raises(InputError, match="traction"):
