@@ -1,0 +1,166 @@
+"""``rgflow response``: the point-load response of a slab on the command line (an edge module).
+
+``add_parser(subparsers)`` registers the command on an argparse sub-parser collection;
+``run(args)`` executes it and returns the exit status.  Bad input raises
+:class:`rgflow.errors.InputError` (the console script reports it in one line, status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rgflow.errors import InputError
+
+#: Ensembles a field can be drawn from (cell (x, z) = member x H + z).
+FIELD_ENSEMBLES = ("near_fpa", "near_pressureless", "fpa_random_axes", "gaussian")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``response`` on ``subparsers`` (from ``ArgumentParser.add_subparsers``)."""
+    from rgflow.response import METHODS
+    from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
+
+    p = subparsers.add_parser(
+        "response",
+        help="point-load response of a slab of local constraints (d = 2)",
+        description="Stress under a point load on the surface of a slab of local constraints "
+        "(periodic in x): a depth march for hyperbolic fields, a boundary-value solve for "
+        "elliptic ones; mixed fields are refused. Prints the row sums, centre, second moment, "
+        "negative mass and (march) the two rays at a few depths.",
+    )
+    p.add_argument("--ensemble", help=f"draw the field; allowed: {', '.join(FIELD_ENSEMBLES)}")
+    p.add_argument("--field", metavar="FILE.npy", help="a field (L, H, 2, 2, 2, 2) of full p")
+    p.add_argument("--width", type=int, default=256, help="columns L of a drawn field (256)")
+    p.add_argument("--depth", type=int, default=128, help="rows H of a drawn field (128)")
+    p.add_argument("--seed", type=int, default=0, help="ensemble seed (default 0)")
+    p.add_argument("--eps", type=float, help="ensemble amplitude (the ensemble's default)")
+    p.add_argument("--isotropic", type=float, help="isotropic part (near_fpa, fpa_random_axes)")
+    p.add_argument("--offset", type=float, help="offset of near_pressureless")
+    p.add_argument("--angle", type=float, help="principal-axis angle of near_fpa (rad)")
+    p.add_argument("--x0", type=int, help="load column (default L / 2)")
+    p.add_argument("--force", type=float, nargs=2, default=(0.0, 1.0), metavar=("FX", "FZ"),
+                   help="load (F_x, F_z) (default 0 1)")  # fmt: skip
+    p.add_argument("--method", default="auto", choices=METHODS, help="default auto")
+    p.add_argument("--limiter", default=DEFAULT_LIMITER, choices=tuple(LIMITERS),
+                   help=f"march wave limiter (default {DEFAULT_LIMITER})")  # fmt: skip
+    p.add_argument("--max-substeps", type=int, default=64, help="march sub-steps per row (64)")
+    p.add_argument("--smooth", type=float, default=4.0, help="profile smoothing width (cells)")
+    p.add_argument("--report-depths", type=int, nargs="+", metavar="Z",
+                   help="planes in the printed table (default 5 spread over the depth)")
+    p.add_argument("--out", metavar="DIR", help="write response.npz, response.json, figures")
+    p.add_argument("--format", default="png", choices=("png", "pdf", "svg"))
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.set_defaults(func=run)
+    return p
+
+
+def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
+    from rgflow import ensembles as ens
+    from rgflow import representation as rep
+
+    if (args.field is None) == (args.ensemble is None):
+        raise InputError("rgflow response: give exactly one of --ensemble NAME or --field FILE")
+    if args.field is not None:
+        path = Path(args.field)
+        try:
+            field = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"--field: cannot read {path} as a .npy array ({exc})") from None
+        return field, {"field": str(path.resolve())}
+    if args.ensemble not in FIELD_ENSEMBLES:
+        raise InputError(
+            f"--ensemble: expected one of {', '.join(FIELD_ENSEMBLES)}, got {args.ensemble!r}"
+        )
+    for name in ("width", "depth"):
+        if not 1 <= getattr(args, name) <= 1 << 14:
+            raise InputError(f"--{name}: must be in 1..16384, got {getattr(args, name)}")
+    params = {n: getattr(args, n) for n in ("eps", "isotropic", "offset", "angle")}
+    params = {k: v for k, v in params.items() if v is not None}
+    rows = ens.draw_ensemble(2, args.ensemble, args.width * args.depth, args.seed, **params)
+    field = rep.rows_to_p(rows).reshape(args.width, args.depth, 2, 2, 2, 2)
+    return field, {"ensemble": args.ensemble, "seed": args.seed, "params": params}
+
+
+def report(result, depths, smooth: float) -> str:
+    """The printed table: one line per plane in ``depths``."""
+    from rgflow import representation as rep
+
+    types = {rep.PROPAGATION_NAMES[c]: int(np.sum(result.types == c)) for c in (-1, 0, 1)}
+    lines = [
+        f"rgflow response: {result.width} x {result.depth} cells, method {result.method}, "
+        f"load {result.force} at x0 = {result.x0}; cells {types}",
+    ]
+    if result.substeps is not None:
+        lines.append(f"march sub-steps per row: max {int(result.substeps.max())}, "
+                     f"total {int(result.substeps.sum())}")  # fmt: skip
+    lines.append(f"{'z':>5} {'sum s_zz':>11} {'sum s_xz':>11} {'sum s_xx':>11} {'centre':>9} "
+                 f"{'M2':>11} {'neg. mass':>10} {'peak':>9}" + (
+                     f" {'ray weights (lo, hi)':>24}" if result.slopes is not None else ""))
+    sums, m2, neg, centre = result.row_sums, result.m2, result.negative_mass, result.centre
+    peak = result.profiles(smooth).max(axis=1)
+    rays = result.rays if result.slopes is not None else None
+    for z in depths:
+        line = (f"{z:5d} {sums[z, 2]:11.6f} {sums[z, 1]:11.6f} {sums[z, 0]:11.6f} "
+                f"{centre[z]:9.3f} {m2[z]:11.4g} {neg[z]:10.4g} {peak[z]:9.4g}")  # fmt: skip
+        if rays is not None:
+            line += f"   ({rays['weight'][z, 0]:9.5f}, {rays['weight'][z, 1]:9.5f})"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``rgflow response``; return the exit status (0)."""
+    from rgflow import __version__
+    from rgflow.response import point_load
+
+    field, source = _field(args)
+    n_cols = int(np.shape(field)[0]) if np.ndim(field) >= 1 else 0
+    x0 = n_cols // 2 if args.x0 is None else args.x0
+    start = time.time()
+    result = point_load(field, x0, tuple(args.force), args.method, limiter=args.limiter,
+                        max_substeps=args.max_substeps)  # fmt: skip
+    elapsed = time.time() - start
+    depths = args.report_depths
+    if depths is None:
+        depths = sorted({int(round(f * result.depth)) for f in (0, 0.125, 0.25, 0.5, 1.0)})
+    bad = [z for z in depths if not 0 <= z <= result.depth]
+    if bad:
+        raise InputError(f"--report-depths: each must be in 0..{result.depth}, got {bad}")
+    print(report(result, depths, args.smooth))
+    if args.out is None:
+        return 0
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "response.npz", stress=result.stress, types=result.types,
+                        m2=result.m2, row_sums=result.row_sums)  # fmt: skip
+    meta = {
+        "source": source, "width": result.width, "depth": result.depth, "x0": result.x0,
+        "force": list(result.force), "method": result.method, "details": result.details,
+        "limiter": args.limiter, "max_substeps": args.max_substeps,
+        "elapsed_s": round(elapsed, 3), "rgflow_version": __version__,
+        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }  # fmt: skip
+    (out / "response.json").write_text(json.dumps(meta, indent=1) + "\n")
+    print(f"\nresults: {(out / 'response.npz').resolve()}")
+    if args.no_figures:
+        return 0
+    from rgflow.plot import response as rplot
+    from rgflow.plot._style import save
+
+    figures = out / "figures"
+    figures.mkdir(exist_ok=True)
+    shown = [z for z in depths if z > 0][:4]
+    for name, (fig, _) in {
+        "profiles": rplot.profiles(result, shown, width=args.smooth),
+        "second_moment": rplot.second_moment(result),
+        "stress_map": rplot.stress_map(result),
+    }.items():
+        path = figures / f"{name}.{args.format}"
+        save(fig, path)
+        print(f"figure:  {path.resolve()}")
+    return 0
