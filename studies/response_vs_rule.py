@@ -23,7 +23,8 @@
 # * the response of the microscopic field ("micro", the truth),
 # * the response of its coarse-grained field after k levels of the 2x1 rule: each
 #   ``2^k x 2^k`` block replaced by ``hierarchical_rule`` of the block (the project's rule,
-#   joins along x then z), painted on its cells ("rule"),
+#   joins along x then z; batched in ``rgflow.response.coarse.block_rule`` and checked against
+#   ``hierarchical_rule`` on sample blocks here), painted on its cells ("rule"),
 # * the same with the naive block average of the (sign-aligned, unit) ``q`` ("naive", the
 #   control),
 #
@@ -42,13 +43,13 @@ import math
 import numpy as np
 from _common import Study, mean_se, plt
 
-from rgflow import blockmap as bm
 from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError
 from rgflow.homogenize import hierarchical_rule
 from rgflow.plot import response as rplot
 from rgflow.response import point_load, surface_load
+from rgflow.response.coarse import block_naive, block_rule
 from rgflow.response.functionals import displacement, smoothed_profiles
 
 study = Study("response_vs_rule", "point-load response: micro vs 2x1-rule vs naive coarse fields")
@@ -107,48 +108,6 @@ def draw_field(generator, params, seed):
         return rep.rows_to_p(rows[keep]).reshape(L, H, 2, 2, 2, 2)
     rows = ens.draw_ensemble(2, generator, n, seed, **params)
     return rep.rows_to_p(rows).reshape(L, H, 2, 2, 2, 2)
-
-
-def field_rows(p_field):
-    rows = rep.canonical_rows(rep.p_to_rows(p_field.reshape(-1, 2, 2, 2, 2)))
-    return rows.reshape(p_field.shape[:2] + rows.shape[-2:])
-
-
-def block_rule(p_field, k):
-    """``hierarchical_rule`` of every ``2^k x 2^k`` block at once: the same joins
-    (``blockmap.combine_rows``, x then z) batched over blocks; checked against
-    ``hierarchical_rule`` on sample blocks below."""
-    b = 2**k
-    grid = field_rows(p_field)
-    nx, nz = L // b, H // b
-    c, m = grid.shape[-2:]
-    blocks = grid.reshape(nx, b, nz, b, c, m).transpose(0, 2, 1, 3, 4, 5).reshape(-1, b, b, c, m)
-    for g in range(2 * k):
-        axis = g % 2
-        moved = np.moveaxis(blocks, 1 + axis, 1)
-        first = np.ascontiguousarray(moved[:, 0::2]).reshape(-1, c, m)
-        second = np.ascontiguousarray(moved[:, 1::2]).reshape(-1, c, m)
-        joined, report = bm.combine_rows(first, second, axis, 2)
-        if report.rank_changed.size:
-            raise bm.DegenerateJoinError(f"block rule: {report.rank_changed.size} rank changes")
-        shape = (moved.shape[0], moved.shape[1] // 2) + moved.shape[2:]
-        blocks = np.ascontiguousarray(np.moveaxis(joined.reshape(shape), 1, 1 + axis))
-    coarse = rep.rows_to_p(blocks.reshape(nx, nz, c, m))
-    return np.repeat(np.repeat(coarse, b, axis=0), b, axis=1)
-
-
-def block_naive(p_field, k):
-    """Block mean of the unit ``q``, each sign-aligned to the field's mean (the gauge
-    ``q -> -q`` is free; canonical signs can flip between neighbouring near-FPA cells)."""
-    b = 2**k
-    rows = field_rows(p_field)[..., 0, :]  # (L, H, 3) unit Mandel rows
-    ref = rows.reshape(-1, 3)[0]
-    for _ in range(2):
-        ref = (rows * np.sign(rows @ ref)[..., None]).reshape(-1, 3).mean(0)
-    aligned = rows * np.sign(rows @ ref)[..., None]
-    mean = aligned.reshape(L // b, b, H // b, b, 3).mean(axis=(1, 3))
-    coarse = rep.rows_to_p(mean[:, :, None, :])
-    return np.repeat(np.repeat(coarse, b, axis=0), b, axis=1)
 
 
 def check_block_rule(p_field, k, samples=3):
