@@ -270,8 +270,9 @@ def refinement(generator, params, case_index, method):
 #   realisations: ``"below_spread"`` / ``"above_spread"`` when they differ by more than
 #   2 combined SE, else ``"comparable"``.
 # * ``in_range``: the comparison is trusted where Part A found the micro response converging
-#   at that depth and (when the coarse fields were refined for that k) the sign of
-#   ``L1(naive) - L1(rule)`` at the finest ``s`` equals its sign at ``s = 1``.
+#   at that depth and, for a ``rule_better`` / ``naive_better`` verdict (when the coarse
+#   fields were refined for that k), the sign of ``L1(naive) - L1(rule)`` at the finest ``s``
+#   equals its sign at ``s = 1`` (an ``indistinguishable`` verdict has no sign to keep).
 
 # %%
 def verdicts(records, spread, refined):
@@ -311,7 +312,9 @@ def verdicts(records, spread, refined):
                     row["refined_naive_minus_rule"] = series
                     agrees = bool(np.sign(series[0]) == np.sign(series[-1]))
                 row["refined_sign_agrees"] = agrees
-                row["in_range"] = bool(refined["converged"][d] and agrees is not False)
+                signed = row["rule_vs_naive"] != "indistinguishable"
+                row["in_range"] = bool(refined["converged"][d]
+                                       and not (signed and agrees is False))  # fmt: skip
             out[f"k{k} z{z}"] = row
     return out
 
