@@ -103,14 +103,19 @@ class Response:
 
 def point_load(
     p_field,
-    x0: int,
+    x0,
     force=(0.0, 1.0),
     method: Method = "auto",
     *,
     limiter: str = march.DEFAULT_LIMITER,
     max_substeps: int = MAX_SUBSTEPS,
-) -> Response:
-    """Response of a slab of local constraints (d = 2) to a point load on its surface.
+):
+    """Response of a slab of local constraints to a point load on its surface.
+
+    d = 2 is documented here; a d = 3 field ``(L_x, L_y, H, 3, 3, 3, 3)`` is marched by
+    :func:`rgflow.response.march3.march_d3` (``x0 = (x0, y0)``, ``force = (F_x, F_y, F_z)``;
+    the default ``(0, 1)`` means the unit normal load in either dimension) and returns a
+    :class:`rgflow.response.march3.Response3`.
 
     Parameters
     ----------
@@ -133,7 +138,7 @@ def point_load(
 
     Returns
     -------
-    Response
+    Response (d = 2) or Response3 (d = 3)
 
     Raises
     ------
@@ -154,6 +159,13 @@ def point_load(
     >>> r.method, float(r.stress[16, 16, 1, 1]), float(r.stress[16, 48, 1, 1])
     ('march', 0.5, 0.5)
     """
+    if np.ndim(p_field) == 7:  # d = 3: (L_x, L_y, H, 3, 3, 3, 3)
+        from rgflow.response.march3 import march_d3
+
+        if method not in ("auto", "march"):
+            raise InputError(f"method: d = 3 has the depth march only, got {method!r}")
+        load = (0.0, 0.0, float(force[1])) if tuple(force) == (0.0, 1.0) else force
+        return march_d3(p_field, x0, load, limiter=limiter, max_substeps=max_substeps)
     n_cols = int(np.shape(p_field)[0]) if np.ndim(p_field) >= 1 else 0
     x0, force = check_load(x0, force, n_cols)
     surface = np.zeros((n_cols, 2))
