@@ -11,7 +11,9 @@ The issue's targets, each measured with a baseline in the same run:
 * a 16-realisation comparison at 256 x 256 (near-FPA eps 0.1: micro, 2x1 rule and naive
   coarse fields at k = 3, their responses and smoothed profiles) in at most 2 minutes;
   baseline: the 16 fields' draws alone.
-* d = 3 march 64 x 64 x 128: not implemented (reported as such).
+* d = 3 march of a 64 x 64 x 128 field (the frame-fixed FPA constraint ``s_xx = s_yy = s_zz``,
+  ``s_xy = 0`` plus Gaussian noise 0.05 on its rows) in at most 60 s; baseline: one numpy pass
+  over the same cells (the per-cell 3 x 3 solve ``M = -Q_tt^{-1} Q_tn``).
 
 Every line is one JSON record; ``--quick`` runs smaller sizes (a smoke test, no target).
 """
@@ -102,18 +104,38 @@ def comparison(side: int, replicas: int, k: int) -> dict:
             "met": seconds <= 120.0}  # fmt: skip
 
 
+def march3(side: int, depth: int) -> dict:
+    import math
+
+    from rgflow import representation as rep
+    from rgflow.response.march3 import march_d3, traction_map
+
+    s2, s6 = 1 / math.sqrt(2), 1 / math.sqrt(6)
+    base = np.array([[s2, -s2, 0, 0, 0, 0], [s6, s6, -2 * s6, 0, 0, 0], [0, 0, 0, 0, 0, 1.0]])
+    rng = np.random.default_rng(0)
+    field = rep.rows_to_p(base + 0.05 * rng.standard_normal((side, side, depth, 3, 6)))
+    march_d3(field[:8, :8, :2], (4, 4))  # compile / load the cache
+    seconds, result = _timed(march_d3, field, (side // 2, side // 2))
+    base_s, _ = _timed(traction_map, field)
+    return {"what": "march d=3", "cells": side * side * depth, "seconds": seconds,
+            "baseline": "numpy pass (per-cell 3x3 solve of the in-plane stresses)",
+            "baseline_seconds": base_s, "ratio": seconds / base_s,
+            "substeps_total": int(result.substeps.sum()), "target_seconds": 60.0,
+            "met": seconds <= 60.0}  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
     args = parser.parse_args()
-    sizes = (128, 64, 64, 4) if args.quick else (1024, 512, 256, 16)
-    for row in (march(sizes[0]), elliptic(sizes[1]), comparison(sizes[2], sizes[3], 3)):
+    sizes = (128, 64, 64, 4, 16, 16) if args.quick else (1024, 512, 256, 16, 64, 128)
+    rows = (march(sizes[0]), elliptic(sizes[1]), comparison(sizes[2], sizes[3], 3),
+            march3(sizes[4], sizes[5]))  # fmt: skip
+    for row in rows:
         if args.quick:  # the targets are for the full sizes only
             row.pop("target_seconds")
             row.pop("met")
         print(json.dumps(row), flush=True)
-    print(json.dumps({"what": "march d=3", "cells": 64 * 64 * 128,
-                      "status": "not implemented"}), flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":
