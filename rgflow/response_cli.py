@@ -119,6 +119,11 @@ def run(args: argparse.Namespace) -> int:
     from rgflow.response import point_load
 
     field, source = _field(args)
+    if np.ndim(field) != 6:
+        raise InputError(
+            f"--field: rgflow response takes d = 2 fields (L, H, 2, 2, 2, 2), got shape "
+            f"{np.shape(field)} (d = 3: rgflow.response.march3.march_d3 from Python)"
+        )
     n_cols = int(np.shape(field)[0]) if np.ndim(field) >= 1 else 0
     x0 = n_cols // 2 if args.x0 is None else args.x0
     start = time.time()

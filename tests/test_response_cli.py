@@ -52,3 +52,11 @@ def test_elliptic_ensemble_and_refusals(capsys):
         args = parse(["--ensemble", "near_fpa", "--width", "16", "--depth", "4",
                       "--report-depths", "9"])  # fmt: skip
         args.func(args)
+
+
+def test_d3_field_file_is_refused_in_one_line(tmp_path):
+    path = tmp_path / "d3.npy"
+    np.save(path, np.zeros((2, 2, 2, 3, 3, 3, 3)))
+    args = parse(["--field", str(path)])
+    with pytest.raises(InputError, match="d = 2 fields"):
+        args.func(args)
