@@ -40,5 +40,21 @@ def test_block_naive_is_the_sign_aligned_mean():
     got = rep.p_to_q(block_naive(f, 2)[0, 0][None])[0, 0]
     assert rep.projector_distance(rep.q_to_p(mean[None, None])[0], rep.q_to_p(got[None, None])[0]) \
         < 1e-12
-    with pytest.raises(InputError, match="multiples"):
+    with pytest.raises(InputError, match="multiple of 2"):
         block_naive(field(6, 8, seed=1), 2)
+
+
+@pytest.mark.parametrize("oblique", [False, True])
+def test_block_rule_d3_is_hierarchical_rule_of_every_block(oblique):
+    rows = ens.draw_ensemble(3, "gaussian", 4 * 4 * 8, seed=9)
+    f = rep.rows_to_p(rows).reshape(4, 4, 8, 3, 3, 3, 3)
+    normals = None
+    if oblique:
+        rng = np.random.default_rng(2)
+        normals = rng.standard_normal((6, 3))
+        normals = list(normals / np.linalg.norm(normals, axis=1, keepdims=True))
+    coarse = block_rule(f, 2, normals)
+    for z in (0, 4):
+        expected = hierarchical_rule(f[:, :, z:z + 4], normals)
+        assert rep.projector_distance(expected, coarse[0, 0, z]) < 1e-10
+        assert np.all(coarse[:, :, z:z + 4] == coarse[0, 0, z])

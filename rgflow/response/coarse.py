@@ -1,5 +1,5 @@
-"""Coarse-grained fields for the response comparison: each ``2^k x 2^k`` block of a d = 2
-field replaced by one constraint, painted back on the block's cells.
+"""Coarse-grained fields for the response comparison: each ``2^k``-cell block of a field
+replaced by one constraint, painted back on the block's cells.
 
 * :func:`block_rule`: the 2x1 rule of the block (``rgflow.homogenize.hierarchical_rule``: joins
   along x, then z, ...), batched over all blocks with the same join primitive
@@ -20,55 +20,83 @@ from rgflow.errors import InputError
 
 def _blocks(p_field, k: int) -> tuple[np.ndarray, int]:
     arr = np.asarray(p_field, dtype=np.float64)
-    if arr.ndim != 6 or arr.shape[2:] != (2, 2, 2, 2):
-        raise InputError(f"p_field: expected shape (L, H, 2, 2, 2, 2), got {arr.shape}")
+    dim = arr.shape[-1] if arr.ndim in (6, 7) else 0
+    if dim not in (2, 3) or arr.ndim != dim + 4 or arr.shape[dim:] != (dim,) * 4:
+        raise InputError(
+            f"p_field: expected shape (L, H, 2, 2, 2, 2) or (L_x, L_y, H, 3, 3, 3, 3), "
+            f"got {arr.shape}"
+        )
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise InputError(f"k: the number of levels must be an integer >= 0, got {k!r}")
     b = 2 ** int(k)
-    if arr.shape[0] % b or arr.shape[1] % b:
-        raise InputError(f"p_field: both grid axes must be multiples of 2^k = {b}, got "
-                         f"{arr.shape[:2]}")  # fmt: skip
+    if any(n % b for n in arr.shape[:dim]):
+        raise InputError(f"p_field: every grid axis must be a multiple of 2^k = {b}, got "
+                         f"{arr.shape[:dim]}")  # fmt: skip
     rows = rep.canonical_rows(rep.p_to_rows(rep.validate_p(arr, "p_field")), "p_field")
-    return rows.reshape(arr.shape[:2] + rows.shape[-2:]), b
+    return rows.reshape(arr.shape[:dim] + rows.shape[-2:]), b
 
 
 def _paint(coarse_rows: np.ndarray, b: int) -> np.ndarray:
     coarse = rep.rows_to_p(coarse_rows)
-    return np.repeat(np.repeat(coarse, b, axis=0), b, axis=1)
+    for axis in range(coarse.ndim - 4):
+        coarse = np.repeat(coarse, b, axis=axis)
+    return coarse
 
 
-def block_rule(p_field, k: int) -> np.ndarray:
-    """Field ``(L, H, 2, 2, 2, 2)`` whose every ``2^k`` block carries the block's 2x1 rule.
+def block_rule(p_field, k: int, normals=None) -> np.ndarray:
+    """Field (the input's shape) whose every ``2^k`` block carries the block's 2x1 rule.
+
+    Parameters
+    ----------
+    p_field : array_like, shape (L, H, 2, 2, 2, 2) or (L_x, L_y, H, 3, 3, 3, 3)
+    k : int
+        Levels: blocks of ``2^k`` cells per axis.
+    normals : sequence of ``d k`` unit vectors, optional
+        The joining normal of each generation, as in ``hierarchical_rule`` (default: the
+        grid axis being joined).
 
     Raises
     ------
     rgflow.blockmap.DegenerateJoinError
-        If a join of the rule has a composite of more than one constraint.
+        If a join of the rule has a composite of more than ``c`` constraints.
     """
     grid, b = _blocks(p_field, k)
-    nx, nz = grid.shape[0] // b, grid.shape[1] // b
+    dim = grid.ndim - 2
+    generations = dim * int(k)
+    if normals is not None and len(normals) != generations:
+        raise InputError(f"normals: need one per generation ({generations}), got {len(normals)}")
+    counts = [n // b for n in grid.shape[:dim]]
     c, m = grid.shape[-2:]
-    blocks = grid.reshape(nx, b, nz, b, c, m).transpose(0, 2, 1, 3, 4, 5).reshape(-1, b, b, c, m)
-    for g in range(2 * int(k)):
-        axis = g % 2  # the order of hierarchical_rule: x, then z
+    split = []
+    for n in counts:
+        split += [n, b]
+    blocks = grid.reshape(split + [c, m])
+    order = [2 * a for a in range(dim)] + [2 * a + 1 for a in range(dim)] + [2 * dim, 2 * dim + 1]
+    blocks = blocks.transpose(order).reshape((-1,) + (b,) * dim + (c, m))
+    for g in range(generations):
+        axis = g % dim  # the order of hierarchical_rule: x, then the next axis, ...
+        normal = axis if normals is None else normals[g]
         moved = np.moveaxis(blocks, 1 + axis, 1)
         first = np.ascontiguousarray(moved[:, 0::2]).reshape(-1, c, m)
         second = np.ascontiguousarray(moved[:, 1::2]).reshape(-1, c, m)
-        joined, report = bm.combine_rows(first, second, axis, 2)
+        joined, report = bm.combine_rows(first, second, normal, dim)
         if report.rank_changed.size:
             raise bm.DegenerateJoinError(
                 f"block rule, generation {g + 1}: {report.rank_changed.size} join(s) have "
-                "composites of more than one constraint"
+                f"composites of more than {c} constraint(s)"
             )
         shape = (moved.shape[0], moved.shape[1] // 2) + moved.shape[2:]
         blocks = np.ascontiguousarray(np.moveaxis(joined.reshape(shape), 1, 1 + axis))
-    return _paint(blocks.reshape(nx, nz, c, m), b)
+    return _paint(blocks.reshape(tuple(counts) + (c, m)), b)
 
 
 def block_naive(p_field, k: int) -> np.ndarray:
     """Field ``(L, H, 2, 2, 2, 2)`` whose every ``2^k`` block carries the block mean of the
-    sign-aligned unit ``q`` (the naive control)."""
+    sign-aligned unit ``q`` (the naive control; d = 2 only: in d = 3 the mean of three-row
+    constraints depends on the rows' gauge)."""
     grid, b = _blocks(p_field, k)
+    if grid.ndim != 4:
+        raise InputError("p_field: block_naive is defined for d = 2 fields only")
     rows = grid[..., 0, :]  # (L, H, 3) unit Mandel rows
     ref = rows.reshape(-1, 3)[0]
     for _ in range(2):  # align to the first cell, then to the aligned mean
