@@ -111,3 +111,15 @@ def test_d3_refusals():
         march_d3(np.zeros((4, 4, 2, 2, 2, 2, 2)), (1, 1))
     with pytest.raises(InputError, match="d = 3 has the depth march only"):
         point_load(good, (1, 1), method="elliptic")
+
+
+def test_hyperbolic_cells_map():
+    from rgflow.response.march3 import hyperbolic_cells
+
+    field = np.array(constant3(FRAME_FPA, 2, 2, 2))
+    field[1, 0, 1] = rep.rows_to_p(ens.fpa_base(3)[None])[0]  # complex slopes along y
+    lab = [[0, 0, 0, 1.0, 0, 0], [0, 0, 0, 0, 1.0, 0], [0, 0, 0, 0, 0, 1.0]]
+    field[0, 1, 0] = rep.rows_to_p(np.array(lab)[None])[0]  # in-plane stresses not fixed
+    expected = np.ones((2, 2, 2), bool)
+    expected[1, 0, 1] = expected[0, 1, 0] = False
+    np.testing.assert_array_equal(hyperbolic_cells(field), expected)

@@ -95,12 +95,14 @@ def flux_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
-def check_directions(a: np.ndarray, b: np.ndarray, row: int, name: str) -> None:
-    """Refuse cells whose ``cos(t) A + sin(t) B`` has complex eigenvalues for some of the
-    :data:`DIRECTIONS` angles ``t`` (the discriminant of the characteristic cubic < 0)."""
+def complex_directions(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Boolean mask of cells whose ``cos(t) A + sin(t) B`` has complex eigenvalues for one of
+    the :data:`DIRECTIONS` angles ``t`` (the discriminant of the characteristic cubic < 0)."""
     angles = np.pi * np.arange(DIRECTIONS) / DIRECTIONS
-    n = (np.cos(angles)[:, None, None, None, None] * a[None]
-         + np.sin(angles)[:, None, None, None, None] * b[None])  # fmt: skip
+    extra = (None,) * (a.ndim - 2)
+    cos = np.cos(angles)[(slice(None),) + extra + (None, None)]
+    sin = np.sin(angles)[(slice(None),) + extra + (None, None)]
+    n = cos * a[None] + sin * b[None]
     tr = np.trace(n, axis1=-2, axis2=-1)
     tr2 = np.einsum("...ij,...ji->...", n, n)
     det = np.linalg.det(n)
@@ -108,7 +110,24 @@ def check_directions(a: np.ndarray, b: np.ndarray, row: int, name: str) -> None:
     c2, c1, c0 = -tr, 0.5 * (tr * tr - tr2), -det
     disc = 18 * c2 * c1 * c0 - 4 * c2**3 * c0 + c2**2 * c1**2 - 4 * c1**3 - 27 * c0**2
     scale = (1.0 + np.abs(n).max(axis=(-1, -2))) ** 6
-    bad = (disc < -COMPLEX_TOL * scale).any(axis=0)
+    return (disc < -COMPLEX_TOL * scale).any(axis=0)
+
+
+def hyperbolic_cells(p_field) -> np.ndarray:
+    """``(L_x, L_y, H)`` mask of the cells that fix their in-plane stresses and have real
+    characteristic slopes in every checked horizontal direction (a type map for d = 3)."""
+    arr = rep.validate_p(p_field, "p_field")
+    rows = rep.canonical_rows(rep.p_to_rows(arr), "p_field") * _WEIGHTS
+    tt = rows[..., _TANGENTIAL]
+    ok = np.abs(np.linalg.det(tt)) > TANGENTIAL_TOL
+    safe = np.where(ok[..., None, None], tt, np.eye(3))
+    a, b = flux_matrices(-np.linalg.solve(safe, rows[..., _NORMAL]))
+    return ok & ~complex_directions(a, b)
+
+
+def check_directions(a: np.ndarray, b: np.ndarray, row: int, name: str) -> None:
+    """Refuse a row whose cells have complex slopes in some horizontal direction."""
+    bad = complex_directions(a, b)
     if bad.any():
         where = np.argwhere(bad)[:NAMED_CELLS]
         cells = ", ".join(f"({int(i)}, {int(j)}, {row})" for i, j in where)
