@@ -42,15 +42,18 @@ import math
 
 import numpy as np
 from _common import Study, mean_se, plt
+from scipy import ndimage
 
 from rgflow import ensembles as ens
 from rgflow import representation as rep
+from rgflow import verdicts as vd
 from rgflow.errors import InputError
 from rgflow.homogenize import hierarchical_rule
 from rgflow.plot import response as rplot
 from rgflow.response import point_load, surface_load
 from rgflow.response.coarse import block_naive, block_rule
 from rgflow.response.functionals import displacement, smoothed_profiles
+from rgflow.response.march3 import hyperbolic_cells
 
 study = Study("response_vs_rule", "point-load response: micro vs 2x1-rule vs naive coarse fields")
 SEED = 2001
@@ -349,6 +352,97 @@ for index, (name, generator, params) in enumerate(CASES):
         print(f"{'':44s} refined L1 {key}: {np.round(series, 4).tolist()}")
 
 # %% [markdown]
+# ## Part D, d = 3: axis-aligned and oblique rules against the microscopic response
+#
+# Microscopic fields: the frame-fixed FPA constraint (``s_xx = s_yy = s_zz``, ``s_xy = 0``;
+# rows ``xx - yy``, ``xx + yy - 2 zz``, ``xy``) plus Gaussian noise of amplitude eps on its
+# Mandel rows, ``L x L x H`` cells, load ``(0, 0, 1)`` at the centre, the split march
+# (``rgflow.response.march3``).  The ensembles' generic d = 3 FPA base is not hyperbolic (its
+# slopes along y are complex), so it cannot serve.  Coarse fields: ``2^k`` cubes by the
+# axis-aligned rule (normals x, y, z, ...) and by the rule with random oblique normals (one
+# fixed draw per k).  Reported: the fraction of coarse cells that are hyperbolic
+# (``hyperbolic_cells``), the distance of the coarse constraints to the lab-aligned FPA point
+# (the d = 3 attractor of the axis-aligned rule), and the L1 distance of smoothed ``s_zz``
+# maps (Gaussian width ``2^k``, periodic) to the micro response where the coarse field has a
+# well-posed response.  Rule: a coarse field whose cells are not all hyperbolic is
+# ``"no_response"``; otherwise compared as in d = 2.
+
+# %%
+D3_SIDE = study.pick(16, 32)
+D3_DEPTH = study.pick(16, 32)
+D3_KS = study.pick((1,), (1, 2))
+D3_REPLICAS = study.pick(2, 4)
+D3_EPS = study.pick((0.05,), (0.02, 0.05))
+D3_DEPTHS = study.pick((8,), (8, 16))
+_S2, _S6 = 1 / math.sqrt(2), 1 / math.sqrt(6)
+FRAME_FPA = np.array([[_S2, -_S2, 0, 0, 0, 0], [_S6, _S6, -2 * _S6, 0, 0, 0], [0, 0, 0, 0, 0, 1.0]])
+LAB_FPA = vd.point_landmarks(3)["lab_fpa"]
+
+
+def d3_field(eps, seed):
+    rng = np.random.default_rng([seed, 3])
+    noise = rng.standard_normal((D3_SIDE, D3_SIDE, D3_DEPTH, 3, 6))
+    return rep.rows_to_p(FRAME_FPA + eps * noise)
+
+
+def lab_distance(p_field):
+    rows = rep.canonical_rows(rep.p_to_rows(p_field.reshape((-1,) + (3,) * 4)))
+    return float(np.median(vd.distances_to_point(rows, LAB_FPA)))
+
+
+def d3_maps(r, width):
+    maps = r.stress[list(D3_DEPTHS), :, :, 2, 2]
+    return np.stack([ndimage.gaussian_filter(m, width, mode="wrap") for m in maps])
+
+
+d3 = {}
+centre = (D3_SIDE // 2, D3_SIDE // 2)
+for eps in D3_EPS:
+    rows_out = {}
+    for k in D3_KS:
+        generations = 3 * k
+        rng = np.random.default_rng([SEED, k, 33])
+        normals = rng.standard_normal((generations, 3))
+        normals = list(normals / np.linalg.norm(normals, axis=1, keepdims=True))
+        per = {"axis": [], "oblique": []}
+        for rep_i in range(D3_REPLICAS):
+            field = d3_field(eps, SEED + 77 * rep_i)
+            micro = point_load(field, centre, (0.0, 0.0, 1.0))
+            micro_maps = d3_maps(micro, 2.0**k)
+            for kind, nrm in (("axis", None), ("oblique", normals)):
+                coarse = block_rule(field, k, nrm)
+                hyper = hyperbolic_cells(coarse)
+                rec = {"hyperbolic_fraction": float(hyper.mean()),
+                       "lab_fpa_distance": lab_distance(coarse),
+                       "micro_lab_fpa_distance": lab_distance(field)}  # fmt: skip
+                if hyper.all():
+                    r = point_load(coarse, centre, (0.0, 0.0, 1.0))
+                    rec["l1"] = np.abs(d3_maps(r, 2.0**k) - micro_maps).sum(axis=(1, 2))
+                per[kind].append(rec)
+        row = {}
+        for kind, recs in per.items():
+            compared = [r["l1"] for r in recs if "l1" in r]
+            row[kind] = {
+                "hyperbolic_fraction": mean_se([r["hyperbolic_fraction"] for r in recs]),
+                "lab_fpa_distance": mean_se([r["lab_fpa_distance"] for r in recs]),
+                "micro_lab_fpa_distance": mean_se([r["micro_lab_fpa_distance"] for r in recs]),
+                "responses": len(compared), "replicas": len(recs),
+                "verdict": "compared" if len(compared) == len(recs) else "no_response",
+                "l1": [mean_se([c[d] for c in compared]) for d in range(len(D3_DEPTHS))]
+                if compared else None,
+            }  # fmt: skip
+            print(f"d=3 eps={eps} k={k} {kind:7s} hyperbolic fraction "
+                  f"{row[kind]['hyperbolic_fraction']['mean']:.4f} lab-FPA distance "
+                  f"{row[kind]['lab_fpa_distance']['mean']:.4f} (micro "
+                  f"{row[kind]['micro_lab_fpa_distance']['mean']:.4f}) {row[kind]['verdict']}"
+                  + (f" L1 {[round(x['mean'], 4) for x in row[kind]['l1']]}"
+                     if row[kind]["l1"] else ""))  # fmt: skip
+        rows_out[f"k{k}"] = row
+    d3[f"eps={eps}"] = rows_out
+results["d3"] = d3
+
+
+# %% [markdown]
 # ## Figures: one realisation per case (micro, rule and naive at the largest k)
 
 # %%
@@ -370,6 +464,9 @@ parameters = {
     "refinement_factors": REFINE, "refinement_replicas": REFINE_REPLICAS,
     "convergence_ratio": CONVERGENCE_RATIO, "n_se": N_SE,
     "cases": [{"name": n, "generator": g, "params": p} for n, g, p in CASES],
+    "d3": {"side": D3_SIDE, "depth": D3_DEPTH, "ks": list(D3_KS), "replicas": D3_REPLICAS,
+           "eps": list(D3_EPS), "depths": list(D3_DEPTHS), "field": "frame-fixed FPA + eps "
+           "Gaussian noise on the Mandel rows", "load": [0.0, 0.0, 1.0]},
     "notes": "near_pressureless eps=0.3 drawn conditioned on det q > 0 (hyperbolic draws "
              "dropped); march limiter vanleer; elliptic: frictionless base below plane H",
 }  # fmt: skip
