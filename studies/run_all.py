@@ -31,6 +31,7 @@ STUDIES = (
     "grains_ensembles",
     "rule_vs_direct",
     "stability_spectrum",
+    "response_vs_rule",
 )
 
 

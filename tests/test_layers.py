@@ -151,6 +151,7 @@ NUMERICS = (
     "rgflow.scan.dataset",
     "rgflow.homogenize.solve",
     "rgflow.homogenize.dataset",
+    "rgflow.response",
     "rgflow.kernels",
 )
 EDGES = ("rgflow.plot", "rgflow.cli", "rgflow.files", "rgflow.report", "rgflow.parallel")

@@ -3,8 +3,8 @@
 Commands: ``rgflow scan`` (stability scan of the pressureless and FPA fixed points; with no
 command or arguments, the default scan with its figures), ``rgflow show FILE`` (the verdict
 table of a results file), ``rgflow plot FILE`` (figures), ``rgflow homogenize`` (direct solve
-against the 2x1 rule), ``rgflow demo``.  Bad input gives a one-line message and exit status 2
-(``--debug`` shows the traceback).
+against the 2x1 rule), ``rgflow response`` (point-load response of a slab), ``rgflow demo``.
+Bad input gives a one-line message and exit status 2 (``--debug`` shows the traceback).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from rgflow.cli import demo, homogenize, plot, scan, show
+from rgflow.cli import demo, homogenize, plot, response, scan, show
 from rgflow.cli._args import Parser
 from rgflow.errors import InputError
 
@@ -23,7 +23,7 @@ DESCRIPTION = (
     "Bad input gives a one-line message and exit status 2 (--debug shows the traceback)."
 )
 #: The commands, in the order of ``rgflow --help``; each module has add_parser and run.
-COMMANDS = (scan, show, plot, homogenize, demo)
+COMMANDS = (scan, show, plot, homogenize, response, demo)
 
 
 def build_parser() -> Parser:
