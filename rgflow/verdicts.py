@@ -34,10 +34,14 @@ RULES: Final = """(every verdict below is computed from the numbers by these rul
 * **Trusted horizon** ``g_trust``: the last generation before the first one at which the
   replica means at ``N`` and ``N/4`` differ by more than ``t_crit`` combined standard errors,
   ``t_crit`` the two-sided 5 % Student-t value Bonferroni-corrected over all generations
-  (Welch degrees of freedom).  A pool's population shares ancestors after a few generations
-  (``studies/pool_trust.py``: a Cauchy-tailed law is distorted after about four generations
-  whatever ``N``); a result that does not change when ``N`` is divided by four is taken as a
-  property of the map.  Only generations ``<= g_trust`` enter the verdict.
+  (Welch degrees of freedom); where a check of the whole law is given (the scan gives it:
+  ``rgflow.trust.TRUST_RULES``, the law check over the quantiles of chart spread and chi and
+  the genealogy bound of heavy-tailed laws), the shorter of the two.  A pool's members share
+  ancestors once ``2^g`` approaches ``N`` (``rgflow.pool.genealogy``), and a heavy-tailed law
+  is sampled by only about ``N / 2^g`` independent draws after ``g`` generations; the N vs N/4
+  check of one observable does not see that (the exact Cauchy axis law collapses in the pool
+  while N and N/4 agree), the genealogy bound does.  Only generations ``<= g_trust`` enter
+  the verdict.
 * **Windows**: ``W`` = the largest multiple of the schedule's cycle (``d`` generations) not
   above ``g_trust / 4``.  Early window ``[0, W]``, previous ``[g_trust - 2W, g_trust - W]``,
   late ``[g_trust - W, g_trust]``.  In each, the least-squares slope of ``log distance``
@@ -54,7 +58,9 @@ RULES: Final = """(every verdict below is computed from the numbers by these rul
   ``+ln 2`` (left, then settled away from the set), else *neutral*.  *pool-limited* instead
   if the late-window slopes at ``N`` and ``N/4`` differ by more than both 3 combined standard
   errors and ``RATE_TOLERANCE``.  Not asymptotic: *pool-limited* if ``g_trust`` is shorter
-  than the run (the pool cannot go further), else *transient*.
+  than the run (the pool cannot go further; a window past ``g_trust`` is never *stable*,
+  *unstable* or *neutral*, and the account names the lattice-mode route,
+  ``rgflow.trust.beyond_horizon``), else *transient*.
 * **Turnover**: early and late windows both decided, of opposite sign (leaving then
   approaching, or approaching then leaving); its generation is the extremum of the
   replica-mean ``log distance`` within the trusted run.  Reported as "transient growth then
@@ -109,11 +115,13 @@ def rate_class(low: float, high: float, tolerance: float = RATE_TOLERANCE) -> st
     return "undecided"
 
 
-def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray) -> int:
+def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray, comparisons: int = 1) -> int:
     """Last generation up to which the ``N`` and ``N/4`` replica means agree (see rules).
 
     Both arrays have shape ``(replica, generation)``.  Returns the last generation index if
     they never disagree (or if the check cannot be made: fewer than two replicas).
+    ``comparisons`` is the number of series compared together (the Bonferroni correction
+    runs over generations times comparisons; :func:`rgflow.trust.law_horizon`).
     """
     full = np.atleast_2d(np.asarray(log_full, dtype=float))
     quarter = np.atleast_2d(np.asarray(log_quarter, dtype=float))
@@ -136,7 +144,7 @@ def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray) -> int:
         dof = (va + vb) ** 2 / (
             (va**2 / (a.size - 1) if va > 0 else 0.0) + (vb**2 / (b.size - 1) if vb > 0 else 0.0)
         )
-        crit = float(sps.t.ppf(1.0 - FAMILY_LEVEL / (2.0 * n_gen), max(dof, 1.0)))
+        crit = float(sps.t.ppf(1.0 - FAMILY_LEVEL / (2.0 * n_gen * comparisons), max(dof, 1.0)))
         if diff > crit * se:
             return max(g - 1, 0)
     return last
@@ -210,7 +218,10 @@ def _fit(log_series: np.ndarray, start: int, end: int) -> WindowFit:
 
 
 def asymptotic_verdict(
-    log_full: np.ndarray, log_quarter: np.ndarray | None = None, cycle: int = 2
+    log_full: np.ndarray,
+    log_quarter: np.ndarray | None = None,
+    cycle: int = 2,
+    horizon: int | None = None,
 ) -> AsymptoticVerdict:
     """Verdict on a population's distance to a set, by the module's rules.
 
@@ -222,10 +233,15 @@ def asymptotic_verdict(
         The same at ``N/4`` (finite-pool check); without it the pool is trusted throughout.
     cycle : int
         Generations per cycle of the joining schedule (``d`` for alternating axes).
+    horizon : int, optional
+        A trusted horizon set by a check of the whole law (:func:`rgflow.trust.trust_horizon`);
+        the horizon used is the shorter of it and the distance check.
     """
     full = np.atleast_2d(np.asarray(log_full, dtype=float))
     last = full.shape[1] - 1
     trusted = last if log_quarter is None else trusted_horizon(full, log_quarter)
+    if horizon is not None:
+        trusted = max(0, min(trusted, int(horizon)))
     width = window_length(trusted, cycle)
     early = _fit(full, 0, min(width, trusted))
     late = _fit(full, trusted - width, trusted)

@@ -1,0 +1,233 @@
+"""How far a pool run can be trusted: the trust criterion on the whole law (pure numerics).
+
+A pool of ``N`` is an exact sample of the map's law only while its members' family trees are
+made of independent draws.  The genealogy (:mod:`rgflow.pool.genealogy`) fixes the scale:
+after ``g`` generations the pool carries the information of about ``N_eff ~ N / 2^(g+1)``
+independent draws (the design effect of its shared ancestry, exact in expectation).  For a law
+with finite variance that is harmless (the average of ``2^g`` draws from the pool's own
+empirical law has the right width: the narrow clouds stay on ``2^(-g/2)``); for a law with
+Cauchy-like tails (chart coordinates are ratios whose denominator crosses zero) the average of
+``2^g`` draws is set by the tail of the empirical law at scale ``2^g``, which only ``N / 2^g``
+originals sample, and the pool's law first wanders and then collapses.
+
+The criterion (:data:`TRUST_RULES`) is the shortest of three horizons, computed by
+:func:`trust_horizon`; what lies past it is the business of :func:`beyond_horizon`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+from scipy import stats as sps
+
+from rgflow import verdicts as vd
+from rgflow.errors import InputError
+from rgflow.pool.genealogy import ancestry_moments
+from rgflow.pool.statistics import QUANTILES
+
+#: Effective independent draws below which a heavy-tailed law is not trusted.
+N_EFF_MIN: Final = 128
+#: Ratio of the 90 % to the 50 % quantile of the chart spread above which a law is heavy-tailed
+#: (the d = 2 chart spread is a 2-d norm: Gaussian cloud (Rayleigh) sqrt(ln 10 / ln 2) = 1.82;
+#: the Cauchy axis law and the gaussian ensemble measure 5.8 - 6.7).
+HEAVY_TAIL_RATIO: Final = 4.0
+#: Quantile levels of the law comparison (the 1 % / 99 % tails are too noisy to compare).
+LAW_QUANTILES: Final = (0.1, 0.25, 0.5, 0.75, 0.9)
+#: Observables whose quantile series enter the law comparison.
+LAW_OBSERVABLES: Final = ("chart_spread", "chi")
+#: Memory the lattice-mode route may use (two population buffers), bytes.
+LATTICE_MEMORY: Final = 2 * 1024**3
+
+TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N`` members):
+
+* **Distance check** ``g_distance``: the N vs N/4 comparison of the replica-mean log median
+  distance to the tested set (``rgflow.verdicts.trusted_horizon``).
+* **Law check** ``g_law``: the same comparison for the log of every quantile
+  {LAW_QUANTILES} of every observable {LAW_OBSERVABLES} (the whole law, not one number),
+  Bonferroni-corrected over generations and all these series together; series that are zero
+  (a population on the FPA set has chi = 0) are left out.
+* **Genealogy bound** ``g_genealogy``: if the law is heavy-tailed (the ratio of the 90 % to the
+  50 % quantile of the chart spread exceeds {HEAVY_TAIL_RATIO} at some generation up to the
+  bound, replica mean of the full pool), the last generation at which the effective number of
+  independent draws ``N_eff = N T / (T + (N - 1) S)`` (``T``, ``S``: expected self and pair
+  ancestry overlap, ``rgflow.pool.genealogy.ancestry_moments``) is at least {N_EFF_MIN};
+  otherwise no bound (the run length).  ``N_eff ~ N / 2^(g+1)``: the bound is about
+  ``log2 N - 8``.
+* ``g_trust = min(g_distance, g_law, g_genealogy)``; the one that sets it is named.
+* **Past the horizon** nothing is *stable*, *unstable*, *neutral* or *collapsed*: a verdict
+  whose window would need generations past ``g_trust`` is *pool-limited*, and the report
+  names the route that reaches further: lattice mode (no resampling, no shared ancestry) for
+  ``d log2 L - 2d`` generations, ``L`` the largest power of 2 whose two buffers of ``L^d``
+  members fit in {LATTICE_MEMORY / 1024**3:.0f} GiB, or a larger ``N`` (the dask executor),
+  which moves ``g_genealogy`` by one generation per doubling.
+* **Calibration** (``tests/test_trust.py``): on the laws known exactly (the d = 2 Cauchy axis
+  law of ``fpa_random_axes``, the angular central Gaussian law of the ``gaussian`` ensemble,
+  narrow ``near_fpa`` clouds of width ``2^(-g/2)``) ``g_trust`` ends before the first generation
+  at which the pool's replica-mean law departs from the exact one beyond its noise
+  (:func:`departure_generation`: Student-t, family-wise 5 % over generations and series)."""
+
+
+def genealogy_horizon(n: int, generations: int, n_eff_min: float = N_EFF_MIN) -> int:
+    """Last generation ``<= generations`` at which the expected ``N_eff >= n_eff_min``."""
+    _, _, effective = ancestry_moments(n, generations)
+    ok = np.flatnonzero(effective < n_eff_min)
+    return generations if ok.size == 0 else max(int(ok[0]) - 1, 0)
+
+
+def _level_index(level: float) -> int:
+    matches = np.flatnonzero(np.isclose(QUANTILES, level))
+    if matches.size != 1:
+        raise InputError(f"level: {level} is not one of the pool's quantile levels {QUANTILES}")
+    return int(matches[0])
+
+
+def tail_ratio(chart_spread: np.ndarray) -> np.ndarray:
+    """Ratio of the 90 % to the 50 % quantile of the chart spread, per generation.
+
+    ``chart_spread`` has shape ``(..., generation, quantile)`` on the pool's ``QUANTILES``.
+    """
+    q = np.asarray(chart_spread, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return q[..., _level_index(0.9)] / q[..., _level_index(0.5)]
+
+
+def law_horizon(
+    full: Sequence[Mapping[str, np.ndarray]], quarter: Sequence[Mapping[str, np.ndarray]]
+) -> int:
+    """N vs N/4 horizon on the whole law (see :data:`TRUST_RULES`).
+
+    ``full`` and ``quarter`` are the runs (replicas) of the two pools, each a mapping with the
+    quantile arrays ``(generation, quantile)`` of :data:`LAW_OBSERVABLES`.
+    """
+    series = []
+    for name in LAW_OBSERVABLES:
+        for level in LAW_QUANTILES:
+            k = _level_index(level)
+            a = np.array([r[name][:, k] for r in full], dtype=float)
+            b = np.array([r[name][:, k] for r in quarter], dtype=float)
+            if not (np.all(a > 0) and np.all(b > 0)):  # zero (on a set) or missing: no log
+                continue
+            series.append((np.log(a), np.log(b)))
+    if not series:
+        return min(len(full[0][LAW_OBSERVABLES[0]]), len(quarter[0][LAW_OBSERVABLES[0]])) - 1
+    return min(vd.trusted_horizon(a, b, comparisons=len(series)) for a, b in series)
+
+
+@dataclass(frozen=True)
+class TrustHorizon:
+    """The horizons of :data:`TRUST_RULES` and the one that sets ``trusted``."""
+
+    trusted: int
+    distance: int
+    law: int
+    genealogy: int
+    heavy_tailed: bool
+    tail_ratio_max: float
+    limited_by: str  # "distance", "law", "genealogy" or "" (the run length)
+
+
+def trust_horizon(
+    full: Sequence[Mapping[str, np.ndarray]],
+    quarter: Sequence[Mapping[str, np.ndarray]],
+    n: int,
+    log_distance_full: np.ndarray | None = None,
+    log_distance_quarter: np.ndarray | None = None,
+) -> TrustHorizon:
+    """Trusted horizon of a pool run of ``n`` members by :data:`TRUST_RULES`.
+
+    Parameters
+    ----------
+    full, quarter : sequences of mappings
+        Per replica, the quantile arrays ``(generation, quantile)`` of ``chart_spread`` and
+        ``chi`` at ``N`` and at ``N/4``.
+    n : int
+        Population size of the full pool.
+    log_distance_full, log_distance_quarter : arrays (replica, generation), optional
+        Log median distance to the tested set (the distance check); without them no distance
+        check.
+    """
+    last = min(r["chart_spread"].shape[0] for r in full) - 1
+    distance = last
+    if log_distance_full is not None and log_distance_quarter is not None:
+        distance = vd.trusted_horizon(log_distance_full, log_distance_quarter)
+    law = law_horizon(full, quarter)
+    bound = genealogy_horizon(n, last)
+    ratios = np.array([tail_ratio(r["chart_spread"]) for r in full])
+    with np.errstate(invalid="ignore"):
+        mean_ratio = np.nanmean(ratios[:, : bound + 1], axis=0) if ratios.size else ratios
+    finite = mean_ratio[np.isfinite(mean_ratio)]
+    ratio_max = float(finite.max()) if finite.size else math.nan
+    heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
+    genealogy = bound if heavy else last
+    horizons = {"distance": distance, "law": law, "genealogy": genealogy}
+    trusted = min(horizons.values())
+    limited_by = "" if trusted >= last else min(horizons, key=lambda k: horizons[k])
+    return TrustHorizon(trusted, distance, law, genealogy, heavy, ratio_max, limited_by)
+
+
+def departure_generation(
+    log_series: Sequence[np.ndarray], log_exact: Sequence[np.ndarray | None] | None = None
+) -> int:
+    """First generation at which a pool's law departs from the exact law beyond its noise.
+
+    ``log_series`` is a list of arrays ``(replica, generation)``: the log of the statistics
+    (quantiles) whose exact values are known; ``log_exact`` the exact log values per
+    generation for each (``None``: the law is fixed and generation 0, an independent sample
+    of it, is the reference, its own replica standard error included).  A generation departs
+    when a replica mean differs from the exact value by more than the two-sided Student-t
+    value (``replicas - 1`` degrees of freedom, family-wise ``FAMILY_LEVEL`` Bonferroni-
+    corrected over generations and series) times its standard error.  Returns the number of
+    generations + 1 (one past the run) if none departs.
+    """
+    series = [np.atleast_2d(np.asarray(x, dtype=float)) for x in log_series]
+    if not series or any(x.shape[0] < 2 for x in series):
+        raise InputError("log_series: need at least one series with two or more replicas")
+    exact = list(log_exact) if log_exact is not None else [None] * len(series)
+    n_gen = min(x.shape[1] for x in series)
+    tests = n_gen * len(series)
+    first = n_gen
+    for x, ref in zip(series, exact, strict=True):
+        reps = x.shape[0]
+        crit = float(sps.t.ppf(1.0 - vd.FAMILY_LEVEL / (2.0 * tests), reps - 1))
+        if ref is None:
+            ref_value = np.full(n_gen, x[:, 0].mean())
+            ref_var = x[:, 0].var(ddof=1) / reps
+        else:
+            ref_value, ref_var = np.asarray(ref, dtype=float)[:n_gen], 0.0
+        for g in range(1 if ref is None else 0, n_gen):
+            se = math.sqrt(x[:, g].var(ddof=1) / reps + ref_var)
+            if abs(x[:, g].mean() - ref_value[g]) > crit * se:
+                first = min(first, g)
+                break
+    return first
+
+
+def lattice_route(dim: int, memory: float = LATTICE_MEMORY) -> tuple[int, int]:
+    """Largest lattice side ``L`` (a power of 2) whose two buffers fit in ``memory`` bytes,
+    and the generations ``d log2 L - 2d`` lattice mode runs without resampling there."""
+    if dim not in (2, 3):
+        raise InputError(f"dim: must be 2 or 3, got {dim}")
+    member = 8 * (3 if dim == 2 else 18)  # canonical Mandel rows, float64
+    log2_side = int(math.floor(math.log2(memory / (2 * member)) / dim))
+    return 2**log2_side, dim * log2_side - 2 * dim
+
+
+def beyond_horizon(dim: int, n: int, trusted: int, needed: int) -> str:
+    """What the pool cannot say past ``trusted`` when ``needed`` generations are wanted, and
+    the route that reaches further (empty if the horizon suffices)."""
+    if trusted >= needed:
+        return ""
+    side, reach = lattice_route(dim)
+    doublings = needed - trusted
+    text = (
+        f"pool of N = {n} trusted to g = {trusted}, the verdict needs g = {needed}: "
+        f"pool-limited; route: lattice mode with L = {side} (no resampling) reaches "
+        f"{reach} generations"
+    )
+    if reach < needed:
+        text += " (not enough either: the case stays open)"
+    return text + f", or N x 2^{doublings} through the dask executor"
