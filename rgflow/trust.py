@@ -136,6 +136,7 @@ def trust_horizon(
     n: int,
     log_distance_full: np.ndarray | None = None,
     log_distance_quarter: np.ndarray | None = None,
+    resampled: bool = True,
 ) -> TrustHorizon:
     """Trusted horizon of a pool run of ``n`` members by :data:`TRUST_RULES`.
 
@@ -149,6 +150,9 @@ def trust_horizon(
     log_distance_full, log_distance_quarter : arrays (replica, generation), optional
         Log median distance to the tested set (the distance check); without them no distance
         check.
+    resampled : bool
+        Whether members are drawn with replacement (pool mode); lattice mode shares no
+        ancestry, and the genealogy bound does not apply.
     """
     last = min(r["chart_spread"].shape[0] for r in full) - 1
     distance = last
@@ -162,7 +166,7 @@ def trust_horizon(
     finite = mean_ratio[np.isfinite(mean_ratio)]
     ratio_max = float(finite.max()) if finite.size else math.nan
     heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
-    genealogy = bound if heavy else last
+    genealogy = bound if heavy and resampled else last
     horizons = {"distance": distance, "law": law, "genealogy": genealogy}
     trusted = min(horizons.values())
     limited_by = "" if trusted >= last else min(horizons, key=lambda k: horizons[k])

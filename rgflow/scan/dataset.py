@@ -23,6 +23,7 @@ from typing import Any, Final
 import numpy as np
 import xarray as xr
 
+from rgflow import trust
 from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.errors import InputError
@@ -122,8 +123,36 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
         "generation",
     ),
     "trusted_generations": (
-        "last generation up to which N and N/4 agree within 3 standard errors",
+        "last trusted generation: the shortest of the distance check, the law check and the "
+        "genealogy bound (attrs trust_rules)",
         "generation",
+    ),
+    "trusted_distance": (
+        "last generation up to which the N and N/4 log median distances agree",
+        "generation",
+    ),
+    "trusted_law": (
+        "last generation up to which every log quantile of chart spread and chi agrees at N "
+        "and N/4",
+        "generation",
+    ),
+    "trusted_genealogy": (
+        "genealogy bound: last generation with at least N_EFF_MIN effective independent "
+        "draws, if the law is heavy-tailed (else the run length)",
+        "generation",
+    ),
+    "tail_ratio": (
+        "largest replica-mean ratio of the 90 % to the 50 % quantile of the chart spread up "
+        "to the genealogy bound (heavy-tailed above HEAVY_TAIL_RATIO)",
+        "1",
+    ),
+    "trust_limited_by": (
+        "check that sets the trusted horizon: distance, law, genealogy or '' (run length)",
+        "",
+    ),
+    "beyond_horizon": (
+        "what the pool cannot decide past its horizon and the route that reaches further",
+        "",
     ),
     "window_start": ("first generation of the window the verdict rests on", "generation"),
     "window_end": ("last generation of the window the verdict rests on", "generation"),
@@ -195,7 +224,6 @@ def check_scan(ds: Any, name: str = "dataset") -> xr.Dataset:
             "truncated?"
         )
     return ds
-
 
 
 # ------------------------------------------------------------------------------ assembly
@@ -326,6 +354,13 @@ def assemble_dataset(
     )
     variables["pool_limited"] = (DIMS_POINT, np.array([f.pool_limited for f in fits], np.int8))
     asym = [_asymptotic_numbers(f) for f in fits]
+    for f, a in zip(fits, asym, strict=True):
+        h = f.horizon
+        a["trusted_generations"] = float(h.trusted)  # also for points with no invariant set
+        a["trusted_distance"] = float(h.distance)
+        a["trusted_law"] = float(h.law)
+        a["trusted_genealogy"] = float(h.genealogy)
+        a["tail_ratio"] = h.tail_ratio_max
     for name in asym[0]:
         variables[name] = (DIMS_POINT, np.array([a[name] for a in asym], float))
     for name in (
@@ -335,8 +370,14 @@ def assemble_dataset(
         "verdict_fixed_window",
         "axes",
         "detail",
+        "beyond",
     ):
         variables[name] = (DIMS_POINT, np.array([getattr(f, name) for f in fits], object))
+    variables["beyond_horizon"] = variables.pop("beyond")
+    variables["trust_limited_by"] = (
+        DIMS_POINT,
+        np.array([f.horizon.limited_by for f in fits], object),
+    )
     variables["landmark_nearest"] = (
         DIMS_POINT,
         np.array([f.landmark_nearest for f in fits], object),
@@ -352,7 +393,7 @@ def assemble_dataset(
     # stored sample at the last sample generation not after the trusted horizon)
     medians = np.full((len(points), 3, 6), np.nan)
     for i, f in enumerate(fits):
-        end = f.asymptotic.trusted_generations if f.asymptotic is not None else budgets[i]
+        end = f.horizon.trusted
         k = int(np.searchsorted(kept_all, end, side="right")) - 1
         rows = samples[i, k]
         c, m = (1, 3) if points[i].dim == 2 else (3, 6)
@@ -392,6 +433,9 @@ def assemble_dataset(
             "rate_tolerance": vd.RATE_TOLERANCE,
             "min_window": vd.MIN_WINDOW,
             "verdict_rules": vd.RULES,
+            "trust_rules": trust.TRUST_RULES,
+            "n_eff_min": trust.N_EFF_MIN,
+            "heavy_tail_ratio": trust.HEAVY_TAIL_RATIO,
             "fixed_window_rules": FIXED_WINDOW_RULES,
         }
     )

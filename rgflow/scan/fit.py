@@ -16,6 +16,7 @@ from typing import Final
 
 import numpy as np
 
+from rgflow import trust
 from rgflow import verdicts as vd
 from rgflow.pool.result import QUANTILE_MEDIAN
 from rgflow.scan.spec import GridPoint
@@ -42,8 +43,11 @@ FIXED_WINDOW_RULES: Final = """(per grid point; ``TOLERANCE`` = 0.05 per generat
   standard errors.
 
 These fixed-window fits are kept for continuity; the point's ``verdict`` (format 2) is the
-asymptotic verdict of :mod:`rgflow.verdicts` (trusted horizon from the ``n // 4`` check, early /
-previous / late windows, turnovers, landmark distances), whose rules are stated there.  With
+asymptotic verdict of :mod:`rgflow.verdicts` (trusted horizon of :mod:`rgflow.trust`: the
+``n // 4`` distance check, the law check and the genealogy bound; early / previous / late
+windows, turnovers, landmark distances), whose rules are stated there.  The contraction is
+fitted over the trusted generations only; a point with no invariant set whose trusted run is
+shorter than ``MIN_WINDOW`` generations is *pool-limited*.  With
 ``generations = "auto"`` each point runs its own budget (:func:`generation_budget`)."""
 
 
@@ -124,6 +128,8 @@ class PointVerdict:
     axes: str = ""
     detail: str = ""
     verdict_fixed_window: str = ""
+    horizon: trust.TrustHorizon | None = None
+    beyond: str = ""
 
 
 def _distance_series(run: Mapping[str, np.ndarray], cls: str) -> np.ndarray:
@@ -143,14 +149,28 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
     """Fit rates and verdicts from ``runs[pool][replica]`` statistics."""
     median = QUANTILE_MEDIAN
     cls = point.fixed_point_class
+    # the trusted horizon on the whole law (rgflow.trust): every fit below stops there
+    logs = [
+        np.log(np.maximum([_distance_series(r, cls) for r in pool_runs], DISTANCE_FLOOR))
+        for pool_runs in runs
+    ]
+    horizon = trust.trust_horizon(
+        runs[0],
+        runs[1],
+        point.n,
+        logs[0] if cls != "none" else None,
+        logs[1] if cls != "none" else None,
+        resampled=point.mode == "pool",
+    )
+    stop = horizon.trusted + 1
     per_pool = []
     for pool_runs in runs:
         contraction = [
-            contraction_of_run(r["chart_spread"][:, median], r["parent_chart_spread"])
+            contraction_of_run(r["chart_spread"][:stop, median], r["parent_chart_spread"][:stop])
             for r in pool_runs
         ]
-        drift_chi = [log_slope(r["chi"][:, median]) for r in pool_runs]
-        drift_dist = [log_slope(_distance_series(r, cls)) for r in pool_runs]
+        drift_chi = [log_slope(r["chi"][:stop, median]) for r in pool_runs]
+        drift_dist = [log_slope(_distance_series(r, cls)[:stop]) for r in pool_runs]
         final = [float(_distance_series(r, cls)[-1]) for r in pool_runs]
         per_pool.append(
             (
@@ -172,20 +192,31 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
     fluct = classify(c_lo, c_hi, 1.0)
     fixed_window = fluct if cls == "none" else classify(dd_lo, dd_hi, 0.0)
     asym = None
+    last = runs[0][0]["chi"].shape[0] - 1
     if cls == "none":
-        verdict, detail = fluct, f"{fluct}: no invariant set; verdict of the fluctuations"
+        if horizon.trusted < min(vd.MIN_WINDOW, last):
+            verdict = "pool-limited"
+        else:
+            verdict = fluct
+        detail = f"{verdict}: no invariant set; verdict of the fluctuations"
+        needed = vd.MIN_WINDOW
     else:
         # distances below DISTANCE_FLOOR are not resolved in double precision: a population
         # on the set sits at the floor (flat, neutral) instead of log 0 = -inf
-        logs = [
-            np.log(np.maximum([_distance_series(r, cls) for r in pool_runs], DISTANCE_FLOOR))
-            for pool_runs in runs
-        ]
-        asym = vd.asymptotic_verdict(logs[0], logs[1], cycle=point.dim)
+        asym = vd.asymptotic_verdict(logs[0], logs[1], cycle=point.dim, horizon=horizon.trusted)
         verdict, detail = asym.verdict, asym.describe()
+        needed = 4 * vd.MIN_WINDOW  # the trusted run an asymptotic verdict needs
+    if horizon.limited_by:
+        detail += (
+            f"; trusted horizon set by the {horizon.limited_by} check (distance "
+            f"{horizon.distance}, law {horizon.law}, genealogy {horizon.genealogy})"
+        )
+    beyond = trust.beyond_horizon(point.dim, point.n, horizon.trusted, min(needed, last))
+    if verdict == "pool-limited" and beyond:
+        detail += "; " + beyond
     names = vd.landmark_names(point.dim)
     land = np.array([r["landmark_distance"] for r in runs[0]])  # (replica, generation, landmark)
-    end = asym.trusted_generations if asym is not None else land.shape[1] - 1
+    end = asym.trusted_generations if asym is not None else horizon.trusted
     lo, hi = asym.window if asym is not None else (max(0, end - end // 4), end)
     with np.errstate(divide="ignore", invalid="ignore"):
         landmark_final = _nanmean(land[:, end, :], axis=0)
@@ -227,4 +258,6 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
         axes,
         detail,
         fixed_window,
+        horizon,
+        beyond,
     )
