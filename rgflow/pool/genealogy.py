@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 
 from rgflow.errors import InputError
 from rgflow.pool.step import pair_indices
@@ -114,12 +115,11 @@ def forward_weights(n: int, seed: int, generations: int) -> list[np.ndarray]:
     if n > 4096:
         raise InputError(f"n: forward_weights is dense, n must be <= 4096, got {n}")
     out = [np.eye(n)]
-    rows = np.arange(n)
+    rows = np.repeat(np.arange(n), 2)
     for g in range(1, generations + 1):
-        parents = pair_indices(n, seed, g)
-        step = np.zeros((n, n))
-        np.add.at(step, (rows, parents[:, 0]), 0.5)
-        np.add.at(step, (rows, parents[:, 1]), 0.5)
+        parents = pair_indices(n, seed, g).ravel()
+        # duplicate entries (a member whose two parents coincide) are summed by the format
+        step = sparse.csr_matrix((np.full(2 * n, 0.5), (rows, parents)), shape=(n, n))
         out.append(step @ out[-1])
     return out
 
