@@ -68,7 +68,8 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   law of ``fpa_random_axes``, the angular central Gaussian law of the ``gaussian`` ensemble,
   narrow ``near_fpa`` clouds of width ``2^(-g/2)``) ``g_trust`` ends before the first generation
   at which the pool's replica-mean law departs from the exact one beyond its noise
-  (:func:`departure_generation`: Student-t, family-wise 5 % over generations and series)."""
+  (:func:`departure_generation`: a 1 % Student-t departure of one quantile series in three
+  consecutive generations)."""
 
 
 def genealogy_horizon(n: int, generations: int, n_eff_min: float = N_EFF_MIN) -> int:
@@ -173,6 +174,12 @@ def trust_horizon(
     return TrustHorizon(trusted, distance, law, genealogy, heavy, ratio_max, limited_by)
 
 
+#: Two-sided level of one generation's departure test, and the run of consecutive generations
+#: that must depart (a persistent departure, not one noisy generation among many).
+DEPARTURE_LEVEL: Final = 0.01
+DEPARTURE_RUN: Final = 3
+
+
 def departure_generation(
     log_series: Sequence[np.ndarray], log_exact: Sequence[np.ndarray | None] | None = None
 ) -> int:
@@ -182,29 +189,31 @@ def departure_generation(
     (quantiles) whose exact values are known; ``log_exact`` the exact log values per
     generation for each (``None``: the law is fixed and generation 0, an independent sample
     of it, is the reference, its own replica standard error included).  A generation departs
-    when a replica mean differs from the exact value by more than the two-sided Student-t
-    value (``replicas - 1`` degrees of freedom, family-wise ``FAMILY_LEVEL`` Bonferroni-
-    corrected over generations and series) times its standard error.  Returns the number of
-    generations + 1 (one past the run) if none departs.
+    in a series when its replica mean differs from the exact value by more than the two-sided
+    ``DEPARTURE_LEVEL`` Student-t value (``replicas - 1`` degrees of freedom) times its
+    standard error; the law departs at the first generation that starts ``DEPARTURE_RUN``
+    consecutive departing generations of one series.  Returns the number of generations + 1
+    (one past the run) if none departs.
     """
     series = [np.atleast_2d(np.asarray(x, dtype=float)) for x in log_series]
     if not series or any(x.shape[0] < 2 for x in series):
         raise InputError("log_series: need at least one series with two or more replicas")
     exact = list(log_exact) if log_exact is not None else [None] * len(series)
     n_gen = min(x.shape[1] for x in series)
-    tests = n_gen * len(series)
     first = n_gen
     for x, ref in zip(series, exact, strict=True):
         reps = x.shape[0]
-        crit = float(sps.t.ppf(1.0 - vd.FAMILY_LEVEL / (2.0 * tests), reps - 1))
+        crit = float(sps.t.ppf(1.0 - DEPARTURE_LEVEL / 2.0, reps - 1))
         if ref is None:
             ref_value = np.full(n_gen, x[:, 0].mean())
             ref_var = x[:, 0].var(ddof=1) / reps
         else:
             ref_value, ref_var = np.asarray(ref, dtype=float)[:n_gen], 0.0
-        for g in range(1 if ref is None else 0, n_gen):
-            se = math.sqrt(x[:, g].var(ddof=1) / reps + ref_var)
-            if abs(x[:, g].mean() - ref_value[g]) > crit * se:
+        se = np.sqrt(x[:, :n_gen].var(axis=0, ddof=1) / reps + ref_var)
+        departs = np.abs(x[:, :n_gen].mean(axis=0) - ref_value) > crit * se
+        departs[0] = departs[0] and ref is not None
+        for g in range(n_gen - DEPARTURE_RUN + 1):
+            if departs[g : g + DEPARTURE_RUN].all():
                 first = min(first, g)
                 break
     return first
