@@ -9,6 +9,7 @@ fails).  Narrow clouds, whose width the pool keeps on ``2^(-g/2)``, must not be 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -56,22 +57,26 @@ def _log_law(law: str, runs: list[dict[str, np.ndarray]]) -> list[np.ndarray]:
     return series
 
 
-@pytest.fixture(
-    scope="module",
-    params=[
-        ("cauchy_axis", 4096),
-        ("angular_gaussian", 4096),
-        ("cauchy_axis", 16384),
-        ("narrow_cloud", 4096),
-    ],
-)
-def calibration(request):
-    law, n = request.param
+@functools.lru_cache(maxsize=None)
+def _calibrate(law: str, n: int):
     full = _runs(law, n, 8, seed0=11)
     quarter = _runs(law, n // 4, 4, seed0=23)
     horizon = trust.trust_horizon(full[:4], quarter, n)
     departure = trust.departure_generation(_log_law(law, full))
     return law, n, full, horizon, departure
+
+
+CASES = [
+    ("cauchy_axis", 4096),
+    ("cauchy_axis", 16384),
+    ("angular_gaussian", 4096),
+    ("narrow_cloud", 4096),
+]
+
+
+@pytest.fixture(params=CASES, ids=[f"{law}-{n}" for law, n in CASES])
+def calibration(request):
+    return _calibrate(*request.param)
 
 
 def test_horizon_ends_before_the_departure_from_the_exact_law(calibration):
@@ -89,10 +94,8 @@ def test_horizon_ends_before_the_departure_from_the_exact_law(calibration):
     assert horizon.distance == generations
 
 
-def test_narrow_cloud_width_stays_on_its_exact_law_within_the_horizon(calibration):
-    law, n, full, horizon, _ = calibration
-    if law != "narrow_cloud":
-        pytest.skip("the width law 2^(-g/2) is the narrow cloud's")
+def test_narrow_cloud_width_stays_on_its_exact_law_within_the_horizon():
+    _, _, full, horizon, _ = _calibrate("narrow_cloud", 4096)
     width = np.array([r["chart_spread"][:, MEDIAN] for r in full])
     g = np.arange(horizon.trusted + 1)
     ratio = np.log(width[:, g] / width[:, :1]) + 0.5 * math.log(2.0) * g
