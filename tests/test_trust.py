@@ -57,7 +57,7 @@ def _log_law(law: str, runs: list[dict[str, np.ndarray]]) -> list[np.ndarray]:
     return series
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _calibrate(law: str, n: int):
     full = _runs(law, n, 8, seed0=11)
     quarter = _runs(law, n // 4, 4, seed0=23)
