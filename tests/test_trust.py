@@ -163,3 +163,29 @@ def test_lattice_route_fits_its_memory():
     assert reach3 == 3 * int(math.log2(side3)) - 6
     with pytest.raises(InputError, match="dim"):
         trust.lattice_route(4)
+
+
+def test_scan_of_the_exact_cauchy_axis_law_is_pool_limited_early():
+    # issue 24's case: the N vs N/4 distance check trusted all 60 generations of a law that
+    # the pool collapses; the whole-law criterion stops at the genealogy bound
+    from rgflow.scan import run_scan
+
+    ds = run_scan(
+        dims=[2],
+        ensembles=["fpa_random_axes"],
+        eps=[0],
+        offset=[0],
+        n=16384,
+        generations=60,
+        replicas=2,
+        workers=1,
+        escalate=0,
+    )
+    assert ds["trusted_generations"].values[0] <= 12
+    assert ds["trusted_distance"].values[0] == 60  # what the old check alone gave
+    assert ds["trust_limited_by"].values[0] == "genealogy"
+    assert ds["verdict"].values[0] == "pool-limited"
+    assert "lattice mode" in ds["beyond_horizon"].values[0]
+    for name in ("trusted_law", "trusted_genealogy", "tail_ratio", "beyond_horizon"):
+        assert ds[name].attrs["description"]
+    assert "Genealogy bound" in ds.attrs["trust_rules"]
