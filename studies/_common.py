@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
@@ -70,13 +70,10 @@ class Study:
         plt.close(fig)
 
     def provenance(self) -> dict[str, Any]:
-        try:
-            commit = subprocess.run(
-                ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
-                text=True, timeout=10, check=False,
-            ).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            commit = ""
+        """Where the numbers come from: the commit (full hash), whether the working tree had
+        uncommitted changes (``git_dirty``; the study outputs themselves do not count), and
+        the commit ``run_all.py`` started from (``run_all_commit``, when it ran this)."""
+        commit, dirty = git_state()
         from rgflow import __version__
 
         return {
@@ -89,6 +86,8 @@ class Study:
             "numpy": np.__version__,
             "rgflow_version": __version__,
             "git_commit": commit,
+            "git_dirty": dirty,
+            "run_all_commit": os.environ.get("RGFLOW_STUDIES_COMMIT") or None,
             "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "elapsed_s": round(time.time() - self.start, 1),
         }
@@ -106,6 +105,31 @@ class Study:
         path.write_text(json.dumps(jsonable(doc), indent=1, sort_keys=False) + "\n")
         print(f"wrote {path} ({doc['provenance']['elapsed_s']} s)")
         return path
+
+
+#: Paths the studies write (their own outputs do not make the tree dirty).
+OUTPUT_PATHS: Final = ("studies/results/", "studies/CLAIMS.md")
+
+
+def git_state() -> tuple[str, bool | None]:
+    """``(commit, dirty)`` of the repository: the full HEAD hash ('' outside git) and whether
+    tracked or untracked files other than the study outputs differ from it (None: unknown)."""
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True,
+            timeout=10, check=False,
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=normal"], cwd=REPO,
+            capture_output=True, text=True, timeout=30, check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "", None
+    if not commit or status.returncode != 0:
+        return commit, None
+    changed = [line[3:] for line in status.stdout.splitlines() if line.strip()]
+    dirty = any(not path.startswith(OUTPUT_PATHS) for path in changed)
+    return commit, dirty
 
 
 def jsonable(x: Any) -> Any:
@@ -212,12 +236,39 @@ def scan_cases(ds) -> dict[str, dict[str, Any]]:
             "landmark_slope": {k: float(v) for k, v in zip(names, p.landmark_slope.values,
                                                               strict=True)},
             "landmark_nearest": str(p.landmark_nearest.values),
+            # the per-generation series the verdict rests on (a reader can re-derive it:
+            # rgflow.verdicts.asymptotic_verdict(log_distance_set["N"], ...["N/4"], dim,
+            # horizon=trusted_generations)), and the replica-mean quantiles of the law
+            "series": _verdict_series(p, median),
             "curve_distance_set": _quiet_nanmean(
                 np.log(np.maximum(full["landmark_distance"].values[:, :, 0 if p.verdict_class
                                                                       == "fpa" else 1], 1e-15)),
                 axis=0),
         }
     return cases
+
+
+def _verdict_series(p, median: int) -> dict[str, Any]:
+    """Per-generation series of one scan point: log median distance to its set per pool and
+    replica, and replica-mean quantiles of chi and chart spread at N (``quantile_levels``)."""
+    distance = "distance_fpa" if str(p.verdict_class.values) == "fpa" else "distance_pressureless"
+    out: dict[str, Any] = {"quantile_levels": [float(q) for q in p["quantile"].values]}
+    if distance in p:
+        out["log_distance_set"] = {
+            str(pool): np.log(np.maximum(p[distance].sel(pool=pool).values[:, :, median],
+                                         1e-15))
+            for pool in p["pool"].values
+        }
+    full = p.sel(pool="N")
+    for name in ("chi", "chart_spread"):
+        out[f"{name}_quantiles"] = _quiet_nanmean(full[name].values, axis=0)
+    for name in ("trusted_distance", "trusted_law", "trusted_genealogy", "tail_ratio"):
+        if name in p:
+            out[name] = float(p[name])
+    if "trust_limited_by" in p:
+        out["trust_limited_by"] = str(p["trust_limited_by"].values)
+        out["beyond_horizon"] = str(p["beyond_horizon"].values)
+    return out
 
 
 def _quiet_nanmean(values, axis=None):

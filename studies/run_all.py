@@ -6,6 +6,11 @@ Each study runs in its own process (``RGFLOW_STUDIES_MODE`` and ``RGFLOW_STUDIES
 passed on); a failing study makes the exit status non-zero, the others still run.  Full mode
 writes ``studies/results/full`` and ``studies/CLAIMS.md``; fast mode writes
 ``studies/results/fast`` and ``studies/results/fast/CLAIMS.md`` (or ``DIR/<mode>``).
+
+Full mode runs from one clean commit: it refuses to start when the working tree has
+uncommitted changes other than the study outputs (``--allow-dirty`` runs anyway, and every
+study's provenance then says ``git_dirty: true``), and passes the commit it started from to
+every study (``run_all_commit`` in each JSON); a study finding HEAD moved records its own.
 """
 
 from __future__ import annotations
@@ -18,6 +23,11 @@ import time
 from pathlib import Path
 
 STUDIES_DIR = Path(__file__).resolve().parent
+if str(STUDIES_DIR) not in sys.path:
+    sys.path.insert(0, str(STUDIES_DIR))
+
+from _common import git_state  # noqa: E402  (after the path set-up above)
+
 #: Every study, in running order (cheap exact ones first).
 STUDIES = (
     "rigidity_counting",
@@ -40,10 +50,25 @@ def main(argv: list[str] | None = None) -> int:
     group.add_argument("--full", action="store_true")
     parser.add_argument("--out", default=None, help="output root (default studies/results)")
     parser.add_argument("--only", nargs="*", default=None, help="run only these studies")
+    parser.add_argument(
+        "--allow-dirty",
+        action="store_true",
+        help="run --full with uncommitted changes (each JSON records git_dirty: true)",
+    )
     args = parser.parse_args(argv)
     mode = "fast" if args.fast else "full" if args.full else os.environ.get(
         "RGFLOW_STUDIES_MODE", "full")
     env = dict(os.environ, RGFLOW_STUDIES_MODE=mode)
+    commit, dirty = git_state()
+    if mode == "full" and dirty is not False and not args.allow_dirty:
+        state = "uncommitted changes" if dirty else "an unknown git state"
+        print(
+            f"run_all --full: the working tree has {state} (git status); commit them, or "
+            "pass --allow-dirty to record git_dirty: true in every result",
+            file=sys.stderr,
+        )
+        return 2
+    env["RGFLOW_STUDIES_COMMIT"] = commit
     if args.out:
         env["RGFLOW_STUDIES_OUT"] = str(Path(args.out).resolve())
     failed = []
