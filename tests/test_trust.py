@@ -179,8 +179,10 @@ def test_scan_of_the_exact_cauchy_axis_law_is_pool_limited_early():
         generations=60,
         replicas=2,
         workers=1,
-        escalate=0,
+        escalate=1,
     )
+    # not re-run at 4 N: two more generations would not reach the 40 a verdict needs
+    assert ds.sizes["point"] == 1
     assert ds["trusted_generations"].values[0] <= 12
     assert ds["trusted_distance"].values[0] == 60  # what the old check alone gave
     assert ds["trust_limited_by"].values[0] == "genealogy"

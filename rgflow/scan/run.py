@@ -3,6 +3,7 @@ pool-limited points."""
 
 from __future__ import annotations
 
+import math
 import shutil
 import tempfile
 import time
@@ -15,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from rgflow import parallel
+from rgflow import verdicts as vd
 from rgflow.errors import InputError
 from rgflow.scan import store
 from rgflow.scan.dataset import assemble_dataset
@@ -117,8 +119,10 @@ def run_scan(
         Called with each finished :class:`~rgflow.scan.spec.Task`.
     escalate : int, optional
         Rounds of escalation: a pool-mode point whose verdict is ``pool-limited`` (the pool
-        could not go far enough: N and N/4 disagree) is run again at four times N, up to
-        ``MAX_ESCALATED_N``, as an extra point (``escalated_from`` names the grid point).
+        could not go far enough) is run again at four times N, up to ``MAX_ESCALATED_N``,
+        as an extra point (``escalated_from`` names the grid point); not a point held by the
+        genealogy bound (``rgflow.trust``) that four times N, two more generations, would
+        not bring to the trusted run an asymptotic verdict needs.
         Default: 1 with ``generations="auto"``, else 0.
 
     Returns
@@ -189,8 +193,13 @@ def _escalate(
         pending = []
         current = grid_points(spec) + [p for p, _ in extra]  # the Dataset's points
         origins = list(range(grid_size)) + [origin for _, origin in extra]
-        for point, origin, verdict in zip(current, origins, ds.verdict.values, strict=True):
-            bigger = escalated_point(point) if verdict == "pool-limited" else None
+        for point, origin, verdict, reach in zip(
+            current, origins, ds.verdict.values, _escalation_reach(ds), strict=True
+        ):
+            # a point held by the genealogy bound gains 2 generations at 4 N: run it again
+            # only if that reaches the trusted run an asymptotic verdict needs
+            useful = reach >= 4 * vd.MIN_WINDOW
+            bigger = escalated_point(point) if verdict == "pool-limited" and useful else None
             if bigger is not None and bigger not in current:
                 pending.append((bigger, origin))
         if not pending:
@@ -204,6 +213,19 @@ def _escalate(
         extra += pending
         ds = assemble_dataset(spec, results, extra_points=extra)
     return extra
+
+
+def _escalation_reach(ds: Any) -> list[float]:
+    """Trusted generations each point could reach at four times N: two more where the
+    genealogy bound sets the horizon (one per doubling), unbounded otherwise."""
+    reach = []
+    for i in range(ds.sizes["point"]):
+        p = ds.isel(point=i)
+        if str(p["trust_limited_by"].values) == "genealogy":
+            reach.append(float(p["trusted_genealogy"]) + 2.0)
+        else:
+            reach.append(math.inf)
+    return reach
 
 
 def _load_results(folder: Path, tasks: Sequence[Task]) -> dict[str, Any]:
