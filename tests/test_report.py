@@ -31,7 +31,10 @@ def test_verdict_table_has_one_row_per_point_with_its_verdict_and_numbers(scan):
     ):
         assert row.startswith(str(label)[:50])
         assert row.split()[-1] == str(verdict)
-        assert f"{float(contraction):11.3f}".strip() in row.split()
+        # a point trusted for no generation (a heavy-tailed law at N = 256: rgflow.trust) has
+        # no contraction, shown as '-'
+        shown = f"{float(contraction):11.3f}".strip() if np.isfinite(contraction) else "-"
+        assert shown in row.split()
 
 
 def test_verdict_table_marks_missing_numbers_and_follows_the_data(scan):
