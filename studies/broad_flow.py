@@ -37,7 +37,9 @@ from _common import Study, fmt, ks_distance, mean_se, plt
 
 import rgflow
 from rgflow import representation as rep
+from rgflow import trust
 from rgflow import verdicts as vd
+from rgflow.pool.statistics import QUANTILES
 
 study = Study("broad_flow", "broad ensembles: fixed distribution or point")
 N = study.pick(2048, 65536)
@@ -85,7 +87,7 @@ def chi_samples(dim, ensemble, params, schedule, seed, n):
 
 cases = {}
 curves = {}
-MEDIAN = int(np.flatnonzero(rgflow.pool.QUANTILES == 0.5)[0])
+MEDIAN = int(np.flatnonzero(QUANTILES == 0.5)[0])
 for dim in (2, 3):
     for ensemble, params in ENSEMBLES.items():
         for schedule in SCHEDULES:
@@ -108,6 +110,15 @@ for dim in (2, 3):
             if np.median([st["chi"].values[:, MEDIAN] for st in full_stats]) > 1e-12:
                 trusted = min(trusted, vd.trusted_horizon(log_median(full_stats, "chi"),
                                                           log_median(quarter, "chi")))
+            # the whole-law criterion (rgflow.trust): law check over the quantiles of chart
+            # spread and chi, and the genealogy bound of heavy-tailed laws
+            law_runs = [{"chart_spread": st["chart_spread"].values, "chi": st["chi"].values}
+                        for st in full_stats]
+            law_quarter = [{"chart_spread": st["chart_spread"].values, "chi": st["chi"].values}
+                           for st in quarter]
+            horizon = trust.trust_horizon(law_runs, law_quarter, N)
+            trusted_distance = trusted
+            trusted = min(trusted, horizon.trusted)
             lag = dim
             ks_lag = np.array([[ks_distance(c[g], c[g + lag]) for g in range(G + 1 - lag)]
                                for c in chis])
@@ -136,7 +147,10 @@ for dim in (2, 3):
             # else still evolving
             shrinking = (width_slope["mean"] + 2 * (width_slope["se"] or 0.0)
                          < -vd.RATE_TOLERANCE)
-            if width["mean"] < 0.02:
+            if trusted < lag + 3:
+                # the verdict would be read past the trusted horizon (rgflow.trust rules)
+                verdict = "pool-limited"
+            elif width["mean"] < 0.02:
                 verdict = "collapses to a point"
             elif shrinking:
                 verdict = "flowing to a point (width still shrinking)"
@@ -159,6 +173,21 @@ for dim in (2, 3):
             cases[key] = {
                 "dim": dim, "ensemble": ensemble, "schedule": schedule, "n": N,
                 "generations": G, "trusted_generations": trusted, "verdict_generation": end,
+                "trust": {"distance_and_chi": trusted_distance, "law": horizon.law,
+                          "genealogy": horizon.genealogy, "heavy_tailed": horizon.heavy_tailed,
+                          "tail_ratio": horizon.tail_ratio_max,
+                          "limited_by": horizon.limited_by if horizon.trusted < trusted_distance
+                          else "distance_and_chi" if trusted_distance < G else "",
+                          "beyond": trust.beyond_horizon(dim, N, trusted, G)},
+                # the per-generation series the verdict rests on (replica means)
+                "series": {
+                    "chi_quantiles": np.mean([st["chi"].values for st in full_stats], axis=0),
+                    "chart_spread_quantiles": np.mean(
+                        [st["chart_spread"].values for st in full_stats], axis=0),
+                    "distance_median": np.mean(
+                        [st["distance_median"].values for st in full_stats], axis=0),
+                    "quantile_levels": QUANTILES,
+                },
                 "replicas": REPLICAS, "sample": SAMPLE, "lag": lag,
                 "ks_lag_late": late_ks, "ks_noise_late": noise_level,
                 "ks_lag_over_noise": ratio,
