@@ -36,6 +36,7 @@ STUDIES = (
     "mc_stability",
     "broad_flow",
     "pool_trust",
+    "trust_calibration",
     "fpa_axes_drift",
     "propagation_type",
     "grains_ensembles",
