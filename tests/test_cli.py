@@ -161,8 +161,10 @@ def test_auto_generations_give_asymptotic_verdicts_d2(tmp_path):
 @pytest.mark.slow
 def test_d3_random_axes_is_not_unstable_on_its_first_generations(tmp_path):
     """The first-wave scan called d = 3 FPA with random axes unstable from 12 generations.
-    Run to 120: with axis-aligned normals the early drift turns over and the population
-    approaches FPA, ending at the lab-aligned FPA point."""
+    Run to 120: with axis-aligned normals the pool's early drift turns over.  That turnover
+    lies past the trusted horizon of a heavy-tailed law at N = 4096 (rgflow.trust: the
+    genealogy bound), so the verdict is pool-limited, never unstable, and names the route
+    past the horizon; the raw series still shows the transient and its end."""
     out = tmp_path / "d3"
     res = rgflow(
         "scan", "--dims", "3", "--ensembles", "fpa_random_axes", "--eps", "0.01", "--offset",
@@ -172,17 +174,16 @@ def test_d3_random_axes_is_not_unstable_on_its_first_generations(tmp_path):
     assert res.returncode == 0, res.stderr
     ds = scan_store.open_scan(out / "results.nc")
     p = ds.isel(point=0)
-    assert str(p.verdict.values) != "unstable"
-    assert float(p.slope_early) > 0.02  # the transient the 12-generation fit saw
-    assert float(p.slope_late) < 0  # ... and its end
-    assert 10 < float(p.turnover_generation) < 60
-    assert "growth then decay" in str(p.detail.values)
-    assert str(p.landmark_nearest.values) == "lab_fpa"
+    assert str(p.verdict.values) == "pool-limited"
+    assert str(p.trust_limited_by.values) == "genealogy"
+    assert float(p.trusted_generations) < 12
+    assert "lattice mode" in str(p.beyond_horizon.values)
     assert str(p.axes.values) == "disordered"
-    # the median constraint at the end is the lab-aligned FPA point (rows yz, xz, xy)
-    rows = p.median_constraint_final.values
-    assert np.allclose(np.abs(rows @ rows.T), np.eye(3), atol=1e-8)
-    assert np.allclose(rows[:, :3], 0.0, atol=0.05)
+    # the pool's raw series (not a verdict): the early growth, then its turnover
+    median = int(np.flatnonzero(ds["quantile"].values == 0.5)[0])
+    curve = np.log(p["distance_fpa"].sel(pool="N").values[:, :, median]).mean(axis=0)
+    assert curve[12] - curve[0] > 0.02 * 12
+    assert 10 < int(np.argmax(curve)) < 60
 
 
 def test_run_scan_dataset_is_readable_by_show_and_plot(tmp_path):
