@@ -1022,6 +1022,41 @@ def _n13(res):
             "the axis-aligned schedules and not for random_direction")
 
 
+@claim("N14", "new: response", "the 2x1 rule against the point-load response of a slab (d = 2), "
+       "the well-posed test where the periodic direct solve has no truth", "direct solve")
+def _n14(res):
+    cases = res.get("response_vs_rule", "cases")
+    counts = {}
+    for name, case in cases.items():
+        trusted = [c["rule_vs_naive"] for c in case["comparison"].values() if c.get("in_range")]
+        counts[name] = {v: trusted.count(v) for v in sorted(set(trusted))}
+    elliptic = {k: v for k, v in counts.items() if k.startswith("near_pressureless")}
+    hyperbolic = {k: v for k, v in counts.items() if k not in elliptic}
+
+    def majority(by):
+        return max(by, key=by.get) if by else "no converged row"
+
+    hyp = {k: majority(v) for k, v in hyperbolic.items()}
+    ell = {k: majority(v) for k, v in elliptic.items()}
+    parts = []
+    if hyp:
+        parts.append("hyperbolic disorder: " + ", ".join(f"{k}: {v}" for k, v in hyp.items()))
+    if ell:
+        parts.append("elliptic disorder: " + ", ".join(f"{k}: {v}" for k, v in ell.items()))
+    better = [k for k, v in {**hyp, **ell}.items() if v == "rule_better"]
+    verdict = ("new: the rule beats naive block averaging for " + ", ".join(better) if better
+               else "new: the 2x1 rule is no better than naive block averaging of q for the "
+               "point-load response: " + "; ".join(parts))
+    measured = "; ".join(
+        f"{k}: " + ", ".join(f"{n} {v}" for v, n in by.items()) + " (converged rows)"
+        for k, by in counts.items())
+    return (measured, verdict, "response_vs_rule.json: cases",
+            "per case, the class (rule_better / naive_better / indistinguishable: difference of "
+            "the L1 distances to the microscopic response beyond 3 se over 16 realisations, "
+            "studies/response_vs_rule.py) that most rows in the converged range (every halving "
+            "of the cell shrinks the response change >= 1.5x) take; unconverged rows are left out")
+
+
 def build_rows(res: Results) -> list[Row]:
     rows = []
     for cid, section, quote, basis, fn in CLAIMS:

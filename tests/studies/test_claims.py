@@ -109,6 +109,8 @@ MUTATIONS = {
     "N12": lambda r: _every(
         r["stability_spectrum"]["results"]["part_a_d3_fpa_random_frames_random_direction"],
         lambda v: [k.update(rate=-0.05) for k in v["kicks"]]),
+    "N14": lambda r: _every(r["response_vs_rule"]["results"]["cases"], lambda c: _every(
+        c["comparison"], lambda v: v.update(rule_vs_naive="rule_better", in_range=True))),
     "N13": lambda r: r["stability_spectrum"]["results"]["symmetries"]["d2_random_direction"][
         "pointwise"]["elements"].append({"name": "q_yy -> -q_yy", "lab_map": False}),
 }
