@@ -19,3 +19,18 @@ class OutputError(InputError):
     Reported like bad input (one line, exit status 2): the remedy is the user's (free space,
     choose another folder), and nothing finished is lost.
     """
+
+
+class MalformedFileError(InputError):
+    """A data file that cannot be parsed; the message names the file, line and column.
+
+    Attributes ``path``, ``line`` (1-based) and ``column`` (1-based field number, or 0 when
+    the whole line is at fault) say where.
+    """
+
+    def __init__(self, path, line: int, column: int, problem: str) -> None:
+        self.path = str(path)
+        self.line = int(line)
+        self.column = int(column)
+        where = f"line {self.line}" + (f", column {self.column}" if self.column else "")
+        super().__init__(f"{self.path}: {where}: {problem}")

@@ -155,3 +155,93 @@ def load_packing(path: str | Path) -> Packing:
     except json.JSONDecodeError as exc:
         raise PackingError(f"{p}: not valid JSON ({exc})") from None
     return packing_from_dict(data, source=str(p))
+
+
+# ---------------------------------------------------------------------------- netCDF
+#: ``packing_format`` attribute of packing netCDF files.
+NETCDF_FORMAT = "rgflow-packing-netcdf-1"
+
+
+def packing_to_dataset(packing: Packing):
+    """The packing as an ``xarray.Dataset`` (loops flattened with offsets; provenance as attrs).
+
+    Optional measured data (radii, forces, walls, rattlers, ids) are variables when present.
+    Provenance entries become attributes ``provenance_<key>``.
+    """
+    import xarray as xr
+
+    loop_sizes = packing.loop_sizes
+    data = {
+        "centroids": (("grain", "xy"), packing.centroids),
+        "contact_points": (("contact", "xy"), packing.contact_points),
+        "contact_grains": (("contact", "pair"), packing.contact_grains),
+        "loop_contacts": (("loop_entry",), np.concatenate(packing.loops).astype(np.int64)
+                          if packing.n_loops else np.zeros(0, np.int64)),
+        "loop_sizes": (("loop",), loop_sizes),
+    }
+    if packing.cell is not None:
+        data["cell"] = (("lattice_vector", "xy"), packing.cell)
+    dims = {"radii": ("grain",), "normal_forces": ("contact",),
+            "tangential_forces": ("contact",), "grain_ids": ("grain",),
+            "wall_grains": ("wall",), "wall_points": ("wall", "xy"),
+            "wall_forces": ("wall", "xy"), "rattler_ids": ("rattler",),
+            "rattler_centroids": ("rattler", "xy"), "rattler_radii": ("rattler",)}
+    for name, dim in dims.items():
+        value = getattr(packing, name)
+        if value is not None:
+            data[name] = (dim, np.asarray(value))
+    attrs = {"packing_format": NETCDF_FORMAT}
+    for key, value in (packing.provenance or {}).items():
+        attrs[f"provenance_{key}"] = int(value) if isinstance(value, bool) else value
+    attrs["provenance_bool_keys"] = " ".join(
+        k for k, v in (packing.provenance or {}).items() if isinstance(v, bool))
+    return xr.Dataset(data, attrs=attrs)
+
+
+def packing_from_dataset(ds, *, source: str = "dataset") -> Packing:
+    """Inverse of :func:`packing_to_dataset` (validated by :meth:`Packing.build`)."""
+    if ds.attrs.get("packing_format") != NETCDF_FORMAT:
+        raise PackingError(f"{source}: not an rgflow packing file (packing_format "
+                           f"{ds.attrs.get('packing_format')!r}, expected {NETCDF_FORMAT!r})")
+    sizes = np.asarray(ds["loop_sizes"].values, dtype=np.int64)
+    flat = np.asarray(ds["loop_contacts"].values, dtype=np.int64)
+    loops = np.split(flat, np.cumsum(sizes)[:-1]) if sizes.size else []
+    extra = {}
+    for name in ("radii", "normal_forces", "tangential_forces", "grain_ids", "wall_grains",
+                 "wall_points", "wall_forces", "rattler_ids", "rattler_centroids",
+                 "rattler_radii"):
+        if name in ds:
+            extra[name] = np.asarray(ds[name].values)
+    bools = set(str(ds.attrs.get("provenance_bool_keys", "")).split())
+    prov = {}
+    for key, value in ds.attrs.items():
+        if key.startswith("provenance_") and key != "provenance_bool_keys":
+            k = key[len("provenance_"):]
+            v = value.item() if isinstance(value, np.generic) else value
+            prov[k] = bool(v) if k in bools else v
+    try:
+        return Packing.build(
+            ds["centroids"].values, ds["contact_points"].values, ds["contact_grains"].values,
+            loops=loops, cell=ds["cell"].values if "cell" in ds else None,
+            provenance=prov or None, **extra,
+        )
+    except PackingError as exc:
+        raise PackingError(f"{source}: {exc}") from None
+
+
+def save_packing_netcdf(packing: Packing, path: str | Path) -> Path:
+    """Write a packing as netCDF (h5netcdf), atomically like the project's other results."""
+    from rgflow import io as rio
+
+    target = Path(path)
+    data = packing_to_dataset(packing).to_netcdf(None, engine="h5netcdf")
+    rio.atomic_write(target, lambda fh: fh.write(data))
+    return target
+
+
+def load_packing_netcdf(path: str | Path) -> Packing:
+    """Read a packing written by :func:`save_packing_netcdf` (one-line errors naming the file)."""
+    from rgflow.schema import read_netcdf
+
+    ds = read_netcdf(path, "an rgflow packing")
+    return packing_from_dataset(ds, source=str(path))

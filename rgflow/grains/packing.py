@@ -23,6 +23,24 @@ counterclockwise round ``g``.  Validation checks exactly this, so "orientation c
 means: the loops, the angular order round every grain and the counterclockwise sense of every
 loop polygon all agree.
 
+Measured or simulated packings (:mod:`rgflow.packings`) carry more, all optional (``None`` for
+the generated networks of :mod:`rgflow.grains.generators`):
+
+* ``radii`` ``(G,)``: disk radii;
+* ``normal_forces`` and ``tangential_forces`` ``(C,)``: contact forces in the frame of each
+  contact.  With ``n`` the unit vector from the centroid of ``contact_grains[c, 0]`` (grain
+  ``a``) to that of ``contact_grains[c, 1]`` (grain ``b``, minimum image) and ``t = e_z x n``
+  (``n`` turned by +90 degrees), the force *on grain a* is ``-f_n n + f_t t`` and the force on
+  ``b`` is its opposite; ``f_n > 0`` is compressive.  Both numbers are the same seen from
+  either grain (``n`` and ``t`` both flip), so the order of a contact's grains does not matter;
+* ``wall_grains`` ``(W,)``, ``wall_points`` ``(W, 2)``, ``wall_forces`` ``(W, 2)``: external
+  forces (walls, loads) on grains, as vectors on the grain, at their points of application;
+* ``grain_ids`` ``(G,)``: the grains' ids in the source (a simulation or a file), and
+  ``rattler_ids``, ``rattler_centroids``, ``rattler_radii``: grains left out of the contact
+  network (fewer than two contacts after iterative pruning, see :mod:`rgflow.packings`);
+* ``provenance``: a flat dict of str / int / float (engine, version, protocol, seed, file,
+  units, ...) that is saved with the packing.
+
 Periodic packings must be closed: every corner of every grain bounds a loop.  In an open
 packing, corners facing the outside bound no loop; such grains are *boundary* grains (see
 :attr:`Packing.interior`).  Nothing is dropped silently: bad input raises
@@ -86,6 +104,9 @@ class Packing:
         ``g`` (``-1`` if it faces the outside of an open packing) (derived).
     interior : numpy.ndarray of bool, shape (G,)
         Grains every corner of which bounds a loop (all grains of a periodic packing).
+    radii, normal_forces, tangential_forces, wall_grains, wall_points, wall_forces, grain_ids,
+    rattler_ids, rattler_centroids, rattler_radii, provenance
+        Optional measured data, see the module docstring (``None`` when absent).
     """
 
     centroids: np.ndarray
@@ -96,6 +117,17 @@ class Packing:
     grain_contacts: tuple[np.ndarray, ...] = field(repr=False)
     corner_loop: tuple[np.ndarray, ...] = field(repr=False)
     interior: np.ndarray = field(repr=False)
+    radii: np.ndarray | None = field(default=None, repr=False)
+    normal_forces: np.ndarray | None = field(default=None, repr=False)
+    tangential_forces: np.ndarray | None = field(default=None, repr=False)
+    wall_grains: np.ndarray | None = field(default=None, repr=False)
+    wall_points: np.ndarray | None = field(default=None, repr=False)
+    wall_forces: np.ndarray | None = field(default=None, repr=False)
+    grain_ids: np.ndarray | None = field(default=None, repr=False)
+    rattler_ids: np.ndarray | None = field(default=None, repr=False)
+    rattler_centroids: np.ndarray | None = field(default=None, repr=False)
+    rattler_radii: np.ndarray | None = field(default=None, repr=False)
+    provenance: dict | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -106,6 +138,18 @@ class Packing:
         contact_grains,
         loops=None,
         cell=None,
+        *,
+        radii=None,
+        normal_forces=None,
+        tangential_forces=None,
+        wall_grains=None,
+        wall_points=None,
+        wall_forces=None,
+        grain_ids=None,
+        rattler_ids=None,
+        rattler_centroids=None,
+        rattler_radii=None,
+        provenance=None,
     ) -> Packing:
         """Validate raw arrays and return a :class:`Packing`.
 
@@ -123,6 +167,11 @@ class Packing:
             grain; for an open packing the outer face(s) (clockwise) are not loops.
         cell : array_like, shape (2, 2), optional
             Periodic lattice vectors as rows.
+        radii, normal_forces, tangential_forces, wall_grains, wall_points, wall_forces, \
+grain_ids, rattler_ids, rattler_centroids, rattler_radii : array_like, optional
+            Measured data (module docstring); shapes and finiteness are checked.
+        provenance : dict, optional
+            Flat dict of str / int / float values.
 
         Returns
         -------
@@ -175,6 +224,13 @@ class Packing:
             )
         for arr in (cen, pts, cg):
             arr.setflags(write=False)
+        extra = _measured_fields(
+            n_grains, pts.shape[0], radii=radii, normal_forces=normal_forces,
+            tangential_forces=tangential_forces, wall_grains=wall_grains,
+            wall_points=wall_points, wall_forces=wall_forces, grain_ids=grain_ids,
+            rattler_ids=rattler_ids, rattler_centroids=rattler_centroids,
+            rattler_radii=rattler_radii, provenance=provenance,
+        )
         return cls(
             centroids=cen,
             contact_points=pts,
@@ -184,6 +240,7 @@ class Packing:
             grain_contacts=grain_contacts,
             corner_loop=tuple(corner_loop),
             interior=interior,
+            **extra,
         )
 
     # ------------------------------------------------------------------ basic properties
@@ -225,6 +282,48 @@ class Packing:
         """Unwrapped counterclockwise polygon ``(n, 2)`` of a loop's contact points."""
         return _unwrap_chain(self.contact_points, self.loops[loop], self.cell)
 
+    @property
+    def mean_coordination(self) -> float:
+        """Mean number of grain contacts per grain, ``2 C / G`` (rattlers are not grains here)."""
+        return 2.0 * self.n_contacts / self.n_grains
+
+    @property
+    def n_rattlers(self) -> int:
+        """Number of grains left out of the contact network (0 if none were recorded)."""
+        return 0 if self.rattler_ids is None else int(self.rattler_ids.size)
+
+    @property
+    def has_forces(self) -> bool:
+        """Whether contact forces are attached."""
+        return self.normal_forces is not None
+
+    def contact_normals(self) -> np.ndarray:
+        """Unit vectors ``n`` ``(C, 2)`` from grain ``contact_grains[:, 0]`` to ``[:, 1]``.
+
+        From the centroids (minimum image); the frame of ``normal_forces``.
+        """
+        a, b = self.contact_grains[:, 0], self.contact_grains[:, 1]
+        d = minimum_image(self.centroids[b] - self.centroids[a], self.cell)
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def contact_forces(self) -> np.ndarray:
+        """Force vectors ``(C, 2)`` on grain ``contact_grains[:, 0]`` (minus that on ``[:, 1]``).
+
+        Raises
+        ------
+        PackingError
+            If the packing carries no contact forces.
+        """
+        if self.normal_forces is None or self.tangential_forces is None:
+            raise PackingError("packing: carries no contact forces (normal_forces is None)")
+        n = self.contact_normals()
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        return -self.normal_forces[:, None] * n + self.tangential_forces[:, None] * t
+
+    def measured_fields(self) -> dict:
+        """The optional measured data as keyword arguments of :meth:`build`."""
+        return {name: getattr(self, name) for name in MEASURED_FIELDS}
+
     def contact_graph_edges(self) -> np.ndarray:
         """The grain pairs ``(C, 2)`` in contact (the contact network's edges)."""
         return self.contact_grains.copy()
@@ -254,13 +353,89 @@ class Packing:
             )
         shift = np.zeros(2) if translation is None else np.asarray(translation, dtype=float)
         cell = None if self.cell is None else self.cell @ rot.T
+        extra = self.measured_fields()
+        # forces in the contact frame are scalars; vectors and points move with the packing
+        for name in ("wall_points", "rattler_centroids"):
+            if extra[name] is not None:
+                extra[name] = extra[name] @ rot.T + shift
+        if extra["wall_forces"] is not None:
+            extra["wall_forces"] = extra["wall_forces"] @ rot.T
         return Packing.build(
             self.centroids @ rot.T + shift,
             self.contact_points @ rot.T + shift,
             self.contact_grains,
             loops=self.loops,
             cell=cell,
+            **extra,
         )
+
+
+#: Names of the optional measured-data fields of :class:`Packing`.
+MEASURED_FIELDS: Final = (
+    "radii", "normal_forces", "tangential_forces", "wall_grains", "wall_points", "wall_forces",
+    "grain_ids", "rattler_ids", "rattler_centroids", "rattler_radii", "provenance",
+)
+
+
+def _optional_array(value, name: str, shape: tuple, integer: bool = False) -> np.ndarray | None:
+    if value is None:
+        return None
+    try:
+        arr = np.array(value, dtype=np.int64 if integer else np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PackingError(f"{name}: expected a {'integer' if integer else 'real'} array ({exc})"
+                           ) from None
+    if arr.shape != shape:
+        raise PackingError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not integer:
+        bad = np.flatnonzero(~np.isfinite(arr.reshape(shape[0], -1)).all(axis=1))
+        if bad.size:
+            raise PackingError(f"{name}: entry {int(bad[0])} is not finite")
+    arr.setflags(write=False)
+    return arr
+
+
+def _measured_fields(n_grains: int, n_contacts: int, **kw) -> dict:
+    out: dict = {}
+    out["radii"] = _optional_array(kw["radii"], "radii", (n_grains,))
+    if out["radii"] is not None and np.any(out["radii"] <= 0):
+        g = int(np.flatnonzero(out["radii"] <= 0)[0])
+        raise PackingError(f"radii: grain {g} has radius {out['radii'][g]}, expected > 0")
+    out["normal_forces"] = _optional_array(kw["normal_forces"], "normal_forces", (n_contacts,))
+    out["tangential_forces"] = _optional_array(
+        kw["tangential_forces"], "tangential_forces", (n_contacts,))
+    if (out["normal_forces"] is None) != (out["tangential_forces"] is None):
+        raise PackingError("normal_forces, tangential_forces: give both or neither")
+    wg = kw["wall_grains"]
+    n_wall = 0 if wg is None else int(np.size(wg))
+    out["wall_grains"] = _optional_array(wg, "wall_grains", (n_wall,), integer=True)
+    out["wall_points"] = _optional_array(kw["wall_points"], "wall_points", (n_wall, 2))
+    out["wall_forces"] = _optional_array(kw["wall_forces"], "wall_forces", (n_wall, 2))
+    if (wg is None) != (kw["wall_points"] is None) or (wg is None) != (kw["wall_forces"] is None):
+        raise PackingError("wall_grains, wall_points, wall_forces: give all three or none")
+    if out["wall_grains"] is not None and np.any(
+            (out["wall_grains"] < 0) | (out["wall_grains"] >= n_grains)):
+        w = int(np.flatnonzero((out["wall_grains"] < 0) | (out["wall_grains"] >= n_grains))[0])
+        raise PackingError(f"wall_grains: wall contact {w} names grain "
+                           f"{int(out['wall_grains'][w])}, which does not exist")
+    out["grain_ids"] = _optional_array(kw["grain_ids"], "grain_ids", (n_grains,), integer=True)
+    ri = kw["rattler_ids"]
+    n_ratt = 0 if ri is None else int(np.size(ri))
+    out["rattler_ids"] = _optional_array(ri, "rattler_ids", (n_ratt,), integer=True)
+    out["rattler_centroids"] = _optional_array(
+        kw["rattler_centroids"], "rattler_centroids", (n_ratt, 2))
+    out["rattler_radii"] = _optional_array(kw["rattler_radii"], "rattler_radii", (n_ratt,))
+    prov = kw["provenance"]
+    if prov is not None:
+        if not isinstance(prov, dict):
+            raise PackingError("provenance: expected a dict")
+        for key, value in prov.items():
+            if not isinstance(key, str) or not isinstance(value, (str, int, float, bool)):
+                raise PackingError(f"provenance: entry {key!r} must map a str to a str, int, "
+                                   f"float or bool, got {type(value).__name__}")
+        prov = dict(prov)
+    out["provenance"] = prov
+    return out
 
 
 # ---------------------------------------------------------------------------- geometry helpers

@@ -1,0 +1,47 @@
+"""Real packings: frictional-disk packings from LAMMPS, importers of measured contact networks,
+the Love-Weber stress and the grain constraint tested against it.
+
+* :mod:`rgflow.packings.simulate` (edge, needs the optional extra ``dem``): :func:`simulate`.
+* :mod:`rgflow.packings.importers` (edge, files): LAMMPS / LIGGGHTS dumps, PeGS / PeGS2
+  outputs, a plain text pair.
+* :mod:`rgflow.packings.network` (numerics): contacts of disks, rattler pruning, assembly onto
+  :class:`rgflow.grains.Packing`.
+* :mod:`rgflow.packings.stress` (numerics): Love-Weber stress, force balance, residuals.
+"""
+
+from rgflow.packings.engine import EngineUnavailableError, engine_available, load_lammps
+from rgflow.packings.network import assemble_packing, contacts_from_disks, prune_network
+from rgflow.packings.stress import (
+    ForceBalance,
+    coarse_stress,
+    constraint_residual,
+    fit_constraint,
+    force_balance,
+    love_weber_stress,
+    pressure,
+)
+
+
+def simulate(*args, **kwargs):
+    """See :func:`rgflow.packings.simulate.simulate` (imported lazily: it loads LAMMPS)."""
+    from rgflow.packings.simulate import simulate as _simulate
+
+    return _simulate(*args, **kwargs)
+
+
+__all__ = [
+    "EngineUnavailableError",
+    "ForceBalance",
+    "assemble_packing",
+    "coarse_stress",
+    "constraint_residual",
+    "contacts_from_disks",
+    "engine_available",
+    "fit_constraint",
+    "force_balance",
+    "load_lammps",
+    "love_weber_stress",
+    "pressure",
+    "prune_network",
+    "simulate",
+]

@@ -1,0 +1,78 @@
+"""Loading the LAMMPS Python module (an optional dependency: ``pip install 'rgflow[dem]'``).
+
+The ``lammps`` wheel on PyPI links its shared library against ``libmpi.so.12`` and does not
+ship it; the ``mpich`` wheel (the ``mpi`` extra of ``lammps``) installs that library into
+``<prefix>/lib``, which the dynamic loader does not search.  :func:`load_lammps` therefore
+loads it by absolute path (``RTLD_GLOBAL``) before importing ``lammps``: the loader then
+resolves ``libmpi.so.12`` to the library already in memory, and nobody has to set
+``LD_LIBRARY_PATH``.  An MPI library that is already findable (a system MPICH, or
+``LD_LIBRARY_PATH`` set by hand) is used as it is.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import importlib.metadata
+from functools import lru_cache
+from pathlib import Path
+from types import ModuleType
+
+from rgflow.errors import InputError
+
+#: The soname ``liblammps.so`` of the PyPI wheel needs.
+MPI_SONAME = "libmpi.so.12"
+INSTALL_HINT = "install the optional extra: pip install 'rgflow[dem]' (lammps and mpich)"
+
+
+class EngineUnavailableError(InputError):
+    """The LAMMPS engine (optional extra ``dem``) cannot be loaded; the message says why."""
+
+
+def mpi_library_path() -> Path | None:
+    """Absolute path of ``libmpi.so.12`` installed by the ``mpich`` wheel, or ``None``."""
+    try:
+        dist = importlib.metadata.distribution("mpich")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        if f.name == MPI_SONAME:
+            path = Path(dist.locate_file(f)).resolve()
+            if path.exists():
+                return path
+    return None
+
+
+@lru_cache(maxsize=1)
+def load_lammps() -> ModuleType:
+    """Import and return the ``lammps`` module, loading its MPI library first if needed.
+
+    Raises
+    ------
+    EngineUnavailableError
+        If ``lammps`` is not installed, or its MPI library can be found neither by the
+        loader nor in the ``mpich`` wheel.
+    """
+    try:
+        ctypes.CDLL(MPI_SONAME, mode=ctypes.RTLD_GLOBAL)
+    except OSError:
+        path = mpi_library_path()
+        if path is None:
+            raise EngineUnavailableError(
+                f"lammps: the MPI library {MPI_SONAME} it links against was not found; "
+                + INSTALL_HINT
+            ) from None
+        ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
+    try:
+        return importlib.import_module("lammps")
+    except ImportError as exc:
+        raise EngineUnavailableError(f"lammps: cannot import ({exc}); {INSTALL_HINT}") from None
+
+
+def engine_available() -> bool:
+    """Whether :func:`load_lammps` succeeds (for skipping work, never for hiding errors)."""
+    try:
+        load_lammps()
+    except EngineUnavailableError:
+        return False
+    return True
