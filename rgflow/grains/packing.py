@@ -388,7 +388,8 @@ def _optional_array(value, name: str, shape: tuple, integer: bool = False) -> np
     if arr.shape != shape:
         raise PackingError(f"{name}: expected shape {shape}, got {arr.shape}")
     if not integer:
-        bad = np.flatnonzero(~np.isfinite(arr.reshape(shape[0], -1)).all(axis=1))
+        finite = np.isfinite(arr).reshape(shape[0], -1).all(axis=1) if arr.size else []
+        bad = np.flatnonzero(~np.asarray(finite, dtype=bool))
         if bad.size:
             raise PackingError(f"{name}: entry {int(bad[0])} is not finite")
     arr.setflags(write=False)

@@ -136,16 +136,16 @@ def write_text_pair(packing: Packing, grains_path, contacts_path) -> None:
     with open(grains_path, "w") as fh:
         fh.write("# id x y radius\n")
         for i, x, r in zip(ids, packing.centroids, packing.radii, strict=True):
-            fh.write(f"{int(i)} {x[0]!r} {x[1]!r} {r!r}\n")
+            fh.write(f"{int(i)} {float(x[0])!r} {float(x[1])!r} {float(r)!r}\n")
         if packing.rattler_ids is not None:
             for i, x, r in zip(packing.rattler_ids, packing.rattler_centroids,
                                packing.rattler_radii, strict=True):
-                fh.write(f"{int(i)} {x[0]!r} {x[1]!r} {r!r}\n")
+                fh.write(f"{int(i)} {float(x[0])!r} {float(x[1])!r} {float(r)!r}\n")
     with open(contacts_path, "w") as fh:
         fh.write("# id1 id2 f_n f_t\n")
         for (a, b), fn, ft in zip(packing.contact_grains, packing.normal_forces,
                                   packing.tangential_forces, strict=True):
-            fh.write(f"{int(ids[a])} {int(ids[b])} {fn!r} {ft!r}\n")
+            fh.write(f"{int(ids[a])} {int(ids[b])} {float(fn)!r} {float(ft)!r}\n")
 
 
 # ---------------------------------------------------------------------------- LAMMPS dumps
@@ -219,7 +219,8 @@ def _pick(path, snaps: list[dict], timestep) -> dict:
 def _column(path, snap: dict, name: str) -> np.ndarray:
     if name not in snap["columns"]:
         raise MalformedFileError(path, snap["header_line"], 0,
-                                 f"no column {name!r} (columns: {' '.join(snap['columns'])})")
+                                 f"no column {name!r} (columns: "
+                                 f"{' '.join(snap['columns'])})")
     return snap["rows"][:, snap["columns"].index(name)]
 
 
@@ -289,7 +290,8 @@ def read_lammps_dumps(
         cell=cell, ids=ids,
         provenance={"source": f"{source} dumps", "atom_dump": str(atom_dump),
                     "contact_dump": str(contact_dump), "timestep": int(a["timestep"]),
-                    "units": "as in the simulation", "box_origin": f"{lo[0]!r} {lo[1]!r}"},
+                    "units": "as in the simulation",
+                    "box_origin": f"{float(lo[0])!r} {float(lo[1])!r}"},
     )
 
 
@@ -310,21 +312,22 @@ def write_lammps_dumps(packing: Packing, atom_dump, contact_dump, *, timestep: i
     Lx, Ly = packing.cell[0, 0], packing.cell[1, 1]
     with open(atom_dump, "w") as fh:
         fh.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{x.shape[0]}\n"
-                 f"ITEM: BOX BOUNDS pp pp pp\n0 {Lx!r}\n0 {Ly!r}\n-0.5 0.5\n"
+                 f"ITEM: BOX BOUNDS pp pp pp\n0 {float(Lx)!r}\n0 {float(Ly)!r}\n-0.5 0.5\n"
                  "ITEM: ATOMS id type x y z radius\n")
         for i, xi, ri in zip(allids, x, r, strict=True):
-            fh.write(f"{int(i)} 1 {xi[0]!r} {xi[1]!r} 0 {ri!r}\n")
+            fh.write(f"{int(i)} 1 {float(xi[0])!r} {float(xi[1])!r} 0 {float(ri)!r}\n")
     n = packing.contact_normals()
     t = np.stack([-n[:, 1], n[:, 0]], axis=1)
     fn = -packing.normal_forces[:, None] * n
     ftan = packing.tangential_forces[:, None] * t
     with open(contact_dump, "w") as fh:
         fh.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ENTRIES\n{packing.n_contacts}\n"
-                 f"ITEM: BOX BOUNDS pp pp pp\n0 {Lx!r}\n0 {Ly!r}\n-0.5 0.5\n"
+                 f"ITEM: BOX BOUNDS pp pp pp\n0 {float(Lx)!r}\n0 {float(Ly)!r}\n-0.5 0.5\n"
                  "ITEM: ENTRIES c_partners[1] c_partners[2] c_contacts[1] c_contacts[2] "
                  "c_contacts[3] c_contacts[4]\n")
         for (a, b), u, v in zip(packing.contact_grains, fn, ftan, strict=True):
-            fh.write(f"{int(ids[a])} {int(ids[b])} {u[0]!r} {u[1]!r} {v[0]!r} {v[1]!r}\n")
+            vals = " ".join(repr(float(z)) for z in (u[0], u[1], v[0], v[1]))
+            fh.write(f"{int(ids[a])} {int(ids[b])} {vals}\n")
 
 
 # ---------------------------------------------------------------------------- PeGS / PeGS2

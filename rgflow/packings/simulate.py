@@ -22,9 +22,10 @@ Protocol of :func:`simulate` (stated in every packing's provenance):
   the packing; frictional packings creep by rare slips, and a 0.1 % bound on every grain
   multiplies the run time several fold), and the pressure of the balanced state is within
   ``pressure_tolerance`` (relative) of the target.  Between relaxed states the box is
-  rescaled by a secant through the nearest relaxed states on either side of the target.  Contact forces are read
-  with ``compute pair/local``: for granular pair styles ``fx fy`` are only the normal force on
-  the first atom and the tangential force is in the extra values ``p1 p2``; both are used.
+  rescaled by a secant through the nearest relaxed states on either side of the target.
+  Contact forces are read with ``compute pair/local``: for granular pair styles ``fx fy``
+  are only the normal force on the first atom and the tangential force is in the extra
+  values ``p1 p2``; both are used.
 * Rattlers (fewer than two contacts, iterated) and the rest of
   :func:`rgflow.packings.network.assemble_packing`'s pruning are removed from the network.
 """
