@@ -1,0 +1,290 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Real packings: LAMMPS frictional disks against the theory (issue 26)
+#
+# Periodic 2-D packings of polydisperse frictional disks simulated with LAMMPS
+# (`rgflow.packings.simulate`, protocol in its module docstring), with replicas:
+#
+# 1. isostaticity: mean coordination z (rattlers removed) against friction (0.01 to the rough
+#    limit) and pressure; the P6 row of CLAIMS becomes a measurement of *simulations* (not the
+#    paper's experiment), verdict by :func:`p6_verdict`;
+# 2. the grain constraint of eq. 2 (`rgflow.grains.grain_constraints`, loop-force sign
+#    convention of `rgflow.grains.constraints`) against the measured Love-Weber stress, per
+#    grain and per coarse cell, against a control (the constraint of another grain / of a
+#    shuffled assignment of grains to cells); verdict by :func:`constraint_verdict`;
+# 3. the RG flow of the measured-geometry constraint field (pool, `from_array`; lattice mode
+#    on binned grids), verdicts by the replica rule of `rgflow.grains.replica_flow_report`.
+#
+# Run: `python studies/real_packings.py [--fast|--full] [--out DIR]`.
+
+# %%
+import math
+import time
+
+import numpy as np
+from _common import Study, mean_se, plt
+
+from rgflow.grains import (
+    PackingError,
+    grain_constraints,
+    grain_ensemble,
+    grain_grid,
+    replica_flow_report,
+)
+from rgflow.grains.ground_state import exact_signs
+from rgflow.packings import constraint_residual, love_weber_stress
+from rgflow.packings.simulate import NotConvergedError, simulate
+from rgflow.packings.stress import cell_index, coarse_stress, coarse_sum
+
+study = Study("real_packings", "LAMMPS frictional-disk packings against the grain constraint")
+N_GRAINS = study.pick(150, 250)
+REPLICAS = study.pick(2, 4)
+FRICTIONS = study.pick([0.01, 0.5, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
+PRESSURES = study.pick([1e-2], [1e-2, 4e-3])
+LOW_P_FRICTIONS = study.pick([], [0.01, 100.0])  # frictions also run at the lower pressure
+POOL_GENERATIONS = study.pick(12, 24)
+GRID_K = 2
+CELL_SIDES = [2, 4]
+SIM = {"polydispersity": 0.2, "force_tolerance": 1e-2, "pressure_tolerance": 0.05,
+       "max_steps": study.pick(400_000, 500_000)}
+
+#: z at the end point claimed by the paper (P6): 3.1 +- 0.1.
+P6_Z, P6_TOL = 3.1, 0.1
+
+
+def p6_verdict(z0: float, z0_se: float) -> tuple[str, str]:
+    """Verdict of the P6 row from the extrapolated rough-limit coordination ``z0 +- se``.
+
+    Rule: "consistent" if the claimed 3.1 lies within 0.1 + 2 SE of the measured z0, else
+    "inconsistent"; "open" if no number could be measured.  The measurement is of LAMMPS
+    simulations, not of the paper's experiment.
+    """
+    if not (math.isfinite(z0) and math.isfinite(z0_se)):
+        return "open", "no rough-limit coordination measured"
+    rule = f"|z0 - {P6_Z}| <= {P6_TOL} + 2 SE"
+    ok = abs(z0 - P6_Z) <= P6_TOL + 2.0 * z0_se
+    return ("consistent" if ok else "inconsistent"), rule
+
+
+def constraint_verdict(measured, control) -> dict:
+    """Verdict of the constraint test from replica medians of the residual and its control.
+
+    Rule (written here, applied per friction and per scale): with ``d = control - measured``
+    over replicas (mean and SE), "obeyed" if ``measured < 0.5 control`` and ``d > 3 SE``
+    (the constraint removes at least half of the chance overlap, significantly); "weakly
+    obeyed" if only ``d > 3 SE``; "not obeyed" otherwise (indistinguishable from chance).
+    """
+    m = np.asarray(measured, dtype=float)
+    c = np.asarray(control, dtype=float)
+    d = mean_se(c - m)
+    ms, cs = mean_se(m), mean_se(c)
+    se = d["se"] if math.isfinite(d["se"]) else math.inf
+    better = d["mean"] > 3.0 * se
+    if better and ms["mean"] < 0.5 * cs["mean"]:
+        verdict = "obeyed"
+    elif better:
+        verdict = "weakly obeyed"
+    else:
+        verdict = "not obeyed"
+    return {"measured": ms, "control": cs, "difference": d, "verdict": verdict}
+
+
+# %% [markdown]
+# ## Simulations
+
+# %%
+runs = []
+t0 = time.time()
+for pressure in PRESSURES:
+    mus = FRICTIONS if pressure == PRESSURES[0] else LOW_P_FRICTIONS
+    for mu in mus:
+        for rep in range(REPLICAS):
+            seed = 1000 * rep + 7
+            try:
+                pk = simulate(N_GRAINS, mu, pressure, seed=seed, **SIM)
+            except NotConvergedError as exc:
+                runs.append({"friction": mu, "pressure": pressure, "seed": seed,
+                             "error": str(exc)})
+                print("not converged", mu, pressure, seed)
+                continue
+            runs.append({"friction": mu, "pressure": pressure, "seed": seed, "packing": pk})
+            print(f"mu={mu:<6g} p={pressure:<6g} seed={seed:<5d} z={pk.mean_coordination:.3f} "
+                  f"rattlers={pk.n_rattlers} steps={pk.provenance['steps']} "
+                  f"({pk.provenance['wall_seconds']:.1f} s)")
+print(f"simulations: {time.time() - t0:.0f} s")
+
+# %% [markdown]
+# ## 1. Coordination against friction and pressure
+
+# %%
+coordination = {}
+for pressure in PRESSURES:
+    for mu in sorted({r["friction"] for r in runs if r["pressure"] == pressure}):
+        sel = [r for r in runs if r["pressure"] == pressure and r["friction"] == mu
+               and "packing" in r]
+        z = [r["packing"].mean_coordination for r in sel]
+        coordination[f"mu={mu:g}|p={pressure:g}"] = {
+            "friction": mu, "pressure": pressure, "z": mean_se(z),
+            "rattler_fraction": mean_se([r["packing"].n_rattlers / N_GRAINS for r in sel]),
+            "converged": len(sel),
+            "failed": sum(1 for r in runs if r["pressure"] == pressure and r["friction"] == mu
+                          and "error" in r)}
+for key, v in coordination.items():
+    print(key, f"z = {v['z']['mean']:.3f} +- {v['z']['se']:.3f}", v["converged"])
+
+# rough limit: the largest friction; extrapolate z to zero pressure with z = z0 + a sqrt(p)
+# (the leading correction above isostaticity) when two pressures were run, else report z
+mu_rough = max(FRICTIONS if not LOW_P_FRICTIONS else LOW_P_FRICTIONS)
+pts = [(p, coordination[f"mu={mu_rough:g}|p={p:g}"]["z"]) for p in PRESSURES
+       if f"mu={mu_rough:g}|p={p:g}" in coordination]
+pts = [(p, z) for p, z in pts if z["n"] > 0]
+if len(pts) >= 2:
+    sq = np.sqrt([p for p, _ in pts])
+    zs = np.array([z["mean"] for _, z in pts])
+    ses = np.array([z["se"] for _, z in pts])
+    A = np.stack([np.ones_like(sq), sq], axis=1)
+    coef = np.linalg.lstsq(A, zs, rcond=None)[0]
+    # error propagation of the two-point (or least-squares) fit, replica SEs independent
+    J = np.linalg.pinv(A)
+    z0, z0_se = float(coef[0]), float(np.sqrt(np.sum((J[0] * ses) ** 2)))
+    extrapolation = "z = z0 + a sqrt(p), least squares over pressures"
+elif pts:
+    z0, z0_se = pts[0][1]["mean"], pts[0][1]["se"]
+    extrapolation = f"none (one pressure, p = {pts[0][0]:g})"
+else:
+    z0 = z0_se = math.nan
+    extrapolation = "none"
+verdict_p6, rule_p6 = p6_verdict(z0, z0_se)
+p6 = {"friction": mu_rough, "z0": z0, "z0_se": z0_se, "extrapolation": extrapolation,
+      "verdict": verdict_p6, "rule": rule_p6,
+      "note": "LAMMPS simulations of frictional disks, not the paper's experiment"}
+print("P6:", p6)
+
+# %% [markdown]
+# ## 2. The grain constraint against the measured stress
+
+# %%
+rng = np.random.default_rng(11)
+
+
+def residuals(pk) -> dict:
+    """Median residuals per grain and per coarse cell, with their controls."""
+    q = grain_constraints(pk).q
+    sig = love_weber_stress(pk)
+    r_grain = constraint_residual(q, sig)
+    perm = rng.permutation(pk.n_grains)
+    out = {"grain": float(np.nanmedian(r_grain)),
+           "grain_control": float(np.nanmedian(constraint_residual(q[perm], sig)))}
+    signs = exact_signs(pk).signs[:, None, None]  # coherent ("even") signs for cell sums
+    for n_side in CELL_SIDES:
+        idx = cell_index(pk, n_side)
+        s_cell = coarse_stress(pk, n_side)
+        q_cell = coarse_sum(q * signs, idx, n_side**2)
+        q_ctrl = coarse_sum((q * signs)[rng.permutation(pk.n_grains)], idx, n_side**2)
+        out[f"cell{n_side}"] = float(np.nanmedian(constraint_residual(q_cell, s_cell)))
+        out[f"cell{n_side}_control"] = float(np.nanmedian(constraint_residual(q_ctrl, s_cell)))
+    return out
+
+
+constraint = {}
+for pressure in PRESSURES:
+    for mu in sorted({r["friction"] for r in runs if r["pressure"] == pressure}):
+        sel = [r for r in runs if r["pressure"] == pressure and r["friction"] == mu
+               and "packing" in r]
+        if len(sel) < 2:
+            continue
+        res = [residuals(r["packing"]) for r in sel]
+        z = mean_se([r["packing"].mean_coordination for r in sel])
+        entry = {"friction": mu, "pressure": pressure, "z_minus_3": z["mean"] - 3.0}
+        for scale in ["grain"] + [f"cell{n}" for n in CELL_SIDES]:
+            entry[scale] = constraint_verdict([x[scale] for x in res],
+                                              [x[f"{scale}_control"] for x in res])
+        constraint[f"mu={mu:g}|p={pressure:g}"] = entry
+        print(f"mu={mu:<6g} p={pressure:<6g} z-3={entry['z_minus_3']:.3f} " + "  ".join(
+            f"{s}: {entry[s]['measured']['mean']:.3f} vs {entry[s]['control']['mean']:.3f} "
+            f"({entry[s]['verdict']})" for s in ["grain"] + [f"cell{n}" for n in CELL_SIDES]))
+
+# %% [markdown]
+# ## 3. RG flow of the measured-geometry constraint field
+
+# %%
+flows = {}
+for mu in (min(FRICTIONS), max(FRICTIONS)):
+    sel = [r["packing"] for r in runs if r["pressure"] == PRESSURES[0] and r["friction"] == mu
+           and "packing" in r]
+    if len(sel) < 2:
+        continue
+    pools = [grain_ensemble(pk) for pk in sel]
+    rep = replica_flow_report(pools, POOL_GENERATIONS, label=f"mu={mu:g}", seed=5)
+    flows[f"mu={mu:g}|pool"] = {
+        "mode": "pool", "generations": POOL_GENERATIONS, "n_members": rep.n_members,
+        "chi_initial_median": np.median(rep.chi[:, 0, :], axis=0),
+        "chi_final_median": np.median(rep.chi[:, -1, :], axis=0),
+        "verdict": rep.verdict, "per_replica": list(rep.per_replica),
+        "agreement": rep.agreement, "firm": rep.firm, "summary": rep.summary()}
+    print(rep.summary())
+    try:
+        grids = [grain_grid(pk, GRID_K, signs="even") for pk in sel]
+        rep_l = replica_flow_report(grids, 2 * GRID_K, label=f"mu={mu:g}", mode="lattice")
+        flows[f"mu={mu:g}|lattice"] = {
+            "mode": "lattice", "k": GRID_K, "chi_final_median": np.median(rep_l.chi[:, -1, :],
+                                                                           axis=0),
+            "verdict": rep_l.verdict, "per_replica": list(rep_l.per_replica),
+            "agreement": rep_l.agreement, "firm": rep_l.firm, "summary": rep_l.summary()}
+        print(rep_l.summary())
+    except PackingError as exc:
+        flows[f"mu={mu:g}|lattice"] = {"mode": "lattice", "error": str(exc)}
+        print("lattice:", exc)
+
+# %%
+pyplot = plt()
+fig, ax = pyplot.subplots(figsize=(5, 3.2))
+for pressure in PRESSURES:
+    keys = [k for k, v in coordination.items() if v["pressure"] == pressure and v["z"]["n"]]
+    mus = [coordination[k]["friction"] for k in keys]
+    ax.errorbar(mus, [coordination[k]["z"]["mean"] for k in keys],
+                yerr=[coordination[k]["z"]["se"] or 0 for k in keys], marker="o", lw=1,
+                label=f"p = {pressure:g} k_n")
+ax.axhline(3, color="k", lw=0.5, ls="--")
+ax.axhline(4, color="k", lw=0.5, ls=":")
+ax.set_xscale("log")
+ax.set_xlabel("friction coefficient")
+ax.set_ylabel("z (rattlers removed)")
+ax.legend(fontsize=7)
+fig.tight_layout()
+study.save_figure(fig, "z_friction")
+
+# %%
+engine = next((r["packing"].provenance for r in runs if "packing" in r), {})
+study.write(
+    {"n_grains": N_GRAINS, "replicas": REPLICAS, "frictions": FRICTIONS, "pressures": PRESSURES,
+     "low_pressure_frictions": LOW_P_FRICTIONS, "simulate": SIM, "cell_sides": CELL_SIDES,
+     "pool_generations": POOL_GENERATIONS, "grid_k": GRID_K,
+     "engine": engine.get("engine"), "engine_version": engine.get("engine_version"),
+     "protocol": engine.get("protocol"),
+     "seeds": sorted({r["seed"] for r in runs})},
+    {"coordination": coordination, "p6": p6, "constraint": constraint, "flows": flows,
+     "constraint_rule": constraint_verdict.__doc__.split("Rule")[1].strip(),
+     "p6_rule": p6_verdict.__doc__.split("Rule:")[1].strip(),
+     "runs": [{k: v for k, v in r.items() if k != "packing"}
+              | ({"z": r["packing"].mean_coordination,
+                  "steps": r["packing"].provenance["steps"],
+                  "measured_pressure": r["packing"].provenance["measured_pressure"],
+                  "worst_balance": r["packing"].provenance["worst_balance"]}
+                 if "packing" in r else {}) for r in runs],
+     "not_done": "block-by-block comparison of the measured-stress effective constraint with "
+                 "the RG prediction (issue 26 item 5, second half) and the point-load "
+                 "response (item 6)"},
+)
