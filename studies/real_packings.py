@@ -36,15 +36,17 @@ import time
 import numpy as np
 from _common import Study, mean_se, plt
 
+import rgflow
 from rgflow.grains import (
     PackingError,
     grain_constraints,
     grain_ensemble,
     grain_grid,
+    local_pool_iteration,
     replica_flow_report,
 )
 from rgflow.grains.ground_state import exact_signs
-from rgflow.packings import constraint_residual, love_weber_stress
+from rgflow.packings import constraint_residual, fit_constraint, love_weber_stress
 from rgflow.packings.simulate import NotConvergedError, simulate
 from rgflow.packings.stress import cell_index, coarse_stress, coarse_sum
 
@@ -248,6 +250,77 @@ for mu in (min(FRICTIONS), max(FRICTIONS)):
         flows[f"mu={mu:g}|lattice"] = {"mode": "lattice", "error": str(exc)}
         print("lattice:", exc)
 
+# %% [markdown]
+# ## 3b. Measured-stress effective constraint under coarse-graining against the RG prediction
+#
+# Fine cells: the 4 x 4 sub-cells of the box; their measured stress (`coarse_stress`) and their
+# constraint (sum of the grains' q with coherent "even" signs).  The RG prediction for a block
+# of 2 x 2 fine cells (generation 2 of the lattice mode, joins along x then y) and for the whole
+# box (generation 4) is the lattice-mode join of the fine constraints.  Two comparisons, block
+# size by block size: (a) the residual |q_RG : Sigma_block| / (|q_RG| |Sigma_block|) of the
+# predicted constraint against the block's measured stress; (b) the alignment |cos| between
+# q_RG and the constraint fitted to the measured stresses of the block's fine cells
+# (`fit_constraint`: the constraint those stresses obey best; with one loading this is a proxy
+# of the block's measured constraint).  Controls: the same with the fine cells' constraints
+# shuffled among cells before joining.  Verdict rule: :func:`constraint_verdict` on (a), and
+# for (b) "aligned" if the mean |cos| exceeds the control's by more than 3 SE.
+
+
+# %%
+def block_comparison(pk, n_fine: int = 4) -> dict:
+    q = grain_constraints(pk).q
+    signs = exact_signs(pk).signs[:, None, None]
+    idx = cell_index(pk, n_fine)
+    q_fine = coarse_sum(q * signs, idx, n_fine**2).reshape(n_fine, n_fine, 1, 2, 2)
+    s_fine = coarse_stress(pk, n_fine).reshape(n_fine, n_fine, 2, 2)
+    perm = rng.permutation(n_fine**2)
+    q_shuf = q_fine.reshape(n_fine**2, 1, 2, 2)[perm].reshape(q_fine.shape)
+    gens = local_pool_iteration(rgflow.q_to_p(q_fine), 4, mode="lattice")
+    gens_c = local_pool_iteration(rgflow.q_to_p(q_shuf), 4, mode="lattice")
+    out = {}
+    for gen, block in ((2, 2), (4, 4)):
+        q_rg = rgflow.p_to_q(gens[gen])[..., 0, :, :]
+        q_rc = rgflow.p_to_q(gens_c[gen])[..., 0, :, :]
+        nb = n_fine // block
+        res, res_c, cos, cos_c = [], [], [], []
+        for i in range(nb):
+            for j in range(nb):
+                sub = s_fine[i * block:(i + 1) * block, j * block:(j + 1) * block]
+                s_block = sub.reshape(-1, 2, 2).mean(axis=0)
+                res.append(float(constraint_residual(q_rg[i, j], s_block)))
+                res_c.append(float(constraint_residual(q_rc[i, j], s_block)))
+                q_fit, _ = fit_constraint(sub.reshape(-1, 2, 2))
+                for target, qq in ((cos, q_rg[i, j]), (cos_c, q_rc[i, j])):
+                    target.append(abs(float(np.sum(q_fit * qq))) / float(np.linalg.norm(qq)))
+        out[f"block{block}"] = {"residual": float(np.mean(res)),
+                                "residual_control": float(np.mean(res_c)),
+                                "alignment": float(np.mean(cos)),
+                                "alignment_control": float(np.mean(cos_c))}
+    return out
+
+
+blocks = {}
+for mu in (min(FRICTIONS), max(FRICTIONS)):
+    sel = [r["packing"] for r in runs if r["pressure"] == PRESSURES[0] and r["friction"] == mu
+           and "packing" in r]
+    if len(sel) < 2:
+        continue
+    comp = [block_comparison(pk) for pk in sel]
+    entry = {}
+    for b in ("block2", "block4"):
+        entry[b] = constraint_verdict([c[b]["residual"] for c in comp],
+                                      [c[b]["residual_control"] for c in comp])
+        al = mean_se([c[b]["alignment"] - c[b]["alignment_control"] for c in comp])
+        se = al["se"] if math.isfinite(al["se"]) else math.inf
+        entry[b]["alignment"] = mean_se([c[b]["alignment"] for c in comp])
+        entry[b]["alignment_control"] = mean_se([c[b]["alignment_control"] for c in comp])
+        entry[b]["alignment_verdict"] = "aligned" if al["mean"] > 3.0 * se else "not aligned"
+    blocks[f"mu={mu:g}"] = entry
+    print(f"mu={mu:g}", {b: (round(e["measured"]["mean"], 3), round(e["control"]["mean"], 3),
+                            e["verdict"], round(e["alignment"]["mean"], 3),
+                            round(e["alignment_control"]["mean"], 3), e["alignment_verdict"])
+                        for b, e in entry.items()})
+
 # %%
 pyplot = plt()
 fig, ax = pyplot.subplots(figsize=(5, 3.2))
@@ -276,6 +349,7 @@ study.write(
      "protocol": engine.get("protocol"),
      "seeds": sorted({r["seed"] for r in runs})},
     {"coordination": coordination, "p6": p6, "constraint": constraint, "flows": flows,
+     "blocks": blocks,
      "constraint_rule": constraint_verdict.__doc__.split("Rule")[1].strip(),
      "p6_rule": p6_verdict.__doc__.split("Rule:")[1].strip(),
      "runs": [{k: v for k, v in r.items() if k != "packing"}
@@ -284,7 +358,5 @@ study.write(
                   "measured_pressure": r["packing"].provenance["measured_pressure"],
                   "worst_balance": r["packing"].provenance["worst_balance"]}
                  if "packing" in r else {}) for r in runs],
-     "not_done": "block-by-block comparison of the measured-stress effective constraint with "
-                 "the RG prediction (issue 26 item 5, second half) and the point-load "
-                 "response (item 6)"},
+     "not_done": "the point-load response (issue 26 item 6)"},
 )
