@@ -8,6 +8,10 @@ allows for frictional disks.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -22,8 +26,18 @@ def packing():
 
 
 def test_lammps_imports_without_library_path():
-    lammps = load_lammps()
-    assert lammps.__version__ >= 20230802
+    # a fresh interpreter without LD_LIBRARY_PATH: the MPI library of the mpich wheel is found
+    # by rgflow.packings.engine, and LAMMPS has its GRANULAR package
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    code = ("from rgflow.packings.engine import load_lammps\n"
+            "m = load_lammps()\n"
+            "lmp = m.lammps(cmdargs=['-log', 'none', '-screen', 'none'])\n"
+            "print(lmp.version(), lmp.has_package('GRANULAR'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=env, timeout=120, check=True)
+    version, granular = out.stdout.split()
+    assert int(version) >= 20250722 and granular == "True"
+    assert load_lammps().__version__ == int(version)
 
 
 def test_every_grain_balanced_below_tolerance(packing):
