@@ -231,17 +231,23 @@ def packing_from_dataset(ds, *, source: str = "dataset") -> Packing:
 
 def save_packing_netcdf(packing: Packing, path: str | Path) -> Path:
     """Write a packing as netCDF (h5netcdf), atomically like the project's other results."""
-    from rgflow import io as rio
+    try:  # the project's atomic writer (rgflow.files.atomic after the layout change)
+        from rgflow.files.atomic import atomic_write
+    except ImportError:
+        from rgflow.io import atomic_write
 
     target = Path(path)
     data = packing_to_dataset(packing).to_netcdf(None, engine="h5netcdf")
-    rio.atomic_write(target, lambda fh: fh.write(data))
+    atomic_write(target, lambda fh: fh.write(data))
     return target
 
 
 def load_packing_netcdf(path: str | Path) -> Packing:
     """Read a packing written by :func:`save_packing_netcdf` (one-line errors naming the file)."""
-    from rgflow.schema import read_netcdf
+    try:  # the project's netCDF reader (rgflow.files.netcdf after the layout change)
+        from rgflow.files.netcdf import read_netcdf
+    except ImportError:
+        from rgflow.schema import read_netcdf
 
     ds = read_netcdf(path, "an rgflow packing")
     return packing_from_dataset(ds, source=str(path))

@@ -206,6 +206,17 @@ def test_netcdf_round_trip(forced_lattice, tmp_path):
     np.testing.assert_array_equal(back.cell, forced_lattice.cell)
 
 
+def test_netcdf_foreign_files_refused(tmp_path):
+    (tmp_path / "junk.nc").write_bytes(b"not a netCDF file")
+    with pytest.raises(InputError, match="junk.nc"):
+        load_packing_netcdf(tmp_path / "junk.nc")
+    import xarray as xr
+
+    xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc", engine="h5netcdf")
+    with pytest.raises(PackingError, match="not an rgflow packing file"):
+        load_packing_netcdf(tmp_path / "other.nc")
+
+
 def test_text_pair_round_trip(forced_lattice, tmp_path):
     write_text_pair(forced_lattice, tmp_path / "g.txt", tmp_path / "c.txt")
     back = read_text_pair(tmp_path / "g.txt", tmp_path / "c.txt", cell=forced_lattice.cell)
@@ -245,6 +256,10 @@ def test_pegs_round_trip_with_both_estimates_and_walls(tmp_path):
     assert pk.wall_grains.size == 1
     # wall at x = 0 or y = 0, both at distance 1 from grain 1; the contact is on the disk
     assert np.linalg.norm(pk.wall_points[0] - pk.centroids[pk.wall_grains[0]]) == 1.0
+    # the walls survive a netCDF round trip
+    back = load_packing_netcdf(save_packing_netcdf(pk, tmp_path / "pegs.nc"))
+    np.testing.assert_array_equal(back.wall_forces, pk.wall_forces)
+    assert back.cell is None and back.provenance["flip_y"] is False
     # without walls the wall contact is dropped and counted
     pk2 = read_pegs(tmp_path / "centers.txt", tmp_path / "adj.txt")
     assert pk2.wall_grains is None and pk2.provenance["wall_contacts_without_walls"] == 1
