@@ -320,8 +320,12 @@ def simulate(
             # through the two nearest relaxed states on either side, never extrapolated far)
             if p_lw < pressure:
                 below = (L, p_lw)
+                if above is not None and above[0] >= L:
+                    above = None  # the packing crept: that state is gone
             else:
                 above = (L, p_lw)
+                if below is not None and below[0] <= L:
+                    below = None
             if below is not None and above is not None:
                 w = (pressure - below[1]) / (above[1] - below[1])
                 target_log = math.log(below[0]) + w * (math.log(above[0]) - math.log(below[0]))
