@@ -6,7 +6,7 @@ Pure numerics.  Conventions (forces: :mod:`rgflow.grains.packing`):
   its contacts (and wall forces), ``F_c^g`` the force on ``g`` at the contact point ``x_c``.
   Sign: continuum mechanics, tension positive, so a compressed packing has ``tr sigma < 0``
   and pressure ``P = -tr(sigma) / 2``.  The antisymmetric part of the sum is the net torque
-  on the grain (``sum (x_c - x_g) x F = e_ij S_ij``... see :func:`force_balance`), zero in
+  on the grain (``S_xy - S_yx = sum (x_c - x_g) x F``, see :func:`force_balance`), zero in
   equilibrium; :func:`love_weber_stress` returns the full tensor so that this can be seen.
   ``A_g`` is the disk area ``pi r^2`` by default: then ``sigma^g`` is exactly the mean stress
   inside the grain (divergence theorem with point loads).
