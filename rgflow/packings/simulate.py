@@ -26,6 +26,9 @@ Protocol of :func:`simulate` (stated in every packing's provenance):
   Contact forces are read with ``compute pair/local``: for granular pair styles ``fx fy``
   are only the normal force on the first atom and the tangential force is in the extra
   values ``p1 p2``; both are used.
+* Known limitation: the same seed does not always give the same packing from one run to the
+  next (seen: 62 000 vs 116 000 steps, z 3.99 vs 4.06, 250 grains, friction 0.3); the cause
+  (engine or driver) is not found yet.  Treat seeds as labels of independent replicas.
 * Rattlers (fewer than two contacts, iterated) and the rest of
   :func:`rgflow.packings.network.assemble_packing`'s pruning are removed from the network.
 """
