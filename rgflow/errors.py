@@ -61,3 +61,18 @@ class NearHorizontalCharacteristicError(InputError):
     """A hyperbolic field with characteristics so close to horizontal (``|q_xx|`` small) that
     the depth march would need more sub-steps per row than allowed; the message names the cells.
     """
+
+
+class MalformedFileError(InputError):
+    """A data file that cannot be parsed; the message names the file, line and column.
+
+    Attributes ``path``, ``line`` (1-based) and ``column`` (1-based field number, or 0 when
+    the whole line is at fault) say where.
+    """
+
+    def __init__(self, path, line: int, column: int, problem: str) -> None:
+        self.path = str(path)
+        self.line = int(line)
+        self.column = int(column)
+        where = f"line {self.line}" + (f", column {self.column}" if self.column else "")
+        super().__init__(f"{self.path}: {where}: {problem}")
