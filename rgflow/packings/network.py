@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+__all__ = ["assemble_packing", "contacts_from_disks", "prune_network"]
+
 from rgflow.errors import InputError
 from rgflow.grains.packing import Packing, minimum_image
 
