@@ -76,3 +76,12 @@ class MalformedFileError(InputError):
         self.column = int(column)
         where = f"line {self.line}" + (f", column {self.column}" if self.column else "")
         super().__init__(f"{self.path}: {where}: {problem}")
+
+
+class EngineUnavailableError(InputError):
+    """The LAMMPS engine (optional extra ``dem``) cannot be loaded; the message says why."""
+
+
+class NotConvergedError(RuntimeError):
+    """A packing protocol did not reach force balance at the target pressure within its
+    step budget."""

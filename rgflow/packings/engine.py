@@ -18,15 +18,11 @@ from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
 
-from rgflow.errors import InputError
+from rgflow.errors import EngineUnavailableError
 
 #: The soname ``liblammps.so`` of the PyPI wheel needs.
 MPI_SONAME = "libmpi.so.12"
 INSTALL_HINT = "install the optional extra: pip install 'rgflow[dem]' (lammps and mpich)"
-
-
-class EngineUnavailableError(InputError):
-    """The LAMMPS engine (optional extra ``dem``) cannot be loaded; the message says why."""
 
 
 def mpi_library_path() -> Path | None:

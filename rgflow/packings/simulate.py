@@ -41,16 +41,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rgflow.errors import InputError
+from rgflow.errors import InputError, NotConvergedError
 from rgflow.grains.packing import Packing
 from rgflow.packings.engine import load_lammps
 from rgflow.packings.network import assemble_packing
 from rgflow.packings.stress import force_balance
 from rgflow.packings.stress import pressure as lw_pressure
-
-
-class NotConvergedError(RuntimeError):
-    """The protocol did not reach force balance at the target pressure within ``max_steps``."""
 
 
 @dataclass(frozen=True)
