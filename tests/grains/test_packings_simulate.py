@@ -20,9 +20,22 @@ from rgflow.packings import force_balance, love_weber_stress, pressure, simulate
 from rgflow.packings.engine import load_lammps
 
 
+#: Attempts at the fixture's packing.  LAMMPS runs of the same input are not reproducible here
+#: (steps 64400 or 66400, and about 1 run in 7 stops with "Non-numeric atom coords -
+#: simulation unstable", with OMP_NUM_THREADS=1 and PYTHONHASHSEED fixed alike): a known defect,
+#: stated in simulate's docstring and open in the issue.  The tests below check the properties
+#: of a packing the protocol completed; three attempts make a spurious CI failure rare (~0.3 %).
+ATTEMPTS = 3
+
+
 @pytest.fixture(scope="module")
 def packing():
-    return simulate(200, friction=0.5, pressure=1e-2, seed=3, force_tolerance=1e-2)
+    for attempt in range(ATTEMPTS):
+        try:
+            return simulate(200, friction=0.5, pressure=1e-2, seed=3, force_tolerance=1e-2)
+        except Exception as exc:  # the engine's instability comes as a plain Exception
+            if "simulation unstable" not in str(exc) or attempt == ATTEMPTS - 1:
+                raise
 
 
 def test_lammps_imports_without_library_path():
