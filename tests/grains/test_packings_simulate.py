@@ -19,7 +19,6 @@ from rgflow.grains import grain_constraints
 from rgflow.packings import force_balance, love_weber_stress, pressure, simulate
 from rgflow.packings.engine import load_lammps
 
-
 #: Attempts at the fixture's packing.  LAMMPS runs of the same input are not reproducible here
 #: (steps 64400 or 66400, and about 1 run in 7 stops with "Non-numeric atom coords -
 #: simulation unstable", with OMP_NUM_THREADS=1 and PYTHONHASHSEED fixed alike): a known defect,
