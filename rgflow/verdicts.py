@@ -72,22 +72,46 @@ RULES: Final = """(every verdict below is computed from the numbers by these rul
 RATE_VERDICT_Z: Final = 3.0
 RATE_RESOLUTION: Final = 1e-4
 #: The rule of :func:`rate_verdict`, as stated to users (results files carry it).
+#: One-sided level of the rate test when the number of replicas is known: the threshold is
+#: the Student-t value of ``k - 1`` degrees of freedom at this level (a fixed 3 se with 3
+#: replicas would be a 10 % two-sided false alarm; this is 1 % two-sided at every k).
+RATE_VERDICT_LEVEL: Final = 0.005
 RATE_VERDICT_RULE: Final = (
-    f"growth rate r (per generation of log median observable) with standard error se: stable "
-    f"if r + {RATE_VERDICT_Z:g} se < -{RATE_RESOLUTION:g}, unstable if r - {RATE_VERDICT_Z:g} "
-    f"se > +{RATE_RESOLUTION:g}, neutral otherwise; undecided if r or se is not finite"
+    f"growth rate r (per generation of log median observable) with standard error se over k "
+    f"replicas: z = {RATE_VERDICT_Z:g}, or with k given the one-sided {RATE_VERDICT_LEVEL:g} "
+    f"Student-t value of k - 1 degrees of freedom (1 % two-sided: 9.92 for k = 3, 5.84 for "
+    f"k = 4, 3.50 for k = 8); stable if r + z se < -{RATE_RESOLUTION:g}, unstable if r - z se > "
+    f"+{RATE_RESOLUTION:g}, neutral otherwise; undecided if r or se is not finite; "
+    f"pool-limited if the window it was fitted on reaches past the trusted horizon "
+    f"(rgflow.trust.TRUST_RULES)"
 )
 
 
-def rate_verdict(rate: float, se: float) -> str:
-    """``stable`` / ``neutral`` / ``unstable`` (``undecided``) of a growth rate and its standard
-    error (:data:`RATE_VERDICT_RULE`): the one rule by which every stability statement of a
-    perturbation reads a rate."""
+def rate_threshold(replicas: int | None = None) -> float:
+    """Standard errors a rate must clear: :data:`RATE_VERDICT_Z`, or the Student-t value of
+    ``replicas - 1`` degrees of freedom at :data:`RATE_VERDICT_LEVEL`."""
+    if replicas is None:
+        return RATE_VERDICT_Z
+    if replicas < 2:
+        return math.inf
+    return float(sps.t.isf(RATE_VERDICT_LEVEL, replicas - 1))
+
+
+def rate_verdict(rate: float, se: float, trusted: bool = True,
+                 replicas: int | None = None) -> str:
+    """``stable`` / ``neutral`` / ``unstable`` (``undecided``, ``pool-limited``) of a growth
+    rate and its standard error (:data:`RATE_VERDICT_RULE`): the one rule by which every
+    stability statement of a perturbation reads a rate.  ``trusted`` is whether the window of
+    the fit lies within the trusted horizon; ``replicas`` (the number the standard error was
+    taken over) sets a Student-t threshold instead of the normal one."""
+    if not trusted:
+        return "pool-limited"
     if not (math.isfinite(rate) and math.isfinite(se)):
         return "undecided"
-    if rate + RATE_VERDICT_Z * se < -RATE_RESOLUTION:
+    z = rate_threshold(replicas)
+    if rate + z * se < -RATE_RESOLUTION:
         return "stable"
-    if rate - RATE_VERDICT_Z * se > RATE_RESOLUTION:
+    if rate - z * se > RATE_RESOLUTION:
         return "unstable"
     return "neutral"
 
@@ -438,3 +462,66 @@ def landmark_medians(
     for name, value in zip(landmarks, np.median(distances, axis=0), strict=True):
         out[name] = float(value)
     return out
+
+
+# ------------------------------------------------------------------ named views of the rules
+#: Median width (distance to the population's median constraint) below which a population is
+#: one point, whatever its rate.
+POINT_WIDTH: Final = 0.02
+#: A law whose chi law moves by more than this many times the replica noise (KS distance
+#: between generations g and g + d against KS between replicas) is still evolving.
+KS_NOISE_RATIO: Final = 2.0
+#: How a law's verdict reads the rate of its own width (:func:`rate_verdict` on that rate).
+LAW_VIEW: Final = {
+    "stable": "flows to a point",
+    "neutral": "fixed law",
+    "unstable": "broadens",
+    "pool-limited": "pool-limited",
+    "undecided": "undecided",
+}
+LAW_VERDICT_RULE: Final = (
+    f"a law's verdict is a named view of rate_verdict applied to the growth rate of its log "
+    f"median width (the perturbation of a point is its width; for a broad law the median chart "
+    f"spread in the joining chart, whose exact fixed laws hold it): stable -> 'flows to a point', "
+    f"neutral -> 'fixed law', unstable -> 'broadens' (pool-limited and undecided keep their "
+    f"names); 'a point' instead if the median width is below {POINT_WIDTH:g}; a 'fixed law' "
+    f"whose chi law moves by more than {KS_NOISE_RATIO:g}x the replica KS noise is 'still "
+    f"evolving'"
+)
+
+
+def law_verdict(width_rate: float, width_se: float, width_final: float | None = None,
+                ks_over_noise: float | None = None, trusted: bool = True,
+                replicas: int | None = None) -> str:
+    """Where a law goes, by :data:`LAW_VERDICT_RULE`: a named view of :func:`rate_verdict`."""
+    if trusted and width_final is not None and width_final < POINT_WIDTH:
+        return "a point"
+    view = LAW_VIEW[rate_verdict(width_rate, width_se, trusted, replicas)]
+    if view == "fixed law" and ks_over_noise is not None and not ks_over_noise <= KS_NOISE_RATIO:
+        return "still evolving"
+    return view
+
+
+#: Where a population sits (not how it moves): thresholds on its chi quantiles.
+FPA_TOLERANCE: Final = 0.05
+NARROW_TOLERANCE: Final = 0.02
+LOCATIONS: Final = ("FPA", "pressureless", "narrow", "broad")
+LOCATION_RULE: Final = (
+    f"location from the [10 %, 50 %, 90 %] quantiles of chi: 'FPA' if q90 < fpa_tol "
+    f"(default {FPA_TOLERANCE:g}), 'pressureless' if q10 > 1 - fpa_tol, 'narrow' if "
+    f"q90 - q10 < narrow_tol (default {NARROW_TOLERANCE:g}), else 'broad'; a location, not a "
+    f"stability verdict (that is rate_verdict's)"
+)
+
+
+def location_class(chi_quantiles: np.ndarray, fpa_tol: float = FPA_TOLERANCE,
+                   narrow_tol: float = NARROW_TOLERANCE) -> str:
+    """Where a population sits, by :data:`LOCATION_RULE` (one of :data:`LOCATIONS`)."""
+    q10, _q50, q90 = (float(v) for v in chi_quantiles)
+    if q90 < fpa_tol:
+        return "FPA"
+    if q10 > 1.0 - fpa_tol:
+        return "pressureless"
+    if q90 - q10 < narrow_tol:
+        return "narrow"
+    return "broad"

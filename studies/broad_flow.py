@@ -24,6 +24,9 @@
 # broad ``near_pressureless`` cloud (eps = 0.5).  A distribution that has stopped moving has
 # KS(chi at g, chi at g + d) at the level of two independent replicas at the same generation
 # (the noise floor); a flow to a point has a 10-90 % spread of chi that shrinks to zero.
+# The verdict is ``rgflow.verdicts.law_verdict`` (a named view of the one rate rule, applied to
+# the growth rate of the width); the growth rates of the same laws are in the table of
+# ``stability_spectrum.py`` (part E), which rows P19n read.
 # Every case also runs at N/4: the generations up to which the N and N/4 chi medians agree
 # (``rgflow.verdicts.trusted_horizon``) are the ones the pool supports, and the verdict is
 # read at that generation.  The landmark distances (``rgflow.verdicts``) say where each
@@ -140,29 +143,14 @@ for dim in (2, 3):
             width_slope = mean_se(vd.window_slopes(
                 log_median(full_stats, "distance_median"), max(0, end - 2 * lag * 3), end))
             chi_degenerate = spread["mean"] < 1e-12  # every member on the FPA set
-            # rules: a point if the median distance to the median constraint (the width) is
-            # below 0.02; flowing to a point if the width's late log-slope is below
-            # -RATE_TOLERANCE by 2 standard errors; a fixed distribution if KS(g, g + d) of chi
-            # is within 2x the replica noise and, for members all on the FPA set (chi = 0, KS
-            # blind), if the width's late log-slope is within RATE_TOLERANCE per generation;
-            # else still evolving
-            shrinking = (width_slope["mean"] + 2 * (width_slope["se"] or 0.0)
-                         < -vd.RATE_TOLERANCE)
-            if trusted < lag + 3:
-                # the verdict would be read past the trusted horizon (rgflow.trust rules)
-                verdict = "pool-limited"
-            elif width["mean"] < 0.02:
-                verdict = "collapses to a point"
-            elif shrinking:
-                verdict = "flowing to a point (width still shrinking)"
-            elif chi_degenerate:
-                verdict = ("broad fixed distribution (width flat)"
-                           if abs(width_slope["mean"]) < vd.RATE_TOLERANCE
-                           else "still evolving")
-            elif ratio < 2.0:
-                verdict = "broad fixed distribution (KS at noise level)"
-            else:
-                verdict = "still evolving"
+            # the verdict is rgflow.verdicts.law_verdict (rule LAW_VERDICT_RULE): a named view
+            # of rate_verdict on the width's late log-slope; the KS test of the chi law only
+            # where chi is not degenerate (every member on the FPA set: KS blind)
+            verdict = vd.law_verdict(
+                width_slope["mean"], width_slope["se"] if width_slope["se"] else np.nan,
+                width_final=width["mean"],
+                ks_over_noise=None if chi_degenerate else ratio,
+                trusted=trusted >= lag + 3)
             marks = np.mean([r[2] for r in reps], axis=0)  # (G+1, landmark)
             names = list(vd.point_landmarks(dim))
             dist_sets = {
@@ -254,5 +242,5 @@ summary = {
 }
 print(summary["by_verdict"])
 study.write({"n": N, "generations": GENERATIONS, "replicas": REPLICAS, "sample": SAMPLE,
-             "ensembles": ENSEMBLES, "schedules": SCHEDULES},
+             "ensembles": ENSEMBLES, "schedules": SCHEDULES, "verdict_rule": vd.LAW_VERDICT_RULE},
             {"cases": cases, "summary": summary})

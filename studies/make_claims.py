@@ -153,8 +153,10 @@ DEFAULT_RULES = {
 # Stability statements read growth rates from studies/stability_spectrum.py's table, each
 # through rgflow.verdicts.rate_verdict (stable if r + 3 se < -1e-4, unstable if r - 3 se >
 # 1e-4, else neutral): a rule that separates stable, neutral and unstable from the numbers.
-RATE_RULE = ("each rate r +- se is read by rgflow.verdicts.rate_verdict: stable if r + 3 se < "
-             "-1e-4/gen, unstable if r - 3 se > +1e-4/gen, else neutral")
+RATE_RULE = ("each rate r +- se is read by rgflow.verdicts.rate_verdict: stable if r + z se < "
+             "-1e-4/gen, unstable if r - z se > +1e-4/gen, else neutral (z = 3, or the 1 % "
+             "two-sided Student-t value over the replicas where their number is recorded); "
+             "pool-limited if its window reaches past the trusted horizon")
 #: (observable, kick parameter) -> what the perturbation is, in a reader's words.
 PERTURBATIONS = {
     ("width", "eps"): "fluctuation width",
@@ -166,10 +168,14 @@ PERTURBATIONS = {
 }
 
 
-def _rate_verdict(kick: dict) -> str:
+def _rate_verdict(kick: dict, replicas: int | None = None) -> str:
+    """rgflow.verdicts.rate_verdict of a stored rate: pool-limited if its window reached past
+    the trusted horizon, with a Student-t threshold when the replica count is known."""
     from rgflow.verdicts import rate_verdict
 
-    return rate_verdict(float(kick["rate"]), float(kick["rate_error"]))
+    return rate_verdict(float(kick["rate"]), float(kick["rate_error"]),
+                        bool(kick.get("window_trusted", True)),
+                        replicas if replicas is not None else kick.get("replicas"))
 
 
 def _spectrum(res, dim: int, point: str) -> list[dict]:
@@ -184,7 +190,8 @@ def _classes(rows: list[dict]) -> dict[tuple[str, str], dict[str, tuple[str, dic
     """(observable, kick parameter) -> schedule -> (verdict of the smallest kick, that kick)."""
     out: dict = {}
     for r in rows:
-        kick = r["kicks"][0]
+        # the row's route: the tree where the pool's horizon is the genealogy bound
+        kick = r.get("tree", r["kicks"][0])
         out.setdefault((r["observable"], r["kick_parameter"]), {})[r["schedule"]] = (
             _rate_verdict(kick), kick)
     return out
@@ -594,70 +601,46 @@ def _p19(res):
 @claim("P19n", RSC, "\"not assured to have exhausted the fixed points\": where broad ensembles "
        "flow (Monte Carlo)", False)
 def _p19n(res):
-    s = res.get("broad_flow", "summary")
-    short = s["cases_short"]
-    by = s["by_verdict"]
-    # a "broad fixed" law whose distance to its invariant set grows (a growth rate of the
-    # stability table, read by rgflow.verdicts.rate_verdict) is unstable, whatever its width
-    unstable = {}
-    for key in short:
-        dim, ensemble, schedule = key.split("|")[0], key.split("|")[1], key.split("|")[-1]
-        point = {"d2": "fpa_random_axes", "d3": "fpa_random_frames"}.get(dim)
-        if (not ensemble.startswith("fpa_random_axes(iso=0,eps=0)") or point is None
-                or not short[key]["verdict"].startswith("broad fixed")):
-            continue  # a flow to a point stays one (it may leave FPA first: row N3)
-        for row in res.get("stability_spectrum", "table"):
-            if (f"d{row['dim']}" == dim and row["fixed_point"] == point
-                    and row["schedule"] == schedule and row["observable"] == "distance"
-                    and row["kick_parameter"] == "eps"
-                    and _rate_verdict(row["kicks"][0]) == "unstable"):
-                unstable[key] = row["kicks"][0]
-    fixed = sorted(k for k, c in short.items()
-                   if c["verdict"].startswith("broad fixed") and k not in unstable)
-    points = sorted(k for k, c in short.items() if c["verdict"] == "collapses to a point")
-    flowing = sorted(k for k, c in short.items() if c["verdict"].startswith("flowing to a point"))
-    moving = sorted(k for k, c in short.items() if c["verdict"] == "still evolving")
-    limited = sorted(k for k, c in short.items() if c["trusted"] < c["generations"])
-    parts = []
-    if unstable:
-        parts.append("unstable (the distance to FPA grows; stability table): " + ", ".join(
-            f"{k} ({_rate_text(v)}/gen)" for k, v in sorted(unstable.items())))
-    if fixed:
-        parts.append("broad fixed distributions (not points): " + ", ".join(fixed))
-    if points:
-        parts.append("collapse to a point: " + ", ".join(points))
-    if flowing:
-        parts.append("flowing to a point (width still shrinking): " + ", ".join(
-            f"{k} (nearest {short[k]['nearest']} {short[k]['nearest_distance']:.2g})"
-            for k in flowing))
-    if moving:
-        parts.append("still evolving at the last trusted generation: " + ", ".join(moving))
-    verdict = ("new: " + "; ".join(parts) if by else "open")
-    # row N2: a pool distorts a Cauchy-tailed law grossly after a * log2 N + b generations,
-    # and ends near a point (shared ancestors), whatever the N/4 check says
-    try:
-        trust = res.get("pool_trust", "summary")
-        n = res.get("broad_flow", "cases")[next(iter(short))]["n"]
-        horizon = trust["fit_slope_ks_0.1"] * math.log2(n) + trust["fit_intercept_ks_0.1"]
-    except (Missing, StopIteration, KeyError):
-        horizon = math.inf
-    suspect = [k for k in points + flowing if short[k]["generations"] > horizon]
-    if suspect:
-        verdict += (f"; caveat (row N2): a pool of N={n} distorts a Cauchy-tailed law after "
-                    f"about {horizon:.0f} generations and ends near a point, so the collapse of "
-                    + ", ".join(suspect) + " may be the pool's, not the map's")
-    if limited:
-        verdict += ("; pool-limited (N and N/4 disagree before the end): " + ", ".join(limited))
-    return (s["text"], verdict, "broad_flow.json: summary, cases; stability_spectrum.json",
-            "a case whose growth rate of the distance to its invariant set is unstable by "
-            "rgflow.verdicts.rate_verdict (stability table) is unstable; otherwise, per case "
-            "(broad_flow.py): a point if the median distance to the median "
-            "constraint (width) is < 0.02; flowing to a point if the width's late log-slope is "
-            "below -0.01/gen by 2 se; a fixed distribution if KS(chi_g, chi_g+d) is within 2x the "
-            "replica noise (or, with every member on the FPA set, if the width's late slope is "
-            "within 0.01/gen); else still evolving; read at the last generation at which N and "
-            "N/4 agree (Bonferroni t-test); a point or a flow to one beyond row N2's "
-            "gross-distortion horizon is flagged as a possible pool artefact")
+    from rgflow.verdicts import LAW_VERDICT_RULE, law_verdict
+
+    laws = res.get("stability_spectrum", "laws")
+    if not laws:
+        raise Missing("stability_spectrum: no laws (part E)")
+    by: dict[str, list[str]] = {}
+    text = []
+    for e in laws:
+        key = f"d{e['dim']}|{e['law']}|{e['schedule']}"
+        sp, dfpa = e["observables"]["chart_spread"], e["observables"]["distance_fpa"]
+        width = e["observables"]["distance_median"]["final"]
+        verdict = law_verdict(sp["rate"], sp["rate_error"], width_final=width,
+                              replicas=e["replicas"])
+        by.setdefault(verdict, []).append(key)
+        text.append(f"{key}: chart spread {_rate_text(sp)}/gen on {sp['window']}, width "
+                    f"{width:.2g}, distance to FPA {dfpa['final']:.2g} ({_rate_text(dfpa)}) -> "
+                    f"{verdict}")
+    # the laws on the FPA set (exactly traceless, random frames): is the set itself stable
+    # under them?  The perturbation rows of the table (tree route where the pool is limited)
+    leaving = []
+    for row in res.get("stability_spectrum", "table"):
+        src = row.get("tree", row["kicks"][0])
+        if (row["fixed_point"] in ("fpa_random_axes", "fpa_random_frames")
+                and row["observable"] == "distance" and row["kick_parameter"] == "eps"
+                and _rate_verdict(src, src.get("replicas")) == "unstable"):
+            leaving.append(f"d{row['dim']} {row['fixed_point']} {row['schedule']} "
+                           f"({_rate_text(src)}/gen, {row['verdict_route']})")
+    names = {"fixed law": "fixed laws (broad distributions, not points)",
+             "flows to a point": "flow to a point", "a point": "a point",
+             "broadens": "broaden", "still evolving": "still evolving",
+             "undecided": "undecided", "pool-limited": "pool-limited"}
+    parts = [f"{names.get(v, v)}: {', '.join(sorted(keys))}" for v, keys in sorted(by.items())]
+    if leaving:
+        parts.append("yet the FPA set under random frames is unstable: a small distance to it "
+                     "grows in " + "; ".join(leaving))
+    return (" | ".join(text), "new: " + "; ".join(parts),
+            "stability_spectrum.json: laws, table (broad_flow.json: the pool's KS series)",
+            "per law (tree route, no resampling): " + LAW_VERDICT_RULE + "; the FPA set is "
+            "unstable under a law where the table's eps-kicked distance rate is unstable by "
+            "rgflow.verdicts.rate_verdict")
 
 
 @claim("N2", "new: pool method", "how many generations a pool of size N supports", False)
@@ -768,7 +751,8 @@ def _n6(res):
     verdict = "new: " + "; ".join(f"{s}: {', '.join(sorted(v))}"
                                   for s, v in sorted(by_schedule.items()))
     return ("; ".join(parts), verdict, "broad_flow.json: cases",
-            "the per-case rules of row P19n, grouped by schedule")
+            "per case rgflow.verdicts.law_verdict (broad_flow.py, the pool at its trusted "
+            "horizon), grouped by schedule")
 
 
 @claim("N4", "new: stress propagation, d=2", "does coarse-graining keep stress transmission "
@@ -980,30 +964,41 @@ def _n12(res):
     part = res.get("stability_spectrum", "part_a_d3_fpa_random_frames_random_direction")
     spread = res.get("stability_spectrum", "spread_a")
     single = res.get("stability_spectrum", "part_b_single_step")
-    cells, verdicts = [], set()
+    tree = res.get("stability_spectrum", "part_a3_tree")
+    cells, pool_verdicts = [], set()
     for n, by in part.items():
-        for kick in by["kicks"] if isinstance(by, dict) and "kicks" in by else by:
-            verdicts.add(_rate_verdict(kick))
-            cells.append(f"N={n} kick {kick['kick']:.0e}: {_rate_text(kick)}")
+        for kick in by["kicks"]:
+            pool_verdicts.add(_rate_verdict(kick))
+            cells.append(f"N={n} kick {kick['kick']:.0e}: {_rate_text(kick)} on "
+                         f"{kick['window']} (trusted to {kick['horizon']}, "
+                         f"{kick['horizon_limited_by'] or 'run length'})")
+    tree_rows = tree["tree"]
+    tree_verdicts = {_rate_verdict(row, row["replicas"]) for row in tree_rows.values()}
+    tree_text = "; ".join(f"tree kick {k}: {_rate_text(r)} on {r['window']} "
+                          f"({r['members_final']} members at g = {r['generations']})"
+                          for k, r in tree_rows.items())
+    same = "; ".join(f"pool N={n} on the same window {_rate_text(r)}"
+                     for n, r in tree["pool_same_window"].items())
     evolved = single["evolved_law_single_step"]
     pool = single["pool_rate"]
-    agree = abs(evolved["rate"] - pool["rate"]) <= 3 * math.hypot(evolved["rate_error"],
-                                                                  pool["rate_error"])
-    if verdicts == {"unstable"}:
-        verdict = ("new: unstable at every N and kick (rates " + f"{spread['min']:+.3f} to "
-                   f"{spread['max']:+.3f}/gen)")
-        verdict += ("; independent of N and kick within errors" if spread[
-            "independent_of_n_and_kick"] else "; the rate is not independent of N within "
-            "errors (the smallest pool is lower)")
-        verdict += ("; a fresh-parents single step on the evolved law agrees" if agree else
-                    "; the fresh-parents single step disagrees")
+    if tree_verdicts == {"unstable"}:
+        verdict = ("new: unstable (tree route, no resampling: "
+                   + ", ".join(f"{_rate_text(r)}/gen" for r in tree_rows.values()) + ")")
+        agree_all = all(tree["pool_agrees_with_tree"].values())
+        verdict += ("; the pool agrees with the tree on the same window at every N" if agree_all
+                    else "; the pool disagrees with the tree on the same window at N = "
+                    + ", ".join(n for n, ok in tree["pool_agrees_with_tree"].items() if not ok))
+        verdict += (f"; the pool's asymptotic rate ({spread['min']:+.3f} to {spread['max']:+.3f}"
+                    f"/gen, generations {next(iter(part.values()))['kicks'][0]['window']}) lies "
+                    "past its trusted horizon (genealogy bound of the heavy-tailed frame law): "
+                    + "/".join(sorted(pool_verdicts)) + " by rule")
     else:
-        verdict = "not established: " + "/".join(sorted(verdicts))
-    return ("; ".join(cells) + f"; single step (fresh parents, evolved law) "
-            f"{_rate_text(evolved)} vs pool {_rate_text(pool)}", verdict,
-            "stability_spectrum.json: part_a, spread_a, part_b_single_step",
-            RATE_RULE + "; new-unstable if every (N, kick) rate is unstable; independence: "
-            "every pair within 3 combined se; the second route agrees if within 3 combined se")
+        verdict = "not established: tree route " + "/".join(sorted(tree_verdicts))
+    return ("; ".join(cells) + f" | {tree_text} | {same} | single step (fresh parents, evolved "
+            f"law) {_rate_text(evolved)} vs pool {_rate_text(pool)}", verdict,
+            "stability_spectrum.json: part_a, spread_a, part_a3_tree, part_b_single_step",
+            RATE_RULE + "; new-unstable if the tree route's rate is unstable at both kicks; "
+            "the pool agrees with the tree if within 3 combined se on the same window")
 
 
 @claim("N13", "new: symmetry", "an exact symmetry of the d = 2 join makes the pressureless and "

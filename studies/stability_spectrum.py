@@ -16,12 +16,19 @@
 #
 # Growth rate per generation of the log median of an observable (distance to the invariant
 # set, width, mean offset) for kicked ensembles (`rgflow.stability.growth_rates`), with its
-# standard error over replicas, the N vs N/4 trusted horizon and the linear-regime rule.
-# Part A: d = 3 FPA with random frames under `random_direction` joining at N = 4096, 16384,
-# 65536 and two kicks.  Part B: two single-step routes (fresh parents from the kicked law;
-# fresh pairs from the evolved pool population with many normals).  Part C: a table over
-# fixed points x perturbations x schedules, with a verdict by rule.  Part D: the exact
-# symmetries that make some entries one measurement (`symbolic.symmetries`).
+# standard error over replicas, the trusted horizon (`rgflow.trust`: N vs N/4 of the
+# observable and of the whole law, and the genealogy bound of heavy-tailed laws) and the
+# linear-regime rule.  Part A: d = 3 FPA with random frames under `random_direction` joining
+# at N = 4096, 16384, 65536 and two kicks; its frame law is heavy-tailed, so the pool's
+# horizon is the genealogy bound (about log2 N - 8) and the asymptotic pool rate is read past
+# it (pool-limited by rule).  Part A3: the tree route (`rgflow.stability.tree_rates`: no
+# resampling, no shared ancestry) decides the verdict.  Part B: two single-step routes (fresh
+# parents from the kicked law; fresh pairs from the evolved pool population with many
+# normals).  Part C: a table over fixed points x perturbations x schedules, with a verdict by
+# rule (the tree route where the pool's horizon is the genealogy bound).  Part D: the exact
+# symmetries that make some entries one measurement (`symbolic.symmetries`).  Part E: the
+# broad laws of row P19n, unkicked: does each hold its width (a fixed law), flow to a point,
+# or leave its set (`rgflow.stability.law_rates`, verdict `rgflow.verdicts.law_verdict`).
 # Run: `python studies/stability_spectrum.py [--fast|--full]`.
 
 # %%
@@ -35,11 +42,14 @@ from _common import Study, jsonable
 import rgflow as rg
 from rgflow import verdicts as vd
 from rgflow.stability import (
-    HORIZON_Z,
     fresh_parent_rate,
     growth_rates,
+    law_rates,
     replica_seed,
+    tree_law_rates,
+    tree_rates,
 )
+from rgflow.stability.table import TABLE_RULE, stability_table
 from symbolic.symmetries import SCHEDULES, schedule_symmetries
 
 study = Study("stability_spectrum", __doc__ or "")
@@ -61,10 +71,27 @@ def summarise(ds) -> list[dict]:
     return [{
         "kick": float(k), "rate": float(ds.rate[i]), "rate_error": float(ds.rate_error[i]),
         "window": [int(ds.window_start[i]), int(ds.window_stop[i])],
+        "window_trusted": bool(ds.window_trusted[i]),
         "horizon": int(ds.horizon[i]),
+        "horizon_parts": {part: int(ds[f"horizon_{part}"][i])
+                          for part in ("distance", "law", "genealogy")},
+        "horizon_limited_by": str(ds.horizon_limited_by[i].values),
         "agrees_with_smallest_kick": bool(ds.agrees_with_smallest_kick[i]),
-        "verdict": verdict(float(ds.rate[i]), float(ds.rate_error[i])),
+        "replicas": int(ds.attrs["replicas"]),
+        "verdict": verdict(float(ds.rate[i]), float(ds.rate_error[i]),
+                           bool(ds.window_trusted[i]), int(ds.attrs["replicas"])),
     } for i, k in enumerate(ds.kick.values)]
+
+
+def summarise_tree(ds) -> dict:
+    return {"route": "tree", "kick": float(ds.attrs["kick"]), "rate": float(ds.rate),
+            "rate_error": float(ds.rate_error), "window_trusted": True,
+            "window": [int(ds.window_start), int(ds.window_stop)],
+            "members_final": int(ds.members[-1]), "generations": int(ds.attrs["generations"]),
+            "replicas": int(ds.attrs["replicas"]), "dropped": int(ds.dropped.sum()),
+            "log_observable": ds.log_observable.values.mean(axis=0),
+            "verdict": verdict(float(ds.rate), float(ds.rate_error),
+                               replicas=int(ds.attrs["replicas"]))}
 
 
 # %% [markdown]
@@ -78,9 +105,11 @@ REPL_A = study.pick(3, 4)
 WINDOW_A = (20, GEN_A)
 part_a = {}
 for n in SIZES:
+    # the window lies past the genealogy bound: fitted anyway (cut_at_horizon=False), each
+    # rate's verdict is then pool-limited by rule; part A3 gives the verdict
     ds = growth_rates(3, "fpa_random_axes", "random_direction", list(KICKS_A), n=n,
                       generations=GEN_A, replicas=REPL_A, seed=SEED, observable="distance",
-                      window=WINDOW_A)
+                      window=WINDOW_A, cut_at_horizon=False)
     part_a[str(n)] = {"kicks": summarise(ds), "linear": bool(ds.linear),
                       "linear_rule": ds.attrs["linear_rule"],
                       "horizon_rule": ds.attrs["horizon_rule"], "rate_rule": ds.attrs["rate_rule"],
@@ -108,11 +137,49 @@ if not study.fast:
     for n in (4096, 16384, 65536, 262144):
         ds = growth_rates(3, "fpa_random_axes", "random_direction", [KICKS_A[0]], n=n,
                           generations=GEN_A, replicas=8, seed=SEED + 1, observable="distance",
-                          window=WINDOW_A)
+                          window=WINDOW_A, cut_at_horizon=False)
         part_a2[str(n)] = summarise(ds)[0]
         row = part_a2[str(n)]
         print(f"A2 N = {n:6d}: rate {row['rate']:+.4f} +- {row['rate_error']:.4f} /gen, "
               f"window {row['window']}, horizon {row['horizon']}")
+
+# %% [markdown]
+# ## A3. The tree route: no resampling, so no genealogy bound
+#
+# `tree_rates` joins 2^G M fresh draws in disjoint pairs (one random normal per generation),
+# so that every generation is an exact sample of the map's law.  Its rate on [6, G] is the
+# verdict; the pool's rate on the same window, at each N, is compared with it (the pool's
+# window lies past its genealogy bound, so agreement says whether the pool's shared ancestry
+# matters for this observable).
+
+# %%
+G_TREE = study.pick(11, 14)
+M_TREE = study.pick(128, 256)
+REPL_TREE = study.pick(3, 4)
+WINDOW_TREE = (6, G_TREE)
+part_a3 = {"tree": {}, "pool_same_window": {}}
+for i, kick in enumerate(KICKS_A):
+    tr = tree_rates(3, "fpa_random_axes", "random_direction", kick, generations=G_TREE,
+                    members=M_TREE, replicas=REPL_TREE, seed=SEED + 10 + i, window=WINDOW_TREE)
+    part_a3["tree"][f"{kick:g}"] = summarise_tree(tr)
+    row = part_a3["tree"][f"{kick:g}"]
+    print(f"A3 tree kick {kick:.0e}: rate {row['rate']:+.4f} +- {row['rate_error']:.4f} /gen on "
+          f"{row['window']} ({row['members_final']} members at g = {G_TREE}): {row['verdict']}")
+for n in SIZES:
+    ds = growth_rates(3, "fpa_random_axes", "random_direction", [KICKS_A[0]], n=n,
+                      generations=G_TREE, replicas=REPL_A, seed=SEED + 2, observable="distance",
+                      window=WINDOW_TREE, cut_at_horizon=False)
+    part_a3["pool_same_window"][str(n)] = summarise(ds)[0]
+tree_ref = part_a3["tree"][f"{KICKS_A[0]:g}"]
+part_a3["pool_agrees_with_tree"] = {
+    n: agree(row, tree_ref) for n, row in part_a3["pool_same_window"].items()}
+part_a3["kicks_agree"] = agree(*part_a3["tree"].values())
+part_a3["rule"] = (f"tree verdict: rgflow.verdicts.rate_verdict; agree iff |r1 - r2| <= "
+                   f"{AGREE_Z:g} sqrt(se1^2 + se2^2)")
+for n, row in part_a3["pool_same_window"].items():
+    print(f"A3 pool N = {n:>6s} on {row['window']}: {row['rate']:+.4f} +- {row['rate_error']:.4f}"
+          f" (horizon {row['horizon']}, {row['horizon_limited_by']}); agrees with the tree: "
+          f"{part_a3['pool_agrees_with_tree'][n]}")
 
 # %% [markdown]
 # ## B. Independent single-step routes
@@ -180,7 +247,9 @@ print(f"agree with the pool (rule): kicked {part_b['kicked_law_agrees_with_pool'
 # %% [markdown]
 # ## C. Table: fixed point x perturbation x schedule
 #
-# Kicks: `eps` for the width and the distance to the set (noise around the base); a mean
+# `rgflow.stability.stability_table` (cases `TABLE_CASES`, rule `TABLE_RULE`; the command
+# line's `rgflow stability` is the same call).  Kicks: `eps` for the width and the distance
+# to the set (noise around the base); a mean
 # `isotropic` / `offset` part with a narrow cloud (`eps` 1e-8, far below every kick) for
 # the distance to the set carried by a mean transverse offset; the mean `angle` / `offset`
 # for the offset observable (distance of the median projector from the unkicked base).  Two
@@ -197,52 +266,40 @@ print(f"agree with the pool (rule): kicked {part_b['kicked_law_agrees_with_pool'
 N_C = study.pick(2048, 8192)
 GEN_C = study.pick(16, 30)
 REPL_C = study.pick(3, 4)
-CASES = [
-    # (dim, fixed point, ensemble, observable, kick parameter, kicks, fixed params); the
-    # kick parameter None is the default of rgflow.stability.KICK_PARAMETERS
-    (2, "pressureless", "near_pressureless", "width", None, (1e-6, 1e-3), {}),
-    (2, "pressureless", "near_pressureless", "distance", None, (1e-6, 1e-3), {}),
-    (2, "pressureless", "near_pressureless", "offset", None, (1e-5, 1e-2), {"eps": 1e-8}),
-    (2, "fpa_lab", "near_fpa", "width", None, (1e-6, 1e-3), {}),
-    (2, "fpa_lab", "near_fpa", "distance", None, (1e-6, 1e-3), {}),
-    (2, "fpa_lab", "near_fpa", "distance", "isotropic", (1e-5, 1e-2), {"eps": 1e-8}),
-    (2, "fpa_lab", "near_fpa", "offset", None, (1e-5, 1e-2), {"eps": 1e-8}),
-    (2, "fpa_rotated", "near_fpa", "width", None, (1e-6, 1e-3), {"angle": 0.4}),
-    (2, "fpa_rotated", "near_fpa", "distance", "isotropic", (1e-5, 1e-2),
-     {"angle": 0.4, "eps": 1e-8}),
-    (2, "fpa_random_axes", "fpa_random_axes", "distance", None, (1e-6, 1e-3), {}),
-    (2, "fpa_random_axes", "fpa_random_axes", "distance", "isotropic", (1e-5, 1e-2), {}),
-    (3, "pressureless", "near_pressureless", "width", None, (1e-6, 1e-3), {}),
-    (3, "pressureless", "near_pressureless", "distance", None, (1e-6, 1e-3), {}),
-    (3, "pressureless", "near_pressureless", "distance", "offset", (1e-5, 1e-2), {"eps": 1e-8}),
-    (3, "fpa", "near_fpa", "width", None, (1e-6, 1e-3), {}),
-    (3, "fpa", "near_fpa", "distance", None, (1e-6, 1e-3), {}),
-    (3, "fpa", "near_fpa", "distance", "isotropic", (1e-5, 1e-2), {"eps": 1e-8}),
-    (3, "fpa_random_frames", "fpa_random_axes", "distance", None, (1e-8, 1e-5), {}),
-    (3, "fpa_random_frames", "fpa_random_axes", "distance", "isotropic", (1e-8, 1e-5), {}),
-]
-SCHEDULES_C = ("alternating", "random_axis", "random_direction")
+tab = stability_table(n=N_C, generations=GEN_C, replicas=REPL_C, seed=SEED,
+                      tree_generations=G_TREE, tree_members=M_TREE)
 table = []
-for dim, label, ensemble, observable, kick_parameter, kicks, fixed in CASES:
-    for schedule in SCHEDULES_C:
-        if dim == 3 and schedule == "random_axis":
-            continue
-        # eps-kicked distance of a point: fit before the finite-N plateau (see above)
-        plateau = observable == "distance" and kick_parameter is None and "random" not in label
-        ds = growth_rates(dim, ensemble, schedule, list(kicks), n=N_C, generations=GEN_C,
-                          replicas=REPL_C, seed=SEED, observable=observable,
-                          kick_parameter=kick_parameter, window=(1, 8) if plateau else None,
-                          **fixed)
-        rows = summarise(ds)
-        table.append({"dim": dim, "fixed_point": label, "ensemble": ensemble,
-                      "observable": observable, "kick_parameter": ds.attrs["kick_parameter"],
-                      "schedule": schedule, "params": fixed,
-                      "linear": bool(ds.linear), "kicks": rows,
-                      "verdict_smallest_kick": rows[0]["verdict"]})
-        print(f"d={dim} {label:17s} {observable:8s} {ds.attrs['kick_parameter']:9s} "
-              f"{schedule:16s} " + "; ".join(
-            f"{r['kick']:.0e}: {r['rate']:+.4f}+-{r['rate_error']:.4f}" for r in rows)
-            + f"  linear {bool(ds.linear)}  {rows[0]['verdict']}")
+for i in range(tab.sizes["row"]):
+    r = tab.isel(row=i)
+
+    def num(name, r=r):
+        return r[name].item()
+
+    kicks = [{"kick": num("kick"), "rate": num("pool_rate"), "rate_error": num("pool_rate_error"),
+              "window": [num("window_start"), num("window_stop")] if num("route") == "pool"
+              else None, "window_trusted": True, "horizon": num("horizon"),
+              "horizon_limited_by": num("horizon_limited_by"), "replicas": REPL_C},
+             {"kick": num("kick_large"), "rate": num("rate_large_kick"),
+              "rate_error": num("rate_error_large_kick"), "window_trusted": True,
+              "replicas": REPL_C}]
+    entry = {"dim": num("dim"), "fixed_point": num("fixed_point"),
+             "perturbation": num("perturbation"), "observable": num("observable"),
+             "kick_parameter": num("kick_parameter"), "schedule": num("schedule"),
+             "linear": bool(num("linear")), "kicks": kicks,
+             "verdict_smallest_kick": num("verdict"), "verdict_route": num("route")}
+    if num("route") == "tree":
+        entry["tree"] = {"route": "tree", "kick": num("kick"), "rate": num("rate"),
+                         "rate_error": num("rate_error"), "window_trusted": True,
+                         "window": [num("window_start"), num("window_stop")],
+                         "replicas": REPL_C, "generations": G_TREE,
+                         "members_final": M_TREE}
+    table.append(entry)
+    print(f"d={entry['dim']} {entry['fixed_point']:17s} {entry['perturbation']:22s} "
+          f"{entry['schedule']:16s} " + "; ".join(
+              f"{k['kick']:.0e}: {k['rate']:+.4f}+-{k['rate_error']:.4f}" for k in kicks)
+          + f"  linear {entry['linear']}  {entry['verdict_smallest_kick']} ({num('route')}"
+          + (f" {num('rate'):+.4f}+-{num('rate_error'):.4f}" if num("route") == "tree" else "")
+          + ")")
 
 # %% [markdown]
 # ## D. Symmetries that make entries one measurement (exact)
@@ -256,12 +313,77 @@ for key, entry in symmetry.items():
     for cmp in entry["trivial_comparisons"]:
         print(f"{key}: {cmp['a']} ~ {cmp['b']} by {cmp['map']} (orthogonal {cmp['orthogonal']})")
 
+# %% [markdown]
+# ## E. The broad laws of row P19n: fixed law, flow to a point, or leaving the set?
+#
+# Unkicked laws by the tree route (`tree_law_rates`: no resampling, so no genealogy bound on
+# these heavy-tailed laws): the growth rate of the log median chart spread (the law's width in
+# the joining chart; the exact fixed laws hold it), of the width to the median constraint,
+# and of the distances to the FPA and pressureless sets.  Verdict:
+# `rgflow.verdicts.law_verdict` on the chart spread (a named view of `rate_verdict`, Student-t
+# over the replicas), and `rate_verdict` on each distance.  The pool's `law_rates` on its own
+# trusted window are recorded beside it (its horizon is the genealogy bound, about log2 N - 8).
+
+# %%
+G_E = study.pick(9, 12)
+M_E = study.pick(128, 256)
+REPL_E = study.pick(3, 6)
+N_E = study.pick(4096, 16384)
+LAWS = {
+    "gaussian": ("gaussian", {}),
+    "fpa_random_axes(iso=0.3,eps=0.3)": ("fpa_random_axes", {"isotropic": 0.3, "eps": 0.3}),
+    "fpa_random_axes(iso=0,eps=0)": ("fpa_random_axes", {"isotropic": 0.0, "eps": 0.0}),
+    "near_pressureless(eps=0.5)": ("near_pressureless", {"eps": 0.5}),
+}
+laws = []
+for dim in (2, 3):
+    for label, (ensemble, params) in LAWS.items():
+        for schedule in ("alternating", "random_direction"):
+            ds = tree_law_rates(dim, ensemble, schedule, generations=G_E, members=M_E,
+                                replicas=REPL_E, seed=SEED, **params)
+            obs = {str(o): {"rate": float(ds.rate.sel(observable=o)),
+                            "rate_error": float(ds.rate_error.sel(observable=o)),
+                            "final": float(ds.final.sel(observable=o)),
+                            "window": [int(ds.window_start),
+                                       int(ds.window_stop.sel(observable=o))],
+                            "verdict": verdict(float(ds.rate.sel(observable=o)),
+                                               float(ds.rate_error.sel(observable=o)),
+                                               replicas=REPL_E)}
+                   for o in ds.observable.values}
+            pool = law_rates(dim, ensemble, schedule, n=N_E, generations=G_E,
+                             replicas=REPL_E, seed=SEED, **params)
+            spread = obs["chart_spread"]
+            entry = {"dim": dim, "law": label, "ensemble": ensemble, "params": params,
+                     "schedule": schedule, "route": "tree", "members_final": M_E,
+                     "generations": G_E, "replicas": REPL_E, "observables": obs,
+                     "log_observable": {str(o): ds.log_observable.sel(observable=o).values
+                                        for o in ds.observable.values},
+                     "law_verdict": vd.law_verdict(
+                         spread["rate"], spread["rate_error"],
+                         width_final=obs["distance_median"]["final"], replicas=REPL_E),
+                     "pool": {"n": N_E, "horizon": int(pool.horizon),
+                              "horizon_limited_by": str(pool.horizon_limited_by.values),
+                              "window": [int(pool.window_start), int(pool.window_stop)],
+                              "rates": {str(o): [float(pool.rate.sel(observable=o)),
+                                                 float(pool.rate_error.sel(observable=o))]
+                                        for o in pool.observable.values}}}
+            laws.append(entry)
+            dfpa = obs["distance_fpa"]
+            print(f"E d={dim} {label:34s} {schedule:16s} chart spread {spread['rate']:+.4f}+-"
+                  f"{spread['rate_error']:.4f} on {spread['window']} -> {entry['law_verdict']}; "
+                  f"distance to FPA {dfpa['rate']:+.4f}+-{dfpa['rate_error']:.4f} "
+                  f"{dfpa['verdict']} (final {dfpa['final']:.3g}); pool horizon "
+                  f"{entry['pool']['horizon']}")
+
 # %%
 study.write(
     {"seed": SEED, "sizes": SIZES, "kicks_a": KICKS_A, "generations_a": GEN_A,
      "replicas_a": REPL_A, "window_a": WINDOW_A, "n_c": N_C, "generations_c": GEN_C,
-     "replicas_c": REPL_C, "verdict_rule": VERDICT_RULE, "horizon_z": HORIZON_Z},
+     "replicas_c": REPL_C, "verdict_rule": VERDICT_RULE, "table_rule": TABLE_RULE,
+     "law_verdict_rule": vd.LAW_VERDICT_RULE, "tree": [G_TREE, M_TREE, REPL_TREE],
+     "n_e": N_E, "generations_e": G_E, "members_e": M_E, "replicas_e": REPL_E},
     jsonable({"part_a_d3_fpa_random_frames_random_direction": part_a, "spread_a": spread_a,
-              "part_a2_replicas_8": part_a2,
-              "part_b_single_step": part_b, "table": table, "symmetries": symmetry}),
+              "part_a2_replicas_8": part_a2, "part_a3_tree": part_a3,
+              "part_b_single_step": part_b, "table": table, "symmetries": symmetry,
+              "laws": laws}),
 )

@@ -2,8 +2,9 @@
 
 Commands: ``rgflow scan`` (stability scan of the pressureless and FPA fixed points; with no
 command or arguments, the default scan with its figures), ``rgflow show FILE`` (the verdict
-table of a results file), ``rgflow plot FILE`` (figures), ``rgflow homogenize`` (direct solve
-against the 2x1 rule), ``rgflow response`` (point-load response of a slab), ``rgflow demo``.
+table of a results file), ``rgflow plot FILE`` (figures), ``rgflow stability`` (growth rates
+of every perturbation: the stability table), ``rgflow homogenize`` (direct solve against the
+2x1 rule), ``rgflow response`` (point-load response of a slab), ``rgflow demo``.
 Bad input gives a one-line message and exit status 2 (``--debug`` shows the traceback).
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from rgflow.cli import demo, homogenize, plot, response, scan, show
+from rgflow.cli import demo, homogenize, plot, response, scan, show, stability
 from rgflow.cli._args import Parser
 from rgflow.errors import InputError
 
@@ -23,7 +24,7 @@ DESCRIPTION = (
     "Bad input gives a one-line message and exit status 2 (--debug shows the traceback)."
 )
 #: The commands, in the order of ``rgflow --help``; each module has add_parser and run.
-COMMANDS = (scan, show, plot, homogenize, response, demo)
+COMMANDS = (scan, stability, show, plot, homogenize, response, demo)
 
 
 def build_parser() -> Parser:

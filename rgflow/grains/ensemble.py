@@ -34,6 +34,7 @@ from rgflow.grains.constraints import LoopCentroid, grain_constraints
 from rgflow.grains.ground_state import exact_signs
 from rgflow.grains.packing import Packing, PackingError
 from rgflow.pool.step import pair_indices
+from rgflow.verdicts import location_class
 
 Signs = Literal["raw", "even"]
 
@@ -221,15 +222,9 @@ class FlowReport:
 
 
 def classify_flow(chi_final: np.ndarray, fpa_tol: float = 0.05, narrow_tol: float = 0.02) -> str:
-    """Verdict from the final ``[10%, 50%, 90%]`` quantiles of ``chi`` (see :class:`FlowReport`)."""
-    q10, _q50, q90 = (float(v) for v in chi_final)
-    if q90 < fpa_tol:
-        return "FPA"
-    if q10 > 1.0 - fpa_tol:
-        return "pressureless"
-    if q90 - q10 < narrow_tol:
-        return "narrow"
-    return "broad"
+    """Where the flow ends, from the final ``[10%, 50%, 90%]`` quantiles of ``chi``: the named
+    view :func:`rgflow.verdicts.location_class` (its rule: ``rgflow.verdicts.LOCATION_RULE``)."""
+    return location_class(chi_final, fpa_tol, narrow_tol)
 
 
 def _chi_stats(p: np.ndarray) -> tuple[np.ndarray, float]:

@@ -11,6 +11,9 @@ Every public plot function takes ``ax=`` (or ``axes=`` for small multiples) and 
 * :func:`plot_moment_flow` -- (fluctuation spread, off-set mean) per generation with the
   second-order recursion of :mod:`rgflow.moments` behind the Monte Carlo points.
 * :func:`plot_cobweb` -- return map of a scalar (median chi) with fixed points marked.
+* :func:`plot_stability_table` -- the stability table (fixed point x perturbation x schedule):
+  colour = growth rate, mark = verdict; :func:`plot_growth` -- log observable per generation
+  of a growth-rate run with its fitted rate and trusted horizon.
 * :func:`scan_figures` -- the standard set of figures of a scan result file; what it returns
   (a :class:`rgflow.plot.figures.Figures`) also names, in ``.skipped``, every figure of the set
   not written, with the reason.
@@ -34,6 +37,7 @@ from rgflow.plot.figures import scan_figures
 from rgflow.plot.moments import plot_moment_flow
 from rgflow.plot.plane import plot_constraint_plane
 from rgflow.plot.scan import plot_scan_summary
+from rgflow.plot.stability import plot_growth, plot_stability_table
 from rgflow.pool.history import population_history
 from rgflow.scan.dataset import SCAN_FORMAT, check_scan
 from rgflow.scan.store import open_scan
@@ -48,6 +52,8 @@ __all__ = [
     "plot_distributions",
     "plot_moment_flow",
     "plot_scan_summary",
+    "plot_growth",
+    "plot_stability_table",
     "population_history",
     "scan_figures",
 ]

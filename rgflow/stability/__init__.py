@@ -2,29 +2,34 @@
 
 * :func:`growth_rates` -- per kick size, the growth rate per generation of the log median of
   an observable (distance to the invariant set, width, mean offset), its standard error over
-  replicas, the fitted window, the trusted horizon (N vs N/4) and the linear-regime verdict.
+  replicas, the fitted window, the trusted horizon (``rgflow.trust``) and the linear-regime verdict.
+* :func:`law_rates` -- the growth rates of an unkicked law's own width and distances to the
+  invariant sets: a fixed law (a distribution, not a point) holds its width.
 * :func:`chart_moments` -- mean and covariance per generation of chart coordinates centred at
   a base constraint (the quantities of the exact second-order drift recursions of
   :mod:`symbolic.stability` / :mod:`symbolic.drift`).
 * :func:`fresh_parent_rate` -- an independent single-step estimate of a growth rate: fresh
   pairs drawn from the kicked law, joined once.
+* :func:`tree_rates` -- the growth rate without resampling: every member a join tree of its own
+  fresh draws (no shared ancestry, so no genealogy bound on heavy-tailed laws).
 """
 
 from rgflow.stability.charts import chart_coordinates, chart_moments
 from rgflow.stability.growth import (
-    HORIZON_Z,
     KICK_PARAMETERS,
+    LAW_RATE_OBSERVABLES,
     LINEAR_DECADES,
     LINEAR_Z,
     OBSERVABLES,
     RATE_RESOLUTION,
     fresh_parent_rate,
     growth_rates,
+    law_rates,
     replica_seed,
 )
+from rgflow.stability.tree import TREE_OBSERVABLES, TREE_RULE, tree_law_rates, tree_rates
 
 __all__ = [
-    "HORIZON_Z",
     "KICK_PARAMETERS",
     "LINEAR_DECADES",
     "LINEAR_Z",
@@ -32,7 +37,13 @@ __all__ = [
     "RATE_RESOLUTION",
     "chart_coordinates",
     "chart_moments",
+    "LAW_RATE_OBSERVABLES",
     "fresh_parent_rate",
+    "law_rates",
     "growth_rates",
     "replica_seed",
+    "tree_law_rates",
+    "tree_rates",
+    "TREE_OBSERVABLES",
+    "TREE_RULE",
 ]

@@ -18,9 +18,9 @@ The growth ``rate`` is the least-squares slope of ``log(median observable)`` per
 over the fitted window, averaged over replicas; its standard error is the replicas' standard
 deviation over ``sqrt(replicas)``.  Rules (each can fail, and is written into the result):
 
-* trusted horizon: the last generation before the first two consecutive generations at which
-  the replica means of the log observable for pools of ``N`` and ``N / 4`` differ by more than
-  :data:`HORIZON_Z` combined standard errors (finite-population effects become visible);
+* trusted horizon: :func:`rgflow.trust.trust_horizon` (its rules: ``rgflow.trust.TRUST_RULES``),
+  the shortest of the N vs N/4 check of the log median observable, the N vs N/4 check of the
+  whole law (quantiles of chart spread and chi) and the genealogy bound of heavy-tailed laws;
 * rounding floor: generations whose median observable is below :data:`ROUNDING_FLOOR` leave the
   window (rounding, not the flow, sets such values);
 * linear regime: the kicks span at least :data:`LINEAR_DECADES` decades and every kick's rate
@@ -38,7 +38,7 @@ from typing import Any, Final
 import numpy as np
 import xarray as xr
 
-from rgflow import ensembles
+from rgflow import ensembles, trust
 from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.blockmap import combine
@@ -59,8 +59,6 @@ INVARIANT_SETS: Final = {
     "fpa_random_axes": "fpa",
     "near_pressureless": "pressureless",
 }
-#: Trusted-horizon threshold, in combined standard errors of the N and N/4 replica means.
-HORIZON_Z: Final = 4.0
 #: Linear-regime agreement threshold, in combined standard errors of two kicks' rates.
 LINEAR_Z: Final = 3.0
 #: Decades of kick a linear-regime verdict needs.
@@ -72,9 +70,9 @@ ROUNDING_FLOOR: Final = 1e-12
 RATE_RESOLUTION: Final = vd.RATE_RESOLUTION
 
 HORIZON_RULE: Final = (
-    f"horizon = last generation before the first two consecutive generations where "
-    f"|mean_N - mean_N/4| of log(median observable) over replicas > {HORIZON_Z:g} "
-    f"sqrt(se_N^2 + se_N/4^2)"
+    "horizon = rgflow.trust.trust_horizon: the shortest of the distance check (N vs N/4 of "
+    "the log median observable), the law check (N vs N/4 of the log quantiles of chart spread "
+    "and chi) and the genealogy bound of heavy-tailed laws; the rules: rgflow.trust.TRUST_RULES"
 )
 LINEAR_RULE: Final = (
     f"linear iff log10(max kick / min kick) >= {LINEAR_DECADES:g} and every kick's rate "
@@ -120,10 +118,17 @@ def _offset(rows: np.ndarray, reference: np.ndarray) -> float:
     return float(np.linalg.norm(np.median(_projectors(rows), axis=0) - reference))
 
 
+def _law(stats: xr.Dataset) -> dict[str, np.ndarray]:
+    """The quantile arrays ``(generation, quantile)`` of the trust criterion's law check."""
+    return {name: stats[name].to_numpy().astype(float) for name in trust.LAW_OBSERVABLES}
+
+
 def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, seed: int,
             observable: str, kick_parameter: str, kick: float, params: dict[str, Any],
-            normal: int | None, reference: np.ndarray | None) -> np.ndarray:
-    """Median observable per generation (``generations + 1`` values) of one pool run."""
+            normal: int | None, reference: np.ndarray | None
+            ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Median observable per generation (``generations + 1`` values) of one pool run, and the
+    run's law quantiles (:func:`_law`)."""
     run_params = dict(params)
     run_params[kick_parameter] = kick
     values: list[float] = []
@@ -135,10 +140,10 @@ def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, se
                       normal=normal, progress=False, on_generation=callback,
                       reuse_buffers=True, **run_params)
     if observable == "offset":
-        return np.asarray(values)
+        return np.asarray(values), _law(res.stats)
     name = ("distance_median" if observable == "width"
             else f"distance_{INVARIANT_SETS[ensemble]}")
-    return res.stats[name].sel(quantile=0.5).to_numpy().astype(float)
+    return res.stats[name].sel(quantile=0.5).to_numpy().astype(float), _law(res.stats)
 
 
 def _slope(gens: np.ndarray, logs: np.ndarray) -> float:
@@ -152,23 +157,6 @@ def _mean_se(x: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
     mean = np.mean(x, axis=axis)
     se = np.std(x, axis=axis, ddof=1) / math.sqrt(x.shape[axis])
     return mean, se
-
-
-def trusted_horizon(log_n: np.ndarray, log_quarter: np.ndarray) -> int:
-    """Trusted horizon from replica log observables ``(replicas, generations + 1)`` of N, N/4.
-
-    See :data:`HORIZON_RULE`; generations with non-finite values count as disagreeing.
-    """
-    m1, s1 = _mean_se(log_n)
-    m2, s2 = _mean_se(log_quarter)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        z = np.abs(m1 - m2) / np.sqrt(s1**2 + s2**2)
-    bad = ~(z <= HORIZON_Z)  # NaN counts as disagreement
-    last = log_n.shape[1] - 1
-    for g in range(1, last + 1):
-        if bad[g] and (g == last or bad[g + 1]):
-            return g - 1
-    return last
 
 
 def linear_verdict(kicks: np.ndarray, rates: np.ndarray, errors: np.ndarray
@@ -219,6 +207,7 @@ def growth_rates(
     window: tuple[int, int] | None = None,
     kick_parameter: str | None = None,
     normal: int | None = None,
+    cut_at_horizon: bool = True,
     **ensemble_params: Any,
 ) -> xr.Dataset:
     """Growth rate per generation of the log median of an observable, per kick size.
@@ -248,6 +237,12 @@ def growth_rates(
         Ensemble parameter the kick sets (overrides :data:`KICK_PARAMETERS`).
     normal : int, optional
         Axis of the ``fixed`` schedule.
+    cut_at_horizon : bool
+        Cut the window at the trusted horizon (default).  ``False`` fits the requested window
+        whatever the horizon, for a rate to be compared with a route that reaches further (the
+        tree route, :func:`rgflow.stability.tree_rates`); ``window_trusted`` then says whether
+        the window lies within the horizon, and a verdict on an untrusted window is
+        ``pool-limited`` (:func:`rgflow.verdicts.rate_verdict`).
     **ensemble_params
         Further ensemble parameters held fixed (e.g. ``eps`` for an ``offset`` study).
 
@@ -255,7 +250,9 @@ def growth_rates(
     -------
     xarray.Dataset
         Dims ``kick`` (and ``replica``, ``generation``): ``rate``, ``rate_error``,
-        ``window_start``, ``window_stop``, ``horizon``, ``agrees_with_smallest_kick``,
+        ``window_start``, ``window_stop``, ``window_trusted``, ``horizon`` (and its parts
+        ``horizon_distance``, ``horizon_law``, ``horizon_genealogy``, ``horizon_limited_by``),
+        ``agrees_with_smallest_kick``,
         ``replica_rate``, ``log_observable`` (replica means, N) and ``log_observable_quarter``
         (N / 4); scalar ``linear``.  The rules and all parameters are in ``attrs``.
     """
@@ -272,25 +269,37 @@ def growth_rates(
     n_k, gens = kick_arr.size, np.arange(generations + 1)
     logs = np.full((n_k, replicas, generations + 1), np.nan)
     logs_q = np.full_like(logs, np.nan)
+    laws: list[tuple[list[dict], list[dict]]] = []
     for i, kick in enumerate(kick_arr):
+        laws.append(([], []))
         for r in range(replicas):
             for size_index, size, out in ((0, n, logs), (1, quarter, logs_q)):
-                series = _series(dim, ensemble, schedule, size, generations,
-                                 replica_seed(seed, i, r, size_index), observable,
-                                 kick_parameter, float(kick), params, normal, reference)
+                series, law = _series(dim, ensemble, schedule, size, generations,
+                                      replica_seed(seed, i, r, size_index), observable,
+                                      kick_parameter, float(kick), params, normal, reference)
+                laws[i][size_index].append(law)
                 with np.errstate(divide="ignore"):
                     out[i, r] = np.log(series)
     rate = np.full(n_k, np.nan)
     rate_error = np.full(n_k, np.nan)
     replica_rate = np.full((n_k, replicas), np.nan)
     horizon = np.zeros(n_k, dtype=int)
+    parts = {key: np.zeros(n_k, dtype=int) for key in ("distance", "law", "genealogy")}
+    limited_by = np.full(n_k, "", dtype=object)
     w_stop = np.zeros(n_k, dtype=int)
     floor = math.log(ROUNDING_FLOOR)
     for i in range(n_k):
-        horizon[i] = trusted_horizon(logs[i], logs_q[i])
+        # non-finite logs (an observable at exactly 0) count as disagreeing in the distance
+        # check: replace by the floor so that an exact zero in both pools agrees
+        th = trust.trust_horizon(laws[i][0], laws[i][1], n,
+                                 np.maximum(logs[i], floor), np.maximum(logs_q[i], floor))
+        horizon[i] = th.trusted
+        for key in parts:
+            parts[key][i] = getattr(th, key)
+        limited_by[i] = th.limited_by
         above = np.all(logs[i] >= floor, axis=0)
         last_ok = int(np.argmin(above)) - 1 if not np.all(above) else generations
-        w_stop[i] = min(stop, horizon[i], last_ok)
+        w_stop[i] = min(stop, last_ok) if not cut_at_horizon else min(stop, horizon[i], last_ok)
         sel = (gens >= start) & (gens <= w_stop[i])
         for r in range(replicas):
             replica_rate[i, r] = _slope(gens[sel], logs[i, r, sel])
@@ -305,7 +314,12 @@ def growth_rates(
             "rate_error": (("kick",), rate_error),
             "window_start": (("kick",), np.full(n_k, start)),
             "window_stop": (("kick",), w_stop),
+            "window_trusted": (("kick",), w_stop <= horizon),
             "horizon": (("kick",), horizon),
+            "horizon_distance": (("kick",), parts["distance"]),
+            "horizon_law": (("kick",), parts["law"]),
+            "horizon_genealogy": (("kick",), parts["genealogy"]),
+            "horizon_limited_by": (("kick",), limited_by.astype(str)),
             "agrees_with_smallest_kick": (("kick",), agrees),
             "replica_rate": (("kick", "replica"), replica_rate),
             "log_observable": (("kick", "generation"), mean_logs),
@@ -319,7 +333,7 @@ def growth_rates(
         "generations": generations, "replicas": replicas, "seed": seed,
         "observable": observable, "kick_parameter": kick_parameter,
         "normal": json.dumps(normal), "ensemble_params": json.dumps(params),
-        "requested_window": json.dumps([start, stop]),
+        "requested_window": json.dumps([start, stop]), "cut_at_horizon": int(cut_at_horizon),
         "rate_rule": WINDOW_RULE, "horizon_rule": HORIZON_RULE, "linear_rule": LINEAR_RULE,
         "rgflow_version": __version__,
     })
@@ -404,3 +418,127 @@ def fresh_parent_rate(
     arr = np.asarray(ratios)
     return {"rate": float(arr.mean()), "rate_error": float(arr.std(ddof=1) / math.sqrt(arr.size)),
             "normals": int(arr.size), "n": int(n), "kick": float(kick)}
+
+
+#: Observables of a law's own flow (:func:`law_rates`): the pool statistics whose log median
+#: is fitted.  ``width`` is the median distance to the population's median constraint.
+LAW_RATE_OBSERVABLES: Final = {
+    "width": "distance_median",
+    "distance_fpa": "distance_fpa",
+    "distance_pressureless": "distance_pressureless",
+}
+LAW_WINDOW_RULE: Final = (
+    "rate of each observable = mean over replicas of the least-squares slope of log(median "
+    "observable) on [start, min(stop, trusted horizon)]; the trusted horizon is "
+    "rgflow.trust.trust_horizon with the width as its distance check; se = std(ddof=1) / "
+    "sqrt(replicas); an observable at the rounding floor (< 1e-12: a population on the set) "
+    "has no rate"
+)
+
+
+def law_rates(
+    dim: int,
+    ensemble: str,
+    schedule: str,
+    *,
+    n: int,
+    generations: int,
+    replicas: int,
+    seed: int,
+    window: tuple[int, int] | None = None,
+    normal: int | None = None,
+    **ensemble_params: Any,
+) -> xr.Dataset:
+    """Growth rates of an ensemble's own law, unkicked: does it hold its width, and its place?
+
+    A *fixed law* (a fixed distribution of the map, not a point) keeps its width: the rate of
+    its log median width is neutral.  A law that flows to a point has a negative width rate
+    (``stable`` by :func:`rgflow.verdicts.rate_verdict`: the perturbation *is* the width); one
+    whose distance to an invariant set grows leaves that set.  Every ensemble of
+    ``rgflow.ensembles.ENSEMBLES`` that can be drawn qualifies, the broad ones included.
+
+    Parameters
+    ----------
+    dim : {2, 3}
+    ensemble : str
+        A drawn ensemble (``gaussian``, ``fpa_random_axes``, ``near_pressureless``, ...).
+    schedule : str
+        Joining schedule.
+    n, generations, replicas, seed, window, normal
+        As in :func:`growth_rates`; run seeds are ``replica_seed(seed, 0, replica, size)``.
+    **ensemble_params
+        The law's parameters.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dim ``observable`` (:data:`LAW_RATE_OBSERVABLES`): ``rate``, ``rate_error``,
+        ``final`` (median observable at the window's end, replica mean); scalars
+        ``window_start``, ``window_stop``, ``horizon`` and its parts; ``log_observable``
+        (observable, generation), replica means.
+    """
+    if dim not in (2, 3) or isinstance(dim, bool):
+        raise InputError(f"dim: must be 2 or 3, got {dim!r}")
+    if ensemble not in ensembles.DRAWN_ENSEMBLES:
+        raise InputError(f"ensemble: expected one of {', '.join(ensembles.DRAWN_ENSEMBLES)}, "
+                         f"got {ensemble!r}")
+    _check(dim, "near_fpa", schedule, [1.0], n, generations, replicas, "width")
+    params = ensembles.check_parameters(ensemble, ensemble_params)
+    start, stop = (dim, generations) if window is None else (int(window[0]), int(window[1]))
+    if not 0 <= start < stop <= generations:
+        raise InputError(f"window: expected 0 <= start < stop <= {generations}, got {window!r}")
+    names = list(LAW_RATE_OBSERVABLES)
+    logs = np.full((len(names), replicas, generations + 1), np.nan)
+    logs_q = np.full_like(logs, np.nan)
+    laws: tuple[list[dict], list[dict]] = ([], [])
+    for r in range(replicas):
+        for size_index, size, out in ((0, n, logs), (1, n // 4, logs_q)):
+            res = run_pool(dim, ensemble, size, generations, seed=replica_seed(seed, 0, r,
+                           size_index), schedule=schedule, normal=normal, progress=False,
+                           reuse_buffers=True, **params)
+            laws[size_index].append(_law(res.stats))
+            for k, name in enumerate(names):
+                series = res.stats[LAW_RATE_OBSERVABLES[name]].sel(quantile=0.5).to_numpy()
+                with np.errstate(divide="ignore"):
+                    out[k, r] = np.log(series.astype(float))
+    floor = math.log(ROUNDING_FLOOR)
+    th = trust.trust_horizon(laws[0], laws[1], n, np.maximum(logs[0], floor),
+                             np.maximum(logs_q[0], floor))
+    w_stop = min(stop, th.trusted)
+    gens = np.arange(generations + 1)
+    sel = (gens >= start) & (gens <= w_stop)
+    rate = np.full(len(names), np.nan)
+    rate_error = np.full(len(names), np.nan)
+    final = np.full(len(names), np.nan)
+    for k in range(len(names)):
+        if w_stop >= start:
+            final[k] = float(np.mean(np.exp(logs[k, :, w_stop])))
+        if not np.all(logs[k][:, sel] >= floor):
+            continue  # at the rounding floor (a population on the set): no rate
+        slopes = np.array([_slope(gens[sel], logs[k, r, sel]) for r in range(replicas)])
+        if np.all(np.isfinite(slopes)):
+            rate[k], rate_error[k] = (float(x) for x in _mean_se(slopes))
+    ds = xr.Dataset(
+        {
+            "rate": (("observable",), rate),
+            "rate_error": (("observable",), rate_error),
+            "final": (("observable",), final),
+            "window_start": ((), start),
+            "window_stop": ((), w_stop),
+            "horizon": ((), th.trusted),
+            "horizon_distance": ((), th.distance),
+            "horizon_law": ((), th.law),
+            "horizon_genealogy": ((), th.genealogy),
+            "horizon_limited_by": ((), th.limited_by),
+            "log_observable": (("observable", "generation"), np.mean(logs, axis=1)),
+        },
+        coords={"observable": names, "generation": gens},
+    )
+    ds.attrs.update({
+        "dim": dim, "ensemble": ensemble, "schedule": schedule, "n": n, "n_quarter": n // 4,
+        "generations": generations, "replicas": replicas, "seed": seed,
+        "normal": json.dumps(normal), "ensemble_params": json.dumps(params),
+        "requested_window": json.dumps([start, stop]), "rate_rule": LAW_WINDOW_RULE,
+        "horizon_rule": HORIZON_RULE, "rgflow_version": __version__,
+    })
+    return ds

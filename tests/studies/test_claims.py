@@ -81,8 +81,8 @@ MUTATIONS = {
         contraction={"mean": 0.707, "se": 0.001}),
     "P19": lambda r: r["fixed_point_classes"]["results"]["invariance_all_hold"].update(
         admissible_stress_family=False, implied_constraint_family=False),
-    "P19n": lambda r: _every(r["broad_flow"]["results"]["summary"]["cases_short"],
-                             lambda v: v.update(verdict="collapses to a point")),
+    "P19n": lambda r: [e["observables"]["chart_spread"].update(rate=-0.1, rate_error=1e-6)
+                       for e in r["stability_spectrum"]["results"]["laws"]],
     "N2": lambda r: _set(r, ["pool_trust", "results", "lattice", "max_ks_over_iid95"], 5.0),
     "N3": lambda r: _every(r["fpa_axes_drift"]["results"]["cases"],
                            lambda v: v.update(verdict="unstable")),
@@ -90,7 +90,7 @@ MUTATIONS = {
     "N5": lambda r: _every(r["grains_ensembles"]["results"]["flows"],
                            lambda v: v.update(verdicts=["narrow"])),
     "N6": lambda r: _every(r["broad_flow"]["results"]["cases"],
-                           lambda v: v.update(verdict="collapses to a point")),
+                           lambda v: v.update(verdict="a point")),
     "N7": lambda r: _set(r, ["rule_vs_direct", "results", "summary", "eps_order_d2_refined",
                              "near_pressureless", "slope"], 1.0),
     "N8": lambda r: _every(r["rule_vs_direct"]["results"]["refinement"],
@@ -106,9 +106,8 @@ MUTATIONS = {
                                exact_lab_fpa={"mean": 1.0, "se": 0.0}))),
     "N11": lambda r: _part_b(r, 3, "near_pressureless", 0.1).update(
         slope_late={"mean": -0.05, "se": 0.001}),
-    "N12": lambda r: _every(
-        r["stability_spectrum"]["results"]["part_a_d3_fpa_random_frames_random_direction"],
-        lambda v: [k.update(rate=-0.05) for k in v["kicks"]]),
+    "N12": lambda r: _every(r["stability_spectrum"]["results"]["part_a3_tree"]["tree"],
+                            lambda v: v.update(rate=-0.05)),
     "N14": lambda r: _every(r["response_vs_rule"]["results"]["cases"], lambda c: _every(
         c["comparison"], lambda v: v.update(rule_vs_naive="rule_better", in_range=True))),
     "N13": lambda r: r["stability_spectrum"]["results"]["symmetries"]["d2_random_direction"][

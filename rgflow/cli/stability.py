@@ -1,0 +1,175 @@
+"""``rgflow stability``: the stability table (growth rates of every perturbation) on the
+command line, with its figure.
+
+It wraps :func:`rgflow.stability.stability_table` (the table) or, with ``--ensemble``,
+:func:`rgflow.stability.growth_rates` (one ensemble, one observable, several kicks); it writes
+``stability.nc`` (the Dataset with its provenance: parameters, seed, version, commit) and a
+figure, and prints the table.  The table checkpoints each finished row in ``rows.json``: the
+same command resumes an interrupted run and loses no finished row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from rgflow.cli._args import FIGURE_FORMATS, int_range
+from rgflow.errors import InputError
+
+#: Parameters of ``--preset``: quick (about a minute on two cores) and the study's full table.
+PRESETS = {
+    "quick": {"n": 2048, "generations": 16, "replicas": 3, "tree_generations": 10,
+              "tree_members": 128},
+    "full": {"n": 8192, "generations": 30, "replicas": 4, "tree_generations": 14,
+             "tree_members": 256},
+}
+CHECKPOINT = "rows.json"
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``stability`` on ``subparsers``."""
+    from rgflow.stability import OBSERVABLES
+
+    p = subparsers.add_parser(
+        "stability",
+        help="growth rates of every perturbation of the fixed points: the stability table",
+        description="Growth rate per generation of every perturbation (width, distance to "
+        "the set, isotropic / deviatoric offset, axis rotation) of every fixed point and "
+        "fixed law, under every joining schedule, d = 2 and 3, with verdicts stable / "
+        "neutral / unstable by rgflow.verdicts.rate_verdict. With --ensemble: one "
+        "ensemble's growth rates for several kicks.",
+    )
+    p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
+                   help="table size: quick (about a minute) or full (the study's)")
+    p.add_argument("--dims", type=int, nargs="+", choices=(2, 3), default=(2, 3),
+                   help="dimensions (default 2 3)")
+    p.add_argument("--n", type=int_range(8, 10**8), help="pool size (preset's)")
+    p.add_argument("--generations", type=int_range(2, 10**4), help="generations (preset's)")
+    p.add_argument("--replicas", type=int_range(2, 10**4), help="replicas (preset's)")
+    p.add_argument("--seed", type=int, default=20261218, help="base seed (default 20261218)")
+    p.add_argument("--ensemble", choices=("near_fpa", "near_pressureless", "fpa_random_axes"),
+                   help="one ensemble's growth rates instead of the table")
+    p.add_argument("--schedule", default="alternating",
+                   choices=("alternating", "random_axis", "random_direction"),
+                   help="with --ensemble: joining schedule (default alternating)")
+    p.add_argument("--observable", default="distance", choices=OBSERVABLES,
+                   help="with --ensemble: observable (default distance)")
+    p.add_argument("--kicks", type=float, nargs="+", default=(1e-6, 1e-3),
+                   help="with --ensemble: kick sizes (default 1e-6 1e-3)")
+    p.add_argument("--out", metavar="DIR", default="rgflow-stability",
+                   help="output folder (default rgflow-stability)")
+    p.add_argument("--format", default="png", choices=FIGURE_FORMATS,
+                   help="figure format (default png)")
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.add_argument("--restart", action="store_true",
+                   help="discard the folder's checkpoint and start again")
+    p.set_defaults(func=run)
+    return p
+
+
+def _parameters(args: argparse.Namespace) -> dict:
+    preset = dict(PRESETS[args.preset])
+    for name in ("n", "generations", "replicas"):
+        if getattr(args, name) is not None:
+            preset[name] = getattr(args, name)
+    preset["seed"] = args.seed
+    preset["dims"] = sorted(set(args.dims))
+    return preset
+
+
+def _load_checkpoint(path: Path, parameters: dict, restart: bool) -> dict:
+    if restart or not path.exists():
+        return {}
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"--out: the checkpoint {path} cannot be read ({exc}); rerun with "
+                         f"--restart") from None
+    if saved.get("parameters") != parameters:
+        raise InputError(f"--out: {path.parent} holds a run with other parameters "
+                         f"({saved.get('parameters')}); use another --out or --restart")
+    return dict(saved.get("rows", {}))
+
+
+def _write_json(path: Path, payload: dict) -> None:
+    from rgflow.files.atomic import atomic_write
+
+    data = json.dumps(payload, indent=1, sort_keys=True).encode()
+    atomic_write(path, lambda f: f.write(data))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``rgflow stability``; returns the exit status."""
+    from rgflow.files.netcdf import write_netcdf
+    from rgflow.files.provenance import code_state
+
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create {out} ({exc.strerror})") from None
+    parameters = _parameters(args)
+    start = time.strftime("%Y-%m-%dT%H:%M:%S")
+    if args.ensemble is not None:
+        ds = _growth(args, parameters)
+        kind = "growth"
+    else:
+        ds = _table(args, parameters, out)
+        kind = "table"
+    ds.attrs.update(code_state())
+    ds.attrs.update({"command": "rgflow stability", "kind": kind, "start_time": start,
+                     "end_time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                     "parameters": json.dumps(parameters)})
+    path = write_netcdf(out / "stability.nc", ds)
+    print(f"wrote {path}")
+    if not args.no_figures:
+        from rgflow.plot.stability import plot_growth, plot_stability_table
+
+        fig, _ = plot_growth(ds) if kind == "growth" else plot_stability_table(ds)
+        figure = out / f"stability_{kind}.{args.format}"
+        fig.savefig(figure)
+        print(f"wrote {figure}")
+    return 0
+
+
+def _table(args: argparse.Namespace, parameters: dict, out: Path):
+    from rgflow.report import stability_report
+    from rgflow.stability.table import stability_table
+
+    checkpoint = out / CHECKPOINT
+    done = _load_checkpoint(checkpoint, parameters, args.restart)
+    rows = dict(done)
+    if done:
+        print(f"resuming: {len(done)} rows from {checkpoint}")
+
+    def save(key: str, record: dict) -> None:
+        rows[key] = record
+        _write_json(checkpoint, {"parameters": parameters, "rows": rows})
+        print(f"  {key}: {record['rate']:+.4f} +- {record['rate_error']:.4f} /gen "
+              f"({record['route']}) {record['verdict']}", flush=True)
+
+    ds = stability_table(dims=parameters["dims"], n=parameters["n"],
+                         generations=parameters["generations"], replicas=parameters["replicas"],
+                         seed=parameters["seed"], tree_generations=parameters["tree_generations"],
+                         tree_members=parameters["tree_members"], completed=done, on_row=save)
+    print(stability_report(ds))
+    return ds
+
+
+def _growth(args: argparse.Namespace, parameters: dict):
+    from rgflow.stability import growth_rates
+
+    ds = growth_rates(parameters["dims"][0] if len(parameters["dims"]) == 1 else 2,
+                      args.ensemble, args.schedule, list(args.kicks), n=parameters["n"],
+                      generations=parameters["generations"], replicas=parameters["replicas"],
+                      seed=parameters["seed"], observable=args.observable)
+    if len(parameters["dims"]) != 1:
+        print("--ensemble: one dimension; using d = 2 (give --dims 3 for d = 3)")
+    for i, kick in enumerate(ds.kick.values):
+        print(f"kick {kick:.1e}: rate {float(ds.rate[i]):+.4f} +- {float(ds.rate_error[i]):.4f}"
+              f" /gen on {int(ds.window_start[i])}-{int(ds.window_stop[i])}, trusted to "
+              f"{int(ds.horizon[i])}")
+    print(f"linear regime: {'yes' if bool(ds.linear) else 'no'} ({ds.attrs['linear_rule']})")
+    return ds

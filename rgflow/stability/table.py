@@ -1,0 +1,246 @@
+"""The stability table: every fixed point x perturbation x joining schedule, as one Dataset.
+
+:func:`stability_table` runs :func:`rgflow.stability.growth_rates` for each case of
+:data:`TABLE_CASES` (two kicks three decades apart, so that the linear rule applies) and each
+schedule, and, where the pool's trusted horizon is the genealogy bound of a heavy-tailed law,
+the tree route (:func:`rgflow.stability.tree_rates`) for the distance observable.  The verdict
+of each row is :func:`rgflow.verdicts.rate_verdict` of its route's rate (Student-t over the
+replicas), written next to it as :data:`TABLE_RULE`.  Pure numerics: the CLI
+(``rgflow stability``) and the figure (:func:`rgflow.plot.plot_stability_table`) sit on top.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import numpy as np
+import xarray as xr
+
+from rgflow import verdicts as vd
+from rgflow._version import __version__
+from rgflow.errors import InputError
+from rgflow.stability.growth import growth_rates
+from rgflow.stability.tree import tree_rates
+
+
+@dataclass(frozen=True)
+class Case:
+    """One perturbation of one fixed point (or fixed law).
+
+    Attributes
+    ----------
+    dim : int
+    fixed_point : str
+        Label: ``pressureless``, ``fpa_lab``, ``fpa_rotated``, ``fpa_random_axes`` (d = 2:
+        the exact Cauchy axis law), ``fpa`` (d = 3 lab frame), ``fpa_random_frames``.
+    ensemble : str
+    observable : {"width", "distance", "offset"}
+    kick_parameter : str or None
+        ``None``: the default of ``rgflow.stability.KICK_PARAMETERS``.
+    kicks : tuple of float
+    fixed : dict
+        Ensemble parameters held fixed.
+    window : (int, int) or None
+        Fit window (``None``: ``[dim, generations]``).
+    """
+
+    dim: int
+    fixed_point: str
+    ensemble: str
+    observable: str
+    kick_parameter: str | None
+    kicks: tuple[float, float]
+    fixed: dict[str, Any] = field(default_factory=dict)
+    window: tuple[int, int] | None = None
+
+    @property
+    def perturbation(self) -> str:
+        """What is perturbed, in a reader's words (:data:`PERTURBATIONS`)."""
+        from rgflow.stability.growth import KICK_PARAMETERS
+
+        kick = self.kick_parameter or KICK_PARAMETERS[self.ensemble][self.observable]
+        return PERTURBATIONS.get((self.observable, kick), f"{self.observable}/{kick}")
+
+
+#: (observable, kick parameter) -> the perturbation, in a reader's words.
+PERTURBATIONS: Final = {
+    ("width", "eps"): "width",
+    ("distance", "eps"): "distance (cloud)",
+    ("distance", "isotropic"): "isotropic offset",
+    ("distance", "offset"): "offset off the set",
+    ("offset", "offset"): "offset along constants",
+    ("offset", "angle"): "axis rotation",
+}
+
+#: Narrow clouds' eps-kicked distance falls with the width until the cloud sits on its mean,
+#: whose distance ~ eps / sqrt(N) is a finite-N plateau: fitted on generations 1..8, before it.
+_PLATEAU: Final = (1, 8)
+#: The cases of the default table (``studies/stability_spectrum.py`` part C).
+TABLE_CASES: Final = (
+    Case(2, "pressureless", "near_pressureless", "width", None, (1e-6, 1e-3)),
+    Case(2, "pressureless", "near_pressureless", "distance", None, (1e-6, 1e-3), window=_PLATEAU),
+    Case(2, "pressureless", "near_pressureless", "offset", None, (1e-5, 1e-2), {"eps": 1e-8}),
+    Case(2, "fpa_lab", "near_fpa", "width", None, (1e-6, 1e-3)),
+    Case(2, "fpa_lab", "near_fpa", "distance", None, (1e-6, 1e-3), window=_PLATEAU),
+    Case(2, "fpa_lab", "near_fpa", "distance", "isotropic", (1e-5, 1e-2), {"eps": 1e-8}),
+    Case(2, "fpa_lab", "near_fpa", "offset", None, (1e-5, 1e-2), {"eps": 1e-8}),
+    Case(2, "fpa_rotated", "near_fpa", "width", None, (1e-6, 1e-3), {"angle": 0.4}),
+    Case(2, "fpa_rotated", "near_fpa", "distance", "isotropic", (1e-5, 1e-2),
+         {"angle": 0.4, "eps": 1e-8}),
+    Case(2, "fpa_random_axes", "fpa_random_axes", "distance", None, (1e-6, 1e-3)),
+    Case(2, "fpa_random_axes", "fpa_random_axes", "distance", "isotropic", (1e-5, 1e-2)),
+    Case(3, "pressureless", "near_pressureless", "width", None, (1e-6, 1e-3)),
+    Case(3, "pressureless", "near_pressureless", "distance", None, (1e-6, 1e-3), window=_PLATEAU),
+    Case(3, "pressureless", "near_pressureless", "distance", "offset", (1e-5, 1e-2),
+         {"eps": 1e-8}),
+    Case(3, "fpa", "near_fpa", "width", None, (1e-6, 1e-3)),
+    Case(3, "fpa", "near_fpa", "distance", None, (1e-6, 1e-3), window=_PLATEAU),
+    Case(3, "fpa", "near_fpa", "distance", "isotropic", (1e-5, 1e-2), {"eps": 1e-8}),
+    Case(3, "fpa_random_frames", "fpa_random_axes", "distance", None, (1e-8, 1e-5)),
+    Case(3, "fpa_random_frames", "fpa_random_axes", "distance", "isotropic", (1e-8, 1e-5)),
+)
+#: Schedules of the default table; ``random_axis`` only in d = 2 (in d = 3 it is not run).
+TABLE_SCHEDULES: Final = ("alternating", "random_axis", "random_direction")
+
+TABLE_RULE: Final = (
+    "per row: the growth rate of the smallest kick (rgflow.stability.growth_rates, the window "
+    "cut at the trusted horizon of rgflow.trust); where that horizon is the genealogy bound "
+    "and the observable is the distance, the tree route's rate (rgflow.stability.tree_rates, "
+    "no resampling) on [dim, tree generations] instead; verdict: rgflow.verdicts.rate_verdict "
+    "(Student-t over the replicas); 'linear': rgflow.stability.LINEAR_RULE over the two kicks"
+)
+
+
+def row_key(case: Case, schedule: str) -> str:
+    """The name of one row of the table: ``d|fixed point|perturbation|schedule``."""
+    return f"{case.dim}|{case.fixed_point}|{case.perturbation}|{schedule}"
+
+
+def _check_int(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise InputError(f"{name}: must be an integer >= {low}, got {value!r}")
+
+
+def stability_table(
+    *,
+    dims: Sequence[int] = (2, 3),
+    n: int = 8192,
+    generations: int = 30,
+    replicas: int = 4,
+    seed: int = 20261218,
+    schedules: Sequence[str] = TABLE_SCHEDULES,
+    tree_generations: int = 14,
+    tree_members: int = 256,
+    cases: Sequence[Case] = TABLE_CASES,
+    completed: Mapping[str, Mapping[str, Any]] | None = None,
+    on_row: Callable[[str, dict[str, Any]], None] | None = None,
+) -> xr.Dataset:
+    """Growth rates and verdicts of every case x schedule (see the module docstring).
+
+    Parameters
+    ----------
+    dims : sequence of {2, 3}
+        Dimensions to include.
+    n, generations, replicas, seed
+        Pool size, generations, replicas per kick and base seed of every
+        :func:`rgflow.stability.growth_rates` call.
+    schedules : sequence of str
+        Joining schedules (``random_axis`` is run in d = 2 only).
+    tree_generations, tree_members
+        Size of the tree route (``tree_members * 2^tree_generations`` fresh draws per replica).
+    cases : sequence of Case
+        The rows (default :data:`TABLE_CASES`).
+    completed : mapping of str to dict, optional
+        Rows already computed with the same parameters (by :func:`row_key`), e.g. from a
+        checkpoint: they are taken as they are, not run again.  Every row is a function of
+        the parameters and the seed alone, so a resumed table equals an uninterrupted one.
+    on_row : callable, optional
+        Called as ``on_row(key, record)`` after each row is computed (a checkpoint hook).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dim ``row``, with coordinates ``dim``, ``fixed_point``, ``perturbation``,
+        ``observable``, ``kick_parameter``, ``schedule``; variables ``rate``, ``rate_error``,
+        ``verdict``, ``route`` (pool / tree), ``window_start``, ``window_stop``, ``horizon``,
+        ``horizon_limited_by``, ``linear``, ``kick``, ``pool_rate``, ``pool_rate_error`` (the
+        pool's, also where the tree decides), ``kick_large``, ``rate_large_kick``,
+        ``rate_error_large_kick``; rules in ``attrs``.
+    """
+    for d in dims:
+        if d not in (2, 3):
+            raise InputError(f"dims: each must be 2 or 3, got {d!r}")
+    _check_int("n", n, 8)
+    _check_int("generations", generations, 2)
+    _check_int("replicas", replicas, 2)
+    _check_int("tree_generations", tree_generations, 2)
+    _check_int("tree_members", tree_members, 64)
+    from rgflow.pool.step import SCHEDULES
+
+    for s in schedules:
+        if s not in SCHEDULES or s == "fixed":
+            raise InputError(f"schedules: each must be one of alternating, random_axis, "
+                             f"random_direction, got {s!r}")
+    records: list[dict[str, Any]] = []
+    for case in cases:
+        if case.dim not in dims:
+            continue
+        for schedule in schedules:
+            if case.dim == 3 and schedule == "random_axis":
+                continue
+            key = row_key(case, schedule)
+            if completed is not None and key in completed:
+                records.append(dict(completed[key]))
+                continue
+            window = case.window
+            if window is not None and window[1] > generations:
+                window = (min(window[0], generations - 1), generations)
+            ds = growth_rates(case.dim, case.ensemble, schedule, list(case.kicks), n=n,
+                              generations=generations, replicas=replicas, seed=seed,
+                              observable=case.observable, kick_parameter=case.kick_parameter,
+                              window=window, **case.fixed)
+            rec: dict[str, Any] = {
+                "dim": case.dim, "fixed_point": case.fixed_point,
+                "perturbation": case.perturbation, "observable": case.observable,
+                "kick_parameter": ds.attrs["kick_parameter"], "schedule": schedule,
+                "kick": float(ds.kick[0]), "pool_rate": float(ds.rate[0]),
+                "pool_rate_error": float(ds.rate_error[0]),
+                "kick_large": float(ds.kick[-1]), "rate_large_kick": float(ds.rate[-1]),
+                "rate_error_large_kick": float(ds.rate_error[-1]),
+                "window_start": int(ds.window_start[0]), "window_stop": int(ds.window_stop[0]),
+                "horizon": int(ds.horizon[0]),
+                "horizon_limited_by": str(ds.horizon_limited_by[0].values),
+                "linear": bool(ds.linear), "route": "pool",
+                "rate": float(ds.rate[0]), "rate_error": float(ds.rate_error[0]),
+            }
+            if case.observable == "distance" and rec["horizon_limited_by"] == "genealogy":
+                tr = tree_rates(case.dim, case.ensemble, schedule, float(case.kicks[0]),
+                                generations=tree_generations, members=tree_members,
+                                replicas=replicas, seed=seed,
+                                kick_parameter=case.kick_parameter,
+                                window=(case.dim, tree_generations), **case.fixed)
+                rec.update(route="tree", rate=float(tr.rate), rate_error=float(tr.rate_error),
+                           window_start=int(tr.window_start), window_stop=int(tr.window_stop))
+            rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"], replicas=replicas)
+            records.append(rec)
+            if on_row is not None:
+                on_row(key, rec)
+    if not records:
+        raise InputError(f"dims: no case of the table has d in {list(dims)}")
+    coords = ("dim", "fixed_point", "perturbation", "observable", "kick_parameter", "schedule")
+    out = xr.Dataset(
+        {key: (("row",), np.array([r[key] for r in records]))
+         for key in records[0] if key not in coords},
+        coords={key: (("row",), np.array([r[key] for r in records])) for key in coords},
+    )
+    out.attrs.update({
+        "table_rule": TABLE_RULE, "verdict_rule": vd.RATE_VERDICT_RULE,
+        "horizon_rule": "rgflow.trust.TRUST_RULES", "n": n, "generations": generations,
+        "replicas": replicas, "seed": seed, "schedules": json.dumps(list(schedules)),
+        "dims": json.dumps(list(dims)), "tree_generations": tree_generations,
+        "tree_members": tree_members, "rgflow_version": __version__,
+    })
+    return out
