@@ -39,15 +39,24 @@ HEAVY_TAIL_RATIO: Final = 4.0
 LAW_QUANTILES: Final = (0.1, 0.25, 0.5, 0.75, 0.9)
 #: Observables whose quantile series enter the law comparison.
 LAW_OBSERVABLES: Final = ("chart_spread", "chi")
+#: Differences of replica-mean logs between N and N/4 below this never end the horizon: 0.1 %
+#: is of no consequence to any rate or verdict here (a conserved observable's N and N/4 means
+#: differ by 1e-6 with standard errors of 1e-7, significant and meaningless).
+LOG_TOLERANCE: Final = 1e-3
 #: Memory the lattice-mode route may use (two population buffers), bytes.
 LATTICE_MEMORY: Final = 2 * 1024**3
 
 TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N`` members):
 
 * **Distance check** ``g_distance``: the N vs N/4 comparison of the replica-mean log median
-  distance to the tested set (``rgflow.verdicts.trusted_horizon``).
-* **Law check** ``g_law``: the same comparison for the log of every quantile
-  {LAW_QUANTILES} of every observable {LAW_OBSERVABLES} (the whole law, not one number),
+  distance to the tested set (``rgflow.verdicts.trusted_horizon``); here and in the law check a
+  difference counts only if it also exceeds {LOG_TOLERANCE:g} in the log (0.1 %: of no
+  consequence to any rate, however significant).
+* **Law check** ``g_law``: the same comparison for the change since generation 0 of the log
+  of every quantile {LAW_QUANTILES} of every observable {LAW_OBSERVABLES} (the whole law, not
+  one number; the change, because estimators of one initial law at N and N/4 can differ by an
+  N-dependent bias of their reference point, 3 % in the 90 % chart-spread quantile of a
+  narrow cloud at N = 4096 vs 1024, which says nothing of the flow),
   Bonferroni-corrected over generations and all these series together; series that are zero
   (a population on the FPA set has chi = 0) are left out.
 * **Genealogy bound** ``g_genealogy``: if the law is heavy-tailed (the ratio of the 90 % to the
@@ -97,25 +106,33 @@ def tail_ratio(chart_spread: np.ndarray) -> np.ndarray:
 
 
 def law_horizon(
-    full: Sequence[Mapping[str, np.ndarray]], quarter: Sequence[Mapping[str, np.ndarray]]
+    full: Sequence[Mapping[str, np.ndarray]],
+    quarter: Sequence[Mapping[str, np.ndarray]],
+    observables: Sequence[str] = LAW_OBSERVABLES,
 ) -> int:
     """N vs N/4 horizon on the whole law (see :data:`TRUST_RULES`).
 
     ``full`` and ``quarter`` are the runs (replicas) of the two pools, each a mapping with the
-    quantile arrays ``(generation, quantile)`` of :data:`LAW_OBSERVABLES`.
+    quantile arrays ``(generation, quantile)`` of ``observables`` (default
+    :data:`LAW_OBSERVABLES`).
     """
     series = []
-    for name in LAW_OBSERVABLES:
+    for name in observables:
         for level in LAW_QUANTILES:
             k = _level_index(level)
             a = np.array([r[name][:, k] for r in full], dtype=float)
             b = np.array([r[name][:, k] for r in quarter], dtype=float)
             if not (np.all(a > 0) and np.all(b > 0)):  # zero (on a set) or missing: no log
                 continue
-            series.append((np.log(a), np.log(b)))
+            # the change since generation 0: two estimators of one initial law may differ
+            # by an N-dependent bias of the reference point (the chart median of a finite
+            # sample), which is not a property of the flow; the flow's N dependence is
+            la, lb = np.log(a), np.log(b)
+            series.append((la - la[:, :1], lb - lb[:, :1]))
     if not series:
-        return min(len(full[0][LAW_OBSERVABLES[0]]), len(quarter[0][LAW_OBSERVABLES[0]])) - 1
-    return min(vd.trusted_horizon(a, b, comparisons=len(series)) for a, b in series)
+        return min(len(full[0][observables[0]]), len(quarter[0][observables[0]])) - 1
+    return min(vd.trusted_horizon(a, b, comparisons=len(series), tolerance=LOG_TOLERANCE)
+               for a, b in series)
 
 
 @dataclass(frozen=True)
@@ -138,6 +155,7 @@ def trust_horizon(
     log_distance_full: np.ndarray | None = None,
     log_distance_quarter: np.ndarray | None = None,
     resampled: bool = True,
+    law_observables: Sequence[str] = LAW_OBSERVABLES,
 ) -> TrustHorizon:
     """Trusted horizon of a pool run of ``n`` members by :data:`TRUST_RULES`.
 
@@ -154,12 +172,16 @@ def trust_horizon(
     resampled : bool
         Whether members are drawn with replacement (pool mode); lattice mode shares no
         ancestry, and the genealogy bound does not apply.
+    law_observables : sequence of str
+        The observables of the law check (default :data:`LAW_OBSERVABLES`; a growth rate
+        checks the law of its own observable and the chart spread).
     """
     last = min(r["chart_spread"].shape[0] for r in full) - 1
     distance = last
     if log_distance_full is not None and log_distance_quarter is not None:
-        distance = vd.trusted_horizon(log_distance_full, log_distance_quarter)
-    law = law_horizon(full, quarter)
+        distance = vd.trusted_horizon(log_distance_full, log_distance_quarter,
+                                      tolerance=LOG_TOLERANCE)
+    law = law_horizon(full, quarter, law_observables)
     bound = genealogy_horizon(n, last)
     ratios = np.array([tail_ratio(r["chart_spread"]) for r in full])
     with np.errstate(invalid="ignore"):

@@ -164,13 +164,16 @@ def rate_class(low: float, high: float, tolerance: float = RATE_TOLERANCE) -> st
     return "undecided"
 
 
-def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray, comparisons: int = 1) -> int:
+def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray, comparisons: int = 1,
+                    tolerance: float = 0.0) -> int:
     """Last generation up to which the ``N`` and ``N/4`` replica means agree (see rules).
 
     Both arrays have shape ``(replica, generation)``.  Returns the last generation index if
     they never disagree (or if the check cannot be made: fewer than two replicas).
     ``comparisons`` is the number of series compared together (the Bonferroni correction
     runs over generations times comparisons; :func:`rgflow.trust.law_horizon`).
+    ``tolerance``: differences of the means below it never count (a difference of no
+    consequence, however significant: ``rgflow.trust.LOG_TOLERANCE``).
     """
     full = np.atleast_2d(np.asarray(log_full, dtype=float))
     quarter = np.atleast_2d(np.asarray(log_quarter, dtype=float))
@@ -186,10 +189,10 @@ def trusted_horizon(log_full: np.ndarray, log_quarter: np.ndarray, comparisons: 
         va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
         se = math.sqrt(va + vb)
         diff = abs(float(a.mean() - b.mean()))
-        if se == 0.0:
-            if diff > 0.0:
-                return max(g - 1, 0)
+        if diff <= tolerance:
             continue
+        if se == 0.0:
+            return max(g - 1, 0)
         dof = (va + vb) ** 2 / (
             (va**2 / (a.size - 1) if va > 0 else 0.0) + (vb**2 / (b.size - 1) if vb > 0 else 0.0)
         )

@@ -10,9 +10,18 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from rgflow import verdicts as vd
 from rgflow.errors import InputError
-from rgflow.stability import chart_moments, fresh_parent_rate, growth_rates, replica_seed
-from rgflow.stability.growth import linear_verdict, trusted_horizon
+from rgflow.stability import (
+    chart_moments,
+    fresh_parent_rate,
+    growth_rates,
+    law_rates,
+    replica_seed,
+    tree_law_rates,
+    tree_rates,
+)
+from rgflow.stability.growth import linear_verdict
 from symbolic.drift import drift_hessians
 from symbolic.stability import fpa_chart_d2, pressureless_chart_d2
 
@@ -65,17 +74,77 @@ def test_linear_verdict_needs_three_decades_and_agreement():
     assert linear_verdict(kicks, np.array([-0.35, -0.25]), errors)[0] is False
 
 
-def test_trusted_horizon_rule():
-    rng = np.random.default_rng(0)
-    a = rng.standard_normal((6, 21)) * 0.01
-    b = rng.standard_normal((6, 21)) * 0.01
-    assert trusted_horizon(a, b) == 20
-    b2 = b.copy()
-    b2[:, 8:] += 1.0  # N/4 departs from generation 8 on
-    assert trusted_horizon(a, b2) == 7
-    b3 = b.copy()
-    b3[:, 8] += 1.0  # a single outlying generation is not a departure
-    assert trusted_horizon(a, b3) == 20
+def test_heavy_tailed_law_is_cut_at_the_genealogy_bound_and_past_it_is_pool_limited():
+    # the d = 2 Cauchy axis law (fpa_random_axes) is heavy-tailed: rgflow.trust's genealogy
+    # bound (about log2 N - 8 = 4 at N = 4096) ends the horizon, whatever N vs N/4 says
+    ds = growth_rates(2, "fpa_random_axes", "alternating", [1e-6], n=4096, generations=14,
+                      replicas=3, seed=3, observable="distance")
+    assert str(ds.horizon_limited_by[0].values) == "genealogy"
+    assert int(ds.horizon[0]) <= 5
+    assert int(ds.window_stop[0]) <= int(ds.horizon[0])
+    assert bool(ds.window_trusted[0])
+    past = growth_rates(2, "fpa_random_axes", "alternating", [1e-6], n=4096, generations=14,
+                        replicas=3, seed=3, observable="distance", cut_at_horizon=False)
+    assert int(past.window_stop[0]) == 14
+    assert not bool(past.window_trusted[0])
+    assert vd.rate_verdict(float(past.rate[0]), float(past.rate_error[0]),
+                           bool(past.window_trusted[0])) == "pool-limited"
+
+
+def test_tree_route_width_of_a_narrow_cloud_is_exactly_one_over_sqrt2_per_join():
+    # no resampling: generation g is the average of 2^g independent draws, so the distance
+    # to the set falls as 2^(-g/2) at every g (the pool plateaus at eps / sqrt N instead)
+    ds = tree_rates(2, "near_fpa", "alternating", 1e-4, generations=12, members=128,
+                    replicas=4, seed=1, window=(1, 12))
+    rate, se = float(ds.rate), float(ds.rate_error)
+    assert se < 0.01
+    assert abs(rate - WIDTH_RATE) < 4 * se + 1e-3
+    assert list(ds.members.values[[0, -1]]) == [128 * 2**12, 128]
+    assert int(ds.dropped.sum()) == 0
+    again = tree_rates(2, "near_fpa", "alternating", 1e-4, generations=12, members=128,
+                       replicas=4, seed=1, window=(1, 12))
+    np.testing.assert_array_equal(ds.log_observable.values, again.log_observable.values)
+
+
+def test_tree_route_holds_the_exact_cauchy_axis_law_and_contracts_a_narrow_cloud():
+    law = tree_law_rates(2, "fpa_random_axes", "alternating", generations=12, members=256,
+                         replicas=4, seed=2)
+    spread = law.sel(observable="chart_spread")
+    # an exact fixed law: its chart spread neither grows nor shrinks
+    assert abs(float(spread.rate)) < 5 * float(spread.rate_error) + 2e-3
+    assert vd.law_verdict(float(spread.rate), float(spread.rate_error),
+                          float(law.final.sel(observable="distance_median")),
+                          replicas=4) == "fixed law"
+    narrow = tree_law_rates(2, "near_pressureless", "alternating", generations=10,
+                            members=128, replicas=4, seed=2, eps=1e-3)
+    rate = narrow.sel(observable="chart_spread")
+    assert abs(float(rate.rate) - WIDTH_RATE) < 4 * float(rate.rate_error) + 2e-3
+    assert vd.law_verdict(float(rate.rate), float(rate.rate_error), 1.0,
+                          replicas=4) == "flows to a point"
+
+
+def test_law_rates_gaussian_law_is_fixed_narrow_cloud_flows_to_a_point():
+    fixed = law_rates(2, "gaussian", "alternating", n=8192, generations=12, replicas=4,
+                      seed=5)
+    width = fixed.sel(observable="width")
+    assert vd.rate_verdict(float(width.rate), float(width.rate_error), replicas=4) == "neutral"
+    narrow = law_rates(2, "near_pressureless", "alternating", n=8192, generations=12,
+                       replicas=4, seed=5, eps=1e-3)
+    w = narrow.sel(observable="width")
+    assert abs(float(w.rate) - WIDTH_RATE) < 4 * float(w.rate_error) + 2e-3
+    assert vd.rate_verdict(float(w.rate), float(w.rate_error), replicas=4) == "stable"
+
+
+def test_tree_route_refuses_bad_input():
+    with pytest.raises(InputError, match="generations"):
+        tree_rates(3, "near_fpa", "alternating", 1e-3, generations=23, members=64,
+                   replicas=2, seed=0)
+    with pytest.raises(InputError, match="members"):
+        tree_rates(2, "near_fpa", "alternating", 1e-3, generations=4, members=8,
+                   replicas=2, seed=0)
+    with pytest.raises(InputError, match="kick"):
+        tree_rates(2, "near_fpa", "alternating", -1.0, generations=4, members=64,
+                   replicas=2, seed=0)
 
 
 def test_seeds_are_deterministic_and_distinct():

@@ -187,3 +187,38 @@ def test_window_slopes_of_a_window_that_does_not_exist_are_nan():
     assert np.all(np.isnan(vd.window_slopes(series, -1, 1)))
     assert np.all(np.isnan(vd.window_slopes(series, 3, 2)))
     assert_allclose(vd.window_slopes(series, 0, 4), np.log(0.5), rtol=1e-12)
+
+
+def test_rate_verdict_threshold_is_student_t_over_the_replicas():
+    from scipy import stats
+
+    # 1 % two-sided Student-t with k - 1 degrees of freedom
+    for k in (3, 4, 8, 30):
+        assert vd.rate_threshold(k) == pytest.approx(stats.t.isf(0.005, k - 1))
+    assert vd.rate_threshold(None) == vd.RATE_VERDICT_Z
+    # 5 standard errors: unstable by the normal 3 se, not with 3 replicas (9.92 se)
+    assert vd.rate_verdict(0.05, 0.01) == "unstable"
+    assert vd.rate_verdict(0.05, 0.01, replicas=3) == "neutral"
+    assert vd.rate_verdict(0.05, 0.01, replicas=30) == "unstable"
+    assert vd.rate_verdict(-0.05, 0.001, replicas=3) == "stable"
+    assert vd.rate_verdict(-0.05, 0.001, trusted=False) == "pool-limited"
+    assert vd.rate_verdict(float("nan"), 0.001) == "undecided"
+
+
+def test_law_and_location_views_read_the_one_rule():
+    assert vd.law_verdict(-0.3, 0.001, width_final=0.5) == "flows to a point"
+    assert vd.law_verdict(0.0, 0.001, width_final=0.5) == "fixed law"
+    assert vd.law_verdict(0.0, 0.001, width_final=0.5, ks_over_noise=3.0) == "still evolving"
+    assert vd.law_verdict(0.2, 0.001, width_final=0.5) == "broadens"
+    assert vd.law_verdict(0.0, 0.001, width_final=0.01) == "a point"
+    assert vd.law_verdict(0.2, 0.001, width_final=0.5, trusted=False) == "pool-limited"
+    assert vd.location_class(np.array([0.0, 0.01, 0.03])) == "FPA"
+    assert vd.location_class(np.array([0.40, 0.41, 0.415])) == "narrow"
+
+
+def test_trusted_horizon_tolerance_ignores_differences_of_no_consequence():
+    rng = np.random.default_rng(1)
+    a = 1e-7 * rng.standard_normal((4, 20))
+    b = a + 1e-6  # significant (se 1e-7), meaningless
+    assert vd.trusted_horizon(a, b) == 0
+    assert vd.trusted_horizon(a, b, tolerance=1e-3) == 19

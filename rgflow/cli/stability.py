@@ -48,6 +48,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--n", type=int_range(8, 10**8), help="pool size (preset's)")
     p.add_argument("--generations", type=int_range(2, 10**4), help="generations (preset's)")
     p.add_argument("--replicas", type=int_range(2, 10**4), help="replicas (preset's)")
+    p.add_argument("--tree-generations", type=int_range(2, 23),
+                   help="generations of the tree route (preset's)")
+    p.add_argument("--tree-members", type=int_range(64, 2**23),
+                   help="members left at the tree route's last generation (preset's)")
     p.add_argument("--seed", type=int, default=20261218, help="base seed (default 20261218)")
     p.add_argument("--ensemble", choices=("near_fpa", "near_pressureless", "fpa_random_axes"),
                    help="one ensemble's growth rates instead of the table")
@@ -71,7 +75,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def _parameters(args: argparse.Namespace) -> dict:
     preset = dict(PRESETS[args.preset])
-    for name in ("n", "generations", "replicas"):
+    for name in ("n", "generations", "replicas", "tree_generations", "tree_members"):
         if getattr(args, name) is not None:
             preset[name] = getattr(args, name)
     preset["seed"] = args.seed

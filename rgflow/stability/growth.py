@@ -20,7 +20,8 @@ deviation over ``sqrt(replicas)``.  Rules (each can fail, and is written into th
 
 * trusted horizon: :func:`rgflow.trust.trust_horizon` (its rules: ``rgflow.trust.TRUST_RULES``),
   the shortest of the N vs N/4 check of the log median observable, the N vs N/4 check of the
-  whole law (quantiles of chart spread and chi) and the genealogy bound of heavy-tailed laws;
+  law of the observable and of the chart spread (their quantiles) and the genealogy
+  bound of heavy-tailed laws;
 * rounding floor: generations whose median observable is below :data:`ROUNDING_FLOOR` leave the
   window (rounding, not the flow, sets such values);
 * linear regime: the kicks span at least :data:`LINEAR_DECADES` decades and every kick's rate
@@ -71,8 +72,9 @@ RATE_RESOLUTION: Final = vd.RATE_RESOLUTION
 
 HORIZON_RULE: Final = (
     "horizon = rgflow.trust.trust_horizon: the shortest of the distance check (N vs N/4 of "
-    "the log median observable), the law check (N vs N/4 of the log quantiles of chart spread "
-    "and chi) and the genealogy bound of heavy-tailed laws; the rules: rgflow.trust.TRUST_RULES"
+    "the log median observable), the law check (N vs N/4 of the log quantiles of the "
+    "observable and of the chart spread) and the genealogy bound of heavy-tailed laws; the "
+    "rules: rgflow.trust.TRUST_RULES"
 )
 LINEAR_RULE: Final = (
     f"linear iff log10(max kick / min kick) >= {LINEAR_DECADES:g} and every kick's rate "
@@ -119,8 +121,21 @@ def _offset(rows: np.ndarray, reference: np.ndarray) -> float:
 
 
 def _law(stats: xr.Dataset) -> dict[str, np.ndarray]:
-    """The quantile arrays ``(generation, quantile)`` of the trust criterion's law check."""
-    return {name: stats[name].to_numpy().astype(float) for name in trust.LAW_OBSERVABLES}
+    """The quantile arrays ``(generation, quantile)`` the trust criterion may compare."""
+    names = ("chart_spread", "chi", "distance_median", "distance_fpa", "distance_pressureless")
+    return {name: stats[name].to_numpy().astype(float) for name in names}
+
+
+def _law_observables(observable: str, ensemble: str) -> tuple[str, ...]:
+    """The laws the trust criterion's law check compares for a growth rate: the observable's
+    own statistic and the chart spread (whose tail also sets the genealogy bound).  A rate is
+    trusted as far as the law of what it measures is, not the law of every other statistic
+    (a narrow cloud's chi law at N / 4 = 1024 is 6 % off by g = 3, while its width is exact)."""
+    if observable == "width":
+        return ("chart_spread", "distance_median")
+    if observable == "distance":
+        return ("chart_spread", f"distance_{INVARIANT_SETS[ensemble]}")
+    return ("chart_spread",)
 
 
 def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, seed: int,
@@ -292,7 +307,8 @@ def growth_rates(
         # non-finite logs (an observable at exactly 0) count as disagreeing in the distance
         # check: replace by the floor so that an exact zero in both pools agrees
         th = trust.trust_horizon(laws[i][0], laws[i][1], n,
-                                 np.maximum(logs[i], floor), np.maximum(logs_q[i], floor))
+                                 np.maximum(logs[i], floor), np.maximum(logs_q[i], floor),
+                                 law_observables=_law_observables(observable, ensemble))
         horizon[i] = th.trusted
         for key in parts:
             parts[key][i] = getattr(th, key)
@@ -503,7 +519,8 @@ def law_rates(
                     out[k, r] = np.log(series.astype(float))
     floor = math.log(ROUNDING_FLOOR)
     th = trust.trust_horizon(laws[0], laws[1], n, np.maximum(logs[0], floor),
-                             np.maximum(logs_q[0], floor))
+                             np.maximum(logs_q[0], floor),
+                             law_observables=("chart_spread", "distance_median"))
     w_stop = min(stop, th.trusted)
     gens = np.arange(generations + 1)
     sel = (gens >= start) & (gens <= w_stop)

@@ -20,6 +20,7 @@ from symbolic.symmetries import (
     landmarks,
     perturbation_map,
     rotation_algebra,
+    schedule_symmetries,
     symmetries,
     symmetry_algebra,
     trivial_comparisons,
@@ -227,3 +228,20 @@ def test_d3_axis_algebra_maps_lab_pressureless_onto_lab_fpa():
     g = symmetries(3, [0, 1, 2])
     assert not any(same_row_space(sp.Matrix(pts["pressureless_lab"]) * e.T,
                                   sp.Matrix(pts["fpa_lab"])) for e in g)
+
+
+@pytest.mark.slow
+def test_d3_trivial_comparisons_per_schedule():
+    # axis-aligned joining: the exact symmetry algebra relates the lab pressureless point to
+    # the lab FPA point (as the mirror does in d = 2), so their rates are one measurement;
+    # oblique joining (random_direction) keeps only lab rotations, which relate each point to
+    # its rotated copy and never pressureless to FPA
+    axis = schedule_symmetries(3, "alternating")
+    pairs = {frozenset((c["a"], c["b"])) for c in axis["trivial_comparisons"]}
+    assert frozenset(("pressureless_lab", "fpa_lab")) in pairs
+    oblique = schedule_symmetries(3, "random_direction")
+    pairs = {frozenset((c["a"], c["b"])) for c in oblique["trivial_comparisons"]}
+    assert frozenset(("pressureless_lab", "pressureless_rotated")) in pairs
+    assert frozenset(("fpa_lab", "fpa_rotated")) in pairs
+    assert not any({"pressureless_lab", "fpa_lab"} <= set(p) for p in pairs)
+    assert all(c["orthogonal"] for c in oblique["trivial_comparisons"])
