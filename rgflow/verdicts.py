@@ -486,10 +486,11 @@ LAW_VERDICT_RULE: Final = (
     f"a law's verdict is a named view of rate_verdict applied to the growth rate of its log "
     f"median width (the perturbation of a point is its width; for a broad law the median chart "
     f"spread in the joining chart, whose exact fixed laws hold it): stable -> 'flows to a point', "
-    f"neutral -> 'fixed law', unstable -> 'broadens' (pool-limited and undecided keep their "
-    f"names); 'a point' instead if the median width is below {POINT_WIDTH:g}; a 'fixed law' "
-    f"whose chi law moves by more than {KS_NOISE_RATIO:g}x the replica KS noise is 'still "
-    f"evolving'"
+    f"unstable -> 'broadens', neutral -> 'fixed law' if |r| + z se <= {RATE_TOLERANCE:g}/gen "
+    f"(the rate is held within that resolution; else 'undecided': too few replicas to tell); "
+    f"pool-limited and undecided keep their names; 'a point' instead if the median width is "
+    f"below {POINT_WIDTH:g}; a 'fixed law' whose chi law moves by more than "
+    f"{KS_NOISE_RATIO:g}x the replica KS noise is 'still evolving'"
 )
 
 
@@ -500,8 +501,12 @@ def law_verdict(width_rate: float, width_se: float, width_final: float | None = 
     if trusted and width_final is not None and width_final < POINT_WIDTH:
         return "a point"
     view = LAW_VIEW[rate_verdict(width_rate, width_se, trusted, replicas)]
-    if view == "fixed law" and ks_over_noise is not None and not ks_over_noise <= KS_NOISE_RATIO:
-        return "still evolving"
+    if view == "fixed law":
+        # neutral is not yet held: the interval must lie within +-RATE_TOLERANCE
+        if abs(width_rate) + rate_threshold(replicas) * width_se > RATE_TOLERANCE:
+            return "undecided"
+        if ks_over_noise is not None and not ks_over_noise <= KS_NOISE_RATIO:
+            return "still evolving"
     return view
 
 

@@ -198,7 +198,10 @@ def _classes(rows: list[dict]) -> dict[tuple[str, str], dict[str, tuple[str, dic
 
 
 def _rate_text(kick: dict) -> str:
-    return f"{kick['rate']:+.4f} ± {kick['rate_error']:.4f}"
+    rate, se = kick.get("rate"), kick.get("rate_error")
+    if rate is None or se is None or not (math.isfinite(rate) and math.isfinite(se)):
+        return "no rate"
+    return f"{rate:+.4f} ± {se:.4f}"
 
 
 def _class_text(classes) -> str:

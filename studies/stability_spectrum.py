@@ -326,7 +326,9 @@ for key, entry in symmetry.items():
 
 # %%
 G_E = study.pick(9, 12)
-M_E = study.pick(128, 256)
+# a 'fixed law' needs |rate| + t se <= 0.01/gen: M = 1024 members at g = 12 and 6 replicas
+# give se ~ 0.001 on the d = 2 Cauchy law (t = 4.03)
+M_E = study.pick(128, 1024)
 REPL_E = study.pick(3, 6)
 N_E = study.pick(4096, 16384)
 LAWS = {

@@ -107,14 +107,15 @@ def test_tree_route_width_of_a_narrow_cloud_is_exactly_one_over_sqrt2_per_join()
 
 
 def test_tree_route_holds_the_exact_cauchy_axis_law_and_contracts_a_narrow_cloud():
-    law = tree_law_rates(2, "fpa_random_axes", "alternating", generations=12, members=256,
-                         replicas=4, seed=2)
+    law = tree_law_rates(2, "fpa_random_axes", "alternating", generations=12, members=1024,
+                         replicas=6, seed=2)
     spread = law.sel(observable="chart_spread")
-    # an exact fixed law: its chart spread neither grows nor shrinks
+    # an exact fixed law: its chart spread neither grows nor shrinks, and the rate is held
+    # within the law verdict's resolution (|r| + t se <= 0.01)
     assert abs(float(spread.rate)) < 5 * float(spread.rate_error) + 2e-3
     assert vd.law_verdict(float(spread.rate), float(spread.rate_error),
                           float(law.final.sel(observable="distance_median")),
-                          replicas=4) == "fixed law"
+                          replicas=6) == "fixed law"
     narrow = tree_law_rates(2, "near_pressureless", "alternating", generations=10,
                             members=128, replicas=4, seed=2, eps=1e-3)
     rate = narrow.sel(observable="chart_spread")
