@@ -30,7 +30,7 @@ from rgflow.scan import spec as scan_spec
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 TEXT = README.read_text(encoding="utf-8")
-COMMANDS = ("scan", "show", "plot", "demo", "homogenize", "response")
+COMMANDS = ("scan", "stability", "show", "plot", "demo", "homogenize", "response")
 FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
 SHELL_LANGS = ("", "sh", "bash", "shell", "console")
 OPTION = re.compile(r"(?<![\w-])(--[A-Za-z][\w-]*)")

@@ -3,6 +3,7 @@
 * :mod:`rgflow.files.atomic`: atomic writes, temporaries of interrupted writers, processes.
 * :mod:`rgflow.files.netcdf`: results as netCDF (h5netcdf), written atomically.
 * :mod:`rgflow.files.checkpoints`: checkpoints of long runs, with checksums.
+* :mod:`rgflow.files.provenance`: the code a result came from (version, commit).
 * :mod:`rgflow.files.populations`: user populations of full ``p`` tensors (``.npy`` /
   ``.npz``).
 

@@ -58,7 +58,7 @@ def plot_stability_table(ds, *, ax=None, vmax: float | None = None):
         From :func:`rgflow.stability.stability_table`.
     ax : matplotlib axes, optional
     vmax : float, optional
-        Largest |rate| of the colour scale (default: the table's).
+        Largest absolute rate of the colour scale (default: the table's).
 
     Returns
     -------
