@@ -10,6 +10,8 @@
   :mod:`symbolic.stability` / :mod:`symbolic.drift`).
 * :func:`fresh_parent_rate` -- an independent single-step estimate of a growth rate: fresh
   pairs drawn from the kicked law, joined once.
+* :func:`stability_table` -- every fixed point x perturbation x schedule (:data:`TABLE_CASES`)
+  as one Dataset, with its verdicts (``rgflow stability`` on the command line).
 * :func:`tree_rates` -- the growth rate without resampling: every member a join tree of its own
   fresh draws (no shared ancestry, so no genealogy bound on heavy-tailed laws).
 """
@@ -27,6 +29,7 @@ from rgflow.stability.growth import (
     law_rates,
     replica_seed,
 )
+from rgflow.stability.table import TABLE_CASES, TABLE_RULE, Case, stability_table
 from rgflow.stability.tree import TREE_OBSERVABLES, TREE_RULE, tree_law_rates, tree_rates
 
 __all__ = [
@@ -42,6 +45,10 @@ __all__ = [
     "law_rates",
     "growth_rates",
     "replica_seed",
+    "Case",
+    "TABLE_CASES",
+    "TABLE_RULE",
+    "stability_table",
     "tree_law_rates",
     "tree_rates",
     "TREE_OBSERVABLES",
