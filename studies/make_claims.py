@@ -17,6 +17,7 @@ import argparse
 import json
 import math
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,10 +46,72 @@ class Row:
         """Rests only on exact (symbolic) results: identical in fast and full mode."""
         return self.basis in EXACT_BASES
 
+    key: str = ""
+
     def markdown(self) -> str:
-        cells = [self.id, f"*{self.section}*: {self.claim}", self.measured, self.verdict,
-                 self.rule, self.basis, self.source]
+        """The row of the summary table: id (linked to its section), the claim in a few
+        words, the verdict's class, the number it rests on, basis."""
+        rests_on = (self.key or ("exact derivation" if self.exact
+                                 else key_number(self.measured)))
+        cells = [f"[{self.id}](#{anchor(self.id)})", _short(self.claim, 90),
+                 _short(verdict_class(self.verdict), 60), rests_on, self.basis]
         return "| " + " | ".join(c.replace("|", "\\|").replace("\n", " ") for c in cells) + " |"
+
+    def section_markdown(self, figures: list[str]) -> str:
+        """The claim's section: the quote, the verdict, the numbers, the rule, the source."""
+        lines = [f"### {self.id}: {_short(self.claim, 80)}", "",
+                 f"*{self.section}*: {self.claim}", "",
+                 f"**Verdict**: {self.verdict}", "",
+                 f"**Measured**: {self.measured}", "",
+                 f"**Rule**: {self.rule}", "",
+                 f"**Basis**: {self.basis}. **Source**: {self.source}."]
+        if figures:
+            lines += ["", "**Figures**: " + ", ".join(
+                f"[{name}](results/full/{name})" for name in figures)]
+        return "\n".join(lines)
+
+
+def anchor(cid: str) -> str:
+    """The markdown anchor of a claim's section heading (GitHub style: lower case)."""
+    return cid.lower()
+
+
+def _short(text: str, limit: int) -> str:
+    """``text`` cut at a word boundary before ``limit`` characters, with an ellipsis."""
+    text = " ".join(text.split())
+    if len(text) <= limit:
+        return text
+    cut = text[:limit].rsplit(" ", 1)[0].rstrip(",;:")
+    return cut + " ..."
+
+
+def verdict_class(verdict: str) -> str:
+    """The verdict's class: its words before the first colon (``reproduced``, ``new``,
+    ``reinterpreted``, ``corrected``, ``not reproduced``, ``open``, ...), with the first
+    clause after it for ``new`` findings."""
+    head, _, rest = verdict.partition(":")
+    if head.strip() in ("new", "reinterpreted", "corrected") and rest:
+        return f"{head.strip()}: {rest.strip().split(';')[0]}"
+    return head.strip()
+
+
+_NUMBER_PM = re.compile(r"[-+]?\d[\d.]*(?:e[-+]?\d+)?\s*±\s*\d[\d.]*(?:e[-+]?\d+)?")
+_NUMBER_EQ = re.compile(r"=\s*[-+]?\d[\d.]*(?:e[-+]?\d+)?")
+
+
+def key_number(measured: str) -> str:
+    """The number a row rests on, for the summary: the first ``x ± se`` of its measured
+    text, else the last ``... = x`` (a derivation's result comes last), each with the words
+    just before it; else a dash."""
+    match = _NUMBER_PM.search(measured)
+    if match is None:
+        found = list(_NUMBER_EQ.finditer(measured))
+        match = found[-1] if found else None
+    if match is None:
+        return "-"
+    start = max(measured.rfind(sep, 0, match.start()) for sep in (";", "|", "(", ","))
+    context = measured[start + 1: match.start()].strip()
+    return _short(f"{context[-50:]} {match.group(0)}".strip(), 70)
 
 
 #: Bases of a verdict.  "exact": computed from exact (symbolic) results; "interpretation of
@@ -113,10 +176,11 @@ def claim(cid: str, section: str, quote: str, basis: str | bool):
     def deco(fn):
         def wrapped(res):
             out = fn(res)
-            if isinstance(out, tuple):  # (measured, verdict, source[, rule])
-                measured, verdict, source, *rule = out
+            if isinstance(out, tuple):  # (measured, verdict, source[, rule[, key]])
+                measured, verdict, source, *rest = out
                 out = {"measured": measured, "verdict": verdict, "source": source,
-                       "rule": rule[0] if rule else DEFAULT_RULES.get(cid, "")}
+                       "rule": rest[0] if rest else DEFAULT_RULES.get(cid, ""),
+                       "key": rest[1] if len(rest) > 1 else ""}
             return out
 
         CLAIMS.append((cid, section, quote, basis, wrapped))
@@ -635,7 +699,10 @@ def _p19n(res):
              "flows to a point": "flow to a point", "a point": "a point",
              "broadens": "broaden", "still evolving": "still evolving",
              "undecided": "undecided", "pool-limited": "pool-limited"}
-    parts = [f"{names.get(v, v)}: {', '.join(sorted(keys))}" for v, keys in sorted(by.items())]
+    order = list(names)
+    parts = [f"{names.get(v, v)}: {', '.join(sorted(keys))}"
+             for v, keys in sorted(by.items(), key=lambda kv: order.index(kv[0])
+                                   if kv[0] in order else len(order))]
     if leaving:
         parts.append("yet the FPA set under random frames is unstable: a small distance to it "
                      "grows in " + "; ".join(leaving))
@@ -643,7 +710,8 @@ def _p19n(res):
             "stability_spectrum.json: laws, table (broad_flow.json: the pool's KS series)",
             "per law (tree route, no resampling): " + LAW_VERDICT_RULE + "; the FPA set is "
             "unstable under a law where the table's eps-kicked distance rate is unstable by "
-            "rgflow.verdicts.rate_verdict")
+            "rgflow.verdicts.rate_verdict",
+            ", ".join(f"{len(keys)} {v}" for v, keys in sorted(by.items())) + f" of {len(laws)}")
 
 
 @claim("N2", "new: pool method", "how many generations a pool of size N supports", False)
@@ -1001,7 +1069,8 @@ def _n12(res):
             f"law) {_rate_text(evolved)} vs pool {_rate_text(pool)}", verdict,
             "stability_spectrum.json: part_a, spread_a, part_a3_tree, part_b_single_step",
             RATE_RULE + "; new-unstable if the tree route's rate is unstable at both kicks; "
-            "the pool agrees with the tree if within 3 combined se on the same window")
+            "the pool agrees with the tree if within 3 combined se on the same window",
+            "tree-route rate " + _rate_text(next(iter(tree_rows.values()))) + "/gen")
 
 
 @claim("N13", "new: symmetry", "an exact symmetry of the d = 2 join makes the pressureless and "
@@ -1061,17 +1130,25 @@ def build_rows(res: Results) -> list[Row]:
         try:
             out = fn(res)
             measured, verdict, source = out["measured"], out["verdict"], out["source"]
-            rule = out.get("rule", "")
+            rule, key = out.get("rule", ""), out.get("key", "")
         except (Missing, KeyError, IndexError, TypeError) as exc:  # older or partial JSON
             measured, verdict, source = f"result missing ({type(exc).__name__}: {exc})", "open", "-"
-            rule = "open: a number the verdict needs is missing"
-        rows.append(Row(cid, section, quote, measured, verdict, rule, basis, source))
+            rule, key = "open: a number the verdict needs is missing", ""
+        rows.append(Row(cid, section, quote, measured, verdict, rule, basis, source, key))
     return rows
 
 
-HEADER = ("| id | paper (section): claim | measured | verdict | rule (how the verdict follows) "
-          "| basis | source |")
-RULE = "|---|---|---|---|---|---|---|"
+HEADER = "| id | claim | verdict | rests on | basis |"
+RULE = "|---|---|---|---|---|"
+
+
+def _figures(res: Results, source: str) -> list[str]:
+    """Figures of the studies a row's source names (``name.json: ...``)."""
+    names = re.findall(r"([a-z_0-9]+)\.json", source)
+    out = []
+    for name in dict.fromkeys(names):
+        out += list(res.docs.get(name, {}).get("figures", []))
+    return out
 
 
 def render(res: Results, rows: list[Row], results_label: str) -> str:
@@ -1082,16 +1159,25 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
         f"`{results_label}`; do not edit by hand. Paper: Ball & Blumenfeld, \"From Plasticity "
         "to a Renormalisation Group\", Phil. Trans. R. Soc. A 361, 731 (2003). Uncertainties "
         "are ± one standard error over independent replicas. Every verdict is computed from the "
-        "numbers by the rule in its row (`studies/make_claims.py`); *basis* says what it rests "
-        "on: *exact* (symbolic results, identical in fast and full mode), *interpretation of "
-        "exact results* (a reading in the paper's terms, derived from exact results by the "
-        "rule), *Monte Carlo* (simulation numbers with their standard errors), or *none*.",
+        "numbers by the rule in its section (`studies/make_claims.py`); *basis* says what it "
+        "rests on: *exact* (symbolic results, identical in fast and full mode), *interpretation "
+        "of exact results* (a reading in the paper's terms, derived from exact results by the "
+        "rule), *Monte Carlo* (simulation numbers with their standard errors), *direct solve*, "
+        "or *none*.",
+        "",
+        "## Summary",
+        "",
+        "One line per claim: the claim in a few words, the class of its verdict, the first "
+        "number its measured text gives (the section has them all), and the basis.",
         "",
         HEADER,
         RULE,
     ]
     lines += [r.markdown() for r in rows]
-    lines += ["", "## Sources", "",
+    lines += ["", "## Claims", ""]
+    for r in rows:
+        lines += [r.section_markdown(_figures(res, r.source)), ""]
+    lines += ["## Sources", "",
               "| file | command | mode | machine (cpus) | commit | finished (UTC) | time (s) |",
               "|---|---|---|---|---|---|---|"]
     for name, doc in sorted(res.docs.items()):
@@ -1099,23 +1185,30 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
         lines.append(f"| {name}.json | `{p.get('command')}` | {p.get('mode')} | "
                      f"{p.get('machine')} ({p.get('cpu_count')}) | {p.get('git_commit')} | "
                      f"{p.get('finished_utc')} | {p.get('elapsed_s')} |")
+    commits = {doc.get("provenance", {}).get("git_commit") for doc in res.docs.values()}
+    dirty = any(doc.get("provenance", {}).get("git_dirty") for doc in res.docs.values())
     lines.append("")
-    lines.append("All files were produced by `python studies/run_all.py --"
-                 f"{next(iter(res.docs.values()))['provenance']['mode'] if res.docs else 'full'}"
-                 "`, which runs every study and then this script.")
+    if len(commits) == 1 and not dirty:
+        lines.append(f"Every file comes from one commit ({next(iter(commits))}) with no "
+                     "uncommitted changes.")
+    else:
+        lines.append(f"The files come from {len(commits)} commits"
+                     + (" (some with uncommitted changes)" if dirty else "")
+                     + ": a reader comparing them should regenerate them with "
+                     "`python studies/run_all.py --full`.")
     return "\n".join(lines) + "\n"
 
 
 def exact_rows(markdown: str) -> dict[str, str]:
-    """``id -> row`` for the rows whose basis is exact (or an interpretation of exact
+    """``id -> section`` for the claims whose basis is exact (or an interpretation of exact
     results) in a CLAIMS.md text."""
     out = {}
-    for line in markdown.splitlines():
-        if not line.startswith("| ") or line.startswith("| id ") or line.startswith("| file"):
-            continue
-        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
-        if len(cells) == 7 and cells[5] in EXACT_BASES:
-            out[cells[0]] = line
+    blocks = re.split(r"^### ", markdown, flags=re.M)[1:]
+    for block in blocks:
+        body = block.split("\n## ", 1)[0].strip()
+        cid = body.split(":", 1)[0]
+        if any(f"**Basis**: {b}." in body for b in EXACT_BASES):
+            out[cid] = body
     return out
 
 
