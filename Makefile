@@ -21,11 +21,12 @@ scan: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/rgflow demo
 
-## The whole test suite (what CI runs): lint, the reference built with warnings as errors, tests.
+## The whole test suite (what CI runs): lint, the reference built with warnings as errors, tests
+## (one worker per core, each test file in one worker: pytest-xdist).
 test: $(STAMP)
 	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
 	$(BIN)/sphinx-build -W -q -b html docs/reference build/reference
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 ## The API and command-line reference (HTML in build/reference).
 docs: $(STAMP)
