@@ -72,9 +72,9 @@ RATE_RESOLUTION: Final = vd.RATE_RESOLUTION
 
 HORIZON_RULE: Final = (
     "horizon = rgflow.trust.trust_horizon: the shortest of the distance check (N vs N/4 of "
-    "the log median observable), the law check (N vs N/4 of the log quantiles of the "
-    "observable and of the chart spread) and the genealogy bound of heavy-tailed laws; the "
-    "rules: rgflow.trust.TRUST_RULES"
+    "the log median observable; law_rates: of its change since generation 0), the law check "
+    "(N vs N/4 of the log quantiles of the observable and of the chart spread) and the "
+    "genealogy bound of heavy-tailed laws; the rules: rgflow.trust.TRUST_RULES"
 )
 LINEAR_RULE: Final = (
     f"linear iff log10(max kick / min kick) >= {LINEAR_DECADES:g} and every kick's rate "
@@ -118,6 +118,16 @@ def _reference_projector(dim: int, ensemble: str, kick_parameter: str,
 
 def _offset(rows: np.ndarray, reference: np.ndarray) -> float:
     return float(np.linalg.norm(np.median(_projectors(rows), axis=0) - reference))
+
+
+def _since_start(logs: np.ndarray) -> np.ndarray:
+    """Log series ``(replica, generation)`` as changes since generation 0 (:func:`law_rates`'
+    distance check): the width of a broad law is measured from its median constraint, whose
+    estimate from a finite sample gives the N and N/4 pools an N-dependent bias already at
+    generation 0 (the two are independent samples of one law), which says nothing of the
+    flow; as in the law check of ``rgflow.trust``.  Narrow clouds' observables have no such
+    bias, and :func:`growth_rates` compares their levels."""
+    return logs - logs[:, :1]
 
 
 def _law(stats: xr.Dataset) -> dict[str, np.ndarray]:
@@ -518,8 +528,8 @@ def law_rates(
                 with np.errstate(divide="ignore"):
                     out[k, r] = np.log(series.astype(float))
     floor = math.log(ROUNDING_FLOOR)
-    th = trust.trust_horizon(laws[0], laws[1], n, np.maximum(logs[0], floor),
-                             np.maximum(logs_q[0], floor),
+    th = trust.trust_horizon(laws[0], laws[1], n, _since_start(np.maximum(logs[0], floor)),
+                             _since_start(np.maximum(logs_q[0], floor)),
                              law_observables=("chart_spread", "distance_median"))
     w_stop = min(stop, th.trusted)
     gens = np.arange(generations + 1)
