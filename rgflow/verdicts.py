@@ -484,8 +484,8 @@ LAW_VIEW: Final = {
 }
 LAW_VERDICT_RULE: Final = (
     f"a law's verdict is a named view of rate_verdict applied to the growth rate of its log "
-    f"median width (the perturbation of a point is its width; for a broad law the median chart "
-    f"spread in the joining chart, whose exact fixed laws hold it): stable -> 'flows to a point', "
+    f"median width (the perturbation of a point is its width; the median projector distance "
+    f"between independent members, which needs no reference point): stable -> 'flows to a point', "
     f"unstable -> 'broadens', neutral -> 'fixed law' if |r| + z se <= {RATE_TOLERANCE:g}/gen "
     f"(the rate is held within that resolution; else 'undecided': too few replicas to tell); "
     f"pool-limited and undecided keep their names; 'a point' instead if the median width is "

@@ -677,12 +677,12 @@ def _p19n(res):
     text = []
     for e in laws:
         key = f"d{e['dim']}|{e['law']}|{e['schedule']}"
-        sp, dfpa = e["observables"]["chart_spread"], e["observables"]["distance_fpa"]
+        sp, dfpa = e["observables"]["pair_distance"], e["observables"]["distance_fpa"]
         width = e["observables"]["distance_median"]["final"]
         verdict = law_verdict(sp["rate"], sp["rate_error"], width_final=width,
                               replicas=e["replicas"])
         by.setdefault(verdict, []).append(key)
-        text.append(f"{key}: chart spread {_rate_text(sp)}/gen on {sp['window']}, width "
+        text.append(f"{key}: pair distance {_rate_text(sp)}/gen on {sp['window']}, width "
                     f"{width:.2g}, distance to FPA {dfpa['final']:.2g} ({_rate_text(dfpa)}) -> "
                     f"{verdict}")
     # the laws on the FPA set (exactly traceless, random frames): is the set itself stable

@@ -317,10 +317,14 @@ for key, entry in symmetry.items():
 # ## E. The broad laws of row P19n: fixed law, flow to a point, or leaving the set?
 #
 # Unkicked laws by the tree route (`tree_law_rates`: no resampling, so no genealogy bound on
-# these heavy-tailed laws): the growth rate of the log median chart spread (the law's width in
-# the joining chart; the exact fixed laws hold it), of the width to the median constraint,
-# and of the distances to the FPA and pressureless sets.  Verdict:
-# `rgflow.verdicts.law_verdict` on the chart spread (a named view of `rate_verdict`, Student-t
+# these heavy-tailed laws): the growth rate of the log median pair distance (the projector
+# distance between independent members: a width with no reference point, so no estimator
+# bias; the chart spread grows near the degenerate charts of the d = 3 lab-aligned FPA point
+# while the population contracts onto it, and the width to the median constraint drifts by
+# 0.002/gen on the exact d = 2 Cauchy law as the member count falls), of the chart spread,
+# of the width to the median constraint and of the distances to the FPA and pressureless
+# sets.  Verdict: `rgflow.verdicts.law_verdict` on the pair distance (a named view of
+# `rate_verdict`, Student-t
 # over the replicas), and `rate_verdict` on each distance.  The pool's `law_rates` on its own
 # trusted window are recorded beside it (its horizon is the genealogy bound, about log2 N - 8).
 
@@ -354,7 +358,7 @@ for dim in (2, 3):
                    for o in ds.observable.values}
             pool = law_rates(dim, ensemble, schedule, n=N_E, generations=G_E,
                              replicas=REPL_E, seed=SEED, **params)
-            spread = obs["chart_spread"]
+            spread = obs["pair_distance"]
             entry = {"dim": dim, "law": label, "ensemble": ensemble, "params": params,
                      "schedule": schedule, "route": "tree", "members_final": M_E,
                      "generations": G_E, "replicas": REPL_E, "observables": obs,
@@ -371,7 +375,7 @@ for dim in (2, 3):
                                         for o in pool.observable.values}}}
             laws.append(entry)
             dfpa = obs["distance_fpa"]
-            print(f"E d={dim} {label:34s} {schedule:16s} chart spread {spread['rate']:+.4f}+-"
+            print(f"E d={dim} {label:34s} {schedule:16s} pair distance {spread['rate']:+.4f}+-"
                   f"{spread['rate_error']:.4f} on {spread['window']} -> {entry['law_verdict']}; "
                   f"distance to FPA {dfpa['rate']:+.4f}+-{dfpa['rate_error']:.4f} "
                   f"{dfpa['verdict']} (final {dfpa['final']:.3g}); pool horizon "

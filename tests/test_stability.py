@@ -109,8 +109,8 @@ def test_tree_route_width_of_a_narrow_cloud_is_exactly_one_over_sqrt2_per_join()
 def test_tree_route_holds_the_exact_cauchy_axis_law_and_contracts_a_narrow_cloud():
     law = tree_law_rates(2, "fpa_random_axes", "alternating", generations=12, members=1024,
                          replicas=6, seed=2)
-    spread = law.sel(observable="chart_spread")
-    # an exact fixed law: its chart spread neither grows nor shrinks, and the rate is held
+    spread = law.sel(observable="pair_distance")
+    # an exact fixed law: its width (pair distance) neither grows nor shrinks, and the rate is held
     # within the law verdict's resolution (|r| + t se <= 0.01)
     assert abs(float(spread.rate)) < 5 * float(spread.rate_error) + 2e-3
     assert vd.law_verdict(float(spread.rate), float(spread.rate_error),
@@ -118,7 +118,7 @@ def test_tree_route_holds_the_exact_cauchy_axis_law_and_contracts_a_narrow_cloud
                           replicas=6) == "fixed law"
     narrow = tree_law_rates(2, "near_pressureless", "alternating", generations=10,
                             members=128, replicas=4, seed=2, eps=1e-3)
-    rate = narrow.sel(observable="chart_spread")
+    rate = narrow.sel(observable="pair_distance")
     assert abs(float(rate.rate) - WIDTH_RATE) < 4 * float(rate.rate_error) + 2e-3
     assert vd.law_verdict(float(rate.rate), float(rate.rate_error), 1.0,
                           replicas=4) == "flows to a point"

@@ -55,10 +55,23 @@ TREE_RULE: Final = (
 )
 
 
-#: Observables of the tree route: the pool's statistics (``rgflow.pool.statistics``), log
-#: median per generation.
+#: Observables of the tree route, log median per generation: the pool's statistics
+#: (``rgflow.pool.statistics``) and ``pair_distance``, the projector distance
+#: ``||P_a - P_b||_F`` between independent members (consecutive pairs): a width that needs no
+#: reference point (no median constraint, no chart), so that its estimator is unbiased at every
+#: member count, for narrow clouds and broad laws alike.
 TREE_OBSERVABLES: Final = ("distance_fpa", "distance_pressureless", "distance_median",
-                           "chart_spread")
+                           "chart_spread", "pair_distance")
+
+
+def pair_distances(rows: np.ndarray) -> np.ndarray:
+    """``||P_a - P_b||_F`` of the consecutive pairs ``(0, 1), (2, 3), ...`` of canonical rows
+    (orthonormal: ``||P_a - P_b||_F^2 = 2c - 2 ||Q_a Q_b^T||_F^2``)."""
+    half = rows.shape[0] // 2
+    a, b = rows[0 : 2 * half : 2], rows[1 : 2 * half : 2]
+    overlap = np.einsum("nci,ndi->ncd", a, b)
+    c = rows.shape[1]
+    return np.sqrt(np.maximum(2.0 * c - 2.0 * np.sum(overlap * overlap, axis=(1, 2)), 0.0))
 
 
 def _checked(dim, ensemble, generations, members, replicas, window, kick=None):
@@ -110,8 +123,9 @@ def _tree_logs(dim: int, ensemble: str, schedule: str, generations: int, leaves:
                     rows = np.ascontiguousarray(rows[~bad])
             stats = population_statistics(rows, dim, normal_of(max(g, 1)), normal_of(g + 1))
             for k, name in enumerate(TREE_OBSERVABLES):
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    logs[k, r, g] = math.log(max(float(stats[name][median]), 0.0) or 1e-300)
+                value = (float(np.median(pair_distances(rows))) if name == "pair_distance"
+                         else float(stats[name][median]))
+                logs[k, r, g] = math.log(max(value, 0.0) or 1e-300)
     return logs, dropped
 
 
@@ -227,8 +241,9 @@ def tree_law_rates(
     """Growth rates of an unkicked law's own observables by the tree route.
 
     The tree-route counterpart of :func:`rgflow.stability.law_rates`, for laws whose pool
-    horizon is the genealogy bound: every :data:`TREE_OBSERVABLES` (``distance_median`` is the
-    width, ``chart_spread`` the spread of chart coordinates in the joining chart).  Arguments
+    horizon is the genealogy bound: every :data:`TREE_OBSERVABLES` (``pair_distance`` is the
+    reference-free width, ``distance_median`` the width to the median constraint,
+    ``chart_spread`` the spread of chart coordinates in the joining chart).  Arguments
     as in :func:`tree_rates`, without the kick.
 
     Returns

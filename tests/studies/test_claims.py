@@ -81,7 +81,7 @@ MUTATIONS = {
         contraction={"mean": 0.707, "se": 0.001}),
     "P19": lambda r: r["fixed_point_classes"]["results"]["invariance_all_hold"].update(
         admissible_stress_family=False, implied_constraint_family=False),
-    "P19n": lambda r: [e["observables"]["chart_spread"].update(rate=-0.1, rate_error=1e-6)
+    "P19n": lambda r: [e["observables"]["pair_distance"].update(rate=-0.1, rate_error=1e-6)
                        for e in r["stability_spectrum"]["results"]["laws"]],
     "N2": lambda r: _set(r, ["pool_trust", "results", "lattice", "max_ks_over_iid95"], 5.0),
     "N3": lambda r: _every(r["fpa_axes_drift"]["results"]["cases"],
