@@ -151,6 +151,12 @@ def window_slopes(log_series: np.ndarray, start: int, end: int) -> np.ndarray:
     return out
 
 
+#: A rate class read as a stability verdict (the scan's fixed-window verdict,
+#: ``rgflow.scan.fit.classify``): approaching the set is stable, leaving it unstable.
+INTERVAL_VIEW: Final = {"approaching": "stable", "leaving": "unstable", "flat": "neutral",
+                        "undecided": "undecided"}
+
+
 def rate_class(low: float, high: float, tolerance: float = RATE_TOLERANCE) -> str:
     """``approaching`` / ``leaving`` / ``flat`` / ``undecided`` for a slope interval."""
     if not (math.isfinite(low) and math.isfinite(high)):

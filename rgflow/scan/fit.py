@@ -75,16 +75,9 @@ def log_slope(series: np.ndarray) -> float:
 
 
 def classify(low: float, high: float, centre: float) -> str:
-    """Interval ``[low, high]`` against ``centre +- TOLERANCE``."""
-    if not (math.isfinite(low) and math.isfinite(high)):
-        return "undecided"
-    if high < centre - TOLERANCE:
-        return "stable"
-    if low > centre + TOLERANCE:
-        return "unstable"
-    if centre - TOLERANCE <= low and high <= centre + TOLERANCE:
-        return "neutral"
-    return "undecided"
+    """Interval ``[low, high]`` against ``centre +- TOLERANCE``: the named view
+    ``rgflow.verdicts.INTERVAL_VIEW`` of ``rgflow.verdicts.rate_class`` (one procedure)."""
+    return vd.INTERVAL_VIEW[vd.rate_class(low - centre, high - centre, TOLERANCE)]
 
 
 def predicted_contraction(point: GridPoint) -> float:
