@@ -64,7 +64,7 @@ REPLICAS = study.pick(4, 16)
 DEPTHS = study.pick((16, 32), (16, 32, 64))
 #: Smoothing width of the compared profiles (cells): the largest block side compared.
 SMOOTH = float(2 ** max(KS))
-REFINE = {"march": study.pick((1, 2, 4), (1, 2, 4, 8)), "elliptic": (1, 2, 4)}
+REFINE = {"march": study.pick((1, 2, 4), (1, 2, 4, 8)), "elliptic": study.pick((1, 2), (1, 2, 4))}
 #: Refined realisations (the elliptic refined solves, 1024 x 512 in full mode, cost ~1 min each).
 REFINE_REPLICAS = {"march": study.pick(1, 2), "elliptic": 1}
 #: Convergence rule (the issue's): every successive refinement step shrinks by >= this factor.
