@@ -51,7 +51,8 @@ row space).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Final, Literal
 
 import numpy as np
@@ -70,6 +71,10 @@ RANK_TOL: Final = 1e-8
 #: Border columns beyond the known gauge directions (doubled when the nullity needs more).
 EXTRA_BORDERS: Final = 3
 MAX_BORDERS: Final = 256
+#: Error of a first-order scheme in units of its refinement step (``1 / (1 - 2^-1)``).
+FIRST_ORDER_FACTOR: Final = 2.0
+#: Largest default refinement factor of ``homogenize(tol=...)``.
+MAX_REFINEMENT: Final = 16
 #: The dense residual route is for small fields only (unknowns of the staggered grid).
 MAX_DENSE_UNKNOWNS: Final = 6000
 #: Seed of the random borders (the result does not depend on them beyond rounding).
@@ -122,6 +127,16 @@ class Homogenized:
         solves (residual method).
     borders : int
         Number of border columns used.
+    refinement : int
+        Refinement factor ``s`` of the returned level (1: the field as given).
+    order : float
+        Observed convergence order used for Richardson extrapolation (NaN: none).
+    converged : bool or None
+        Whether ``homogenize(tol=...)`` met its ``tol`` (None: no ``tol`` given).
+    refinement_steps : tuple of float
+        The steps ``|P(s) - P(2s)|`` of the refinement ladder.
+    error_estimate : float
+        The estimated projector error (a property; see its docstring).
     """
 
     dim: int
@@ -139,6 +154,37 @@ class Homogenized:
     residual: float = 0.0
     borders: int = 0
     tolerances: dict = field(default_factory=dict)
+    refinement: int = 1
+    order: float = math.nan
+    converged: bool | None = None
+    refinement_steps: tuple = ()
+    _estimate: list = field(default_factory=list, repr=False, compare=False)
+    # (field, keyword arguments) of the solve, for the one-step estimate (picklable: results
+    # cross process boundaries in batches)
+    _source: tuple | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def error_estimate(self) -> float:
+        """Estimated projector error ``|P - P_exact|`` of this result.
+
+        With ``tol`` given to :func:`homogenize`: from its refinement ladder (the Richardson
+        correction where the convergence order is established, else the last step).  Without
+        it: one refinement step, ``FIRST_ORDER_FACTOR |P(1) - P(2)|`` (every cell split into
+        ``2^d`` sub-cells; the factor 2 is the error of a first-order scheme given its step),
+        computed on first use (it costs a solve of ``2^d`` times the cells) and kept.  NaN if
+        the two counts of effective constraints differ.
+        """
+        if not self._estimate:
+            if self._source is None:
+                return math.nan
+            source_field, options = self._source
+            fine = homogenize(refine_field(source_field, 2), **options)
+            # the owned stencil is first order (the issue's refinement series: 9.6e-3 from
+            # the limit at s = 1, steps 4.6e-3, 1.8e-3, ...): error ~ step / (1 - 2^-1)
+            step = (float(np.linalg.norm(fine.projector - self.projector))
+                    if fine.n_effective == self.n_effective else math.nan)
+            self._estimate.append(FIRST_ORDER_FACTOR * step)
+        return self._estimate[0]
 
     @property
     def n_block(self) -> int:
@@ -668,6 +714,8 @@ def homogenize(
     rank_tol: float = RANK_TOL,
     null_tol: float = NULL_TOL,
     borders: int = EXTRA_BORDERS,
+    tol: float | None = None,
+    max_factor: int = MAX_REFINEMENT,
 ) -> Homogenized:
     """Exact effective constraint of a periodic field of local constraints (the direct solve).
 
@@ -689,11 +737,21 @@ def homogenize(
     borders : int
         Random border columns beyond the known gauge directions (the first try; doubled when
         the nullity needs more).
+    tol : float, optional
+        Wanted projector accuracy.  The field is refined (each cell split into ``s^d``
+        sub-cells, ``s = 1, 2, 4, ...`` up to ``max_factor``) until the error estimate is
+        below ``tol`` (:data:`REFINEMENT_RULE`); the result is the finest level, Richardson-
+        extrapolated where the convergence order is established, with ``converged`` saying
+        whether ``tol`` was met.  Without ``tol``: the field as given, whose
+        ``error_estimate`` is one refinement step (computed when first read).
+    max_factor : int
+        Largest refinement factor ``s`` (a power of 2).
 
     Returns
     -------
     Homogenized
-        The effective constraint (``p`` when it has ``c`` rows), its count and diagnostics.
+        The effective constraint (``p`` when it has ``c`` rows), its count, diagnostics and
+        ``error_estimate``.
 
     Examples
     --------
@@ -719,11 +777,96 @@ def homogenize(
         raise InputError("method: 'airy' (the Airy stress function) exists in d = 2 only")
     if method == "auto":
         method = "airy" if dim == 2 else "staggered"
-    if method == "airy":
-        return _homogenize_airy(rows, shape, stencil, rank_tol, null_tol, int(borders))
-    if method == "staggered":
-        return _homogenize_staggered(rows, shape, stencil, rank_tol, null_tol, int(borders))
-    return _homogenize_residual(rows, shape, stencil, rank_tol, null_tol)
+    if tol is not None and not (isinstance(tol, (int, float)) and 0.0 < float(tol) < 2.0):
+        raise InputError(f"tol: must be a number in (0, 2) (a projector distance), got {tol!r}")
+    if (isinstance(max_factor, bool) or not isinstance(max_factor, (int, np.integer))
+            or max_factor < 2 or max_factor & (max_factor - 1)):
+        raise InputError(f"max_factor: must be a power of 2 >= 2, got {max_factor!r}")
+
+    def solve(factor: int) -> Homogenized:
+        field_s = p_field if factor == 1 else refine_field(p_field, factor)
+        _dim, shape_s, rows_s = field_rows(field_s)
+        if method == "airy":
+            return _homogenize_airy(rows_s, shape_s, stencil, rank_tol, null_tol, int(borders))
+        if method == "staggered":
+            return _homogenize_staggered(rows_s, shape_s, stencil, rank_tol, null_tol,
+                                         int(borders))
+        return _homogenize_residual(rows_s, shape_s, stencil, rank_tol, null_tol)
+
+    if tol is None:
+        options = {"method": method, "stencil": stencil, "rank_tol": rank_tol,
+                   "null_tol": null_tol, "borders": int(borders)}
+        return replace(solve(1), _source=(p_field, options))
+    return _refined_solve(solve, float(tol), int(max_factor))
+
+
+#: Observed orders accepted for Richardson extrapolation (the owned stencil is first order
+#: near a smooth limit; outside this range the convergence is not of a known order).
+ORDER_RANGE: Final = (0.5, 4.0)
+#: Two successive observed orders agree (the order is established) within this.
+ORDER_AGREEMENT: Final = 0.5
+REFINEMENT_RULE: Final = (
+    "levels s = 1, 2, 4, ...: steps d_s = |P(s) - P(2s)| (projector distance); observed order "
+    "p_s = log2(d_s / d_2s); the order is established when two successive p agree within "
+    f"{ORDER_AGREEMENT:g} and lie in [{ORDER_RANGE[0]:g}, {ORDER_RANGE[1]:g}]; then the "
+    "estimate is the Richardson correction d_last / (2^p - 1) and the result the extrapolated "
+    "projector P(S) + (P(S) - P(S/2)) / (2^p - 1), projected onto its top eigenvectors (the "
+    "effective constraint's count); else the estimate is the last step d_last and the result "
+    "P(S) unextrapolated; stop when the estimate < tol (converged) or at max_factor (not "
+    "converged); a change of the effective count between levels is not converging"
+)
+
+
+def _refined_solve(solve: Callable[[int], Homogenized], tol: float,
+                   max_factor: int) -> Homogenized:
+    """The refinement ladder of ``homogenize(tol=...)`` (:data:`REFINEMENT_RULE`)."""
+    levels = [solve(1)]
+    steps: list[float] = []
+    orders: list[float] = []
+    factor = 1
+    estimate, order = math.inf, math.nan
+    result = levels[0]
+    while factor < max_factor:
+        factor *= 2
+        levels.append(solve(factor))
+        coarse, fine = levels[-2], levels[-1]
+        if fine.n_effective != coarse.n_effective:
+            steps.append(math.inf)
+            estimate, result = math.inf, fine
+            continue
+        steps.append(float(np.linalg.norm(fine.projector - coarse.projector)))
+        result, estimate, order = fine, steps[-1], math.nan
+        if len(steps) >= 2 and steps[-1] > 0 and math.isfinite(steps[-2]):
+            orders.append(math.log2(steps[-2] / steps[-1]) if steps[-1] > 0 else math.inf)
+        if len(orders) >= 2:
+            p1, p2 = orders[-2], orders[-1]
+            if (ORDER_RANGE[0] <= p2 <= ORDER_RANGE[1] and abs(p1 - p2) <= ORDER_AGREEMENT):
+                order = p2
+                correction = (fine.projector - coarse.projector) / (2.0**order - 1.0)
+                estimate = steps[-1] / (2.0**order - 1.0)
+                result = _extrapolated(fine, fine.projector + correction)
+        if estimate < tol:
+            break
+    return replace(result, refinement=factor, order=order, converged=bool(estimate < tol),
+                   refinement_steps=tuple(steps), _estimate=[float(estimate)],
+                   tolerances={**result.tolerances, "tol": tol, "max_factor": max_factor})
+
+
+def _extrapolated(fine: Homogenized, projector: np.ndarray) -> Homogenized:
+    """``fine`` with the constraint of the extrapolated (symmetric) ``projector``: its top
+    ``n_effective`` eigenvectors, in the canonical gauge."""
+    k = fine.n_effective
+    if k == 0:
+        return fine
+    sym = 0.5 * (projector + projector.T)
+    _vals, vecs = np.linalg.eigh(sym)
+    rows = vecs[:, ::-1][:, :k].T
+    p = None
+    if k == fine.n_block:
+        rows_c = rep.canonical_rows(rows[None])
+        p = rep.rows_to_p(rows_c)[0]
+        rows = rows_c[0]
+    return replace(fine, rows=rows, p=p, projector=rows.T @ rows)
 
 
 # ------------------------------------------------------------------------------ the 2x1 rule
