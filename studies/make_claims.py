@@ -936,7 +936,10 @@ def _n8(res):
                  f"{pm(grains['error_at_largest'], 2)}, counts {grains['counts']} (no refined "
                  "truth: a grain field is its cells)")
     verdict = (f"new: the direct solve does not converge under refinement for "
-               f"{len(unconverged)} of {len(names)} cases ({', '.join(unconverged) or 'none'}); "
+               f"{len(unconverged)} of {len(names)} cases ({', '.join(unconverged) or 'none'}): "
+               "there is no periodic truth for them, and no statement of the rule's error is "
+               "made against it (the well-posed test of those fields is the point-load "
+               "response, row N14); "
                f"the rule's error is resolved against a refined truth for "
                f"{len(names) - len(unresolved)} of {len(names)}")
     return (" | ".join(parts), verdict, "rule_vs_direct.json: summary, refinement",
