@@ -191,15 +191,17 @@ def stability_report(ds) -> str:
     """Plain-text stability table (:func:`rgflow.stability.stability_table`), one row per
     fixed point x perturbation x schedule: rate +- se, route, window, horizon, verdict."""
     header = (f"{'d':>1s} {'fixed point':17s} {'perturbation':22s} {'schedule':16s} "
-              f"{'rate/gen':>9s} {'se':>7s} {'route':5s} {'window':>7s} {'horizon':>7s} "
-              f"{'linear':6s} verdict")
+              f"{'rate/gen':>9s} {'se':>7s} {'exact':>7s} {'route':5s} {'window':>7s} "
+              f"{'horizon':>7s} {'linear':6s} verdict")
     lines = [header, "-" * len(header)]
     for i in range(ds.sizes["row"]):
         r = ds.isel(row=i)
         lines.append(
             f"{int(r.dim):1d} {str(r.fixed_point.values):17s} {str(r.perturbation.values):22s} "
             f"{str(r.schedule.values):16s} {_fmt(float(r.rate), 9, 4)} "
-            f"{_fmt(float(r.rate_error), 7, 4)} {str(r.route.values):5s} "
+            f"{_fmt(float(r.rate_error), 7, 4)} "
+            f"{_fmt(float(r.exact_rate) if 'exact_rate' in r else math.nan, 7, 4)} "
+            f"{str(r.route.values):5s} "
             f"{int(r.window_start):>3d}-{int(r.window_stop):<3d} {int(r.horizon):>7d} "
             f"{'yes' if bool(r.linear) else 'no':6s} {str(r.verdict.values)}")
     lines.append("")

@@ -9,13 +9,14 @@ import math
 
 import numpy as np
 import pytest
+import sympy
 
 from rgflow import verdicts as vd
 from rgflow.cli import main
 from rgflow.errors import InputError
 from rgflow.files.netcdf import read_netcdf
 from rgflow.plot import plot_stability_table
-from rgflow.stability.table import Case, row_key, stability_table
+from rgflow.stability.table import EXACT_RATES, Case, row_key, stability_table
 
 WIDTH_RATE = math.log(1.0 / math.sqrt(2.0))
 CASES = (
@@ -50,6 +51,21 @@ def test_verdicts_are_rate_verdict_of_the_rates_and_routes_follow_the_horizon(ta
     assert set(iso.verdict.values) == {"neutral"}
     cauchy = table.where(table.fixed_point == "fpa_random_axes", drop=True)
     assert set(cauchy.route.values) == {"tree"}
+
+
+def test_exact_rates_are_symbolic_and_the_measured_rates_meet_them(table):
+    from symbolic.stability import stability_summary
+
+    summary = stability_summary()
+    for name in ("d2_fpa", "d2_pressureless", "d3_fpa", "d3_pressureless"):
+        factor = float(sympy.sympify(summary[name]["spread_factor_per_step"]))
+        assert math.log(factor) == pytest.approx(EXACT_RATES[("fpa_lab", "width")], abs=1e-15)
+    for i in range(table.sizes["row"]):
+        r = table.isel(row=i)
+        exact = float(r.exact_rate)
+        if math.isfinite(exact):
+            assert abs(float(r.rate) - exact) < 5 * float(r.rate_error) + 2e-3, (
+                str(r.fixed_point.values), str(r.perturbation.values))
 
 
 def test_a_resumed_table_equals_an_uninterrupted_one(table):

@@ -12,6 +12,7 @@ replicas), written next to it as :data:`TABLE_RULE`.  Pure numerics: the CLI
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Final
@@ -73,6 +74,20 @@ PERTURBATIONS: Final = {
     ("distance", "offset"): "offset off the set",
     ("offset", "offset"): "offset along constants",
     ("offset", "angle"): "axis rotation",
+}
+
+#: Exact linear-order rates where symbolic has the closed form (``symbolic.stability``: the
+#: linear part of every join at a constant fixed point is I/2, so a narrow cloud's spread
+#: contracts by ``stability_summary()[...]["spread_factor_per_step"] = 1/sqrt 2`` per join and
+#: a mean offset along the constants is conserved), per (fixed point class, perturbation);
+#: ``tests/test_stability_table.py`` checks these numbers against symbolic.
+EXACT_RATES: Final = {
+    **{(point, "width"): math.log(1.0 / math.sqrt(2.0))
+       for point in ("pressureless", "fpa_lab", "fpa_rotated", "fpa")},
+    **{(point, perturbation): 0.0
+       for point in ("pressureless", "fpa_lab", "fpa_rotated", "fpa")
+       for perturbation in ("offset along constants", "isotropic offset", "axis rotation",
+                            "offset off the set")},
 }
 
 #: Narrow clouds' eps-kicked distance falls with the width until the cloud sits on its mean,
@@ -168,7 +183,8 @@ def stability_table(
         ``verdict``, ``route`` (pool / tree), ``window_start``, ``window_stop``, ``horizon``,
         ``horizon_limited_by``, ``linear``, ``kick``, ``pool_rate``, ``pool_rate_error`` (the
         pool's, also where the tree decides), ``kick_large``, ``rate_large_kick``,
-        ``rate_error_large_kick``; rules in ``attrs``.
+        ``rate_error_large_kick``, ``exact_rate`` (:data:`EXACT_RATES`, NaN where there is no
+        closed form); rules in ``attrs``.
     """
     for d in dims:
         if d not in (2, 3):
@@ -224,6 +240,7 @@ def stability_table(
                                 window=(case.dim, tree_generations), **case.fixed)
                 rec.update(route="tree", rate=float(tr.rate), rate_error=float(tr.rate_error),
                            window_start=int(tr.window_start), window_stop=int(tr.window_stop))
+            rec["exact_rate"] = EXACT_RATES.get((case.fixed_point, case.perturbation), math.nan)
             rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"], replicas=replicas)
             records.append(rec)
             if on_row is not None:
@@ -238,7 +255,9 @@ def stability_table(
     )
     out.attrs.update({
         "table_rule": TABLE_RULE, "verdict_rule": vd.RATE_VERDICT_RULE,
-        "horizon_rule": "rgflow.trust.TRUST_RULES", "n": n, "generations": generations,
+        "horizon_rule": "rgflow.trust.TRUST_RULES",
+        "exact_rates": "linear order, symbolic.stability (EXACT_RATES)", "n": n,
+        "generations": generations,
         "replicas": replicas, "seed": seed, "schedules": json.dumps(list(schedules)),
         "dims": json.dumps(list(dims)), "tree_generations": tree_generations,
         "tree_members": tree_members, "rgflow_version": __version__,
