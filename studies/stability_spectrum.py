@@ -301,6 +301,13 @@ for i in range(tab.sizes["row"]):
           + (f" {num('rate'):+.4f}+-{num('rate_error'):.4f}" if num("route") == "tree" else "")
           + ")")
 
+# %%
+# the table at a glance: fixed point x perturbation x schedule, colour = rate, mark = verdict
+from rgflow.plot import plot_stability_table  # noqa: E402  (figures after the numbers)
+
+fig, _ = plot_stability_table(tab)
+study.save_figure(fig, "table")
+
 # %% [markdown]
 # ## D. Symmetries that make entries one measurement (exact)
 
