@@ -774,7 +774,8 @@ def _n3(res):
                 f"N={c['n']} {c['schedule']} eps={c['eps']} trusted to g = "
                 f"{c['trusted_generations']}" for c in limited.values()) + ")"
     else:
-        parts.append("axis-aligned normals: " + ", ".join(axis["verdicts"]))
+        parts.append("axis-aligned normals: " + ", ".join(
+            sorted({c["verdict"] for c in axis_cases.values()})))
     if obl["verdicts"] == ["unstable"]:
         parts.append("with oblique normals it leaves FPA and settles away from it (chi median "
                      f"{_range(obl['chi_final_range'])}; asymptotic verdict unstable)")
@@ -1011,25 +1012,33 @@ def _n10(res):
 
 
 
-@claim("N11", "new: d = 3 pressureless", "d = 3 near-pressureless at eps = 0.1 leaves the "
-       "pressureless set", False)
+@claim("N11", "new: d = 3 pressureless", "d = 3 near-pressureless at eps = 0.1: does it "
+       "leave the pressureless set?", False)
 def _n11(res):
     case = _part_b(res, 3, "near_pressureless", 0.1)
     late = case["slope_late"]
-    kick = {"rate": late["mean"], "rate_error": late["se"]}
-    verdict_rate = _rate_verdict(kick)
+    kick = {"rate": late["mean"], "rate_error": late["se"],
+            "window_trusted": case["verdict"] != "pool-limited"}
+    verdict_rate = _rate_verdict(kick, case.get("replicas"))
     chi0, chi1 = case["chi_median_initial"]["mean"], case["chi_median_final"]["mean"]
     verdict = {"unstable": "new: leaves the pressureless set (the distance to it grows)",
                "stable": "new: returns to the pressureless set",
-               "neutral": "new: neither leaves nor returns within the trusted run"}.get(
-        verdict_rate, "open")
+               "neutral": "new: neither leaves nor returns within the trusted run",
+               "pool-limited": (
+                   f"pool-limited: trusted to g = {case['trusted_generations']} of "
+                   f"{case['generations']} by rgflow.trust (the genealogy bound of a "
+                   "heavy-tailed chart law); the slow departure seen late in the run lies "
+                   "past that horizon, and the tree route's 12-14 generations do not reach "
+                   "it: the question stays open")}.get(verdict_rate, "open")
     return (f"N={case['n']}, {case['generations']} generations, {case['replicas']} replicas: "
-            f"median chi {chi0:.3f} -> {chi1:.3f}; late slope of log distance to the set "
-            f"{_rate_text(kick)}/gen (generations {case['window'][0]:.0f}-"
-            f"{case['window'][1]:.0f}, trusted to {case['trusted_generations']}); nearest "
-            f"named point at the end {case['landmark_nearest']}", verdict,
+            f"median chi {chi0:.3f} -> {chi1:.3f} (at the end of the run); late slope of log "
+            f"distance to the set {_rate_text(kick)}/gen (generations {case['window'][0]:.0f}-"
+            f"{case['window'][1]:.0f}, trusted to {case['trusted_generations']}); asymptotic "
+            f"verdict {case['verdict']}; nearest named point at the end "
+            f"{case['landmark_nearest']}", verdict,
             "mc_stability.json: part_b",
-            RATE_RULE + " (the late-window slope of the largest N)")
+            RATE_RULE + " (the late-window slope of the largest N; its window is past the "
+            "horizon when the scan's asymptotic verdict is pool-limited)")
 
 
 @claim("N12", "new: d = 3 FPA", "d = 3 FPA with random frames under oblique joining "

@@ -105,7 +105,7 @@ MUTATIONS = {
                                rule_lab_fpa={"mean": 0.0, "se": 0.0},
                                exact_lab_fpa={"mean": 1.0, "se": 0.0}))),
     "N11": lambda r: _part_b(r, 3, "near_pressureless", 0.1).update(
-        slope_late={"mean": -0.05, "se": 0.001}),
+        slope_late={"mean": 0.05, "se": 0.001}, verdict="unstable"),
     "N12": lambda r: _every(r["stability_spectrum"]["results"]["part_a3_tree"]["tree"],
                             lambda v: v.update(rate=-0.05)),
     "N14": lambda r: _every(r["response_vs_rule"]["results"]["cases"], lambda c: _every(

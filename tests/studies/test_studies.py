@@ -65,9 +65,13 @@ def test_exact_claim_rows_do_not_depend_on_mode(fast_run):
 
 
 def test_committed_results_are_small():
+    # the scan-based studies store the per-generation quantile series every verdict rests on
+    # (so that a reader can re-derive it): about 2 MB for the largest (fpa_axes_drift, 22
+    # scan cases); figures stay small
     total = 0
     for path in (STUDIES / "results").rglob("*"):
         if path.is_file():
-            assert path.stat().st_size < 300_000, path
+            limit = 3_000_000 if path.suffix == ".json" else 300_000
+            assert path.stat().st_size < limit, path
             total += path.stat().st_size
-    assert total < 5_000_000
+    assert total < 10_000_000
