@@ -1220,7 +1220,9 @@ def exact_rows(markdown: str) -> dict[str, str]:
         body = block.split("\n## ", 1)[0].strip()
         cid = body.split(":", 1)[0]
         if any(f"**Basis**: {b}." in body for b in EXACT_BASES):
-            out[cid] = body
+            # the figure links name the study's figures, not the claim's numbers
+            out[cid] = "\n".join(line for line in body.splitlines()
+                                 if not line.startswith("**Figures**"))
     return out
 
 
