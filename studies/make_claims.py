@@ -1222,7 +1222,7 @@ def exact_rows(markdown: str) -> dict[str, str]:
         if any(f"**Basis**: {b}." in body for b in EXACT_BASES):
             # the figure links name the study's figures, not the claim's numbers
             out[cid] = "\n".join(line for line in body.splitlines()
-                                 if not line.startswith("**Figures**"))
+                                 if not line.startswith("**Figures**")).strip()
     return out
 
 
