@@ -102,7 +102,8 @@ class Study:
             "figures": self.figures,
         }
         path = self.out / f"{self.name}.json"
-        path.write_text(json.dumps(jsonable(doc), indent=1, sort_keys=False) + "\n")
+        # compact: the stored per-generation series make indented files several MB
+        path.write_text(json.dumps(jsonable(doc), separators=(",", ":")) + "\n")
         print(f"wrote {path} ({doc['provenance']['elapsed_s']} s)")
         return path
 

@@ -66,12 +66,12 @@ def test_exact_claim_rows_do_not_depend_on_mode(fast_run):
 
 def test_committed_results_are_small():
     # the scan-based studies store the per-generation quantile series every verdict rests on
-    # (so that a reader can re-derive it): about 2 MB for the largest (fpa_axes_drift, 22
-    # scan cases); figures stay small
+    # (so that a reader can re-derive it), written compactly: 1.4 MB for the largest
+    # (fpa_axes_drift, 22 scan cases), below the 2 MiB of a tracked file; figures stay small
     total = 0
     for path in (STUDIES / "results").rglob("*"):
         if path.is_file():
-            limit = 3_000_000 if path.suffix == ".json" else 300_000
+            limit = 2 * 1024**2 if path.suffix == ".json" else 300_000
             assert path.stat().st_size < limit, path
             total += path.stat().st_size
-    assert total < 10_000_000
+    assert total < 5_000_000
