@@ -343,10 +343,25 @@ def _p6(res):
         z = res.get("grains_ensembles", "rigidity")
         text = "; ".join(f"{k}: z = {v['mean_coordination']:.3f}" for k, v in z.items())
     except Missing:
-        text = "no experimental data in the toolkit"
-    return (f"not testable with the toolkit (no experiment); generated packings are trivalent "
-            f"by construction ({text})", "open", "grains_ensembles.json: rigidity",
-            "open: the claim is about experiments, which the toolkit has no data on")
+        text = "no generated packings"
+    rule = ("with simulated packings (real_packings.json: the rough-limit coordination z0 +- se "
+            "extrapolated to zero pressure): consistent if |z0 - 3.1| <= 0.1 + 2 se, else "
+            "inconsistent (simulations, not the paper's experiment); without them open: "
+            "generated packings are trivalent by construction and test nothing")
+    try:
+        p6 = res.get("real_packings", "p6")
+    except Missing:
+        return (f"no simulated packings in the results; generated packings are trivalent by "
+                f"construction ({text})", "open", "grains_ensembles.json: rigidity", rule)
+    z0, se = p6.get("z0"), p6.get("z0_se")
+    if z0 is None or se is None or not (math.isfinite(z0) and math.isfinite(se)):
+        return (f"simulated packings gave no rough-limit coordination ({text})", "open",
+                "real_packings.json: p6", rule)
+    ok = abs(z0 - 3.1) <= 0.1 + 2.0 * se
+    return (f"LAMMPS frictional disks, friction {p6.get('friction')}: z0 = {z0:.3f} ± {se:.3f} "
+            f"({p6.get('extrapolation')})",
+            ("consistent" if ok else "inconsistent") + " (simulations, not the experiment)",
+            "real_packings.json: p6", rule)
 
 
 @claim("P7", STC, "\"One has a choice of which grain in the unit cell to use, and they give equal "

@@ -115,6 +115,18 @@ MUTATIONS = {
 }
 
 
+def test_p6_reads_simulated_packings_when_there_are_some():
+    # no real_packings.json in the committed results: open; with a measurement the verdict
+    # follows the numbers (consistent within 0.1 + 2 se of 3.1, else inconsistent)
+    res = _results()
+    assert _verdicts(res)["P6"] == "open"
+    for z0, expected in ((3.08, "consistent"), (3.5, "inconsistent")):
+        mutated = copy.deepcopy(res)
+        mutated.docs["real_packings"] = {"results": {"p6": {
+            "z0": z0, "z0_se": 0.05, "friction": 100.0, "extrapolation": "test"}}}
+        assert _verdicts(mutated)["P6"].startswith(expected)
+
+
 def test_every_measured_claim_has_a_mutation():
     measured = {cid for cid, _s, _q, basis, _f in mc.CLAIMS
                 if basis in ("Monte Carlo", "direct solve")}
