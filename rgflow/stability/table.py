@@ -22,6 +22,7 @@ import xarray as xr
 
 from rgflow import verdicts as vd
 from rgflow._version import __version__
+from rgflow.checks import int_in
 from rgflow.errors import InputError
 from rgflow.stability.growth import growth_rates
 from rgflow.stability.tree import tree_rates
@@ -134,11 +135,6 @@ def row_key(case: Case, schedule: str) -> str:
     return f"{case.dim}|{case.fixed_point}|{case.perturbation}|{schedule}"
 
 
-def _check_int(name: str, value: Any, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise InputError(f"{name}: must be an integer >= {low}, got {value!r}")
-
-
 def stability_table(
     *,
     dims: Sequence[int] = (2, 3),
@@ -189,11 +185,11 @@ def stability_table(
     for d in dims:
         if d not in (2, 3):
             raise InputError(f"dims: each must be 2 or 3, got {d!r}")
-    _check_int("n", n, 8)
-    _check_int("generations", generations, 2)
-    _check_int("replicas", replicas, 2)
-    _check_int("tree_generations", tree_generations, 2)
-    _check_int("tree_members", tree_members, 64)
+    int_in("n", n, 8)
+    int_in("generations", generations, 2)
+    int_in("replicas", replicas, 2)
+    int_in("tree_generations", tree_generations, 2)
+    int_in("tree_members", tree_members, 64)
     from rgflow.pool.step import SCHEDULES
 
     for s in schedules:

@@ -28,6 +28,7 @@ import xarray as xr
 from rgflow import ensembles
 from rgflow._version import __version__
 from rgflow.blockmap import combine_rows
+from rgflow.checks import int_in
 from rgflow.errors import InputError
 from rgflow.pool.result import QUANTILE_MEDIAN
 from rgflow.pool.statistics import population_statistics
@@ -85,8 +86,7 @@ def _checked(dim, ensemble, generations, members, replicas, window, kick=None):
         raise InputError(f"kick: expected a positive finite number, got {kick!r}")
     for name, value, low in (("generations", generations, 2), ("members", members, MIN_MEMBERS),
                              ("replicas", replicas, 2)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise InputError(f"{name}: must be an integer >= {low}, got {value!r}")
+        int_in(name, value, low)
     leaves = members * 2**generations
     if leaves > MAX_LEAVES:
         raise InputError(f"generations: members * 2^generations = {leaves} fresh draws exceed "
