@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize studies studies-fast clean
+.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize bench-response bench-packings studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -52,6 +52,12 @@ bench-compile: $(STAMP)
 
 bench-homogenize: $(STAMP)
 	$(BIN)/python benchmarks/bench_homogenize.py --big
+
+bench-response: $(STAMP)
+	$(BIN)/python benchmarks/bench_response.py
+
+bench-packings: $(STAMP)
+	$(BIN)/python benchmarks/bench_packings.py
 
 bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/bench_memory.py 2 10000000

@@ -303,6 +303,34 @@ def draw_ensemble(
     return rep.canonical_rows(raw, f"ensemble {ensemble!r}", copy=False)  # raw is ours
 
 
+def draw_field(
+    dim: int, ensemble: str, shape: tuple[int, ...], seed: int, **params: Any
+) -> np.ndarray:
+    """Draw a lattice field of full constraints ``p``, shape ``shape + (dim,) * 4``.
+
+    Cell ``(i_0, i_1, ...)`` is member ``ravel_multi_index(i, shape)`` (C order) of
+    :func:`draw_ensemble` with ``grid_shape=shape``, so a field is the lattice mode's
+    population of the same seed, laid out on its grid.
+
+    Parameters
+    ----------
+    dim : {2, 3}
+    ensemble : str
+        One of :data:`ENSEMBLES` except ``from_array``.
+    shape : tuple of int
+        Cells along each axis; ``len(shape)`` is the number of lattice axes (a d = 2
+        response field has ``(L, H)``).
+    seed : int
+    **params
+        Ensemble parameters (see :data:`PARAMETERS`).
+    """
+    shape = tuple(int(n) for n in shape)
+    if not shape or any(n < 1 for n in shape):
+        raise InputError(f"shape: expected positive cell counts, got {shape!r}")
+    rows = draw_ensemble(dim, ensemble, math.prod(shape), seed, grid_shape=shape, **params)
+    return rep.rows_to_p(rows).reshape(shape + (dim,) * 4)
+
+
 def rows_from_population(
     population: Any, dim: int, n: int | None = None, grid_shape: tuple[int, ...] | None = None
 ) -> np.ndarray:

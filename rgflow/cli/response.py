@@ -64,7 +64,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
     from rgflow import ensembles as ens
-    from rgflow import representation as rep
 
     if (args.field is None) == (args.ensemble is None):
         raise InputError("rgflow response: give exactly one of --ensemble NAME or --field FILE")
@@ -84,8 +83,7 @@ def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
             raise InputError(f"--{name}: must be in 1..16384, got {getattr(args, name)}")
     params = {n: getattr(args, n) for n in ("eps", "isotropic", "offset", "angle")}
     params = {k: v for k, v in params.items() if v is not None}
-    rows = ens.draw_ensemble(2, args.ensemble, args.width * args.depth, args.seed, **params)
-    field = rep.rows_to_p(rows).reshape(args.width, args.depth, 2, 2, 2, 2)
+    field = ens.draw_field(2, args.ensemble, (args.width, args.depth), args.seed, **params)
     return field, {"ensemble": args.ensemble, "seed": args.seed, "params": params}
 
 

@@ -81,9 +81,7 @@ def replica_seeds(
 
 def draw_field(dim: int, ensemble: str, side: int, seed: int, **params: Any) -> np.ndarray:
     """The lattice mode's field of this seed as full constraints, shape ``(L,)*d + (d,)*4``."""
-    rows = ens.draw_ensemble(dim, ensemble, side**dim, seed, grid_shape=(side,) * dim, **params)
-    flat = rows.reshape((-1,) + rows.shape[-2:])
-    return rep.rows_to_p(flat).reshape((side,) * dim + (dim,) * 4)
+    return ens.draw_field(dim, ensemble, (side,) * dim, seed, **params)
 
 
 # ------------------------------------------------------------------------------ one field
