@@ -22,10 +22,16 @@
 # (``hierarchical_rule``: the lattice mode on the same 2^k grid, same field) is measured
 # against it.
 #
-# * Part A, refinement: a "truth" must not depend on how finely a cell is resolved.  Every
-#   cell is split into s^d sub-cells with the same constraint, s = 1, 2, 4, 8 (d = 3: 1, 2,
-#   4), and the change of the effective constraint is measured.  The rule is compared only
-#   where the refinement change is well below the rule's error (rule stated with the result).
+# * Part A, refinement: a "truth" must not depend on how finely a cell is resolved.  The
+#   truth is ``homogenize(field, tol=..., max_factor=S)``: every cell split into s^d sub-cells
+#   with the same constraint, s = 1, 2, 4, ... <= S, Richardson-extrapolated where the
+#   convergence order is established (``rgflow.homogenize.solve.REFINEMENT_RULE``), with its
+#   ``error_estimate`` and ``converged``.  The wanted accuracy is stated per field:
+#   ``tol = TOL_FRACTION x`` the rule's error against the unrefined solve (below the error
+#   being judged), and the budget S is the largest power of 2 with L S <= REFINED_SIDE.
+#   The rule is compared with the truth only where the solve converged and the rule's error
+#   exceeds 3x the solve's error estimate; elsewhere (hyperbolic fields) there is no periodic
+#   truth and the well-posed test is the point-load response (``response_vs_rule``).
 # * Part B, d = 2: the rule's error (projector distance to the exact constraint) for
 #   k = 1..8 (L = 2..256), near-pressureless, near-FPA, FPA with random axes, Gaussian and
 #   grain-level (Voronoi packings) fields, at several disorder amplitudes, with replicas.
@@ -48,15 +54,23 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow import verdicts
 from rgflow.grains import PackingError, grain_grid, voronoi_packing
-from rgflow.homogenize.solve import hierarchical_rule, homogenize, refine_field
+from rgflow.homogenize.solve import REFINEMENT_RULE, hierarchical_rule, homogenize
 
 study = Study("rule_vs_direct", "the 2x1 rule against the direct solve of whole fields")
 SEED = 2003
 D2_KS = study.pick((1, 2, 3), (1, 2, 3, 4, 5, 6, 7, 8))
 D3_KS = study.pick((1,), (1, 2, 3, 4))
-#: The refined truth: each cell split into s^d sub-cells, s the largest power of 2 with
-#: L s <= this (and s <= 8); its change from s/2 to s estimates its own error (first order).
+#: The refinement budget of the truth: ``max_factor`` is the largest power of 2 with
+#: L s <= this (and s <= 8); sides with no budget (s = 1) carry only the unrefined solve and
+#: its one-step ``error_estimate`` (d = 2; in d = 3 that step, an L = 32 solve, is out of reach).
 REFINED_SIDE = {2: study.pick(16, 128), 3: study.pick(2, 8)}
+#: The truth's wanted accuracy, relative to the rule's error (against the unrefined solve) on
+#: the same field: well below the 1/3 at which a comparison counts as resolved.
+TOL_FRACTION = 0.1
+#: ... and never below this (a projector distance; round-off of the solve is ~1e-10).
+TOL_FLOOR = 1e-7
+#: The unrefined solve's one-step error estimate (a solve at 2L) is computed up to this side.
+ESTIMATE_SIDE = {2: study.pick(32, 256), 3: 0}
 GRAIN_KS = study.pick((1,), (1, 2, 3, 4))
 
 
@@ -119,17 +133,23 @@ def oblique_normals(dim, generations, seed):
     return list(normals / np.linalg.norm(normals, axis=1, keepdims=True))
 
 
-def refine_factor(dim, side):
+def max_factor_at(dim, side):
+    """The refinement budget at this side (1: none)."""
     s = 1
     while 2 * s * side <= REFINED_SIDE[dim] and 2 * s <= 8:
         s *= 2
     return s
 
 
+def truth_tol(rule_error):
+    return max(TOL_FRACTION * rule_error, TOL_FLOOR)
+
+
 def measure(field, seed, oblique=False):
-    """One field: exact solve (cells as given, and refined), the rule, their distances and the
-    set coordinates."""
+    """One field: the unrefined solve, the truth ``homogenize(field, tol=...)`` where the side
+    has a refinement budget, the rule, their distances and the set coordinates."""
     dim = field.shape[-1]
+    side = field.shape[0]
     exact = homogenize(field)
     rule = hierarchical_rule(field)
     out = {"n_effective": exact.n_effective, "rank_gap": exact.rank_gap,
@@ -137,15 +157,19 @@ def measure(field, seed, oblique=False):
     if exact.p is None:  # not a single block constraint: no rule comparison, counted
         return out
     out["rule_error"] = exact.distance_to(rule)
-    s = refine_factor(dim, field.shape[0])
+    if side <= ESTIMATE_SIDE[dim]:  # the unrefined solve's own error (one refinement step)
+        out["unrefined_error_estimate"] = exact.error_estimate
+    s = max_factor_at(dim, side)
     if s > 1:
-        fine = homogenize(refine_field(field, s))
-        half = fine if s == 2 else homogenize(refine_field(field, s // 2))
-        half = exact if s == 2 else half
-        if fine.p is not None and half.p is not None:
-            out["refined_rule_error"] = fine.distance_to(rule)
-            out["refined_step"] = float(np.linalg.norm(fine.projector - half.projector))
-            out["refined_factor"] = s
+        tol = truth_tol(out["rule_error"])
+        truth = homogenize(field, tol=tol, max_factor=s)
+        out["truth_tol"] = tol
+        out["converged"] = bool(truth.converged)
+        out["refined_factor"] = truth.refinement
+        if truth.p is not None:
+            out["refined_rule_error"] = truth.distance_to(rule)
+            # the truth's own error: its error_estimate (the key name of the earlier ladder)
+            out["refined_step"] = truth.error_estimate
     out["exact_sets"] = set_distances(exact.p)
     out["rule_sets"] = set_distances(rule)
     if dim == 3:
@@ -161,11 +185,16 @@ def measure(field, seed, oblique=False):
 
 def summarise(records):
     keys = ["rule_error", "oblique_rule_error", "exact_lab_fpa", "rule_lab_fpa",
-            "oblique_rule_lab_fpa", "refined_rule_error", "refined_step"]  # fmt: skip
+            "oblique_rule_lab_fpa", "refined_rule_error", "refined_step", "truth_tol",
+            "unrefined_error_estimate"]  # fmt: skip
     factors = sorted({r["refined_factor"] for r in records if "refined_factor" in r})
     out = {"replicas": len(records), "refined_factor": factors[0] if factors else 1,
            "n_effective": sorted({r["n_effective"] for r in records}),
            "min_rank_gap": min(r["rank_gap"] for r in records)}  # fmt: skip
+    flags = [r["converged"] for r in records if "converged" in r]
+    if flags:  # the truth's verdict: converged to its tol in every replica
+        out["converged_fraction"] = float(np.mean(flags))
+        out["converged"] = bool(all(flags))
     for key in keys:
         vals = [r[key] for r in records if key in r]
         if vals:
@@ -183,50 +212,62 @@ def summarise(records):
 # %% [markdown]
 # ## Part A: does the exact constraint converge when each cell is refined?
 #
-# Rule: with steps ``delta_s = |P(s) - P(2s)|``, the refinement is "converging" if every
-# ratio of successive (median) steps exceeds 1.5; the first-order tail estimate of the error
-# at s = 1, ``|P(1) - P(s_max)| + delta_last``, is the "discretisation error" quoted.  It is
-# reported per case and never assumed.
+# Per case, at one side and a few seeds, ``homogenize(field, tol=truth_tol(rule error),
+# max_factor=...)``: its refinement steps ``d_s = |P(s) - P(2s)|``, observed order,
+# ``error_estimate`` and ``converged`` (``REFINEMENT_RULE``).  "converged": the solve met its
+# tol for every seed; "converging" (the earlier rule, kept for the claims): every ratio of
+# successive median steps exceeds 1.5.  Reported per case and never assumed.
 
 # %%
-def refinement(dim, ensemble, params, side, factors, seeds):
+def refinement(dim, ensemble, params, side, max_factor, seeds):
     runs = []
     for seed in seeds:
         field = draw_field(dim, ensemble, side, seed, **params)
-        projectors = [homogenize(refine_field(field, s)).projector for s in factors]
-        steps = [float(np.linalg.norm(a - b)) for a, b in zip(projectors, projectors[1:],
-                                                               strict=False)]
+        unrefined = homogenize(field)
+        rule_error = unrefined.distance_to(hierarchical_rule(field)) \
+            if unrefined.p is not None else math.nan  # fmt: skip
+        tol = truth_tol(rule_error) if math.isfinite(rule_error) else TOL_FLOOR
+        truth = homogenize(field, tol=tol, max_factor=max_factor)
         runs.append({
-            "steps": steps,
-            "error_estimate": float(np.linalg.norm(projectors[0] - projectors[-1])) + steps[-1],
+            "steps": list(truth.refinement_steps), "tol": tol, "converged": bool(truth.converged),
+            "order": truth.order, "refinement": truth.refinement,
+            "error_estimate": truth.error_estimate,
             "hyperbolic_fraction": float(np.mean(rep.propagation_type(field) == rep.HYPERBOLIC))
             if dim == 2 else math.nan,
         })  # fmt: skip
-    steps = np.array([r["steps"] for r in runs])
-    median = np.median(steps, axis=0)
+    depth = min(len(r["steps"]) for r in runs)  # the levels every seed reached
+    median = np.median(np.array([r["steps"][:depth] for r in runs]), axis=0)
     last_ratio = float(median[-2] / max(median[-1], 1e-300)) if median.size > 1 else math.nan
     return {
-        "side": side, "factors": list(factors), "seeds": list(seeds),
-        "steps_median": np.median(steps, axis=0).tolist(),
+        "side": side, "max_factor": max_factor, "factors": [2**i for i in range(depth + 1)],
+        "seeds": list(seeds), "tol": [r["tol"] for r in runs],
+        "steps_median": median.tolist(),
         "last_ratio_median": last_ratio,
         # every ratio of successive median steps above 1.5 (the rule of CLAIMS rows N7-N10)
         "converging": bool(median.size > 1 and np.all(median[:-1] > 1.5 * median[1:])),
+        # the solve's own verdict: error estimate below tol for every seed
+        "converged": bool(all(r["converged"] for r in runs)),
+        "converged_fraction": float(np.mean([r["converged"] for r in runs])),
+        "refinement": [r["refinement"] for r in runs],
+        "order": [r["order"] for r in runs],
         "error_estimate": mean_se([r["error_estimate"] for r in runs]),
         "hyperbolic_fraction": float(np.mean([r["hyperbolic_fraction"] for r in runs])),
     }  # fmt: skip
 
 
-REFINE = {2: (study.pick(4, 8), study.pick((1, 2, 4), (1, 2, 4, 8))),
-          3: (study.pick(2, 4), study.pick((1, 2, 3), (1, 2, 4)))}  # fmt: skip
+REFINE = {2: (study.pick(4, 8), study.pick(4, 8)),
+          3: (study.pick(2, 4), study.pick(2, 4))}  # fmt: skip
 refine_results = {}
 for dim, cases in ((2, CASES), (3, D3_CASES)):
-    side, factors = REFINE[dim]
+    side, max_factor = REFINE[dim]
     for name, ensemble, params in cases:
         seeds = [SEED + i for i in range(study.pick(2 if dim == 2 else 1, 3 if dim == 2 else 2))]
-        refine_results[f"d{dim} {name}"] = refinement(dim, ensemble, params, side, factors, seeds)
+        refine_results[f"d{dim} {name}"] = refinement(dim, ensemble, params, side, max_factor,
+                                                      seeds)
         r = refine_results[f"d{dim} {name}"]
         print(f"refine d={dim} {name:30s} steps {np.round(r['steps_median'], 5)} "
-              f"ratio {r['last_ratio_median']:.2f} err {fmt(r['error_estimate'])}")
+              f"ratio {r['last_ratio_median']:.2f} err {fmt(r['error_estimate'])} "
+              f"converged {r['converged_fraction']:.2f} (tol {np.median(r['tol']):.2g})")
 
 
 # %% [markdown]
@@ -248,7 +289,8 @@ def size_scan(dim, cases, ks, oblique):
             print(f"d={dim} {name:30s} L={side:4d} rule error "
                   f"{fmt(s.get('rule_error', nan))} refined (s={s['refined_factor']}) "
                   f"{fmt(s.get('refined_rule_error', nan))} step "
-                  f"{fmt(s.get('refined_step', nan))} counts {s['n_effective']}")
+                  f"{fmt(s.get('refined_step', nan))} converged {s.get('converged')} "
+                  f"counts {s['n_effective']}")
     return out
 
 
@@ -275,8 +317,10 @@ for k in GRAIN_KS:
 # * growth with L: slope of log(rule error) against log L over the sizes L >= 8 with its
 #   standard error from the fit; "grows" if slope > 2 se and > 0.1, "decreases" if
 #   < -2 se and < -0.1, else "saturates";
-# * trusted comparison: the rule's error at a case's refinement size exceeds 3x the
-#   refinement error estimate there (else the comparison is "not resolved");
+# * trusted comparison ("resolved"): at a size with a refinement budget, the truth
+#   ``homogenize(field, tol=...)`` converged in every replica and the rule's error against it
+#   exceeds 3x its error estimate (else "not resolved"; for hyperbolic fields the solve does
+#   not converge: no periodic truth, see ``response_vs_rule``);
 # * set distance scaling: slope of log(spread over replicas of the set coordinate) against
 #   log L, exact and rule (the rule predicts spread ~ 1/L, slope -1).
 
@@ -302,7 +346,10 @@ def growth_class(fit):
     return "saturates"
 
 
-def derived(scan, dim):
+def derived(scan, dim, family_converged=None):
+    """Per case; ``family_converged[name]``: Part A's verdict for the case (a comparison is
+    judged only where the family's refinement converged too: a lone zero step of a tiny
+    hyperbolic field is no evidence of a periodic truth)."""
     out = {}
     for name, by_side in scan.items():
         sides = sorted(by_side)
@@ -313,13 +360,20 @@ def derived(scan, dim):
                "error_at_largest": by_side[sides[-1]].get("rule_error"),
                "largest_side": sides[-1],
                "counts": sorted({c for s in sides for c in by_side[s]["n_effective"]})}
-        # resolved sizes: the rule's error against the refined truth exceeds 3x that truth's
-        # own error estimate (its last refinement step)
-        resolved = [x for x in sides if "refined_rule_error" in by_side[x]
+        # resolved sizes: the truth converged (every replica) and the rule's error against it
+        # exceeds 3x the truth's own error estimate
+        family_ok = True if family_converged is None else bool(family_converged.get(name))
+        row["family_converged"] = family_ok
+        row["converged_sides"] = [x for x in sides if by_side[x].get("converged") and family_ok]
+        resolved = [x for x in row["converged_sides"] if "refined_rule_error" in by_side[x]
                     and by_side[x]["refined_rule_error"]["mean"]
                     > 3 * by_side[x]["refined_step"]["mean"]]  # fmt: skip
         row["resolved_sides"] = resolved
         row["refined_sides"] = [x for x in sides if "refined_rule_error" in by_side[x]]
+        row["truth"] = "converged" if row["converged_sides"] else (
+            "no periodic truth (the direct solve does not converge under refinement; the "
+            "well-posed test is the point-load response, response_vs_rule)"
+            if row["refined_sides"] else "no refined truth")
         if resolved:
             row["refined_error_at_largest_resolved"] = by_side[resolved[-1]]["refined_rule_error"]
             row["refined_step_at_largest_resolved"] = by_side[resolved[-1]]["refined_step"]
@@ -336,11 +390,14 @@ def derived(scan, dim):
     return out
 
 
-def eps_order(scan, family, key="rule_error"):
-    """Slope of log(error) against log(eps) at the largest L that has ``key`` for every eps."""
+def eps_order(scan, family, key="rule_error", converged=None):
+    """Slope of log(error) against log(eps) at the largest L that has ``key`` for every eps
+    (and, with ``converged`` = {name: converged sides}, where the truth converged for every
+    eps)."""
     names = [n for n in scan if n.startswith(family + " eps=")]
     sides = [x for x in (sorted(scan[names[0]]) if names else [])
-             if all(key in scan[n][x] for n in names)]  # fmt: skip
+             if all(key in scan[n][x] and (not converged or x in converged[n])
+                    for n in names)]  # fmt: skip
     if not sides:
         return {"side": None, "slope": math.nan, "se": math.nan}
     side = sides[-1]
@@ -350,12 +407,15 @@ def eps_order(scan, family, key="rule_error"):
     return {"side": side, "eps": eps, "errors": err, **fit}
 
 
+d2_rows = derived(d2, 2, {n: refine_results[f"d2 {n}"]["converged"] for n in d2})
+d2_converged = {n: row["converged_sides"] for n, row in d2_rows.items()}
 summary = {
-    "d2": derived(d2, 2),
-    "d3": derived(d3, 3),
-    "grains": derived({"grains": grains}, 2)["grains"] if len(grains) >= 1 else None,
+    "d2": d2_rows,
+    "d3": derived(d3, 3, {n: refine_results[f"d3 {n}"]["converged"] for n in d3}),
+    # grains: a grain field is its cells (no family refinement in Part A): never judged
+    "grains": derived({"grains": grains}, 2, {})["grains"] if len(grains) >= 1 else None,
     "eps_order_d2": {f: eps_order(d2, f) for f in ("near_pressureless", "near_fpa")},
-    "eps_order_d2_refined": {f: eps_order(d2, f, "refined_rule_error")
+    "eps_order_d2_refined": {f: eps_order(d2, f, "refined_rule_error", d2_converged)
                              for f in ("near_pressureless", "near_fpa")},
     "eps_order_d3": {f: eps_order(d3, f) for f in ("near_pressureless", "near_fpa")},
 }
@@ -363,7 +423,8 @@ for key in ("d2", "d3"):
     for name, row in summary[key].items():
         fit = row["growth_fit"]
         print(key, name, row["growth"], f"{fit['slope']:.3g} +- {fit['se']:.2g}",
-              "resolved at", row["resolved_sides"], "refined growth", row["refined_growth"])
+              "converged at", row["converged_sides"], "resolved at", row["resolved_sides"],
+              "refined growth", row["refined_growth"])
 print("eps order", summary["eps_order_d2"], summary["eps_order_d3"])
 
 # %% [markdown]
@@ -407,7 +468,12 @@ study.save_figure(fig, "weights")
 study.write(
     {"seed": SEED, "d2_ks": D2_KS, "d3_ks": D3_KS, "grain_ks": GRAIN_KS,
      "cases": [c[0] for c in CASES], "d3_cases": [c[0] for c in D3_CASES],
-     "refine": {str(k): v for k, v in REFINE.items()}, "stencil": "owned"},
+     "refine": {str(k): v for k, v in REFINE.items()}, "stencil": "owned",
+     "refined_side": {str(k): v for k, v in REFINED_SIDE.items()},
+     "estimate_side": {str(k): v for k, v in ESTIMATE_SIDE.items()},
+     "truth": f"homogenize(field, tol=max({TOL_FRACTION} x rule error against the unrefined "
+              f"solve, {TOL_FLOOR:g}), max_factor = largest power of 2 <= 8 with L s <= "
+              "refined_side)", "refinement_rule": REFINEMENT_RULE},
     {"refinement": refine_results,
      "d2": {n: {str(s): v for s, v in by.items()} for n, by in d2.items()},
      "d3": {n: {str(s): v for s, v in by.items()} for n, by in d3.items()},
