@@ -189,6 +189,78 @@ def test_constant_elliptic_field_gives_the_half_space_lorentzian(q):
     assert r.centre[16] == pytest.approx(x0 + (dx * exact).sum() / exact.sum(), abs=0.2)
 
 
+def half_space_point_force(n_cols, x0, z, q, force):
+    """Periodised half-space traction ``(s_xz, s_zz)`` of a point force ``(F_x, F_z)`` on a
+    constant elliptic ``q``: ``t = Re[(lam, 1) G(xi)]``, ``xi = x - lam z``,
+    ``lam = a + i b`` (the eigenvector ``(lam, 1)`` of ``A``), ``G = -i (F_z + F_x/lam) / (pi
+    xi)``; on the surface ``s_zz -> F_z delta + ...``, ``s_xz -> F_x delta + ...`` (the point
+    parts; the rest are the conjugate ``1/x`` tails).  ``1/xi`` periodised as
+    ``(pi/L) cot(pi xi / L)``.  ``F_z`` alone gives the Lorentzian of :func:`lorentzian`."""
+    a, b = _lorentzian_ab(np.asarray(q, float))
+    lam = a + 1j * b
+    periodic = (np.pi / n_cols) / np.tan(np.pi * (np.arange(n_cols) - x0 - lam * z) / n_cols)
+    g = -1j * (force[1] + force[0] / lam) / np.pi * periodic
+    return np.real(lam * g), np.real(g)
+
+
+@pytest.mark.parametrize("q", [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.3], [0.3, 0.5]],
+                               [[0.5, -0.2], [-0.2, 2.0]]])  # fmt: skip
+def test_constant_elliptic_field_under_a_tangential_load_is_the_half_space_solution(q):
+    """F_x alone: s_xz is the Lorentzian (F_x/pi) b z / |xi|^2 and s_zz its conjugate
+    F_x b (2 a z - x) / (pi |lam|^2 |xi|^2), periodised, within 3 % (L1) at depths 8..32
+    (measured <= 0.8 %; against depth z - 1/2 instead 3.5-5.3 % at z = 8, so the test sees
+    the plane's depth).  s_zz is compared with its row mean removed: a uniform s_zz is an
+    exact solution without surface shear, which the half space fixes by decay (principal-value
+    sum a F_x / |lam|^2) and the slab by its base (sum 0, the sum rule)."""
+    q = np.asarray(q)
+    n_cols, n_rows, x0 = 128, 128, 40
+    r = point_load(constant_field(q, n_cols, n_rows), x0, force=(1.0, 0.0))
+    assert r.method == "elliptic" and r.details["problems"] == ["tangential"]
+    for z in (8, 16, 24, 32):
+        sxz, szz = half_space_point_force(n_cols, x0, z, q, (1.0, 0.0))
+        assert np.abs(r.stress[z, :, 0, 1] - sxz).sum() / np.abs(sxz).sum() < 0.03
+        centred = szz - szz.mean()
+        got = r.stress[z, :, 1, 1] - r.stress[z, :, 1, 1].mean()
+        assert np.abs(got - centred).sum() / np.abs(centred).sum() < 0.03
+    np.testing.assert_allclose(r.row_sums[:, 1], 1.0, atol=1e-10)
+    np.testing.assert_allclose(r.row_sums[:, 2], 0.0, atol=1e-10)
+    # the stress tensor closes with the constraint (s_xx from the local q)
+    np.testing.assert_allclose(
+        q[0, 0] * r.stress[1:, :, 0, 0] + 2 * q[0, 1] * r.stress[1:, :, 0, 1]
+        + q[1, 1] * r.stress[1:, :, 1, 1], 0.0, atol=1e-12)
+
+
+def test_elliptic_point_force_matches_the_half_space_and_is_linear_in_the_load():
+    """(F_x, F_z) = (0.6, -1.0) on a constant anisotropic q: against the exact point force
+    (an independent route: the superposition is done on the complex potential G) within 3 %
+    L1 of s_xz and of the mean-free s_zz at z = 8, 24; and on a disordered elliptic field
+    (eps 0.1) the response is F_x resp(1, 0) + F_z resp(0, 1) to rounding, with the row sums
+    F_x, F_z on every plane (1e-10)."""
+    q = np.array([[1.0, 0.3], [0.3, 0.5]])
+    n_cols, n_rows, x0, force = 128, 96, 64, (0.6, -1.0)
+    r = point_load(constant_field(q, n_cols, n_rows), x0, force=force)
+    assert r.details["problems"] == ["normal", "tangential"]
+    for z in (8, 24):
+        sxz, szz = half_space_point_force(n_cols, x0, z, q, force)
+        got_xz = r.stress[z, :, 0, 1] - r.stress[z, :, 0, 1].mean()
+        got_zz = r.stress[z, :, 1, 1] - r.stress[z, :, 1, 1].mean()
+        for got, exact in ((got_xz, sxz - sxz.mean()), (got_zz, szz - szz.mean())):
+            assert np.abs(got - exact).sum() / np.abs(exact).sum() < 0.03
+    field = disordered("near_pressureless", 48, 32, seed=4, eps=0.1)
+    tangential, normal = point_load(field, 9, (1.0, 0.0)), point_load(field, 9, (0.0, 1.0))
+    both = point_load(field, 9, force)
+    assert both.method == "elliptic"
+    np.testing.assert_allclose(both.stress, force[0] * tangential.stress
+                               + force[1] * normal.stress, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(both.row_sums[:, 1], force[0], atol=1e-10)
+    np.testing.assert_allclose(both.row_sums[:, 2], force[1], atol=1e-10)
+    # a distributed load of both components: the sum of its point loads
+    traction = np.zeros((48, 2))
+    traction[3], traction[30] = (0.4, 1.0), (-0.7, 0.2)
+    parts = point_load(field, 3, (0.4, 1.0)).stress + point_load(field, 30, (-0.7, 0.2)).stress
+    np.testing.assert_allclose(surface_load(field, traction).stress, parts, atol=1e-12)
+
+
 # ------------------------------------------------------------------------- typed refusals
 def test_mixed_type_field_is_refused_naming_cells_and_types():
     field = np.concatenate([constant_field([[1, 0], [0, -1]], 8, 3),
@@ -243,10 +315,8 @@ def test_non_finite_field_is_refused():
         point_load(field, 2)
 
 
-def test_elliptic_solve_refuses_a_tangential_load_and_march_on_elliptic():
+def test_march_on_an_elliptic_field_is_refused():
     field = constant_field([[1, 0], [0, 1]], 8, 4)
-    with pytest.raises(InputError, match="F_x = 0"):
-        point_load(field, 2, force=(0.5, 1.0))
     with pytest.raises(MixedTypeFieldError, match="'march' is not well posed"):
         point_load(field, 2, method="march")
 
@@ -329,3 +399,4 @@ def test_surface_load_is_the_superposition_of_point_loads(ensemble):
     assert total.force == pytest.approx((fx, 0.5))
     with pytest.raises(InputError, match="traction"):
         surface_load(field, np.zeros((31, 2)))
+

@@ -128,11 +128,17 @@ def point_load(
         ``(F_x, F_z)``, the traction ``(s_xz, s_zz)`` of column ``x0`` on the surface plane.
     method : {"auto", "march", "elliptic"}
         ``"march"``: hyperbolic fields, a Cauchy problem in depth (both traction components on
-        the surface, nothing at the bottom).  ``"elliptic"``: elliptic fields, a boundary-value
-        problem (the normal load on the surface, a frictionless base below plane H; ``F_x``
-        must be 0).  ``"auto"`` picks by the field's type.
+        the surface, nothing at the bottom).  ``"elliptic"``: elliptic fields, the sum of two
+        boundary-value problems, one traction component prescribed on each boundary
+        (:data:`rgflow.response.elliptic.PROBLEMS`): ``F_z`` as the surface normal traction
+        over a frictionless base, ``F_x`` as the surface shear over a base free of normal
+        traction; the other surface component is the solution's zero-net reaction (the
+        conjugate tail of the half-space point force).  ``"auto"`` picks by the field's type.
     limiter : {"vanleer", "mc", "unlimited", "none"}
-        Wave limiter of the march (``"none"``: first-order upwind).
+        Wave limiter of the march (``"none"``: first-order upwind).  The limited march is not
+        additive in the load (measured defect 1 % at near-FPA eps 0.01, 3-4 % at eps 0.1:
+        :data:`rgflow.response.march.SUPERPOSITION_DEFECT`); ``"unlimited"`` (Lax-Wendroff)
+        and ``"none"`` are linear to rounding (``"unlimited"``: stable, but oscillatory).
     max_substeps : int
         Largest number of march sub-steps per row (``ceil(max |dx/dz|)``).
 
@@ -190,8 +196,9 @@ def surface_load(
     p_field : array_like, shape (L, H, 2, 2, 2, 2)
         As in :func:`point_load`.
     traction : array_like, shape (L, 2)
-        ``(s_xz, s_zz)`` of every column on the surface plane (for ``"elliptic"`` the shear
-        column must be zero: the boundary-value problem takes the normal load only).
+        ``(s_xz, s_zz)`` of every column on the surface plane (for ``"elliptic"``: the point
+        parts of the surface traction, each component the load of its own boundary-value
+        problem).
     method, limiter, max_substeps
         As in :func:`point_load`.
     x0 : int, optional
@@ -241,13 +248,10 @@ def surface_load(
                    "bottom": "none (Cauchy problem in depth)"}  # fmt: skip
         return Response(plane_stress(cells, planes), "march", cells.types, x0, force,
                         slopes, substeps, details)  # fmt: skip
-    if np.any(surface[:, 0]):
-        raise InputError(
-            "force: the elliptic boundary-value problem takes the normal load only "
-            f"(F_x = 0; the surface shear is the solution's reaction), got F_x = {force[0]!r}"
-        )
-    planes = elliptic.solve_traction(cells, surface[:, 1])
-    details = {"surface": "s_zz given; shear free (the solution's reaction)",
-               "bottom": "frictionless base below plane H (s_xz = 0)"}  # fmt: skip
+    planes = elliptic.solve_traction(cells, surface[:, 1], surface[:, 0])
+    used = [name for name, col in (("normal", 1), ("tangential", 0)) if np.any(surface[:, col])]
+    details = {"problems": used,
+               **{side: "; ".join(f"{name} load: {elliptic.PROBLEMS[name][side]}" for name in used)
+                  for side in ("surface", "bottom")}}  # fmt: skip
     return Response(plane_stress(cells, planes), "elliptic", cells.types, x0, force,
                     None, None, details)  # fmt: skip
