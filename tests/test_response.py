@@ -400,3 +400,41 @@ def test_surface_load_is_the_superposition_of_point_loads(ensemble):
     with pytest.raises(InputError, match="traction"):
         surface_load(field, np.zeros((31, 2)))
 
+
+# ------------------------------------------------------------------------- linearity of the march
+def _superposition_defect(field, limiter, loads):
+    """max over planes of |resp(sum) - sum resp|_1 / |sum resp|_1 for s_zz."""
+    traction = np.zeros((field.shape[0], 2))
+    parts = 0.0
+    for x, force in loads:
+        traction[x] += force
+        parts = parts + point_load(field, x, force, limiter=limiter).stress[:, :, 1, 1]
+    total = surface_load(field, traction, limiter=limiter).stress[:, :, 1, 1]
+    return float(np.max(np.abs(total - parts).sum(1) / np.abs(parts).sum(1)))
+
+
+@pytest.mark.parametrize("eps,low,high", [(0.01, 2e-3, 3e-2), (0.1, 1e-2, 0.1)])
+def test_limited_march_superposition_defect_is_pinned_and_linear_modes_are_exact(eps, low, high):
+    """The van Leer march is not additive: two unit normal loads 40 columns apart on a near-FPA
+    field (128 x 64) give a defect of measured 0.9 % (eps 0.01) and 3.8 % (eps 0.1), pinned
+    here to its order of magnitude (the bounds of SUPERPOSITION_DEFECT widened ~3x).  It is
+    positively homogeneous (a doubled load doubles the response to rounding).  The linear
+    modes are additive to rounding; Lax-Wendroff ("unlimited") is stable (the row L2 norm of
+    the traction never exceeds plane 1's) but oscillatory (its negative mass at the bottom is
+    more than twice the limited march's: measured 0.4-0.6 against 0.02-0.15)."""
+    from rgflow.response.march import SUPERPOSITION_DEFECT
+
+    measured = SUPERPOSITION_DEFECT[f"near_fpa eps={eps}"]["vanleer"]
+    assert low < measured[0] <= measured[1] < high
+    field = disordered("near_fpa", 128, 64, seed=1, eps=eps)
+    loads = [(44, (0.0, 1.0)), (84, (0.0, 1.0))]
+    assert low < _superposition_defect(field, "vanleer", loads) < high
+    for limiter in ("unlimited", "none"):
+        assert _superposition_defect(field, limiter, loads + [(50, (0.3, -0.5))]) < 1e-13
+    once = point_load(field, 64, (0.2, 1.0)).stress
+    np.testing.assert_allclose(point_load(field, 64, (0.4, 2.0)).stress, 2 * once, atol=1e-13)
+    lw, vl = point_load(field, 64, limiter="unlimited"), point_load(field, 64)
+    norms = np.sqrt((lw.stress[1:, :, :, 1] ** 2).sum(axis=(1, 2)))
+    assert np.all(norms <= norms[0] * (1 + 1e-12))
+    assert lw.negative_mass[-1] > 2 * vl.negative_mass[-1]
+

@@ -4,6 +4,13 @@ Both traction components are given on the surface plane (the point load) and not
 bottom; the stress at depth z depends only on the cone of characteristics above it, so the
 response is independent of the period until rays wrap round.  Scheme: conservative f-wave
 finite volumes, second order with a wave limiter (:mod:`rgflow.kernels.response_march`).
+
+Linearity (:data:`SUPERPOSITION_DEFECT`): the wave limiter makes the default march nonlinear
+in the load (positively homogeneous, ``resp(c a) = c resp(a)`` for ``c > 0``, but not
+additive).  The linear modes are ``limiter="unlimited"`` (Lax-Wendroff: second order, linear
+to rounding, L2-stable: the row norm of the traction never grows, measured on near-FPA fields,
+but dispersive: oscillations of both signs behind each ray) and ``limiter="none"``
+(first-order upwind: linear, monotone for a constant field, diffusive).
 """
 
 from __future__ import annotations
@@ -23,6 +30,18 @@ LIMITERS: Final = {
     "unlimited": _k.LIMITER_UNLIMITED,
 }
 DEFAULT_LIMITER: Final = "vanleer"
+#: The default (van Leer) march's superposition defect, measured: two unit normal loads 40
+#: columns apart on near-FPA fields of 128 x 64 cells, max over planes of
+#: ``|resp(a + b) - resp(a) - resp(b)|_1 / |resp(a) + resp(b)|_1`` for ``s_zz`` (5 seeds;
+#: on 256 x 128 cells the same, and 10-21 % for a normal load with a nearby opposite load of
+#: both components); the linear modes give < 1e-15.  Measured alongside: the negative mass
+#: at the bottom for a unit load, whose oscillation the limiter suppresses.
+SUPERPOSITION_DEFECT: Final = {
+    "near_fpa eps=0.01": {"vanleer": (0.008, 0.011), "negative_mass_vanleer": (0.014, 0.021),
+                          "negative_mass_unlimited": (0.39, 0.40)},
+    "near_fpa eps=0.1": {"vanleer": (0.030, 0.043), "negative_mass_vanleer": (0.13, 0.18),
+                         "negative_mass_unlimited": (0.54, 0.65)},
+}  # fmt: skip
 
 
 def march_traction(
