@@ -35,6 +35,12 @@
 # split into ``s x s`` sub-cells (same constraint; the load spread over the sub-columns of its
 # column); conclusions are restricted to the cases and depths where it does.
 #
+# The negative mass reported (``negative_mass_micro``) is at the field's own resolution: for
+# disordered near-FPA fields it does not converge under refinement at depths >= 16 cells (it
+# still grows 1.25-1.8x per halving at s = 8, see
+# ``rgflow.response.functionals.negative_mass``), so it is a resolution-bound number, not a
+# property of the continuum response.
+#
 # Run: `python studies/response_vs_rule.py [--fast|--full] [--out DIR]`.
 
 # %%

@@ -438,3 +438,42 @@ def test_limited_march_superposition_defect_is_pinned_and_linear_modes_are_exact
     assert np.all(norms <= norms[0] * (1 + 1e-12))
     assert lw.negative_mass[-1] > 2 * vl.negative_mass[-1]
 
+
+# ------------------------------------------------------------------------- negative mass, refined
+def _negative_mass_refined(field, x0, depth, factors, **opts):
+    """Negative mass at fixed physical depth with every cell split s x s (unit load on the
+    fine column s x0)."""
+    return np.array([point_load(refine_field(field, s) if s > 1 else field, s * x0,
+                                **opts).negative_mass[s * depth] for s in factors])  # fmt: skip
+
+
+def test_negative_mass_converges_to_the_negative_ray_weight_for_a_constant_field():
+    """Slopes 0.3, 0.9: exact negative mass |w_+| = 0.5 at every depth > 0 (the rays of a point
+    load separate at once).  At Z = 2 the numerical rays still overlap: the van Leer error
+    falls from 0.18 (s = 1) to 0.065, 3.3e-3 (s = 2, 4), by more than 2x per halving, and is
+    within 5e-3 at s = 4; the upwind march converges too, slower (0.23, 0.15, 0.036: within
+    0.05).  At Z = 16 (16 cells per unit of depth at s = 1) every level is exact to 1e-5.  The
+    Lax-Wendroff mode does not converge: its negative mass at Z = 8 grows with s (measured
+    1.02, 1.07, 1.14), the oscillations' share (an oscillation-free scheme cannot exceed 0.5)."""
+    field = constant_field(q_with_slopes(0.3, 0.9), 48, 16)
+    factors = (1, 2, 4)
+    for limiter, ratio, bound in (("vanleer", 0.5, 5e-3), ("none", 0.9, 0.05)):
+        error = np.abs(_negative_mass_refined(field, 12, 2, factors, limiter=limiter) - 0.5)
+        assert np.all(error[1:] < ratio * error[:-1])
+        assert error[-1] < bound
+    exact_depth = _negative_mass_refined(field, 12, 16, factors)
+    np.testing.assert_allclose(exact_depth, 0.5, atol=1e-5)
+    lw = _negative_mass_refined(field, 12, 8, factors, limiter="unlimited")
+    assert np.all(lw > 0.9) and np.all(np.diff(lw) > 0.02)
+
+
+def test_negative_mass_of_a_disordered_near_fpa_field_does_not_converge():
+    """Pins the docstring's statement: near-FPA eps 0.1 (64 x 32), Z = 16: the negative mass
+    grows under refinement (measured 0.055, 0.28, 0.57 for s = 1, 2, 4), by more than 1.5x
+    per halving, while the row sums stay exact (the growth is tension balanced by compression,
+    not a loss of force)."""
+    field = disordered("near_fpa", 64, 32, seed=1, eps=0.1)
+    mass = _negative_mass_refined(field, 32, 16, (1, 2, 4))
+    assert np.all(mass[1:] > 1.5 * mass[:-1])
+    fine = point_load(refine_field(field, 4), 128)
+    np.testing.assert_allclose(fine.row_sums[:, 2], 1.0, atol=1e-10)

@@ -45,7 +45,26 @@ def second_moment(stress: np.ndarray, x0: int) -> np.ndarray:
 
 
 def negative_mass(stress: np.ndarray) -> np.ndarray:
-    """``sum_x max(-s_zz, 0)`` per plane ``(H + 1,)`` (tension in a compressive load's response)."""
+    """``sum_x max(-s_zz, 0)`` per plane ``(H + 1,)`` (tension in a compressive load's response).
+
+    A nonlinear functional: it converges under refinement only where the positive and negative
+    parts of the response separate.  Measured (every cell split into ``s x s``, the unit load
+    on one fine column, depth ``Z`` in original cells; tested in ``tests/test_response.py``):
+
+    * constant hyperbolic field with a negative ray (slopes 0.3, 0.9, exact ``|w_+| F = 0.5``):
+      converges with the default (van Leer) and upwind ("none") marches: at ``Z = 2`` the van
+      Leer error is 0.18, 0.065, 3.3e-3, < 1e-5 for ``s = 1, 2, 4, 8`` (exact to 1e-5 once
+      ``Z / h >= 16``); with "unlimited" (Lax-Wendroff) it does **not** converge: 1.14, 1.25,
+      1.36, 1.48 at ``Z = 32`` (the dispersive oscillations grow with resolution);
+    * disordered near-FPA fields (eps 0.03 and 0.1, 64 x 32 cells, two seeds, s = 1, 2, 4,
+      8): it does **not** converge at Z = 16 and 32: it grows at every halving, still by
+      1.25-1.8x from s = 4 to 8 (eps 0.1, Z = 32: 0.08, 0.36, 0.90, 1.40), as ray splitting at
+      the cell interfaces makes rays of both signs that the scheme's diffusion (width
+      ~ sqrt(h Z)) partly cancels; at Z = 4 and 8 the growth slows to 1.01-1.3x from s = 4 to 8
+      (not established either way).  The negative part of the profile smoothed over 2
+      original cells converges at Z = 8 (eps 0.1: 0.0039-0.0043 for s = 1..8) and still grows
+      at Z = 32.  Quote it for disordered fields only with its resolution.
+    """
     return np.maximum(-stress[..., 1, 1], 0.0).sum(-1)
 
 
