@@ -26,9 +26,10 @@
 #   truth is ``homogenize(field, tol=..., max_factor=S)``: every cell split into s^d sub-cells
 #   with the same constraint, s = 1, 2, 4, ... <= S, Richardson-extrapolated where the
 #   convergence order is established (``rgflow.homogenize.solve.REFINEMENT_RULE``), with its
-#   ``error_estimate`` and ``converged``.  The wanted accuracy is stated per field:
-#   ``tol = TOL_FRACTION x`` the rule's error against the unrefined solve (below the error
-#   being judged), and the budget S is the largest power of 2 with L S <= REFINED_SIDE.
+#   ``error_estimate`` and ``converged``.  The wanted accuracy is stated per case and size:
+#   ``tol = TOL_FRACTION x`` the median over the replicas of the rule's error against the
+#   unrefined solve (below the error being judged), and the budget S is the largest power of
+#   2 with L S <= REFINED_SIDE.
 #   The rule is compared with the truth only where the solve converged and the rule's error
 #   exceeds 3x the solve's error estimate; elsewhere (hyperbolic fields) there is no periodic
 #   truth and the well-posed test is the point-load response (``response_vs_rule``).
@@ -141,13 +142,37 @@ def max_factor_at(dim, side):
     return s
 
 
-def truth_tol(rule_error):
-    return max(TOL_FRACTION * rule_error, TOL_FLOOR)
+def truth_tol(rule_errors):
+    """The truth's tol for a set of fields (the replicas of one case and size): TOL_FRACTION x
+    the median of the rule's errors against the unrefined solve, at least TOL_FLOOR."""
+    errors = [e for e in rule_errors if math.isfinite(e)]
+    return max(TOL_FRACTION * float(np.median(errors)), TOL_FLOOR) if errors else TOL_FLOOR
+
+
+def measure_all(fields, seeds, oblique=False):
+    """The replicas of one case and size: :func:`measure` each, then the truth
+    ``homogenize(field, tol=truth_tol(...), max_factor=budget)`` where the side has a budget."""
+    records = [measure(field, seed, oblique) for field, seed in zip(fields, seeds, strict=True)]
+    tol = truth_tol([r.get("rule_error", math.nan) for r in records])
+    for field, rec in zip(fields, records, strict=True):
+        rule = rec.pop("_rule", None)
+        s = max_factor_at(field.shape[-1], field.shape[0])
+        if rule is None or s == 1:
+            continue
+        truth = homogenize(field, tol=tol, max_factor=s)
+        rec["truth_tol"] = tol
+        rec["converged"] = bool(truth.converged)
+        rec["refined_factor"] = truth.refinement
+        if truth.p is not None:
+            rec["refined_rule_error"] = truth.distance_to(rule)
+            # the truth's own error: its error_estimate (the key name of the earlier ladder)
+            rec["refined_step"] = truth.error_estimate
+    return records
 
 
 def measure(field, seed, oblique=False):
-    """One field: the unrefined solve, the truth ``homogenize(field, tol=...)`` where the side
-    has a refinement budget, the rule, their distances and the set coordinates."""
+    """One field: the unrefined solve (with its one-step error estimate up to ESTIMATE_SIDE),
+    the rule, their distances and the set coordinates (the truth: :func:`measure_all`)."""
     dim = field.shape[-1]
     side = field.shape[0]
     exact = homogenize(field)
@@ -157,19 +182,9 @@ def measure(field, seed, oblique=False):
     if exact.p is None:  # not a single block constraint: no rule comparison, counted
         return out
     out["rule_error"] = exact.distance_to(rule)
+    out["_rule"] = rule
     if side <= ESTIMATE_SIDE[dim]:  # the unrefined solve's own error (one refinement step)
         out["unrefined_error_estimate"] = exact.error_estimate
-    s = max_factor_at(dim, side)
-    if s > 1:
-        tol = truth_tol(out["rule_error"])
-        truth = homogenize(field, tol=tol, max_factor=s)
-        out["truth_tol"] = tol
-        out["converged"] = bool(truth.converged)
-        out["refined_factor"] = truth.refinement
-        if truth.p is not None:
-            out["refined_rule_error"] = truth.distance_to(rule)
-            # the truth's own error: its error_estimate (the key name of the earlier ladder)
-            out["refined_step"] = truth.error_estimate
     out["exact_sets"] = set_distances(exact.p)
     out["rule_sets"] = set_distances(rule)
     if dim == 3:
@@ -221,12 +236,14 @@ def summarise(records):
 # %%
 def refinement(dim, ensemble, params, side, max_factor, seeds):
     runs = []
-    for seed in seeds:
-        field = draw_field(dim, ensemble, side, seed, **params)
+    fields = [draw_field(dim, ensemble, side, seed, **params) for seed in seeds]
+    rule_errors = []
+    for field in fields:
         unrefined = homogenize(field)
-        rule_error = unrefined.distance_to(hierarchical_rule(field)) \
-            if unrefined.p is not None else math.nan  # fmt: skip
-        tol = truth_tol(rule_error) if math.isfinite(rule_error) else TOL_FLOOR
+        rule_errors.append(unrefined.distance_to(hierarchical_rule(field))
+                           if unrefined.p is not None else math.nan)  # fmt: skip
+    tol = truth_tol(rule_errors)
+    for field in fields:
         truth = homogenize(field, tol=tol, max_factor=max_factor)
         runs.append({
             "steps": list(truth.refinement_steps), "tol": tol, "converged": bool(truth.converged),
@@ -280,9 +297,10 @@ def size_scan(dim, cases, ks, oblique):
         out[name] = {}
         for k in ks:
             side = 2**k
-            records = [measure(draw_field(dim, ensemble, side, SEED + 1000 * k + r, **params),
-                               SEED + r, oblique)
-                       for r in range(replicas_at(side, dim))]  # fmt: skip
+            replicas = range(replicas_at(side, dim))
+            records = measure_all(
+                [draw_field(dim, ensemble, side, SEED + 1000 * k + r, **params) for r in replicas],
+                [SEED + r for r in replicas], oblique)  # fmt: skip
             out[name][side] = summarise(records)
             s = out[name][side]
             nan = {"mean": math.nan}
@@ -298,12 +316,14 @@ d2 = size_scan(2, CASES, D2_KS, oblique=False)
 d3 = size_scan(3, D3_CASES, D3_KS, oblique=True)
 grains = {}
 for k in GRAIN_KS:
-    records = []
+    fields, seeds = [], []
     for r in range(study.pick(2, 4)):
         try:
-            records.append(measure(grain_field(k, SEED + r), SEED + r))
+            fields.append(grain_field(k, SEED + r))
+            seeds.append(SEED + r)
         except PackingError as exc:  # an empty cell at this k: named, not hidden
             print(f"grains k={k} replica {r}: {exc}")
+    records = measure_all(fields, seeds) if fields else []
     if records:
         grains[2**k] = summarise(records)
         print(f"d=2 grains L={2**k:4d} rule error {fmt(grains[2**k]['rule_error'])}")
@@ -471,9 +491,9 @@ study.write(
      "refine": {str(k): v for k, v in REFINE.items()}, "stencil": "owned",
      "refined_side": {str(k): v for k, v in REFINED_SIDE.items()},
      "estimate_side": {str(k): v for k, v in ESTIMATE_SIDE.items()},
-     "truth": f"homogenize(field, tol=max({TOL_FRACTION} x rule error against the unrefined "
-              f"solve, {TOL_FLOOR:g}), max_factor = largest power of 2 <= 8 with L s <= "
-              "refined_side)", "refinement_rule": REFINEMENT_RULE},
+     "truth": f"homogenize(field, tol=max({TOL_FRACTION} x the replicas' median rule error "
+              f"against the unrefined solve, {TOL_FLOOR:g}), max_factor = largest power of 2 "
+              "<= 8 with L s <= refined_side)", "refinement_rule": REFINEMENT_RULE},
     {"refinement": refine_results,
      "d2": {n: {str(s): v for s, v in by.items()} for n, by in d2.items()},
      "d3": {n: {str(s): v for s, v in by.items()} for n, by in d3.items()},
