@@ -189,6 +189,78 @@ def test_constant_elliptic_field_gives_the_half_space_lorentzian(q):
     assert r.centre[16] == pytest.approx(x0 + (dx * exact).sum() / exact.sum(), abs=0.2)
 
 
+def half_space_point_force(n_cols, x0, z, q, force):
+    """Periodised half-space traction ``(s_xz, s_zz)`` of a point force ``(F_x, F_z)`` on a
+    constant elliptic ``q``: ``t = Re[(lam, 1) G(xi)]``, ``xi = x - lam z``,
+    ``lam = a + i b`` (the eigenvector ``(lam, 1)`` of ``A``), ``G = -i (F_z + F_x/lam) / (pi
+    xi)``; on the surface ``s_zz -> F_z delta + ...``, ``s_xz -> F_x delta + ...`` (the point
+    parts; the rest are the conjugate ``1/x`` tails).  ``1/xi`` periodised as
+    ``(pi/L) cot(pi xi / L)``.  ``F_z`` alone gives the Lorentzian of :func:`lorentzian`."""
+    a, b = _lorentzian_ab(np.asarray(q, float))
+    lam = a + 1j * b
+    periodic = (np.pi / n_cols) / np.tan(np.pi * (np.arange(n_cols) - x0 - lam * z) / n_cols)
+    g = -1j * (force[1] + force[0] / lam) / np.pi * periodic
+    return np.real(lam * g), np.real(g)
+
+
+@pytest.mark.parametrize("q", [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.3], [0.3, 0.5]],
+                               [[0.5, -0.2], [-0.2, 2.0]]])  # fmt: skip
+def test_constant_elliptic_field_under_a_tangential_load_is_the_half_space_solution(q):
+    """F_x alone: s_xz is the Lorentzian (F_x/pi) b z / |xi|^2 and s_zz its conjugate
+    F_x b (2 a z - x) / (pi |lam|^2 |xi|^2), periodised, within 3 % (L1) at depths 8..32
+    (measured <= 0.8 %; against depth z - 1/2 instead 3.5-5.3 % at z = 8, so the test sees
+    the plane's depth).  s_zz is compared with its row mean removed: a uniform s_zz is an
+    exact solution without surface shear, which the half space fixes by decay (principal-value
+    sum a F_x / |lam|^2) and the slab by its base (sum 0, the sum rule)."""
+    q = np.asarray(q)
+    n_cols, n_rows, x0 = 128, 128, 40
+    r = point_load(constant_field(q, n_cols, n_rows), x0, force=(1.0, 0.0))
+    assert r.method == "elliptic" and r.details["problems"] == ["tangential"]
+    for z in (8, 16, 24, 32):
+        sxz, szz = half_space_point_force(n_cols, x0, z, q, (1.0, 0.0))
+        assert np.abs(r.stress[z, :, 0, 1] - sxz).sum() / np.abs(sxz).sum() < 0.03
+        centred = szz - szz.mean()
+        got = r.stress[z, :, 1, 1] - r.stress[z, :, 1, 1].mean()
+        assert np.abs(got - centred).sum() / np.abs(centred).sum() < 0.03
+    np.testing.assert_allclose(r.row_sums[:, 1], 1.0, atol=1e-10)
+    np.testing.assert_allclose(r.row_sums[:, 2], 0.0, atol=1e-10)
+    # the stress tensor closes with the constraint (s_xx from the local q)
+    np.testing.assert_allclose(
+        q[0, 0] * r.stress[1:, :, 0, 0] + 2 * q[0, 1] * r.stress[1:, :, 0, 1]
+        + q[1, 1] * r.stress[1:, :, 1, 1], 0.0, atol=1e-12)
+
+
+def test_elliptic_point_force_matches_the_half_space_and_is_linear_in_the_load():
+    """(F_x, F_z) = (0.6, -1.0) on a constant anisotropic q: against the exact point force
+    (an independent route: the superposition is done on the complex potential G) within 3 %
+    L1 of s_xz and of the mean-free s_zz at z = 8, 24; and on a disordered elliptic field
+    (eps 0.1) the response is F_x resp(1, 0) + F_z resp(0, 1) to rounding, with the row sums
+    F_x, F_z on every plane (1e-10)."""
+    q = np.array([[1.0, 0.3], [0.3, 0.5]])
+    n_cols, n_rows, x0, force = 128, 96, 64, (0.6, -1.0)
+    r = point_load(constant_field(q, n_cols, n_rows), x0, force=force)
+    assert r.details["problems"] == ["normal", "tangential"]
+    for z in (8, 24):
+        sxz, szz = half_space_point_force(n_cols, x0, z, q, force)
+        got_xz = r.stress[z, :, 0, 1] - r.stress[z, :, 0, 1].mean()
+        got_zz = r.stress[z, :, 1, 1] - r.stress[z, :, 1, 1].mean()
+        for got, exact in ((got_xz, sxz - sxz.mean()), (got_zz, szz - szz.mean())):
+            assert np.abs(got - exact).sum() / np.abs(exact).sum() < 0.03
+    field = disordered("near_pressureless", 48, 32, seed=4, eps=0.1)
+    tangential, normal = point_load(field, 9, (1.0, 0.0)), point_load(field, 9, (0.0, 1.0))
+    both = point_load(field, 9, force)
+    assert both.method == "elliptic"
+    np.testing.assert_allclose(both.stress, force[0] * tangential.stress
+                               + force[1] * normal.stress, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(both.row_sums[:, 1], force[0], atol=1e-10)
+    np.testing.assert_allclose(both.row_sums[:, 2], force[1], atol=1e-10)
+    # a distributed load of both components: the sum of its point loads
+    traction = np.zeros((48, 2))
+    traction[3], traction[30] = (0.4, 1.0), (-0.7, 0.2)
+    parts = point_load(field, 3, (0.4, 1.0)).stress + point_load(field, 30, (-0.7, 0.2)).stress
+    np.testing.assert_allclose(surface_load(field, traction).stress, parts, atol=1e-12)
+
+
 # ------------------------------------------------------------------------- typed refusals
 def test_mixed_type_field_is_refused_naming_cells_and_types():
     field = np.concatenate([constant_field([[1, 0], [0, -1]], 8, 3),
@@ -243,10 +315,8 @@ def test_non_finite_field_is_refused():
         point_load(field, 2)
 
 
-def test_elliptic_solve_refuses_a_tangential_load_and_march_on_elliptic():
+def test_march_on_an_elliptic_field_is_refused():
     field = constant_field([[1, 0], [0, 1]], 8, 4)
-    with pytest.raises(InputError, match="F_x = 0"):
-        point_load(field, 2, force=(0.5, 1.0))
     with pytest.raises(MixedTypeFieldError, match="'march' is not well posed"):
         point_load(field, 2, method="march")
 
@@ -329,3 +399,81 @@ def test_surface_load_is_the_superposition_of_point_loads(ensemble):
     assert total.force == pytest.approx((fx, 0.5))
     with pytest.raises(InputError, match="traction"):
         surface_load(field, np.zeros((31, 2)))
+
+
+# ------------------------------------------------------------------------- linearity of the march
+def _superposition_defect(field, limiter, loads):
+    """max over planes of |resp(sum) - sum resp|_1 / |sum resp|_1 for s_zz."""
+    traction = np.zeros((field.shape[0], 2))
+    parts = 0.0
+    for x, force in loads:
+        traction[x] += force
+        parts = parts + point_load(field, x, force, limiter=limiter).stress[:, :, 1, 1]
+    total = surface_load(field, traction, limiter=limiter).stress[:, :, 1, 1]
+    return float(np.max(np.abs(total - parts).sum(1) / np.abs(parts).sum(1)))
+
+
+@pytest.mark.parametrize("eps,low,high", [(0.01, 2e-3, 3e-2), (0.1, 1e-2, 0.1)])
+def test_limited_march_superposition_defect_is_pinned_and_linear_modes_are_exact(eps, low, high):
+    """The van Leer march is not additive: two unit normal loads 40 columns apart on a near-FPA
+    field (128 x 64) give a defect of measured 0.9 % (eps 0.01) and 3.8 % (eps 0.1), pinned
+    here to its order of magnitude (the bounds of SUPERPOSITION_DEFECT widened ~3x).  It is
+    positively homogeneous (a doubled load doubles the response to rounding).  The linear
+    modes are additive to rounding; Lax-Wendroff ("unlimited") is stable (the row L2 norm of
+    the traction never exceeds plane 1's) but oscillatory (its negative mass at the bottom is
+    more than twice the limited march's: measured 0.4-0.6 against 0.02-0.15)."""
+    from rgflow.response.march import SUPERPOSITION_DEFECT
+
+    measured = SUPERPOSITION_DEFECT[f"near_fpa eps={eps}"]["vanleer"]
+    assert low < measured[0] <= measured[1] < high
+    field = disordered("near_fpa", 128, 64, seed=1, eps=eps)
+    loads = [(44, (0.0, 1.0)), (84, (0.0, 1.0))]
+    assert low < _superposition_defect(field, "vanleer", loads) < high
+    for limiter in ("unlimited", "none"):
+        assert _superposition_defect(field, limiter, loads + [(50, (0.3, -0.5))]) < 1e-13
+    once = point_load(field, 64, (0.2, 1.0)).stress
+    np.testing.assert_allclose(point_load(field, 64, (0.4, 2.0)).stress, 2 * once, atol=1e-13)
+    lw, vl = point_load(field, 64, limiter="unlimited"), point_load(field, 64)
+    norms = np.sqrt((lw.stress[1:, :, :, 1] ** 2).sum(axis=(1, 2)))
+    assert np.all(norms <= norms[0] * (1 + 1e-12))
+    assert lw.negative_mass[-1] > 2 * vl.negative_mass[-1]
+
+
+# ------------------------------------------------------------------------- negative mass, refined
+def _negative_mass_refined(field, x0, depth, factors, **opts):
+    """Negative mass at fixed physical depth with every cell split s x s (unit load on the
+    fine column s x0)."""
+    return np.array([point_load(refine_field(field, s) if s > 1 else field, s * x0,
+                                **opts).negative_mass[s * depth] for s in factors])  # fmt: skip
+
+
+def test_negative_mass_converges_to_the_negative_ray_weight_for_a_constant_field():
+    """Slopes 0.3, 0.9: exact negative mass |w_+| = 0.5 at every depth > 0 (the rays of a point
+    load separate at once).  At Z = 2 the numerical rays still overlap: the van Leer error
+    falls from 0.18 (s = 1) to 0.065, 3.3e-3 (s = 2, 4), by more than 2x per halving, and is
+    within 5e-3 at s = 4; the upwind march converges too, slower (0.23, 0.15, 0.036: within
+    0.05).  At Z = 16 (16 cells per unit of depth at s = 1) every level is exact to 1e-5.  The
+    Lax-Wendroff mode does not converge: its negative mass at Z = 8 grows with s (measured
+    1.02, 1.07, 1.14), the oscillations' share (an oscillation-free scheme cannot exceed 0.5)."""
+    field = constant_field(q_with_slopes(0.3, 0.9), 48, 16)
+    factors = (1, 2, 4)
+    for limiter, ratio, bound in (("vanleer", 0.5, 5e-3), ("none", 0.9, 0.05)):
+        error = np.abs(_negative_mass_refined(field, 12, 2, factors, limiter=limiter) - 0.5)
+        assert np.all(error[1:] < ratio * error[:-1])
+        assert error[-1] < bound
+    exact_depth = _negative_mass_refined(field, 12, 16, factors)
+    np.testing.assert_allclose(exact_depth, 0.5, atol=1e-5)
+    lw = _negative_mass_refined(field, 12, 8, factors, limiter="unlimited")
+    assert np.all(lw > 0.9) and np.all(np.diff(lw) > 0.02)
+
+
+def test_negative_mass_of_a_disordered_near_fpa_field_does_not_converge():
+    """Pins the docstring's statement: near-FPA eps 0.1 (64 x 32), Z = 16: the negative mass
+    grows under refinement (measured 0.055, 0.28, 0.57 for s = 1, 2, 4), by more than 1.5x
+    per halving, while the row sums stay exact (the growth is tension balanced by compression,
+    not a loss of force)."""
+    field = disordered("near_fpa", 64, 32, seed=1, eps=0.1)
+    mass = _negative_mass_refined(field, 32, 16, (1, 2, 4))
+    assert np.all(mass[1:] > 1.5 * mass[:-1])
+    fine = point_load(refine_field(field, 4), 128)
+    np.testing.assert_allclose(fine.row_sums[:, 2], 1.0, atol=1e-10)
