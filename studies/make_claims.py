@@ -868,12 +868,14 @@ def _n5(res):
             "the set of per-run verdicts of rgflow.grains (narrow / broad by the spread of chi)")
 
 
-DIRECT_RULE = ("a size is 'resolved' if the rule's error against the refined direct solve "
-               "exceeds 3x the refined solve's own error estimate (its last refinement step); "
-               "order in eps = least-squares slope of log error vs log eps; growth with L = "
-               "slope of log error vs log L (grows / decreases beyond 2 se and 0.1, else "
-               "saturates); refinement 'converges' if every ratio of successive median steps "
-               "exceeds 1.5")
+DIRECT_RULE = ("the truth is homogenize(field, tol=...)'s refined solve, tol = 0.1 x the "
+               "replicas' median rule error (Richardson extrapolation where the order is "
+               "established); a size is 'resolved' if that solve converged in every replica and "
+               "in the family's refinement check and the rule's error exceeds 3x its "
+               "error_estimate; order in eps = least-squares slope of log error vs log eps over "
+               "converged sizes; growth with L = slope of log error vs log L (grows / decreases "
+               "beyond 2 se and 0.1, else saturates); refinement 'converges' if homogenize met "
+               "its tol for every seed of the refinement check")
 
 
 def _f(x, spec: str = ".2g") -> str:
@@ -886,9 +888,8 @@ def _nan(x) -> float:
 
 
 def _converges(ref) -> bool:
-    """Every ratio of successive median refinement steps above 1.5 (geometric decrease)."""
-    steps = ref["steps_median"]
-    return len(steps) >= 2 and all(a > 1.5 * b for a, b in zip(steps, steps[1:], strict=False))
+    """homogenize's own convergence: its tol met for every seed of the refinement check."""
+    return bool(ref.get("converged"))
 
 
 def _direct_case(res, key, name):
@@ -908,12 +909,13 @@ def _n7(res):
                  "near_pressureless eps=0.1"):
         row, ref = _direct_case(res, "d2", name)
         resolved_all &= bool(row["resolved_sides"]) and row["resolved_sides"] == \
-            row["refined_sides"]
+            row["converged_sides"]
         converging &= _converges(ref)
         parts.append(f"{name}: error at L = {row['largest_side']} {pm(row['error_at_largest'], 2)}"
                      f" ({row['growth']} with L, slope {_f(row['growth_fit']['slope'])} ± "
                      f"{_f(row['growth_fit']['se'])}); refined truth resolved at L = "
-                     f"{row['resolved_sides']} of {row['refined_sides']}; refinement steps "
+                     f"{row['resolved_sides']} of the converged {row['converged_sides']} (tried "
+                     f"{row['refined_sides']}); refinement steps "
                      f"{', '.join(f'{x:.1e}' for x in ref['steps_median'])}")
     slope, se = _nan(order["slope"]), _nan(order["se"])
     second = math.isfinite(slope) and abs(slope - 2.0) <= 3 * se + 0.2
@@ -921,8 +923,8 @@ def _n7(res):
                f"truth, L = {order['side']}; against the unrefined solve "
                f"eps^{_f(coarse['slope'], '.2f')}, L = {coarse['side']})")
     verdict += ", second order" if second else ", not second order"
-    verdict += ("; every refined size resolved" if resolved_all else
-                "; not every refined size resolved")
+    verdict += ("; resolved at every size where the truth converged" if resolved_all else
+                "; not resolved at every size where the truth converged")
     verdict += ("; the direct solve converges under refinement" if converging else
                 "; the direct solve does not converge under refinement for every eps")
     return (" | ".join(parts), verdict, "rule_vs_direct.json: summary, refinement",

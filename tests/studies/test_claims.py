@@ -94,7 +94,7 @@ MUTATIONS = {
     "N7": lambda r: _set(r, ["rule_vs_direct", "results", "summary", "eps_order_d2_refined",
                              "near_pressureless", "slope"], 1.0),
     "N8": lambda r: _every(r["rule_vs_direct"]["results"]["refinement"],
-                           lambda v: v.update(steps_median=[1.0, 0.1, 0.01])),
+                           lambda v: v.update(converged=True)),
     "N10": lambda r: _every(r["rule_vs_direct"]["results"]["summary"]["d2"],
                             lambda v: v.update(exact_pressureless_spread_fit={"slope": 0.0,
                                                                               "se": 0.01},
