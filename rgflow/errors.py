@@ -85,3 +85,11 @@ class EngineUnavailableError(InputError):
 class NotConvergedError(RuntimeError):
     """A packing protocol did not reach force balance at the target pressure within its
     step budget."""
+
+
+class EngineError(NotConvergedError):
+    """The simulation engine (LAMMPS) stopped a packing run: an unstable simulation
+    (non-numeric coordinates, lost atoms) or another engine error; the message quotes it.
+
+    A :class:`NotConvergedError`: the protocol produced no packing, and callers that record a
+    failed replica and go on (``studies/real_packings.py``) treat both alike."""

@@ -11,6 +11,13 @@ Protocol of :func:`simulate` (stated in every packing's provenance):
 * Contacts: ``pair_style granular``, Hooke normal force with velocity damping,
   ``linear_history`` tangential spring (``k_t = stiffness_ratio k_n``) with Coulomb friction
   ``friction``; no rolling or twisting resistance.  Global viscous damping of translations.
+  The frictionless push-off and the frictional run are two LAMMPS instances, each with one
+  ``pair_coeff`` (the state moves from one to the other; the tangential history starts at
+  zero): re-issuing ``pair_coeff`` on a live ``granular`` style makes this LAMMPS build read
+  uninitialised memory (found with valgrind), which made runs of one seed differ.  The
+  style is kept (not ``gran/hooke/history``) because its ``compute pair/local`` read-out is
+  the one checked here, and its torque arm (``r - overlap / 2``) is the contact point the
+  balance below uses.
 * Pressure control: chunks of ``chunk`` steps; after each the virial pressure ``P`` is read
   and the box is rescaled affinely (coordinates remapped): compressed at the strain rate
   ``compression_rate`` while ``P`` is below target, and, near it, by the feedback
@@ -26,9 +33,11 @@ Protocol of :func:`simulate` (stated in every packing's provenance):
   Contact forces are read with ``compute pair/local``: for granular pair styles ``fx fy``
   are only the normal force on the first atom and the tangential force is in the extra
   values ``p1 p2``; both are used.
-* Known limitation: the same seed does not always give the same packing from one run to the
-  next (seen: 62 000 vs 116 000 steps, z 3.99 vs 4.06, 250 grains, friction 0.3); the cause
-  (engine or driver) is not found yet.  Treat seeds as labels of independent replicas.
+* Reproducible: the packing is a function of the parameters and ``seed`` (bit-identical
+  positions, contacts and forces in fresh processes, for a given LAMMPS build and machine).
+* Engine failures (an unstable run, lost atoms) raise
+  :class:`rgflow.errors.EngineError` (a :class:`~rgflow.errors.NotConvergedError`) quoting
+  LAMMPS's message.
 * Rattlers (fewer than two contacts, iterated) and the rest of
   :func:`rgflow.packings.network.assemble_packing`'s pruning are removed from the network.
 """
@@ -41,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rgflow.errors import InputError, NotConvergedError
+from rgflow.errors import EngineError, InputError, NotConvergedError
 from rgflow.grains.packing import Packing
 from rgflow.packings.engine import load_lammps
 from rgflow.packings.network import assemble_packing
@@ -66,20 +75,42 @@ def _check(name: str, value: float, low: float, high: float, *, open_low: bool =
 
 
 class _Run:
-    """One LAMMPS instance holding the packing being made."""
+    """The LAMMPS instance holding the packing being made.
+
+    The contact model is set once per instance (one ``pair_coeff``).  Re-issuing
+    ``pair_coeff`` on a live ``pair_style granular`` (to switch friction on) makes this
+    LAMMPS build (22 Jul 2025, PyPI wheel) read uninitialised memory in the tangential model
+    (valgrind: ``GranSubModTangentialLinearHistory::calculate_forces`` reads a value allocated
+    by the second ``PairGranular::coeff``), so runs of one seed differed from process to
+    process; ``pair_style none`` followed by a new ``granular`` crashes the engine.  Friction
+    is therefore switched on by moving the state (positions, velocities, spins) into a new
+    instance whose only ``pair_coeff`` has the friction (:meth:`set_friction`); the
+    tangential history starts from zero there, as it must (it carries no force at mu = 0).
+    """
 
     def __init__(self, n: int, radii: np.ndarray, box: float, seed: int, friction: float,
                  stiffness_ratio: float, damping: float, viscous: float, dt: float) -> None:
-        lammps = load_lammps()
-        self.mod = lammps
-        self.lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        self.mod = load_lammps()
         self.n = n
         self.friction = friction
         self.kt = stiffness_ratio
         self.damping = damping
+        self.viscous = viscous
+        self.dt = dt
+        self.radii = np.asarray(radii, dtype=float)
+        self.mu = 0.0
         rng = np.random.default_rng(seed)
         x = rng.uniform(0.0, box, (n, 2))
-        self.lmp.commands_string(f"""
+        self.lmp = None
+        self._start(x, box, 0.0)
+
+    def _start(self, x: np.ndarray, box: float, mu: float, v: np.ndarray | None = None,
+               omega: np.ndarray | None = None) -> None:
+        """A new LAMMPS instance: the ``n`` disks at ``x`` (by atom id), friction ``mu``."""
+        n, radii = self.n, self.radii
+        self.lmp = self.mod.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        self.mu = float(mu)
+        self._commands(f"""
 units lj
 dimension 2
 atom_style sphere
@@ -90,32 +121,68 @@ region box block 0 {box!r} 0 {box!r} -0.5 0.5
 create_box 1 box
 neighbor {0.3 * float(radii.max())!r} bin
 neigh_modify delay 0 every 1 check yes
-timestep {dt!r}
+timestep {self.dt!r}
 fix integrate all nve/sphere disc
 fix plane all enforce2d
-fix drag all viscous {viscous!r}
+fix drag all viscous {self.viscous!r}
+pair_style granular
+pair_coeff * * hooke 1.0 {self.damping!r} tangential linear_history {self.kt!r} 1.0 {self.mu!r} &
+  damping mass_velocity
 compute contacts all pair/local dist fx fy p1 p2
 compute partners all property/local patom1 patom2
 compute virial all pressure NULL virial
 thermo_style custom step ke
 """)
-        self.set_friction(0.0)
-        self.lmp.create_atoms(n, None, [1] * n, x=np.column_stack([x, np.zeros(n)]).ravel()
-                              .tolist())
-        rad = self.lmp.numpy.extract_atom("radius")
-        ids = self.lmp.numpy.extract_atom("id")[:n]
-        rad[:n] = radii[ids - 1]
+        ids = list(range(1, n + 1))
+        xyz = np.column_stack([x, np.zeros(n)]).ravel().tolist()
+        vel = None if v is None else np.column_stack([v, np.zeros(n)]).ravel().tolist()
+        self._call(self.lmp.create_atoms, n, ids, [1] * n, xyz, vel)
+        if int(self.lmp.get_natoms()) != n:
+            raise EngineError(f"simulate: LAMMPS created {self.lmp.get_natoms()} of {n} disks")
+        order = np.array(self.lmp.numpy.extract_atom("id")[:n], dtype=np.int64) - 1
+        self.lmp.numpy.extract_atom("radius")[:n] = radii[order]
         # areal density 4 / pi: a disk of diameter 1 has mass 1
-        self.lmp.command(f"set group all density/disc {4.0 / math.pi!r}")
-        self.lmp.command("run 0")
+        self._command(f"set group all density/disc {4.0 / math.pi!r}")
+        if omega is not None:
+            self.lmp.numpy.extract_atom("omega")[:n, 2] = omega[order]
+        self._command("run 0")
+
+    def _call(self, fn, *args):
+        """Call into LAMMPS; its errors (an unstable run, lost atoms) become EngineError."""
+        try:
+            return fn(*args)
+        except Exception as exc:  # the lammps module raises plain Exception
+            if isinstance(exc, (EngineError, InputError)):
+                raise
+            msg = " ".join(str(exc).split())
+            raise EngineError(f"simulate: LAMMPS stopped: {msg}") from None
+
+    def _command(self, cmd: str) -> None:
+        self._call(self.lmp.command, cmd)
+
+    def _commands(self, text: str) -> None:
+        self._call(self.lmp.commands_string, text)
 
     def set_friction(self, mu: float) -> None:
-        self.lmp.commands_string(
-            f"pair_style granular\npair_coeff * * hooke 1.0 {self.damping!r} tangential "
-            f"linear_history {self.kt!r} 1.0 {mu!r} damping mass_velocity")
+        """Continue the current state (positions, velocities, spins) with friction ``mu``."""
+        if float(mu) == self.mu:
+            return
+        n = self.n
+        x, _, _ = self.state()
+        ids = np.array(self.lmp.numpy.extract_atom("id")[:n], dtype=np.int64)
+        order = np.argsort(ids)
+        v = np.array(self.lmp.numpy.extract_atom("v")[:n, :2])[order]
+        omega = np.array(self.lmp.numpy.extract_atom("omega")[:n, 2])[order]
+        box = self.side()
+        lo = np.array(self.lmp.extract_box()[0][:2])
+        # into the new box [0, L): the periodic images of the same state, translated
+        w = np.mod(x - lo, box)
+        w[w >= box] -= box
+        self.lmp.close()
+        self._start(w, box, mu, v=v, omega=omega)
 
     def run(self, steps: int) -> None:
-        self.lmp.command(f"run {int(steps)} pre no post no")
+        self._command(f"run {int(steps)} pre no post no")
 
     def pressure(self) -> float:
         return float(self.lmp.numpy.extract_compute(
@@ -125,7 +192,7 @@ thermo_style custom step ke
         return float(self.lmp.get_thermo("lx"))
 
     def scale_box(self, factor: float) -> None:
-        self.lmp.command(f"change_box all x scale {factor!r} y scale {factor!r} remap")
+        self._command(f"change_box all x scale {factor!r} y scale {factor!r} remap")
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (by atom id order), radii, ids, of the ``n`` atoms."""
@@ -137,7 +204,7 @@ thermo_style custom step ke
         return x, r, ids[order]
 
     def contacts(self) -> Contacts:
-        self.lmp.command("run 0 post no")  # refresh the local computes on the current state
+        self._command("run 0 post no")  # refresh the local computes on the current state
         loc = self.mod.LMP_STYLE_LOCAL
         arr = self.mod.LMP_TYPE_ARRAY
         vals = self.lmp.numpy.extract_compute("contacts", loc, arr)
@@ -337,7 +404,7 @@ def simulate(
         run.close()
     prov = dict(pk.provenance or {})
     prov.update({
-        "engine": "LAMMPS", "engine_version": version, "protocol": "rgflow.packings.simulate v1",
+        "engine": "LAMMPS", "engine_version": version, "protocol": "rgflow.packings.simulate v2",
         "seed": int(seed), "n_grains": n, "friction": float(friction),
         "target_pressure": float(pressure), "polydispersity": float(polydispersity),
         "force_tolerance": float(force_tolerance), "pressure_tolerance": float(pressure_tolerance),

@@ -19,22 +19,59 @@ from rgflow.grains import grain_constraints
 from rgflow.packings import force_balance, love_weber_stress, pressure, simulate
 from rgflow.packings.engine import load_lammps
 
-#: Attempts at the fixture's packing.  LAMMPS runs of the same input are not reproducible here
-#: (steps 64400 or 66400, and about 1 run in 7 stops with "Non-numeric atom coords -
-#: simulation unstable", with OMP_NUM_THREADS=1 and PYTHONHASHSEED fixed alike): a known defect,
-#: stated in simulate's docstring and open in the issue.  The tests below check the properties
-#: of a packing the protocol completed; three attempts make a spurious CI failure rare (~0.3 %).
-ATTEMPTS = 3
-
 
 @pytest.fixture(scope="module")
 def packing():
-    for attempt in range(ATTEMPTS):
-        try:
-            return simulate(200, friction=0.5, pressure=1e-2, seed=3, force_tolerance=1e-2)
-        except Exception as exc:  # the engine's instability comes as a plain Exception
-            if "simulation unstable" not in str(exc) or attempt == ATTEMPTS - 1:
-                raise
+    return simulate(200, friction=0.5, pressure=1e-2, seed=3, force_tolerance=1e-2)
+
+
+#: Run in a fresh interpreter: a small packing, printed as a digest of every array that
+#: defines it (positions, radii, contacts, forces, rattlers) and its step count.
+_DIGEST = """
+import hashlib, sys
+import numpy as np
+from rgflow.packings import simulate
+pk = simulate(64, friction=0.5, pressure=1e-2, seed=int(sys.argv[1]))
+h = hashlib.sha256()
+for a in (pk.centroids, pk.radii, pk.contact_grains, pk.contact_points, pk.normal_forces,
+          pk.tangential_forces, pk.grain_ids, pk.rattler_ids, pk.rattler_centroids):
+    a = np.ascontiguousarray(a)
+    h.update(str((a.dtype, a.shape)).encode())
+    h.update(a.tobytes())
+print(h.hexdigest(), pk.provenance["steps"], pk.provenance["relaxations"])
+"""
+
+
+def _digest(seed: int) -> str:
+    out = subprocess.run([sys.executable, "-c", _DIGEST, str(seed)], capture_output=True,
+                         text=True, timeout=300, check=True)
+    return out.stdout.strip()
+
+
+def test_same_seed_same_packing_in_fresh_processes():
+    # bit-identical packings of one seed from separate interpreters (the engine once read
+    # uninitialised memory when friction was switched on; see simulate._Run)
+    first = _digest(5)
+    assert _digest(5) == first
+    assert _digest(6) != first  # and the digest does see the seed
+
+
+def test_engine_failure_is_a_typed_error():
+    # an engine error (here LAMMPS's "Non-numeric atom coords - simulation unstable", from a
+    # NaN coordinate met by the box rescaling) is an EngineError, which is a
+    # NotConvergedError, with LAMMPS's message, not a bare Exception
+    from rgflow.errors import EngineError, NotConvergedError
+    from rgflow.packings.simulate import _Run
+
+    radii = np.full(20, 0.5)
+    run = _Run(20, radii, 6.0, 0, 0.5, 1.0, 0.5, 0.2, 0.01)
+    try:
+        run.lmp.numpy.extract_atom("x")[0, 0] = np.nan
+        with pytest.raises(EngineError, match="LAMMPS stopped.*unstable") as info:
+            run.scale_box(0.99)
+        assert isinstance(info.value, NotConvergedError)
+    finally:
+        run.close()
 
 
 def test_lammps_imports_without_library_path():
