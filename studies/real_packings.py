@@ -27,6 +27,10 @@
 # 3. the RG flow of the measured-geometry constraint field (pool, `from_array`; lattice mode
 #    on binned grids), verdicts by the replica rule of `rgflow.grains.replica_flow_report`.
 #
+# A replica that does not converge (`NotConvergedError`) or that the engine stops
+# (`EngineError`: an unstable run) is recorded in `runs` with its error and left out.
+# Packings are reproducible: a seed gives the same packing in every run.
+#
 # Run: `python studies/real_packings.py [--fast|--full] [--out DIR]`.
 
 # %%
@@ -37,6 +41,7 @@ import numpy as np
 from _common import Study, mean_se, plt
 
 import rgflow
+from rgflow.errors import NotConvergedError
 from rgflow.grains import (
     PackingError,
     grain_constraints,
@@ -47,7 +52,7 @@ from rgflow.grains import (
 )
 from rgflow.grains.ground_state import exact_signs
 from rgflow.packings import constraint_residual, fit_constraint, love_weber_stress
-from rgflow.packings.simulate import NotConvergedError, simulate
+from rgflow.packings.simulate import simulate
 from rgflow.packings.stress import cell_index, coarse_stress, coarse_sum
 
 study = Study("real_packings", "LAMMPS frictional-disk packings against the grain constraint")
@@ -116,10 +121,10 @@ for pressure in PRESSURES:
             seed = 1000 * rep + 7
             try:
                 pk = simulate(N_GRAINS, mu, pressure, seed=seed, **SIM)
-            except NotConvergedError as exc:
+            except NotConvergedError as exc:  # also EngineError (LAMMPS stopped the run)
                 runs.append({"friction": mu, "pressure": pressure, "seed": seed,
-                             "error": str(exc)})
-                print("not converged", mu, pressure, seed)
+                             "error": str(exc), "error_type": type(exc).__name__})
+                print(type(exc).__name__, mu, pressure, seed, str(exc)[:200])
                 continue
             runs.append({"friction": mu, "pressure": pressure, "seed": seed, "packing": pk})
             print(f"mu={mu:<6g} p={pressure:<6g} seed={seed:<5d} z={pk.mean_coordination:.3f} "

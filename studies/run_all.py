@@ -43,6 +43,7 @@ STUDIES = (
     "rule_vs_direct",
     "stability_spectrum",
     "response_vs_rule",
+    "real_packings",
 )
 
 
