@@ -116,10 +116,12 @@ MUTATIONS = {
 
 
 def test_p6_reads_simulated_packings_when_there_are_some():
-    # no real_packings.json in the committed results: open; with a measurement the verdict
-    # follows the numbers (consistent within 0.1 + 2 se of 3.1, else inconsistent)
+    # without real_packings results: open; with a measurement the verdict follows the
+    # numbers (consistent within 0.1 + 2 se of 3.1, else inconsistent)
     res = _results()
-    assert _verdicts(res)["P6"] == "open"
+    bare = copy.deepcopy(res)
+    bare.docs.pop("real_packings", None)
+    assert _verdicts(bare)["P6"] == "open"
     for z0, expected in ((3.08, "consistent"), (3.5, "inconsistent")):
         mutated = copy.deepcopy(res)
         mutated.docs["real_packings"] = {"results": {"p6": {
