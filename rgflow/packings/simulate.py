@@ -392,6 +392,15 @@ def simulate(
                 above = (L, p_lw)
                 if below is not None and below[0] <= L:
                     below = None
+            if (below is not None and above is not None
+                    and abs(math.log(above[0] / below[0])) < 1e-6):
+                # the bracket has closed on a side whose relaxed pressure is far from the
+                # state recorded there: that state crept away, drop it (else the secant
+                # stalls at zero step: seen at friction 100, 250 grains)
+                if p_lw < pressure:
+                    above = None
+                else:
+                    below = None
             if below is not None and above is not None:
                 w = (pressure - below[1]) / (above[1] - below[1])
                 target_log = math.log(below[0]) + w * (math.log(above[0]) - math.log(below[0]))
