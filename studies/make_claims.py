@@ -345,7 +345,9 @@ def _p6(res):
     except Missing:
         text = "no generated packings"
     rule = ("with simulated packings (real_packings.json: the rough-limit coordination z0 +- se "
-            "extrapolated to zero pressure): consistent if |z0 - 3.1| <= 0.1 + 2 se, else "
+            "extrapolated to zero pressure by z = z0 + a sqrt(p)): undecided if that form is "
+            "rejected (chi^2 > 6.63, 1 dof, over three pressures) or the size check differs by "
+            "more than 3 combined se; else consistent if |z0 - 3.1| <= 0.1 + 2 se, else "
             "inconsistent (simulations, not the paper's experiment); without them open: "
             "generated packings are trivalent by construction and test nothing")
     try:
@@ -357,11 +359,28 @@ def _p6(res):
     if z0 is None or se is None or not (math.isfinite(z0) and math.isfinite(se)):
         return (f"simulated packings gave no rough-limit coordination ({text})", "open",
                 "real_packings.json: p6", rule)
+    measured = (f"LAMMPS frictional disks, friction {p6.get('friction')}: z0 = {z0:.3f} ± "
+                f"{se:.3f} ({p6.get('extrapolation')})")
+    fit, size = p6.get("fit_check"), p6.get("size_check")
+    undecided = []
+    if fit:
+        measured += (f"; sqrt(p) fit chi^2 = {fit['chi2']:.2f} ({fit['dof']} dof), z linear in p "
+                     f"gives z0 = {fit['z0_linear_in_p']:.3f}")
+        if fit["dof"] == 1 and fit["chi2"] > 6.63:
+            undecided.append("the sqrt(p) form is rejected")
+    if size and size.get("difference_se"):
+        measured += (f"; size check N = {size['n_grains']} vs {size['n_small']} at p = "
+                     f"{size['pressure']:g}: z {size['z']['mean']:.3f} vs "
+                     f"{size['z_small']['mean']:.3f} (difference {size['difference']:+.3f} ± "
+                     f"{size['difference_se']:.3f})")
+        if abs(size["difference"]) > 3.0 * size["difference_se"]:
+            undecided.append("z depends on the packing's size")
+    if undecided:
+        return (measured, "undecided: " + "; ".join(undecided) + " (simulations)",
+                "real_packings.json: p6", rule)
     ok = abs(z0 - 3.1) <= 0.1 + 2.0 * se
-    return (f"LAMMPS frictional disks, friction {p6.get('friction')}: z0 = {z0:.3f} ± {se:.3f} "
-            f"({p6.get('extrapolation')})",
-            ("consistent" if ok else "inconsistent") + " (simulations, not the experiment)",
-            "real_packings.json: p6", rule)
+    return (measured, ("consistent" if ok else "inconsistent") +
+            " (simulations, not the experiment)", "real_packings.json: p6", rule)
 
 
 @claim("P7", STC, "\"One has a choice of which grain in the unit cell to use, and they give equal "

@@ -59,8 +59,10 @@ study = Study("real_packings", "LAMMPS frictional-disk packings against the grai
 N_GRAINS = study.pick(150, 250)
 REPLICAS = study.pick(2, 4)
 FRICTIONS = study.pick([0.01, 0.5, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
-PRESSURES = study.pick([1e-2], [1e-2, 4e-3])
-LOW_P_FRICTIONS = study.pick([], [0.01, 100.0])  # frictions also run at the lower pressure
+PRESSURES = study.pick([1e-2], [1e-2, 4e-3, 1.5e-3])
+LOW_P_FRICTIONS = study.pick([], [0.01, 100.0])  # frictions also run at the lower pressures
+#: Size check of the rough-limit coordination: grains and replicas at the lowest pressure.
+SIZE_CHECK = study.pick(None, {"n_grains": 1000, "replicas": 2})
 POOL_GENERATIONS = study.pick(12, 24)
 GRID_K = 2
 CELL_SIDES = [2, 4]
@@ -71,16 +73,29 @@ SIM = {"polydispersity": 0.2, "force_tolerance": 1e-2, "pressure_tolerance": 0.0
 P6_Z, P6_TOL = 3.1, 0.1
 
 
-def p6_verdict(z0: float, z0_se: float) -> tuple[str, str]:
+#: chi^2 (1 degree of freedom) above which the sqrt(p) extrapolation is rejected: 1 % level.
+P6_CHI2_1DOF = 6.63
+
+
+def p6_verdict(z0: float, z0_se: float, fit_check=None, size_check=None) -> tuple[str, str]:
     """Verdict of the P6 row from the extrapolated rough-limit coordination ``z0 +- se``.
 
-    Rule: "consistent" if the claimed 3.1 lies within 0.1 + 2 SE of the measured z0, else
+    Rule: "undecided" if the z = z0 + a sqrt(p) form is rejected by its residuals
+    (chi^2 above the 1 % point, 6.63 for one degree of freedom, over three pressures) or if the
+    size check's z differs from the small packings' by more than 3 combined SE; else
+    "consistent" if the claimed 3.1 lies within 0.1 + 2 SE of the measured z0, else
     "inconsistent"; "open" if no number could be measured.  The measurement is of LAMMPS
     simulations, not of the paper's experiment.
     """
     if not (math.isfinite(z0) and math.isfinite(z0_se)):
         return "open", "no rough-limit coordination measured"
-    rule = f"|z0 - {P6_Z}| <= {P6_TOL} + 2 SE"
+    rule = (f"undecided if the sqrt(p) fit's chi^2 > {P6_CHI2_1DOF} (1 dof) or the size check "
+            f"differs by > 3 SE; else consistent if |z0 - {P6_Z}| <= {P6_TOL} + 2 SE")
+    if fit_check and fit_check["dof"] == 1 and fit_check["chi2"] > P6_CHI2_1DOF:
+        return "undecided", rule
+    if size_check and size_check.get("difference_se"):
+        if abs(size_check["difference"]) > 3.0 * size_check["difference_se"]:
+            return "undecided", rule
     ok = abs(z0 - P6_Z) <= P6_TOL + 2.0 * z0_se
     return ("consistent" if ok else "inconsistent"), rule
 
@@ -157,6 +172,7 @@ mu_rough = max(FRICTIONS if not LOW_P_FRICTIONS else LOW_P_FRICTIONS)
 pts = [(p, coordination[f"mu={mu_rough:g}|p={p:g}"]["z"]) for p in PRESSURES
        if f"mu={mu_rough:g}|p={p:g}" in coordination]
 pts = [(p, z) for p, z in pts if z["n"] > 0]
+fit_check = None
 if len(pts) >= 2:
     sq = np.sqrt([p for p, _ in pts])
     zs = np.array([z["mean"] for _, z in pts])
@@ -167,15 +183,48 @@ if len(pts) >= 2:
     J = np.linalg.pinv(A)
     z0, z0_se = float(coef[0]), float(np.sqrt(np.sum((J[0] * ses) ** 2)))
     extrapolation = "z = z0 + a sqrt(p), least squares over pressures"
+    if len(pts) >= 3:
+        # Can the sqrt(p) form fail?  Its residuals in units of the replica SEs (chi^2 with
+        # len - 2 degrees of freedom), and the zero-pressure value of the other simple form,
+        # z linear in p, as the size of the model choice.
+        resid = (zs - A @ coef) / np.where(ses > 0, ses, np.inf)
+        B = np.stack([np.ones_like(sq), sq**2], axis=1)
+        z0_linear = float(np.linalg.lstsq(B, zs, rcond=None)[0][0])
+        fit_check = {"chi2": float(np.sum(resid**2)), "dof": len(pts) - 2,
+                     "z0_linear_in_p": z0_linear,
+                     "model_shift": abs(z0_linear - z0),
+                     "points": [{"pressure": p, "z": z} for p, z in pts]}
 elif pts:
     z0, z0_se = pts[0][1]["mean"], pts[0][1]["se"]
     extrapolation = f"none (one pressure, p = {pts[0][0]:g})"
 else:
     z0 = z0_se = math.nan
     extrapolation = "none"
-verdict_p6, rule_p6 = p6_verdict(z0, z0_se)
+
+# size check: the rough limit at the lowest pressure with SIZE_CHECK["n_grains"] grains
+size_check = None
+if SIZE_CHECK:
+    p_low = min(PRESSURES)
+    z_big = []
+    for rep in range(SIZE_CHECK["replicas"]):
+        try:
+            pk = simulate(SIZE_CHECK["n_grains"], mu_rough, p_low, seed=1000 * rep + 7, **SIM)
+        except NotConvergedError as exc:
+            print(type(exc).__name__, "size check", str(exc)[:200])
+            continue
+        z_big.append(pk.mean_coordination)
+        print(f"size check N={SIZE_CHECK['n_grains']} mu={mu_rough:g} p={p_low:g} "
+              f"z={pk.mean_coordination:.3f} ({pk.provenance['wall_seconds']:.1f} s)")
+    small = coordination.get(f"mu={mu_rough:g}|p={p_low:g}", {}).get("z")
+    big = mean_se(z_big)
+    size_check = {"friction": mu_rough, "pressure": p_low, "n_grains": SIZE_CHECK["n_grains"],
+                  "z": big, "z_small": small, "n_small": N_GRAINS,
+                  "difference": (big["mean"] - small["mean"]) if small else None,
+                  "difference_se": (math.hypot(big["se"], small["se"])
+                                    if small and math.isfinite(big["se"]) else None)}
+verdict_p6, rule_p6 = p6_verdict(z0, z0_se, fit_check, size_check)
 p6 = {"friction": mu_rough, "z0": z0, "z0_se": z0_se, "extrapolation": extrapolation,
-      "verdict": verdict_p6, "rule": rule_p6,
+      "verdict": verdict_p6, "rule": rule_p6, "fit_check": fit_check, "size_check": size_check,
       "note": "LAMMPS simulations of frictional disks, not the paper's experiment"}
 print("P6:", p6)
 

@@ -127,6 +127,15 @@ def test_p6_reads_simulated_packings_when_there_are_some():
         mutated.docs["real_packings"] = {"results": {"p6": {
             "z0": z0, "z0_se": 0.05, "friction": 100.0, "extrapolation": "test"}}}
         assert _verdicts(mutated)["P6"].startswith(expected)
+    # the extrapolation can fail: a rejected sqrt(p) form, or a size dependence, is undecided
+    fit = {"chi2": 9.0, "dof": 1, "z0_linear_in_p": 3.2, "model_shift": 0.1, "points": []}
+    size = {"n_grains": 1000, "n_small": 250, "pressure": 1e-3, "z": {"mean": 3.3, "se": 0.01},
+            "z_small": {"mean": 3.1, "se": 0.01}, "difference": 0.2, "difference_se": 0.014}
+    for check in ({"fit_check": fit}, {"size_check": size}):
+        mutated = copy.deepcopy(res)
+        mutated.docs["real_packings"] = {"results": {"p6": {
+            "z0": 3.08, "z0_se": 0.05, "friction": 100.0, "extrapolation": "test", **check}}}
+        assert _verdicts(mutated)["P6"].startswith("undecided")
 
 
 def test_every_measured_claim_has_a_mutation():
