@@ -1172,6 +1172,88 @@ def _n14(res):
             "of the cell shrinks the response change >= 1.5x) take; unconverged rows are left out")
 
 
+def _tally(verdicts) -> str:
+    counts = {v: verdicts.count(v) for v in sorted(set(verdicts))}
+    return ", ".join(f"{v} {n}" for v, n in counts.items()) or "none"
+
+
+@claim("N15", "new: real packings", "does the stress measured in a simulated frictional packing "
+       "obey the local constraint the paper derives from the contact geometry (eq. 2), per "
+       "grain and per coarse cell, and better nearer isostaticity?", False)
+def _n15(res):
+    states = res.get("real_packings", "constraint")
+    scales = ("grain", "cell2", "cell4")
+    by_scale = {s: [st[s]["verdict"] for st in states.values() if s in st] for s in scales}
+    # the trend toward isostaticity: least-squares slope of the grain residual ratio
+    # (measured / control) against z - 3, over states, with its standard error
+    zm3 = [st["z_minus_3"] for st in states.values()]
+    ratio = [st["grain"]["measured"]["mean"] / st["grain"]["control"]["mean"]
+             for st in states.values()]
+    slope = se = math.nan
+    n = len(zm3)
+    if n >= 3 and max(zm3) > min(zm3):
+        mx, my = sum(zm3) / n, sum(ratio) / n
+        sxx = sum((x - mx) ** 2 for x in zm3)
+        slope = sum((x - mx) * (y - my) for x, y in zip(zm3, ratio, strict=True)) / sxx
+        rss = sum((y - my - slope * (x - mx)) ** 2 for x, y in zip(zm3, ratio, strict=True))
+        se = math.sqrt(rss / (n - 2) / sxx)
+    nearest = min(states.values(), key=lambda st: st["z_minus_3"])
+    measured = (f"{len(states)} (friction, pressure) states, 250 grains, replicas "
+                f"{nearest['grain']['measured']['n']}: per grain {_tally(by_scale['grain'])}; "
+                f"cells of 2 a side {_tally(by_scale['cell2'])}; of 4 a side "
+                f"{_tally(by_scale['cell4'])}; nearest isostaticity (friction "
+                f"{nearest['friction']:g}, p = {nearest['pressure']:g}, z - 3 = "
+                f"{nearest['z_minus_3']:.3f}) residual {nearest['grain']['measured']['mean']:.3f}"
+                f" vs control {nearest['grain']['control']['mean']:.3f}; slope of residual/"
+                f"control vs z - 3: {_f(slope, '.3f')} ± {_f(se, '.3f')}")
+    grain = by_scale["grain"]
+    if grain and all(v == "obeyed" for v in grain):
+        head = "obeyed per grain in every state"
+    elif grain and all(v != "not obeyed" for v in grain):
+        head = "obeyed only weakly per grain (better than chance, not by half)"
+    else:
+        head = "not obeyed per grain in " + str(grain.count("not obeyed")) + " states"
+    coarse = by_scale["cell2"] + by_scale["cell4"]
+    tail = ("; not obeyed by coarse cells" if coarse and all(v == "not obeyed" for v in coarse)
+            else "; obeyed at least weakly by some coarse cells")
+    trend = ("; closer to the constraint nearer isostaticity" if math.isfinite(slope)
+             and slope - 3 * se > 0 else "; no trend toward isostaticity resolved")
+    return (measured, "new: " + head + tail + trend + " (simulations, z - 3 >= "
+            f"{nearest['z_minus_3']:.2f})", "real_packings.json: constraint",
+            "per state and scale the study's verdict (constraint_rule of real_packings.json: "
+            "obeyed if the replica-mean residual |q : sigma| / (|q| |sigma|) is below half its "
+            "shuffled control and the difference exceeds 3 se, weakly obeyed if only the "
+            "latter, else not obeyed); trend resolved if the slope of residual/control against "
+            "z - 3 exceeds 3 se")
+
+
+@claim("N16", "new: real packings", "the RG of real packings: where the measured-geometry "
+       "constraint field flows, and whether the measured stresses of blocks obey the RG's "
+       "predicted block constraint", False)
+def _n16(res):
+    flows = res.get("real_packings", "flows")
+    blocks = res.get("real_packings", "blocks")
+    flow_text = "; ".join(f"{k}: {v['verdict']} ({'firm' if v['firm'] else 'tentative'}, "
+                          f"{v['agreement']:.0%} agree)" for k, v in flows.items())
+    block_text = "; ".join(
+        f"{mu} {b}: residual {e['measured']['mean']:.3f} vs control {e['control']['mean']:.3f} "
+        f"({e['verdict']}), alignment {e['alignment']['mean']:.2f} vs "
+        f"{e['alignment_control']['mean']:.2f} ({e['alignment_verdict']})"
+        for mu, entry in blocks.items() for b, e in entry.items())
+    firm = sorted({v["verdict"] for v in flows.values() if v["firm"]})
+    predicted = [e["verdict"] != "not obeyed" or e["alignment_verdict"] == "aligned"
+                 for entry in blocks.values() for e in entry.values()]
+    verdict = ("new: measured-geometry fields flow firmly to " + (", ".join(firm) or "nothing")
+               + ("; the blocks' measured stresses follow the RG's block constraint in "
+                  f"{sum(predicted)} of {len(predicted)} comparisons"))
+    return (flow_text + " | " + block_text, verdict, "real_packings.json: flows, blocks",
+            "flow verdicts by the replica rule of rgflow.grains.replica_flow_report (firm when "
+            ">= 2/3 of the replicas share the verdict and its thresholds are cleared by 2 se); "
+            "a block comparison follows the RG if its residual is at "
+            "least weakly obeyed or its alignment with the fitted constraint beats the shuffled "
+            "control by 3 se")
+
+
 def build_rows(res: Results) -> list[Row]:
     rows = []
     for cid, section, quote, basis, fn in CLAIMS:

@@ -110,6 +110,11 @@ MUTATIONS = {
                             lambda v: v.update(rate=-0.05)),
     "N14": lambda r: _every(r["response_vs_rule"]["results"]["cases"], lambda c: _every(
         c["comparison"], lambda v: v.update(rule_vs_naive="rule_better", in_range=True))),
+    # the grain residual far below its control in every state: obeyed, not weakly
+    "N15": lambda r: _every(r["real_packings"]["results"]["constraint"],
+                            lambda st: st["grain"].update(verdict="obeyed")),
+    "N16": lambda r: _every(r["real_packings"]["results"]["blocks"], lambda e: _every(
+        e, lambda b: b.update(alignment_verdict="aligned"))),
     "N13": lambda r: r["stability_spectrum"]["results"]["symmetries"]["d2_random_direction"][
         "pointwise"]["elements"].append({"name": "q_yy -> -q_yy", "lab_map": False}),
 }
