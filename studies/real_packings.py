@@ -61,13 +61,14 @@ REPLICAS = study.pick(2, 4)
 FRICTIONS = study.pick([0.01, 0.5, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
 PRESSURES = study.pick([1e-2], [1e-2, 4e-3, 1.5e-3])
 LOW_P_FRICTIONS = study.pick([], [0.01, 100.0])  # frictions also run at the lower pressures
-#: Size check of the rough-limit coordination: grains and replicas at the lowest pressure.
+#: Size check of the rough-limit coordination: grains and replicas, at the middle pressure
+#: (the lowest needs up to 10^6 steps at 250 grains already).
 SIZE_CHECK = study.pick(None, {"n_grains": 1000, "replicas": 2})
 POOL_GENERATIONS = study.pick(12, 24)
 GRID_K = 2
 CELL_SIDES = [2, 4]
 SIM = {"polydispersity": 0.2, "force_tolerance": 1e-2, "pressure_tolerance": 0.05,
-       "max_steps": study.pick(400_000, 500_000)}
+       "max_steps": study.pick(400_000, 2_000_000)}  # p = 1.5e-3 takes 0.3-0.5 M steps at N = 250
 
 #: z at the end point claimed by the paper (P6): 3.1 +- 0.1.
 P6_Z, P6_TOL = 3.1, 0.1
@@ -201,10 +202,10 @@ else:
     z0 = z0_se = math.nan
     extrapolation = "none"
 
-# size check: the rough limit at the lowest pressure with SIZE_CHECK["n_grains"] grains
+# size check: the rough limit at the middle pressure with SIZE_CHECK["n_grains"] grains
 size_check = None
 if SIZE_CHECK:
-    p_low = min(PRESSURES)
+    p_low = sorted(PRESSURES)[len(PRESSURES) // 2]
     z_big = []
     for rep in range(SIZE_CHECK["replicas"]):
         try:
