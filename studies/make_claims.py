@@ -1246,12 +1246,14 @@ def _n16(res):
     verdict = ("new: measured-geometry fields flow firmly to " + (", ".join(firm) or "nothing")
                + ("; the blocks' measured stresses follow the RG's block constraint in "
                   f"{sum(predicted)} of {len(predicted)} comparisons"))
+    key = (f"flows firmly to {', '.join(firm) or 'nothing'}; blocks follow the RG in "
+           f"{sum(predicted)} of {len(predicted)}")
     return (flow_text + " | " + block_text, verdict, "real_packings.json: flows, blocks",
             "flow verdicts by the replica rule of rgflow.grains.replica_flow_report (firm when "
             ">= 2/3 of the replicas share the verdict and its thresholds are cleared by 2 se); "
             "a block comparison follows the RG if its residual is at "
             "least weakly obeyed or its alignment with the fitted constraint beats the shuffled "
-            "control by 3 se")
+            "control by 3 se", key)
 
 
 def build_rows(res: Results) -> list[Row]:
