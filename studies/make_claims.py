@@ -1243,7 +1243,9 @@ def _n16(res):
     firm = sorted({v["verdict"] for v in flows.values() if v["firm"]})
     predicted = [e["verdict"] != "not obeyed" or e["alignment_verdict"] == "aligned"
                  for entry in blocks.values() for e in entry.values()]
+    n_firm = sum(1 for v in flows.values() if v["firm"])
     verdict = ("new: measured-geometry fields flow firmly to " + (", ".join(firm) or "nothing")
+               + f" in {n_firm} of {len(flows)} (friction, mode) flows, the rest tentative"
                + ("; the blocks' measured stresses follow the RG's block constraint in "
                   f"{sum(predicted)} of {len(predicted)} comparisons"))
     key = (f"flows firmly to {', '.join(firm) or 'nothing'}; blocks follow the RG in "
