@@ -1172,6 +1172,43 @@ def _n14(res):
             "of the cell shrinks the response change >= 1.5x) take; unconverged rows are left out")
 
 
+@claim("N17", "new: response, d=3", "the d = 3 point-load response: does the axis-aligned rule's "
+       "coarse field (on its way to the lab-aligned FPA attractor) carry the microscopic "
+       "response, and does the oblique rule's?", "direct solve")
+def _n17(res):
+    d3 = res.get("response_vs_rule", "d3")
+    parts, mixed, kept, worst = [], [], [], 0.0
+    for eps, by_k in d3.items():
+        for k, row in by_k.items():
+            for kind in ("axis", "oblique"):
+                r = row[kind]
+                frac = r["hyperbolic_fraction"]["mean"]
+                text = (f"{eps} {k} {kind}: hyperbolic cells {frac:.3f}, lab-FPA distance "
+                        f"{r['lab_fpa_distance']['mean']:.4f} (micro "
+                        f"{r['micro_lab_fpa_distance']['mean']:.4f})")
+                if r["l1"]:
+                    l1 = [x["mean"] for x in r["l1"]]
+                    text += ", L1 to micro " + ", ".join(f"{x:.3f}" for x in l1)
+                    if kind == "oblique":
+                        worst = max(worst, max(l1))
+                # a response exists only where every coarse cell of every replica is hyperbolic
+                (kept if r["responses"] == r["replicas"] else mixed).append(f"{eps} {k} {kind}")
+                parts.append(text)
+    axis_mixed = [c for c in mixed if c.endswith("axis")]
+    oblique_kept = [c for c in kept if c.endswith("oblique")]
+    n_cases = sum(len(by_k) for by_k in d3.values())
+    verdict = (f"new: the axis-aligned rule's coarse fields are mixed-type in {len(axis_mixed)} "
+               f"of {n_cases} (eps, k) cases, so no well-posed response of them exists to "
+               f"compare (the d = 2 question has no d = 3 answer there); the oblique rule keeps "
+               f"every cell hyperbolic in {len(oblique_kept)} of {n_cases}, its response within "
+               f"L1 {worst:.3f} of the microscopic one (fraction of the load, smoothed over 2^k)")
+    return (" | ".join(parts), verdict, "response_vs_rule.json: d3",
+            "a coarse field has a response only if every cell of every replica is hyperbolic "
+            "(the march refuses mixed-type fields); L1 = sum over a plane of |smoothed s_zz "
+            "(coarse) - smoothed s_zz (micro)| for a unit load, the largest over the planes and "
+            "cases that have one", f"axis mixed in {len(axis_mixed)} of {n_cases}")
+
+
 def _tally(verdicts) -> str:
     counts = {v: verdicts.count(v) for v in sorted(set(verdicts))}
     return ", ".join(f"{v} {n}" for v, n in counts.items()) or "none"

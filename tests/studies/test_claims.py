@@ -115,6 +115,9 @@ MUTATIONS = {
                             lambda st: st["grain"].update(verdict="obeyed")),
     "N16": lambda r: _every(r["real_packings"]["results"]["blocks"], lambda e: _every(
         e, lambda b: b.update(alignment_verdict="aligned"))),
+    # every axis-aligned coarse field hyperbolic: the count of mixed-type cases changes
+    "N17": lambda r: _every(r["response_vs_rule"]["results"]["d3"], lambda by_k: _every(
+        by_k, lambda row: row["axis"].update(responses=row["axis"]["replicas"]))),
     "N13": lambda r: r["stability_spectrum"]["results"]["symmetries"]["d2_random_direction"][
         "pointwise"]["elements"].append({"name": "q_yy -> -q_yy", "lab_map": False}),
 }
