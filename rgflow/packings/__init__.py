@@ -7,6 +7,8 @@ the Love-Weber stress and the grain constraint tested against it.
 * :mod:`rgflow.packings.network` (numerics): contacts of disks, rattler pruning, assembly onto
   :class:`rgflow.grains.Packing`.
 * :mod:`rgflow.packings.stress` (numerics): Love-Weber stress, force balance, residuals.
+* :mod:`rgflow.packings.slab` (edge, needs ``dem``): :func:`slab_response`, the point-load
+  response of a gravity-held slab.
 """
 
 from rgflow.packings.engine import EngineUnavailableError, engine_available, load_lammps
@@ -29,6 +31,13 @@ def simulate(*args, **kwargs):
     return _simulate(*args, **kwargs)
 
 
+def slab_response(*args, **kwargs):
+    """See :func:`rgflow.packings.slab.slab_response` (imported lazily: it loads LAMMPS)."""
+    from rgflow.packings.slab import slab_response as _slab_response
+
+    return _slab_response(*args, **kwargs)
+
+
 __all__ = [
     "EngineUnavailableError",
     "ForceBalance",
@@ -44,4 +53,5 @@ __all__ = [
     "pressure",
     "prune_network",
     "simulate",
+    "slab_response",
 ]
