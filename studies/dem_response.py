@@ -16,7 +16,7 @@
 #
 # A 2-D slab of polydisperse frictional disks (LAMMPS, `rgflow.packings.slab`: periodic in x,
 # rigid rough floor of frozen disks, free top, held by gravity g = 1e-3 in units k_n = 1,
-# mean diameter 1, unit-disk mass 1, balanced to 1e-4 of the mean contact force on every
+# mean diameter 1, unit-disk mass 1, balanced to 1e-6 of the mean contact force on every
 # disk) is loaded by a small downward force on one surface disk near the middle; the change
 # of every disk's force moment (Love-Weber stress times area), split along its arms among
 # bins of columns x depth rows, is the measured response.  Measured: the vertical response
@@ -60,7 +60,7 @@ REPLICAS = study.pick(2, 5)
 FRICTION = 0.5
 GRAVITY = 1e-3
 FORCE = (0.0, 2e-3)  # two unit-disk weights, downward
-TOL = 1e-4
+TOL = 1e-6  # balance of every disk, relative to the mean contact force
 N_COLS = study.pick(8, 16)  # cells of WIDTH / N_COLS = 3 diameters
 ROW_H = WIDTH / N_COLS
 N_ROWS = study.pick(4, 8)
@@ -312,6 +312,7 @@ parameters = {"n_grains": N_GRAINS, "width": WIDTH, "replicas": REPLICAS, "frict
               "spread_se": SPREAD_SE, "flat_se": FLAT_SE}
 results = {
     "runs": runs,
+    "dem_profiles": dem_arr if n_ok else [],  # (replica, row, column) t_zz per column
     "dem_profiles_unit_mean": np.mean([unit_rows(d) for d in dem_arr], axis=0) if n_ok else [],
     "dem_width": {"depth": depth_mid, "mean": dem_width.mean(axis=0) if n_ok else [],
                   "sd": dem_width.std(axis=0) if n_ok else [], "log_slope": slope},

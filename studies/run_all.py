@@ -44,6 +44,7 @@ STUDIES = (
     "stability_spectrum",
     "response_vs_rule",
     "real_packings",
+    "dem_response",
 )
 
 

@@ -19,7 +19,10 @@ Protocol of :func:`make_slab` and :func:`load_slab` (stated in every result's ``
   on from the start: no re-issued ``pair_coeff``, see :class:`rgflow.packings.simulate._Run`).
 * Reference state: relaxed until every mobile disk is in force and torque balance (contact
   forces, floor forces, gravity), ``|sum F| / <|F|>`` and ``|sum torque| / (<|F|> r)`` below
-  ``force_tolerance`` (default ``1e-3``; ``<|F|>`` the mean contact-force magnitude).
+  ``force_tolerance`` (default ``1e-5``; ``<|F|>`` the mean contact-force magnitude).  The
+  plane-force sum rule below holds to the summed residuals of the disks above a plane: at
+  ``1e-4`` that is about 5 % of a ``2 g`` load in a 1500-disk slab, at ``1e-5`` 0.4 %, at
+  ``1e-6`` 0.07 % (measured, seed 102; the relaxation costs 54 000, 54 000, 56 000 steps).
 * Loaded state: the same instance continues with ``fix addforce`` of ``force = (F_x, F_z)``
   on one surface disk (``F_z > 0`` pushes *down*, into the slab: the LAMMPS force is
   ``(F_x, -F_z)``), relaxed again to the same tolerance.  The surface disk is the one nearest
@@ -518,7 +521,7 @@ def slab_response(
     width: float | None = None,
     gravity: float = 1e-3,
     polydispersity: float = 0.2,
-    force_tolerance: float = 1e-3,
+    force_tolerance: float = 1e-5,
     stiffness_ratio: float = 1.0,
     damping: float = 0.5,
     viscous: float = 0.05,

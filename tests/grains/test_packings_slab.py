@@ -17,7 +17,7 @@ from rgflow.packings.engine import engine_available
 
 pytestmark = pytest.mark.skipif(not engine_available(), reason="LAMMPS (extra 'dem') missing")
 
-N, MU, TOL = 240, 0.5, 1e-4
+N, MU, TOL = 240, 0.5, 1e-5
 FORCE = (1e-3, 2e-3)  # (F_x, F_z down): one and two unit-disk weights (g = 1e-3)
 
 
@@ -53,9 +53,9 @@ def test_sum_rule_exact(slab):
         bound = _bound(slab.reference, y0) + _bound(slab.loaded, y0) + 1e-12
         assert abs(fz - ez) <= bound[1], (z, fz, ez)
         assert abs(fx - ex) <= bound[0], (z, fx, ex)
-        # and the bound itself is small: the rule holds to 1 % of the load
-        assert abs(fz - ez) < 0.01 * FORCE[1]
-        assert abs(fx - ex) < 0.01 * FORCE[1]
+        # and the bound itself is small: the rule holds to 0.5 % of the load
+        assert abs(fz - ez) < 0.005 * FORCE[1]
+        assert abs(fx - ex) < 0.005 * FORCE[1]
 
 
 def test_plane_force_is_weight_above(slab):
@@ -75,7 +75,7 @@ def test_binned_row_sums(slab):
     assert rows.shape[0] >= 3 and x0 == 4
     expected = slab.expected_row_force(2.0, rows.shape[0])
     assert np.allclose(expected[1:], FORCE, rtol=0, atol=0.05 * FORCE[1])
-    assert np.all(np.abs(sums[1:] - expected[1:]) < 0.01 * FORCE[1]), (sums, expected)
+    assert np.all(np.abs(sums[1:] - expected[1:]) < 0.005 * FORCE[1]), (sums, expected)
     # the vertical response is concentrated under the load in the top rows
     assert np.argmax(rows[1, :, 1]) in (3, 4, 5)
     # the centroid binning: the same total moment, rows only roughly
