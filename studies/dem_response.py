@@ -33,7 +33,11 @@
 # mean excess over the spread is below 2 SE (over replicas) and the prediction is closer than
 # a flat (uniform) profile on average; "partial" if the excess is above 2 SE, but
 # the prediction is closer than a flat (uniform) profile by more than 3 SE; else "fails";
-# "refused" if `point_load` refused the field (or a 2x1 join was degenerate) in every replica.
+# "refused" if `point_load` refused the field (or a 2x1 join was degenerate) in every replica;
+# "undecided" if fewer than two replicas could be compared.
+# The rule is applied to rows 1..H-1 and, separately, to the shallow rows only (while the DEM
+# width is below half that of a uniform profile, before the response wraps round the period;
+# deep rows tend to uniform, where the flat control is close by construction).
 #
 # Run: `python studies/dem_response.py [--fast|--full] [--out DIR]`.
 
@@ -223,27 +227,42 @@ if LINEARITY and dem:
 dem_arr = np.array(dem)  # (R, N_ROWS, N_COLS)
 n_ok = dem_arr.shape[0]
 x0 = N_COLS // 2
-spread = []
-for i in range(n_ok):
-    others = np.delete(dem_arr, i, axis=0)
-    spread.append(l1(dem_arr[i], others.mean(axis=0)) if n_ok > 1 else math.nan)
-flat = [l1(d, np.ones_like(d)) for d in dem_arr]
 dem_width = np.array([widths(d, x0, ROW_H) for d in dem_arr])
 depth_mid = ROW_H * (np.arange(N_ROWS) + 0.5)
+#: Width of a uniform profile over the period: the wrap-around limit of sqrt(M2 / M0).
+UNIFORM_WIDTH = WIDTH / math.sqrt(12.0)
+#: Shallow rows: 1.. while the mean DEM width is below half the uniform limit (before the
+#: response wraps round the period); the second verdict uses these rows only.
+_w = dem_width.mean(axis=0) if n_ok else np.zeros(N_ROWS)
+SHALLOW = slice(1, max(2, int(np.argmax(np.append(_w[1:], np.inf) >= 0.5 * UNIFORM_WIDTH)) + 1))
 
 
-def verdict(name: str) -> dict:
+def spreads(rows):
+    out = []
+    for i in range(n_ok):
+        others = np.delete(dem_arr, i, axis=0)
+        out.append(l1(dem_arr[i], others.mean(axis=0), rows) if n_ok > 1 else math.nan)
+    return out
+
+
+spread = spreads(slice(1, None))
+flat = [l1(d, np.ones_like(d)) for d in dem_arr]
+
+
+def verdict(name: str, rows=slice(1, None)) -> dict:
+    spread = spreads(rows)
+    flat = [l1(d, np.ones_like(d), rows) for d in dem_arr]
     dist, refused = [], []
     for i in range(n_ok):
         pr = preds[i].get(name, {"refused": "no field"})
         if "profile" in pr:
-            dist.append((i, l1(pr["profile"], dem_arr[i])))
+            dist.append((i, l1(pr["profile"], dem_arr[i], rows)))
         else:
             refused.append(pr["refused"])
     rule = (f"matches if mean(L1_pred - L1_spread) <= {SPREAD_SE} SE and mean L1_pred < mean "
             f"L1_flat; partial if not but "
             f"mean(L1_flat - L1_pred) > {FLAT_SE} SE; else fails; refused if point_load refused "
-            "the field in every replica")
+            "the field in every replica; undecided if < 2 replicas compared")
     if not dist:
         return {"verdict": "refused", "rule": rule, "refusals": refused[:2]}
     idx = [i for i, _ in dist]
@@ -252,7 +271,9 @@ def verdict(name: str) -> dict:
     gain = mean_se(np.array(flat)[idx] - d)
     se_e = excess["se"] if math.isfinite(excess["se"]) else 0.0
     se_g = gain["se"] if math.isfinite(gain["se"]) else 0.0
-    if excess["mean"] <= SPREAD_SE * se_e and d.mean() < np.mean(np.array(flat)[idx]):
+    if len(idx) < 2:
+        v = "undecided (fewer than two replicas compared)"
+    elif excess["mean"] <= SPREAD_SE * se_e and d.mean() < np.mean(np.array(flat)[idx]):
         v = "matches the DEM"
     elif gain["mean"] > FLAT_SE * se_g:
         v = "partial"
@@ -260,7 +281,8 @@ def verdict(name: str) -> dict:
         v = "fails"
     pw = np.array([widths(np.maximum(preds[i][name]["profile"], 0.0), x0, ROW_H)
                    for i in idx])
-    return {"verdict": v, "rule": rule, "replicas_compared": len(idx),
+    return {"verdict": v, "rule": rule, "rows": [rows.start, rows.stop],
+            "replicas_compared": len(idx),
             "refused_replicas": len(refused), "l1": mean_se(d), "excess_over_spread": excess,
             "gain_over_flat": gain, "width_mean": pw.mean(axis=0),
             "refusals": refused[:2]}
@@ -268,13 +290,18 @@ def verdict(name: str) -> dict:
 
 names = ["fine"] + [f"rule_k{k}" for k in LEVELS] + [f"naive_k{k}" for k in LEVELS] + ["mean"]
 verdicts = {name: verdict(name) for name in names} if n_ok else {}
+verdicts_shallow = {name: verdict(name, SHALLOW) for name in names} if n_ok else {}
 slope = float(np.polyfit(np.log(depth_mid[1:]), np.log(dem_width.mean(axis=0)[1:]), 1)[0]) \
     if n_ok else math.nan
+slope_shallow = float(np.polyfit(np.log(depth_mid[SHALLOW]), np.log(_w[SHALLOW]), 1)[0]) \
+    if n_ok and len(range(N_ROWS)[SHALLOW]) >= 2 else math.nan
 for name, v in verdicts.items():
     print(f"{name:9s} {v['verdict']:16s} L1 {v.get('l1', {}).get('mean', math.nan):.3f} "
           f"refused {v.get('refused_replicas', n_ok)}")
+for name, v in verdicts_shallow.items():
+    print(f"shallow {name:9s} {v['verdict']:16s} L1 {v.get('l1', {}).get('mean', math.nan):.3f}")
 print(f"DEM spread L1 {np.nanmean(spread):.3f}, flat L1 {np.mean(flat):.3f}, "
-      f"width exponent {slope:.2f}")
+      f"width exponent {slope:.2f} (shallow rows {SHALLOW}: {slope_shallow:.2f})")
 
 # %% [markdown]
 # ## Figures
@@ -315,10 +342,13 @@ results = {
     "dem_profiles": dem_arr if n_ok else [],  # (replica, row, column) t_zz per column
     "dem_profiles_unit_mean": np.mean([unit_rows(d) for d in dem_arr], axis=0) if n_ok else [],
     "dem_width": {"depth": depth_mid, "mean": dem_width.mean(axis=0) if n_ok else [],
-                  "sd": dem_width.std(axis=0) if n_ok else [], "log_slope": slope},
+                  "sd": dem_width.std(axis=0) if n_ok else [], "log_slope": slope,
+                  "uniform_limit": UNIFORM_WIDTH, "shallow_rows": [SHALLOW.start, SHALLOW.stop],
+                  "log_slope_shallow": slope_shallow},
     "spread_l1": mean_se(spread) if n_ok > 1 else None,
     "flat_l1": mean_se(flat) if n_ok else None,
     "verdicts": verdicts,
+    "verdicts_shallow": verdicts_shallow,
     "predictions": [{k: {kk: vv for kk, vv in v.items()} for k, v in pr.items()} for pr in preds],
     "linearity": linearity,
     "sum_rule_worst": {
