@@ -1209,6 +1209,49 @@ def _n17(res):
             "cases that have one", f"axis mixed in {len(axis_mixed)} of {n_cases}")
 
 
+@claim("N18", "new: real packings, response", "the point-load response of a simulated "
+       "frictional slab (LAMMPS, gravity, rigid floor) against rgflow.response on the slab's own "
+       "constraint field, and on its 2x1-rule and naive coarse fields", False)
+def _n18(res):
+    verdicts = res.get("dem_response", "verdicts")
+    shallow = res.get("dem_response", "verdicts_shallow")
+    spread, flat = res.get("dem_response", "spread_l1"), res.get("dem_response", "flat_l1")
+    width = res.get("dem_response", "dem_width")
+    sums = res.get("dem_response", "sum_rule_worst")
+
+    def entry(name, v):
+        l1 = v.get("l1")
+        number = (f", L1 {l1['mean']:.2f}" + (f" ± {l1['se']:.2f}" if l1.get("se") else "")
+                  if l1 else "")
+        return f"{name}: {v['verdict']}{number}"
+
+    measured = ("all rows: " + "; ".join(entry(k, v) for k, v in verdicts.items())
+                + " | shallow rows: " + "; ".join(entry(k, v) for k, v in shallow.items())
+                + f" | replica spread L1 {spread['mean']:.2f} ± {spread['se']:.2f}, flat profile "
+                f"{flat['mean']:.2f} ± {flat['se']:.2f}; DEM width at depth "
+                f"{width['depth'][-1]:g}: {width['mean'][-1]:.1f} diameters (log slope "
+                f"{width['log_slope']:.2f}); sum rule worst {sums['plane']:.1e} of the load")
+    kinds = {k: v["verdict"].split(" ")[0] for k, v in verdicts.items()}
+    refused = [k for k, v in kinds.items() if v == "refused"]
+    matched = [k for k, v in kinds.items() if v in ("matches", "partial")]
+    failed = [k for k, v in kinds.items() if v == "fails"]
+    shallow_partial = [k for k, v in shallow.items() if v["verdict"] in ("matches", "partial")]
+    if matched:
+        verdict = "new: the response of " + ", ".join(matched) + " follows the DEM response"
+    else:
+        verdict = ("new: no field's response follows the DEM response: "
+                   f"{', '.join(refused) or 'none'} refused (mixed type), "
+                   f"{', '.join(failed) or 'none'} fail (farther than the replica spread)")
+    if shallow_partial:
+        verdict += "; on the shallow rows partial for " + ", ".join(shallow_partial)
+    return (measured, verdict, "dem_response.json: verdicts, verdicts_shallow",
+            "per field the study's verdict (studies/dem_response.py: L1 of unit-sum profiles "
+            "against each replica's own DEM profile; matches if its excess over the replica "
+            "spread is within 2 se and it beats a flat profile, partial if it beats the flat "
+            "profile by 3 se, else fails; refused where point_load refuses the field)",
+            f"{len(refused)} refused, {len(failed)} fail of {len(kinds)}")
+
+
 def _tally(verdicts) -> str:
     counts = {v: verdicts.count(v) for v in sorted(set(verdicts))}
     return ", ".join(f"{v} {n}" for v, n in counts.items()) or "none"

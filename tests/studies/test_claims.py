@@ -118,6 +118,8 @@ MUTATIONS = {
     # every axis-aligned coarse field hyperbolic: the count of mixed-type cases changes
     "N17": lambda r: _every(r["response_vs_rule"]["results"]["d3"], lambda by_k: _every(
         by_k, lambda row: row["axis"].update(responses=row["axis"]["replicas"]))),
+    "N18": lambda r: _every(r["dem_response"]["results"]["verdicts"],
+                            lambda v: v.update(verdict="matches")),
     "N13": lambda r: r["stability_spectrum"]["results"]["symmetries"]["d2_random_direction"][
         "pointwise"]["elements"].append({"name": "q_yy -> -q_yy", "lab_map": False}),
 }
