@@ -127,3 +127,35 @@ def test_same_seed_same_result(slab):
     assert again.loaded_grain == slab.loaded_grain
     other = slab_response(N, MU, seed=4, force=FORCE, force_tolerance=TOL)
     assert not np.array_equal(other.reference.positions, slab.reference.positions)
+
+
+#: Run in a fresh interpreter: a digest of both states of a small slab (the engine's
+#: uninitialised read, see ``rgflow.packings.simulate._Run``, showed only across processes).
+_DIGEST = """
+import hashlib, sys
+import numpy as np
+from rgflow.packings.slab import slab_response
+r = slab_response(120, 0.5, seed=int(sys.argv[1]), force=(1e-3, 2e-3), force_tolerance=1e-4)
+h = hashlib.sha256()
+for s in (r.reference, r.loaded):
+    for a in (s.positions, s.pairs, s.forces, s.points, s.floor_forces):
+        a = np.ascontiguousarray(a)
+        h.update(str((a.dtype, a.shape)).encode())
+        h.update(a.tobytes())
+print(h.hexdigest(), r.loaded_grain)
+"""
+
+
+def _digest(seed: int) -> str:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _DIGEST, str(seed)], capture_output=True,
+                         text=True, timeout=300, check=True)
+    return out.stdout.strip()
+
+
+def test_same_seed_same_slab_in_fresh_processes():
+    first = _digest(5)
+    assert _digest(5) == first
+    assert _digest(6) != first
