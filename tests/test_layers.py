@@ -153,6 +153,9 @@ NUMERICS = (
     "rgflow.homogenize.dataset",
     "rgflow.response",
     "rgflow.kernels",
+    "rgflow.packings.network",
+    "rgflow.packings.stress",
+    "rgflow.packings.slab_state",
 )
 EDGES = ("rgflow.plot", "rgflow.cli", "rgflow.files", "rgflow.report", "rgflow.parallel")
 
@@ -164,6 +167,15 @@ def test_numerics_never_import_plot_cli_or_files():
         m: sorted(t for t in _reachable(m) if any(_under(t, e) for e in EDGES)) for m in numerics
     }
     assert {m: t for m, t in offenders.items() if t} == {}
+
+
+def test_packing_numerics_do_not_reach_the_engine():
+    # the LAMMPS drivers (simulate, slab, engine) are edges: the states, stresses, sum rules
+    # and binning they produce are numerics that must work on imported packings too
+    numerics = ("rgflow.packings.network", "rgflow.packings.stress", "rgflow.packings.slab_state")
+    drivers = ("rgflow.packings.engine", "rgflow.packings.simulate", "rgflow.packings.slab")
+    reached = {m: sorted(t for t in _reachable(m) if t in drivers) for m in numerics}
+    assert {m: t for m, t in reached.items() if t} == {}
 
 
 def test_the_direct_solve_does_not_import_the_scan():

@@ -8,7 +8,8 @@ the Love-Weber stress and the grain constraint tested against it.
   :class:`rgflow.grains.Packing`.
 * :mod:`rgflow.packings.stress` (numerics): Love-Weber stress, force balance, residuals.
 * :mod:`rgflow.packings.slab` (edge, needs ``dem``): :func:`slab_response`, the point-load
-  response of a gravity-held slab.
+  response of a gravity-held slab; its states, sum rules and binning are numerics in
+  :mod:`rgflow.packings.slab_state`.
 """
 
 from rgflow.packings.engine import EngineUnavailableError, engine_available, load_lammps
