@@ -63,7 +63,7 @@ bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/bench_memory.py 2 10000000
 	$(BIN)/python benchmarks/bench_memory.py 3 2000000
 
-## Committed study results and studies/CLAIMS.md (about 30 minutes on 2 cores).
+## Committed study results and studies/CLAIMS.md (about 75 minutes on 2 cores).
 studies: $(STAMP)
 	$(BIN)/python studies/run_all.py --full
 
