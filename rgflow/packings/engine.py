@@ -18,7 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
 
-from rgflow.errors import EngineUnavailableError
+from rgflow.errors import EngineError, EngineUnavailableError, InputError
 
 #: The soname ``liblammps.so`` of the PyPI wheel needs.
 MPI_SONAME = "libmpi.so.12"
@@ -72,3 +72,17 @@ def engine_available() -> bool:
     except EngineUnavailableError:
         return False
     return True
+
+
+def call_engine(where: str, fn, *args):
+    """Call into LAMMPS; its errors (an unstable run, lost atoms) become :class:`EngineError`.
+
+    ``where`` names the driver in the message (``"simulate"``, ``"slab"``); the lammps module
+    raises plain ``Exception``, whose text (LAMMPS's own message) is quoted on one line.
+    """
+    try:
+        return fn(*args)
+    except Exception as exc:
+        if isinstance(exc, (EngineError, InputError)):
+            raise
+        raise EngineError(f"{where}: LAMMPS stopped: {' '.join(str(exc).split())}") from None

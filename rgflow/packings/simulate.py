@@ -52,7 +52,7 @@ import numpy as np
 
 from rgflow.errors import EngineError, InputError, NotConvergedError
 from rgflow.grains.packing import Packing
-from rgflow.packings.engine import load_lammps
+from rgflow.packings.engine import call_engine, load_lammps
 from rgflow.packings.network import assemble_packing
 from rgflow.packings.stress import force_balance
 from rgflow.packings.stress import pressure as lw_pressure
@@ -148,14 +148,7 @@ thermo_style custom step ke
         self._command("run 0")
 
     def _call(self, fn, *args):
-        """Call into LAMMPS; its errors (an unstable run, lost atoms) become EngineError."""
-        try:
-            return fn(*args)
-        except Exception as exc:  # the lammps module raises plain Exception
-            if isinstance(exc, (EngineError, InputError)):
-                raise
-            msg = " ".join(str(exc).split())
-            raise EngineError(f"simulate: LAMMPS stopped: {msg}") from None
+        return call_engine("simulate", fn, *args)
 
     def _command(self, cmd: str) -> None:
         self._call(self.lmp.command, cmd)

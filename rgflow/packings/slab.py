@@ -50,7 +50,7 @@ import time
 import numpy as np
 
 from rgflow.errors import EngineError, InputError, NotConvergedError
-from rgflow.packings.engine import load_lammps
+from rgflow.packings.engine import call_engine, load_lammps
 from rgflow.packings.slab_state import SlabResponse, SlabState, surface_grain
 
 __all__ = ["slab_response"]  # the states and their functionals: rgflow.packings.slab_state
@@ -120,12 +120,7 @@ run 0
         self.load = np.zeros((n, 2))
 
     def _call(self, fn, *args):
-        try:
-            return fn(*args)
-        except Exception as exc:  # the lammps module raises plain Exception
-            if isinstance(exc, (EngineError, InputError)):
-                raise
-            raise EngineError(f"slab: LAMMPS stopped: {' '.join(str(exc).split())}") from None
+        return call_engine("slab", fn, *args)
 
     def _commands(self, text: str) -> None:
         self._call(self.lmp.commands_string, text)
