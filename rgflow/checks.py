@@ -23,18 +23,19 @@ def int_in(name: str, value: Any, low: int, high: int | None = None) -> int:
     return int(value)
 
 
-def float_in(name: str, value: Any, low: float, high: float) -> float:
-    """``value`` as a finite ``float`` in ``[low, high]``; else an :class:`InputError`."""
+def float_in(name: str, value: Any, low: float, high: float, *, open_low: bool = False) -> float:
+    """``value`` as a finite ``float`` in ``[low, high]`` (``(low, high]`` with ``open_low``);
+    else an :class:`InputError` naming ``name`` and the range."""
+    span = f"{'(' if open_low else '['}{low:g}, {high:g}]"
     if isinstance(value, bool):
-        raise InputError(f"{name}: expected a number in [{low:g}, {high:g}], got {value!r}")
+        raise InputError(f"{name}: expected a number in {span}, got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{name}: expected a number in [{low:g}, {high:g}], got {value!r}"
-        ) from None
-    if not (math.isfinite(number) and low <= number <= high):
-        raise InputError(f"{name}: must be in [{low:g}, {high:g}], got {value!r}")
+        raise InputError(f"{name}: expected a number in {span}, got {value!r}") from None
+    above = number > low if open_low else number >= low
+    if not (math.isfinite(number) and above and number <= high):
+        raise InputError(f"{name}: must be in {span}, got {value!r}")
     return number
 
 

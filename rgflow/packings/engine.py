@@ -18,6 +18,8 @@ from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 from rgflow.errors import EngineError, EngineUnavailableError, InputError
 
 #: The soname ``liblammps.so`` of the PyPI wheel needs.
@@ -86,3 +88,39 @@ def call_engine(where: str, fn, *args):
         if isinstance(exc, (EngineError, InputError)):
             raise
         raise EngineError(f"{where}: LAMMPS stopped: {' '.join(str(exc).split())}") from None
+
+
+def read_contacts(lmp, mod, x, r, period):
+    """The touching pairs of the current state from ``compute pair/local`` (named
+    ``contacts``: ``dist fx fy p1 p2``) and ``compute property/local`` (``partners``:
+    ``patom1 patom2``), read after a ``run 0`` has refreshed them.
+
+    For the granular pair styles ``fx fy`` are only the normal force on the first atom and the
+    tangential force is in ``p1 p2``: the force is their sum.  ``x``, ``r`` are positions and
+    radii by atom id (id ``k + 1`` is row ``k``); ``period`` is ``(L_x, L_y)``, ``None`` for an
+    open direction (minimum-image separations along periodic ones).
+
+    Returns
+    -------
+    pairs : (K, 2) int
+        Rows of ``x`` (the neighbour list's pairs that overlap).
+    separation : (K, 2)
+        From the first atom to the second.
+    distance : (K,)
+    force : (K, 2)
+        On the first atom.
+    """
+    loc, arr = mod.LMP_STYLE_LOCAL, mod.LMP_TYPE_ARRAY
+    vals = lmp.numpy.extract_compute("contacts", loc, arr)
+    who = lmp.numpy.extract_compute("partners", loc, arr)
+    if vals is None or len(np.shape(vals)) != 2 or np.shape(vals)[0] == 0:
+        return np.zeros((0, 2), np.int64), np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2))
+    vals = np.array(vals)
+    pairs = np.array(who, dtype=np.int64) - 1  # atom ids are 1..n
+    d = x[pairs[:, 1]] - x[pairs[:, 0]]
+    for axis, length in enumerate(period):
+        if length is not None:
+            d[:, axis] -= length * np.round(d[:, axis] / length)
+    dist = np.linalg.norm(d, axis=1)
+    touching = dist < r[pairs[:, 0]] + r[pairs[:, 1]]
+    return pairs[touching], d[touching], dist[touching], (vals[:, 1:3] + vals[:, 3:5])[touching]

@@ -50,9 +50,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rgflow.errors import EngineError, InputError, NotConvergedError
+from rgflow.checks import float_in, int_in
+from rgflow.errors import EngineError, NotConvergedError
 from rgflow.grains.packing import Packing
-from rgflow.packings.engine import call_engine, load_lammps
+from rgflow.packings.engine import call_engine, load_lammps, read_contacts
 from rgflow.packings.network import assemble_packing
 from rgflow.packings.stress import force_balance
 from rgflow.packings.stress import pressure as lw_pressure
@@ -65,13 +66,6 @@ class Contacts:
     pairs: np.ndarray
     normal: np.ndarray
     tangential: np.ndarray
-
-
-def _check(name: str, value: float, low: float, high: float, *, open_low: bool = True) -> None:
-    ok = (value > low if open_low else value >= low) and value <= high
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
-        bracket = "(" if open_low else "["
-        raise InputError(f"{name}: expected a number in {bracket}{low}, {high}], got {value!r}")
 
 
 class _Run:
@@ -198,25 +192,11 @@ thermo_style custom step ke
 
     def contacts(self) -> Contacts:
         self._command("run 0 post no")  # refresh the local computes on the current state
-        loc = self.mod.LMP_STYLE_LOCAL
-        arr = self.mod.LMP_TYPE_ARRAY
-        vals = self.lmp.numpy.extract_compute("contacts", loc, arr)
-        who = self.lmp.numpy.extract_compute("partners", loc, arr)
-        if vals is None or len(np.shape(vals)) != 2 or np.shape(vals)[0] == 0:
-            return Contacts(np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0))
-        vals = np.array(vals)
-        pairs = np.array(who, dtype=np.int64) - 1  # atom ids are 1..n
         x, r, _ = self.state()
         L = self.side()
-        d = x[pairs[:, 1]] - x[pairs[:, 0]]
-        d -= L * np.round(d / L)
-        dist = np.linalg.norm(d, axis=1)
-        touching = dist < r[pairs[:, 0]] + r[pairs[:, 1]]
-        pairs, vals, d, dist = pairs[touching], vals[touching], d[touching], dist[touching]
+        pairs, d, dist, f = read_contacts(self.lmp, self.mod, x, r, (L, L))
         n = d / dist[:, None]  # from the first atom to the second
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-        # force on the first atom: normal part (fx, fy) plus tangential part (p1, p2)
-        f = vals[:, 1:3] + vals[:, 3:5]
         return Contacts(pairs, -np.einsum("ki,ki->k", f, n), np.einsum("ki,ki->k", f, t))
 
     def close(self) -> None:
@@ -307,17 +287,15 @@ def simulate(
         Periodic, with radii, contact forces, rattlers and provenance (engine version,
         protocol, seed, steps, measured balance and pressure).
     """
-    if int(n_grains) != n_grains or n_grains < 16:
-        raise InputError(f"n_grains: expected an integer >= 16, got {n_grains!r}")
-    _check("friction", friction, 0.0, 1e4, open_low=False)
-    _check("pressure", pressure, 0.0, 0.1)
-    _check("polydispersity", polydispersity, 0.0, 0.5, open_low=False)
-    _check("force_tolerance", force_tolerance, 0.0, 0.1)
-    _check("pressure_tolerance", pressure_tolerance, 0.0, 0.5)
-    _check("initial_fraction", initial_fraction, 0.1, 0.75)
-    _check("compression_rate", compression_rate, 0.0, 0.1)
-    if int(seed) != seed or seed < 0:
-        raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    int_in("n_grains", n_grains, 16)
+    float_in("friction", friction, 0.0, 1e4)
+    float_in("pressure", pressure, 0.0, 0.1, open_low=True)
+    float_in("polydispersity", polydispersity, 0.0, 0.5)
+    float_in("force_tolerance", force_tolerance, 0.0, 0.1, open_low=True)
+    float_in("pressure_tolerance", pressure_tolerance, 0.0, 0.5, open_low=True)
+    float_in("initial_fraction", initial_fraction, 0.1, 0.75, open_low=True)
+    float_in("compression_rate", compression_rate, 0.0, 0.1, open_low=True)
+    int_in("seed", seed, 0)
     n = int(n_grains)
     rng = np.random.default_rng([int(seed), 26])
     radii = 0.5 * rng.uniform(1.0 - polydispersity, 1.0 + polydispersity, n)

@@ -49,18 +49,14 @@ import time
 
 import numpy as np
 
+from rgflow.checks import float_in, int_in
 from rgflow.errors import EngineError, InputError, NotConvergedError
-from rgflow.packings.engine import call_engine, load_lammps
+from rgflow.packings.engine import call_engine, load_lammps, read_contacts
 from rgflow.packings.slab_state import SlabResponse, SlabState, surface_grain
 
 __all__ = ["slab_response"]  # the states and their functionals: rgflow.packings.slab_state
 
 PROTOCOL = "rgflow.packings.slab v1"
-
-
-def _check(name, value, low, high):
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and low < value <= high):
-        raise InputError(f"{name}: expected a number in ({low}, {high}], got {value!r}")
 
 
 class _Slab:
@@ -149,20 +145,7 @@ fix load loaded addforce {fx!r} {-fz!r} 0.0
         self._call(self.lmp.command, "run 0 post no")
         n = self.n
         x, r, mass = self._atoms()
-        loc, arr = self.mod.LMP_STYLE_LOCAL, self.mod.LMP_TYPE_ARRAY
-        vals = self.lmp.numpy.extract_compute("contacts", loc, arr)
-        who = self.lmp.numpy.extract_compute("partners", loc, arr)
-        if vals is None or len(np.shape(vals)) != 2 or np.shape(vals)[0] == 0:
-            vals, pairs = np.zeros((0, 5)), np.zeros((0, 2), np.int64)
-        else:
-            vals = np.array(vals)
-            pairs = np.array(who, dtype=np.int64) - 1
-        d = x[pairs[:, 1]] - x[pairs[:, 0]]
-        d[:, 0] -= self.width * np.round(d[:, 0] / self.width)
-        dist = np.linalg.norm(d, axis=1)
-        touch = dist < r[pairs[:, 0]] + r[pairs[:, 1]]
-        pairs, vals, d, dist = pairs[touch], vals[touch], d[touch], dist[touch]
-        f = vals[:, 1:3] + vals[:, 3:5]  # force on the first atom: normal (fx fy) + p1 p2
+        pairs, d, dist, f = read_contacts(self.lmp, self.mod, x, r, (self.width, None))
         nrm = d / dist[:, None]
         a, b = pairs[:, 0], pairs[:, 1]
         pts = x[a] + nrm * (r[a] - 0.5 * (r[a] + r[b] - dist))[:, None]
@@ -240,13 +223,12 @@ def slab_response(
         Steps between balance checks; give up (``NotConvergedError``) after ``max_steps`` per
         state.
     """
-    if int(n_grains) != n_grains or n_grains < 32:
-        raise InputError(f"n_grains: expected an integer >= 32, got {n_grains!r}")
-    _check("friction", friction, 0.0, 1e4)
-    _check("gravity", gravity, 0.0, 0.1)
-    _check("force_tolerance", force_tolerance, 0.0, 0.1)
-    if int(seed) != seed or seed < 0:
-        raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    int_in("n_grains", n_grains, 32)
+    float_in("friction", friction, 0.0, 1e4, open_low=True)
+    float_in("gravity", gravity, 0.0, 0.1, open_low=True)
+    float_in("polydispersity", polydispersity, 0.0, 0.5)
+    float_in("force_tolerance", force_tolerance, 0.0, 0.1, open_low=True)
+    int_in("seed", seed, 0)
     fx, fz = (float(force[0]), float(force[1]))
     if not (math.isfinite(fx) and math.isfinite(fz)) or (fx == 0 and fz == 0):
         raise InputError(f"force: expected a finite nonzero (F_x, F_z), got {force!r}")

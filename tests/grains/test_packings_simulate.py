@@ -126,3 +126,17 @@ def test_constraints_defined_on_simulated_packing(packing):
     gc = grain_constraints(packing)
     assert np.all(np.isfinite(gc.q))
     assert np.abs(gc.q.sum(axis=0)).max() < 1e-9 * np.abs(gc.q).sum()  # periodic: sum q = 0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"n_grains": 4}, "n_grains: must be >= 16"),
+    ({"friction": -0.1}, r"friction: must be in \[0, 10000\]"),
+    ({"pressure": 0.0}, r"pressure: must be in \(0, 0.1\]"),
+    ({"seed": 1.5}, "seed: expected an integer"),
+])
+def test_bad_arguments_are_named_with_their_range(kwargs, match):
+    from rgflow.errors import InputError
+
+    args = {"n_grains": 64, "friction": 0.5, "pressure": 1e-2, **kwargs}
+    with pytest.raises(InputError, match=match):
+        simulate(args.pop("n_grains"), args.pop("friction"), args.pop("pressure"), **args)

@@ -159,3 +159,20 @@ def test_same_seed_same_slab_in_fresh_processes():
     first = _digest(5)
     assert _digest(5) == first
     assert _digest(6) != first
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"n_grains": 8}, "n_grains: must be >= 32"),
+    ({"friction": 0.0}, r"friction: must be in \(0, 10000\]"),
+    ({"gravity": -1e-3}, r"gravity: must be in \(0, 0.1\]"),
+    ({"force_tolerance": float("nan")}, "force_tolerance"),
+    ({"seed": -1}, "seed: must be >= 0"),
+    ({"force": (0.0, 0.0)}, "force: expected a finite nonzero"),
+])
+def test_bad_arguments_are_named_with_their_range(kwargs, match):
+    from rgflow.errors import InputError
+    from rgflow.packings.slab import slab_response
+
+    args = {"n_grains": 64, "friction": 0.5, **kwargs}
+    with pytest.raises(InputError, match=match):
+        slab_response(args.pop("n_grains"), args.pop("friction"), **args)
