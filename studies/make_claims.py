@@ -18,12 +18,17 @@ import json
 import math
 import os
 import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 STUDIES_DIR = Path(__file__).resolve().parent
+if str(STUDIES_DIR) not in sys.path:
+    sys.path.insert(0, str(STUDIES_DIR))
+
+from _rules import P6_RULE, p6_verdict  # noqa: E402 (the studies' folder on the path first)
 
 
 class Missing(Exception):
@@ -345,11 +350,9 @@ def _p6(res):
     except Missing:
         text = "no generated packings"
     rule = ("with simulated packings (real_packings.json: the rough-limit coordination z0 +- se "
-            "extrapolated to zero pressure by z = z0 + a sqrt(p)): undecided if that form is "
-            "rejected (chi^2 > 6.63, 1 dof, over three pressures) or the size check differs by "
-            "more than 3 combined se; else consistent if |z0 - 3.1| <= 0.1 + 2 se, else "
-            "inconsistent (simulations, not the paper's experiment); without them open: "
-            "generated packings are trivalent by construction and test nothing")
+            "extrapolated to zero pressure): " + P6_RULE + " (simulations, not the paper's "
+            "experiment; studies/_rules.p6_verdict); without them open: generated packings are "
+            "trivalent by construction and test nothing")
     try:
         p6 = res.get("real_packings", "p6")
     except Missing:
@@ -362,25 +365,20 @@ def _p6(res):
     measured = (f"LAMMPS frictional disks, friction {p6.get('friction')}: z0 = {z0:.3f} ± "
                 f"{se:.3f} ({p6.get('extrapolation')})")
     fit, size = p6.get("fit_check"), p6.get("size_check")
-    undecided = []
     if fit:
         measured += (f"; sqrt(p) fit chi^2 = {fit['chi2']:.2f} ({fit['dof']} dof), z linear in p "
                      f"gives z0 = {fit['z0_linear_in_p']:.3f}")
-        if fit["dof"] == 1 and fit["chi2"] > 6.63:
-            undecided.append("the sqrt(p) form is rejected")
     if size and size.get("difference_se"):
         measured += (f"; size check N = {size['n_grains']} vs {size['n_small']} at p = "
                      f"{size['pressure']:g}: z {size['z']['mean']:.3f} vs "
                      f"{size['z_small']['mean']:.3f} (difference {size['difference']:+.3f} ± "
                      f"{size['difference_se']:.3f})")
-        if abs(size["difference"]) > 3.0 * size["difference_se"]:
-            undecided.append("z depends on the packing's size")
-    if undecided:
-        return (measured, "undecided: " + "; ".join(undecided) + " (simulations)",
+    verdict, reasons = p6_verdict(z0, se, fit, size)
+    if verdict == "undecided":
+        return (measured, "undecided: " + "; ".join(reasons) + " (simulations)",
                 "real_packings.json: p6", rule)
-    ok = abs(z0 - 3.1) <= 0.1 + 2.0 * se
-    return (measured, ("consistent" if ok else "inconsistent") +
-            " (simulations, not the experiment)", "real_packings.json: p6", rule)
+    return (measured, verdict + " (simulations, not the experiment)", "real_packings.json: p6",
+            rule)
 
 
 @claim("P7", STC, "\"One has a choice of which grain in the unit cell to use, and they give equal "

@@ -39,6 +39,7 @@ import time
 
 import numpy as np
 from _common import Study, mean_se, plt
+from _rules import P6_RULE, p6_verdict
 
 import rgflow
 from rgflow.errors import NotConvergedError
@@ -69,37 +70,6 @@ GRID_K = 2
 CELL_SIDES = [2, 4]
 SIM = {"polydispersity": 0.2, "force_tolerance": 1e-2, "pressure_tolerance": 0.05,
        "max_steps": study.pick(400_000, 2_000_000)}  # p = 1.5e-3 takes 0.3-0.5 M steps at N = 250
-
-#: z at the end point claimed by the paper (P6): 3.1 +- 0.1.
-P6_Z, P6_TOL = 3.1, 0.1
-
-
-#: chi^2 (1 degree of freedom) above which the sqrt(p) extrapolation is rejected: 1 % level.
-P6_CHI2_1DOF = 6.63
-
-
-def p6_verdict(z0: float, z0_se: float, fit_check=None, size_check=None) -> tuple[str, str]:
-    """Verdict of the P6 row from the extrapolated rough-limit coordination ``z0 +- se``.
-
-    Rule: "undecided" if the z = z0 + a sqrt(p) form is rejected by its residuals
-    (chi^2 above the 1 % point, 6.63 for one degree of freedom, over three pressures) or if the
-    size check's z differs from the small packings' by more than 3 combined SE; else
-    "consistent" if the claimed 3.1 lies within 0.1 + 2 SE of the measured z0, else
-    "inconsistent"; "open" if no number could be measured.  The measurement is of LAMMPS
-    simulations, not of the paper's experiment.
-    """
-    if not (math.isfinite(z0) and math.isfinite(z0_se)):
-        return "open", "no rough-limit coordination measured"
-    rule = (f"undecided if the sqrt(p) fit's chi^2 > {P6_CHI2_1DOF} (1 dof) or the size check "
-            f"differs by > 3 SE; else consistent if |z0 - {P6_Z}| <= {P6_TOL} + 2 SE")
-    if fit_check and fit_check["dof"] == 1 and fit_check["chi2"] > P6_CHI2_1DOF:
-        return "undecided", rule
-    if size_check and size_check.get("difference_se"):
-        if abs(size_check["difference"]) > 3.0 * size_check["difference_se"]:
-            return "undecided", rule
-    ok = abs(z0 - P6_Z) <= P6_TOL + 2.0 * z0_se
-    return ("consistent" if ok else "inconsistent"), rule
-
 
 def constraint_verdict(measured, control) -> dict:
     """Verdict of the constraint test from replica medians of the residual and its control.
@@ -223,7 +193,8 @@ if SIZE_CHECK:
                   "difference": (big["mean"] - small["mean"]) if small else None,
                   "difference_se": (math.hypot(big["se"], small["se"])
                                     if small and math.isfinite(big["se"]) else None)}
-verdict_p6, rule_p6 = p6_verdict(z0, z0_se, fit_check, size_check)
+verdict_p6, _ = p6_verdict(z0, z0_se, fit_check, size_check)
+rule_p6 = P6_RULE
 p6 = {"friction": mu_rough, "z0": z0, "z0_se": z0_se, "extrapolation": extrapolation,
       "verdict": verdict_p6, "rule": rule_p6, "fit_check": fit_check, "size_check": size_check,
       "note": "LAMMPS simulations of frictional disks, not the paper's experiment"}
@@ -406,7 +377,7 @@ study.write(
     {"coordination": coordination, "p6": p6, "constraint": constraint, "flows": flows,
      "blocks": blocks,
      "constraint_rule": constraint_verdict.__doc__.split("Rule")[1].strip(),
-     "p6_rule": p6_verdict.__doc__.split("Rule:")[1].strip(),
+     "p6_rule": P6_RULE,
      "runs": [{k: v for k, v in r.items() if k != "packing"}
               | ({"z": r["packing"].mean_coordination,
                   "steps": r["packing"].provenance["steps"],
