@@ -34,6 +34,7 @@ import numpy as np
 from rgflow import representation as rep
 from rgflow.errors import InputError
 from rgflow.kernels import ensembles as _ens
+from rgflow.kernels import tree as _tree
 from rgflow.kernels.convert import PAIRS2, PAIRS3
 from rgflow.kernels.rng import PURPOSE_ENSEMBLE, generation_key
 
@@ -267,25 +268,35 @@ def draw_ensemble(
         Ensemble parameters (see :data:`PARAMETERS`).
     """
     values = check_parameters(ensemble, params)
-    c, m = rep.n_constraints(dim), rep.n_components(dim)
     key = generation_key(seed, PURPOSE_ENSEMBLE, 0)
+    raw = draw_raw(dim, ensemble, n, key, values, grid_shape)
+    return rep.canonical_rows(raw, f"ensemble {ensemble!r}", copy=False)  # raw is ours
+
+
+def draw_raw(
+    dim: int,
+    ensemble: str,
+    n: int,
+    key: np.uint64,
+    values: Mapping[str, Any],
+    grid_shape: tuple[int, ...] | None = None,
+) -> np.ndarray:
+    """Raw (not yet canonical) Mandel rows ``(n, c, m)`` of members ``0 .. n-1`` under the
+    stream ``key``, with checked parameters ``values`` (:func:`check_parameters`): the batch
+    draw behind :func:`draw_ensemble`, and behind each member of the tree route
+    (``rgflow.tree``, one key per member)."""
+    c, m = rep.n_constraints(dim), rep.n_components(dim)
     pairs = PAIRS2 if dim == 2 else PAIRS3
     raw = np.empty((n, c, m))
-    if ensemble == "near_pressureless":
-        base = pressureless_base(dim).copy()
-        base[0] += values["offset"] * pressureless_offset_direction(dim)
-        _ens.draw_base_plus_noise(base, values["eps"], key, np.ones(c, dtype=np.bool_), raw)
-    elif ensemble == "near_fpa":
-        rotated = np.empty((1, c, m))
-        _ens.draw_rotated_base(fpa_base(dim), pairs, key, values["angle"], False, rotated)
-        base = rotated[0].copy()
-        base[0] += values["isotropic"] * rep.isotropic_unit(dim)
-        _ens.draw_base_plus_noise(base, values["eps"], key, np.ones(c, dtype=np.bool_), raw)
-    elif ensemble == "fpa_random_axes":
-        _ens.draw_rotated_base(fpa_base(dim), pairs, key, 0.0, True, raw)
-        _ens.add_isotropic_part(raw, values["isotropic"], values["eps"], key, 0)
-    elif ensemble == "gaussian":
-        _ens.draw_gaussian(key, raw)
+    if ensemble in LEAF_LAWS:
+        law, base, eps, isotropic, mask = leaf_law(dim, ensemble, values)
+        if law == _tree.LAW_BASE_PLUS_NOISE:
+            _ens.draw_base_plus_noise(base, eps, key, mask, raw)
+        elif law == _tree.LAW_ROTATED_ISOTROPIC:
+            _ens.draw_rotated_base(base, pairs, key, 0.0, True, raw)
+            _ens.add_isotropic_part(raw, isotropic, eps, key, 0)
+        else:
+            _ens.draw_gaussian(key, raw)
     elif ensemble == "staggered":
         if grid_shape is None:
             raise InputError("ensemble: 'staggered' is a lattice-mode field (use mode='lattice')")
@@ -300,7 +311,39 @@ def draw_ensemble(
         )
     else:
         raise InputError("ensemble: 'from_array' populations are given, not drawn")
-    return rep.canonical_rows(raw, f"ensemble {ensemble!r}", copy=False)  # raw is ours
+    return raw
+
+
+#: Ensembles whose members are independent draws of one law (the tree route's leaves).
+LEAF_LAWS: Final = ("near_pressureless", "near_fpa", "fpa_random_axes", "gaussian")
+
+
+def leaf_law(
+    dim: int, ensemble: str, values: Mapping[str, Any]
+) -> tuple[int, np.ndarray, float, float, np.ndarray]:
+    """The compiled leaf law of an i.i.d. ensemble: ``(law, base, eps, isotropic,
+    noise_mask)`` for ``rgflow.kernels.tree`` (``law`` one of its ``LAW_*``)."""
+    c = rep.n_constraints(dim)
+    pairs = PAIRS2 if dim == 2 else PAIRS3
+    mask = np.ones(c, dtype=np.bool_)
+    if ensemble == "near_pressureless":
+        base = pressureless_base(dim).copy()
+        base[0] += values["offset"] * pressureless_offset_direction(dim)
+        return _tree.LAW_BASE_PLUS_NOISE, base, float(values["eps"]), 0.0, mask
+    if ensemble == "near_fpa":
+        rotated = np.empty((1, c, rep.n_components(dim)))
+        key = np.uint64(0)  # a fixed angle draws nothing
+        _ens.draw_rotated_base(fpa_base(dim), pairs, key, values["angle"], False, rotated)
+        base = rotated[0].copy()
+        base[0] += values["isotropic"] * rep.isotropic_unit(dim)
+        return _tree.LAW_BASE_PLUS_NOISE, base, float(values["eps"]), 0.0, mask
+    if ensemble == "fpa_random_axes":
+        return (_tree.LAW_ROTATED_ISOTROPIC, np.ascontiguousarray(fpa_base(dim)),
+                float(values["eps"]), float(values["isotropic"]), mask)
+    if ensemble == "gaussian":
+        return (_tree.LAW_GAUSSIAN, np.zeros((c, rep.n_components(dim))), 1.0, 0.0, mask)
+    raise InputError(f"ensemble: {ensemble!r} is not a law of independent members; "
+                     f"allowed: {', '.join(LEAF_LAWS)}")
 
 
 def draw_field(

@@ -138,7 +138,7 @@ def test_law_rates_gaussian_law_is_fixed_narrow_cloud_flows_to_a_point():
 
 def test_tree_route_refuses_bad_input():
     with pytest.raises(InputError, match="generations"):
-        tree_rates(3, "near_fpa", "alternating", 1e-3, generations=23, members=64,
+        tree_rates(3, "near_fpa", "alternating", 1e-3, generations=41, members=64,
                    replicas=2, seed=0)
     with pytest.raises(InputError, match="members"):
         tree_rates(2, "near_fpa", "alternating", 1e-3, generations=4, members=8,

@@ -53,11 +53,11 @@ def _haar_rotation3(key, member, stream, out):
 
 
 @jit(inline="always")
-def _rotate_mandel(row, rot, pairs, out):
-    """Mandel row of ``R q R^T`` for the Mandel row of ``q``."""
+def _rotate_mandel(row, rot, pairs, q, out):
+    """Mandel row of ``R q R^T`` for the Mandel row of ``q`` (``q``: a ``(d, d)`` scratch,
+    every entry overwritten)."""
     d = rot.shape[0]
     m = pairs.shape[0]
-    q = np.zeros((d, d))
     for r in range(m):
         i, j = pairs[r, 0], pairs[r, 1]
         v = row[r] if i == j else row[r] / SQRT2
@@ -72,15 +72,67 @@ def _rotate_mandel(row, rot, pairs, out):
         out[r] = acc if i == j else acc * SQRT2
 
 
+# ----------------------------------------------------------------- one member (inlined)
+# The batch kernels below and the streamed tree (``kernels.tree``) draw member ``i`` with
+# these functions, so that a leaf of the tree is bit for bit the member of the batch draw.
+
+
+@jit(inline="always")
+def member_base_plus_noise(base, eps, key, noise_mask, i, out, io):
+    """``out[io] = base + eps * G_i`` (GOE noise on the rows where ``noise_mask`` is True)."""
+    c, m = base.shape
+    for a in range(c):
+        for r in range(m):
+            g = draw_normal(key, i, a * m + r) if noise_mask[a] else 0.0
+            out[io, a, r] = base[a, r] + eps * g
+
+
+@jit(inline="always")
+def member_rotated_base(base, pairs, key, angle_fixed, random_axes, i, rot, q, out, io):
+    """``out[io]`` = base rows rotated by a fixed angle about z / in-plane, or by a uniformly
+    random rotation (``random_axes``); ``rot`` ``(d, d)`` and ``q`` ``(d, d)`` scratch."""
+    c = base.shape[0]
+    d = rot.shape[0]
+    for a in range(d):
+        for b in range(d):
+            rot[a, b] = 1.0 if a == b else 0.0
+    if d == 2:
+        theta = 2 * math.pi * draw_uniform(key, i, 1000) if random_axes else angle_fixed
+        _rotation2(theta, rot)
+    elif random_axes:
+        _haar_rotation3(key, i, 1000, rot)
+    else:
+        _rotation2(angle_fixed, rot[:2, :2])
+    for a in range(c):
+        _rotate_mandel(base[a], rot, pairs, q, out[io, a])
+
+
+@jit(inline="always")
+def member_isotropic_part(rows, isotropic, eps, key, row_index, i, io):
+    """Add ``(isotropic + eps xi_i) I / sqrt(d)`` to row ``row_index`` of ``rows[io]``."""
+    m = rows.shape[2]
+    d = 2 if m == 3 else 3
+    inv = 1.0 / math.sqrt(d)
+    # without noise the draw is skipped (the same amplitude bit for bit: isotropic + 0.0)
+    amp = isotropic + eps * draw_normal(key, i, 2000) if eps != 0.0 else isotropic + 0.0
+    for r in range(d):
+        rows[io, row_index, r] += amp * inv
+
+
+@jit(inline="always")
+def member_gaussian(key, i, out, io):
+    """GOE rows of member ``i``: every Mandel component i.i.d. standard normal."""
+    c, m = out.shape[1], out.shape[2]
+    for a in range(c):
+        for r in range(m):
+            out[io, a, r] = draw_normal(key, i, a * m + r)
+
+
 @jit(parallel=True)
 def draw_base_plus_noise(base, eps, key, noise_mask, out):
     """``out[i] = base + eps * G_i`` with GOE noise on the rows where ``noise_mask`` is True."""
-    n, c, m = out.shape
-    for i in numba.prange(n):
-        for a in range(c):
-            for r in range(m):
-                g = draw_normal(key, i, a * m + r) if noise_mask[a] else 0.0
-                out[i, a, r] = base[a, r] + eps * g
+    for i in numba.prange(out.shape[0]):
+        member_base_plus_noise(base, eps, key, noise_mask, i, out, i)
 
 
 @jit(parallel=True)
@@ -90,38 +142,23 @@ def draw_rotated_base(base, pairs, key, angle_fixed, random_axes, out):
     n, c, m = out.shape
     d = 2 if m == 3 else 3
     for i in numba.prange(n):
-        rot = np.eye(d)
-        if d == 2:
-            theta = 2 * math.pi * draw_uniform(key, i, 1000) if random_axes else angle_fixed
-            _rotation2(theta, rot)
-        elif random_axes:
-            _haar_rotation3(key, i, 1000, rot)
-        else:
-            _rotation2(angle_fixed, rot[:2, :2])
-        for a in range(c):
-            _rotate_mandel(base[a], rot, pairs, out[i, a])
+        rot = np.empty((d, d))
+        q = np.empty((d, d))
+        member_rotated_base(base, pairs, key, angle_fixed, random_axes, i, rot, q, out, i)
 
 
 @jit(parallel=True)
 def add_isotropic_part(rows, isotropic, eps, key, row_index):
     """Add ``(isotropic + eps xi_i) I / sqrt(d)`` to row ``row_index`` of every member."""
-    n, c, m = rows.shape
-    d = 2 if m == 3 else 3
-    inv = 1.0 / math.sqrt(d)
-    for i in numba.prange(n):
-        amp = isotropic + eps * draw_normal(key, i, 2000)
-        for r in range(d):
-            rows[i, row_index, r] += amp * inv
+    for i in numba.prange(rows.shape[0]):
+        member_isotropic_part(rows, isotropic, eps, key, row_index, i, i)
 
 
 @jit(parallel=True)
 def draw_gaussian(key, out):
     """GOE rows: every Mandel component i.i.d. standard normal."""
-    n, c, m = out.shape
-    for i in numba.prange(n):
-        for a in range(c):
-            for r in range(m):
-                out[i, a, r] = draw_normal(key, i, a * m + r)
+    for i in numba.prange(out.shape[0]):
+        member_gaussian(key, i, out, i)
 
 
 @jit  # not inlined: parfors would see the loop index being overwritten

@@ -21,6 +21,7 @@ PURPOSE_PAIRS = 1  # the two parents of each member of a generation
 PURPOSE_ENSEMBLE = 2  # the initial population
 PURPOSE_SCHEDULE = 3  # per-generation joining normal
 PURPOSE_REDRAW = 4  # replacement pairs for rank-changing (doubly degenerate) joins
+PURPOSE_TREE = 5  # the leaves of the streamed tree route (one key per member)
 
 _C_SEED = np.uint64(0x9E3779B97F4A7C15)
 _C_PURPOSE = np.uint64(0xD1B54A32D192ED03)

@@ -1,17 +1,16 @@
 """Growth rates without resampling: every member a join tree of independent fresh draws.
 
 The pool draws its parents with replacement, so after ``g`` generations its members share
-ancestors (``rgflow.pool.genealogy``), and for a heavy-tailed law the trust criterion
-(``rgflow.trust.TRUST_RULES``) ends the horizon at about ``log2 N - 8`` generations.  The
-*tree route* has no shared ancestry at all: ``2^G M`` members are drawn afresh and joined in
-disjoint pairs, generation after generation (one normal per generation, drawn from the
-schedule's law, as in the pool), so that generation ``g`` holds ``2^(G-g) M`` members, each the
-composite of its own ``2^g`` independent draws.  Every generation is then an exact sample of
-the map's law at ``g`` (of the schedule's one realisation of normals), with no finite-population
-bias, only the sampling noise of fewer and fewer members; the price is memory and the number
-of generations (``G <= log2(memory / member)``).  It is the pool's rate checked by a route
-that shares nothing with the pool's resampling: lattice mode is the same idea with the
-spatial pairing of a grid, but only for the axis-aligned ``alternating`` schedule.
+ancestors (``rgflow.pool.genealogy``), and a heavy-tailed law drifts once replica pools stop
+agreeing (``rgflow.trust``).  The *tree route* has no shared ancestry at all: each of
+``members`` top-level blocks is a full binary join tree of ``2^G`` fresh draws, streamed depth
+first by :func:`rgflow.tree.run_tree` (memory ``O(G)``, not ``O(2^G)``), one normal per
+generation from the schedule's law as in the pool.  Generation ``g`` has ``members 2^(G-g)``
+nodes, each the composite of its own ``2^g`` independent draws, of which a sample chosen by
+position enters the statistics: an exact sample of the map's law at ``g`` (of the schedule's
+one realisation of normals), with no finite-population bias, only sampling noise.  It is the
+pool's rate checked by a route that shares nothing with the pool's resampling; a block after
+``g`` generations holds ``2^g`` grains, so ``G = 30`` is a packing of 10^9 grains.
 
 Pure numerics: no printing, files or plots.
 """
@@ -27,12 +26,9 @@ import xarray as xr
 
 from rgflow import ensembles
 from rgflow._version import __version__
-from rgflow.blockmap import combine_rows
 from rgflow.checks import int_in
 from rgflow.errors import InputError
 from rgflow.pool.result import QUANTILE_MEDIAN
-from rgflow.pool.statistics import population_statistics
-from rgflow.pool.step import schedule_normal
 from rgflow.stability.growth import (
     INVARIANT_SETS,
     KICK_PARAMETERS,
@@ -41,18 +37,21 @@ from rgflow.stability.growth import (
     _slope,
     replica_seed,
 )
+from rgflow.tree import MAX_GENERATIONS, run_tree
 
-#: Leaves per replica at most (d = 3 canonical rows: 144 bytes each, two buffers).
-MAX_LEAVES: Final = 2**23
+#: Generations at most (``rgflow.tree.MAX_GENERATIONS``; the cost is ``members 2^G`` joins).
+MAX_TREE_GENERATIONS: Final = MAX_GENERATIONS
+#: Nodes per generation in the statistics' sample by default.
+TREE_SAMPLE: Final = 16384
 #: Members left at the last generation at least (the median of fewer is too noisy to fit).
 MIN_MEMBERS: Final = 64
 
 TREE_RULE: Final = (
     "rate = mean over replicas of the least-squares slope of log(median distance to the "
-    "invariant set) on the window [start, stop]; generation g holds 2^(G-g) M members, each "
-    "joined from its own 2^g independent fresh draws (no resampling: no shared ancestry, no "
-    "genealogy bound); members whose join changes rank are dropped and counted; se = "
-    "std(ddof=1) / sqrt(replicas)"
+    "invariant set) on the window [start, stop]; generation g holds 2^(G-g) M nodes, each "
+    "joined from its own 2^g independent fresh draws (no resampling: no shared ancestry), "
+    "of which at most the sample's size enter the median; nodes whose join changes rank are "
+    "dropped and counted; se = std(ddof=1) / sqrt(replicas)"
 )
 
 
@@ -75,58 +74,53 @@ def pair_distances(rows: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(2.0 * c - 2.0 * np.sum(overlap * overlap, axis=(1, 2)), 0.0))
 
 
-def _checked(dim, ensemble, generations, members, replicas, window, kick=None):
+def _checked(dim, ensemble, generations, members, replicas, window, kick=None, sample=None):
     if dim not in (2, 3) or isinstance(dim, bool):
         raise InputError(f"dim: must be 2 or 3, got {dim!r}")
-    if ensemble not in ensembles.DRAWN_ENSEMBLES:
-        raise InputError(f"ensemble: expected one of {', '.join(ensembles.DRAWN_ENSEMBLES)}, "
+    if ensemble not in ensembles.LEAF_LAWS:
+        raise InputError(f"ensemble: expected one of {', '.join(ensembles.LEAF_LAWS)}, "
                          f"got {ensemble!r}")
     if kick is not None and not (isinstance(kick, (int, float)) and math.isfinite(kick)
                                  and kick > 0):
         raise InputError(f"kick: expected a positive finite number, got {kick!r}")
-    for name, value, low in (("generations", generations, 2), ("members", members, MIN_MEMBERS),
-                             ("replicas", replicas, 2)):
-        int_in(name, value, low)
-    leaves = members * 2**generations
-    if leaves > MAX_LEAVES:
-        raise InputError(f"generations: members * 2^generations = {leaves} fresh draws exceed "
-                         f"{MAX_LEAVES}; lower generations or members")
+    int_in("generations", generations, 2, MAX_TREE_GENERATIONS)
+    int_in("members", members, MIN_MEMBERS)
+    int_in("replicas", replicas, 2)
+    if sample is not None:
+        int_in("sample", sample, MIN_MEMBERS)
     start, stop = (dim, generations) if window is None else (int(window[0]), int(window[1]))
     if not 0 <= start < stop <= generations:
         raise InputError(f"window: expected 0 <= start < stop <= {generations}, got {window!r}")
-    return leaves, start, stop
+    return start, stop
 
 
-def _tree_logs(dim: int, ensemble: str, schedule: str, generations: int, leaves: int,
-               replicas: int, seed: int, normal: int | None, params: dict[str, Any]
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """Log median of every :data:`TREE_OBSERVABLES` ``(observable, replica, generation)`` and
-    the members dropped (rank-changing joins) ``(replica, generation)``."""
+def _tree_logs(dim: int, ensemble: str, schedule: str, generations: int, members: int,
+               replicas: int, seed: int, normal: int | None, params: dict[str, Any],
+               sample: int, scheduler: str | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Log median of every :data:`TREE_OBSERVABLES` ``(observable, replica, generation)``,
+    the nodes dropped (rank-changing joins) ``(replica, generation)`` and the sample sizes
+    ``(generation,)`` (first replica)."""
     logs = np.full((len(TREE_OBSERVABLES), replicas, generations + 1), np.nan)
     dropped = np.zeros((replicas, generations + 1), dtype=np.int64)
+    sampled = np.zeros(generations + 1, dtype=np.int64)
     median = QUANTILE_MEDIAN
     for r in range(replicas):
-        run_seed = replica_seed(seed, 0, r, 3)
-        rows = ensembles.draw_ensemble(dim, ensemble, leaves, run_seed, **params)
-
-        def normal_of(generation: int, run_seed: int = run_seed):
-            return schedule_normal(schedule, dim, generation, run_seed, normal)
-
-        for g in range(generations + 1):
-            if g > 0:
-                # disjoint consecutive pairs: the draws are independent, so any fixed pairing
-                # is a fair one
-                rows, _report = combine_rows(rows[0::2], rows[1::2], normal_of(g), dim)
-                bad = ~np.all(np.isfinite(rows.reshape(rows.shape[0], -1)), axis=1)
-                dropped[r, g] = int(bad.sum())
-                if bad.any():
-                    rows = np.ascontiguousarray(rows[~bad])
-            stats = population_statistics(rows, dim, normal_of(max(g, 1)), normal_of(g + 1))
-            for k, name in enumerate(TREE_OBSERVABLES):
-                value = (float(np.median(pair_distances(rows))) if name == "pair_distance"
-                         else float(stats[name][median]))
-                logs[k, r, g] = math.log(max(value, 0.0) or 1e-300)
-    return logs, dropped
+        result = run_tree(dim, ensemble, members, generations,
+                          seed=replica_seed(seed, 0, r, 3), schedule=schedule, normal=normal,
+                          sample=sample, scheduler=scheduler, **params)
+        stats = result.stats
+        dropped[r] = stats["n_dropped"].values.astype(np.int64)
+        if r == 0:
+            sampled[:] = stats["n_members"].values.astype(np.int64)
+        for k, name in enumerate(TREE_OBSERVABLES):
+            if name == "pair_distance":
+                values = np.array([float(np.median(pair_distances(rows)))
+                                   for rows in result.samples])
+            else:
+                values = stats[name].values[:, median]
+            logs[k, r] = np.log(np.where(values > 0, values, 1e-300))
+    return logs, dropped, sampled
 
 
 def _fit(logs: np.ndarray, start: int, stop: int) -> tuple[float, float, np.ndarray, int]:
@@ -157,6 +151,8 @@ def tree_rates(
     window: tuple[int, int] | None = None,
     kick_parameter: str | None = None,
     normal: int | None = None,
+    sample: int = TREE_SAMPLE,
+    scheduler: str | None = None,
     **ensemble_params: Any,
 ) -> xr.Dataset:
     """Growth rate of the log median distance to the invariant set by the tree route.
@@ -172,32 +168,39 @@ def tree_rates(
         Value of ``kick_parameter`` (default: the ``distance`` kick of
         ``rgflow.stability.KICK_PARAMETERS``, the noise ``eps``).
     generations : int
-        Generations ``G``; ``2^G members`` fresh draws per replica.
+        Generations ``G`` (at most :data:`MAX_TREE_GENERATIONS`); ``2^G M`` fresh draws per
+        replica, streamed (memory ``O(G)``): a top-level block holds ``2^G`` grains.
     members : int
-        Members ``M`` left at generation ``G`` (at least :data:`MIN_MEMBERS`).
+        Top-level blocks ``M`` per replica, the nodes left at generation ``G`` (at least
+        :data:`MIN_MEMBERS`).
     replicas : int
-        Independent trees (>= 2); replica ``r`` draws with ``replica_seed(seed, 0, r, 3)``.
+        Independent runs (>= 2); replica ``r`` draws with ``replica_seed(seed, 0, r, 3)``.
     seed : int
     window : (int, int), optional
         Fit window ``[start, stop]`` (default ``[dim, generations]``).
     kick_parameter, normal, **ensemble_params
         As in :func:`rgflow.stability.growth_rates`.
+    sample : int
+        Nodes per generation in the median (``rgflow.tree.run_tree``'s ``sample``).
+    scheduler : str, optional
+        A dask.distributed scheduler to stream the members on (bit-identical results).
 
     Returns
     -------
     xarray.Dataset
         ``rate``, ``rate_error``, ``replica_rate``, ``log_observable`` (replica, generation),
-        ``members`` (generation), ``dropped`` (replica, generation); rule and parameters in
+        ``members`` (nodes per generation), ``sampled`` (nodes in the median), ``grains``
+        (``2^g``, grains per block), ``dropped`` (replica, generation); rule and parameters in
         ``attrs``.
     """
     if ensemble not in KICK_PARAMETERS:
         raise InputError(f"ensemble: the tree route's kicks need one of "
                          f"{', '.join(KICK_PARAMETERS)}, got {ensemble!r}")
-    leaves, start, stop = _checked(dim, ensemble, generations, members, replicas, window, kick)
+    start, stop = _checked(dim, ensemble, generations, members, replicas, window, kick, sample)
     kick_parameter = kick_parameter or KICK_PARAMETERS[ensemble]["distance"]
     params = ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: kick})
-    logs_all, dropped = _tree_logs(dim, ensemble, schedule, generations, leaves, replicas,
-                                   seed, normal, params)
+    logs_all, dropped, sampled = _tree_logs(dim, ensemble, schedule, generations, members,
+                                            replicas, seed, normal, params, sample, scheduler)
     logs = logs_all[TREE_OBSERVABLES.index(f"distance_{INVARIANT_SETS[ensemble]}")]
     rate, rate_error, replica_rate, w_stop = _fit(logs, start, stop)
     gens = np.arange(generations + 1)
@@ -209,7 +212,9 @@ def tree_rates(
             "window_stop": ((), w_stop),
             "replica_rate": (("replica",), replica_rate),
             "log_observable": (("replica", "generation"), logs),
-            "members": (("generation",), members * 2 ** (generations - gens)),
+            "members": (("generation",), members * 2.0 ** (generations - gens)),
+            "sampled": (("generation",), sampled),
+            "grains": (("generation",), 2.0**gens),
             "dropped": (("replica", "generation"), dropped),
         },
         coords={"replica": np.arange(replicas), "generation": gens},
@@ -217,7 +222,7 @@ def tree_rates(
     ds.attrs.update({
         "dim": dim, "ensemble": ensemble, "schedule": schedule, "kick": float(kick),
         "kick_parameter": kick_parameter, "generations": generations, "members": members,
-        "replicas": replicas, "seed": seed, "normal": json.dumps(normal),
+        "replicas": replicas, "seed": seed, "normal": json.dumps(normal), "sample": sample,
         "ensemble_params": json.dumps(params),
         "requested_window": json.dumps([start, stop]), "rate_rule": TREE_RULE,
         "route": "tree (no resampling)", "rgflow_version": __version__,
@@ -236,6 +241,8 @@ def tree_law_rates(
     seed: int,
     window: tuple[int, int] | None = None,
     normal: int | None = None,
+    sample: int = TREE_SAMPLE,
+    scheduler: str | None = None,
     **ensemble_params: Any,
 ) -> xr.Dataset:
     """Growth rates of an unkicked law's own observables by the tree route.
@@ -253,10 +260,10 @@ def tree_law_rates(
         replica mean), ``log_observable`` (observable, generation, replica means); scalars
         ``window_start``; ``window_stop`` per observable.
     """
-    leaves, start, stop = _checked(dim, ensemble, generations, members, replicas, window)
+    start, stop = _checked(dim, ensemble, generations, members, replicas, window, None, sample)
     params = ensembles.check_parameters(ensemble, ensemble_params)
-    logs, dropped = _tree_logs(dim, ensemble, schedule, generations, leaves, replicas, seed,
-                               normal, params)
+    logs, dropped, sampled = _tree_logs(dim, ensemble, schedule, generations, members,
+                                        replicas, seed, normal, params, sample, scheduler)
     k_n = len(TREE_OBSERVABLES)
     rate, rate_error, final = (np.full(k_n, np.nan) for _ in range(3))
     w_stop = np.zeros(k_n, dtype=int)
@@ -272,7 +279,9 @@ def tree_law_rates(
             "window_start": ((), start),
             "window_stop": (("observable",), w_stop),
             "log_observable": (("observable", "generation"), logs.mean(axis=1)),
-            "members": (("generation",), members * 2 ** (generations - gens)),
+            "members": (("generation",), members * 2.0 ** (generations - gens)),
+            "sampled": (("generation",), sampled),
+            "grains": (("generation",), 2.0**gens),
             "dropped": (("generation",), dropped.sum(axis=0)),
         },
         coords={"observable": list(TREE_OBSERVABLES), "generation": gens},
@@ -280,7 +289,8 @@ def tree_law_rates(
     ds.attrs.update({
         "dim": dim, "ensemble": ensemble, "schedule": schedule, "generations": generations,
         "members": members, "replicas": replicas, "seed": seed, "normal": json.dumps(normal),
-        "ensemble_params": json.dumps(params), "requested_window": json.dumps([start, stop]),
+        "sample": sample, "ensemble_params": json.dumps(params),
+        "requested_window": json.dumps([start, stop]),
         "rate_rule": TREE_RULE.replace("median distance to the invariant set", "median "
                                        "observable"),
         "route": "tree (no resampling)", "rgflow_version": __version__,
