@@ -133,7 +133,7 @@ def _check(dim, ensemble, members, generations, sample, chunks):
     if ensemble not in ensembles.LEAF_LAWS:
         raise InputError(f"ensemble: the tree route draws independent leaves of one law: "
                          f"expected one of {', '.join(ensembles.LEAF_LAWS)}, got {ensemble!r}")
-    int_in("members", members, 1)
+    int_in("members", members, 2)  # the top level needs two nodes for its statistics
     int_in("generations", generations, 0, MAX_GENERATIONS)
     int_in("sample", sample, 1)
     if chunks is not None:
