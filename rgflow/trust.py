@@ -28,6 +28,7 @@ from rgflow import verdicts as vd
 from rgflow.errors import InputError
 from rgflow.pool.genealogy import ancestry_moments
 from rgflow.pool.statistics import QUANTILES
+from rgflow.pool.trace import TRACE_OBSERVABLES
 
 #: Effective independent draws below which a heavy-tailed law is not trusted.
 N_EFF_MIN: Final = 128
@@ -66,13 +67,17 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   ancestry overlap, ``rgflow.pool.genealogy.ancestry_moments``) is at least {N_EFF_MIN};
   otherwise no bound (the run length).  ``N_eff ~ N / 2^(g+1)``: the bound is about
   ``log2 N - 8``.
-* ``g_trust = min(g_distance, g_law, g_genealogy)``; the one that sets it is named.
+* **Replica agreement** ``g_agreement``: see :data:`AGREEMENT_RULE` (measured: the spread of
+  independent replica pools against the sampling error of one pool's members).
+* ``g_trust = min(g_distance, g_law, g_agreement)``; the one that sets it is named.  The
+  genealogy bound is reported (``horizon_genealogy``) but does not end the horizon (the
+  calibration against the tree route, ``studies/results/full/trust_calibration.json``).
 * **Past the horizon** nothing is *stable*, *unstable*, *neutral* or *collapsed*: a verdict
   whose window would need generations past ``g_trust`` is *pool-limited*, and the report
   names the route that reaches further: lattice mode (no resampling, no shared ancestry) for
   ``d log2 L - 2d`` generations, ``L`` the largest power of 2 whose two buffers of ``L^d``
-  members fit in {LATTICE_MEMORY / 1024**3:.0f} GiB, or a larger ``N`` (the dask executor),
-  which moves ``g_genealogy`` by one generation per doubling.
+  members fit in {LATTICE_MEMORY / 1024**3:.0f} GiB, or the tree route
+  (``rgflow.tree.run_tree``: exact to any generation its time allows).
 * **Calibration** (``tests/test_trust.py``): on the laws known exactly (the d = 2 Cauchy axis
   law of ``fpa_random_axes``, the angular central Gaussian law of the ``gaussian`` ensemble,
   narrow ``near_fpa`` clouds of width ``2^(-g/2)``) ``g_trust`` ends before the first generation
@@ -145,7 +150,15 @@ class TrustHorizon:
     genealogy: int
     heavy_tailed: bool
     tail_ratio_max: float
-    limited_by: str  # "distance", "law", "genealogy" or "" (the run length)
+    limited_by: str  # "distance", "law", "agreement" or "" (the run length)
+    agreement: int = -1  # -1: not checked (no traces)
+
+
+#: The criteria whose shortest horizon is the trusted one.  The genealogy bound is reported
+#: beside them but no longer ends the horizon: it is a formula, not a measurement, and the
+#: calibration against the exact tree route (``studies/trust_calibration.py``) shows the
+#: measured replica agreement ending every horizon at or before the pool's departure.
+HORIZON_CRITERIA: Final = ("distance", "law", "agreement")
 
 
 def trust_horizon(
@@ -156,6 +169,7 @@ def trust_horizon(
     log_distance_quarter: np.ndarray | None = None,
     resampled: bool = True,
     law_observables: Sequence[str] = LAW_OBSERVABLES,
+    traces: Sequence[np.ndarray] | None = None,
 ) -> TrustHorizon:
     """Trusted horizon of a pool run of ``n`` members by :data:`TRUST_RULES`.
 
@@ -175,6 +189,10 @@ def trust_horizon(
     law_observables : sequence of str
         The observables of the law check (default :data:`LAW_OBSERVABLES`; a growth rate
         checks the law of its own observable and the chart spread).
+    traces : sequence of arrays, optional
+        Per replica pool of ``N`` (sharing one realisation of the normals), the traced
+        members ``(generation, observable, member)`` of the agreement check
+        (:func:`replica_agreement`); without them no agreement check.
     """
     last = min(r["chart_spread"].shape[0] for r in full) - 1
     distance = last
@@ -190,10 +208,12 @@ def trust_horizon(
     ratio_max = float(finite.max()) if finite.size else math.nan
     heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
     genealogy = bound if heavy and resampled else last
-    horizons = {"distance": distance, "law": law, "genealogy": genealogy}
+    agreement = min(replica_agreement(traces).horizon, last) if traces is not None else last
+    horizons = {"distance": distance, "law": law, "agreement": agreement}
     trusted = min(horizons.values())
     limited_by = "" if trusted >= last else min(horizons, key=lambda k: horizons[k])
-    return TrustHorizon(trusted, distance, law, genealogy, heavy, ratio_max, limited_by)
+    return TrustHorizon(trusted, distance, law, genealogy, heavy, ratio_max, limited_by,
+                        agreement if traces is not None else -1)
 
 
 #: Two-sided level of one generation's departure test, and the run of consecutive generations
@@ -256,13 +276,188 @@ def beyond_horizon(dim: int, n: int, trusted: int, needed: int) -> str:
     the route that reaches further (empty if the horizon suffices)."""
     if trusted >= needed:
         return ""
-    side, reach = lattice_route(dim)
-    doublings = needed - trusted
-    text = (
+    return (
         f"pool of N = {n} trusted to g = {trusted}, the verdict needs g = {needed}: "
-        f"pool-limited; route: lattice mode with L = {side} (no resampling) reaches "
-        f"{reach} generations"
+        f"pool-limited; the tree route (rgflow.stability.tree_rates: no resampling, exact at "
+        f"every generation) reaches g = {needed} ({2.0**needed:.2g} grains per block)"
     )
-    if reach < needed:
-        text += " (not enough either: the case stays open)"
-    return text + f", or N x 2^{doublings} through the dask executor"
+
+
+# ------------------------------------------------------------------ replica agreement
+#: Family-wise level of the agreement check over all its generations, observables and levels.
+AGREEMENT_LEVEL: Final = 1e-3
+#: Replica spread of a log quantile (and pool-tree difference, in the departure) below which
+#: no generation disagrees, however significant.  The pools of one run always drift apart
+#: beyond their members' iid sampling error once they share ancestry (the design effect of
+#: ``rgflow.pool.genealogy`` grows as 2^g), for narrow clouds too, where it is harmless: what
+#: ends the trust is a spread that matters, 10 % in a quantile of the law (measured: the
+#: replicas of the exact Cauchy axis law at N = 16384 pass it at g = 10 and reach factors of
+#: 2 - 15 by g = 14; narrow clouds' at g ~ log2 N - 2, where their distance plateaus at
+#: eps / sqrt N; random-direction laws stay at 0.02 - 0.07 to g = 24).
+AGREEMENT_TOLERANCE: Final = 0.1
+#: The traced observables the agreement check compares (``rgflow.pool.trace``); the chart
+#: spread is left out: it is measured from each pool's own median, whose sampling noise moves
+#: its low quantiles by more than their order-statistic error.
+AGREEMENT_OBSERVABLES: Final = ("chi", "one_minus_chi", "pair_distance")
+
+AGREEMENT_RULE: Final = f"""Replica agreement ``g_agreement`` (measured from the pool's own
+data, no exact law and no expected ancestry): at every generation, for each traced
+observable (``rgflow.pool.trace``: the isotropic fraction chi, whose ranks are those of the
+distances to the FPA and pressureless sets, ``1 - chi``, and the pair distance
+``||P_a - P_b||`` of disjoint member pairs, the law's width without a reference point) and each
+quantile level {LAW_QUANTILES}, the log quantile
+``l_r`` of every independent replica pool ``r`` is compared across replicas with the sampling
+error that one pool's members imply, ``s_r`` (distribution-free: half the log distance
+between the order statistics at ranks ``n p +- sqrt(n p (1 - p))`` of its ``n`` traced
+members, valid for heavy tails).  If every pool were an independent sample of one law,
+``F = var_r(l_r) / mean_r(s_r^2)`` would follow ``chi^2(R - 1) / (R - 1)``; a generation
+disagrees when ``F`` exceeds its ``1 - {AGREEMENT_LEVEL:g} / K`` quantile (``K`` = generations x
+observables x levels, Bonferroni) and the replicas' spread ``std_r(l_r)`` exceeds
+{AGREEMENT_TOLERANCE:g} in the log (pools that share ancestry always drift apart beyond their
+members' iid error, harmlessly at first: what ends the trust is a spread that matters).
+``g_agreement`` is the last generation before the first disagreeing one (the run length if
+none).  This is R-hat's between- vs within-chain comparison (Vehtari, Gelman, Simpson,
+Carpenter and Buerkner, Bayesian Analysis 16, 667 (2021)) on the quantiles that the rates and
+verdicts read, with rank-based (order-statistic) within-pool errors."""
+
+
+def _log_quantile_and_error(values: np.ndarray, level: float) -> tuple[float, float]:
+    """Log nearest-rank quantile of positive ``values`` and its order-statistic error."""
+    x = np.sort(values[np.isfinite(values) & (values > 0)])
+    n = x.size
+    if n < 16:
+        return math.nan, math.nan
+    k = min(max(int(math.ceil(level * n)) - 1, 0), n - 1)
+    half = math.sqrt(n * level * (1.0 - level))
+    lo = min(max(int(math.floor(level * n - half)), 0), n - 1)
+    hi = min(max(int(math.ceil(level * n + half)), 0), n - 1)
+    return math.log(x[k]), 0.5 * (math.log(x[hi]) - math.log(x[lo]))
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """The replica-agreement check of :data:`AGREEMENT_RULE`.
+
+    Attributes
+    ----------
+    horizon : int
+        ``g_agreement``.
+    statistic : numpy.ndarray
+        ``(generation,)`` the largest ``F`` over observables and levels whose replica spread
+        exceeds the tolerance (0 where none does).
+    critical : float
+        The ``F`` above which such a generation disagrees.
+    spread : numpy.ndarray
+        ``(generation,)`` the largest replica spread ``std_r(l_r)`` of a log quantile.
+    """
+
+    horizon: int
+    statistic: np.ndarray
+    critical: float
+    spread: np.ndarray
+
+
+def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEVEL,
+                      tolerance: float = AGREEMENT_TOLERANCE) -> Agreement:
+    """The replica-agreement horizon (:data:`AGREEMENT_RULE`).
+
+    Parameters
+    ----------
+    traces : sequence of arrays
+        Per replica, ``(generation, observable, member)`` traced values
+        (``rgflow.pool.trace.member_trace`` per generation, observables
+        ``rgflow.pool.trace.TRACE_OBSERVABLES``); at least two replicas.  The observables of
+        :data:`AGREEMENT_OBSERVABLES` are compared.
+    level : float
+        Family-wise level.
+    tolerance : float
+        Replica spread of a log quantile below which no generation disagrees.
+    """
+    columns = [TRACE_OBSERVABLES.index(name) for name in AGREEMENT_OBSERVABLES]
+    arrays = [np.asarray(t, dtype=float)[:, columns] for t in traces]
+    reps = len(arrays)
+    if reps < 2:
+        raise InputError("traces: the agreement check needs at least two replica pools")
+    n_gen = min(a.shape[0] for a in arrays)
+    n_obs = arrays[0].shape[1]
+    tests = n_gen * n_obs * len(LAW_QUANTILES)
+    critical = float(sps.chi2.isf(level / tests, reps - 1) / (reps - 1))
+    stat = np.zeros(n_gen)
+    spread = np.zeros(n_gen)
+    for g in range(n_gen):
+        for k in range(n_obs):
+            for p in LAW_QUANTILES:
+                pairs = [_log_quantile_and_error(a[g, k], p) for a in arrays]
+                logs = np.array([x[0] for x in pairs])
+                errors = np.array([x[1] for x in pairs])
+                if not (np.all(np.isfinite(logs)) and np.all(np.isfinite(errors))):
+                    continue
+                sd = float(np.std(logs, ddof=1))
+                spread[g] = max(spread[g], sd)
+                if sd <= tolerance:
+                    continue
+                within = float(np.mean(errors**2))
+                ratio = sd**2 / within if within > 0 else math.inf
+                stat[g] = max(stat[g], ratio)
+    bad = np.flatnonzero(stat > critical)
+    horizon = n_gen - 1 if bad.size == 0 else max(int(bad[0]) - 1, 0)
+    return Agreement(horizon, stat, critical, spread)
+
+
+# ------------------------------------------------------------------ departure from the tree
+#: Variables whose log quantiles (at :data:`LAW_QUANTILES`) define a departure from the tree.
+DEPARTURE_VARIABLES: Final = ("chi", "one_minus_chi", "chart_spread")
+
+DEPARTURE_RULE: Final = f"""Departure of a pool from the exact route (``departure``): the
+pool's replicas and the tree route's independent runs (``rgflow.tree.run_tree``, the same
+realisation of the normals) give per generation the log quantile {LAW_QUANTILES} of each of
+{DEPARTURE_VARIABLES}; a generation departs in a series when the replica means differ by more
+than the two-sided {DEPARTURE_LEVEL:g} Student-t value (Welch-Satterthwaite degrees of freedom)
+times the combined standard error and by more than {AGREEMENT_TOLERANCE:g} in the log (the
+agreement check's tolerance); the departure is
+the first generation that starts {DEPARTURE_RUN} consecutive departing generations of one
+series (none: no departure within the compared generations)."""
+
+
+def tree_departure(pool: Sequence[Mapping[str, np.ndarray]],
+                   tree: Sequence[Mapping[str, np.ndarray]],
+                   variables: Sequence[str] = DEPARTURE_VARIABLES) -> int | None:
+    """First generation at which a pool's law leaves the tree route's (:data:`DEPARTURE_RULE`).
+
+    Parameters
+    ----------
+    pool, tree : sequences of mappings
+        Per pool replica and per tree run, the quantile arrays ``(generation, quantile)`` (on
+        ``rgflow.pool.statistics.QUANTILES``) of ``variables``.
+    variables : sequence of str
+
+    Returns
+    -------
+    int or None
+    """
+    if len(pool) < 2 or len(tree) < 2:
+        raise InputError("pool, tree: the departure needs two or more runs of each")
+    n_gen = min(min(r[variables[0]].shape[0] for r in pool),
+                min(r[variables[0]].shape[0] for r in tree))
+    first: int | None = None
+    for name in variables:
+        for level in LAW_QUANTILES:
+            k = _level_index(level)
+            a = np.array([r[name][:n_gen, k] for r in pool], dtype=float)
+            b = np.array([r[name][:n_gen, k] for r in tree], dtype=float)
+            if not (np.all(a > 0) and np.all(b > 0)):
+                continue
+            la, lb = np.log(a), np.log(b)
+            va, vb = la.var(axis=0, ddof=1) / la.shape[0], lb.var(axis=0, ddof=1) / lb.shape[0]
+            se = np.sqrt(va + vb)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dof = (va + vb) ** 2 / (va**2 / (la.shape[0] - 1) + vb**2 / (lb.shape[0] - 1))
+            dof = np.where(np.isfinite(dof), dof, la.shape[0] + lb.shape[0] - 2)
+            crit = sps.t.ppf(1.0 - DEPARTURE_LEVEL / 2.0, np.maximum(dof, 1.0))
+            diff = np.abs(la.mean(axis=0) - lb.mean(axis=0))
+            departs = (diff > crit * se) & (diff > AGREEMENT_TOLERANCE)
+            for g in range(n_gen - DEPARTURE_RUN + 1):
+                if departs[g : g + DEPARTURE_RUN].all():
+                    first = g if first is None else min(first, g)
+                    break
+    return first

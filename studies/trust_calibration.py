@@ -1,122 +1,173 @@
 # %% [markdown]
-# # The trust criterion calibrated on laws the map keeps exactly
+# # The pool's trust, calibrated against the exact tree route
 #
 # ``rgflow.trust`` ends a pool run's trusted horizon at the shortest of the N vs N/4 distance
-# check, the N vs N/4 law check (every quantile of chart spread and chi) and, for heavy-tailed
-# laws, the genealogy bound (``N_eff >= N_EFF_MIN`` effective independent draws).  Here it is
-# checked on three laws known exactly in d = 2: the Cauchy axis law of ``fpa_random_axes``
-# (isotropic 0, eps 0: an exact fixed law), the angular central Gaussian law of the
-# ``gaussian`` ensemble (exactly invariant under one join with fresh parents) and narrow
-# ``near_fpa`` clouds (chart width exactly ``2^(-g/2)``).  For each law and N: the horizon
-# (N and N/4, the scan's 4 replicas) against the departure generation of the pool's law from
-# the exact one (``rgflow.trust.departure_generation`` over 8 replicas).  The mechanism: the
-# replica scatter of the log median chart spread of the Cauchy law against ``1 / sqrt N_eff``
-# and the unshared ancestry fraction of member pairs (``rgflow.pool.genealogy``).
+# check, the N vs N/4 law check and the replica-agreement check (``AGREEMENT_RULE``: the
+# spread of independent replica pools, sharing one realisation of the normals, against the
+# sampling error one pool's members imply).  Here every run of the stability table (its
+# smallest kick, every schedule; the observables of one run share its pools) and the broad
+# laws (the d = 2 Cauchy axis law, the angular Gaussian law in d = 2 and 3) are run as pools
+# of N = 4096 ... 65536 and by the tree route (``rgflow.tree.run_tree``: every node an exact
+# draw of the law at its generation) to g = 24 in d = 2 and 22 in d = 3, on the same normals.
+# Per case and N: the generation at which the pool's law leaves the tree's beyond sampling
+# error (``departure``, ``rgflow.trust.DEPARTURE_RULE``; null if none within the run) and the
+# horizon of every criterion.  The criterion is blind if ``horizon > departure`` somewhere and
+# needlessly short if ``horizon < departure - 4`` (or, without a departure, shorter than the
+# run less 4).
 #
 # Run: `python studies/trust_calibration.py [--fast|--full]`.
 
 # %%
 import numpy as np
-from _common import Study, plt
+from _common import Study
 
 from rgflow import trust
-from rgflow.pool import genealogy, run_pool
-from rgflow.pool.statistics import QUANTILES
+from rgflow.pool import run_pool
+from rgflow.pool.step import schedule_normal
+from rgflow.pool.trace import member_trace
+from rgflow.stability.growth import INVARIANT_SETS, KICK_PARAMETERS, replica_seed
+from rgflow.stability.table import TABLE_CASES, TABLE_SCHEDULES
+from rgflow.tree import run_tree
 
-study = Study("trust_calibration", "trust criterion vs exactly known laws")
-NS = study.pick((4096,), (4096, 16384, 65536, 262144))
-REPLICAS = 8
+study = Study("trust_calibration", "pool trust vs the exact tree route")
+NS = study.pick((4096, 16384), (4096, 16384, 65536))
+GENERATIONS = {2: study.pick(14, 24), 3: study.pick(12, 22)}
+REPLICAS = 8  # pools of N per case (departure); the horizon uses the first CHECK_REPLICAS
 CHECK_REPLICAS = 4
-LAWS = {  # name: (ensemble, parameters, generations, observables with an exact law)
-    "cauchy_axis": ("fpa_random_axes", {"isotropic": 0.0, "eps": 0.0}, 32, ("chart_spread",)),
-    "angular_gaussian": ("gaussian", {}, study.pick(40, 48), ("chart_spread", "chi")),
-    "narrow_cloud": ("near_fpa", {"eps": 1e-3, "isotropic": 0.0}, 40, ("chart_spread",)),
-}
-LEVELS = [int(np.flatnonzero(np.isclose(QUANTILES, q))[0]) for q in trust.LAW_QUANTILES]
-MEDIAN = int(np.flatnonzero(np.isclose(QUANTILES, 0.5))[0])
+TREE_RUNS = 4
+TREE_MEMBERS = study.pick(16, 8)  # per tree run: TREE_RUNS x this top-level blocks per case
+TREE_SAMPLE = study.pick(4096, 16384)
+SLACK = 4  # "needlessly short": horizon < departure - SLACK
+SEED = 2027
 
 
-def runs(law, n, replicas, seed0):
-    ensemble, params, generations, _ = LAWS[law]
+def table_runs():
+    """Unique pool runs of the stability table: (dim, ensemble, params) -> observables."""
+    runs: dict[tuple, dict] = {}
+    for case in TABLE_CASES:
+        kick_parameter = case.kick_parameter or KICK_PARAMETERS[case.ensemble][case.observable]
+        params = {**case.fixed, kick_parameter: float(case.kicks[0])}
+        key = (case.dim, case.ensemble, tuple(sorted(params.items())))
+        entry = runs.setdefault(key, {"observables": [], "labels": []})
+        entry["observables"].append(case.observable)
+        entry["labels"].append(f"{case.fixed_point}/{case.perturbation}")
+    return runs
+
+
+def broad_runs():
+    return {
+        (2, "fpa_random_axes", (("eps", 0.0), ("isotropic", 0.0))): {
+            "observables": ["width"], "labels": ["Cauchy axis law (exact fixed law)"]},
+        (2, "gaussian", ()): {"observables": ["width"], "labels": ["angular Gaussian law"]},
+        (3, "gaussian", ()): {"observables": ["width"], "labels": ["angular Gaussian law"]},
+    }
+
+
+def pools(dim, ensemble, params, schedule, n, replicas, size_index, shared, trace):
     out = []
     for r in range(replicas):
-        ds = run_pool(2, ensemble, n, generations, seed=seed0 + 7919 * r, **params).stats
-        out.append({v: ds[v].values for v in ("chart_spread", "chi")})
+        traced = []
+
+        def callback(g, rows, traced=traced):
+            own = schedule_normal(schedule, dim, max(g, 1), shared)
+            traced.append(member_trace(rows, dim, own))
+
+        res = run_pool(dim, ensemble, n, GENERATIONS[dim],
+                       seed=replica_seed(SEED, n, r, size_index), schedule=schedule,
+                       schedule_seed=shared, progress=False, reuse_buffers=True,
+                       on_generation=callback if trace else None, **params)
+        stats = {v: res.stats[v].values.astype(float)
+                 for v in ("chi", "one_minus_chi", "chart_spread", "distance_median",
+                           "distance_fpa", "distance_pressureless")}
+        out.append((stats, np.array(traced) if trace else None))
     return out
 
 
-def log_law(law, rs):
-    series = []
-    for name in LAWS[law][3]:
-        for k in LEVELS:
-            x = np.log(np.array([r[name][:, k] for r in rs]))
-            if law == "narrow_cloud":  # the exact width is 2^(-g/2) times that of g = 0
-                x = x + 0.5 * np.log(2.0) * np.arange(x.shape[1])
-            series.append(x)
-    return series
+def observable_series(stats, observable, ensemble):
+    name = ("distance_median" if observable == "width"
+            else f"distance_{INVARIANT_SETS.get(ensemble, 'fpa')}")
+    return np.log(np.maximum(stats[name][:, 3], 1e-12))
+
+
+def law_observables(observable, ensemble):
+    if observable == "width":
+        return ("chart_spread", "distance_median")
+    return ("chart_spread", f"distance_{INVARIANT_SETS.get(ensemble, 'fpa')}")
 
 
 # %%
-table = {}
-mechanism = {}
-for law in LAWS:
-    for n in NS:
-        full = runs(law, n, REPLICAS, seed0=11 + n)
-        quarter = runs(law, n // 4, CHECK_REPLICAS, seed0=23 + n)
-        horizon = trust.trust_horizon(full[:CHECK_REPLICAS], quarter, n)
-        departure = trust.departure_generation(log_law(law, full))
-        generations = LAWS[law][2]
-        table[f"{law}|N={n}"] = {
-            "law": law, "n": n, "generations": generations,
-            "trusted": horizon.trusted, "limited_by": horizon.limited_by,
-            "trusted_distance_law_genealogy": [horizon.distance, horizon.law,
-                                               horizon.genealogy],
-            "tail_ratio": horizon.tail_ratio_max,
-            "departure": departure if departure <= generations else None,
-            "before_departure": horizon.trusted < departure,
-        }
-        if law == "cauchy_axis":
-            spread = np.log(np.array([r["chart_spread"][:, MEDIAN] for r in full]))
-            _, _, n_eff = genealogy.ancestry_moments(n, generations)
-            tracked = genealogy.tracked_ancestry(n, 3, min(generations, 24), members=16,
-                                                 stop_below=0.01)
-            mechanism[f"N={n}"] = {
-                "median_chart_spread": np.exp(spread.mean(axis=0)),
-                "replica_sd_log_spread": spread.std(axis=0, ddof=1),
-                "inverse_sqrt_n_eff": 1.0 / np.sqrt(n_eff),
-                "unshared_fraction": tracked["unshared_fraction"],
-                "effective_ancestors": tracked["effective_ancestors"],
-            }
-        row = table[f"{law}|N={n}"]
-        print(f"{law:17s} N={n:<7d} trusted {row['trusted']:3d} ({row['limited_by'] or 'run'})"
-              f" departure {row['departure']}  before: {row['before_departure']}")
-
-# %%
-pyplot = plt()
-fig, ax = pyplot.subplots(figsize=(5, 3.2))
-for key, m in mechanism.items():
-    (line,) = ax.semilogy(m["replica_sd_log_spread"], label=f"{key} replica sd", lw=1)
-    ax.semilogy(m["inverse_sqrt_n_eff"], ":", color=line.get_color(), lw=0.8)
-ax.set_xlabel("generation g")
-ax.set_title("Cauchy axis law: scatter of log median spread (solid) vs 1/sqrt N_eff (dotted)",
-             fontsize=7)
-ax.legend(fontsize=6)
-fig.tight_layout()
-study.save_figure(fig, "mechanism")
+cases = []
+all_runs = {**table_runs(), **broad_runs()}
+for (dim, ensemble, items), entry in all_runs.items():
+    params = dict(items)
+    for schedule in TABLE_SCHEDULES:
+        if dim == 3 and schedule == "random_axis":
+            continue
+        shared = replica_seed(SEED, dim, len(cases), 9)
+        trees = []
+        for t in range(TREE_RUNS):
+            tr = run_tree(dim, ensemble, TREE_MEMBERS, GENERATIONS[dim],
+                          seed=replica_seed(SEED, 1, t, 3), schedule=schedule,
+                          schedule_seed=shared, sample=TREE_SAMPLE, **params)
+            trees.append({v: tr.stats[v].values.astype(float)
+                          for v in trust.DEPARTURE_VARIABLES})
+        for n in NS:
+            full = pools(dim, ensemble, params, schedule, n, REPLICAS, 0, shared, True)
+            quarter = pools(dim, ensemble, params, schedule, n // 4, CHECK_REPLICAS, 1, shared,
+                            False)
+            departure = trust.tree_departure([s for s, _ in full], trees)
+            for observable, label in zip(entry["observables"], entry["labels"], strict=True):
+                check = full[:CHECK_REPLICAS]
+                lf = np.array([observable_series(s, observable, ensemble) for s, _ in check])
+                lq = np.array([observable_series(s, observable, ensemble) for s, _ in quarter])
+                if observable == "width":  # as law_rates: changes since generation 0
+                    lf, lq = lf - lf[:, :1], lq - lq[:, :1]
+                th = trust.trust_horizon([s for s, _ in check], [s for s, _ in quarter], n,
+                                         lf, lq, law_observables=law_observables(observable,
+                                                                                 ensemble),
+                                         traces=[t for _, t in check])
+                run_length = GENERATIONS[dim]
+                blind = departure is not None and th.trusted > departure
+                target = departure if departure is not None else run_length
+                short = th.trusted < target - SLACK
+                row = {
+                    "case": f"d={dim} {ensemble} {label} [{observable}] {schedule} "
+                            + " ".join(f"{k}={v:g}" for k, v in params.items()),
+                    "dim": dim, "ensemble": ensemble, "parameters": params,
+                    "schedule": schedule, "observable": observable, "N": n,
+                    "generations": run_length, "horizon": th.trusted,
+                    "departure": departure, "limited_by": th.limited_by or "run length",
+                    "horizon_distance": th.distance, "horizon_law": th.law,
+                    "horizon_agreement": th.agreement, "horizon_genealogy": th.genealogy,
+                    "blind": bool(blind), "needlessly_short": bool(short),
+                    "genealogy_would_cut": bool(th.genealogy < th.trusted),
+                    "genealogy_needed": bool(blind and th.genealogy <= (departure or 0)),
+                }
+                cases.append(row)
+                print(f"{row['case']:90s} N={n:<7d} horizon {th.trusted:2d} "
+                      f"({row['limited_by']}) departure {departure} genealogy {th.genealogy}"
+                      + ("  BLIND" if blind else "") + ("  SHORT" if short else ""),
+                      flush=True)
 
 # %%
 summary = {
-    "all_before_departure": all(r["before_departure"] for r in table.values()),
-    "text": "; ".join(
-        f"{k}: trusted {r['trusted']} ({r['limited_by'] or 'run length'}), departure "
-        + (str(r["departure"]) if r["departure"] is not None else f"none in {r['generations']}")
-        for k, r in table.items()
-    ),
+    "cases": len(cases),
+    "blind": sum(r["blind"] for r in cases),
+    "needlessly_short": sum(r["needlessly_short"] for r in cases),
+    "departures": sum(r["departure"] is not None for r in cases),
+    "genealogy_needed": sum(r["genealogy_needed"] for r in cases),
+    "rule": (f"blind iff horizon > departure; needlessly short iff horizon < departure - "
+             f"{SLACK} (run length - {SLACK} without a departure); the genealogy bound is "
+             "needed iff the criterion is blind on a case where the bound would have ended "
+             "the horizon in time"),
 }
+summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
+print(summary)
 study.write(
-    {"ns": NS, "replicas": REPLICAS, "check_replicas": CHECK_REPLICAS,
-     "laws": {k: {"ensemble": v[0], "parameters": v[1], "generations": v[2],
-                  "observables": v[3]} for k, v in LAWS.items()},
-     "trust_rules": trust.TRUST_RULES},
-    {"table": table, "mechanism": mechanism, "summary": summary},
+    {"ns": NS, "generations": GENERATIONS, "replicas": REPLICAS,
+     "check_replicas": CHECK_REPLICAS, "tree_runs": TREE_RUNS, "tree_members": TREE_MEMBERS,
+     "tree_sample": TREE_SAMPLE, "slack": SLACK, "seed": SEED,
+     "trust_rules": trust.TRUST_RULES, "agreement_rule": trust.AGREEMENT_RULE,
+     "departure_rule": trust.DEPARTURE_RULE},
+    {"cases": cases, "summary": summary},
 )

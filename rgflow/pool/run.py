@@ -41,6 +41,7 @@ def run_pool(
     on_generation: Callable[[int, np.ndarray], None] | None = None,
     statistics: str | None = None,
     reuse_buffers: bool = False,
+    schedule_seed: int | None = None,
     **ensemble_params: Any,
 ) -> PoolResult:
     """Iterate a disordered ensemble of block constraints with the 2x1 block map.
@@ -90,6 +91,11 @@ def run_pool(
         always exact (its cells are spatially correlated).  The subsample's
         size and the standard error of each quantile's population level are in the
         Dataset's attrs (``statistics_members``, ``quantile_level_error``).
+    schedule_seed : int, optional
+        Seed of the schedule's random normals (default ``seed``): independent pools that
+        share it see the same realisation of normals (the replica-agreement check of
+        ``rgflow.trust`` compares such pools, and the tree route with the same
+        ``schedule_seed`` sees the same normals).
     reuse_buffers : bool
         With ``on_generation``: the callback keeps no reference to the ``rows`` it is given
         (it copies what it keeps), so that the run may reuse their memory for a later
@@ -102,7 +108,8 @@ def run_pool(
     PoolResult
     """
     setup = prepare_run(
-        dim, ensemble, n, generations, seed, schedule, mode, normal, statistics, ensemble_params
+        dim, ensemble, n, generations, seed, schedule, mode, normal, statistics, ensemble_params,
+        schedule_seed,
     )
     provenance, members, grid_shape = setup.provenance, setup.members, setup.grid_shape
     n, generations, seed = provenance["n"], provenance["generations"], provenance["seed"]
@@ -118,8 +125,10 @@ def run_pool(
     def flat(state: np.ndarray) -> np.ndarray:
         return state.reshape(-1, c, m)
 
+    normals_seed = seed if schedule_seed is None else provenance["schedule_seed"]
+
     def normal_of(generation: int):
-        return step.schedule_normal(schedule, dim, generation, seed, normal)
+        return step.schedule_normal(schedule, dim, generation, normals_seed, normal)
 
     # work arrays of the statistics, owned by this run (released when it returns)
     workspace = st.StatisticsWorkspace()

@@ -45,6 +45,7 @@ def prepare_run(
     normal: int | None,
     statistics: str | None,
     ensemble_params: dict[str, Any],
+    schedule_seed: int | None = None,
 ) -> RunSetup:
     """Check every argument of :func:`rgflow.pool.run_pool` (one-line
     :class:`~rgflow.errors.InputError`\\ s naming the argument) and draw or load the initial
@@ -82,6 +83,8 @@ def prepare_run(
         "ensemble_params": params,
         "rgflow_version": __version__,
     }
+    if schedule_seed is not None:  # only when given: provenance of older runs stays valid
+        provenance["schedule_seed"] = int_in("schedule_seed", schedule_seed, 0, 2**63 - 1)
     if ensemble == "from_array":
         if isinstance(population, (str, os.PathLike)):
             provenance["population_file"] = str(population)

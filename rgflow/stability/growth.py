@@ -45,6 +45,8 @@ from rgflow._version import __version__
 from rgflow.blockmap import combine
 from rgflow.errors import InputError
 from rgflow.pool import run_pool
+from rgflow.pool.step import schedule_normal
+from rgflow.pool.trace import member_trace
 from rgflow.representation import canonical_rows, isotropic_fraction, p_to_rows, rows_to_p
 
 OBSERVABLES: Final = ("distance", "width", "offset")
@@ -74,7 +76,10 @@ HORIZON_RULE: Final = (
     "horizon = rgflow.trust.trust_horizon: the shortest of the distance check (N vs N/4 of "
     "the log median observable; law_rates: of its change since generation 0), the law check "
     "(N vs N/4 of the log quantiles of the observable and of the chart spread) and the "
-    "genealogy bound of heavy-tailed laws; the rules: rgflow.trust.TRUST_RULES"
+    "replica-agreement check (independent pools of N sharing one realisation of the normals, "
+    "their log quantiles' spread against one pool's sampling error: rgflow.trust."
+    "AGREEMENT_RULE); the genealogy bound is reported, not used; the rules: "
+    "rgflow.trust.TRUST_RULES"
 )
 LINEAR_RULE: Final = (
     f"linear iff log10(max kick / min kick) >= {LINEAR_DECADES:g} and every kick's rate "
@@ -150,25 +155,42 @@ def _law_observables(observable: str, ensemble: str) -> tuple[str, ...]:
 
 def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, seed: int,
             observable: str, kick_parameter: str, kick: float, params: dict[str, Any],
-            normal: int | None, reference: np.ndarray | None
-            ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Median observable per generation (``generations + 1`` values) of one pool run, and the
-    run's law quantiles (:func:`_law`)."""
+            normal: int | None, reference: np.ndarray | None, schedule_seed: int,
+            trace: bool = False
+            ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray | None]:
+    """Median observable per generation (``generations + 1`` values) of one pool run, the
+    run's law quantiles (:func:`_law`) and, with ``trace``, its traced members
+    ``(generation, observable, member)`` (``rgflow.pool.trace``)."""
     run_params = dict(params)
     run_params[kick_parameter] = kick
     values: list[float] = []
-    callback = None
-    if observable == "offset":
-        def callback(_generation: int, rows: np.ndarray) -> None:
+    traced: list[np.ndarray] = []
+
+    def callback(generation: int, rows: np.ndarray) -> None:
+        if observable == "offset":
             values.append(_offset(rows, reference))
+        if trace:
+            own = schedule_normal(schedule, dim, max(generation, 1), schedule_seed, normal)
+            traced.append(member_trace(rows, dim, own))
+
     res = run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
-                      normal=normal, progress=False, on_generation=callback,
-                      reuse_buffers=True, **run_params)
+                   normal=normal, progress=False, on_generation=callback,
+                   reuse_buffers=True, schedule_seed=schedule_seed, **run_params)
+    trace_array = _stack_traces(traced) if trace else None
     if observable == "offset":
-        return np.asarray(values), _law(res.stats)
+        return np.asarray(values), _law(res.stats), trace_array
     name = ("distance_median" if observable == "width"
             else f"distance_{INVARIANT_SETS[ensemble]}")
-    return res.stats[name].sel(quantile=0.5).to_numpy().astype(float), _law(res.stats)
+    return (res.stats[name].sel(quantile=0.5).to_numpy().astype(float), _law(res.stats),
+            trace_array)
+
+
+def _stack_traces(traced: list[np.ndarray]) -> np.ndarray:
+    width = max(t.shape[1] for t in traced)
+    out = np.full((len(traced), traced[0].shape[0], width), np.nan)
+    for g, t in enumerate(traced):
+        out[g, :, : t.shape[1]] = t
+    return out
 
 
 def _slope(gens: np.ndarray, logs: np.ndarray) -> float:
@@ -295,21 +317,30 @@ def growth_rates(
     logs = np.full((n_k, replicas, generations + 1), np.nan)
     logs_q = np.full_like(logs, np.nan)
     laws: list[tuple[list[dict], list[dict]]] = []
+    traces: list[list[np.ndarray]] = []
     for i, kick in enumerate(kick_arr):
         laws.append(([], []))
+        traces.append([])
+        # every pool of one kick sees one realisation of the normals: replicas then differ
+        # only by the pool's sampling, which the agreement check measures
+        shared = replica_seed(seed, i, 0, 0)
         for r in range(replicas):
             for size_index, size, out in ((0, n, logs), (1, quarter, logs_q)):
-                series, law = _series(dim, ensemble, schedule, size, generations,
-                                      replica_seed(seed, i, r, size_index), observable,
-                                      kick_parameter, float(kick), params, normal, reference)
+                series, law, traced = _series(
+                    dim, ensemble, schedule, size, generations,
+                    replica_seed(seed, i, r, size_index), observable, kick_parameter,
+                    float(kick), params, normal, reference, shared, trace=size_index == 0)
                 laws[i][size_index].append(law)
+                if traced is not None:
+                    traces[i].append(traced)
                 with np.errstate(divide="ignore"):
                     out[i, r] = np.log(series)
     rate = np.full(n_k, np.nan)
     rate_error = np.full(n_k, np.nan)
     replica_rate = np.full((n_k, replicas), np.nan)
     horizon = np.zeros(n_k, dtype=int)
-    parts = {key: np.zeros(n_k, dtype=int) for key in ("distance", "law", "genealogy")}
+    parts = {key: np.zeros(n_k, dtype=int)
+             for key in ("distance", "law", "agreement", "genealogy")}
     limited_by = np.full(n_k, "", dtype=object)
     w_stop = np.zeros(n_k, dtype=int)
     floor = math.log(ROUNDING_FLOOR)
@@ -318,7 +349,8 @@ def growth_rates(
         # check: replace by the floor so that an exact zero in both pools agrees
         th = trust.trust_horizon(laws[i][0], laws[i][1], n,
                                  np.maximum(logs[i], floor), np.maximum(logs_q[i], floor),
-                                 law_observables=_law_observables(observable, ensemble))
+                                 law_observables=_law_observables(observable, ensemble),
+                                 traces=traces[i])
         horizon[i] = th.trusted
         for key in parts:
             parts[key][i] = getattr(th, key)
@@ -344,6 +376,7 @@ def growth_rates(
             "horizon": (("kick",), horizon),
             "horizon_distance": (("kick",), parts["distance"]),
             "horizon_law": (("kick",), parts["law"]),
+            "horizon_agreement": (("kick",), parts["agreement"]),
             "horizon_genealogy": (("kick",), parts["genealogy"]),
             "horizon_limited_by": (("kick",), limited_by.astype(str)),
             "agrees_with_smallest_kick": (("kick",), agrees),
@@ -517,12 +550,23 @@ def law_rates(
     logs = np.full((len(names), replicas, generations + 1), np.nan)
     logs_q = np.full_like(logs, np.nan)
     laws: tuple[list[dict], list[dict]] = ([], [])
+    traces: list[np.ndarray] = []
+    shared = replica_seed(seed, 0, 0, 0)  # one realisation of the normals (growth_rates)
     for r in range(replicas):
         for size_index, size, out in ((0, n, logs), (1, n // 4, logs_q)):
+            traced: list[np.ndarray] = []
+
+            def callback(generation: int, rows: np.ndarray, traced=traced) -> None:
+                own = schedule_normal(schedule, dim, max(generation, 1), shared, normal)
+                traced.append(member_trace(rows, dim, own))
+
             res = run_pool(dim, ensemble, size, generations, seed=replica_seed(seed, 0, r,
                            size_index), schedule=schedule, normal=normal, progress=False,
-                           reuse_buffers=True, **params)
+                           reuse_buffers=True, schedule_seed=shared,
+                           on_generation=callback if size_index == 0 else None, **params)
             laws[size_index].append(_law(res.stats))
+            if size_index == 0:
+                traces.append(_stack_traces(traced))
             for k, name in enumerate(names):
                 series = res.stats[LAW_RATE_OBSERVABLES[name]].sel(quantile=0.5).to_numpy()
                 with np.errstate(divide="ignore"):
@@ -530,7 +574,8 @@ def law_rates(
     floor = math.log(ROUNDING_FLOOR)
     th = trust.trust_horizon(laws[0], laws[1], n, _since_start(np.maximum(logs[0], floor)),
                              _since_start(np.maximum(logs_q[0], floor)),
-                             law_observables=("chart_spread", "distance_median"))
+                             law_observables=("chart_spread", "distance_median"),
+                             traces=traces)
     w_stop = min(stop, th.trusted)
     gens = np.arange(generations + 1)
     sel = (gens >= start) & (gens <= w_stop)
@@ -555,6 +600,7 @@ def law_rates(
             "horizon": ((), th.trusted),
             "horizon_distance": ((), th.distance),
             "horizon_law": ((), th.law),
+            "horizon_agreement": ((), th.agreement),
             "horizon_genealogy": ((), th.genealogy),
             "horizon_limited_by": ((), th.limited_by),
             "log_observable": (("observable", "generation"), np.mean(logs, axis=1)),

@@ -29,6 +29,7 @@ from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
 from rgflow.pool.result import QUANTILE_MEDIAN
+from rgflow.pool.trace import pair_distance
 from rgflow.stability.growth import (
     INVARIANT_SETS,
     KICK_PARAMETERS,
@@ -66,12 +67,9 @@ TREE_OBSERVABLES: Final = ("distance_fpa", "distance_pressureless", "distance_me
 
 def pair_distances(rows: np.ndarray) -> np.ndarray:
     """``||P_a - P_b||_F`` of the consecutive pairs ``(0, 1), (2, 3), ...`` of canonical rows
-    (orthonormal: ``||P_a - P_b||_F^2 = 2c - 2 ||Q_a Q_b^T||_F^2``)."""
+    (``rgflow.pool.trace.pair_distance``: no cancellation for nearby constraints)."""
     half = rows.shape[0] // 2
-    a, b = rows[0 : 2 * half : 2], rows[1 : 2 * half : 2]
-    overlap = np.einsum("nci,ndi->ncd", a, b)
-    c = rows.shape[1]
-    return np.sqrt(np.maximum(2.0 * c - 2.0 * np.sum(overlap * overlap, axis=(1, 2)), 0.0))
+    return pair_distance(rows[0 : 2 * half : 2], rows[1 : 2 * half : 2])
 
 
 def _checked(dim, ensemble, generations, members, replicas, window, kick=None, sample=None):

@@ -152,6 +152,7 @@ def run_tree(
     sample: int = DEFAULT_SAMPLE,
     scheduler: str | None = None,
     chunks: int | None = None,
+    schedule_seed: int | None = None,
     **ensemble_params: Any,
 ) -> TreeResult:
     """Iterate the map's law exactly: ``members`` join trees of ``2^generations`` fresh draws.
@@ -179,6 +180,9 @@ def run_tree(
         streamed on its workers (bit-identical to a local run).
     chunks : int, optional
         Slices of members (default: one locally, ``min(members, 64)`` with a scheduler).
+    schedule_seed : int, optional
+        Seed of the schedule's random normals (default ``seed``); a pool run with the same
+        ``schedule_seed`` sees the same normals.
     **ensemble_params
         Parameters of the ensemble.
 
@@ -191,7 +195,9 @@ def run_tree(
     int_in("seed", seed, 0, 2**63 - 1)
     values = ensembles.check_parameters(ensemble, ensemble_params)
     law, base, eps, isotropic, mask = ensembles.leaf_law(dim, ensemble, values)
-    tangentials, normals = _tangentials(dim, schedule, generations, seed, normal)
+    normals_seed = seed if schedule_seed is None else int_in("schedule_seed", schedule_seed, 0,
+                                                              2**63 - 1)
+    tangentials, normals = _tangentials(dim, schedule, generations, normals_seed, normal)
     keep = keep_per_member(members, generations, sample)
     key = int(generation_key(seed, PURPOSE_TREE, 0))
     n_chunks = chunks or (min(members, 64) if scheduler is not None else 1)
@@ -205,7 +211,8 @@ def run_tree(
     provenance = {
         "engine": "tree", "dim": dim, "ensemble": ensemble, "members": members,
         "generations": generations, "seed": seed, "schedule": schedule, "normal": normal,
-        "sample": sample, "ensemble_params": values, "rgflow_version": __version__,
+        "sample": sample, "schedule_seed": normals_seed, "ensemble_params": values,
+        "rgflow_version": __version__,
     }
     return _result(kept, dropped, keep, dim, normals, provenance)
 
