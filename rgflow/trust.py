@@ -69,9 +69,11 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   ``log2 N - 8``.
 * **Replica agreement** ``g_agreement``: see :data:`AGREEMENT_RULE` (measured: the spread of
   independent replica pools against the sampling error of one pool's members).
-* ``g_trust = min(g_distance, g_law, g_agreement)``; the one that sets it is named.  The
-  genealogy bound is reported (``horizon_genealogy``) but does not end the horizon (the
-  calibration against the tree route, ``studies/results/full/trust_calibration.json``).
+* ``g_trust = min(g_distance, g_law, g_agreement)`` where traced replica pools are given
+  (``growth_rates``, ``law_rates``); the genealogy bound is then reported
+  (``horizon_genealogy``) but does not end the horizon (the calibration against the tree
+  route, ``studies/results/full/trust_calibration.json``).  Without them (the scan's
+  tasks) ``g_trust = min(g_distance, g_law, g_genealogy)``.  The one that sets it is named.
 * **Past the horizon** nothing is *stable*, *unstable*, *neutral* or *collapsed*: a verdict
   whose window would need generations past ``g_trust`` is *pool-limited*, and the report
   names the route that reaches further: lattice mode (no resampling, no shared ancestry) for
@@ -154,10 +156,11 @@ class TrustHorizon:
     agreement: int = -1  # -1: not checked (no traces)
 
 
-#: The criteria whose shortest horizon is the trusted one.  The genealogy bound is reported
-#: beside them but no longer ends the horizon: it is a formula, not a measurement, and the
-#: calibration against the exact tree route (``studies/trust_calibration.py``) shows the
-#: measured replica agreement ending every horizon at or before the pool's departure.
+#: The criteria whose shortest horizon is the trusted one when traced replicas are given
+#: (``growth_rates``, ``law_rates``).  The genealogy bound is then reported beside them but
+#: does not end the horizon: it is a formula, not a measurement (calibration against the
+#: exact tree route: ``studies/trust_calibration.py``).  Without traces (the scan's tasks,
+#: whose replicas do not share their normals) it still stands in for the measured check.
 HORIZON_CRITERIA: Final = ("distance", "law", "agreement")
 
 
@@ -208,8 +211,13 @@ def trust_horizon(
     ratio_max = float(finite.max()) if finite.size else math.nan
     heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
     genealogy = bound if heavy and resampled else last
-    agreement = min(replica_agreement(traces).horizon, last) if traces is not None else last
-    horizons = {"distance": distance, "law": law, "agreement": agreement}
+    if traces is not None:
+        agreement = min(replica_agreement(traces).horizon, last)
+        horizons = {"distance": distance, "law": law, "agreement": agreement}
+    else:
+        # no traced replicas (the scan's tasks): the expected-ancestry formula stands in
+        agreement = last
+        horizons = {"distance": distance, "law": law, "genealogy": genealogy}
     trusted = min(horizons.values())
     limited_by = "" if trusted >= last else min(horizons, key=lambda k: horizons[k])
     return TrustHorizon(trusted, distance, law, genealogy, heavy, ratio_max, limited_by,

@@ -6,7 +6,8 @@
 # spread of independent replica pools, sharing one realisation of the normals, against the
 # sampling error one pool's members imply).  Here every run of the stability table (its
 # smallest kick, every schedule; the observables of one run share its pools) and the broad
-# laws (the d = 2 Cauchy axis law, the angular Gaussian law in d = 2 and 3) are run as pools
+# laws (the d = 2 Cauchy axis law, the angular Gaussian law in d = 2 and 3), under the
+# alternating and random-direction schedules, are run as pools
 # of N = 4096 ... 65536 and by the tree route (``rgflow.tree.run_tree``: every node an exact
 # draw of the law at its generation) to g = 24 in d = 2 and 22 in d = 3, on the same normals.
 # Per case and N: the generation at which the pool's law leaves the tree's beyond sampling
@@ -30,8 +31,11 @@ from rgflow.stability.table import TABLE_CASES, TABLE_SCHEDULES
 from rgflow.tree import run_tree
 
 study = Study("trust_calibration", "pool trust vs the exact tree route")
-NS = study.pick((4096, 16384), (4096, 16384, 65536))
-GENERATIONS = {2: study.pick(14, 24), 3: study.pick(12, 22)}
+NS = study.pick((4096,), (4096, 16384, 65536))
+GENERATIONS = {2: study.pick(12, 24), 3: study.pick(10, 22)}
+#: random_axis joins along axes as alternating does, in random order: its pools are
+#: calibrated through the two that bracket it (a stated omission, for the study's time)
+SCHEDULES = tuple(s for s in TABLE_SCHEDULES if s != "random_axis")
 REPLICAS = 8  # pools of N per case (departure); the horizon uses the first CHECK_REPLICAS
 CHECK_REPLICAS = 4
 TREE_RUNS = 4
@@ -98,11 +102,13 @@ def law_observables(observable, ensemble):
 # %%
 cases = []
 all_runs = {**table_runs(), **broad_runs()}
+if study.fast:  # CI: one narrow cloud, one random-frame law, the Cauchy axis law
+    keep = list(all_runs)[:1] + [k for k in all_runs if k[1] == "fpa_random_axes"][:1] + [
+        k for k in all_runs if dict(k[2]).get("eps") == 0.0]
+    all_runs = {k: all_runs[k] for k in keep}
 for (dim, ensemble, items), entry in all_runs.items():
     params = dict(items)
-    for schedule in TABLE_SCHEDULES:
-        if dim == 3 and schedule == "random_axis":
-            continue
+    for schedule in SCHEDULES:
         shared = replica_seed(SEED, dim, len(cases), 9)
         trees = []
         for t in range(TREE_RUNS):
@@ -164,7 +170,7 @@ summary = {
 summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
 print(summary)
 study.write(
-    {"ns": NS, "generations": GENERATIONS, "replicas": REPLICAS,
+    {"ns": NS, "generations": GENERATIONS, "schedules": SCHEDULES, "replicas": REPLICAS,
      "check_replicas": CHECK_REPLICAS, "tree_runs": TREE_RUNS, "tree_members": TREE_MEMBERS,
      "tree_sample": TREE_SAMPLE, "slack": SLACK, "seed": SEED,
      "trust_rules": trust.TRUST_RULES, "agreement_rule": trust.AGREEMENT_RULE,

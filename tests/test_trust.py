@@ -149,7 +149,7 @@ def test_verdict_past_the_horizon_is_pool_limited():
     limited = vd.asymptotic_verdict(logs, logs + 0.0, cycle=2, horizon=12)
     assert limited.verdict == "pool-limited" and limited.trusted_generations == 12
     text = trust.beyond_horizon(2, 16384, 12, 40)
-    assert "pool-limited" in text and "lattice mode" in text
+    assert "pool-limited" in text and "tree route" in text and "dask" not in text
     assert trust.beyond_horizon(2, 16384, 40, 40) == ""
 
 
@@ -187,7 +187,102 @@ def test_scan_of_the_exact_cauchy_axis_law_is_pool_limited_early():
     assert ds["trusted_distance"].values[0] == 60  # what the old check alone gave
     assert ds["trust_limited_by"].values[0] == "genealogy"
     assert ds["verdict"].values[0] == "pool-limited"
-    assert "lattice mode" in ds["beyond_horizon"].values[0]
+    assert "tree route" in ds["beyond_horizon"].values[0]
     for name in ("trusted_law", "trusted_genealogy", "tail_ratio", "beyond_horizon"):
         assert ds[name].attrs["description"]
     assert "Genealogy bound" in ds.attrs["trust_rules"]
+
+
+# ------------------------------------------------------------------ the measured check
+def _traced_pools(dim, ensemble, n, generations, replicas, schedule="alternating",
+                  shared=7, **params):
+    from rgflow.pool.step import schedule_normal
+    from rgflow.pool.trace import member_trace
+
+    stats, traces = [], []
+    for r in range(replicas):
+        traced = []
+
+        def callback(g, rows, traced=traced):
+            traced.append(member_trace(rows, dim, schedule_normal(schedule, dim, max(g, 1),
+                                                                   shared)))
+
+        res = run_pool(dim, ensemble, n, generations, seed=100 + r, schedule=schedule,
+                       schedule_seed=shared, on_generation=callback, reuse_buffers=True,
+                       progress=False, **params)
+        stats.append({v: res.stats[v].values for v in trust.DEPARTURE_VARIABLES})
+        traces.append(np.array(traced))
+    return stats, traces
+
+
+def test_agreement_ends_the_exact_cauchy_law_by_generation_12_by_itself():
+    # the d = 2 Cauchy axis law, alternating: its pools collapse (replica spreads of factors
+    # by g = 14); the measured check alone must see it, whatever the genealogy formula says
+    _, traces = _traced_pools(2, "fpa_random_axes", 16384, 16, 4, eps=0.0, isotropic=0.0)
+    check = trust.replica_agreement(traces)
+    assert 3 <= check.horizon <= 12
+    assert check.statistic[check.horizon + 1] > check.critical
+    assert check.spread[-1] > 3 * trust.AGREEMENT_TOLERANCE  # a collapse, not a nuance
+
+
+def test_agreement_does_not_end_a_narrow_cloud_before_its_plateau():
+    # a narrow cloud's pools share ancestry but keep its law to g ~ log2 N - 2
+    _, traces = _traced_pools(2, "near_fpa", 16384, 10, 4, eps=1e-3)
+    assert trust.replica_agreement(traces).horizon == 10
+
+
+def test_agreement_does_not_end_where_pool_and_tree_agree():
+    # the Cauchy axis law under random directions does not collapse: pool and tree agree
+    # (no departure) and the check stays silent over the whole run
+    from rgflow.tree import run_tree
+
+    stats, traces = _traced_pools(2, "fpa_random_axes", 16384, 16, 4,
+                                  schedule="random_direction", eps=0.0, isotropic=0.0)
+    trees = [{v: run_tree(2, "fpa_random_axes", 16, 16, seed=50 + t, sample=8192,
+                          schedule="random_direction", schedule_seed=7, eps=0.0,
+                          isotropic=0.0).stats[v].values for v in trust.DEPARTURE_VARIABLES}
+             for t in range(4)]
+    assert trust.tree_departure(stats, trees) is None
+    assert trust.replica_agreement(traces).horizon == 16
+    # and the departure can fire: a narrow cloud at N = 1024 plateaus at eps / sqrt N from
+    # g ~ 10 on, while the tree's distance keeps falling as 2^(-g/2)
+    stats_small, _ = _traced_pools(2, "near_fpa", 1024, 16, 4, eps=1e-3)
+    trees_small = [{v: run_tree(2, "near_fpa", 16, 16, seed=50 + t, sample=8192,
+                                schedule_seed=7, eps=1e-3).stats[v].values
+                    for v in trust.DEPARTURE_VARIABLES} for t in range(4)]
+    departure = trust.tree_departure(stats_small, trees_small)
+    assert departure is not None and 6 <= departure <= 13
+
+
+def test_agreement_statistic_fires_on_a_spread_that_matters_only():
+    rng = np.random.default_rng(3)
+    gens, members = 6, 4000
+
+    def pools(shift):
+        # four pools of one law; from generation 3 on pool r is scaled by exp(shift * r)
+        out = []
+        for r in range(4):
+            x = rng.lognormal(size=(gens, 3, members))
+            x[3:] *= math.exp(shift * r)
+            out.append(x)
+        return out
+
+    assert trust.replica_agreement(pools(0.0)).horizon == gens - 1
+    assert trust.replica_agreement(pools(0.3)).horizon == 2
+    # significant but below the tolerance: not a disagreement
+    assert trust.replica_agreement(pools(0.05)).horizon == gens - 1
+
+
+def test_growth_rate_fits_the_measured_window_and_agrees_with_the_tree():
+    from rgflow.stability import growth_rates, tree_rates
+
+    ds = growth_rates(3, "fpa_random_axes", "random_direction", kicks=[1e-6], n=8192,
+                      generations=60, replicas=2, seed=3)
+    stop = int(ds.window_stop[0])
+    assert str(ds.horizon_limited_by.values[0]) == "agreement"
+    assert stop == int(ds.horizon_agreement[0]) and 6 <= stop <= 20
+    assert int(ds.horizon_genealogy[0]) < stop  # the formula alone would have cut it
+    tree = tree_rates(3, "fpa_random_axes", "random_direction", 1e-6, generations=stop,
+                      members=64, replicas=4, seed=3, window=(3, stop))
+    rate, se = float(ds.rate[0]), float(ds.rate_error[0])
+    assert abs(rate - float(tree.rate)) < 3 * math.hypot(se, float(tree.rate_error)) + 2e-3
