@@ -413,59 +413,58 @@ def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEV
 
 
 # ------------------------------------------------------------------ departure from the tree
-#: Variables whose log quantiles (at :data:`LAW_QUANTILES`) define a departure from the tree.
-DEPARTURE_VARIABLES: Final = ("chi", "one_minus_chi", "chart_spread")
-
-DEPARTURE_RULE: Final = f"""Departure of a pool from the exact route (``departure``): the
-pool's replicas and the tree route's independent runs (``rgflow.tree.run_tree``, the same
-realisation of the normals) give per generation the log quantile {LAW_QUANTILES} of each of
-{DEPARTURE_VARIABLES}; a generation departs in a series when the replica means differ by more
-than the two-sided {DEPARTURE_LEVEL:g} Student-t value (Welch-Satterthwaite degrees of freedom)
-times the combined standard error and by more than {AGREEMENT_TOLERANCE:g} in the log (the
-agreement check's tolerance); the departure is
-the first generation that starts {DEPARTURE_RUN} consecutive departing generations of one
-series (none: no departure within the compared generations)."""
+DEPARTURE_RULE: Final = f"""Departure of a pool from the exact route (``departure``): per
+generation, each traced observable of the agreement check ({", ".join(AGREEMENT_OBSERVABLES)})
+and each quantile level {LAW_QUANTILES}, the log quantile ``l_r`` of every replica pool (its
+order-statistic error ``s_r``) is compared with the tree route's ``l_t`` (``rgflow.tree.run_tree``
+on the same realisation of the normals, all its runs' nodes pooled; error ``s_t``).  A generation
+departs when ``D = sum_r (l_r - l_t)^2 / (s_r^2 + s_t^2)`` exceeds the
+``1 - {AGREEMENT_LEVEL:g} / K`` quantile of ``chi^2(R)`` (``K`` = generations x observables x
+levels) and the replicas' root-mean-square difference exceeds {AGREEMENT_TOLERANCE:g} in the log
+(the agreement check's tolerance); the departure is the first such generation (none: no
+departure within the compared generations)."""
 
 
-def tree_departure(pool: Sequence[Mapping[str, np.ndarray]],
-                   tree: Sequence[Mapping[str, np.ndarray]],
-                   variables: Sequence[str] = DEPARTURE_VARIABLES) -> int | None:
+def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
+                   level: float = AGREEMENT_LEVEL,
+                   tolerance: float = AGREEMENT_TOLERANCE) -> int | None:
     """First generation at which a pool's law leaves the tree route's (:data:`DEPARTURE_RULE`).
 
     Parameters
     ----------
-    pool, tree : sequences of mappings
-        Per pool replica and per tree run, the quantile arrays ``(generation, quantile)`` (on
-        ``rgflow.pool.statistics.QUANTILES``) of ``variables``.
-    variables : sequence of str
+    pool : sequence of arrays
+        Per replica pool, traced members ``(generation, observable, member)``
+        (``rgflow.pool.trace.member_trace``).
+    tree : sequence of arrays
+        Per generation, the tree route's traced nodes ``(observable, node)`` (all runs).
+    level, tolerance : float
+        As in :func:`replica_agreement`.
 
     Returns
     -------
     int or None
     """
-    if len(pool) < 2 or len(tree) < 2:
-        raise InputError("pool, tree: the departure needs two or more runs of each")
-    n_gen = min(min(r[variables[0]].shape[0] for r in pool),
-                min(r[variables[0]].shape[0] for r in tree))
-    first: int | None = None
-    for name in variables:
-        for level in LAW_QUANTILES:
-            k = _level_index(level)
-            a = np.array([r[name][:n_gen, k] for r in pool], dtype=float)
-            b = np.array([r[name][:n_gen, k] for r in tree], dtype=float)
-            if not (np.all(a > 0) and np.all(b > 0)):
-                continue
-            la, lb = np.log(a), np.log(b)
-            va, vb = la.var(axis=0, ddof=1) / la.shape[0], lb.var(axis=0, ddof=1) / lb.shape[0]
-            se = np.sqrt(va + vb)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                dof = (va + vb) ** 2 / (va**2 / (la.shape[0] - 1) + vb**2 / (lb.shape[0] - 1))
-            dof = np.where(np.isfinite(dof), dof, la.shape[0] + lb.shape[0] - 2)
-            crit = sps.t.ppf(1.0 - DEPARTURE_LEVEL / 2.0, np.maximum(dof, 1.0))
-            diff = np.abs(la.mean(axis=0) - lb.mean(axis=0))
-            departs = (diff > crit * se) & (diff > AGREEMENT_TOLERANCE)
-            for g in range(n_gen - DEPARTURE_RUN + 1):
-                if departs[g : g + DEPARTURE_RUN].all():
-                    first = g if first is None else min(first, g)
-                    break
-    return first
+    columns = [TRACE_OBSERVABLES.index(name) for name in AGREEMENT_OBSERVABLES]
+    arrays = [np.asarray(t, dtype=float)[:, columns] for t in pool]
+    reps = len(arrays)
+    if reps < 1:
+        raise InputError("pool: the departure needs at least one pool replica")
+    n_gen = min(min(a.shape[0] for a in arrays), len(tree))
+    tests = n_gen * len(columns) * len(LAW_QUANTILES)
+    critical = float(sps.chi2.isf(level / tests, reps))
+    for g in range(n_gen):
+        exact = np.asarray(tree[g], dtype=float)[columns]
+        for k in range(len(columns)):
+            for p in LAW_QUANTILES:
+                lt, st = _log_quantile_and_error(exact[k], p)
+                pairs = [_log_quantile_and_error(a[g, k], p) for a in arrays]
+                lr = np.array([x[0] for x in pairs])
+                sr = np.array([x[1] for x in pairs])
+                if not (math.isfinite(lt) and np.all(np.isfinite(lr)) and np.all(np.isfinite(sr))):
+                    continue
+                diff = lr - lt
+                if math.sqrt(float(np.mean(diff**2))) <= tolerance:
+                    continue
+                if float(np.sum(diff**2 / (sr**2 + st**2))) > critical:
+                    return g
+    return None

@@ -110,18 +110,20 @@ for (dim, ensemble, items), entry in all_runs.items():
     params = dict(items)
     for schedule in SCHEDULES:
         shared = replica_seed(SEED, dim, len(cases), 9)
-        trees = []
+        tree_nodes = [[] for _ in range(GENERATIONS[dim] + 1)]
         for t in range(TREE_RUNS):
             tr = run_tree(dim, ensemble, TREE_MEMBERS, GENERATIONS[dim],
                           seed=replica_seed(SEED, 1, t, 3), schedule=schedule,
                           schedule_seed=shared, sample=TREE_SAMPLE, **params)
-            trees.append({v: tr.stats[v].values.astype(float)
-                          for v in trust.DEPARTURE_VARIABLES})
+            for g, rows in enumerate(tr.samples):
+                own = schedule_normal(schedule, dim, max(g, 1), shared)
+                tree_nodes[g].append(member_trace(rows, dim, own, members=rows.shape[0]))
+        trees = [np.concatenate(nodes, axis=1) for nodes in tree_nodes]
         for n in NS:
             full = pools(dim, ensemble, params, schedule, n, REPLICAS, 0, shared, True)
             quarter = pools(dim, ensemble, params, schedule, n // 4, CHECK_REPLICAS, 1, shared,
                             False)
-            departure = trust.tree_departure([s for s, _ in full], trees)
+            departure = trust.tree_departure([t for _, t in full], trees)
             for observable, label in zip(entry["observables"], entry["labels"], strict=True):
                 check = full[:CHECK_REPLICAS]
                 lf = np.array([observable_series(s, observable, ensemble) for s, _ in check])

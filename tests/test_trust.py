@@ -210,9 +210,20 @@ def _traced_pools(dim, ensemble, n, generations, replicas, schedule="alternating
         res = run_pool(dim, ensemble, n, generations, seed=100 + r, schedule=schedule,
                        schedule_seed=shared, on_generation=callback, reuse_buffers=True,
                        progress=False, **params)
-        stats.append({v: res.stats[v].values for v in trust.DEPARTURE_VARIABLES})
+        stats.append({v: res.stats[v].values for v in ("chi", "chart_spread")})
         traces.append(np.array(traced))
     return stats, traces
+
+
+def _tree_traces(dim, ensemble, generations, schedule, shared=7, **params):
+    from rgflow.pool.step import schedule_normal
+    from rgflow.pool.trace import member_trace
+    from rgflow.tree import run_tree
+
+    tr = run_tree(dim, ensemble, 64, generations, seed=50, sample=8192, schedule=schedule,
+                  schedule_seed=shared, **params)
+    return [member_trace(rows, dim, schedule_normal(schedule, dim, max(g, 1), shared),
+                         members=rows.shape[0]) for g, rows in enumerate(tr.samples)]
 
 
 def test_agreement_ends_the_exact_cauchy_law_by_generation_12_by_itself():
@@ -234,23 +245,17 @@ def test_agreement_does_not_end_a_narrow_cloud_before_its_plateau():
 def test_agreement_does_not_end_where_pool_and_tree_agree():
     # the Cauchy axis law under random directions does not collapse: pool and tree agree
     # (no departure) and the check stays silent over the whole run
-    from rgflow.tree import run_tree
-
-    stats, traces = _traced_pools(2, "fpa_random_axes", 16384, 16, 4,
-                                  schedule="random_direction", eps=0.0, isotropic=0.0)
-    trees = [{v: run_tree(2, "fpa_random_axes", 16, 16, seed=50 + t, sample=8192,
-                          schedule="random_direction", schedule_seed=7, eps=0.0,
-                          isotropic=0.0).stats[v].values for v in trust.DEPARTURE_VARIABLES}
-             for t in range(4)]
-    assert trust.tree_departure(stats, trees) is None
+    _, traces = _traced_pools(2, "fpa_random_axes", 16384, 16, 4,
+                              schedule="random_direction", eps=0.0, isotropic=0.0)
+    trees = _tree_traces(2, "fpa_random_axes", 16, "random_direction", eps=0.0,
+                         isotropic=0.0)
+    assert trust.tree_departure(traces, trees) is None
     assert trust.replica_agreement(traces).horizon == 16
     # and the departure can fire: a narrow cloud at N = 1024 plateaus at eps / sqrt N from
     # g ~ 10 on, while the tree's distance keeps falling as 2^(-g/2)
-    stats_small, _ = _traced_pools(2, "near_fpa", 1024, 16, 4, eps=1e-3)
-    trees_small = [{v: run_tree(2, "near_fpa", 16, 16, seed=50 + t, sample=8192,
-                                schedule_seed=7, eps=1e-3).stats[v].values
-                    for v in trust.DEPARTURE_VARIABLES} for t in range(4)]
-    departure = trust.tree_departure(stats_small, trees_small)
+    _, small = _traced_pools(2, "near_fpa", 1024, 16, 4, eps=1e-3)
+    departure = trust.tree_departure(small, _tree_traces(2, "near_fpa", 16, "alternating",
+                                                         eps=1e-3))
     assert departure is not None and 6 <= departure <= 13
 
 
