@@ -261,9 +261,9 @@ def test_agreement_does_not_end_where_pool_and_tree_agree():
 
 def test_agreement_statistic_fires_on_a_spread_that_matters_only():
     rng = np.random.default_rng(3)
-    gens, members = 6, 4000
+    gens = 6
 
-    def pools(shift):
+    def pools(shift, members=4000):
         # four pools of one law; from generation 3 on pool r is scaled by exp(shift * r)
         out = []
         for r in range(4):
@@ -274,8 +274,11 @@ def test_agreement_statistic_fires_on_a_spread_that_matters_only():
 
     assert trust.replica_agreement(pools(0.0)).horizon == gens - 1
     assert trust.replica_agreement(pools(0.3)).horizon == 2
-    # significant but below the tolerance: not a disagreement
-    assert trust.replica_agreement(pools(0.05)).horizon == gens - 1
+    # significant (100000 members: error 0.006 in a log quantile) but a spread of 2.6 %,
+    # below the tolerance: not a disagreement; with a 1 % tolerance it would be one
+    small = pools(0.02, members=100000)
+    assert trust.replica_agreement(small).horizon == gens - 1
+    assert trust.replica_agreement(small, tolerance=0.01).horizon == 2
 
 
 def test_growth_rate_fits_the_measured_window_and_agrees_with_the_tree():
