@@ -44,6 +44,22 @@ LAW_OBSERVABLES: Final = ("chart_spread", "chi")
 #: is of no consequence to any rate or verdict here (a conserved observable's N and N/4 means
 #: differ by 1e-6 with standard errors of 1e-7, significant and meaningless).
 LOG_TOLERANCE: Final = 1e-3
+#: Family-wise level of the agreement check over all its generations, observables and levels.
+AGREEMENT_LEVEL: Final = 1e-3
+#: Replica spread of a log quantile (and pool-tree difference, in the departure) below which
+#: no generation disagrees, however significant.  The pools of one run always drift apart
+#: beyond their members' iid sampling error once they share ancestry (the design effect of
+#: ``rgflow.pool.genealogy`` grows as 2^g), for narrow clouds too, where it is harmless: what
+#: ends the trust is a spread that matters, 10 % in a quantile of the law (measured: the
+#: replicas of the exact Cauchy axis law at N = 16384 pass it at g = 10 and reach factors of
+#: 2 - 15 by g = 14; narrow clouds' at g ~ log2 N - 2, where their distance plateaus at
+#: eps / sqrt N; random-direction laws stay at 0.02 - 0.07 to g = 24).
+AGREEMENT_TOLERANCE: Final = 0.1
+#: The traced observables the agreement check compares (``rgflow.pool.trace``); the chart
+#: spread is left out: it is measured from each pool's own median, whose sampling noise moves
+#: its low quantiles by more than their order-statistic error.
+AGREEMENT_OBSERVABLES: Final = ("chi", "one_minus_chi", "pair_distance")
+
 #: Memory the lattice-mode route may use (two population buffers), bytes.
 LATTICE_MEMORY: Final = 2 * 1024**3
 
@@ -68,7 +84,9 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   otherwise no bound (the run length).  ``N_eff ~ N / 2^(g+1)``: the bound is about
   ``log2 N - 8``.
 * **Replica agreement** ``g_agreement``: see :data:`AGREEMENT_RULE` (measured: the spread of
-  independent replica pools against the sampling error of one pool's members).
+  independent replica pools against the sampling error of one pool's members), and the size
+  agreement of the same traced laws at N and N/4 (:data:`SIZE_RULE`: a bias that shared
+  ancestry gives every replica alike); the shorter of the two.
 * ``g_trust = min(g_distance, g_law, g_agreement)`` where traced replica pools are given
   (``growth_rates``, ``law_rates``); the genealogy bound is then reported
   (``horizon_genealogy``) but does not end the horizon (the calibration against the tree
@@ -173,6 +191,8 @@ def trust_horizon(
     resampled: bool = True,
     law_observables: Sequence[str] = LAW_OBSERVABLES,
     traces: Sequence[np.ndarray] | None = None,
+    agreement_observables: Sequence[str] = AGREEMENT_OBSERVABLES,
+    quarter_traces: Sequence[np.ndarray] | None = None,
 ) -> TrustHorizon:
     """Trusted horizon of a pool run of ``n`` members by :data:`TRUST_RULES`.
 
@@ -196,6 +216,10 @@ def trust_horizon(
         Per replica pool of ``N`` (sharing one realisation of the normals), the traced
         members ``(generation, observable, member)`` of the agreement check
         (:func:`replica_agreement`); without them no agreement check.
+    agreement_observables : sequence of str
+        The traced observables the agreement check compares.
+    quarter_traces : sequence of arrays, optional
+        The traced members of the pools of ``N / 4`` (:func:`size_agreement`).
     """
     last = min(r["chart_spread"].shape[0] for r in full) - 1
     distance = last
@@ -212,7 +236,12 @@ def trust_horizon(
     heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
     genealogy = bound if heavy and resampled else last
     if traces is not None:
-        agreement = min(replica_agreement(traces).horizon, last)
+        agreement = min(replica_agreement(traces, observables=agreement_observables).horizon,
+                        last)
+        widths = [name for name in agreement_observables if name in SIZE_OBSERVABLES]
+        if quarter_traces is not None and widths:
+            agreement = min(agreement, size_agreement(traces, quarter_traces,
+                                                      observables=widths))
         horizons = {"distance": distance, "law": law, "agreement": agreement}
     else:
         # no traced replicas (the scan's tasks): the expected-ancestry formula stands in
@@ -292,22 +321,6 @@ def beyond_horizon(dim: int, n: int, trusted: int, needed: int) -> str:
 
 
 # ------------------------------------------------------------------ replica agreement
-#: Family-wise level of the agreement check over all its generations, observables and levels.
-AGREEMENT_LEVEL: Final = 1e-3
-#: Replica spread of a log quantile (and pool-tree difference, in the departure) below which
-#: no generation disagrees, however significant.  The pools of one run always drift apart
-#: beyond their members' iid sampling error once they share ancestry (the design effect of
-#: ``rgflow.pool.genealogy`` grows as 2^g), for narrow clouds too, where it is harmless: what
-#: ends the trust is a spread that matters, 10 % in a quantile of the law (measured: the
-#: replicas of the exact Cauchy axis law at N = 16384 pass it at g = 10 and reach factors of
-#: 2 - 15 by g = 14; narrow clouds' at g ~ log2 N - 2, where their distance plateaus at
-#: eps / sqrt N; random-direction laws stay at 0.02 - 0.07 to g = 24).
-AGREEMENT_TOLERANCE: Final = 0.1
-#: The traced observables the agreement check compares (``rgflow.pool.trace``); the chart
-#: spread is left out: it is measured from each pool's own median, whose sampling noise moves
-#: its low quantiles by more than their order-statistic error.
-AGREEMENT_OBSERVABLES: Final = ("chi", "one_minus_chi", "pair_distance")
-
 AGREEMENT_RULE: Final = f"""Replica agreement ``g_agreement`` (measured from the pool's own
 data, no exact law and no expected ancestry): at every generation, for each traced
 observable (``rgflow.pool.trace``: the isotropic fraction chi, whose ranks are those of the
@@ -366,7 +379,8 @@ class Agreement:
 
 
 def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEVEL,
-                      tolerance: float = AGREEMENT_TOLERANCE) -> Agreement:
+                      tolerance: float = AGREEMENT_TOLERANCE,
+                      observables: Sequence[str] = AGREEMENT_OBSERVABLES) -> Agreement:
     """The replica-agreement horizon (:data:`AGREEMENT_RULE`).
 
     Parameters
@@ -380,8 +394,11 @@ def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEV
         Family-wise level.
     tolerance : float
         Replica spread of a log quantile below which no generation disagrees.
+    observables : sequence of str
+        The traced observables compared (a rate is trusted as far as the law of what it
+        measures is: a width rate compares ``pair_distance`` only).
     """
-    columns = [TRACE_OBSERVABLES.index(name) for name in AGREEMENT_OBSERVABLES]
+    columns = [TRACE_OBSERVABLES.index(name) for name in observables]
     arrays = [np.asarray(t, dtype=float)[:, columns] for t in traces]
     reps = len(arrays)
     if reps < 2:
@@ -412,22 +429,77 @@ def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEV
     return Agreement(horizon, stat, critical, spread)
 
 
+SIZE_RULE: Final = """Size agreement ``g_size`` (measured): the traced log quantiles of the
+width (the pair distance) at ``N`` and at ``N / 4`` (each the replica mean, with the
+order-statistic errors of their members); a generation disagrees when the two differ by
+more than the normal two-sided
+``AGREEMENT_LEVEL / K`` value times their combined error (Bonferroni as in the agreement
+check) and by more than ``AGREEMENT_TOLERANCE`` in the log.  Shared ancestry biases every
+replica of one size alike (two members with common ancestors are alike, so a law's width
+shrinks), which replicas of one size cannot see; the quarter pool shares four times as much at
+the same generation and shows the bias about two generations earlier."""
+
+
+#: The traced observables of the size check: the width, which shared ancestry shrinks in
+#: every replica alike (the replicas' own disagreement already sees the distances).
+SIZE_OBSERVABLES: Final = ("pair_distance",)
+
+
+def size_agreement(full: Sequence[np.ndarray], quarter: Sequence[np.ndarray],
+                   level: float = AGREEMENT_LEVEL, tolerance: float = AGREEMENT_TOLERANCE,
+                   observables: Sequence[str] = AGREEMENT_OBSERVABLES) -> int:
+    """Last generation at which the pools of ``N`` and ``N / 4`` agree (:data:`SIZE_RULE`).
+
+    ``full``, ``quarter``: per replica, traced members ``(generation, observable, member)``.
+    """
+    columns = [TRACE_OBSERVABLES.index(name) for name in observables]
+    a = [np.asarray(t, dtype=float)[:, columns] for t in full]
+    b = [np.asarray(t, dtype=float)[:, columns] for t in quarter]
+    if not a or not b:
+        raise InputError("full, quarter: the size check needs pools of both sizes")
+    n_gen = min(min(x.shape[0] for x in a), min(x.shape[0] for x in b))
+    tests = n_gen * len(columns) * len(LAW_QUANTILES)
+    critical = float(sps.norm.isf(level / tests / 2.0))
+    for g in range(n_gen):
+        for k in range(len(columns)):
+            for p in LAW_QUANTILES:
+                qa = np.array([_log_quantile_and_error(x[g, k], p) for x in a])
+                qb = np.array([_log_quantile_and_error(x[g, k], p) for x in b])
+                if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(qb))):
+                    continue
+                diff = abs(qa[:, 0].mean() - qb[:, 0].mean())
+                se = math.sqrt(float(np.mean(qa[:, 1] ** 2)) / len(a)
+                               + float(np.mean(qb[:, 1] ** 2)) / len(b))
+                if diff > tolerance and diff > critical * se:
+                    return max(g - 1, 0)
+    return n_gen - 1
+
+
 # ------------------------------------------------------------------ departure from the tree
+#: Tree nodes a generation needs for its law to be a truth to judge a pool against (fewer:
+#: the order-statistic errors of a few dozen nodes are too rough; no departure is judged).
+DEPARTURE_MIN_NODES: Final = 256
+
+
 DEPARTURE_RULE: Final = f"""Departure of a pool from the exact route (``departure``): per
 generation, each traced observable of the agreement check ({", ".join(AGREEMENT_OBSERVABLES)})
 and each quantile level {LAW_QUANTILES}, the log quantile ``l_r`` of every replica pool (its
 order-statistic error ``s_r``) is compared with the tree route's ``l_t`` (``rgflow.tree.run_tree``
 on the same realisation of the normals, all its runs' nodes pooled; error ``s_t``).  A generation
-departs when ``D = sum_r (l_r - l_t)^2 / (s_r^2 + s_t^2)`` exceeds the
+departs when ``D = sum_r (l_r - m)^2 / s^2 + (m - l_t)^2 / (s^2 / R + s_t^2)`` (``m`` the
+replicas' mean, ``s^2`` their mean squared error: the replicas' scatter and their mean's
+difference from the tree, whose error all replicas share) exceeds the
 ``1 - {AGREEMENT_LEVEL:g} / K`` quantile of ``chi^2(R)`` (``K`` = generations x observables x
 levels) and the replicas' root-mean-square difference exceeds {AGREEMENT_TOLERANCE:g} in the log
 (the agreement check's tolerance); the departure is the first such generation (none: no
-departure within the compared generations)."""
+departure within the compared generations, which stop where the tree's level has fewer than
+{DEPARTURE_MIN_NODES} nodes: no truth to judge against there)."""
 
 
 def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
                    level: float = AGREEMENT_LEVEL,
-                   tolerance: float = AGREEMENT_TOLERANCE) -> int | None:
+                   tolerance: float = AGREEMENT_TOLERANCE,
+                   observables: Sequence[str] = AGREEMENT_OBSERVABLES) -> int | None:
     """First generation at which a pool's law leaves the tree route's (:data:`DEPARTURE_RULE`).
 
     Parameters
@@ -437,14 +509,14 @@ def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
         (``rgflow.pool.trace.member_trace``).
     tree : sequence of arrays
         Per generation, the tree route's traced nodes ``(observable, node)`` (all runs).
-    level, tolerance : float
+    level, tolerance, observables
         As in :func:`replica_agreement`.
 
     Returns
     -------
     int or None
     """
-    columns = [TRACE_OBSERVABLES.index(name) for name in AGREEMENT_OBSERVABLES]
+    columns = [TRACE_OBSERVABLES.index(name) for name in observables]
     arrays = [np.asarray(t, dtype=float)[:, columns] for t in pool]
     reps = len(arrays)
     if reps < 1:
@@ -454,6 +526,8 @@ def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
     critical = float(sps.chi2.isf(level / tests, reps))
     for g in range(n_gen):
         exact = np.asarray(tree[g], dtype=float)[columns]
+        if exact.shape[1] < DEPARTURE_MIN_NODES:
+            break  # the tree's levels only get smaller
         for k in range(len(columns)):
             for p in LAW_QUANTILES:
                 lt, st = _log_quantile_and_error(exact[k], p)
@@ -465,6 +539,11 @@ def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
                 diff = lr - lt
                 if math.sqrt(float(np.mean(diff**2))) <= tolerance:
                     continue
-                if float(np.sum(diff**2 / (sr**2 + st**2))) > critical:
+                # the replicas' scatter about their mean (chi^2, R - 1 dof) plus their mean's
+                # difference from the tree (1 dof), whose error is shared by every replica
+                within = float(np.mean(sr**2))
+                scatter = float(np.sum((lr - lr.mean()) ** 2)) / within
+                bias = float((lr.mean() - lt) ** 2) / (within / reps + st**2)
+                if scatter + bias > critical:
                     return g
     return None

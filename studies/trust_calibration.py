@@ -19,6 +19,8 @@
 # Run: `python studies/trust_calibration.py [--fast|--full]`.
 
 # %%
+import json
+
 import numpy as np
 from _common import Study
 
@@ -26,7 +28,12 @@ from rgflow import trust
 from rgflow.pool import run_pool
 from rgflow.pool.step import schedule_normal
 from rgflow.pool.trace import member_trace
-from rgflow.stability.growth import INVARIANT_SETS, KICK_PARAMETERS, replica_seed
+from rgflow.stability.growth import (
+    INVARIANT_SETS,
+    KICK_PARAMETERS,
+    _agreement_observables,
+    replica_seed,
+)
 from rgflow.stability.table import TABLE_CASES, TABLE_SCHEDULES
 from rgflow.tree import run_tree
 
@@ -93,6 +100,12 @@ def observable_series(stats, observable, ensemble):
     return np.log(np.maximum(stats[name][:, 3], 1e-12))
 
 
+def agreement_observables(observable, ensemble):
+    if ensemble == "gaussian" or observable == "offset":
+        return trust.AGREEMENT_OBSERVABLES
+    return _agreement_observables(observable, ensemble)
+
+
 def law_observables(observable, ensemble):
     if observable == "width":
         return ("chart_spread", "distance_median")
@@ -101,6 +114,7 @@ def law_observables(observable, ensemble):
 
 # %%
 cases = []
+partial = study.out / "trust_calibration.partial.json"  # progress, removed at the end
 all_runs = {**table_runs(), **broad_runs()}
 if study.fast:  # CI: one narrow cloud, one random-frame law, the Cauchy axis law
     keep = list(all_runs)[:1] + [k for k in all_runs if k[1] == "fpa_random_axes"][:1] + [
@@ -122,9 +136,11 @@ for (dim, ensemble, items), entry in all_runs.items():
         for n in NS:
             full = pools(dim, ensemble, params, schedule, n, REPLICAS, 0, shared, True)
             quarter = pools(dim, ensemble, params, schedule, n // 4, CHECK_REPLICAS, 1, shared,
-                            False)
-            departure = trust.tree_departure([t for _, t in full], trees)
+                            True)
             for observable, label in zip(entry["observables"], entry["labels"], strict=True):
+                compared = agreement_observables(observable, ensemble)
+                departure = trust.tree_departure([t for _, t in full], trees,
+                                                 observables=compared)
                 check = full[:CHECK_REPLICAS]
                 lf = np.array([observable_series(s, observable, ensemble) for s, _ in check])
                 lq = np.array([observable_series(s, observable, ensemble) for s, _ in quarter])
@@ -133,7 +149,9 @@ for (dim, ensemble, items), entry in all_runs.items():
                 th = trust.trust_horizon([s for s, _ in check], [s for s, _ in quarter], n,
                                          lf, lq, law_observables=law_observables(observable,
                                                                                  ensemble),
-                                         traces=[t for _, t in check])
+                                         traces=[t for _, t in check],
+                                         agreement_observables=compared,
+                                         quarter_traces=[t for _, t in quarter])
                 run_length = GENERATIONS[dim]
                 blind = departure is not None and th.trusted > departure
                 target = departure if departure is not None else run_length
@@ -152,6 +170,7 @@ for (dim, ensemble, items), entry in all_runs.items():
                     "genealogy_needed": bool(blind and th.genealogy <= (departure or 0)),
                 }
                 cases.append(row)
+                partial.write_text(json.dumps(cases, default=float))
                 print(f"{row['case']:90s} N={n:<7d} horizon {th.trusted:2d} "
                       f"({row['limited_by']}) departure {departure} genealogy {th.genealogy}"
                       + ("  BLIND" if blind else "") + ("  SHORT" if short else ""),
@@ -170,6 +189,7 @@ summary = {
              "the horizon in time"),
 }
 summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
+partial.unlink(missing_ok=True)
 print(summary)
 study.write(
     {"ns": NS, "generations": GENERATIONS, "schedules": SCHEDULES, "replicas": REPLICAS,

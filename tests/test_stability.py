@@ -74,13 +74,15 @@ def test_linear_verdict_needs_three_decades_and_agreement():
     assert linear_verdict(kicks, np.array([-0.35, -0.25]), errors)[0] is False
 
 
-def test_heavy_tailed_law_is_cut_at_the_genealogy_bound_and_past_it_is_pool_limited():
-    # the d = 2 Cauchy axis law (fpa_random_axes) is heavy-tailed: rgflow.trust's genealogy
-    # bound (about log2 N - 8 = 4 at N = 4096) ends the horizon, whatever N vs N/4 says
+def test_heavy_tailed_law_is_cut_by_the_measured_check_and_past_it_is_pool_limited():
+    # the d = 2 Cauchy axis law (fpa_random_axes): its pools collapse, and the replicas'
+    # disagreement (rgflow.trust.AGREEMENT_RULE) ends the horizon, whatever N vs N/4 of the
+    # median says (the calibration against the tree: departure at g ~ 4 - 8 at N = 4096)
     ds = growth_rates(2, "fpa_random_axes", "alternating", [1e-6], n=4096, generations=14,
                       replicas=3, seed=3, observable="distance")
-    assert str(ds.horizon_limited_by[0].values) == "genealogy"
-    assert int(ds.horizon[0]) <= 5
+    assert str(ds.horizon_limited_by[0].values) == "agreement"
+    assert int(ds.horizon[0]) <= 8
+    assert int(ds.horizon_distance[0]) == 14
     assert int(ds.window_stop[0]) <= int(ds.horizon[0])
     assert bool(ds.window_trusted[0])
     past = growth_rates(2, "fpa_random_axes", "alternating", [1e-6], n=4096, generations=14,

@@ -153,6 +153,18 @@ def _law_observables(observable: str, ensemble: str) -> tuple[str, ...]:
     return ("chart_spread",)
 
 
+def _agreement_observables(observable: str, ensemble: str) -> tuple[str, ...]:
+    """The traced laws the agreement check compares for a growth rate (as
+    :func:`_law_observables`): the width's for a width, the tested set's distance and the
+    width for a distance, all of them for an offset."""
+    if observable == "width":
+        return ("pair_distance",)
+    if observable == "distance":
+        near = "chi" if INVARIANT_SETS[ensemble] == "fpa" else "one_minus_chi"
+        return (near, "pair_distance")
+    return trust.AGREEMENT_OBSERVABLES
+
+
 def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, seed: int,
             observable: str, kick_parameter: str, kick: float, params: dict[str, Any],
             normal: int | None, reference: np.ndarray | None, schedule_seed: int,
@@ -318,9 +330,11 @@ def growth_rates(
     logs_q = np.full_like(logs, np.nan)
     laws: list[tuple[list[dict], list[dict]]] = []
     traces: list[list[np.ndarray]] = []
+    quarter_traces: list[list[np.ndarray]] = []
     for i, kick in enumerate(kick_arr):
         laws.append(([], []))
         traces.append([])
+        quarter_traces.append([])
         # every pool of one kick sees one realisation of the normals: replicas then differ
         # only by the pool's sampling, which the agreement check measures
         shared = replica_seed(seed, i, 0, 0)
@@ -329,10 +343,9 @@ def growth_rates(
                 series, law, traced = _series(
                     dim, ensemble, schedule, size, generations,
                     replica_seed(seed, i, r, size_index), observable, kick_parameter,
-                    float(kick), params, normal, reference, shared, trace=size_index == 0)
+                    float(kick), params, normal, reference, shared, trace=True)
                 laws[i][size_index].append(law)
-                if traced is not None:
-                    traces[i].append(traced)
+                (traces if size_index == 0 else quarter_traces)[i].append(traced)
                 with np.errstate(divide="ignore"):
                     out[i, r] = np.log(series)
     rate = np.full(n_k, np.nan)
@@ -350,7 +363,9 @@ def growth_rates(
         th = trust.trust_horizon(laws[i][0], laws[i][1], n,
                                  np.maximum(logs[i], floor), np.maximum(logs_q[i], floor),
                                  law_observables=_law_observables(observable, ensemble),
-                                 traces=traces[i])
+                                 traces=traces[i], quarter_traces=quarter_traces[i],
+                                 agreement_observables=_agreement_observables(observable,
+                                                                              ensemble))
         horizon[i] = th.trusted
         for key in parts:
             parts[key][i] = getattr(th, key)
@@ -551,6 +566,7 @@ def law_rates(
     logs_q = np.full_like(logs, np.nan)
     laws: tuple[list[dict], list[dict]] = ([], [])
     traces: list[np.ndarray] = []
+    quarter_traces: list[np.ndarray] = []
     shared = replica_seed(seed, 0, 0, 0)  # one realisation of the normals (growth_rates)
     for r in range(replicas):
         for size_index, size, out in ((0, n, logs), (1, n // 4, logs_q)):
@@ -563,10 +579,9 @@ def law_rates(
             res = run_pool(dim, ensemble, size, generations, seed=replica_seed(seed, 0, r,
                            size_index), schedule=schedule, normal=normal, progress=False,
                            reuse_buffers=True, schedule_seed=shared,
-                           on_generation=callback if size_index == 0 else None, **params)
+                           on_generation=callback, **params)
             laws[size_index].append(_law(res.stats))
-            if size_index == 0:
-                traces.append(_stack_traces(traced))
+            (traces if size_index == 0 else quarter_traces).append(_stack_traces(traced))
             for k, name in enumerate(names):
                 series = res.stats[LAW_RATE_OBSERVABLES[name]].sel(quantile=0.5).to_numpy()
                 with np.errstate(divide="ignore"):
@@ -575,7 +590,7 @@ def law_rates(
     th = trust.trust_horizon(laws[0], laws[1], n, _since_start(np.maximum(logs[0], floor)),
                              _since_start(np.maximum(logs_q[0], floor)),
                              law_observables=("chart_spread", "distance_median"),
-                             traces=traces)
+                             traces=traces, quarter_traces=quarter_traces)
     w_stop = min(stop, th.trusted)
     gens = np.arange(generations + 1)
     sel = (gens >= start) & (gens <= w_stop)
