@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize bench-response bench-packings studies studies-fast clean
+.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-tree bench-symbolic bench-compile bench-memory bench-homogenize bench-response bench-packings studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,6 +43,9 @@ bench-combine: $(STAMP)
 
 bench-pool: $(STAMP)
 	cd benchmarks && ../$(BIN)/python bench_pool.py
+
+bench-tree: $(STAMP)
+	cd benchmarks && ../$(BIN)/python bench_tree.py
 
 bench-symbolic: $(STAMP)
 	$(BIN)/python benchmarks/bench_symbolic.py
