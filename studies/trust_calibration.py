@@ -8,7 +8,7 @@
 # smallest kick, every schedule; the observables of one run share its pools) and the broad
 # laws (the d = 2 Cauchy axis law, the angular Gaussian law in d = 2 and 3), under the
 # alternating and random-direction schedules, are run as pools
-# of N = 4096 ... 65536 and by the tree route (``rgflow.tree.run_tree``: every node an exact
+# of N = 4096 and 16384 and by the tree route (``rgflow.tree.run_tree``: every node an exact
 # draw of the law at its generation) to g = 24 in d = 2 and 22 in d = 3, on the same normals.
 # Per case and N: the generation at which the pool's law leaves the tree's beyond sampling
 # error (``departure``, ``rgflow.trust.DEPARTURE_RULE``; null if none within the run) and the
@@ -38,7 +38,7 @@ from rgflow.stability.table import TABLE_CASES, TABLE_SCHEDULES
 from rgflow.tree import run_tree
 
 study = Study("trust_calibration", "pool trust vs the exact tree route")
-NS = study.pick((4096,), (4096, 16384, 65536))
+NS = study.pick((4096,), (4096, 16384))
 GENERATIONS = {2: study.pick(12, 24), 3: study.pick(10, 22)}
 #: random_axis joins along axes as alternating does, in random order: its pools are
 #: calibrated through the two that bracket it (a stated omission, for the study's time)
@@ -113,9 +113,42 @@ def law_observables(observable, ensemble):
 
 
 # %%
+def write(complete):
+    summary = {
+        "cases": len(cases),
+        "complete": complete,
+        "runs_done": sorted({(r["dim"], r["ensemble"], r["schedule"],
+                              json.dumps(r["parameters"], sort_keys=True)) for r in cases}),
+        "blind": sum(r["blind"] for r in cases),
+        "needlessly_short": sum(r["needlessly_short"] for r in cases),
+        "departures": sum(r["departure"] is not None for r in cases),
+        "genealogy_needed": sum(r["genealogy_needed"] for r in cases),
+        "genealogy_would_cut": sum(r["genealogy_would_cut"] for r in cases),
+        "rule": (f"blind iff horizon > departure; needlessly short iff horizon < departure - "
+                 f"{SLACK} (run length - {SLACK} without a departure); the genealogy bound is "
+                 "needed iff the criterion is blind on a case where the bound would have ended "
+                 "the horizon in time"),
+    }
+    summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
+    study.write(
+        {"ns": NS, "generations": GENERATIONS, "schedules": SCHEDULES, "replicas": REPLICAS,
+         "check_replicas": CHECK_REPLICAS, "tree_runs": TREE_RUNS,
+         "tree_members": TREE_MEMBERS, "tree_sample": TREE_SAMPLE, "slack": SLACK,
+         "seed": SEED, "runs_planned": len(all_runs) * len(SCHEDULES),
+         "trust_rules": trust.TRUST_RULES, "agreement_rule": trust.AGREEMENT_RULE,
+         "size_rule": trust.SIZE_RULE, "departure_rule": trust.DEPARTURE_RULE},
+        {"cases": cases, "summary": summary},
+    )
+    return summary
+
+
+
 cases = []
-partial = study.out / "trust_calibration.partial.json"  # progress, removed at the end
-all_runs = {**table_runs(), **broad_runs()}
+# the broad laws and the random-frame laws first: where the pool is known to be limited
+table = table_runs()
+first = [k for k in table if k[1] == "fpa_random_axes"]
+all_runs = {**broad_runs(), **{k: table[k] for k in first},
+            **{k: v for k, v in table.items() if k not in first}}
 if study.fast:  # CI: one narrow cloud, one random-frame law, the Cauchy axis law
     keep = list(all_runs)[:1] + [k for k in all_runs if k[1] == "fpa_random_axes"][:1] + [
         k for k in all_runs if dict(k[2]).get("eps") == 0.0]
@@ -133,6 +166,8 @@ for (dim, ensemble, items), entry in all_runs.items():
                 own = schedule_normal(schedule, dim, max(g, 1), shared)
                 tree_nodes[g].append(member_trace(rows, dim, own, members=rows.shape[0]))
         trees = [np.concatenate(nodes, axis=1) for nodes in tree_nodes]
+        if cases:
+            write(complete=False)  # every finished run is a valid (incomplete) result
         for n in NS:
             full = pools(dim, ensemble, params, schedule, n, REPLICAS, 0, shared, True)
             quarter = pools(dim, ensemble, params, schedule, n // 4, CHECK_REPLICAS, 1, shared,
@@ -170,32 +205,9 @@ for (dim, ensemble, items), entry in all_runs.items():
                     "genealogy_needed": bool(blind and th.genealogy <= (departure or 0)),
                 }
                 cases.append(row)
-                partial.write_text(json.dumps(cases, default=float))
                 print(f"{row['case']:90s} N={n:<7d} horizon {th.trusted:2d} "
                       f"({row['limited_by']}) departure {departure} genealogy {th.genealogy}"
                       + ("  BLIND" if blind else "") + ("  SHORT" if short else ""),
                       flush=True)
 
-# %%
-summary = {
-    "cases": len(cases),
-    "blind": sum(r["blind"] for r in cases),
-    "needlessly_short": sum(r["needlessly_short"] for r in cases),
-    "departures": sum(r["departure"] is not None for r in cases),
-    "genealogy_needed": sum(r["genealogy_needed"] for r in cases),
-    "rule": (f"blind iff horizon > departure; needlessly short iff horizon < departure - "
-             f"{SLACK} (run length - {SLACK} without a departure); the genealogy bound is "
-             "needed iff the criterion is blind on a case where the bound would have ended "
-             "the horizon in time"),
-}
-summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
-partial.unlink(missing_ok=True)
-print(summary)
-study.write(
-    {"ns": NS, "generations": GENERATIONS, "schedules": SCHEDULES, "replicas": REPLICAS,
-     "check_replicas": CHECK_REPLICAS, "tree_runs": TREE_RUNS, "tree_members": TREE_MEMBERS,
-     "tree_sample": TREE_SAMPLE, "slack": SLACK, "seed": SEED,
-     "trust_rules": trust.TRUST_RULES, "agreement_rule": trust.AGREEMENT_RULE,
-     "departure_rule": trust.DEPARTURE_RULE},
-    {"cases": cases, "summary": summary},
-)
+print(write(complete=True))
