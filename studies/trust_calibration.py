@@ -149,9 +149,8 @@ table = table_runs()
 first = [k for k in table if k[1] == "fpa_random_axes"]
 all_runs = {**broad_runs(), **{k: table[k] for k in first},
             **{k: v for k, v in table.items() if k not in first}}
-if study.fast:  # CI: one narrow cloud, one random-frame law, the Cauchy axis law
-    keep = list(all_runs)[:1] + [k for k in all_runs if k[1] == "fpa_random_axes"][:1] + [
-        k for k in all_runs if dict(k[2]).get("eps") == 0.0]
+if study.fast:  # CI: the Cauchy axis law, one random-frame law, one narrow cloud
+    keep = [next(iter(broad_runs())), first[0], next(k for k in table if k not in first)]
     all_runs = {k: all_runs[k] for k in keep}
 for (dim, ensemble, items), entry in all_runs.items():
     params = dict(items)
