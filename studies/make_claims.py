@@ -22,7 +22,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 STUDIES_DIR = Path(__file__).resolve().parent
 if str(STUDIES_DIR) not in sys.path:
@@ -283,6 +283,21 @@ def _class_text(classes) -> str:
     return "; ".join(parts)
 
 
+#: Schedules whose normals are oblique (not lattice axes): the d = 2 mirror is broken there.
+OBLIQUE_SCHEDULES: Final = ("random_direction",)
+#: Axis-aligned schedules of the stability table.
+AXIS_SCHEDULES: Final = ("alternating", "random_axis")
+
+
+def _window_text(kick: dict) -> str:
+    """The generations a rate was fitted on and the grains per block they reach."""
+    window = kick.get("window")
+    if not window:
+        return ""
+    stop = int(window[1])
+    return f" on g = {int(window[0])}-{stop} (blocks of up to 2^{stop} = {2.0**stop:.2g} grains)"
+
+
 def _mirror(res, schedule: str) -> bool:
     """Whether the exact symmetry group of the d = 2 join under ``schedule`` holds the mirror
     q_yy -> -q_yy that sends the pressureless point onto the lab-aligned FPA point."""
@@ -533,8 +548,12 @@ def _p15(res):
                    "neutral to a mean offset (every constant is a fixed point): the same "
                    "classes as the FPA points (rows P16, P18)")
     else:
-        bad = sorted({v for v in fluct + offset if v not in ("stable", "neutral")})
-        verdict = f"not reproduced: a perturbation is {'/'.join(bad) or 'undecided'}"
+        # name what failed: a fluctuation that is not stable, an offset neither stable nor
+        # neutral
+        bad = sorted({f"a fluctuation is {v}" for v in fluct if v != "stable"}
+                     | {f"the mean offset is {v}" for v in offset
+                        if v not in ("stable", "neutral")})
+        verdict = f"not reproduced: {', '.join(bad)}"
     return (_class_text(classes), verdict, "stability_spectrum.json: table (d=2 pressureless)",
             RATE_RULE + "; reproduced if every perturbation is stable; reinterpreted if the "
             "fluctuations are stable and the mean offset neutral; else not reproduced")
@@ -618,15 +637,25 @@ def _p17(res):
     verdict = ("reproduced for narrow single-frame clouds (fluctuations stable, an isotropic "
                "offset neutral)" if ok else "not reproduced for narrow clouds (see the numbers)")
     unstable = {s: k for key, by in frames.items() for s, (v, k) in by.items() if v == "unstable"}
-    if unstable:
-        verdict += ("; new: FPA with random frames is unstable (" + ", ".join(
-            f"{s} {_rate_text(k)}/gen" for s, k in sorted(unstable.items())) + "), under "
-            "axis-aligned and oblique joining alike (rows N3, N12)")
+    oblique = {s: k for s, k in unstable.items() if s in OBLIQUE_SCHEDULES}
+    axis = {s: k for s, k in unstable.items() if s not in OBLIQUE_SCHEDULES}
+    if oblique:
+        verdict += ("; new: FPA with random frames is unstable under oblique joining ("
+                    + ", ".join(f"{s} {_rate_text(k)}/gen{_window_text(k)}"
+                                for s, k in sorted(oblique.items())) + "; row N12)")
+    if axis:
+        verdict += ("; under axis-aligned joining the early rate is positive too ("
+                    + ", ".join(f"{s} {_rate_text(k)}/gen{_window_text(k)}"
+                                for s, k in sorted(axis.items()))
+                    + "), but that is a statement about those generations only: the pool "
+                    "(row N3) sees the distance saturate later, so no asymptotic instability "
+                    "is claimed there")
     return ("narrow: " + _class_text(narrow) + "; random frames: " + _class_text(frames),
             verdict, "stability_spectrum.json: table (d=3 fpa, fpa_random_frames)",
             RATE_RULE + "; reproduced for narrow clouds if both fluctuation rates are stable "
-            "and the isotropic offset neutral under every schedule; the random-frames clause "
-            "is added for every unstable random-frames rate")
+            "and the isotropic offset neutral under every schedule; an unstable random-frames "
+            "rate under an oblique schedule (" + ", ".join(OBLIQUE_SCHEDULES) + ") is stated "
+            "as an instability, one under an axis-aligned schedule only for its window")
 
 
 @claim("P18", RSC, "\"The stability of the unphysical pressureless fixed points and the only "
@@ -635,15 +664,17 @@ def _p18(res):
     press = _classes(_spectrum(res, 2, "pressureless"))
     lab = _classes(_spectrum(res, 2, "fpa_lab"))
     axes = _classes(_spectrum(res, 2, "fpa_random_axes"))
-    same = {}
-    for key in (("width", "eps"), ("distance", "eps")):
-        same[key] = all(press[key][s][0] == lab[key][s][0] for s in press[key] if s in lab[key])
-    mirrored = [s for s in ("alternating", "random_axis") if _mirror(res, s)]
-    broken = not _mirror(res, "random_direction")
+    schedules = sorted({s for key in (("width", "eps"), ("distance", "eps"))
+                        for s in press[key] if s in lab[key]})
+    mirrored = [s for s in schedules if _mirror(res, s)]
+    # a difference counts only where the mirror does not force equality
+    unmirrored = [s for s in schedules if s not in mirrored]
+    differs = [s for s in unmirrored for key in (("width", "eps"), ("distance", "eps"))
+               if s in press[key] and s in lab[key] and press[key][s][0] != lab[key][s][0]]
     axis_law = {s: v for s, (v, _) in axes[("distance", "eps")].items()}
-    differs_narrow = not all(same.values())
-    if differs_narrow and broken:
-        verdict = "reproduced: narrow clouds near the two points have different classes"
+    if differs:
+        verdict = ("reproduced: narrow clouds near the two points have different classes "
+                   f"under {', '.join(sorted(set(differs)))} (no mirror symmetry there)")
     else:
         verdict = ("not reproduced for narrow clouds: near the pressureless and the lab FPA "
                    "point they have the same classes under every schedule"
@@ -1055,17 +1086,24 @@ def _n11(res):
             "window_trusted": case["verdict"] != "pool-limited"}
     verdict_rate = _rate_verdict(kick, case.get("replicas"))
     chi0, chi1 = case["chi_median_initial"]["mean"], case["chi_median_final"]["mean"]
+    horizon = int(case["trusted_generations"])
+    series = case.get("series", {}).get("chi_quantiles")
+    chi_end = float(series[-1][3]) if series else math.nan  # the median at the run's end
     verdict = {"unstable": "new: leaves the pressureless set (the distance to it grows)",
                "stable": "new: returns to the pressureless set",
                "neutral": "new: neither leaves nor returns within the trusted run",
                "pool-limited": (
                    f"pool-limited: trusted to g = {case['trusted_generations']} of "
-                   f"{case['generations']} by rgflow.trust (the genealogy bound of a "
-                   "heavy-tailed chart law); the slow departure seen late in the run lies "
-                   "past that horizon, and the tree route's 12-14 generations do not reach "
-                   "it: the question stays open")}.get(verdict_rate, "open")
+                   f"{case['generations']} by rgflow.trust; the slow departure seen late "
+                   "in the run lies past that horizon: a "
+                   "statement about the map at g ~ 100, not about packings (2^30 grains is "
+                   "g = 30), and not yet checked on the tree route (rgflow.tree.run_tree "
+                   "reaches g = 22 in d = 3 here): the question stays open")}.get(
+                       verdict_rate, "open")
     return (f"N={case['n']}, {case['generations']} generations, {case['replicas']} replicas: "
-            f"median chi {chi0:.3f} -> {chi1:.3f} (at the end of the run); late slope of log "
+            f"median chi {chi0:.3f} at g = 0, {chi1:.3f} at the trusted horizon g = "
+            f"{horizon} (blocks of 2^{horizon} grains), {chi_end:.3f} at g = "
+            f"{case['generations']} (past the horizon: the map's asymptotics); late slope of log "
             f"distance to the set {_rate_text(kick)}/gen (generations {case['window'][0]:.0f}-"
             f"{case['window'][1]:.0f}, trusted to {case['trusted_generations']}); asymptotic "
             f"verdict {case['verdict']}; nearest named point at the end "
@@ -1124,15 +1162,18 @@ def _n12(res):
 def _n13(res):
     on = {s: _mirror(res, s) for s in ("alternating", "random_axis", "random_direction")}
     holds = [s for s, v in on.items() if v]
+    every_axis = all(on[s] for s in AXIS_SCHEDULES)
+    no_oblique = not any(on[s] for s in OBLIQUE_SCHEDULES)
     verdict = ("new: with axis-aligned normals (" + ", ".join(holds) + ") the join commutes "
                "exactly with q_yy -> -q_yy, which sends the pressureless point (1, 1, 0) onto "
                "the lab FPA point (1, -1, 0); oblique normals (random_direction) break it"
-               if holds and not on["random_direction"] else
+               if every_axis and no_oblique else
                "open: the mirror symmetry is not as expected")
     return (", ".join(f"{s}: {'holds' if v else 'broken'}" for s, v in on.items()), verdict,
             "stability_spectrum.json: symmetries (symbolic.symmetries, exact)",
             "new if the exact symmetry group of the schedule's normals holds q_yy -> -q_yy for "
-            "the axis-aligned schedules and not for random_direction")
+            "every axis-aligned schedule (" + ", ".join(AXIS_SCHEDULES) + ") and for no "
+            "oblique one (" + ", ".join(OBLIQUE_SCHEDULES) + ")")
 
 
 @claim("N14", "new: response", "the 2x1 rule against the point-load response of a slab (d = 2), "

@@ -175,3 +175,80 @@ def test_every_row_states_its_rule_and_basis():
         assert row.rule, row.id
         assert row.basis in ("exact", "interpretation of exact results", "Monte Carlo",
                              "direct solve", "none"), row.id
+
+
+# ------------------------------------------------------------------ rule defects, pinned
+def _rows_of(r, dim, point, schedule=None):
+    return [row for row in r["stability_spectrum"]["results"]["table"]
+            if row["dim"] == dim and row["fixed_point"] == point
+            and (schedule is None or row["schedule"] == schedule)]
+
+
+def _verdict_after(cid, mutate):
+    mutated = copy.deepcopy(_results())
+    mutate(mutated.docs)
+    return _verdicts(mutated)[cid]
+
+
+def _set_rows(rows, rate):
+    for row in rows:
+        for kick in [*row["kicks"], *([row["tree"]] if "tree" in row else [])]:
+            kick.update(rate=rate, rate_error=1e-6, window_trusted=True)
+
+
+def test_p18_a_difference_where_the_mirror_forces_equality_does_not_reproduce():
+    # making only the alternating rows differ (the mirror holds there) must not flip P18
+    def alternating_only(r):
+        _set_rows([row for row in _rows_of(r, 2, "pressureless", "alternating")
+                   if row["observable"] == "width"], 0.05)
+
+    assert not _verdict_after("P18", alternating_only).startswith("reproduced")
+
+    def oblique(r):
+        _set_rows([row for row in _rows_of(r, 2, "pressureless", "random_direction")
+                   if row["observable"] == "width"], 0.05)
+
+    assert _verdict_after("P18", oblique).startswith("reproduced")
+
+
+def test_n13_needs_the_mirror_on_every_axis_aligned_schedule():
+    def drop(r):
+        elements = r["stability_spectrum"]["results"]["symmetries"]["d2_alternating"][
+            "pointwise"]["elements"]
+        elements[:] = [e for e in elements if e["name"] != "q_yy -> -q_yy"]
+
+    assert _verdicts(_results())["N13"].startswith("new")
+    assert _verdict_after("N13", drop).startswith("open")
+
+
+def test_p15_names_a_neutral_fluctuation():
+    def neutral(r):
+        _set_rows([row for row in _rows_of(r, 2, "pressureless")
+                   if row["observable"] == "width"], 0.0)
+
+    verdict = _verdict_after("P15", neutral)
+    assert "a fluctuation is neutral" in verdict and "undecided" not in verdict
+
+
+def test_p17_states_an_axis_aligned_rate_only_for_its_window():
+    def axis_only(r):
+        _set_rows(_rows_of(r, 3, "fpa_random_frames", "random_direction"), -0.05)
+
+    verdict = _verdict_after("P17", axis_only)
+    assert "unstable under oblique joining" not in verdict
+    assert "no asymptotic instability is claimed" in verdict and "grains" in verdict
+
+
+def test_n11_names_the_generation_of_every_number():
+    row = next(r for r in mc.build_rows(_results()) if r.id == "N11")
+    assert "at the trusted horizon g =" in row.measured and "at g = 120" in row.measured
+    before = row.measured
+
+    def end(r):
+        case = _part_b(r, 3, "near_pressureless", 0.1)
+        case["series"]["chi_quantiles"][-1][3] = 0.5
+
+    mutated = copy.deepcopy(_results())
+    end(mutated.docs)
+    after = next(r for r in mc.build_rows(mutated) if r.id == "N11").measured
+    assert after != before and "0.500 at g = 120" in after
