@@ -2,7 +2,7 @@
 
 :func:`stability_table` runs :func:`rgflow.stability.growth_rates` for each case of
 :data:`TABLE_CASES` (two kicks three decades apart, so that the linear rule applies) and each
-schedule, and, where the pool's trusted horizon is the genealogy bound of a heavy-tailed law,
+schedule, and, where the pool's measured trust (``rgflow.trust``) ends before the window,
 the tree route (:func:`rgflow.stability.tree_rates`) for the distance observable.  The verdict
 of each row is :func:`rgflow.verdicts.rate_verdict` of its route's rate (Student-t over the
 replicas), written next to it as :data:`TABLE_RULE`.  Pure numerics: the CLI
@@ -123,10 +123,11 @@ TABLE_SCHEDULES: Final = ("alternating", "random_axis", "random_direction")
 
 TABLE_RULE: Final = (
     "per row: the growth rate of the smallest kick (rgflow.stability.growth_rates, the window "
-    "cut at the trusted horizon of rgflow.trust); where that horizon is the genealogy bound "
+    "cut at the trusted horizon of rgflow.trust); where that horizon ends before the window "
     "and the observable is the distance, the tree route's rate (rgflow.stability.tree_rates, "
     "no resampling) on [dim, tree generations] instead; verdict: rgflow.verdicts.rate_verdict "
-    "(Student-t over the replicas); 'linear': rgflow.stability.LINEAR_RULE over the two kicks"
+    "(Student-t over the replicas); 'linear': rgflow.stability.LINEAR_RULE over the two kicks; "
+    "'grains': 2^(window stop), the grains per block at the window's last generation"
 )
 
 
@@ -228,7 +229,9 @@ def stability_table(
                 "linear": bool(ds.linear), "route": "pool",
                 "rate": float(ds.rate[0]), "rate_error": float(ds.rate_error[0]),
             }
-            if case.observable == "distance" and rec["horizon_limited_by"] == "genealogy":
+            requested_stop = window[1] if window is not None else generations
+            if case.observable == "distance" and rec["horizon"] < requested_stop:
+                # the pool's measured trust ends before the window: the exact route decides
                 tr = tree_rates(case.dim, case.ensemble, schedule, float(case.kicks[0]),
                                 generations=tree_generations, members=tree_members,
                                 replicas=replicas, seed=seed,
@@ -236,6 +239,8 @@ def stability_table(
                                 window=(case.dim, tree_generations), **case.fixed)
                 rec.update(route="tree", rate=float(tr.rate), rate_error=float(tr.rate_error),
                            window_start=int(tr.window_start), window_stop=int(tr.window_stop))
+            # a block after g generations holds 2^g grains: the physical size the window covers
+            rec["grains"] = float(2.0 ** rec["window_stop"])
             rec["exact_rate"] = EXACT_RATES.get((case.fixed_point, case.perturbation), math.nan)
             rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"], replicas=replicas)
             records.append(rec)
