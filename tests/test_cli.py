@@ -177,7 +177,7 @@ def test_d3_random_axes_is_not_unstable_on_its_first_generations(tmp_path):
     assert str(p.verdict.values) == "pool-limited"
     assert str(p.trust_limited_by.values) == "genealogy"
     assert float(p.trusted_generations) < 12
-    assert "lattice mode" in str(p.beyond_horizon.values)
+    assert "tree route" in str(p.beyond_horizon.values)
     assert str(p.axes.values) == "disordered"
     # the pool's raw series (not a verdict): the early growth, then its turnover
     median = int(np.flatnonzero(ds["quantile"].values == 0.5)[0])

@@ -39,9 +39,10 @@ def test_verdicts_are_rate_verdict_of_the_rates_and_routes_follow_the_horizon(ta
         r = table.isel(row=i)
         assert str(r.verdict.values) == vd.rate_verdict(float(r.rate), float(r.rate_error),
                                                          replicas=3)
-        # the tree route exactly where the pool's horizon is the genealogy bound (distance)
+        # the tree route exactly where the pool's measured horizon ends before the window
+        # (distance rows)
         tree = (str(r.observable.values) == "distance"
-                and str(r.horizon_limited_by.values) == "genealogy")
+                and int(r.horizon) < int(table.attrs["generations"]))
         assert (str(r.route.values) == "tree") == tree
     width = table.where(table.perturbation == "width", drop=True)
     np.testing.assert_allclose(width.rate.values, WIDTH_RATE, atol=0.01)

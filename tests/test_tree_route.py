@@ -117,18 +117,31 @@ def test_width_contracts_by_one_over_sqrt2_per_join_up_to_generation_20():
 
 
 _MEMORY_SCRIPT = textwrap.dedent("""
-    import json, resource, sys
+    import json, os, threading, time
     from rgflow.tree import run_tree, materialised_tree
-    def peak():
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB
+    PAGE = os.sysconf("SC_PAGE_SIZE")
+    def rss():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * PAGE / 2**20  # MiB resident now
+    def peak_during(call):
+        # the largest resident size while ``call`` runs, above the size before it
+        before, top, done = rss(), [rss()], threading.Event()
+        def watch():
+            while not done.is_set():
+                top[0] = max(top[0], rss())
+                time.sleep(0.005)
+        t = threading.Thread(target=watch)
+        t.start()
+        kept = call()
+        done.set()
+        t.join()
+        top[0] = max(top[0], rss())
+        return top[0] - before, kept
     run_tree(2, "near_fpa", 2, 4, seed=1, sample=64)
     materialised_tree(2, "near_fpa", 2, 4, seed=1)
-    warm = peak()
-    run_tree(2, "near_fpa", 2, 21, seed=1, sample=64)
-    streamed = peak()
-    materialised_tree(2, "near_fpa", 2, 21, seed=1)
-    full = peak()
-    print(json.dumps({"warm": warm, "streamed": streamed, "full": full}))
+    streamed, _ = peak_during(lambda: run_tree(2, "near_fpa", 2, 21, seed=1, sample=64))
+    full, _ = peak_during(lambda: materialised_tree(2, "near_fpa", 2, 21, seed=1))
+    print(json.dumps({"streamed": streamed, "full": full}))
 """)
 
 
@@ -137,9 +150,9 @@ def test_streamed_tree_memory_does_not_grow_with_the_leaf_count():
                          check=True, timeout=600)
     mib = json.loads(out.stdout.strip().splitlines()[-1])
     # 2^22 leaves: one level of canonical d = 2 rows is 96 MiB; the stream holds 23 rows
-    assert mib["streamed"] - mib["warm"] < 32, mib
+    assert mib["streamed"] < 32, mib
     # the check can fail: the materialised tree of the same leaves is seen at once
-    assert mib["full"] - mib["streamed"] > 150, mib
+    assert mib["full"] > 150, mib
 
 
 def test_run_tree_refuses_bad_input():
