@@ -10,14 +10,15 @@ import math
 
 import numpy as np
 
+from rgflow import verdicts as vd
 from rgflow.homogenize.dataset import rule_error_summary
+from rgflow.numbers import interval, number, plus_minus
 from rgflow.scan.fit import TOLERANCE
 
 
 def _fmt(x: float, width: int = 6, digits: int = 3) -> str:
-    if not math.isfinite(x):
-        return "-".rjust(width)
-    return f"{x:{width}.{digits}f}"
+    """A number right-aligned in ``width`` characters, in a notation that shows its size."""
+    return number(x, digits).rjust(width)
 
 
 def _number(point, name: str) -> float:
@@ -29,64 +30,127 @@ def _text(point, name: str) -> str:
     return str(point[name].values) if name in point else ""
 
 
-def verdict_table(ds) -> str:
-    """Plain-text table of a scan's verdicts, one row per grid point.
+#: The invariant set each verdict class tests, in words.
+_SET_NAMES = {"fpa": "the FPA set", "pressureless": "the pressureless set"}
 
-    Format-2 files show the asymptotic verdict (late-window slope, its window, turnover,
-    trusted horizon, nearest landmark); format-1 files their fixed-window fits.
+
+def _decided_by(p) -> str:
+    """The number the verdict was decided by (stored by the verdict rules), or '-'."""
+    quantity = _text(p, "decided_by")
+    if not quantity:
+        return "-"
+    value, se = _number(p, "decided_value"), _number(p, "decided_se")
+    text = f"{quantity} {plus_minus(value, se, signed=math.isfinite(se))}"
+    low, high = _number(p, "decided_lo"), _number(p, "decided_hi")
+    if math.isfinite(low) and math.isfinite(high):
+        text += f", 95 % interval {interval(low, high)}"
+    rule = _text(p, "decided_rule")
+    return text + (f" ({rule})" if rule else "")
+
+
+def _numbers(p) -> str:
+    """The other numbers of a point: contraction, late slope, net change, trust, distances."""
+    theory = _number(p, "contraction_predicted")
+    parts = [
+        f"contraction {plus_minus(_number(p, 'contraction'), _number(p, 'contraction_se'))}"
+        f"/gen" + (f" (theory {number(theory)})" if math.isfinite(theory) else "")
+    ]
+    start, end = _number(p, "window_start"), _number(p, "window_end")
+    if math.isfinite(start) and math.isfinite(end):
+        late = plus_minus(_number(p, "slope_late"), _number(p, "slope_late_se"), signed=True)
+        parts.append(f"late slope {late}/gen (g = {start:.0f}-{end:.0f})")
+    net = _number(p, "net_change")
+    if math.isfinite(net):
+        parts.append(
+            f"net change {plus_minus(net, _number(p, 'net_change_se'), signed=True)} "
+            f"{interval(_number(p, 'net_change_lo'), _number(p, 'net_change_hi'))}"
+        )
+    turn = _number(p, "turnover_generation")
+    if math.isfinite(turn):
+        parts.append(f"turnover at g = {turn:.0f}")
+    trust = _number(p, "trusted_generations")
+    if math.isfinite(trust):
+        parts.append(f"trusted to g = {trust:.0f} of {int(p.generations)}")
+    cls = _text(p, "verdict_class")
+    if cls in _SET_NAMES and "landmark_final" in p:
+        dist = float(p.landmark_final.sel(landmark=f"{cls}_set"))
+        parts.append(f"distance to {_SET_NAMES[cls]} {number(dist, 2)}")
+    k = _text(p, "landmark_nearest")
+    if k:
+        short, _ = vd.landmark_meaning(k, int(p.dim))
+        dist = float(p.landmark_final.sel(landmark=k))
+        parts.append(f"nearest named point: {short} (distance {number(dist, 2)})")
+    return "; ".join(parts)
+
+
+def verdict_table(ds) -> str:
+    """Plain-text table of a scan's verdicts, a block of lines per grid point.
+
+    Format-2 files: per point its full label, axes and verdict; the number the verdict was
+    decided by with its standard error and 95 % interval (``decided_*``); the reason
+    (``detail``); the other numbers (contraction, late slope, net change, trusted horizon,
+    distance to the tested set, nearest named point). Format-1 files: their fixed-window
+    fits. Numbers are written in a notation that shows their size.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A scan result (:func:`rgflow.scan.run_scan`, :func:`rgflow.scan.store.open_scan`).
+
+    Returns
+    -------
+    str
+        The table and a legend.
     """
     if "slope_late" not in ds:
         return _verdict_table_v1(ds)
-    header = (
-        f"{'grid point':<50} {'axes':>10} {'contraction':>11} {'theory':>6} {'late slope/gen':>17} "
-        f"{'window':>9} {'net':>6} {'turnover':>8} {'trust':>5} {'set dist.':>9} "
-        f"{'nearest point':>22} "
-        f"{'verdict':>12}"
-    )
-    lines = [header, "-" * len(header)]
-    for i in range(ds.sizes["point"]):
+    n = ds.sizes["point"]
+    replicas = ds.sizes.get("replica", 0)
+    lines = [
+        f"verdicts of {n} grid points (± is the standard error over {replicas} replicas, "
+        "intervals are 95 %; the finite-pool check runs at N/4)",
+        "",
+    ]
+    labels = [str(v) for v in ds.label.values]
+    width = max(len(label) for label in labels)
+    dims = sorted({int(d) for d in ds.dim.values})
+    for i in range(n):
         p = ds.isel(point=i)
-        late = f"{_fmt(float(p.slope_late), 7, 4)} ± {_fmt(float(p.slope_late_se), 6, 4)}"
-        start, end = float(p.window_start), float(p.window_end)
-        window = f"{start:.0f}-{end:.0f}" if math.isfinite(start) else "-"
-        turn = float(p.turnover_generation)
-        trust = float(p.trusted_generations)
-        set_distance = math.nan
-        cls = _text(p, "verdict_class")
-        if cls in ("fpa", "pressureless"):
-            set_distance = float(p.landmark_final.sel(landmark=f"{cls}_set"))
-        k = _text(p, "landmark_nearest")
-        nearest = "-"
-        if k:
-            dist = float(p.landmark_final.sel(landmark=k))
-            nearest = f"{k} {dist:.1e}"
+        axes = _text(p, "axes")
         lines.append(
-            f"{str(p.label.values)[:50]:<50} {_text(p, 'axes'):>10} "
-            f"{_fmt(float(p.contraction), 11)} {_fmt(float(p.contraction_predicted))} "
-            f"{late:>17} {window:>9} "
-            f"{_fmt(float(p.net_change), 6, 2)} "
-            f"{(f'g={turn:.0f}' if math.isfinite(turn) else '-'):>8} "
-            f"{(f'{trust:.0f}' if math.isfinite(trust) else '-'):>5} "
-            f"{(f'{set_distance:9.1e}' if math.isfinite(set_distance) else '-'):>9} "
-            f"{nearest:>22} "
-            f"{str(p.verdict.values):>12}"
+            f"{i + 1:>3}  {labels[i]:<{width}}  {(axes + ' axes') if axes else '':<15} "
+            f"{str(p.verdict.values)}"
         )
+        lines.append(f"       decided by: {_decided_by(p)}")
+        reason = _text(p, "reason") or _text(p, "detail") or "-"
+        lines.append(f"       reason:     {reason}")
+        lines.append(f"       numbers:    {_numbers(p)}")
+    named = sorted({(int(d), str(k)) for d, k in zip(ds.dim.values, ds.landmark_nearest.values,
+                                                     strict=True) if str(k)})
     lines.append("")
     lines.append(
-        "contraction: chart-spread ratio child/parent per generation over the run (theory: "
-        "1/sqrt2 near a fixed point, 1 for Cauchy-distributed axes in d = 2); "
-        "late slope: slope of log median distance to the point's invariant set (FPA or "
-        "pressureless) in the late window (generations shown), replica mean ± standard error; "
-        "net: change of log distance over the trusted run; turnover: generation where the "
-        "drift changed sign (transient growth then decay, or the reverse); trust: last "
-        "generation at which N and N/4 agree; set dist.: median distance to the tested set at "
-        "the end; nearest point: the named axis-aligned constraint (or the start point) "
-        "nearest to the population at the end, with its median distance; axes: fixed (one "
-        "principal-axis frame) or disordered (random frames). Verdict rules (rate tolerance "
-        f"{ds.attrs.get('rate_tolerance', '?')}/gen, windows of at least "
-        f"{ds.attrs.get('min_window', '?')} generations): see the file's attrs verdict_rules "
-        "or rgflow.verdicts; 'transient' means the run is too short or the rate still changes."
+        "decided by: the number the verdict rule compared, with the comparison; reason: the "
+        "rule's branch and the numbers it rests on; contraction: chart-spread ratio "
+        "child/parent per generation over the trusted run (theory: 1/sqrt2 near a fixed point, "
+        "1 for Cauchy-distributed axes in d = 2); late slope: slope of the log median distance "
+        "to the point's invariant set (FPA or pressureless) in the late window; net change: "
+        "change of that log distance over the trusted run; trusted to g: last generation at "
+        "which the pool is trusted (N and N/4 agree, and the pool's shared ancestry does not "
+        "yet bias the law); axes: fixed (one principal-axis frame) or disordered (random "
+        f"frames). Verdict rules (rate tolerance {ds.attrs.get('rate_tolerance', '?')}/gen, "
+        f"windows of at least {ds.attrs.get('min_window', '?')} generations) are in the "
+        "results file, attribute verdict_rules; 'transient': the run is too short or the rate "
+        "still changes."
     )
+    if named:
+        lines.append(
+            "named points: "
+            + "; ".join(
+                f"{vd.landmark_meaning(k, d)[0]} (d = {d}): {vd.landmark_meaning(k, d)[1]}"
+                for d, k in named
+            )
+            + ("" if len(dims) < 2 else "")
+        )
     return "\n".join(lines)
 
 
@@ -113,7 +177,7 @@ def _verdict_table_v1(ds) -> str:
         limited = _number(p, "pool_limited")
         pool = "-" if not math.isfinite(limited) else ("LIM" if int(limited) else "ok")
         lines.append(
-            f"{str(p.label.values)[:54]:<54} {c:>24} "
+            f"{str(p.label.values):<54} {c:>24} "
             f"{_fmt(_number(p, 'contraction_predicted'))} "
             f"{d:>26} {_fmt(_number(p, 'drift_predicted'))} "
             f"{(f'{final:8.1e}' if math.isfinite(final) else '-'):>8} {pool:>5} "

@@ -19,6 +19,8 @@ from typing import Final
 import numpy as np
 from scipy import stats as sps
 
+from rgflow.numbers import interval, plus_minus
+
 RATE_TOLERANCE: Final = 0.01  # per generation: below it a distance changes < 10 % in 10
 MIN_WINDOW: Final = 10  # generations per fit window for an asymptotic verdict
 NET_CHANGE: Final = math.log(2.0)  # a factor 2 over the trusted run counts as displacement
@@ -231,8 +233,44 @@ class WindowFit:
 
 
 @dataclass(frozen=True)
+class Basis:
+    """The number a verdict was decided by: its value, standard error and 95 % interval, and
+    the comparison of :data:`RULES` that it passed or failed.
+
+    Attributes
+    ----------
+    quantity : str
+        What the number is, in words (``"late slope (g = 46-60)"``, ...).
+    value, se, low, high : float
+        The number, its standard error over replicas and its 95 % interval (NaN where the
+        quantity has none, as a trusted horizon).
+    rule : str
+        The comparison that decided, with its threshold (``"interval below -0.01/gen"``).
+    """
+
+    quantity: str
+    value: float
+    se: float = math.nan
+    low: float = math.nan
+    high: float = math.nan
+    rule: str = ""
+
+    def describe(self) -> str:
+        """``quantity value ± se, 95 % interval [low, high] (rule)``, as far as defined."""
+        signed = math.isfinite(self.se)
+        text = f"{self.quantity} {plus_minus(self.value, self.se, signed=signed)}"
+        if math.isfinite(self.low) and math.isfinite(self.high):
+            text += f", 95 % interval {interval(self.low, self.high)}"
+        return text + (f" ({self.rule})" if self.rule else "")
+
+
+@dataclass(frozen=True)
 class AsymptoticVerdict:
-    """Result of :func:`asymptotic_verdict` (every field computed by the module's rules)."""
+    """Result of :func:`asymptotic_verdict` (every field computed by the module's rules).
+
+    ``basis`` is the number the verdict was decided by and ``reason`` the branch of
+    :data:`RULES` that gave it, in words.
+    """
 
     verdict: str
     asymptotic: bool
@@ -247,6 +285,9 @@ class AsymptoticVerdict:
     turnover: str
     turnover_generation: float
     pool_limited_late: bool
+    net_change_se: float = math.nan
+    basis: Basis | None = None
+    reason: str = ""
 
     @property
     def window(self) -> tuple[int, int]:
@@ -254,12 +295,16 @@ class AsymptoticVerdict:
         return self.late.start, self.late.end
 
     def describe(self) -> str:
-        """One-line account of the verdict and the numbers it rests on."""
-        text = (
-            f"{self.verdict}: late slope {self.late.mean:+.3g} ± {self.late.se:.2g}/gen "
+        """One-line account: the verdict, why (the rule's branch and the number that decided
+        it), then the other numbers it rests on."""
+        text = f"{self.verdict}: {self.reason}" if self.reason else self.verdict
+        if self.basis is not None:
+            text += f" [{self.basis.describe()}]"
+        text += (
+            f"; late slope {plus_minus(self.late.mean, self.late.se, signed=True)}/gen "
             f"(generations {self.late.start}-{self.late.end}), previous "
-            f"{self.previous.mean:+.3g} ± {self.previous.se:.2g}, net change of log distance "
-            f"{self.net_change:+.3g}"
+            f"{plus_minus(self.previous.mean, self.previous.se, signed=True)}, net change of "
+            f"log distance {plus_minus(self.net_change, self.net_change_se, signed=True)}"
         )
         if self.turnover:
             text += f"; {self.turnover} (turnover at g = {self.turnover_generation:.0f})"
@@ -268,6 +313,89 @@ class AsymptoticVerdict:
         if not self.asymptotic:
             text += "; not asymptotic"
         return text
+
+
+def _slope_basis(fit: WindowFit, name: str, rule: str) -> Basis:
+    return Basis(f"{name} (g = {fit.start}-{fit.end})", fit.mean, fit.se, fit.low, fit.high,
+                 rule)
+
+
+def _decide(
+    asymptotic: bool,
+    pool_limited_late: bool,
+    trusted: int,
+    last: int,
+    width: int,
+    previous: WindowFit,
+    late: WindowFit,
+    quarter_late: WindowFit | None,
+    net: tuple[float, float, float, float],
+) -> tuple[str, Basis, str]:
+    """The verdict of :data:`RULES` with the number that decided it and the reason, one
+    branch per rule (so that verdict, basis and reason cannot disagree)."""
+    tol = f"{RATE_TOLERANCE:g}/gen"
+    if asymptotic and not pool_limited_late:
+        cls = late.rate_class
+        if cls == "approaching":
+            return ("stable", _slope_basis(late, "late slope", f"interval below -{tol}"),
+                    "the distance to the set still shrinks at the end of the trusted run, in "
+                    "the same rate class as in the window before")
+        if cls == "leaving":
+            return ("unstable", _slope_basis(late, "late slope", f"interval above +{tol}"),
+                    "the distance to the set still grows at the end of the trusted run, in "
+                    "the same rate class as in the window before")
+        flat = f"the late slope is flat (interval within ±{tol})"
+        mean, se, low, high = net
+        bound = f"{NET_CHANGE:.2f}"
+
+        def basis(rule: str) -> Basis:
+            return Basis("net change of log distance", mean, se, low, high, rule)
+
+        if math.isfinite(high) and high < -NET_CHANGE:
+            return ("stable", basis(f"interval below -ln 2 = -{bound}"),
+                    f"{flat} and the distance fell by more than a factor 2 over the trusted "
+                    "run: it approached the set, then settled on a floor")
+        if math.isfinite(low) and low > NET_CHANGE:
+            return ("unstable", basis(f"interval above ln 2 = {bound}"),
+                    f"{flat} and the distance grew by more than a factor 2 over the trusted "
+                    "run: it left the set, then settled away from it")
+        if math.isfinite(low) and math.isfinite(high) and -NET_CHANGE <= low <= high <= NET_CHANGE:
+            return ("neutral", basis(f"interval within ±ln 2 = ±{bound}"),
+                    f"{flat} and the distance changed by less than a factor 2 over the "
+                    "trusted run")
+        return ("neutral", basis(f"interval not clear of ±ln 2 = ±{bound}"),
+                f"{flat}, and the net change is not clear of a factor 2 either way: its "
+                "interval is too wide to tell a settled approach from none (more replicas "
+                "narrow it)")
+    if asymptotic and pool_limited_late and quarter_late is not None:
+        return ("pool-limited",
+                Basis(f"late slope at N minus at N/4 (g = {late.start}-{late.end})",
+                      late.mean - quarter_late.mean, math.hypot(late.se, quarter_late.se),
+                      rule=f"differs by more than 3 se and {tol}"),
+                "the late slopes of the full pool and of the N/4 check disagree: the rate is "
+                "the pool's, not the law's")
+    needed = 4 * MIN_WINDOW
+    short = width < MIN_WINDOW or trusted - 2 * width < 0
+    if trusted < last:
+        why = (f"the pool is trusted to g = {trusted} of {last} only, short of the trusted run "
+               f"an asymptotic verdict needs (about {needed} generations)" if short else
+               f"the pool is trusted to g = {trusted} of {last}, and within that the rate "
+               "has not settled (previous and late windows differ)")
+        return ("pool-limited",
+                Basis("trusted horizon g", float(trusted),
+                      rule=f"of {last}; an asymptotic verdict needs about {needed}"), why)
+    if short:
+        return ("transient",
+                Basis("trusted generations", float(trusted),
+                      rule=f"an asymptotic verdict needs about {needed}"),
+                f"the run is too short: {trusted} generations, an asymptotic verdict needs "
+                f"about {needed}")
+    return ("transient",
+            _slope_basis(late, "late slope", f"{late.rate_class}; previous window "
+                         f"{plus_minus(previous.mean, previous.se, signed=True)}, "
+                         f"{previous.rate_class}"),
+            "the rate still changes: the previous and the late window have different rate "
+            "classes")
 
 
 def _fit(log_series: np.ndarray, start: int, end: int) -> WindowFit:
@@ -320,22 +448,8 @@ def asymptotic_verdict(
     ):
         gap = abs(late.mean - quarter_late.mean)
         pool_limited_late = gap > max(3.0 * math.hypot(late.se, quarter_late.se), RATE_TOLERANCE)
-    if asymptotic and not pool_limited_late:
-        cls = late.rate_class
-        if cls == "approaching":
-            verdict = "stable"
-        elif cls == "leaving":
-            verdict = "unstable"
-        elif math.isfinite(net[3]) and net[3] < -NET_CHANGE:
-            verdict = "stable"
-        elif math.isfinite(net[2]) and net[2] > NET_CHANGE:
-            verdict = "unstable"
-        else:
-            verdict = "neutral"
-    elif trusted < last or (asymptotic and pool_limited_late):
-        verdict = "pool-limited"
-    else:
-        verdict = "transient"
+    verdict, basis, reason = _decide(asymptotic, pool_limited_late, trusted, last, width,
+                                     previous, late, quarter_late, net)
     turnover, turnover_generation = "", math.nan
     e, lt = early.rate_class, late.rate_class
     with warnings.catch_warnings():  # all-NaN generations (a vanished distance) stay NaN
@@ -361,6 +475,9 @@ def asymptotic_verdict(
         turnover,
         turnover_generation,
         pool_limited_late,
+        net[1],
+        basis,
+        reason,
     )
 
 
@@ -398,6 +515,30 @@ def point_landmarks(dim: int) -> dict[str, np.ndarray]:
 
 
 SET_LANDMARKS: Final = ("fpa_set", "pressureless_set")
+
+#: Physical names of the landmarks of :func:`point_landmarks` (and of ``start``) per
+#: dimension: ``(short name, what the constraint says)``.
+LANDMARK_MEANINGS: Final[dict[int, dict[str, tuple[str, str]]]] = {
+    2: {
+        "start": ("start point", "the median constraint of generation 0"),
+        "lab_fpa": ("FPA along x, y", "s_xy = 0: FPA, principal axes along the joining normals"),
+        "diagonal_fpa": ("FPA at 45 deg", "s_xx = s_yy: FPA, principal axes at 45 degrees"),
+        "pressureless": ("pressureless point", "tr s = 0: the pressureless point q ~ I"),
+        "free_xx": ("s_xx = 0", "s_xx = 0: no normal stress along x"),
+        "free_yy": ("s_yy = 0", "s_yy = 0: no normal stress along y"),
+    },
+    3: {
+        "start": ("start point", "the median constraint of generation 0"),
+        "lab_fpa": ("FPA lab axes", "s_yz = s_xz = s_xy = 0: FPA, principal axes along x, y, z"),
+        "lab_shear": ("pure shear", "s_xx = s_yy = s_zz = 0: only shear stresses (pressureless)"),
+    },
+}
+
+
+def landmark_meaning(name: str, dim: int) -> tuple[str, str]:
+    """``(short name, what the constraint says)`` of a landmark of dimension ``dim`` (the
+    code name twice if it has no physical name)."""
+    return LANDMARK_MEANINGS.get(dim, {}).get(name, (name, name))
 
 
 def landmark_names(dim: int) -> tuple[str, ...]:

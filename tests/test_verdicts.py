@@ -4,6 +4,7 @@ landmark distances against the representation's independent projector route."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -121,6 +122,73 @@ def test_verdict_changes_when_the_numbers_do():
     mutated = base.copy()
     mutated[:, 30:] = base[:, 30:] + 0.1 * (np.arange(31) - 0)[None, :]
     assert vd.asymptotic_verdict(mutated, mutated + 0.001).verdict == "unstable"
+
+
+def test_each_verdict_names_the_number_that_decided_it():
+    """The basis is the very number the rule compared: a late-slope verdict carries the late
+    window's interval beyond the rate tolerance, a settled one the net change beyond ln 2, a
+    neutral offset the net change within ln 2; the reason names the branch."""
+    tol = vd.RATE_TOLERANCE
+    falling = vd.asymptotic_verdict(series(lambda g: -3.0 - 0.05 * g, 60),
+                                    series(lambda g: -3.0 - 0.05 * g, 60, seed=1), cycle=2)
+    b = falling.basis
+    assert falling.verdict == "stable" and b.quantity.startswith("late slope")
+    assert (b.value, b.se, b.low, b.high) == (falling.late.mean, falling.late.se,
+                                              falling.late.low, falling.late.high)
+    assert b.high < -tol and "shrinks" in falling.reason
+
+    def floor(g):
+        return np.maximum(-2.0 - 0.35 * g, -9.0)
+
+    settled = vd.asymptotic_verdict(series(floor, 60), series(floor, 60, seed=2), cycle=2)
+    b = settled.basis
+    assert settled.verdict == "stable" and b.quantity == "net change of log distance"
+    assert b.high < -math.log(2) and b.value == settled.net_change
+    assert math.isfinite(b.se) and b.se > 0
+    assert "settled on a floor" in settled.reason
+    offset = vd.asymptotic_verdict(series(lambda g: -4.6 + 0 * g, 60),
+                                   series(lambda g: -4.6 + 0 * g, 60, seed=2), cycle=2)
+    b = offset.basis
+    assert offset.verdict == "neutral" and -math.log(2) <= b.low <= b.high <= math.log(2)
+    assert "less than a factor 2" in offset.reason
+    # the account carries the basis with its uncertainty, in a notation that shows its size
+    assert f"{b.value:+.3g}"[:4] in offset.describe() and "±" in offset.describe()
+
+
+def test_a_wide_net_change_says_more_replicas_would_decide():
+    """Two replicas of a settled approach: the 95 % interval of the net change (Student-t of
+    one degree of freedom) reaches past -ln 2, so the rule answers neutral and says why."""
+    g = np.arange(61.0)
+    rng = np.random.default_rng(4)
+    # two replicas settle on floors 7 and 1.5 below their start (floors of a narrow ensemble
+    # scale with its realised spread): a clear approach in each, a wide replica interval
+    logs = np.array([np.maximum(-2.0 - 0.35 * g, -9.0), np.maximum(-2.0 - 0.35 * g, -3.5)])
+    logs += 0.01 * rng.standard_normal(logs.shape)
+    v = vd.asymptotic_verdict(logs, logs + 0.001, cycle=2)
+    assert v.asymptotic and v.late.rate_class == "flat"
+    assert v.basis.low < -math.log(2) < v.basis.high
+    assert v.verdict == "neutral" and "more replicas" in v.reason
+
+
+def test_short_and_pool_limited_runs_are_decided_by_their_horizon():
+    short = vd.asymptotic_verdict(series(_growth_then_decay, 12),
+                                  series(_growth_then_decay, 12, seed=3), cycle=3)
+    assert short.verdict == "transient" and short.basis.value == 12
+    assert "too short" in short.reason
+    curve = series(lambda g: -3.0 - 0.05 * g, 60)
+    limited = vd.asymptotic_verdict(curve, curve + 0.001, cycle=2, horizon=8)
+    assert limited.verdict == "pool-limited"
+    assert limited.basis.quantity == "trusted horizon g" and limited.basis.value == 8
+    assert "trusted to g = 8 of 60" in limited.reason
+
+
+def test_landmarks_have_physical_names():
+    for dim in (2, 3):
+        for name in (*vd.point_landmarks(dim), "start"):
+            short, meaning = vd.landmark_meaning(name, dim)
+            # a physical name, not a code name such as diagonal_fpa
+            assert short != name and not re.fullmatch(r"[a-z0-9]+(_[a-z0-9]+)+", short)
+            assert meaning and meaning != name
 
 
 @pytest.mark.parametrize("dim", [2, 3])

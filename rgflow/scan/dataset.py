@@ -186,6 +186,19 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
     "net_change": ("change of log distance over the trusted run (replica mean)", "1"),
     "net_change_lo": ("lower end of the 95 % interval of net_change", "1"),
     "net_change_hi": ("upper end of the 95 % interval of net_change", "1"),
+    "net_change_se": ("standard error of net_change over replicas", "1"),
+    "decided_by": (
+        "the number the verdict was decided by, in words (late slope, net change, trusted "
+        "horizon, contraction, ...)",
+        "",
+    ),
+    "decided_value": ("value of the number the verdict was decided by", ""),
+    "decided_se": ("its standard error over replicas (NaN: none)", ""),
+    "decided_lo": ("lower end of its 95 % interval (NaN: none)", ""),
+    "decided_hi": ("upper end of its 95 % interval (NaN: none)", ""),
+    "decided_rule": ("the comparison of the verdict rules it passed or failed", ""),
+    "reason": ("why the verdict rules gave this verdict, in one sentence (detail: with every "
+               "number)", ""),
 }
 
 
@@ -258,6 +271,7 @@ def _asymptotic_numbers(fit: PointVerdict) -> dict[str, float]:
                 "net_change",
                 "net_change_lo",
                 "net_change_hi",
+                "net_change_se",
                 "turnover_generation",
                 "trusted_generations",
                 "window_start",
@@ -276,6 +290,7 @@ def _asymptotic_numbers(fit: PointVerdict) -> dict[str, float]:
         "net_change": a.net_change,
         "net_change_lo": a.net_change_low,
         "net_change_hi": a.net_change_high,
+        "net_change_se": a.net_change_se,
         "turnover_generation": a.turnover_generation,
         "trusted_generations": float(a.trusted_generations),
         "window_start": float(a.late.start),
@@ -370,10 +385,17 @@ def assemble_dataset(
         "verdict_fixed_window",
         "axes",
         "detail",
+        "reason",
         "beyond",
     ):
         variables[name] = (DIMS_POINT, np.array([getattr(f, name) for f in fits], object))
     variables["beyond_horizon"] = variables.pop("beyond")
+    bases = [f.basis if f.basis is not None else vd.Basis("", math.nan) for f in fits]
+    for name, field in (("decided_by", "quantity"), ("decided_rule", "rule")):
+        variables[name] = (DIMS_POINT, np.array([getattr(b, field) for b in bases], object))
+    for name, field in (("decided_value", "value"), ("decided_se", "se"), ("decided_lo", "low"),
+                        ("decided_hi", "high")):
+        variables[name] = (DIMS_POINT, np.array([getattr(b, field) for b in bases], float))
     variables["trust_limited_by"] = (
         DIMS_POINT,
         np.array([f.horizon.limited_by for f in fits], object),

@@ -80,6 +80,33 @@ def classify(low: float, high: float, centre: float) -> str:
     return vd.INTERVAL_VIEW[vd.rate_class(low - centre, high - centre, TOLERANCE)]
 
 
+def fluctuation_verdict(
+    fluct: str, contraction: tuple[float, float, float, float], trusted: int, last: int
+) -> tuple[str, vd.Basis, str]:
+    """Verdict of a point with no invariant set (:data:`FIXED_WINDOW_RULES`): its
+    fluctuation verdict ``fluct`` (the contraction interval against ``1 +- TOLERANCE``), or
+    *pool-limited* if the trusted run is shorter than ``MIN_WINDOW`` generations; with the
+    number that decided it and the reason."""
+    if trusted < min(vd.MIN_WINDOW, last):
+        return ("pool-limited",
+                vd.Basis("trusted horizon g", float(trusted),
+                         rule=f"of {last}; the contraction needs {vd.MIN_WINDOW}"),
+                f"the pool is trusted to g = {trusted} only, too short to fit the contraction")
+    mean, se, low, high = contraction
+    rule = {
+        "stable": f"interval below 1 - {TOLERANCE:g}",
+        "unstable": f"interval above 1 + {TOLERANCE:g}",
+        "neutral": f"interval within 1 ± {TOLERANCE:g}",
+    }.get(fluct, f"interval not clear of 1 ± {TOLERANCE:g}")
+    meaning = {
+        "stable": "fluctuations shrink",
+        "unstable": "fluctuations grow",
+        "neutral": "fluctuations keep their size",
+    }.get(fluct, "too few replicas to tell whether the fluctuations shrink")
+    return (fluct, vd.Basis("chart-spread contraction per generation", mean, se, low, high,
+                            rule), meaning)
+
+
 def predicted_contraction(point: GridPoint) -> float:
     """Analytic contraction of the chart spread of a point (its ensemble's
     :meth:`~rgflow.ensembles.Ensemble.predicted_contraction`)."""
@@ -123,6 +150,8 @@ class PointVerdict:
     verdict_fixed_window: str = ""
     horizon: trust.TrustHorizon | None = None
     beyond: str = ""
+    basis: vd.Basis | None = None
+    reason: str = ""
 
 
 def _distance_series(run: Mapping[str, np.ndarray], cls: str) -> np.ndarray:
@@ -187,18 +216,20 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
     asym = None
     last = runs[0][0]["chi"].shape[0] - 1
     if cls == "none":
-        if horizon.trusted < min(vd.MIN_WINDOW, last):
-            verdict = "pool-limited"
-        else:
-            verdict = fluct
-        detail = f"{verdict}: no invariant set; verdict of the fluctuations"
+        verdict, basis, reason = fluctuation_verdict(
+            fluct, (c, c_se, c_lo, c_hi), horizon.trusted, last
+        )
+        reason = f"no invariant set: {reason}"
+        detail = f"{verdict}: {reason} [{basis.describe()}]"
         needed = vd.MIN_WINDOW
     else:
         # distances below DISTANCE_FLOOR are not resolved in double precision: a population
         # on the set sits at the floor (flat, neutral) instead of log 0 = -inf
         asym = vd.asymptotic_verdict(logs[0], logs[1], cycle=point.dim, horizon=horizon.trusted)
-        verdict, detail = asym.verdict, asym.describe()
+        verdict, detail, basis, reason = asym.verdict, asym.describe(), asym.basis, asym.reason
         needed = 4 * vd.MIN_WINDOW  # the trusted run an asymptotic verdict needs
+    if horizon.limited_by and verdict == "pool-limited":
+        reason += f" (the trusted horizon is set by the {horizon.limited_by} check)"
     if horizon.limited_by:
         detail += (
             f"; trusted horizon set by the {horizon.limited_by} check (distance "
@@ -253,4 +284,6 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
         fixed_window,
         horizon,
         beyond,
+        basis,
+        reason,
     )
