@@ -51,9 +51,11 @@ def _decided_by(p) -> str:
 def _numbers(p) -> str:
     """The other numbers of a point: contraction, late slope, net change, trust, distances."""
     theory = _number(p, "contraction_predicted")
+    contraction = plus_minus(_number(p, "contraction"), _number(p, "contraction_se"))
     parts = [
-        f"contraction {plus_minus(_number(p, 'contraction'), _number(p, 'contraction_se'))}"
-        f"/gen" + (f" (theory {number(theory)})" if math.isfinite(theory) else "")
+        f"contraction {contraction}"
+        + ("/gen" if contraction != "-" else "")
+        + (f" (theory {number(theory)})" if math.isfinite(theory) else "")
     ]
     start, end = _number(p, "window_start"), _number(p, "window_end")
     if math.isfinite(start) and math.isfinite(end):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 import rgflow as rg
@@ -47,3 +49,23 @@ def random_rotation(rng: np.random.Generator, dim: int) -> np.ndarray:
 def random_unit(rng: np.random.Generator, dim: int) -> np.ndarray:
     v = rng.normal(size=dim)
     return v / np.linalg.norm(v)
+
+
+# ------------------------------------------------------------- the printed verdict table
+def table_blocks(table: str) -> list[list[str]]:
+    """The verdict table's blocks: a line ``  k  LABEL  AXES  VERDICT`` and its indented
+    lines (decided by, reason, numbers), one block per grid point."""
+    out: list[list[str]] = []
+    for line in table.splitlines():
+        if re.match(r"^\s*\d+  \S", line):
+            out.append([line])
+        elif out and line.startswith("       ") and line.strip():
+            out[-1].append(line)
+    return out
+
+
+def table_field(block: list[str], name: str) -> str:
+    lines = [line.split(":", 1)[1].strip() for line in block[1:]
+             if line.strip().startswith(name + ":")]
+    assert len(lines) == 1, (name, block)
+    return lines[0]

@@ -16,11 +16,13 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from rgflow.numbers import plus_minus
 from rgflow.scan import fit as scan_fit
 from rgflow.scan import run as scan_run
 from rgflow.scan import spec as scan_spec
 from rgflow.scan import store as scan_store
 from rgflow.scan import tasks as scan_tasks
+from tests.helpers import table_blocks, table_field
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = [
@@ -61,6 +63,7 @@ def small_scan(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("scan") / "out"
     res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet")
     assert res.returncode == 0, res.stderr
+    (out.parent / "stdout.txt").write_text(res.stdout)
     return out
 
 
@@ -241,6 +244,30 @@ def test_show_prints_the_table(small_scan):
     assert res.returncode == 0, res.stderr
     assert "d=2 near_pressureless eps=0.001 N=2048" in res.stdout
     assert "0.707" in res.stdout and "transient" in res.stdout
+
+
+def test_the_printed_table_gives_every_row_a_reason_and_an_uncertainty(small_scan):
+    """What a user reads: the table ``rgflow scan`` printed and ``rgflow show`` prints (the
+    same), one block per grid point with its verdict, the number that decided it, a reason in
+    words and standard errors that match the results file."""
+    printed = (small_scan.parent / "stdout.txt").read_text()
+    shown = rgflow("show", str(small_scan / "results.nc")).stdout
+    ds = scan_store.open_scan(small_scan / "results.nc")
+    assert shown.strip() in printed
+    found = table_blocks(printed)
+    assert len(found) == ds.sizes["point"] == 2
+    for i, block in enumerate(found):
+        p = ds.isel(point=i)
+        assert str(p.label.values) in block[0] and block[0].split()[-1] == str(p.verdict.values)
+        reason = table_field(block, "reason")
+        assert reason == str(p.reason.values) and len(reason.split()) >= 5
+        assert table_field(block, "decided by").startswith(str(p.decided_by.values))
+        numbers = table_field(block, "numbers")
+        late = plus_minus(float(p.slope_late), float(p.slope_late_se), signed=True)
+        assert f"contraction {plus_minus(float(p.contraction), float(p.contraction_se))}" in numbers
+        assert f"late slope {late}/gen" in numbers
+        assert re.search(r"± \d", numbers)
+    assert "0.0000" not in printed
 
 
 def test_same_command_resumes_and_skips_finished_runs(small_scan):

@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from rgflow.homogenize.batch import homogenize_ensemble
+from rgflow.numbers import plus_minus
 from rgflow.report import homogenize_report, verdict_table
 from rgflow.scan import run_scan
+from tests.helpers import table_blocks as blocks
+from tests.helpers import table_field as field
 
 
 @pytest.fixture(scope="module")
@@ -19,32 +22,70 @@ def scan():
 
 
 def _rows(table: str, n_points: int) -> list[str]:
+    """The format-1 table's rows (a header, a rule, one line per point)."""
     lines = table.splitlines()
     assert set(lines[1]) == {"-"}
     return lines[2 : 2 + n_points]
 
 
-def test_verdict_table_has_one_row_per_point_with_its_verdict_and_numbers(scan):
-    rows = _rows(verdict_table(scan), scan.sizes["point"])
-    for row, label, verdict, contraction in zip(
-        rows, scan.label.values, scan.verdict.values, scan.contraction.values, strict=True
-    ):
-        assert row.startswith(str(label)[:50])
-        assert row.split()[-1] == str(verdict)
-        # a point trusted for no generation (a heavy-tailed law at N = 256: rgflow.trust) has
-        # no contraction, shown as '-'
-        shown = f"{float(contraction):11.3f}".strip() if np.isfinite(contraction) else "-"
-        assert shown in row.split()
-
-
-def test_verdict_table_marks_missing_numbers_and_follows_the_data(scan):
-    # a point without a turnover or invariant set shows '-', never 'nan'
+def test_every_point_has_its_verdict_reason_and_the_number_that_decided_it(scan):
     table = verdict_table(scan)
-    assert "nan" not in table.lower()
+    found = blocks(table)
+    assert len(found) == scan.sizes["point"]
+    for i, block in enumerate(found):
+        p = scan.isel(point=i)
+        head = block[0].split()
+        assert head[0] == str(i + 1) and head[-1] == str(p.verdict.values)
+        assert str(p.label.values) in block[0]  # the full label
+        assert field(block, "reason") == str(p.reason.values) != ""
+        decided = field(block, "decided by")
+        assert decided.startswith(str(p.decided_by.values))
+        # an uncertainty on every row: the contraction's standard error, as stored
+        contraction = plus_minus(float(p.contraction), float(p.contraction_se))
+        if np.isfinite(p.contraction_se):
+            assert f"contraction {contraction}" in field(block, "numbers")
+        if float(p.trusted_generations) > 0:  # a point trusted for no generation has no fit
+            assert "±" in " ".join(block)
+
+
+def test_small_numbers_keep_their_size_and_missing_ones_show_as_dash(scan):
+    changed = scan.copy(deep=True)
+    changed["slope_late"].values[0] = 3.17e-09
+    changed["slope_late_se"].values[0] = 4.9e-09
+    changed["window_start"].values[0], changed["window_end"].values[0] = 1.0, 4.0
+    table = verdict_table(changed)
+    assert "late slope +3.17e-09 ± 4.9e-09/gen" in field(blocks(table)[0], "numbers")
+    assert "0.0000" not in table and "nan" not in table.lower()
+
+
+def test_labels_are_never_cut_and_points_have_physical_names(scan):
+    changed = scan.copy(deep=True)
+    long = "d=2 near_pressureless eps=0.001 offset=0.01 N=32768 schedule=random_direction"
+    changed = changed.assign_coords(label=("point", [long] + list(scan.label.values[1:])))
+    changed["landmark_nearest"].values[0] = "diagonal_fpa"
+    table = verdict_table(changed)
+    block = blocks(table)[0]
+    assert long in block[0]
+    assert "nearest named point: FPA at 45 deg" in field(block, "numbers")
+    assert "diagonal_fpa" not in table and "lab_fpa" not in table
+
+
+def test_verdict_table_follows_the_data(scan):
     changed = scan.copy(deep=True)
     changed["verdict"].values[0] = "unstable"
-    assert _rows(verdict_table(changed), 1)[0].split()[-1] == "unstable"
-    assert _rows(table, 1)[0].split()[-1] == str(scan.verdict.values[0])
+    changed["reason"].values[0] = "a reason of its own"
+    block = blocks(verdict_table(changed))[0]
+    assert block[0].split()[-1] == "unstable"
+    assert field(block, "reason") == "a reason of its own"
+    assert blocks(verdict_table(scan))[0][0].split()[-1] == str(scan.verdict.values[0])
+
+
+def test_verdict_table_of_a_file_before_reasons_shows_its_detail(scan):
+    old = scan.drop_vars(["reason", "decided_by", "decided_value", "decided_se",
+                          "decided_lo", "decided_hi", "decided_rule"])
+    for block, detail in zip(blocks(verdict_table(old)), old.detail.values, strict=True):
+        assert field(block, "reason") == str(detail)
+        assert field(block, "decided by") == "-"
 
 
 def test_verdict_table_of_a_format_1_file_shows_the_fixed_window_fits(scan):

@@ -229,7 +229,7 @@ def fit_point(point: GridPoint, runs: Sequence[Sequence[Mapping[str, np.ndarray]
         verdict, detail, basis, reason = asym.verdict, asym.describe(), asym.basis, asym.reason
         needed = 4 * vd.MIN_WINDOW  # the trusted run an asymptotic verdict needs
     if horizon.limited_by and verdict == "pool-limited":
-        reason += f" (the trusted horizon is set by the {horizon.limited_by} check)"
+        reason += f"; the {horizon.limited_by} check sets the horizon"
     if horizon.limited_by:
         detail += (
             f"; trusted horizon set by the {horizon.limited_by} check (distance "
