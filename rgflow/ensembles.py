@@ -45,6 +45,15 @@ ENSEMBLES: Final = (
     "staggered",
     "from_array",
 )
+#: What each ensemble is, in a few words (for help texts and legends).
+DESCRIPTIONS: Final[Mapping[str, str]] = {
+    "near_pressureless": "near the pressureless point",
+    "near_fpa": "near one FPA constraint, fixed principal axes",
+    "fpa_random_axes": "FPA constraints with random principal axes",
+    "gaussian": "every component i.i.d. normal, no invariant set",
+    "staggered": "a lattice field of alternating sign, lattice mode only",
+    "from_array": "a user's population of p tensors",
+}
 #: Ensembles drawn from their parameters (all but a user's population).
 DRAWN_ENSEMBLES: Final = tuple(name for name in ENSEMBLES if name != "from_array")
 

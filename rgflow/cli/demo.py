@@ -11,7 +11,16 @@ DEMO_MAX_N = 10**6
 
 
 def add_parser(sub) -> None:
-    demo = sub.add_parser("demo", help="join a few random ensembles and print what it finds")
+    demo = sub.add_parser(
+        "demo",
+        help="join a few random ensembles and print what it finds",
+        description="Join pairs of random Gaussian constraints (d = 2 and 3, each joining "
+        "normal) with the fast block map and with its first-principles reference (the linear "
+        "algebra of force balance across the joining plane), and print the largest "
+        "difference of their projectors (round-off, about 1e-15, when the two agree) and the "
+        "median isotropic fraction chi before and after the join (chi = 0 on the FPA set, 1 "
+        "on the pressureless one).",
+    )
     demo.add_argument(
         "--n",
         type=int_range(1, DEMO_MAX_N),

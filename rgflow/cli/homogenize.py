@@ -42,8 +42,13 @@ def add_parser(sub) -> None:
     p.add_argument("--offset", type=float, help="offset of near_pressureless")
     p.add_argument("--refine", type=int, default=1, help="sub-cells per cell and axis (default 1)")
     p.add_argument(
-        "--method", default="auto", choices=METHODS, help="linear algebra (default auto)"
-    )
+        "--method", default="auto", choices=METHODS,
+        help="how the periodic problem is discretised and solved: airy (d = 2: the Airy "
+        "stress function on the cells, force balance exact), staggered (any d: normal "
+        "stresses at cell centres, shear stresses on the edges), residual (dense least "
+        "squares on the staggered grid, an independent check for small fields), auto (airy "
+        "in d = 2, staggered in d = 3); default auto",
+    )  # fmt: skip
     p.add_argument(
         "--stencil", default=DEFAULT_STENCIL, choices=tuple(STENCILS),
         help=f"shear-stress stencil (default {DEFAULT_STENCIL})",

@@ -16,6 +16,7 @@ import numpy as np
 
 from rgflow.cli._args import FIGURE_FORMATS
 from rgflow.errors import InputError
+from rgflow.files.arrays import load_failure
 
 #: Ensembles a field can be drawn from (cell (x, z) = member x H + z).
 FIELD_ENSEMBLES = ("near_fpa", "near_pressureless", "fpa_random_axes", "gaussian")
@@ -72,7 +73,7 @@ def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
         try:
             field = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
-            raise InputError(f"--field: cannot read {path} as a .npy array ({exc})") from None
+            raise InputError(f"--field: cannot read {path}: {load_failure(exc)}") from None
         return field, {"field": str(path.resolve())}
     if args.ensemble not in FIELD_ENSEMBLES:
         raise InputError(

@@ -7,12 +7,14 @@ import sys
 import time
 from pathlib import Path
 
+from rgflow import ensembles as ens
 from rgflow.cli._args import FIGURE_FORMATS
 from rgflow.cli.plot import print_skipped, render_scan_figures
 from rgflow.cli.scan_config import PRESETS, default_out, generations_arg, scan_spec
 from rgflow.errors import FigureUnavailable, InputError
 from rgflow.report import verdict_table
 from rgflow.scan import LIMITS, POOLS, ScanPlan, ScanSpec, run_scan
+from rgflow.scan.spec import SCAN_ENSEMBLES
 from rgflow.scan.store import RESULTS_NAME
 
 
@@ -134,62 +136,107 @@ def _figures(ds, out: Path, fmt: str, workers: int, source: Path, args) -> list[
     return written
 
 
+def _words(values) -> str:
+    """A default as a user types it (``2 3``, ``near_fpa fpa_random_axes``), not a tuple."""
+    if isinstance(values, (tuple, list)):
+        return " ".join(str(v) for v in values)
+    return str(values)
+
+
 def add_parser(sub) -> None:
     d = ScanSpec()
     lim = LIMITS
+    quick = PRESETS["quick"]
     p = sub.add_parser(
         "scan",
         help="stability scan of the pressureless and FPA fixed points",
-        description="Run the pool engine over a grid of parameters with replicas and a "
-        "finite-pool check (N and N/4), fit contraction factors and drifts, give verdicts. "
-        "With no arguments: the default scan (paper's stability questions, d = 2 and 3). "
+        description="Iterate the 2x1 block join on disordered ensembles of block constraints "
+        "(the pool Monte Carlo: N constraints, each generation joins random pairs) over a "
+        "grid of dimensions, ensembles, amplitudes and mean offsets, each point with "
+        "independent replicas and a finite-pool check (the same run at N/4). For each point "
+        "it fits how the distance of the population to its invariant set (FPA or "
+        "pressureless) changes per generation and gives a verdict: stable, neutral, "
+        "unstable, transient (the run is too short) or pool-limited (the pool cannot be "
+        "trusted far enough), printed with the number that decided it and the reason. With "
+        "no arguments: the default scan (the paper's stability questions, d = 2 and 3). "
         "Options override --config (TOML, same keys), which overrides --preset. Rerunning "
-        "the same command resumes an interrupted scan.",
+        "the same command resumes an interrupted scan and reuses every finished run.",
     )
     p.add_argument("--config", metavar="FILE", help="TOML file with any of the keys below")
-    p.add_argument("--preset", help=f"base parameters: {', '.join(PRESETS)} (default: default)")
     p.add_argument(
-        "--dims", type=int, nargs="+", help=f"dimensions; default {d.dims}; {lim['dims']}"
+        "--preset",
+        help=f"base parameters: default (the grid below) or quick (amplitude "
+        f"{_words(quick.eps)}, N = {_words(quick.n)}, {quick.replicas} replicas: about a "
+        "minute); default: default",
     )
+    p.add_argument(
+        "--dims", type=int, nargs="+",
+        help=f"space dimensions d: {lim['dims']}; default {_words(d.dims)}",
+    )  # fmt: skip
     p.add_argument(
         "--ensembles",
         nargs="+",
-        help=f"initial ensembles; default {d.ensembles}; allowed: {lim['ensembles']}",
+        help="initial ensembles of block constraints: "
+        + ", ".join(f"{name} ({ens.DESCRIPTIONS[name]})" for name in SCAN_ENSEMBLES)
+        + f"; default {_words(d.ensembles)}",
     )
     p.add_argument(
-        "--eps", type=float, nargs="+", help=f"amplitudes; default {d.eps}; {lim['eps']}"
-    )
+        "--eps", type=float, nargs="+",
+        help="disorder amplitudes eps: the spread of the initial constraints about the fixed "
+        f"point, in units of the unit-norm constraint; {lim['eps']}; default {_words(d.eps)}",
+    )  # fmt: skip
     p.add_argument(
         "--offset",
         type=float,
         nargs="+",
-        help=f"mean offsets off the invariant set; default {d.offset}; {lim['offset']}",
+        help=f"mean offsets off the invariant set, in units of the unit-norm constraint "
+        f"(the isotropic part of near_fpa and fpa_random_axes, the traceless displacement of "
+        f"near_pressureless); each in [-1, 1]; default {_words(d.offset)}",
     )
-    p.add_argument("--n", type=int, nargs="+", help=f"population sizes; default {d.n}; {lim['n']}")
+    p.add_argument(
+        "--n", type=int, nargs="+",
+        help=f"population sizes N (constraints per pool; the check runs at N/4); "
+        f"{lim['n']}; default {_words(d.n)}",
+    )  # fmt: skip
     p.add_argument(
         "--generations",
         type=generations_arg,
-        help=f"RG generations; default {d.generations}; {lim['generations']}",
+        help=f"RG generations (each doubles the block: g generations are blocks of 2^g "
+        f"grains); {lim['generations']}; default {d.generations}",
     )
     p.add_argument(
         "--schedules",
         nargs="+",
-        help=f"joining schedules; default {d.schedules}; allowed: {lim['schedules']}",
+        help="joining schedules (the normal of each join): alternating (x, y(, z) in turn), "
+        "random_axis (a random lattice axis per generation), random_direction (a random "
+        f"unit normal per join); default {_words(d.schedules)}",
     )
-    p.add_argument("--modes", nargs="+", help=f"default {d.modes}; allowed: {lim['modes']}")
+    p.add_argument(
+        "--modes", nargs="+",
+        help="pool (each generation joins random pairs drawn with replacement: members share "
+        "ancestors after about log2 N generations) or lattice (a periodic lattice of N = L^d "
+        "cells joined with its neighbours and halved each generation: spatial correlations "
+        f"kept, no resampling, at most d log2 L generations); default {_words(d.modes)}",
+    )  # fmt: skip
     p.add_argument(
         "--replicas",
         type=int,
-        help=f"independent replicas per point; default {d.replicas}; {lim['replicas']}",
+        help=f"independent replicas per point and pool size (the standard errors are over "
+        f"them); {lim['replicas']}; default {d.replicas}",
     )
-    p.add_argument("--seed", type=int, help=f"scan seed; default {d.seed}; {lim['seed']}")
+    p.add_argument(
+        "--seed", type=int,
+        help=f"scan seed (every run's seed derives from it and the point's parameters); "
+        f"{lim['seed']}; default {d.seed}",
+    )  # fmt: skip
     p.add_argument(
         "--sample-size",
         type=int,
         dest="sample_size",
         metavar="M",
-        help=f"stored population sample per sample generation (most of the size of "
-        f"results.nc); default {d.sample_size}; {lim['sample_size']}",
+        help=f"members of the population sample stored per sample generation (replica 0 "
+        f"of N, at most N; what the distribution figures draw, most of the size of "
+        f"results.nc); an integer in [1, 10^7]; default {d.sample_size}",
     )
     p.add_argument(
         "--out",

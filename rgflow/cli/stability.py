@@ -37,21 +37,36 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="growth rates of every perturbation of the fixed points: the stability table",
         description="Growth rate per generation of every perturbation (width, distance to "
         "the set, isotropic / deviatoric offset, axis rotation) of every fixed point and "
-        "fixed law, under every joining schedule, d = 2 and 3, with verdicts stable / "
-        "neutral / unstable by rgflow.verdicts.rate_verdict. With --ensemble: one "
+        "fixed law, under every joining schedule, d = 2 and 3. Each rate comes with its "
+        "standard error over replicas and a verdict: stable if the rate is below zero by "
+        "more than its Student-t margin, unstable if above, neutral if neither (the rule is "
+        "printed under the table and stored in the results file). With --ensemble: one "
         "ensemble's growth rates for several kicks.",
     )
+
+    def preset(name: str, what: str) -> str:
+        values = ", ".join(f"{key} {PRESETS[key][name]}" for key in PRESETS)
+        return f"{what} (default: the preset's, {values})"
+
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
-                   help="table size: quick (about a minute) or full (the study's)")
+                   help="table size: quick (about a minute) or full (the table of "
+                   "studies/stability_spectrum.py); default quick")
     p.add_argument("--dims", type=int, nargs="+", choices=(2, 3), default=(2, 3),
                    help="dimensions (default 2 3)")
-    p.add_argument("--n", type=int_range(8, 10**8), help="pool size (preset's)")
-    p.add_argument("--generations", type=int_range(2, 10**4), help="generations (preset's)")
-    p.add_argument("--replicas", type=int_range(2, 10**4), help="replicas (preset's)")
+    p.add_argument("--n", type=int_range(8, 10**8),
+                   help=preset("n", "pool size N (constraints per pool), in [8, 10^8]"))
+    p.add_argument("--generations", type=int_range(2, 10**4),
+                   help=preset("generations", "RG generations, in [2, 10^4]"))
+    p.add_argument("--replicas", type=int_range(2, 10**4),
+                   help=preset("replicas", "independent replicas (the standard errors are "
+                               "over them), in [2, 10^4]"))
     p.add_argument("--tree-generations", type=int_range(2, 23),
-                   help="generations of the tree route (preset's)")
+                   help=preset("tree_generations", "generations of the tree route (every "
+                               "member a join tree of its own fresh draws, no shared "
+                               "ancestry), in [2, 23]"))
     p.add_argument("--tree-members", type=int_range(64, 2**23),
-                   help="members left at the tree route's last generation (preset's)")
+                   help=preset("tree_members", "members left at the tree route's last "
+                               "generation, in [64, 2^23]"))
     p.add_argument("--seed", type=int, default=20261218, help="base seed (default 20261218)")
     p.add_argument("--ensemble", choices=("near_fpa", "near_pressureless", "fpa_random_axes"),
                    help="one ensemble's growth rates instead of the table")

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from rgflow.errors import CheckpointDamagedError, CheckpointMismatchError
+from rgflow.files.arrays import load_failure
 from rgflow.files.atomic import atomic_write
 
 CHECKPOINT_FORMAT = "rgflow-pool-checkpoint-2"
@@ -82,11 +83,11 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
         if not zipfile.is_zipfile(file) and not _looks_like_zip(file):
             raise CheckpointMismatchError(
-                f"checkpoint: {file} is not an rgflow checkpoint ({exc})"
+                f"checkpoint: {file} is not an rgflow checkpoint ({load_failure(exc)})"
             ) from None
-        raise damaged(file, f"unreadable: {exc}") from None
+        raise damaged(file, f"unreadable, {load_failure(exc)}") from None
     except Exception as exc:  # zlib.error, struct.error, ...: a damaged archive
-        raise damaged(file, f"unreadable: {type(exc).__name__}: {exc}") from None
+        raise damaged(file, f"unreadable, {load_failure(exc)}") from None
     try:
         meta = json.loads(raw.decode())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:

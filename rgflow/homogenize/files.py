@@ -15,6 +15,7 @@ from typing import Any, Final
 import numpy as np
 
 from rgflow.errors import InputError
+from rgflow.files.arrays import load_failure
 from rgflow.files.netcdf import read_netcdf, write_netcdf
 from rgflow.homogenize.batch import homogenize_field
 from rgflow.homogenize.dataset import HOMOGENIZE_FORMAT
@@ -33,7 +34,7 @@ def load_field(path: str | os.PathLike) -> np.ndarray:
     try:
         arr = np.load(file, allow_pickle=False)
     except (OSError, EOFError, ValueError) as exc:
-        raise InputError(f"field: cannot read {file} as .npy ({exc})") from None
+        raise InputError(f"field: cannot read {file}: {load_failure(exc)}") from None
     if not np.issubdtype(arr.dtype, np.number):
         raise InputError(f"field: {file} holds {arr.dtype} values, not numbers")
     try:

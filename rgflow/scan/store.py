@@ -40,6 +40,7 @@ import xarray as xr
 
 from rgflow.errors import InputError
 from rgflow.files import atomic as rio
+from rgflow.files.arrays import load_failure
 from rgflow.files.netcdf import read_netcdf, write_netcdf
 from rgflow.scan.dataset import check_scan
 from rgflow.scan.spec import ScanSpec, Task
@@ -106,7 +107,7 @@ def load_task(out: Path, task: Task) -> dict[str, np.ndarray] | None:
     except FileNotFoundError:
         return None
     except Exception as exc:  # BadZipFile (bad CRC-32, truncated), ValueError, zlib.error, ...
-        raise _damaged_task(path, f"{type(exc).__name__}: {exc}") from None
+        raise _damaged_task(path, load_failure(exc)) from None
     chi = arrays.get("chi")
     if chi is None or chi.ndim != 2 or chi.shape[0] != task.generations + 1:
         got = "no 'chi'" if chi is None else f"'chi' of shape {chi.shape}"

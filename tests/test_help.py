@@ -1,0 +1,101 @@
+"""Help texts and messages speak to physicists: every command and option says what it means,
+defaults read as one types them, no module paths or internal names, no pickle advice."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import re
+import zipfile
+
+import numpy as np
+import pytest
+
+from rgflow import cli
+from rgflow.errors import InputError
+from rgflow.files.arrays import load_failure
+from rgflow.scan import spec as scan_spec
+from rgflow.scan import store
+from rgflow.scan.tasks import tasks_of
+
+
+def _commands() -> dict[str, argparse.ArgumentParser]:
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
+
+
+def _help(parser: argparse.ArgumentParser) -> str:
+    return " ".join(parser.format_help().split())  # one line: wrapping never hides a match
+
+
+COMMANDS = _commands()
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_every_command_has_a_description_and_no_developer_words(name):
+    parser = COMMANDS[name]
+    assert parser.description and len(parser.description.split()) >= 12, name
+    text = _help(parser)
+    assert not re.search(r"\brgflow\.[a-z_]+\.", text), f"module path in rgflow {name} --help"
+    assert "preset's)" not in text
+    # defaults as one types them, not Python tuples or lists
+    assert not re.search(r"\((?:'|\d+(?:\.\d+)?,)|\['", text), text
+
+
+def test_scan_options_say_what_they_mean():
+    text = _help(COMMANDS["scan"])
+    for mode in ("pool", "lattice"):  # --modes: each mode explained
+        assert re.search(rf"--modes .*\b{mode} \(", text), mode
+    for name in scan_spec.SCAN_ENSEMBLES:  # every ensemble with a description
+        assert re.search(rf"\b{name} \(", text), name
+    assert "default 2 3" in text and "default 32768" in text
+
+
+def test_homogenize_method_explains_each_choice():
+    action = next(a for a in COMMANDS["homogenize"]._actions if "--method" in a.option_strings)
+    assert "linear algebra (default" not in action.help
+    for choice in action.choices:
+        assert re.search(rf"\b{choice} \(", action.help), choice
+
+
+def _numpy_error(data: bytes, key: str | None = "chi") -> BaseException:
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as archive:
+            archive[key]
+    except Exception as exc:  # what numpy raises for this file
+        return exc
+    raise AssertionError("numpy read the file")
+
+
+def test_load_failures_never_repeat_numpy_pickle_advice():
+    buffer = io.BytesIO()
+    np.savez(buffer, chi=np.array([{}], dtype=object))
+    objects = buffer.getvalue()
+    cases = {
+        "garbage": b"not an archive at all " * 8,
+        "objects": objects,
+        "truncated": objects[: len(objects) // 2],
+    }
+    for name, data in cases.items():
+        exc = _numpy_error(data)
+        phrase = load_failure(exc)
+        assert "pickle" not in phrase.lower() and "unsafe" not in phrase.lower(), (name, phrase)
+        assert "pickle" in str(exc).lower() or name != "garbage"  # numpy's own advice, avoided
+    assert "truncated" in load_failure(zipfile.BadZipFile("File is not a zip file"))
+    assert "checksum" in load_failure(zipfile.BadZipFile("Bad CRC-32 for file 'chi.npy'"))
+
+
+def test_a_damaged_task_file_is_named_without_pickle_advice(tmp_path):
+    spec = scan_spec.validate_spec(scan_spec.ScanSpec(dims=(2,), ensembles=("near_fpa",),
+                                                      eps=(0.01,), offset=(0.0,), n=(64,),
+                                                      generations=2, replicas=2))
+    store.prepare_folder(tmp_path, spec)
+    task = tasks_of(spec)[0]
+    path = store.task_path(tmp_path, task)
+    path.write_bytes(b"this is not a task file " * 8)
+    with pytest.raises(InputError) as err:
+        store.load_task(tmp_path, task)
+    message = str(err.value)
+    assert str(path) in message and "delete it" in message
+    assert "pickle" not in message.lower() and "allow_pickle" not in message
