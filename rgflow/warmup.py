@@ -28,9 +28,18 @@ MARKERS: dict[int, tuple[str, ...]] = {
 }
 
 
-def kernels_cached(dims: Sequence[int] = (2, 3)) -> bool:
-    """Whether numba's cache holds the kernels of a scan over ``dims`` (else the first run
-    compiles them)."""
+#: Marker kernels of the commands other than ``scan`` (their first call compiles these).
+COMMAND_MARKERS: dict[str, tuple[str, ...]] = {
+    "demo": ("join_batch_d2", "join_batch_d3", "first_principles_join"),
+    "stability": ("pool_step_stats_d2", "pool_step_d3"),
+    "homogenize": ("draw_base_plus_noise", "join_batch_d2"),
+    "response": ("draw_base_plus_noise", "march_d2"),
+}
+
+
+def cached(names: Sequence[str]) -> bool:
+    """Whether numba's cache holds every kernel named in ``names`` (function names, as in
+    :data:`MARKERS`); False when the cache is off (every process compiles)."""
     import numba
 
     from rgflow import _numba
@@ -40,8 +49,13 @@ def kernels_cached(dims: Sequence[int] = (2, 3)) -> bool:
     folder = Path(numba.config.CACHE_DIR or "")
     if not folder.is_dir():
         return False
-    names = [m for d in dims for m in MARKERS.get(d, ())]
     return all(any(folder.rglob(f"*.{name}-*.nbi")) for name in names)
+
+
+def kernels_cached(dims: Sequence[int] = (2, 3)) -> bool:
+    """Whether numba's cache holds the kernels of a scan over ``dims`` (else the first run
+    compiles them)."""
+    return cached([m for d in dims for m in MARKERS.get(d, ())])
 
 
 def compiles_in_parallel(dims: Sequence[int], cached: bool | None = None) -> bool:

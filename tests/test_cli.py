@@ -6,6 +6,7 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -275,6 +276,19 @@ def test_same_command_resumes_and_skips_finished_runs(small_scan):
     res = rgflow("scan", *SMALL, "--out", str(small_scan), "--workers", "1", "--quiet")
     assert res.returncode == 0, res.stderr
     assert (small_scan / "results.nc").stat().st_mtime >= before
+
+
+def test_a_rerun_says_what_it_reused(tmp_path, small_scan):
+    out = tmp_path / "again"
+    shutil.copytree(small_scan, out)
+    total = len(list((out / "tasks").glob("*.npz")))
+    res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert f"all {total} runs cached" in res.stdout
+    sorted((out / "tasks").glob("*.npz"))[0].unlink()
+    res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert f"resuming: {total - 1} of {total} runs cached in the folder, 1 to run" in res.stdout
 
 
 def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):

@@ -99,3 +99,32 @@ def test_a_damaged_task_file_is_named_without_pickle_advice(tmp_path):
     message = str(err.value)
     assert str(path) in message and "delete it" in message
     assert "pickle" not in message.lower() and "allow_pickle" not in message
+
+
+def test_a_first_compile_announces_itself_once_on_stderr(monkeypatch, capsys):
+    from rgflow import warmup
+    from rgflow.cli._args import announce_compile
+
+    monkeypatch.setattr(warmup, "cached", lambda names: False)
+    assert announce_compile("demo")
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "compiling the numba kernels" in err
+    monkeypatch.setattr(warmup, "cached", lambda names: True)
+    assert not announce_compile("demo")
+    assert capsys.readouterr().err == ""
+
+
+def test_compile_markers_are_kernels_that_exist():
+    import importlib
+    import pkgutil
+
+    import rgflow.kernels
+    from rgflow import warmup
+
+    names = set()
+    for info in pkgutil.iter_modules(rgflow.kernels.__path__):
+        names |= set(vars(importlib.import_module(f"rgflow.kernels.{info.name}")))
+    markers = {m for ms in warmup.COMMAND_MARKERS.values() for m in ms}
+    markers |= {m for ms in warmup.MARKERS.values() for m in ms}
+    assert markers <= names, markers - names
+    assert set(warmup.COMMAND_MARKERS) == {"demo", "stability", "homogenize", "response"}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from rgflow.errors import UsageError
 
@@ -33,3 +34,21 @@ def int_range(low: int, high: int):
 
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def announce_compile(command: str) -> bool:
+    """Say on stderr, in one line, that this call of ``rgflow COMMAND`` compiles the numba
+    kernels first (a fresh installation, or changed kernels); True if it said so."""
+    from rgflow import warmup
+
+    names = warmup.COMMAND_MARKERS.get(command, ())
+    if not names or warmup.cached(names):
+        return False
+    print(
+        f"rgflow {command}: compiling the numba kernels first (first run on this machine, or "
+        "the kernels changed; about 1 minute on a quiet 2-core machine, up to 3 while other "
+        "jobs share it); later runs load them from the cache",
+        file=sys.stderr,
+        flush=True,
+    )
+    return True

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rgflow.cli._args import int_range
+from rgflow.cli._args import announce_compile, int_range
 
 #: Largest --n of ``rgflow demo`` (its arrays take about 1.5 kB a pair in d = 3).
 DEMO_MAX_N = 10**6
@@ -37,6 +37,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    announce_compile("demo")
     import numpy as np
 
     import rgflow as rg

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rgflow.cli._args import FIGURE_FORMATS
+from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import UsageError
 from rgflow.homogenize import batch as hb
 from rgflow.homogenize import dataset as hd
@@ -64,6 +64,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    announce_compile("homogenize")
     solve = {"method": args.method, "stencil": args.stencil}
     sides = args.side or [16]
     if args.field is not None:

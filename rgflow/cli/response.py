@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rgflow.cli._args import FIGURE_FORMATS
+from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import InputError
 from rgflow.files.arrays import load_failure
 
@@ -117,6 +117,7 @@ def report(result, depths, smooth: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow response``; return the exit status (0)."""
+    announce_compile("response")
     from rgflow._version import __version__
     from rgflow.response import point_load
 

@@ -39,6 +39,16 @@ def _warm_up(spec: ScanSpec, quiet: bool) -> None:
         print(f"rgflow scan: kernels compiled in {time.perf_counter() - begin:.0f} s", flush=True)
 
 
+def reuse_message(finished: int, total: int) -> str:
+    """What a (re)run of a scan reuses: ``finished`` of ``total`` runs already in its folder."""
+    if finished == 0:
+        return f"running all {total} runs"
+    if finished == total:
+        return (f"all {total} runs cached in the folder: nothing to run, the verdicts and "
+                "figures are made again from them")
+    return f"resuming: {finished} of {total} runs cached in the folder, {total - finished} to run"
+
+
 def run(args: argparse.Namespace) -> int:
     spec, extras = scan_spec(args)
     out = Path(args.out or extras.get("out") or default_out(spec))
@@ -63,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
                 f"{where}"
             )
             print(f"rgflow scan: output folder {out.resolve()}")
+            print(f"rgflow scan: {reuse_message(scan.finished, len(scan.tasks))}")
+        if scan.finished == len(scan.tasks):
+            return  # nothing to run: no compilation, no progress bar
         if args.scheduler is None:
             _warm_up(spec, args.quiet)
         if not args.quiet:

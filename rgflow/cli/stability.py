@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-from rgflow.cli._args import FIGURE_FORMATS, int_range
+from rgflow.cli._args import FIGURE_FORMATS, announce_compile, int_range
 from rgflow.errors import InputError
 
 #: Parameters of ``--preset``: quick (about a minute on two cores) and the study's full table.
@@ -121,6 +121,7 @@ def _write_json(path: Path, payload: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow stability``; returns the exit status."""
+    announce_compile("stability")
     from rgflow.files.netcdf import write_netcdf
     from rgflow.files.provenance import code_state
 

@@ -41,6 +41,8 @@ class ScanPlan:
         The grid points.
     workers, threads : int
         Local worker processes and numba threads per worker.
+    finished : int
+        Runs of ``tasks`` whose results the folder already holds (a rerun reuses them).
     """
 
     spec: ScanSpec
@@ -49,6 +51,7 @@ class ScanPlan:
     points: list[GridPoint]
     workers: int
     threads: int
+    finished: int = 0
 
     @property
     def total_cost(self) -> float:
@@ -150,7 +153,10 @@ def run_scan(
         n_workers, threads = parallel.plan_workers(len(tasks), workers)
         workers = n_workers if scheduler is None else workers
         if on_start is not None:
-            on_start(ScanPlan(spec, folder, tasks, grid_points(spec), n_workers, threads))
+            finished = sum(store.task_path(folder, t).exists() for t in tasks)
+            on_start(
+                ScanPlan(spec, folder, tasks, grid_points(spec), n_workers, threads, finished)
+            )
         start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         run_tasks(
             tasks, folder, workers=workers, scheduler=scheduler, on_done=on_done,
