@@ -85,8 +85,28 @@ def task_path(out: Path, task: Task) -> Path:
     return out / TASKS_DIR / f"{task.key()}.npz"
 
 
+#: Rows and Mandel components of a constraint per dimension (the rest of a stored sample's
+#: ``(3, 6)`` block is NaN padding, never written to a task file).
+SAMPLE_BLOCK = {2: (1, 3), 3: (3, 6)}
+
+
 def save_task(out: Path, task: Task, arrays: Mapping[str, np.ndarray]) -> None:
+    """Write a finished task's arrays (atomically); a population sample is written without
+    its NaN padding (d = 2: one row of three components of the ``(3, 6)`` block)."""
+    arrays = dict(arrays)
+    if "sample_rows" in arrays:
+        c, m = SAMPLE_BLOCK[task.point.dim]
+        arrays["sample_rows"] = np.ascontiguousarray(arrays["sample_rows"][..., :c, :m])
     rio.atomic_write(task_path(out, task), lambda fh: np.savez(fh, **arrays))
+
+
+def _pad_sample(rows: np.ndarray) -> np.ndarray:
+    """A stored sample back in its ``(..., 3, 6)`` block, NaN padded."""
+    if rows.shape[-2:] == (3, 6):
+        return rows
+    full = np.full(rows.shape[:-2] + (3, 6), np.nan)
+    full[..., : rows.shape[-2], : rows.shape[-1]] = rows
+    return full
 
 
 def load_task(out: Path, task: Task) -> dict[str, np.ndarray] | None:
@@ -108,6 +128,8 @@ def load_task(out: Path, task: Task) -> dict[str, np.ndarray] | None:
         return None
     except Exception as exc:  # BadZipFile (bad CRC-32, truncated), ValueError, zlib.error, ...
         raise _damaged_task(path, load_failure(exc)) from None
+    if "sample_rows" in arrays:
+        arrays["sample_rows"] = _pad_sample(arrays["sample_rows"])
     chi = arrays.get("chi")
     if chi is None or chi.ndim != 2 or chi.shape[0] != task.generations + 1:
         got = "no 'chi'" if chi is None else f"'chi' of shape {chi.shape}"
