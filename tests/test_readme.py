@@ -286,3 +286,17 @@ def test_readme_python_block_runs(line, code, tmp_path):
         f"README.md python block at line {line} failed (exit {proc.returncode}):\n"
         f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     )
+    # each example shows a result one can recognise, not bare numbers
+    out = proc.stdout
+    assert out.strip() and "nan" not in out.lower(), out
+    if "run_scan(" in code:  # every verdict with what decided it and why
+        verdicts = [ln for ln in out.splitlines() if re.match(r"^d=\d .*: \S+$", ln)]
+        assert verdicts and out.count("  decided by ") == out.count("  because ") == len(verdicts)
+        assert "+-" in out
+    if "growth_rates(" in code:  # rates with their errors
+        assert re.search(r"rate [-+]\d\.\d+ \+- \d\.\d+", out), out
+    if "stability_table(" in code:  # every row's rate next to its standard error and verdict
+        header = out.splitlines()[0].split()
+        assert {"rate/gen", "se", "route", "verdict"} <= set(header), header
+    for name in re.findall(r"savefig\(\"([^\"]+)\"\)", code):  # figures saved, and said so
+        assert (tmp_path / name).is_file() and name in out, name

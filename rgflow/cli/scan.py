@@ -179,8 +179,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--preset",
         help=f"base parameters: default (the grid below) or quick (amplitude "
-        f"{_words(quick.eps)}, N = {_words(quick.n)}, {quick.replicas} replicas: about a "
-        "minute); default: default",
+        f"{_words(quick.eps)}, N = {_words(quick.n)}, {quick.replicas} replicas: about 20 s of "
+        "runs once compiled); default: default",
     )
     p.add_argument(
         "--dims", type=int, nargs="+",
