@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize bench-response bench-packings studies studies-fast clean
+.PHONY: venv scan demo test lint docs bench bench-combine bench-pool bench-symbolic bench-compile bench-memory bench-homogenize bench-response bench-packings bench-disk studies studies-fast clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -58,6 +58,9 @@ bench-response: $(STAMP)
 
 bench-packings: $(STAMP)
 	$(BIN)/python benchmarks/bench_packings.py
+
+bench-disk: $(STAMP)
+	nice -n 10 $(BIN)/python benchmarks/bench_disk.py --preset default --cold
 
 bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/bench_memory.py 2 10000000
