@@ -38,6 +38,21 @@ def _with_late_interval(ds):
 LINE_STYLES = ("-", "--", ":", "-.", (0, (5, 1.5, 1, 1.5, 1, 1.5)), (0, (1, 3)), (0, (8, 3)))
 
 
+def _trusted_runs(limited: np.ndarray) -> list[np.ndarray]:
+    """Index runs of consecutive points that are not pool-limited (two points or more)."""
+    runs, current = [], []
+    for k, lim in enumerate(np.asarray(limited, dtype=bool)):
+        if lim:
+            if len(current) > 1:
+                runs.append(np.array(current))
+            current = []
+        else:
+            current.append(k)
+    if len(current) > 1:
+        runs.append(np.array(current))
+    return runs
+
+
 @styled
 def plot_scan_summary(ds, *, axes=None, title: str | None = None):
     """Contraction factor and drift against eps, one column per dimension in the scan.
@@ -50,7 +65,8 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
     points of different ``offset``, ``n``, schedule or mode are never joined); line style = the
     values of those coordinates, each line named in the legend (``near_fpa offset=0.01``).
     Markers: shape = ensemble, fill colour = verdict (hollow: pool-limited, i.e. the N and N/4
-    pools disagree; format 2: the verdict says so); error bars: the 95 % confidence interval
+    pools disagree; format 2: the verdict says so; lines join neighbouring trusted points only,
+    gid ``VAR:LABEL:trusted``); error bars: the 95 % confidence interval
     over replicas
     (``*_lo`` .. ``*_hi``); black bars: the analytic contraction (``contraction_predicted``).
     Reference lines: kappa = 1 (no contraction), kappa = 1/sqrt2 (linear theory), drift 0.
@@ -99,12 +115,17 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
                 y = np.asarray(ds[var].values, dtype=float)[pts]
                 lo = np.asarray(ds[f"{var}_lo"].values, dtype=float)[pts]
                 hi = np.asarray(ds[f"{var}_hi"].values, dtype=float)[pts]
+                # the line joins neighbouring trusted points only: a line into a pool-limited
+                # point would read as a physical crossover
+                for run in _trusted_runs(limited[pts]):
+                    ax.plot(x[run], y[run], ls=style, color="0.35", lw=0.9, zorder=2,
+                            gid=f"{var}:{label}:trusted")  # fmt: skip
                 ax.errorbar(
                     x,
                     y,
                     yerr=np.vstack([y - lo, hi - y]),
                     fmt="",
-                    ls=style,
+                    ls="none",
                     color="0.35",
                     lw=0.9,
                     capsize=3,
@@ -190,7 +211,9 @@ def plot_scan_summary(ds, *, axes=None, title: str | None = None):
             ax.set_title(f"d = {dim}")
             ax.grid(alpha=0.3)
     shape_handles = list(line_handles.values())
-    used = [v for v in VERDICT_COLOURS if v in set(verdicts)]
+    # pool-limited points are drawn hollow: one legend entry for them (below), not two
+    used = [v for v in VERDICT_COLOURS if v in set(verdicts)
+            and not (v == "pool-limited" and np.any(limited))]
     verdict_handles = [
         Line2D([], [], marker="o", ls="none", mfc=VERDICT_COLOURS[v], mec="k", ms=7, label=v)
         for v in used

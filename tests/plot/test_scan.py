@@ -110,3 +110,29 @@ def test_summary_log_eps_labels_do_not_collide(scan_ds, eps):
         shown = visible_tick_labels(fig, axis)
         assert len(shown) >= 2 and labels_apart(shown), shown
         assert all(not t.label1.get_text() for t in axis.get_minor_ticks())
+
+
+def test_summary_never_joins_pool_limited_points_and_names_them_once(scan_ds):
+    """Artists, not files: no line segment reaches a pool-limited point (it would read as a
+    physical crossover), and the legend names every entry once."""
+    ds = scan_ds.copy(deep=True)
+    verdicts = ds["verdict"].values.copy()
+    verdicts[1] = "pool-limited"  # d = 2 near_fpa at the larger eps
+    ds["verdict"] = ("point", verdicts)
+    ds["slope_late"] = ds["drift_chi"]
+    ds["slope_late_se"] = ds["drift_chi"] * 0 + 0.01
+    fig, grid = scan.plot_scan_summary(ds)
+    for ax in grid.ravel():
+        limited_x = [s["x"][k] for s in ax.rgflow_series
+                     for k, i in enumerate(s["points"]) if i == 1]
+        lines = [ln for ln in ax.get_lines() if str(ln.get_gid()).endswith(":trusted")]
+        for ln in lines:
+            assert not np.isin(ln.get_xdata(), limited_x).any()
+            assert ln.get_linestyle() != "None" and len(ln.get_xdata()) >= 2
+        for container in ax.containers:  # the error bars themselves draw no joining line
+            assert container.lines[0].get_linestyle() == "None"
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels.count("pool-limited") == 1 and len(labels) == len(set(labels)), labels
+    # the trusted points of a group are still joined
+    fig, grid = scan.plot_scan_summary(scan_ds)
+    assert any(str(ln.get_gid()).endswith(":trusted") for ln in grid[0, 0].get_lines())
