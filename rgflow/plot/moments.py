@@ -23,7 +23,6 @@ from matplotlib.lines import Line2D
 
 from rgflow.errors import InputError
 from rgflow.moments import (
-    COORDINATE_NAMES,
     MomentTrajectory,
     predicted_moments,
     spread_of,
@@ -31,25 +30,37 @@ from rgflow.moments import (
 )
 from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
 
+#: The d = 2 transverse chart coordinate of each class (``rgflow.moments.COORDINATE_NAMES``),
+#: in words and typeset: what the off-set mean measures.
+TRANSVERSE_NAMES = {
+    "fpa": r"isotropic part $\xi_\mathrm{iso}$",
+    "pressureless": r"deviatoric part $\xi_n$",
+}
+#: The spread axis, typeset (``sigma = sqrt(tr C)``, C the robust covariance of the chart).
+SPREAD_NAME = r"fluctuation spread $\sigma = \sqrt{\mathrm{tr}\,C}$"
+
 
 def _axis_names(traj: MomentTrajectory) -> dict[str, str]:
     if traj.dim == 2:
-        name = COORDINATE_NAMES[traj.cls][0]
+        name = TRANSVERSE_NAMES[traj.cls]
+        symbol = name.split(" ")[-1]
         return {
-            "zero": f"{name} = 0",
+            "zero": f"{symbol} = 0",
             "y": f"off-set mean: median {name}",
-            "drift": f"drift of the mean: median {name} − its generation-0 value",
-            "x": "fluctuation spread σ = (tr C)^½ (chart units)",
+            "drift": f"drift of the mean: median {symbol} − its value at g = 0",
+            "x": f"{SPREAD_NAME} (chart units)",
         }
     if traj.cls == "fpa":
-        perp, approx = "|median ξ[:, iso]|", "≈ √χ"
+        perp = r"isotropic parts $|\mathrm{median}\,\xi_{a,\mathrm{iso}}|$"
+        approx = r"$\approx \sqrt{\chi}$"
     else:
-        perp, approx = "|median ξ[0, :]|", "≈ √(1 − χ)"
+        perp = r"row 0 $|\mathrm{median}\,\xi_{0,j}|$"
+        approx = r"$\approx \sqrt{1 - \chi}$"
     return {
-        "zero": "|m⊥| = 0",
-        "y": f"off-set mean |m⊥| = {perp} {approx}",
-        "drift": "transverse drift of the mean |m⊥ − m⊥(g = 0)|",
-        "x": "fluctuation spread σ = (tr C)^½ (9 chart coordinates)",
+        "zero": r"$|m_\perp| = 0$",
+        "y": rf"off-set mean $|m_\perp|$ = {perp} {approx}",
+        "drift": r"transverse drift of the mean $|m_\perp - m_\perp(g = 0)|$",
+        "x": f"{SPREAD_NAME} (9 chart coordinates)",
     }
 
 

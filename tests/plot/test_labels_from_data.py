@@ -126,8 +126,9 @@ def test_summary_one_line_per_offset_with_named_legend(small_ds):
             )
     assert {"near_fpa offset=0", "near_fpa offset=0.01"} <= set(legend)
     # the lines differ in style, and the legend entries carry those styles
-    styles = [c.lines[0].get_linestyle() for c in grid[0, 0].containers]
-    assert len(set(styles)) == len(styles)
+    styles = [ln.get_linestyle() for ln in grid[0, 0].get_lines()
+              if str(ln.get_gid()).endswith(":trusted")]  # the lines joining trusted points
+    assert len(styles) == len(OFFSETS) and len(set(styles)) == len(styles)
 
 
 def test_summary_splits_a_format_1_file_by_offset(scan_ds):

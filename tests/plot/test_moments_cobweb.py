@@ -3,10 +3,14 @@ second-order recursion of symbolic.stability; cobweb points and fixed points."""
 
 from __future__ import annotations
 
+import itertools
 import math
+import re
+import types
 
 import numpy as np
 import pytest
+from matplotlib.mathtext import MathTextParser
 from scipy import stats
 
 from rgflow import moments, results
@@ -163,3 +167,20 @@ def test_cobweb_says_where_values_are_clipped():
     assert any("drawn at the axis end" in t for t in texts)
     fig, ax = cobweb.plot_cobweb({"b": 0.01 * 0.5 ** np.arange(5)}, step=1)
     assert not any("axis end" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_moment_flow_axes_speak_physics_not_code():
+    """The axis and legend texts name the quantities (typeset), never the raw code names
+    xi_iso / ξ_iso or '(tr C)^1/2'; every class of rgflow.moments has a physical name."""
+    from rgflow import moments
+    from rgflow.plot import moments as plot_moments
+
+    assert set(plot_moments.TRANSVERSE_NAMES) == set(moments.COORDINATE_NAMES)
+    for dim, cls in itertools.product((2, 3), moments.COORDINATE_NAMES):
+        traj = types.SimpleNamespace(dim=dim, cls=cls)  # what the names depend on
+        for text in plot_moments._axis_names(traj).values():
+            assert text.count("$") % 2 == 0, text  # typeset pieces are closed
+            plain = re.sub(r"\$[^$]*\$", "", text)  # what is shown as plain text
+            assert "xi_" not in plain and "ξ_" not in plain and "(tr C)" not in plain, text
+            for math_text in re.findall(r"\$[^$]*\$", text):  # and the rest typesets
+                MathTextParser("path").parse(math_text)

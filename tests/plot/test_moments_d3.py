@@ -116,7 +116,7 @@ def test_d3_moment_points_equal_the_file_samples(scan_ds):
     np.testing.assert_allclose(
         line.get_ydata(), np.linalg.norm(medians[:, [0, 3, 6]], axis=1), rtol=1e-9
     )
-    assert "√χ" in ax.get_ylabel() and ax.get_title().endswith("(d = 3)")
+    assert r"\sqrt{\chi}" in ax.get_ylabel() and ax.get_title().endswith("(d = 3)")
     pm, _ = moments.predicted_moments(traj)
     analytic = next(ln for ln in ax.get_lines() if ln.get_gid() == f"analytic:{traj.label}")
     np.testing.assert_allclose(analytic.get_ydata(), np.linalg.norm(pm[:, [0, 3, 6]], axis=1))
