@@ -24,6 +24,18 @@ def _span(values) -> str:
     return f"{lo}" if lo == hi else f"{lo}-{hi}"
 
 
+def _generations_text(generations) -> str:
+    """The sampled generations in words: consecutive runs as ``0-12``, the rest listed
+    (``0-12, 22, 32, 42``)."""
+    gens = sorted(int(g) for g in generations)
+    parts, start = [], gens[0]
+    for prev, g in zip(gens, gens[1:] + [None], strict=True):
+        if g is None or g != prev + 1:
+            parts.append(f"{start}" if start == prev else f"{start}-{prev}")
+            start = g
+    return ", ".join(parts)
+
+
 def _sample_text(hist: GenerationHistogram, stats) -> str:
     """What the heat maps count: ``"sample of M of N = ..."`` when the statistics give the
     population's size (``n_members``), else ``"M members"``."""
@@ -108,6 +120,7 @@ def plot_distributions(
     n_bins: int = 60,
     cmap: str = SEQUENTIAL,
     title: str | None = None,
+    trusted: int | None = None,
 ):
     """Heat maps over generations of chi (logit axis) and, in d = 2, theta and det q < 0.
 
@@ -122,6 +135,10 @@ def plot_distributions(
         are drawn.
     axes : sequence of axes, optional
         Three axes in d = 2 (chi, theta, hyperbolic fraction), one in d = 3.
+    trusted : int, optional
+        Last trusted generation (a scan's ``trusted_generations``): the generations after it
+        are shaded grey on every panel (gid ``past-horizon``) and named in the legend, as the
+        cobweb draws them hollow; a pool artefact past it must not read as a result.
 
     Returns
     -------
@@ -220,6 +237,18 @@ def plot_distributions(
         # and can land on the points)
         ax.legend(loc="lower right" if np.nanmean(sample) > 0.5 else "upper right")
         ax.grid(alpha=0.3)
+    last = max(history)
+    if trusted is not None and trusted < last:
+        for k, ax in enumerate(flat[:n_panels]):
+            ax.axvspan(trusted + 0.5, last + 0.5, color="0.55", alpha=0.35, lw=0, zorder=4,
+                       gid="past-horizon",
+                       label=f"past the trusted horizon (g > {trusted})" if k == 0 else None)
+        flat[0].legend(title=source, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=3,
+                       frameon=False, handlelength=1.8, columnspacing=1.0)
+    drawn = _generations_text(hist.generations)
+    flat[0].rgflow_generations_text = drawn
+    fig.text(0.995, 0.995, f"generations drawn: {drawn} (blank columns: no sample stored)",
+             ha="right", va="top", fontsize=7, color="0.3", gid="drawn-generations")
     cbar = fig.colorbar(mesh, ax=list(flat[: (2 if dim == 2 else 1)]), shrink=0.9)
     counted = _sample_text(hist, stats)
     cbar.ax.yaxis.set_minor_locator(NullLocator())

@@ -206,8 +206,12 @@ def point_plane(ds, point: int, history=None, *, axes=None):
 def point_distributions(ds, point: int, history=None, *, axes=None):
     """The distributions figure of one point, with the full population's quantiles."""
     history = sample_history(ds, point) if history is None else history
+    horizon = (float(ds["trusted_generations"].values[point])
+               if "trusted_generations" in ds else np.nan)
+    trusted = int(horizon) if np.isfinite(horizon) else None
     return plot_distributions(
-        history, point_stats(ds, point), axes=axes, title=point_info(ds, point)["label"]
+        history, point_stats(ds, point), axes=axes, title=point_info(ds, point)["label"],
+        trusted=trusted,
     )
 
 

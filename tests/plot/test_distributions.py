@@ -84,3 +84,22 @@ def test_unsampled_generations_are_blank_columns():
     frac = mesh.get_array().reshape(-1, 6)  # bins x generations 0..5
     columns = ~np.all(np.ma.getmaskarray(frac), axis=0)
     assert columns.tolist() == [True, True, False, False, False, True]
+
+
+def test_generations_past_the_trusted_horizon_are_shaded_and_the_drawn_ones_named():
+    """From the figure's artists: every panel shades exactly the generations after the trusted
+    horizon, the legend names it, and the figure says which generations it draws."""
+    history = population_history(2, "near_fpa", 256, 8, seed=3, eps=0.05)
+    sparse = {g: rows for g, rows in history.items() if g <= 4 or g == 8}
+    fig, axes = distributions.plot_distributions(sparse, trusted=3)
+    for ax in axes:
+        spans = [a for a in ax.patches if a.get_gid() == "past-horizon"]
+        assert len(spans) == 1
+        x0, x1 = spans[0].get_x(), spans[0].get_x() + spans[0].get_width()
+        assert x0 == pytest.approx(3.5) and x1 == pytest.approx(8.5)
+    labels = [t.get_text() for t in axes[0].get_legend().get_texts()]
+    assert "past the trusted horizon (g > 3)" in labels
+    texts = [t.get_text() for t in fig.texts if t.get_gid() == "drawn-generations"]
+    assert texts == ["generations drawn: 0-4, 8 (blank columns: no sample stored)"]
+    fig, axes = distributions.plot_distributions(sparse, trusted=8)  # trusted throughout
+    assert not [a for ax in axes for a in ax.patches if a.get_gid() == "past-horizon"]
