@@ -4,14 +4,23 @@ from __future__ import annotations
 
 import argparse
 
-from rgflow.cli._args import int_range
+from rgflow.cli._args import announce_compile, int_range
 
 #: Largest --n of ``rgflow demo`` (its arrays take about 1.5 kB a pair in d = 3).
 DEMO_MAX_N = 10**6
 
 
 def add_parser(sub) -> None:
-    demo = sub.add_parser("demo", help="join a few random ensembles and print what it finds")
+    demo = sub.add_parser(
+        "demo",
+        help="join a few random ensembles and print what it finds",
+        description="Join pairs of random Gaussian constraints (d = 2 and 3, each joining "
+        "normal) with the fast block map and with its first-principles reference (the linear "
+        "algebra of force balance across the joining plane), and print the largest "
+        "difference of their projectors (round-off, about 1e-15, when the two agree) and the "
+        "median isotropic fraction chi before and after the join (chi = 0 on the FPA set, 1 "
+        "on the pressureless one).",
+    )
     demo.add_argument(
         "--n",
         type=int_range(1, DEMO_MAX_N),
@@ -28,6 +37,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    announce_compile("demo")
     import numpy as np
 
     import rgflow as rg

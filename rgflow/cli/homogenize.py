@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rgflow.cli._args import FIGURE_FORMATS
+from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import UsageError
 from rgflow.homogenize import batch as hb
 from rgflow.homogenize import dataset as hd
@@ -42,8 +42,13 @@ def add_parser(sub) -> None:
     p.add_argument("--offset", type=float, help="offset of near_pressureless")
     p.add_argument("--refine", type=int, default=1, help="sub-cells per cell and axis (default 1)")
     p.add_argument(
-        "--method", default="auto", choices=METHODS, help="linear algebra (default auto)"
-    )
+        "--method", default="auto", choices=METHODS,
+        help="how the periodic problem is discretised and solved: airy (d = 2: the Airy "
+        "stress function on the cells, force balance exact), staggered (any d: normal "
+        "stresses at cell centres, shear stresses on the edges), residual (dense least "
+        "squares on the staggered grid, an independent check for small fields), auto (airy "
+        "in d = 2, staggered in d = 3); default auto",
+    )  # fmt: skip
     p.add_argument(
         "--stencil", default=DEFAULT_STENCIL, choices=tuple(STENCILS),
         help=f"shear-stress stencil (default {DEFAULT_STENCIL})",
@@ -59,6 +64,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    announce_compile("homogenize")
     solve = {"method": args.method, "stencil": args.stencil}
     sides = args.side or [16]
     if args.field is not None:
