@@ -130,13 +130,28 @@ def write(complete):
                  "the horizon in time"),
     }
     summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
+    # the alternative the numbers decide between: the measured checks with the expected-
+    # ancestry formula of heavy-tailed laws (rgflow.trust.genealogy_horizon) as a safeguard
+    with_bound = []
+    for r in cases:
+        h = min(r["horizon"], r["horizon_genealogy"])
+        target = r["departure"] if r["departure"] is not None else r["generations"]
+        with_bound.append((r["departure"] is not None and h > r["departure"],
+                           h < target - SLACK))
+    summary["with_genealogy_bound"] = {
+        "blind": sum(b for b, _ in with_bound),
+        "needlessly_short": sum(s for _, s in with_bound),
+        "rule": "horizon = min(measured horizon, genealogy bound of heavy-tailed laws); "
+                "blind and needlessly short as above",
+    }
     study.write(
         {"ns": NS, "generations": GENERATIONS, "schedules": SCHEDULES, "replicas": REPLICAS,
          "check_replicas": CHECK_REPLICAS, "tree_runs": TREE_RUNS,
          "tree_members": TREE_MEMBERS, "tree_sample": TREE_SAMPLE, "slack": SLACK,
          "seed": SEED, "runs_planned": len(all_runs) * len(SCHEDULES),
          "trust_rules": trust.TRUST_RULES, "agreement_rule": trust.AGREEMENT_RULE,
-         "size_rule": trust.SIZE_RULE, "departure_rule": trust.DEPARTURE_RULE},
+         "size_rule": trust.SIZE_RULE, "departure_rule": trust.DEPARTURE_RULE,
+         "rows_resumed_from": resumed_from},
         {"cases": cases, "summary": summary},
     )
     return summary
@@ -144,6 +159,21 @@ def write(complete):
 
 
 cases = []
+resumed_from = None
+# resume: the runs of an earlier, interrupted run of the same parameters are kept (the runs
+# are done in a fixed order, so those are a prefix; each run's seeds depend on its place)
+previous = study.out / "trust_calibration.json"
+if previous.exists():
+    old_doc = json.loads(previous.read_text())
+    same = all(old_doc.get("parameters", {}).get(k) == v for k, v in (
+        ("ns", list(NS)), ("seed", SEED), ("tree_members", TREE_MEMBERS),
+        ("tree_runs", TREE_RUNS), ("replicas", REPLICAS)))
+    if same and "cases" in old_doc.get("results", {}):
+        cases = old_doc["results"]["cases"]
+        # where the kept rows were computed (the criterion's code is the same)
+        resumed_from = old_doc.get("resumed_from") or old_doc.get("provenance")
+done = {(r["dim"], r["ensemble"], json.dumps(r["parameters"], sort_keys=True), r["schedule"])
+        for r in cases}
 # the broad laws and the random-frame laws first: where the pool is known to be limited
 table = table_runs()
 first = [k for k in table if k[1] == "fpa_random_axes"]
@@ -155,6 +185,8 @@ if study.fast:  # CI: the Cauchy axis law, one random-frame law, one narrow clou
 for (dim, ensemble, items), entry in all_runs.items():
     params = dict(items)
     for schedule in SCHEDULES:
+        if (dim, ensemble, json.dumps(params, sort_keys=True), schedule) in done:
+            continue
         shared = replica_seed(SEED, dim, len(cases), 9)
         tree_nodes = [[] for _ in range(GENERATIONS[dim] + 1)]
         for t in range(TREE_RUNS):
