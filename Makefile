@@ -36,7 +36,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check rgflow symbolic tests benchmarks studies
 
 ## Benchmarks (by hand; figures are ratios against baselines measured in the same run).
-bench: bench-combine bench-pool bench-symbolic bench-compile
+bench: bench-combine bench-pool bench-tree bench-symbolic bench-compile
 
 bench-combine: $(STAMP)
 	cd benchmarks && ../$(BIN)/python bench_combine.py
