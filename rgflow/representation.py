@@ -196,13 +196,7 @@ def canonical_rows(rows, name: str = "p", *, copy: bool = True) -> np.ndarray:
     arr = np.array(rows, dtype=np.float64, copy=True if copy else None, order="C")
     c, m = arr.shape[-2:]
     flat = np.ascontiguousarray(arr.reshape(-1, c, m))
-    ok = np.empty(flat.shape[0], dtype=np.bool_)
-    if m == 3:
-        work = np.ascontiguousarray(flat[:, 0, :])
-        _join.canonicalise_d2(work, ok)
-        flat[:, 0, :] = work
-    else:
-        _join.canonicalise_d3(flat, ok, RANK_TOL)
+    ok = canonicalise_in_place(flat)
     if not np.all(ok):
         bad = int(np.flatnonzero(~ok)[0])
         raise InputError(
@@ -210,6 +204,20 @@ def canonical_rows(rows, name: str = "p", *, copy: bool = True) -> np.ndarray:
             f"{c} independent equations (relative tolerance {RANK_TOL:g})"
         )
     return flat.reshape(arr.shape)
+
+
+def canonicalise_in_place(flat: np.ndarray) -> np.ndarray:
+    """Canonical gauge of C-contiguous rows ``(N, c, m)`` in place (the kernels of
+    :func:`canonical_rows`); returns ``ok`` ``(N,)``, False where a constraint is zero or its
+    rows are dependent (those rows are left as the kernels leave them)."""
+    ok = np.empty(flat.shape[0], dtype=np.bool_)
+    if flat.shape[-1] == 3:
+        work = np.ascontiguousarray(flat[:, 0, :])
+        _join.canonicalise_d2(work, ok)
+        flat[:, 0, :] = work
+    else:
+        _join.canonicalise_d3(flat, ok, RANK_TOL)
+    return ok
 
 
 def canonical_p(p, name: str = "p") -> np.ndarray:

@@ -284,7 +284,7 @@ def materialised_tree(
         raw = ensembles.draw_raw(dim, ensemble, 2**generations,
                                  np.uint64(_tree.tree_member_key(key, np.int64(b))),
                                  values)
-        leaves.append(_canonical_or_nan(raw, dim))
+        leaves.append(_canonical_or_nan(raw))
     level = np.concatenate(leaves)
     out = [level]
     for g in range(1, generations + 1):
@@ -306,16 +306,9 @@ def materialised_tree(
     return out
 
 
-def _canonical_or_nan(raw: np.ndarray, dim: int) -> np.ndarray:
+def _canonical_or_nan(raw: np.ndarray) -> np.ndarray:
     flat = np.ascontiguousarray(raw)
-    ok = np.empty(flat.shape[0], dtype=np.bool_)
-    if dim == 2:
-        work = np.ascontiguousarray(flat[:, 0, :])
-        _join.canonicalise_d2(work, ok)
-        flat[:, 0, :] = work
-    else:
-        _join.canonicalise_d3(flat, ok, rep.RANK_TOL)
-    flat[~ok] = np.nan
+    flat[~rep.canonicalise_in_place(flat)] = np.nan
     return flat
 
 
