@@ -69,7 +69,7 @@ bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/bench_memory.py 2 10000000
 	$(BIN)/python benchmarks/bench_memory.py 3 2000000
 
-## Committed study results and studies/CLAIMS.md (about 75 minutes on 2 cores).
+## Committed study results and studies/CLAIMS.md (about 2 hours on 2 cores: trust_calibration alone takes 47 minutes).
 studies: $(STAMP)
 	$(BIN)/python studies/run_all.py --full
 
