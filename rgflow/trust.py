@@ -236,12 +236,18 @@ def trust_horizon(
     heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
     genealogy = bound if heavy and resampled else last
     if traces is not None:
-        agreement = min(replica_agreement(traces, observables=agreement_observables).horizon,
-                        last)
-        widths = [name for name in agreement_observables if name in SIZE_OBSERVABLES]
+        if len(traces) < 2:
+            raise InputError("traces: the agreement check needs at least two replica pools")
+        # every traced quantile once, for both checks
+        summaries = [trace_summary(t) for t in traces]
+        compared = _columns(agreement_observables)
+        agreement = min(_agreement([x[:, compared] for x in summaries], AGREEMENT_LEVEL,
+                                   AGREEMENT_TOLERANCE).horizon, last)
+        widths = _columns([name for name in agreement_observables if name in SIZE_OBSERVABLES])
         if quarter_traces is not None and widths:
-            agreement = min(agreement, size_agreement(traces, quarter_traces,
-                                                      observables=widths))
+            quarters = [trace_summary(t)[:, widths] for t in quarter_traces]
+            agreement = min(agreement, _size([x[:, widths] for x in summaries], quarters,
+                                             AGREEMENT_LEVEL, AGREEMENT_TOLERANCE))
         horizons = {"distance": distance, "law": law, "agreement": agreement}
     else:
         # no traced replicas (the scan's tasks): the expected-ancestry formula stands in
@@ -342,17 +348,34 @@ Carpenter and Buerkner, Bayesian Analysis 16, 667 (2021)) on the quantiles that 
 verdicts read, with rank-based (order-statistic) within-pool errors."""
 
 
-def _log_quantile_and_error(values: np.ndarray, level: float) -> tuple[float, float]:
-    """Log nearest-rank quantile of positive ``values`` and its order-statistic error."""
+def _log_quantiles(values: np.ndarray) -> np.ndarray:
+    """``(len(LAW_QUANTILES), 2)``: the log nearest-rank quantile of the positive ``values`` at
+    each level and its order-statistic error (NaN with fewer than 16 values), one sort."""
     x = np.sort(values[np.isfinite(values) & (values > 0)])
     n = x.size
+    out = np.full((len(LAW_QUANTILES), 2), np.nan)
     if n < 16:
-        return math.nan, math.nan
-    k = min(max(int(math.ceil(level * n)) - 1, 0), n - 1)
-    half = math.sqrt(n * level * (1.0 - level))
-    lo = min(max(int(math.floor(level * n - half)), 0), n - 1)
-    hi = min(max(int(math.ceil(level * n + half)), 0), n - 1)
-    return math.log(x[k]), 0.5 * (math.log(x[hi]) - math.log(x[lo]))
+        return out
+    for j, level in enumerate(LAW_QUANTILES):
+        k = min(max(int(math.ceil(level * n)) - 1, 0), n - 1)
+        half = math.sqrt(n * level * (1.0 - level))
+        lo = min(max(int(math.floor(level * n - half)), 0), n - 1)
+        hi = min(max(int(math.ceil(level * n + half)), 0), n - 1)
+        out[j] = math.log(x[k]), 0.5 * (math.log(x[hi]) - math.log(x[lo]))
+    return out
+
+
+def trace_summary(trace: np.ndarray) -> np.ndarray:
+    """``(generation, observable, level, 2)``: :func:`_log_quantiles` of every generation and
+    traced observable of one pool's trace ``(generation, observable, member)``, computed once
+    for every check that reads it."""
+    arr = np.asarray(trace, dtype=float)
+    return np.array([[_log_quantiles(arr[g, k]) for k in range(arr.shape[1])]
+                     for g in range(arr.shape[0])])
+
+
+def _columns(observables: Sequence[str]) -> list[int]:
+    return [TRACE_OBSERVABLES.index(name) for name in observables]
 
 
 @dataclass(frozen=True)
@@ -398,32 +421,30 @@ def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEV
         The traced observables compared (a rate is trusted as far as the law of what it
         measures is: a width rate compares ``pair_distance`` only).
     """
-    columns = [TRACE_OBSERVABLES.index(name) for name in observables]
-    arrays = [np.asarray(t, dtype=float)[:, columns] for t in traces]
-    reps = len(arrays)
-    if reps < 2:
+    if len(traces) < 2:
         raise InputError("traces: the agreement check needs at least two replica pools")
-    n_gen = min(a.shape[0] for a in arrays)
-    n_obs = arrays[0].shape[1]
-    tests = n_gen * n_obs * len(LAW_QUANTILES)
+    return _agreement([trace_summary(t)[:, _columns(observables)] for t in traces], level,
+                      tolerance)
+
+
+def _agreement(summaries: Sequence[np.ndarray], level: float, tolerance: float) -> Agreement:
+    """:func:`replica_agreement` on the replicas' :func:`trace_summary` of the compared
+    observables."""
+    reps = len(summaries)
+    n_gen = min(x.shape[0] for x in summaries)
+    quantiles = np.stack([x[:n_gen] for x in summaries])  # (replica, gen, obs, level, 2)
+    tests = n_gen * quantiles.shape[2] * quantiles.shape[3]
     critical = float(sps.chi2.isf(level / tests, reps - 1) / (reps - 1))
-    stat = np.zeros(n_gen)
-    spread = np.zeros(n_gen)
-    for g in range(n_gen):
-        for k in range(n_obs):
-            for p in LAW_QUANTILES:
-                pairs = [_log_quantile_and_error(a[g, k], p) for a in arrays]
-                logs = np.array([x[0] for x in pairs])
-                errors = np.array([x[1] for x in pairs])
-                if not (np.all(np.isfinite(logs)) and np.all(np.isfinite(errors))):
-                    continue
-                sd = float(np.std(logs, ddof=1))
-                spread[g] = max(spread[g], sd)
-                if sd <= tolerance:
-                    continue
-                within = float(np.mean(errors**2))
-                ratio = sd**2 / within if within > 0 else math.inf
-                stat[g] = max(stat[g], ratio)
+    logs, errors = quantiles[..., 0], quantiles[..., 1]
+    usable = np.all(np.isfinite(logs) & np.isfinite(errors), axis=0)  # (gen, obs, level)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.std(logs, axis=0, ddof=1)
+        ratio = sd**2 / np.mean(errors**2, axis=0)
+    sd = np.where(usable, sd, 0.0)
+    ratio = np.where(usable & (sd > tolerance), np.nan_to_num(ratio, nan=0.0, posinf=math.inf),
+                     0.0)
+    stat = ratio.reshape(n_gen, -1).max(axis=1)
+    spread = sd.reshape(n_gen, -1).max(axis=1)
     bad = np.flatnonzero(stat > critical)
     horizon = n_gen - 1 if bad.size == 0 else max(int(bad[0]) - 1, 0)
     return Agreement(horizon, stat, critical, spread)
@@ -452,27 +473,30 @@ def size_agreement(full: Sequence[np.ndarray], quarter: Sequence[np.ndarray],
 
     ``full``, ``quarter``: per replica, traced members ``(generation, observable, member)``.
     """
-    columns = [TRACE_OBSERVABLES.index(name) for name in observables]
-    a = [np.asarray(t, dtype=float)[:, columns] for t in full]
-    b = [np.asarray(t, dtype=float)[:, columns] for t in quarter]
-    if not a or not b:
+    if not full or not quarter:
         raise InputError("full, quarter: the size check needs pools of both sizes")
-    n_gen = min(min(x.shape[0] for x in a), min(x.shape[0] for x in b))
-    tests = n_gen * len(columns) * len(LAW_QUANTILES)
+    columns = _columns(observables)
+    return _size(*([trace_summary(t)[:, columns] for t in pools] for pools in (full, quarter)),
+                 level=level, tolerance=tolerance)
+
+
+def _size(full: Sequence[np.ndarray], quarter: Sequence[np.ndarray], level: float,
+          tolerance: float) -> int:
+    """:func:`size_agreement` on the pools' :func:`trace_summary` of the compared
+    observables."""
+    n_gen = min(x.shape[0] for x in [*full, *quarter])
+    a = np.stack([x[:n_gen] for x in full])  # (replica, gen, obs, level, 2)
+    b = np.stack([x[:n_gen] for x in quarter])
+    tests = n_gen * a.shape[2] * a.shape[3]
     critical = float(sps.norm.isf(level / tests / 2.0))
-    for g in range(n_gen):
-        for k in range(len(columns)):
-            for p in LAW_QUANTILES:
-                qa = np.array([_log_quantile_and_error(x[g, k], p) for x in a])
-                qb = np.array([_log_quantile_and_error(x[g, k], p) for x in b])
-                if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(qb))):
-                    continue
-                diff = abs(qa[:, 0].mean() - qb[:, 0].mean())
-                se = math.sqrt(float(np.mean(qa[:, 1] ** 2)) / len(a)
-                               + float(np.mean(qb[:, 1] ** 2)) / len(b))
-                if diff > tolerance and diff > critical * se:
-                    return max(g - 1, 0)
-    return n_gen - 1
+    usable = np.all(np.isfinite(a), axis=(0, 4)) & np.all(np.isfinite(b), axis=(0, 4))
+    diff = np.abs(a[..., 0].mean(axis=0) - b[..., 0].mean(axis=0))
+    se = np.sqrt(np.mean(a[..., 1] ** 2, axis=0) / a.shape[0]
+                 + np.mean(b[..., 1] ** 2, axis=0) / b.shape[0])
+    with np.errstate(invalid="ignore"):
+        bad_cells = usable & (diff > tolerance) & (diff > critical * se)
+    bad = np.flatnonzero(bad_cells.reshape(n_gen, -1).any(axis=1))
+    return n_gen - 1 if bad.size == 0 else max(int(bad[0]) - 1, 0)
 
 
 # ------------------------------------------------------------------ departure from the tree
@@ -516,12 +540,13 @@ def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
     -------
     int or None
     """
-    columns = [TRACE_OBSERVABLES.index(name) for name in observables]
-    arrays = [np.asarray(t, dtype=float)[:, columns] for t in pool]
-    reps = len(arrays)
-    if reps < 1:
+    if len(pool) < 1:
         raise InputError("pool: the departure needs at least one pool replica")
-    n_gen = min(min(a.shape[0] for a in arrays), len(tree))
+    columns = _columns(observables)
+    pools = [trace_summary(t)[:, columns] for t in pool]
+    n_gen = min(min(x.shape[0] for x in pools), len(tree))
+    quantiles = np.stack([x[:n_gen] for x in pools])  # (replica, gen, obs, level, 2)
+    reps = quantiles.shape[0]
     tests = n_gen * len(columns) * len(LAW_QUANTILES)
     critical = float(sps.chi2.isf(level / tests, reps))
     for g in range(n_gen):
@@ -529,11 +554,10 @@ def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
         if exact.shape[1] < DEPARTURE_MIN_NODES:
             break  # the tree's levels only get smaller
         for k in range(len(columns)):
-            for p in LAW_QUANTILES:
-                lt, st = _log_quantile_and_error(exact[k], p)
-                pairs = [_log_quantile_and_error(a[g, k], p) for a in arrays]
-                lr = np.array([x[0] for x in pairs])
-                sr = np.array([x[1] for x in pairs])
+            reference = _log_quantiles(exact[k])
+            for j in range(len(LAW_QUANTILES)):
+                lt, st = reference[j]
+                lr, sr = quantiles[:, g, k, j, 0], quantiles[:, g, k, j, 1]
                 if not (math.isfinite(lt) and np.all(np.isfinite(lr)) and np.all(np.isfinite(sr))):
                     continue
                 diff = lr - lt

@@ -26,7 +26,6 @@ from _common import Study
 
 from rgflow import trust
 from rgflow.pool import run_pool
-from rgflow.pool.step import schedule_normal
 from rgflow.pool.trace import member_trace
 from rgflow.stability.growth import (
     INVARIANT_SETS,
@@ -79,9 +78,8 @@ def pools(dim, ensemble, params, schedule, n, replicas, size_index, shared, trac
     for r in range(replicas):
         traced = []
 
-        def callback(g, rows, traced=traced):
-            own = schedule_normal(schedule, dim, max(g, 1), shared)
-            traced.append(member_trace(rows, dim, own))
+        def callback(_g, rows, traced=traced):
+            traced.append(member_trace(rows, dim))
 
         res = run_pool(dim, ensemble, n, GENERATIONS[dim],
                        seed=replica_seed(SEED, n, r, size_index), schedule=schedule,
@@ -194,8 +192,7 @@ for (dim, ensemble, items), entry in all_runs.items():
                           seed=replica_seed(SEED, 1, t, 3), schedule=schedule,
                           schedule_seed=shared, sample=TREE_SAMPLE, **params)
             for g, rows in enumerate(tr.samples):
-                own = schedule_normal(schedule, dim, max(g, 1), shared)
-                tree_nodes[g].append(member_trace(rows, dim, own, members=rows.shape[0]))
+                tree_nodes[g].append(member_trace(rows, dim, members=rows.shape[0]))
         trees = [np.concatenate(nodes, axis=1) for nodes in tree_nodes]
         if cases:
             write(complete=False)  # every finished run is a valid (incomplete) result

@@ -196,7 +196,6 @@ def test_scan_of_the_exact_cauchy_axis_law_is_pool_limited_early():
 # ------------------------------------------------------------------ the measured check
 def _traced_pools(dim, ensemble, n, generations, replicas, schedule="alternating",
                   shared=7, **params):
-    from rgflow.pool.step import schedule_normal
     from rgflow.pool.trace import member_trace
 
     stats, traces = [], []
@@ -204,8 +203,7 @@ def _traced_pools(dim, ensemble, n, generations, replicas, schedule="alternating
         traced = []
 
         def callback(g, rows, traced=traced):
-            traced.append(member_trace(rows, dim, schedule_normal(schedule, dim, max(g, 1),
-                                                                   shared)))
+            traced.append(member_trace(rows, dim))
 
         res = run_pool(dim, ensemble, n, generations, seed=100 + r, schedule=schedule,
                        schedule_seed=shared, on_generation=callback, reuse_buffers=True,
@@ -216,14 +214,12 @@ def _traced_pools(dim, ensemble, n, generations, replicas, schedule="alternating
 
 
 def _tree_traces(dim, ensemble, generations, schedule, shared=7, **params):
-    from rgflow.pool.step import schedule_normal
     from rgflow.pool.trace import member_trace
     from rgflow.tree import run_tree
 
     tr = run_tree(dim, ensemble, 64, generations, seed=50, sample=8192, schedule=schedule,
                   schedule_seed=shared, **params)
-    return [member_trace(rows, dim, schedule_normal(schedule, dim, max(g, 1), shared),
-                         members=rows.shape[0]) for g, rows in enumerate(tr.samples)]
+    return [member_trace(rows, dim, members=rows.shape[0]) for rows in tr.samples]
 
 
 def test_agreement_ends_the_exact_cauchy_law_by_generation_12_by_itself():

@@ -10,10 +10,9 @@ position (never by value):
 * ``one_minus_chi``: ``1 - chi``, without cancellation (the distance to the pressureless set
   is its square root times sqrt 2; near that set chi's logarithm sees nothing);
 * ``pair_distance``: ``||P_a - P_b||_F`` of disjoint member pairs (first half against second
-  half of the subsample): the law's width with no reference point and no chart;
-* ``chart_spread``: ``|X - X_med|`` in the chart ``Q_tt = I`` of the generation's normal, the
-  member's distance from the population's coordinate-wise median (the pool's own width
-  statistic).
+  half of the subsample): the law's width with no reference point and no chart (the chart
+  spread ``|X - X_med|`` is not traced: measured from each pool's own median, its low
+  quantiles move by more than their order-statistic error).
 """
 
 from __future__ import annotations
@@ -22,14 +21,12 @@ from typing import Final
 
 import numpy as np
 
-from rgflow import blockmap as bm
 from rgflow import representation as rep
-from rgflow.pool.statistics import complement_basis
 
 #: Members traced per generation at most (stride subsample).
 TRACE_MEMBERS: Final = 8192
 #: The traced observables, in the order of :func:`member_trace`'s rows.
-TRACE_OBSERVABLES: Final = ("chi", "one_minus_chi", "pair_distance", "chart_spread")
+TRACE_OBSERVABLES: Final = ("chi", "one_minus_chi", "pair_distance")
 
 
 def trace_stride(n: int, members: int = TRACE_MEMBERS) -> int:
@@ -37,8 +34,7 @@ def trace_stride(n: int, members: int = TRACE_MEMBERS) -> int:
     return max(1, -(-n // members))
 
 
-def member_trace(rows: np.ndarray, dim: int, normal, members: int = TRACE_MEMBERS
-                 ) -> np.ndarray:
+def member_trace(rows: np.ndarray, dim: int, members: int = TRACE_MEMBERS) -> np.ndarray:
     """Values ``(len(TRACE_OBSERVABLES), k)`` of the traced observables of canonical rows
     ``(N, c, m)``, over the stride subsample of at most ``members`` members (NaN rows of
     dropped members removed first)."""
@@ -55,23 +51,7 @@ def member_trace(rows: np.ndarray, dim: int, normal, members: int = TRACE_MEMBER
     a, b = sub[:half], sub[half : 2 * half]
     pair = pair_distance(a, b)
     pair = np.concatenate([pair, np.full(sub.shape[0] - half, np.nan)])
-    tangential = bm.tangential_basis(normal, dim)
-    complement = complement_basis(tangential)
-    q_t = np.einsum("kcm,mt->kct", sub, tangential)
-    q_n = np.einsum("kcm,mj->kcj", sub, complement)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if dim == 2:
-            coords = (q_n[:, 0, :] / q_t[:, 0, :]).reshape(sub.shape[0], -1)
-        else:
-            det = np.linalg.det(q_t)
-            safe = np.where(np.abs(det)[:, None, None] > 0, q_t, np.eye(3))
-            coords = np.linalg.solve(safe, q_n).reshape(sub.shape[0], -1)
-            coords[np.abs(det) == 0] = np.inf
-    finite = np.all(np.isfinite(coords), axis=1)
-    centre = np.median(coords[finite], axis=0) if finite.any() else 0.0
-    spread = np.where(finite, np.linalg.norm(np.where(finite[:, None], coords - centre, 0.0),
-                                             axis=1), np.inf)
-    return np.stack([chi, one_minus_chi, pair, spread])
+    return np.stack([chi, one_minus_chi, pair])
 
 
 def pair_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

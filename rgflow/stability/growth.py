@@ -45,7 +45,6 @@ from rgflow._version import __version__
 from rgflow.blockmap import combine
 from rgflow.errors import InputError
 from rgflow.pool import run_pool
-from rgflow.pool.step import schedule_normal
 from rgflow.pool.trace import member_trace
 from rgflow.representation import canonical_rows, isotropic_fraction, p_to_rows, rows_to_p
 
@@ -182,8 +181,7 @@ def _series(dim: int, ensemble: str, schedule: str, n: int, generations: int, se
         if observable == "offset":
             values.append(_offset(rows, reference))
         if trace:
-            own = schedule_normal(schedule, dim, max(generation, 1), schedule_seed, normal)
-            traced.append(member_trace(rows, dim, own))
+            traced.append(member_trace(rows, dim))
 
     res = run_pool(dim, ensemble, n, generations, seed=seed, schedule=schedule,
                    normal=normal, progress=False, on_generation=callback,
@@ -572,9 +570,8 @@ def law_rates(
         for size_index, size, out in ((0, n, logs), (1, n // 4, logs_q)):
             traced: list[np.ndarray] = []
 
-            def callback(generation: int, rows: np.ndarray, traced=traced) -> None:
-                own = schedule_normal(schedule, dim, max(generation, 1), shared, normal)
-                traced.append(member_trace(rows, dim, own))
+            def callback(_generation: int, rows: np.ndarray, traced=traced) -> None:
+                traced.append(member_trace(rows, dim))
 
             res = run_pool(dim, ensemble, size, generations, seed=replica_seed(seed, 0, r,
                            size_index), schedule=schedule, normal=normal, progress=False,
