@@ -193,6 +193,8 @@ def trust_horizon(
     traces: Sequence[np.ndarray] | None = None,
     agreement_observables: Sequence[str] = AGREEMENT_OBSERVABLES,
     quarter_traces: Sequence[np.ndarray] | None = None,
+    trace_summaries: Sequence[np.ndarray] | None = None,
+    quarter_summaries: Sequence[np.ndarray] | None = None,
 ) -> TrustHorizon:
     """Trusted horizon of a pool run of ``n`` members by :data:`TRUST_RULES`.
 
@@ -220,6 +222,9 @@ def trust_horizon(
         The traced observables the agreement check compares.
     quarter_traces : sequence of arrays, optional
         The traced members of the pools of ``N / 4`` (:func:`size_agreement`).
+    trace_summaries, quarter_summaries : sequences of arrays, optional
+        In place of ``traces`` and ``quarter_traces``: their :func:`trace_summary` (all
+        :data:`~rgflow.pool.trace.TRACE_OBSERVABLES`), e.g. kept from an earlier run.
     """
     last = min(r["chart_spread"].shape[0] for r in full) - 1
     distance = last
@@ -235,17 +240,21 @@ def trust_horizon(
     ratio_max = float(finite.max()) if finite.size else math.nan
     heavy = bool(finite.size and ratio_max > HEAVY_TAIL_RATIO)
     genealogy = bound if heavy and resampled else last
-    if traces is not None:
-        if len(traces) < 2:
-            raise InputError("traces: the agreement check needs at least two replica pools")
+    if traces is not None and trace_summaries is None:
         # every traced quantile once, for both checks
-        summaries = [trace_summary(t) for t in traces]
+        trace_summaries = [trace_summary(t) for t in traces]
+    if quarter_traces is not None and quarter_summaries is None:
+        quarter_summaries = [trace_summary(t) for t in quarter_traces]
+    if trace_summaries is not None:
+        summaries = list(trace_summaries)
+        if len(summaries) < 2:
+            raise InputError("traces: the agreement check needs at least two replica pools")
         compared = _columns(agreement_observables)
         agreement = min(_agreement([x[:, compared] for x in summaries], AGREEMENT_LEVEL,
                                    AGREEMENT_TOLERANCE).horizon, last)
         widths = _columns([name for name in agreement_observables if name in SIZE_OBSERVABLES])
-        if quarter_traces is not None and widths:
-            quarters = [trace_summary(t)[:, widths] for t in quarter_traces]
+        if quarter_summaries is not None and widths:
+            quarters = [x[:, widths] for x in quarter_summaries]
             agreement = min(agreement, _size([x[:, widths] for x in summaries], quarters,
                                              AGREEMENT_LEVEL, AGREEMENT_TOLERANCE))
         horizons = {"distance": distance, "law": law, "agreement": agreement}
@@ -256,7 +265,7 @@ def trust_horizon(
     trusted = min(horizons.values())
     limited_by = "" if trusted >= last else min(horizons, key=lambda k: horizons[k])
     return TrustHorizon(trusted, distance, law, genealogy, heavy, ratio_max, limited_by,
-                        agreement if traces is not None else -1)
+                        agreement if trace_summaries is not None else -1)
 
 
 #: Two-sided level of one generation's departure test, and the run of consecutive generations
@@ -542,19 +551,32 @@ def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
     """
     if len(pool) < 1:
         raise InputError("pool: the departure needs at least one pool replica")
+    nodes = np.array([np.asarray(level).shape[1] for level in tree])
+    reference = np.array([[_log_quantiles(np.asarray(level[k], dtype=float))
+                           for k in range(np.asarray(level).shape[0])] for level in tree])
+    return departure_of_summaries([trace_summary(t) for t in pool], reference, nodes, level,
+                                  tolerance, observables)
+
+
+def departure_of_summaries(pool: Sequence[np.ndarray], tree: np.ndarray, nodes: np.ndarray,
+                           level: float = AGREEMENT_LEVEL,
+                           tolerance: float = AGREEMENT_TOLERANCE,
+                           observables: Sequence[str] = AGREEMENT_OBSERVABLES) -> int | None:
+    """:func:`tree_departure` on :func:`trace_summary` arrays: ``pool`` per replica
+    ``(generation, observable, level, 2)``, ``tree`` the same of the tree's nodes, ``nodes``
+    the tree's node count per generation."""
     columns = _columns(observables)
-    pools = [trace_summary(t)[:, columns] for t in pool]
+    pools = [np.asarray(x)[:, columns] for x in pool]
     n_gen = min(min(x.shape[0] for x in pools), len(tree))
     quantiles = np.stack([x[:n_gen] for x in pools])  # (replica, gen, obs, level, 2)
     reps = quantiles.shape[0]
     tests = n_gen * len(columns) * len(LAW_QUANTILES)
     critical = float(sps.chi2.isf(level / tests, reps))
     for g in range(n_gen):
-        exact = np.asarray(tree[g], dtype=float)[columns]
-        if exact.shape[1] < DEPARTURE_MIN_NODES:
+        if nodes[g] < DEPARTURE_MIN_NODES:
             break  # the tree's levels only get smaller
-        for k in range(len(columns)):
-            reference = _log_quantiles(exact[k])
+        for k, column in enumerate(columns):
+            reference = tree[g][column]
             for j in range(len(LAW_QUANTILES)):
                 lt, st = reference[j]
                 lr, sr = quantiles[:, g, k, j, 0], quantiles[:, g, k, j, 1]

@@ -20,6 +20,7 @@
 
 # %%
 import json
+import sys
 
 import numpy as np
 from _common import Study
@@ -38,6 +39,8 @@ from rgflow.tree import run_tree
 
 study = Study("trust_calibration", "pool trust vs the exact tree route")
 NS = study.pick((4096,), (4096, 16384))
+#: the broad laws (where the pool is known to be limited) also at N = 65536
+BROAD_NS = study.pick((4096,), (4096, 16384, 65536))
 GENERATIONS = {2: study.pick(12, 24), 3: study.pick(10, 22)}
 #: random_axis joins along axes as alternating does, in random order: its pools are
 #: calibrated through the two that bracket it (a stated omission, for the study's time)
@@ -85,11 +88,36 @@ def pools(dim, ensemble, params, schedule, n, replicas, size_index, shared, trac
                        seed=replica_seed(SEED, n, r, size_index), schedule=schedule,
                        schedule_seed=shared, progress=False, reuse_buffers=True,
                        on_generation=callback if trace else None, **params)
-        stats = {v: res.stats[v].values.astype(float)
-                 for v in ("chi", "one_minus_chi", "chart_spread", "distance_median",
-                           "distance_fpa", "distance_pressureless")}
-        out.append((stats, np.array(traced) if trace else None))
+        stats = {v: res.stats[v].values.astype(float) for v in STAT_VARIABLES}
+        out.append((stats, trust.trace_summary(np.array(traced)) if trace else None))
     return out
+
+
+STAT_VARIABLES = ("chi", "one_minus_chi", "chart_spread", "distance_median", "distance_fpa",
+                  "distance_pressureless")
+
+
+def run_name(dim, ensemble, params, schedule):
+    items = "_".join(f"{k}{v:g}" for k, v in sorted(params.items()))
+    return f"d{dim}_{ensemble}_{schedule}_{items or 'default'}"
+
+
+def save_pools(path, full, quarter):
+    arrays = {"full_summary": np.stack([t for _, t in full]),
+              "quarter_summary": np.stack([t for _, t in quarter])}
+    for tag, pools_ in (("full", full), ("quarter", quarter)):
+        for v in STAT_VARIABLES:
+            arrays[f"{tag}_{v}"] = np.stack([s[v] for s, _ in pools_])
+    np.savez_compressed(path, **arrays)
+
+
+def load_pools(path):
+    with np.load(path) as z:
+        full = [({v: z[f"full_{v}"][r] for v in STAT_VARIABLES}, z["full_summary"][r])
+                for r in range(z["full_summary"].shape[0])]
+        quarter = [({v: z[f"quarter_{v}"][r] for v in STAT_VARIABLES}, z["quarter_summary"][r])
+                   for r in range(z["quarter_summary"].shape[0])]
+    return full, quarter
 
 
 def observable_series(stats, observable, ensemble):
@@ -146,46 +174,49 @@ def write(complete):
         {"ns": NS, "generations": GENERATIONS, "schedules": SCHEDULES, "replicas": REPLICAS,
          "check_replicas": CHECK_REPLICAS, "tree_runs": TREE_RUNS,
          "tree_members": TREE_MEMBERS, "tree_sample": TREE_SAMPLE, "slack": SLACK,
-         "seed": SEED, "runs_planned": len(all_runs) * len(SCHEDULES),
+         "broad_ns": BROAD_NS, "seed": SEED, "runs_planned": len(runs),
          "trust_rules": trust.TRUST_RULES, "agreement_rule": trust.AGREEMENT_RULE,
-         "size_rule": trust.SIZE_RULE, "departure_rule": trust.DEPARTURE_RULE,
-         "rows_resumed_from": resumed_from},
+         "size_rule": trust.SIZE_RULE, "departure_rule": trust.DEPARTURE_RULE},
         {"cases": cases, "summary": summary},
     )
     return summary
 
 
 
-cases = []
-resumed_from = None
-# resume: the runs of an earlier, interrupted run of the same parameters are kept (the runs
-# are done in a fixed order, so those are a prefix; each run's seeds depend on its place)
-previous = study.out / "trust_calibration.json"
-if previous.exists():
-    old_doc = json.loads(previous.read_text())
-    same = all(old_doc.get("parameters", {}).get(k) == v for k, v in (
-        ("ns", list(NS)), ("seed", SEED), ("tree_members", TREE_MEMBERS),
-        ("tree_runs", TREE_RUNS), ("replicas", REPLICAS)))
-    if same and "cases" in old_doc.get("results", {}):
-        cases = old_doc["results"]["cases"]
-        # where the kept rows were computed (the criterion's code is the same)
-        resumed_from = old_doc.get("resumed_from") or old_doc.get("provenance")
-done = {(r["dim"], r["ensemble"], json.dumps(r["parameters"], sort_keys=True), r["schedule"])
-        for r in cases}
+# %% [markdown]
+# ## The runs, kept
+# Every run's pools and tree are reduced to what the checks read (``trust.trace_summary`` of
+# the traced members, the pools' quantile statistics, the tree's log quantiles and node
+# counts) and kept under ``studies/out/trust_calibration/<mode>/`` (not committed: a function
+# of the parameters and seed, remade by running the study).  The kept runs are the
+# checkpoint: an interrupted study resumes from them, and ``--evaluate`` re-applies the
+# criteria to them without running anything.
+
+# %%
+CACHE = study.out.parent.parent / "out" / "trust_calibration" / study.mode
+CACHE.mkdir(parents=True, exist_ok=True)
 # the broad laws and the random-frame laws first: where the pool is known to be limited
 table = table_runs()
 first = [k for k in table if k[1] == "fpa_random_axes"]
-all_runs = {**broad_runs(), **{k: table[k] for k in first},
+broad = broad_runs()
+all_runs = {**broad, **{k: table[k] for k in first},
             **{k: v for k, v in table.items() if k not in first}}
 if study.fast:  # CI: the Cauchy axis law, one random-frame law, one narrow cloud
-    keep = [next(iter(broad_runs())), first[0], next(k for k in table if k not in first)]
+    keep = [next(iter(broad)), first[0], next(k for k in table if k not in first)]
     all_runs = {k: all_runs[k] for k in keep}
-for (dim, ensemble, items), entry in all_runs.items():
-    params = dict(items)
-    for schedule in SCHEDULES:
-        if (dim, ensemble, json.dumps(params, sort_keys=True), schedule) in done:
-            continue
-        shared = replica_seed(SEED, dim, len(cases), 9)
+EVALUATE_ONLY = "--evaluate" in sys.argv
+
+
+def sizes(key):
+    return BROAD_NS if key in broad else NS
+
+
+def compute(index, dim, ensemble, params, schedule):
+    """Run (or find kept) the tree and the pools of one run; return the kept file paths."""
+    name = run_name(dim, ensemble, params, schedule)
+    shared = replica_seed(SEED, dim, index, 9)
+    tree_path = CACHE / f"{name}_tree.npz"
+    if not tree_path.exists() and not EVALUATE_ONLY:
         tree_nodes = [[] for _ in range(GENERATIONS[dim] + 1)]
         for t in range(TREE_RUNS):
             tr = run_tree(dim, ensemble, TREE_MEMBERS, GENERATIONS[dim],
@@ -194,48 +225,81 @@ for (dim, ensemble, items), entry in all_runs.items():
             for g, rows in enumerate(tr.samples):
                 tree_nodes[g].append(member_trace(rows, dim, members=rows.shape[0]))
         trees = [np.concatenate(nodes, axis=1) for nodes in tree_nodes]
-        if cases:
-            write(complete=False)  # every finished run is a valid (incomplete) result
-        for n in NS:
+        reference = np.array([[trust._log_quantiles(level[k]) for k in range(level.shape[0])]
+                              for level in trees])
+        np.savez_compressed(tree_path, summary=reference,
+                            nodes=np.array([level.shape[1] for level in trees]))
+    pool_paths = {}
+    for n in sizes((dim, ensemble, tuple(sorted(params.items())))):
+        path = CACHE / f"{name}_N{n}.npz"
+        if not path.exists() and not EVALUATE_ONLY:
             full = pools(dim, ensemble, params, schedule, n, REPLICAS, 0, shared, True)
             quarter = pools(dim, ensemble, params, schedule, n // 4, CHECK_REPLICAS, 1, shared,
                             True)
-            for observable, label in zip(entry["observables"], entry["labels"], strict=True):
-                compared = agreement_observables(observable, ensemble)
-                departure = trust.tree_departure([t for _, t in full], trees,
-                                                 observables=compared)
-                check = full[:CHECK_REPLICAS]
-                lf = np.array([observable_series(s, observable, ensemble) for s, _ in check])
-                lq = np.array([observable_series(s, observable, ensemble) for s, _ in quarter])
-                if observable == "width":  # as law_rates: changes since generation 0
-                    lf, lq = lf - lf[:, :1], lq - lq[:, :1]
-                th = trust.trust_horizon([s for s, _ in check], [s for s, _ in quarter], n,
-                                         lf, lq, law_observables=law_observables(observable,
-                                                                                 ensemble),
-                                         traces=[t for _, t in check],
-                                         agreement_observables=compared,
-                                         quarter_traces=[t for _, t in quarter])
-                run_length = GENERATIONS[dim]
-                blind = departure is not None and th.trusted > departure
-                target = departure if departure is not None else run_length
-                short = th.trusted < target - SLACK
-                row = {
-                    "case": f"d={dim} {ensemble} {label} [{observable}] {schedule} "
-                            + " ".join(f"{k}={v:g}" for k, v in params.items()),
-                    "dim": dim, "ensemble": ensemble, "parameters": params,
-                    "schedule": schedule, "observable": observable, "N": n,
-                    "generations": run_length, "horizon": th.trusted,
-                    "departure": departure, "limited_by": th.limited_by or "run length",
-                    "horizon_distance": th.distance, "horizon_law": th.law,
-                    "horizon_agreement": th.agreement, "horizon_genealogy": th.genealogy,
-                    "blind": bool(blind), "needlessly_short": bool(short),
-                    "genealogy_would_cut": bool(th.genealogy < th.trusted),
-                    "genealogy_needed": bool(blind and th.genealogy <= (departure or 0)),
-                }
-                cases.append(row)
-                print(f"{row['case']:90s} N={n:<7d} horizon {th.trusted:2d} "
-                      f"({row['limited_by']}) departure {departure} genealogy {th.genealogy}"
-                      + ("  BLIND" if blind else "") + ("  SHORT" if short else ""),
-                      flush=True)
+            save_pools(path, full, quarter)
+        pool_paths[n] = path
+    return tree_path, pool_paths
 
-print(write(complete=True))
+
+def evaluate(dim, ensemble, params, schedule, entry, tree_path, pool_paths):
+    """The calibration rows of one run: every criterion's horizon and the departure."""
+    rows = []
+    if not tree_path.exists():
+        return rows
+    with np.load(tree_path) as z:
+        tree_summary, tree_nodes = z["summary"], z["nodes"]
+    for n, path in pool_paths.items():
+        if not path.exists():
+            continue
+        full, quarter = load_pools(path)
+        for observable, label in zip(entry["observables"], entry["labels"], strict=True):
+            compared = agreement_observables(observable, ensemble)
+            departure = trust.departure_of_summaries([t for _, t in full], tree_summary,
+                                                     tree_nodes, observables=compared)
+            check = full[:CHECK_REPLICAS]
+            lf = np.array([observable_series(s, observable, ensemble) for s, _ in check])
+            lq = np.array([observable_series(s, observable, ensemble) for s, _ in quarter])
+            if observable == "width":  # as law_rates: changes since generation 0
+                lf, lq = lf - lf[:, :1], lq - lq[:, :1]
+            th = trust.trust_horizon([s for s, _ in check], [s for s, _ in quarter], n, lf, lq,
+                                     law_observables=law_observables(observable, ensemble),
+                                     agreement_observables=compared,
+                                     trace_summaries=[t for _, t in check],
+                                     quarter_summaries=[t for _, t in quarter])
+            run_length = GENERATIONS[dim]
+            blind = departure is not None and th.trusted > departure
+            target = departure if departure is not None else run_length
+            short = th.trusted < target - SLACK
+            rows.append({
+                "case": f"d={dim} {ensemble} {label} [{observable}] {schedule} "
+                        + " ".join(f"{k}={v:g}" for k, v in params.items()),
+                "dim": dim, "ensemble": ensemble, "parameters": params,
+                "schedule": schedule, "observable": observable, "N": n,
+                "generations": run_length, "horizon": th.trusted,
+                "departure": departure, "limited_by": th.limited_by or "run length",
+                "horizon_distance": th.distance, "horizon_law": th.law,
+                "horizon_agreement": th.agreement, "horizon_genealogy": th.genealogy,
+                "blind": bool(blind), "needlessly_short": bool(short),
+                "genealogy_would_cut": bool(th.genealogy < th.trusted),
+                "genealogy_needed": bool(blind and th.genealogy <= (departure or 0)),
+            })
+    return rows
+
+
+cases = []
+runs = [(dim, ensemble, dict(items), schedule, entry)
+        for (dim, ensemble, items), entry in all_runs.items() for schedule in SCHEDULES]
+for index, (dim, ensemble, params, schedule, entry) in enumerate(runs):
+    paths = compute(index, dim, ensemble, params, schedule)
+    new_rows = evaluate(dim, ensemble, params, schedule, entry, *paths)
+    cases.extend(new_rows)
+    for row in new_rows:
+        print(f"{row['case']:90s} N={row['N']:<7d} horizon {row['horizon']:2d} "
+              f"({row['limited_by']}) departure {row['departure']} genealogy "
+              f"{row['horizon_genealogy']}" + ("  BLIND" if row["blind"] else "")
+              + ("  SHORT" if row["needlessly_short"] else ""), flush=True)
+    if index + 1 < len(runs):
+        write(complete=False)  # every finished run is a valid (incomplete) result
+
+print(write(complete=len(cases) == sum(len(e["observables"]) * len(sizes((d, en, tuple(
+    sorted(p.items())))))for d, en, p, _, e in runs)))
