@@ -49,7 +49,7 @@ from rgflow.stability import (
     tree_law_rates,
     tree_rates,
 )
-from rgflow.stability.table import TABLE_RULE, stability_table
+from rgflow.stability.table import TABLE_RULE, TREE_GENERATIONS, TREE_MEMBERS, stability_table
 from symbolic.symmetries import SCHEDULES, schedule_symmetries
 
 study = Study("stability_spectrum", __doc__ or "")
@@ -266,8 +266,12 @@ print(f"agree with the pool (rule): kicked {part_b['kicked_law_agrees_with_pool'
 N_C = study.pick(2048, 8192)
 GEN_C = study.pick(16, 30)
 REPL_C = study.pick(3, 4)
+#: the tree route of the table: to the physical range (g = 24 in d = 2, 22 in d = 3: 1.7e7
+#: and 4.2e6 grains per block) in the full study, one run of 64 members, its error the
+#: jackknife over members (rgflow.stability.table.TREE_GENERATIONS, TREE_MEMBERS)
+G_TREE_C = study.pick(10, None)
 tab = stability_table(n=N_C, generations=GEN_C, replicas=REPL_C, seed=SEED,
-                      tree_generations=G_TREE, tree_members=M_TREE)
+                      tree_generations=G_TREE_C)
 table = []
 for i in range(tab.sizes["row"]):
     r = tab.isel(row=i)
@@ -291,8 +295,11 @@ for i in range(tab.sizes["row"]):
         entry["tree"] = {"route": "tree", "kick": num("kick"), "rate": num("rate"),
                          "rate_error": num("rate_error"), "window_trusted": True,
                          "window": [num("window_start"), num("window_stop")],
-                         "replicas": REPL_C, "generations": G_TREE,
-                         "members_final": M_TREE}
+                         "replicas": num("verdict_replicas"),
+                         "error": "jackknife over groups of members (replicas: the groups)",
+                         "generations": G_TREE_C or TREE_GENERATIONS[num("dim")],
+                         "members_final": TREE_MEMBERS,
+                         "grains": num("grains")}
     table.append(entry)
     print(f"d={entry['dim']} {entry['fixed_point']:17s} {entry['perturbation']:22s} "
           f"{entry['schedule']:16s} " + "; ".join(

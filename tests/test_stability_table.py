@@ -37,13 +37,14 @@ def test_verdicts_are_rate_verdict_of_the_rates_and_routes_follow_the_horizon(ta
     assert table.sizes["row"] == 6
     for i in range(table.sizes["row"]):
         r = table.isel(row=i)
-        assert str(r.verdict.values) == vd.rate_verdict(float(r.rate), float(r.rate_error),
-                                                         replicas=3)
         # the tree route exactly where the pool's measured horizon ends before the window
-        # (distance rows)
+        # (distance rows); its error is the jackknife over 16 groups of members (one run)
         tree = (str(r.observable.values) == "distance"
                 and int(r.horizon) < int(table.attrs["generations"]))
         assert (str(r.route.values) == "tree") == tree
+        assert int(r.verdict_replicas) == (16 if tree else 3)
+        assert str(r.verdict.values) == vd.rate_verdict(float(r.rate), float(r.rate_error),
+                                                         replicas=int(r.verdict_replicas))
     width = table.where(table.perturbation == "width", drop=True)
     np.testing.assert_allclose(width.rate.values, WIDTH_RATE, atol=0.01)
     assert set(width.verdict.values) == {"stable"}
@@ -115,8 +116,12 @@ def test_cli_writes_the_table_with_provenance_and_resumes(tmp_path, capsys):
     assert "rgflow_version" in ds.attrs and "git_commit" in ds.attrs
     assert json.loads(ds.attrs["parameters"])["n"] == 256
     for i in range(ds.sizes["row"]):
+        # Student-t over the 2 replicas, or over the 16 jackknife groups of a tree row
+        replicas = 16 if str(ds.route[i].values) == "tree" else 2
+        assert int(ds.verdict_replicas[i]) == replicas
         assert str(ds.verdict[i].values) == vd.rate_verdict(float(ds.rate[i]),
-                                                            float(ds.rate_error[i]), replicas=2)
+                                                            float(ds.rate_error[i]),
+                                                            replicas=replicas)
     # drop rows from the checkpoint, as a kill would: the rerun recomputes only those
     checkpoint = json.loads((out / "rows.json").read_text())
     kept = dict(list(checkpoint["rows"].items())[:5])

@@ -166,3 +166,22 @@ def test_run_tree_refuses_bad_input():
         run_tree(2, "near_fpa", 4, 4, seed=0, eps=-1.0)
     with pytest.raises(InputError, match="schedule"):
         run_tree(2, "near_fpa", 4, 4, seed=0, schedule="spiral")
+
+
+def test_single_run_jackknife_error_is_the_spread_of_independent_runs():
+    # tree_rates(replicas=1): the rate of all members and the delete-a-group jackknife error
+    # over its independent members.  Against the spread of 10 independent runs (each its own
+    # seed): the ratio of the mean jackknife se to their standard deviation lies in
+    # [0.55, 1.8] with 99 % probability for an honest se (chi^2 with 9 dof), and a narrow
+    # cloud's distance falls with the width, ln(1/sqrt 2) per join (exact).
+    from rgflow.stability.tree import JACKKNIFE_GROUPS
+
+    runs = [tree_rates(2, "near_fpa", "alternating", 1e-3, generations=10, members=64,
+                       replicas=1, seed=200 + s) for s in range(10)]
+    rates = np.array([float(r.rate) for r in runs])
+    errors = np.array([float(r.rate_error) for r in runs])
+    assert all(r.attrs["error_replicas"] == JACKKNIFE_GROUPS for r in runs)
+    ratio = errors.mean() / rates.std(ddof=1)
+    assert 0.55 <= ratio <= 1.8, ratio
+    exact = math.log(1.0 / math.sqrt(2.0))
+    assert abs(rates.mean() - exact) < 4 * rates.std(ddof=1) / math.sqrt(rates.size) + 1e-3

@@ -22,8 +22,8 @@ from rgflow.errors import InputError
 PRESETS = {
     "quick": {"n": 2048, "generations": 16, "replicas": 3, "tree_generations": 10,
               "tree_members": 128},
-    "full": {"n": 8192, "generations": 30, "replicas": 4, "tree_generations": 14,
-             "tree_members": 256},
+    "full": {"n": 8192, "generations": 30, "replicas": 4, "tree_generations": None,
+             "tree_members": 64},
 }
 CHECKPOINT = "rows.json"
 
@@ -45,7 +45,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
 
     def preset(name: str, what: str) -> str:
-        values = ", ".join(f"{key} {PRESETS[key][name]}" for key in PRESETS)
+        values = ", ".join(f"{key} {_shown(PRESETS[key][name])}" for key in PRESETS)
         return f"{what} (default: the preset's, {values})"
 
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
@@ -60,10 +60,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--replicas", type=int_range(2, 10**4),
                    help=preset("replicas", "independent replicas (the standard errors are "
                                "over them), in [2, 10^4]"))
-    p.add_argument("--tree-generations", type=int_range(2, 23),
+    p.add_argument("--tree-generations", type=int_range(2, 30),
                    help=preset("tree_generations", "generations of the tree route (every "
                                "member a join tree of its own fresh draws, no shared "
-                               "ancestry), in [2, 23]"))
+                               "ancestry), in [2, 30]"))
     p.add_argument("--tree-members", type=int_range(64, 2**23),
                    help=preset("tree_members", "members left at the tree route's last "
                                "generation, in [64, 2^23]"))
@@ -86,6 +86,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="discard the folder's checkpoint and start again")
     p.set_defaults(func=run)
     return p
+
+
+def _shown(value) -> str:
+    # the full preset's tree route runs to the physical range of each dimension
+    return "24 in d = 2 and 22 in d = 3" if value is None else str(value)
 
 
 def _parameters(args: argparse.Namespace) -> dict:

@@ -118,6 +118,15 @@ TABLE_CASES: Final = (
     Case(3, "fpa_random_frames", "fpa_random_axes", "distance", None, (1e-8, 1e-5)),
     Case(3, "fpa_random_frames", "fpa_random_axes", "distance", "isotropic", (1e-8, 1e-5)),
 )
+#: Generations of the tree route by default, per dimension: the physical range (a block after
+#: g generations holds 2^g grains: 1.7e7 in d = 2, 4.2e6 in d = 3, beyond the largest packings
+#: simulated grain by grain), and what 64 members reach in about a minute per row here
+#: (``benchmarks/bench_tree.py``).
+TREE_GENERATIONS: Final = {2: 24, 3: 22}
+#: Members of the tree route by default (one run, its rate error the jackknife over members:
+#: ``rgflow.stability.tree.JACKKNIFE_GROUPS``).
+TREE_MEMBERS: Final = 64
+
 #: Schedules of the default table; ``random_axis`` only in d = 2 (in d = 3 it is not run).
 TABLE_SCHEDULES: Final = ("alternating", "random_axis", "random_direction")
 
@@ -125,8 +134,10 @@ TABLE_RULE: Final = (
     "per row: the growth rate of the smallest kick (rgflow.stability.growth_rates, the window "
     "cut at the trusted horizon of rgflow.trust); where that horizon ends before the window "
     "and the observable is the distance, the tree route's rate (rgflow.stability.tree_rates, "
-    "no resampling) on [dim, tree generations] instead; verdict: rgflow.verdicts.rate_verdict "
-    "(Student-t over the replicas); 'linear': rgflow.stability.LINEAR_RULE over the two kicks; "
+    "no resampling; by default one run of 64 members to g = 24 in d = 2 and 22 in d = 3, "
+    "its error the jackknife over 16 groups of members) on [dim, tree generations] instead; "
+    "verdict: rgflow.verdicts.rate_verdict (Student-t over the replicas, or the jackknife's "
+    "groups); 'linear': rgflow.stability.LINEAR_RULE over the two kicks; "
     "'grains': 2^(window stop), the grains per block at the window's last generation"
 )
 
@@ -144,8 +155,9 @@ def stability_table(
     replicas: int = 4,
     seed: int = 20261218,
     schedules: Sequence[str] = TABLE_SCHEDULES,
-    tree_generations: int = 14,
-    tree_members: int = 256,
+    tree_generations: int | None = None,
+    tree_members: int = TREE_MEMBERS,
+    tree_replicas: int = 1,
     cases: Sequence[Case] = TABLE_CASES,
     completed: Mapping[str, Mapping[str, Any]] | None = None,
     on_row: Callable[[str, dict[str, Any]], None] | None = None,
@@ -161,8 +173,10 @@ def stability_table(
         :func:`rgflow.stability.growth_rates` call.
     schedules : sequence of str
         Joining schedules (``random_axis`` is run in d = 2 only).
-    tree_generations, tree_members
-        Size of the tree route (``tree_members * 2^tree_generations`` fresh draws per replica).
+    tree_generations, tree_members, tree_replicas
+        Size of the tree route (``tree_members * 2^tree_generations`` fresh draws per
+        replica); ``tree_generations`` None: :data:`TREE_GENERATIONS` of the row's dimension;
+        one replica: the jackknife over members (``rgflow.stability.tree_rates``).
     cases : sequence of Case
         The rows (default :data:`TABLE_CASES`).
     completed : mapping of str to dict, optional
@@ -189,8 +203,10 @@ def stability_table(
     int_in("n", n, 8)
     int_in("generations", generations, 2)
     int_in("replicas", replicas, 2)
-    int_in("tree_generations", tree_generations, 2)
+    if tree_generations is not None:
+        int_in("tree_generations", tree_generations, 2)
     int_in("tree_members", tree_members, 64)
+    int_in("tree_replicas", tree_replicas, 1)
     from rgflow.pool.step import SCHEDULES
 
     for s in schedules:
@@ -232,17 +248,25 @@ def stability_table(
             requested_stop = window[1] if window is not None else generations
             if case.observable == "distance" and rec["horizon"] < requested_stop:
                 # the pool's measured trust ends before the window: the exact route decides
+                tree_g = tree_generations or TREE_GENERATIONS[case.dim]
                 tr = tree_rates(case.dim, case.ensemble, schedule, float(case.kicks[0]),
-                                generations=tree_generations, members=tree_members,
-                                replicas=replicas, seed=seed,
+                                generations=tree_g, members=tree_members,
+                                replicas=tree_replicas, seed=seed,
                                 kick_parameter=case.kick_parameter,
-                                window=(case.dim, tree_generations), **case.fixed)
+                                window=(case.dim, tree_g), **case.fixed)
                 rec.update(route="tree", rate=float(tr.rate), rate_error=float(tr.rate_error),
                            window_start=int(tr.window_start), window_stop=int(tr.window_stop))
+                verdict_replicas = int(tr.attrs["error_replicas"])
+            else:
+                verdict_replicas = replicas
             # a block after g generations holds 2^g grains: the physical size the window covers
             rec["grains"] = float(2.0 ** rec["window_stop"])
             rec["exact_rate"] = EXACT_RATES.get((case.fixed_point, case.perturbation), math.nan)
-            rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"], replicas=replicas)
+            # the count whose Student-t threshold the verdict takes: replicas, or the groups
+            # of the tree's jackknife
+            rec["verdict_replicas"] = verdict_replicas
+            rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"],
+                                             replicas=verdict_replicas)
             records.append(rec)
             if on_row is not None:
                 on_row(key, rec)
@@ -260,7 +284,9 @@ def stability_table(
         "exact_rates": "linear order, symbolic.stability (EXACT_RATES)", "n": n,
         "generations": generations,
         "replicas": replicas, "seed": seed, "schedules": json.dumps(list(schedules)),
-        "dims": json.dumps(list(dims)), "tree_generations": tree_generations,
-        "tree_members": tree_members, "rgflow_version": __version__,
+        "dims": json.dumps(list(dims)),
+        "tree_generations": json.dumps(tree_generations or {
+            d: TREE_GENERATIONS[d] for d in dims}),
+        "tree_members": tree_members, "tree_replicas": tree_replicas, "rgflow_version": __version__,
     })
     return out

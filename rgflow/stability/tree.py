@@ -29,7 +29,7 @@ from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
 from rgflow.pool.result import QUANTILE_MEDIAN
-from rgflow.pool.trace import pair_distance
+from rgflow.pool.trace import member_trace, pair_distance
 from rgflow.stability.growth import (
     INVARIANT_SETS,
     KICK_PARAMETERS,
@@ -47,12 +47,21 @@ TREE_SAMPLE: Final = 16384
 #: Members left at the last generation at least (the median of fewer is too noisy to fit).
 MIN_MEMBERS: Final = 64
 
+#: Groups of members of the delete-a-group jackknife of a single tree run (``replicas=1``):
+#: each group is 1/16 of the members, a fixed fraction, as the jackknife of a median needs
+#: (delete-d, Shao and Wu, Ann. Statist. 17, 1176 (1989)); its Student-t has 15 degrees of
+#: freedom, where four replica runs at four times the cost have 3.
+JACKKNIFE_GROUPS: Final = 16
+
 TREE_RULE: Final = (
     "rate = mean over replicas of the least-squares slope of log(median distance to the "
     "invariant set) on the window [start, stop]; generation g holds 2^(G-g) M nodes, each "
     "joined from its own 2^g independent fresh draws (no resampling: no shared ancestry), "
     "of which at most the sample's size enter the median; nodes whose join changes rank are "
-    "dropped and counted; se = std(ddof=1) / sqrt(replicas)"
+    "dropped and counted; se = std(ddof=1) / sqrt(replicas); with one replica the slope of "
+    f"all members and the delete-a-group jackknife error over {JACKKNIFE_GROUPS} groups of "
+    "the independent top-level members (Student-t threshold with "
+    f"{JACKKNIFE_GROUPS - 1} degrees of freedom)"
 )
 
 
@@ -72,7 +81,8 @@ def pair_distances(rows: np.ndarray) -> np.ndarray:
     return pair_distance(rows[0 : 2 * half : 2], rows[1 : 2 * half : 2])
 
 
-def _checked(dim, ensemble, generations, members, replicas, window, kick=None, sample=None):
+def _checked(dim, ensemble, generations, members, replicas, window, kick=None, sample=None,
+             min_replicas=2):
     if dim not in (2, 3) or isinstance(dim, bool):
         raise InputError(f"dim: must be 2 or 3, got {dim!r}")
     if ensemble not in ensembles.LEAF_LAWS:
@@ -83,7 +93,7 @@ def _checked(dim, ensemble, generations, members, replicas, window, kick=None, s
         raise InputError(f"kick: expected a positive finite number, got {kick!r}")
     int_in("generations", generations, 2, MAX_TREE_GENERATIONS)
     int_in("members", members, MIN_MEMBERS)
-    int_in("replicas", replicas, 2)
+    int_in("replicas", replicas, min_replicas)
     if sample is not None:
         int_in("sample", sample, MIN_MEMBERS)
     start, stop = (dim, generations) if window is None else (int(window[0]), int(window[1]))
@@ -119,6 +129,41 @@ def _tree_logs(dim: int, ensemble: str, schedule: str, generations: int, members
                 values = stats[name].values[:, median]
             logs[k, r] = np.log(np.where(values > 0, values, 1e-300))
     return logs, dropped, sampled
+
+
+def _jackknife_logs(dim: int, ensemble: str, schedule: str, generations: int, members: int,
+                    seed: int, normal: int | None, params: dict[str, Any], sample: int,
+                    scheduler: str | None, name: str
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One tree run: the log median of ``name`` per generation of all members ``(1, gen)``
+    and of all but each group of members ``(group, gen)``, the dropped nodes ``(1, gen)`` and
+    the sample sizes."""
+    result = run_tree(dim, ensemble, members, generations, seed=replica_seed(seed, 0, 0, 3),
+                      schedule=schedule, normal=normal, sample=sample, scheduler=scheduler,
+                      **params)
+    stats = result.stats
+    groups = min(JACKKNIFE_GROUPS, members)
+    full = np.full((1, generations + 1), np.nan)
+    deleted = np.full((groups, generations + 1), np.nan)
+    set_name = name.removeprefix("distance_")
+    for g, (rows, owner) in enumerate(zip(result.samples, result.sample_members, strict=True)):
+        values = _distances(rows, dim, set_name)
+        full[0, g] = math.log(max(float(np.median(values)), 1e-300))
+        group = owner * groups // members
+        for k in range(groups):
+            rest = values[group != k]
+            if rest.size:
+                deleted[k, g] = math.log(max(float(np.median(rest)), 1e-300))
+    dropped = stats["n_dropped"].values.astype(np.int64)[None, :]
+    return full, deleted, dropped, stats["n_members"].values.astype(np.int64)
+
+
+def _distances(rows: np.ndarray, dim: int, invariant_set: str) -> np.ndarray:
+    """Per node, the projector distance to the invariant set: ``sqrt(2 chi)`` to the FPA
+    set, ``sqrt(2 (1 - chi))`` to the pressureless set (the pool's ``distance_<set>``, node
+    by node, from the cancellation-free ``rgflow.pool.trace``)."""
+    chi, one_minus_chi, _ = member_trace(rows, dim, members=rows.shape[0])
+    return np.sqrt(2.0 * (chi if invariant_set == "fpa" else one_minus_chi))
 
 
 def _fit(logs: np.ndarray, start: int, stop: int) -> tuple[float, float, np.ndarray, int]:
@@ -172,7 +217,9 @@ def tree_rates(
         Top-level blocks ``M`` per replica, the nodes left at generation ``G`` (at least
         :data:`MIN_MEMBERS`).
     replicas : int
-        Independent runs (>= 2); replica ``r`` draws with ``replica_seed(seed, 0, r, 3)``.
+        Independent runs; replica ``r`` draws with ``replica_seed(seed, 0, r, 3)``.  With 1,
+        one run and the delete-a-group jackknife over its members (:data:`JACKKNIFE_GROUPS`
+        groups; ``attrs["error_replicas"]`` is the count whose Student-t threshold applies).
     seed : int
     window : (int, int), optional
         Fit window ``[start, stop]`` (default ``[dim, generations]``).
@@ -194,13 +241,34 @@ def tree_rates(
     if ensemble not in KICK_PARAMETERS:
         raise InputError(f"ensemble: the tree route's kicks need one of "
                          f"{', '.join(KICK_PARAMETERS)}, got {ensemble!r}")
-    start, stop = _checked(dim, ensemble, generations, members, replicas, window, kick, sample)
+    start, stop = _checked(dim, ensemble, generations, members, replicas, window, kick, sample,
+                           min_replicas=1)
     kick_parameter = kick_parameter or KICK_PARAMETERS[ensemble]["distance"]
     params = ensembles.check_parameters(ensemble, {**ensemble_params, kick_parameter: kick})
-    logs_all, dropped, sampled = _tree_logs(dim, ensemble, schedule, generations, members,
-                                            replicas, seed, normal, params, sample, scheduler)
-    logs = logs_all[TREE_OBSERVABLES.index(f"distance_{INVARIANT_SETS[ensemble]}")]
-    rate, rate_error, replica_rate, w_stop = _fit(logs, start, stop)
+    name = f"distance_{INVARIANT_SETS[ensemble]}"
+    extra: dict[str, Any] = {}
+    if replicas == 1:
+        logs, deleted, dropped, sampled = _jackknife_logs(
+            dim, ensemble, schedule, generations, members, seed, normal, params, sample,
+            scheduler, name)
+        rate, _, replica_rate, w_stop = _fit(np.repeat(logs, 2, axis=0), start, stop)
+        replica_rate = replica_rate[:1]
+        groups = deleted.shape[0]
+        gens_w = np.arange(generations + 1)
+        sel = (gens_w >= start) & (gens_w <= w_stop)
+        group_rate = np.array([_slope(gens_w[sel], row[sel]) for row in deleted])
+        rate_error = (math.sqrt((groups - 1) / groups
+                                * float(np.sum((group_rate - group_rate.mean()) ** 2)))
+                      if np.all(np.isfinite(group_rate)) and math.isfinite(rate) else math.nan)
+        extra["jackknife_rate"] = (("group",), group_rate)
+        error_replicas = groups
+    else:
+        logs_all, dropped, sampled = _tree_logs(dim, ensemble, schedule, generations, members,
+                                                replicas, seed, normal, params, sample,
+                                                scheduler)
+        logs = logs_all[TREE_OBSERVABLES.index(name)]
+        rate, rate_error, replica_rate, w_stop = _fit(logs, start, stop)
+        error_replicas = replicas
     gens = np.arange(generations + 1)
     ds = xr.Dataset(
         {
@@ -208,6 +276,7 @@ def tree_rates(
             "rate_error": ((), rate_error),
             "window_start": ((), start),
             "window_stop": ((), w_stop),
+            **extra,
             "replica_rate": (("replica",), replica_rate),
             "log_observable": (("replica", "generation"), logs),
             "members": (("generation",), members * 2.0 ** (generations - gens)),
@@ -224,6 +293,8 @@ def tree_rates(
         "ensemble_params": json.dumps(params),
         "requested_window": json.dumps([start, stop]), "rate_rule": TREE_RULE,
         "route": "tree (no resampling)", "rgflow_version": __version__,
+        "error_replicas": error_replicas,
+        "error_method": "jackknife over members" if replicas == 1 else "replicas",
     })
     return ds
 

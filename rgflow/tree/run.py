@@ -61,11 +61,15 @@ class TreeResult:
     samples : list of numpy.ndarray
         Per generation, the kept nodes as canonical rows ``(k, c, m)`` (dropped ones
         removed), member by member in node order.
+    sample_members : list of numpy.ndarray
+        Per generation, the top-level member each kept node belongs to (members are
+        independent: the unit of a resampling error).
     """
 
     stats: xr.Dataset
     samples: list[np.ndarray]
     params: dict[str, Any] = field(default_factory=dict)
+    sample_members: list[np.ndarray] = field(default_factory=list)
 
 
 def keep_per_member(members: int, generations: int, sample: int) -> np.ndarray:
@@ -217,19 +221,21 @@ def run_tree(
     return _result(kept, dropped, keep, dim, normals, provenance)
 
 
-def _level_rows(kept: np.ndarray, keep: np.ndarray, g: int) -> np.ndarray:
+def _level_rows(kept: np.ndarray, keep: np.ndarray, g: int) -> tuple[np.ndarray, np.ndarray]:
     rows = kept[:, g, : keep[g]].reshape((-1,) + kept.shape[3:])
     good = np.isfinite(rows[:, 0, 0])
-    return np.ascontiguousarray(rows[good])
+    owner = np.repeat(np.arange(kept.shape[0]), keep[g])
+    return np.ascontiguousarray(rows[good]), owner[good]
 
 
 def _result(kept, dropped, keep, dim, normals, provenance) -> TreeResult:
     members, generations = kept.shape[0], kept.shape[1] - 1
     records: dict[str, list] = {}
-    samples = []
+    samples, owners = [], []
     for g in range(generations + 1):
-        rows = _level_rows(kept, keep, g)
+        rows, owner = _level_rows(kept, keep, g)
         samples.append(rows)
+        owners.append(owner)
         own, nxt = normals[max(g, 1)], normals[g + 1]
         if rows.shape[0] < 2:
             raise InputError(f"sample: generation {g} keeps {rows.shape[0]} valid nodes; "
@@ -253,7 +259,7 @@ def _result(kept, dropped, keep, dim, normals, provenance) -> TreeResult:
         "degenerate or rank lost); they and their ancestors are left out"
     ds["n_members"].attrs["description"] = "nodes in the statistics' sample"
     ds.attrs["statistics_members"] = int(ds["n_members"].min())
-    return TreeResult(stats=ds, samples=samples, params=provenance)
+    return TreeResult(stats=ds, samples=samples, params=provenance, sample_members=owners)
 
 
 def materialised_tree(
