@@ -3,11 +3,44 @@
 Mode: ``--fast`` / ``--full`` on the command line, else ``RGFLOW_STUDIES_MODE=fast|full``,
 else ``full``.  Output root: ``--out DIR`` or ``RGFLOW_STUDIES_OUT``, else ``studies/results``;
 each study writes ``<root>/<mode>/<name>.json`` and its figures ``<root>/<mode>/<name>_*.png``.
+
+Provenance by content
+---------------------
+Every result records what produced it (``provenance["inputs"]``): the git blob hash (the
+SHA-1 ``git hash-object`` gives, computed here from the bytes, so no git is needed to
+write it) of its study script and of every project module it imported, found as the
+entries of ``sys.modules`` whose file lies in the repository (``rgflow/``, ``symbolic/``,
+``studies/_*.py``; not the virtual environment) at the moment the result is written; with
+the mode and a hash of its parameters they make ``provenance["content_hash"]``.  A result is
+*current* at a commit when every recorded file has the same blob there (:func:`staleness`),
+which ``git ls-tree`` answers for every file in one call.
+
+Why ``sys.modules`` at write time, not :mod:`modulefinder`: it is the set of modules that
+actually ran, including the imports made inside functions (``from rgflow.verdicts import
+...`` in a verdict helper) that a static scan resolves only partly, and without the
+conditional imports a static scan adds though they never ran.  It is closed under change:
+a study can only start importing a new module through an edit of a file it already
+imports, which changes that file's blob and so makes the result stale.  Not covered:
+modules imported only by worker processes (``rgflow.parallel`` workers import what the
+parent imports), third-party packages (their versions are in the provenance), and data a
+study reads at run time (none reads another study's result; ``trust_calibration`` resumes
+from its own previous file).  The parameters are a function of the sources and the mode, so
+a change of parameters is always a change of a recorded source; their hash is recorded so
+that the content hash names the whole input.
+
+Why not a workflow tool (pytask, snakemake): both decide staleness from dependencies
+declared per task (files, and for snakemake the rule's own code), so every study would have
+to list the project modules it imports by hand, which is what goes wrong; and their state
+lives in a local database (``.pytask``, ``.snakemake``) that is not committed, whereas a
+reader of the committed results, and CLAIMS, must see from the JSON files alone whether each
+is current.  A hash of the imported modules, written into each result, does both with no new
+dependency.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -52,6 +85,7 @@ class Study:
         self.out.mkdir(parents=True, exist_ok=True)
         self.start = time.time()
         self.figures: list[str] = []
+        self.script = STUDIES_DIR / f"{name}.py"
         self.command = f"python studies/{name}.py --{mode}"
 
     def pick(self, fast: Any, full: Any) -> Any:
@@ -93,10 +127,19 @@ class Study:
         }
 
     def write(self, parameters: dict[str, Any], results: dict[str, Any]) -> Path:
-        """Write ``<out>/<name>.json`` with provenance, parameters, results and figure names."""
+        """Write ``<out>/<name>.json`` with provenance, parameters, results and figure names.
+
+        The provenance holds the content of what produced the file (module docstring):
+        ``inputs`` (path -> git blob hash of the script and of every project module
+        imported), ``parameters_hash`` and ``content_hash``."""
+        provenance = self.provenance()
+        inputs = imported_sources(extra=[self.script])
+        params_hash = parameters_digest(parameters)
+        provenance.update(inputs=inputs, parameters_hash=params_hash,
+                          content_hash=content_hash(inputs, params_hash, self.mode))
         doc = {
             "study": self.name,
-            "provenance": self.provenance(),
+            "provenance": provenance,
             "parameters": parameters,
             "results": results,
             "figures": self.figures,
@@ -131,6 +174,107 @@ def git_state() -> tuple[str, bool | None]:
     changed = [line[3:] for line in status.stdout.splitlines() if line.strip()]
     dirty = any(not path.startswith(OUTPUT_PATHS) for path in changed)
     return commit, dirty
+
+
+def blob_hash(data: bytes) -> str:
+    """The git blob hash of ``data`` (what ``git hash-object`` prints), without git."""
+    return hashlib.sha1(b"blob %d\0" % len(data) + data).hexdigest()
+
+
+def _project_path(file: str | os.PathLike | None, root: Path) -> str | None:
+    """``file`` relative to ``root`` (posix) if it is a project source there, else None
+    (outside the repository, or in a hidden folder such as ``.venv``)."""
+    if not file:
+        return None
+    try:
+        rel = Path(file).resolve().relative_to(root)
+    except (ValueError, OSError):
+        return None
+    if rel.suffix != ".py" or any(part.startswith(".") or part == "site-packages"
+                                  for part in rel.parts):
+        return None
+    return rel.as_posix()
+
+
+def imported_sources(extra=(), root: Path | None = None,
+                     modules: dict | None = None) -> dict[str, str]:
+    """``path -> git blob hash`` of every module in ``modules`` (default ``sys.modules``)
+    whose file is a project source under ``root`` (default the repository), and of the
+    files ``extra`` (the study script), sorted by path."""
+    root = (root or REPO).resolve()
+    files = {}
+    for module in list((modules if modules is not None else sys.modules).values()):
+        rel = _project_path(getattr(module, "__file__", None), root)
+        if rel is not None:
+            files[rel] = root / rel
+    for file in extra:
+        rel = _project_path(file, root)
+        if rel is not None and (root / rel).exists():
+            files[rel] = root / rel
+    return {rel: blob_hash(path.read_bytes()) for rel, path in sorted(files.items())}
+
+
+def parameters_digest(parameters: dict[str, Any]) -> str:
+    """SHA-256 of the parameters as canonical JSON."""
+    text = json.dumps(jsonable(parameters), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def content_hash(inputs: dict[str, str | None], params_hash: str, mode: str) -> str:
+    """SHA-256 of the inputs (path and blob), the parameters' hash and the mode."""
+    text = json.dumps({"inputs": dict(sorted(inputs.items())), "parameters": params_hash,
+                       "mode": mode}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def blobs_at(paths, commit: str | None = "HEAD", root: Path | None = None
+             ) -> dict[str, str | None]:
+    """``path -> git blob hash`` of ``paths`` at ``commit`` (None where the path is not in
+    it), from one ``git ls-tree``; with ``commit=None``, or outside git, of the working
+    tree's files."""
+    root = (root or REPO).resolve()
+    paths = sorted(set(paths))
+    out: dict[str, str | None] = dict.fromkeys(paths)
+    if commit is not None and paths:
+        try:
+            proc = subprocess.run(["git", "ls-tree", "-r", "--full-tree", commit, "--", *paths],
+                                  cwd=root, capture_output=True, text=True, timeout=60,
+                                  check=False)
+        except (OSError, subprocess.SubprocessError):
+            proc = None
+        if proc is not None and proc.returncode == 0:
+            for line in proc.stdout.splitlines():
+                meta, _, path = line.partition("\t")
+                kind, blob = meta.split()[1:3]
+                if kind == "blob" and path in out:
+                    out[path] = blob
+            return out
+    for path in paths:
+        file = root / path
+        out[path] = blob_hash(file.read_bytes()) if file.is_file() else None
+    return out
+
+
+def staleness(doc: dict[str, Any], commit: str | None = "HEAD",
+              root: Path | None = None, blobs: dict[str, str | None] | None = None
+              ) -> str | None:
+    """Why the result ``doc`` is stale at ``commit`` (None if it is current): its content
+    hash, recomputed with the blobs its inputs have at ``commit``, differs from the one it
+    recorded.  A result written before provenance by content (no ``content_hash``) is stale.
+    ``blobs`` (from :func:`blobs_at`) saves the git call when many results are checked."""
+    p = doc.get("provenance", {})
+    inputs = p.get("inputs")
+    if not inputs or not p.get("content_hash"):
+        return "no content hash (written before provenance by content)"
+    if blobs is None:
+        blobs = blobs_at(inputs, commit, root)
+    now = {path: blobs.get(path) for path in inputs}
+    if content_hash(now, p.get("parameters_hash", ""), p.get("mode", "")) == p["content_hash"]:
+        return None
+    changed = [path for path in sorted(inputs) if now[path] != inputs[path]]
+    if not changed:
+        return "content hash differs"
+    return "changed: " + ", ".join(changed)
 
 
 def jsonable(x: Any) -> Any:

@@ -28,7 +28,8 @@ STUDIES_DIR = Path(__file__).resolve().parent
 if str(STUDIES_DIR) not in sys.path:
     sys.path.insert(0, str(STUDIES_DIR))
 
-from _rules import P6_RULE, p6_verdict  # noqa: E402 (the studies' folder on the path first)
+from _common import blobs_at, git_state, staleness  # noqa: E402 (the studies' folder first)
+from _rules import P6_RULE, p6_verdict  # noqa: E402
 
 
 class Missing(Exception):
@@ -52,6 +53,8 @@ class Row:
         return self.basis in EXACT_BASES
 
     key: str = ""
+    #: The studies whose results the claim read.
+    reads: tuple[str, ...] = ()
 
     def markdown(self) -> str:
         """The row of the summary table: id (linked to its section), the claim in a few
@@ -128,13 +131,20 @@ EXACT_BASES = ("exact", "interpretation of exact results")
 
 
 class Results:
-    def __init__(self, folder: Path) -> None:
+    """The JSON results of one folder.  ``commit``: where their currency is checked (default
+    HEAD at render time; :func:`currency`).  ``read``: the studies :meth:`get` was asked
+    for since it was last cleared (the results a claim read)."""
+
+    def __init__(self, folder: Path, commit: str | None = None) -> None:
         self.folder = folder
+        self.commit = commit
+        self.read: set[str] = set()
         self.docs: dict[str, dict] = {}
         for path in sorted(folder.glob("*.json")):
             self.docs[path.stem] = json.loads(path.read_text())
 
     def get(self, study: str, *keys: Any) -> Any:
+        self.read.add(study)
         if study not in self.docs:
             raise Missing(f"{study}.json missing")
         value: Any = self.docs[study]["results"]
@@ -1380,6 +1390,7 @@ def _n16(res):
 def build_rows(res: Results) -> list[Row]:
     rows = []
     for cid, section, quote, basis, fn in CLAIMS:
+        res.read = set()
         try:
             out = fn(res)
             measured, verdict, source = out["measured"], out["verdict"], out["source"]
@@ -1387,7 +1398,8 @@ def build_rows(res: Results) -> list[Row]:
         except (Missing, KeyError, IndexError, TypeError) as exc:  # older or partial JSON
             measured, verdict, source = f"result missing ({type(exc).__name__}: {exc})", "open", "-"
             rule, key = "open: a number the verdict needs is missing", ""
-        rows.append(Row(cid, section, quote, measured, verdict, rule, basis, source, key))
+        rows.append(Row(cid, section, quote, measured, verdict, rule, basis, source, key,
+                        tuple(sorted(res.read))))
     return rows
 
 
@@ -1404,7 +1416,43 @@ def _figures(res: Results, source: str) -> list[str]:
     return out
 
 
+def currency(res: Results) -> tuple[str, dict[str, str]]:
+    """``(commit, name -> why stale)`` of the results at ``res.commit`` (HEAD if unset):
+    the commit's full hash ('' outside git) and the files whose content hash differs
+    there (``_common.staleness``)."""
+    commit = res.commit or git_state()[0] or ""
+    paths = {p for doc in res.docs.values() for p in doc.get("provenance", {}).get("inputs") or {}}
+    blobs = blobs_at(paths, commit or None)
+    stale = {}
+    for name, doc in res.docs.items():
+        why = staleness(doc, commit or None, blobs=blobs)
+        if why is not None:
+            stale[name] = why
+    return commit, stale
+
+
+def _currency_text(why: str | None) -> str:
+    if why is None:
+        return "yes"
+    if why.startswith("changed: "):
+        paths = why.removeprefix("changed: ").split(", ")
+        more = f" and {len(paths) - 3} more" if len(paths) > 3 else ""
+        return "no: changed " + ", ".join(paths[:3]) + more
+    return "no: " + why.split(" (")[0]
+
+
+def _stale_summary(rows: list[Row], stale: dict[str, str], commit: str, n_files: int) -> str:
+    """How many rows rest on results that are not current at ``commit``."""
+    on_stale = [r.id for r in rows if any(name in stale for name in r.reads)]
+    if not stale:
+        return f"Every result is current at {commit[:12]} (Sources)."
+    return (f"{len(on_stale)} of {len(rows)} rows rest on results not current at "
+            f"{commit[:12]} ({len(stale)} of {n_files} files; Sources): "
+            "regenerate them with `python studies/run_all.py --rerun-stale`.")
+
+
 def render(res: Results, rows: list[Row], results_label: str) -> str:
+    commit, stale = currency(res)
     lines = [
         "# Claims of the paper, confronted with what rgflow measures",
         "",
@@ -1423,6 +1471,8 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
         "One line per claim: the claim in a few words, the class of its verdict, the first "
         "number its measured text gives (the section has them all), and the basis.",
         "",
+        _stale_summary(rows, stale, commit, len(res.docs)),
+        "",
         HEADER,
         RULE,
     ]
@@ -1431,13 +1481,18 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
     for r in rows:
         lines += [r.section_markdown(_figures(res, r.source)), ""]
     lines += ["## Sources", "",
-              "| file | command | mode | machine (cpus) | commit | finished (UTC) | time (s) |",
-              "|---|---|---|---|---|---|---|"]
+              f"*current at {commit}*: whether the file's content hash (its study script and "
+              "every project module it imported, its parameters and mode) is the same at the "
+              "commit CLAIMS was generated from (`python studies/run_all.py --stale`).", "",
+              f"| file | command | mode | machine (cpus) | commit | finished (UTC) | time (s) | "
+              f"current at {commit[:12]} |",
+              "|---|---|---|---|---|---|---|---|"]
     for name, doc in sorted(res.docs.items()):
         p = doc.get("provenance", {})
         lines.append(f"| {name}.json | `{p.get('command')}` | {p.get('mode')} | "
                      f"{p.get('machine')} ({p.get('cpu_count')}) | {p.get('git_commit')} | "
-                     f"{p.get('finished_utc')} | {p.get('elapsed_s')} |")
+                     f"{p.get('finished_utc')} | {p.get('elapsed_s')} | "
+                     f"{_currency_text(stale.get(name))} |")
     commits = {doc.get("provenance", {}).get("git_commit") for doc in res.docs.values()}
     dirty = any(doc.get("provenance", {}).get("git_dirty") for doc in res.docs.values())
     lines.append("")
@@ -1450,6 +1505,15 @@ def render(res: Results, rows: list[Row], results_label: str) -> str:
                      + ": a reader comparing them should regenerate them with "
                      "`python studies/run_all.py --full`.")
     return "\n".join(lines) + "\n"
+
+
+_CURRENCY = re.compile(r"^\*current at ([0-9a-f]*)\*", re.M)
+
+
+def generated_at(markdown: str) -> str | None:
+    """The commit a CLAIMS.md text checked its results' currency at (None if it names none)."""
+    match = _CURRENCY.search(markdown)
+    return match.group(1) if match else None
 
 
 def exact_rows(markdown: str) -> dict[str, str]:

@@ -1,6 +1,7 @@
 """Run every study in one mode, then regenerate the claims table.
 
-Usage: ``python studies/run_all.py [--fast|--full] [--out DIR] [--only NAME ...]``.
+Usage: ``python studies/run_all.py [--fast|--full] [--out DIR] [--only NAME ...]
+[--stale | --rerun-stale]``.
 
 Each study runs in its own process (``RGFLOW_STUDIES_MODE`` and ``RGFLOW_STUDIES_OUT`` are
 passed on); a failing study makes the exit status non-zero, the others still run.  Full mode
@@ -11,11 +12,18 @@ Full mode runs from one clean commit: it refuses to start when the working tree 
 uncommitted changes other than the study outputs (``--allow-dirty`` runs anyway, and every
 study's provenance then says ``git_dirty: true``), and passes the commit it started from to
 every study (``run_all_commit`` in each JSON); a study finding HEAD moved records its own.
+
+``--stale`` lists, one per line (``name.json: why``), the results of the mode whose content
+hash differs at HEAD (``_common.staleness``: the study script or a project module it imported
+has another blob at HEAD, or the file predates provenance by content), and the studies with
+no result; it prints nothing and exits 0 when every result is current, else exits 1.
+``--rerun-stale`` reruns exactly those studies (then the claims), nothing else.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -26,7 +34,7 @@ STUDIES_DIR = Path(__file__).resolve().parent
 if str(STUDIES_DIR) not in sys.path:
     sys.path.insert(0, str(STUDIES_DIR))
 
-from _common import git_state  # noqa: E402  (after the path set-up above)
+from _common import blobs_at, git_state, staleness  # noqa: E402  (after the path set-up)
 
 #: Every study, in running order (cheap exact ones first).
 STUDIES = (
@@ -48,6 +56,29 @@ STUDIES = (
 )
 
 
+def stale_results(folder: Path, names=None, commit: str = "HEAD") -> dict[str, str]:
+    """``name -> why`` of the results in ``folder`` that are stale at ``commit``, and of the
+    studies ``names`` (default :data:`STUDIES`) that have no result there; sorted by name."""
+    docs = {}
+    for path in sorted(folder.glob("*.json")):
+        try:
+            docs[path.stem] = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            docs[path.stem] = {"unreadable": str(exc)}
+    wanted = list(names) if names else list(STUDIES)
+    paths = {p for doc in docs.values() for p in doc.get("provenance", {}).get("inputs") or {}}
+    blobs = blobs_at(paths, commit)
+    out = {}
+    for name in sorted(set(wanted) | (set(docs) if not names else set())):
+        if name not in docs:
+            out[name] = "missing"
+        elif "unreadable" in docs[name]:
+            out[name] = "unreadable: " + docs[name]["unreadable"]
+        elif (why := staleness(docs[name], commit, blobs=blobs)) is not None:
+            out[name] = why
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     group = parser.add_mutually_exclusive_group()
@@ -60,9 +91,27 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="run --full with uncommitted changes (each JSON records git_dirty: true)",
     )
+    stale = parser.add_mutually_exclusive_group()
+    stale.add_argument("--stale", action="store_true",
+                       help="list the results not current at HEAD (exit 1 if any), run nothing")
+    stale.add_argument("--rerun-stale", action="store_true",
+                       help="rerun only the studies whose results are not current at HEAD")
     args = parser.parse_args(argv)
     mode = "fast" if args.fast else "full" if args.full else os.environ.get(
         "RGFLOW_STUDIES_MODE", "full")
+    root = Path(args.out).resolve() if args.out else Path(
+        os.environ.get("RGFLOW_STUDIES_OUT") or STUDIES_DIR / "results")
+    names = args.only or STUDIES
+    if args.stale or args.rerun_stale:
+        stale_now = stale_results(root / mode, args.only)
+        if args.stale:
+            for name, why in stale_now.items():
+                print(f"{name}.json: {why}")
+            return 1 if stale_now else 0
+        names = [name for name in stale_now if name in STUDIES or name in (args.only or ())]
+        if not names:
+            print("== every result is current at HEAD; nothing to rerun", flush=True)
+            return 0
     env = dict(os.environ, RGFLOW_STUDIES_MODE=mode)
     commit, dirty = git_state()
     if mode == "full" and dirty is not False and not args.allow_dirty:
@@ -78,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         env["RGFLOW_STUDIES_OUT"] = str(Path(args.out).resolve())
     failed = []
     t0 = time.time()
-    for name in args.only or STUDIES:
+    for name in names:
         if not (STUDIES_DIR / f"{name}.py").exists():
             print(f"== {name}: missing", flush=True)
             failed.append(name)

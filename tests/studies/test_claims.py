@@ -166,8 +166,25 @@ def test_mutating_the_numbers_changes_the_verdict(cid):
 
 
 def test_committed_claims_are_the_generated_ones():
-    text = mc.render(_results(), mc.build_rows(_results()), "studies/results/full")
-    assert text == (STUDIES / "CLAIMS.md").read_text()
+    # currency is checked at the commit CLAIMS names (the one it was generated from)
+    committed = (STUDIES / "CLAIMS.md").read_text()
+    commit = mc.generated_at(committed)
+    assert commit, "CLAIMS.md names no commit its currency was checked at"
+    res = mc.Results(STUDIES / "results" / "full", commit=commit)
+    text = mc.render(res, mc.build_rows(res), "studies/results/full")
+    assert text == committed
+
+
+def test_rows_on_stale_results_are_counted():
+    res = mc.Results(STUDIES / "results" / "full", commit="HEAD")
+    rows = mc.build_rows(res)
+    assert all(row.reads for row in rows if row.basis != "none"), "a row read no results"
+    commit, _stale = mc.currency(res)
+    # only rigidity_counting stale: exactly the rows that read it are counted
+    on = [r.id for r in rows if "rigidity_counting" in r.reads]
+    text = mc._stale_summary(rows, {"rigidity_counting": "x"}, commit, len(res.docs))
+    assert text.startswith(f"{len(on)} of {len(rows)} rows rest on results not current")
+    assert on == ["P1", "P2", "P3", "P4", "P5"]
 
 
 def test_every_row_states_its_rule_and_basis():

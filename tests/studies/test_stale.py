@@ -1,0 +1,131 @@
+"""Provenance by content: a result is stale exactly when its study script or a project module
+it imported (transitively) changed; ``run_all.py --stale`` names exactly those, and
+``--rerun-stale`` reruns only them.
+
+Everything runs in a throw-away git repository holding copies of ``run_all.py`` and
+``_common.py`` and small stub studies, never on the committed results.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from tests.studies.test_run_all_provenance import ROOT, _git
+
+# stub modules: _leaf is imported by _mid (transitively by a and ab), _other by b and ab;
+# _lazy is imported inside a function (only when the study calls it)
+MODULES = {
+    "_leaf.py": "VALUE = 1\n",
+    "_mid.py": "from _leaf import VALUE\n\ndef value():\n    return VALUE\n",
+    "_other.py": "OTHER = 2\n",
+    "_lazy.py": "LAZY = 3\n",
+    "_unused.py": "UNUSED = 4\n",
+}
+STUDIES = {
+    "s_a": "from _mid import value\nx = value()\n",
+    "s_b": "from _other import OTHER\nx = OTHER\n",
+    "s_ab": "from _mid import value\nfrom _other import OTHER\nx = value() + OTHER\n",
+    "s_lazy": "def f():\n    from _lazy import LAZY\n    return LAZY\nx = f()\n",
+}
+WRITE = ("from _common import Study\nstudy = Study({name!r})\n{body}"
+         "study.write({{'x': x}}, {{'x': x}})\n")
+
+
+@pytest.fixture
+def repo(tmp_path):
+    if shutil.which("git") is None:
+        pytest.skip("git not installed")
+    studies = tmp_path / "studies"
+    studies.mkdir()
+    for name in ("run_all.py", "_common.py"):
+        shutil.copy(ROOT / "studies" / name, studies / name)
+    for name, text in MODULES.items():
+        (studies / name).write_text(text)
+    for name, body in STUDIES.items():
+        (studies / f"{name}.py").write_text(WRITE.format(name=name, body=body))
+    (studies / "make_claims.py").write_text("")
+    _git(tmp_path, "init", "-q")
+    _git(tmp_path, "add", "-A")
+    _git(tmp_path, "commit", "-qm", "base")
+    return tmp_path
+
+
+def _run_all(repo, *args):
+    env = {k: v for k, v in os.environ.items() if k != "RGFLOW_STUDIES_OUT"}
+    env["PYTHONPATH"] = str(ROOT)
+    return subprocess.run([sys.executable, str(repo / "studies" / "run_all.py"), "--full",
+                           "--only", *STUDIES, *args], cwd=repo, env=env, capture_output=True,
+                          text=True, timeout=300)
+
+
+def _listed(proc) -> set[str]:
+    return {line.split(".json:")[0] for line in proc.stdout.splitlines() if ".json:" in line}
+
+
+def _doc(repo, name):
+    return json.loads((repo / "studies" / "results" / "full" / f"{name}.json").read_text())
+
+
+def test_results_record_the_modules_they_imported(repo):
+    assert _run_all(repo).returncode == 0
+    inputs = _doc(repo, "s_a")["provenance"]["inputs"]
+    assert {"studies/s_a.py", "studies/_mid.py", "studies/_leaf.py",
+            "studies/_common.py"} <= set(inputs)
+    assert "studies/_other.py" not in inputs and "studies/_unused.py" not in inputs
+    assert "studies/_lazy.py" in _doc(repo, "s_lazy")["provenance"]["inputs"]
+    # blobs as git names them
+    assert inputs["studies/_leaf.py"] == _git(repo, "rev-parse", "HEAD:studies/_leaf.py")
+    assert len(_doc(repo, "s_a")["provenance"]["content_hash"]) == 64
+
+
+def test_changing_one_module_makes_exactly_its_dependents_stale(repo):
+    assert _run_all(repo).returncode == 0
+    proc = _run_all(repo, "--stale")
+    assert proc.returncode == 0 and proc.stdout == ""  # all current: silent, exit 0
+    (repo / "studies" / "_leaf.py").write_text("VALUE = 5\n")
+    (repo / "studies" / "_unused.py").write_text("UNUSED = 5\n")
+    # uncommitted: HEAD is unchanged, so nothing is stale yet
+    assert _run_all(repo, "--stale").stdout == ""
+    _git(repo, "commit", "-qam", "change a leaf module")
+    proc = _run_all(repo, "--stale")
+    assert proc.returncode == 1
+    assert _listed(proc) == {"s_a", "s_ab"}  # transitive through _mid; not s_b, not s_lazy
+    assert "studies/_leaf.py" in proc.stdout
+    (repo / "studies" / "_lazy.py").write_text("LAZY = 6\n")
+    _git(repo, "commit", "-qam", "change the lazily imported module")
+    assert _listed(_run_all(repo, "--stale")) == {"s_a", "s_ab", "s_lazy"}
+
+
+def test_rerun_stale_reruns_only_the_stale(repo):
+    assert _run_all(repo).returncode == 0
+    before = {name: _doc(repo, name)["provenance"]["finished_utc"] for name in STUDIES}
+    b_doc = (repo / "studies" / "results" / "full" / "s_b.json").read_text()
+    (repo / "studies" / "_other.py").write_text("OTHER = 7\n")
+    _git(repo, "commit", "-qam", "change _other")
+    proc = _run_all(repo, "--rerun-stale")
+    assert proc.returncode == 0, proc.stderr
+    ran = {line.split()[1] for line in proc.stdout.splitlines()
+           if line.startswith("== s_") and "(full)" in line}
+    assert ran == {"s_b", "s_ab"}
+    assert (repo / "studies" / "results" / "full" / "s_b.json").read_text() != b_doc
+    assert _doc(repo, "s_a")["provenance"]["finished_utc"] == before["s_a"]
+    assert _run_all(repo, "--stale").stdout == ""
+
+
+def test_a_result_without_a_content_hash_is_stale(repo):
+    assert _run_all(repo).returncode == 0
+    path = repo / "studies" / "results" / "full" / "s_b.json"
+    doc = json.loads(path.read_text())
+    for key in ("inputs", "content_hash", "parameters_hash"):
+        doc["provenance"].pop(key)
+    path.write_text(json.dumps(doc))
+    proc = _run_all(repo, "--stale")
+    assert _listed(proc) == {"s_b"} and "no content hash" in proc.stdout
+    path.unlink()
+    assert "s_b.json: missing" in _run_all(repo, "--stale").stdout
