@@ -47,6 +47,7 @@ import time
 
 import numpy as np
 from _common import Study, mean_se, plt
+from _rules import DEM_FLAT_SE, DEM_RULE, DEM_SPREAD_SE, dem_class
 
 import rgflow
 from rgflow import representation as rep
@@ -72,7 +73,7 @@ LEVELS = [1, 2]
 LINEARITY = study.pick(False, True)  # one replica at twice the load
 
 #: Verdict thresholds (module text).
-SPREAD_SE, FLAT_SE = 2.0, 3.0
+SPREAD_SE, FLAT_SE = DEM_SPREAD_SE, DEM_FLAT_SE  # studies/_rules.py (shared with claim N18)
 
 
 def unit_rows(prof: np.ndarray) -> np.ndarray:
@@ -259,10 +260,7 @@ def verdict(name: str, rows=slice(1, None)) -> dict:
             dist.append((i, l1(pr["profile"], dem_arr[i], rows)))
         else:
             refused.append(pr["refused"])
-    rule = (f"matches if mean(L1_pred - L1_spread) <= {SPREAD_SE} SE and mean L1_pred < mean "
-            f"L1_flat; partial if not but "
-            f"mean(L1_flat - L1_pred) > {FLAT_SE} SE; else fails; refused if point_load refused "
-            "the field in every replica; undecided if < 2 replicas compared")
+    rule = DEM_RULE
     if not dist:
         return {"verdict": "refused", "rule": rule, "refusals": refused[:2]}
     idx = [i for i, _ in dist]
@@ -271,14 +269,8 @@ def verdict(name: str, rows=slice(1, None)) -> dict:
     gain = mean_se(np.array(flat)[idx] - d)
     se_e = excess["se"] if math.isfinite(excess["se"]) else 0.0
     se_g = gain["se"] if math.isfinite(gain["se"]) else 0.0
-    if len(idx) < 2:
-        v = "undecided (fewer than two replicas compared)"
-    elif excess["mean"] <= SPREAD_SE * se_e and d.mean() < np.mean(np.array(flat)[idx]):
-        v = "matches the DEM"
-    elif gain["mean"] > FLAT_SE * se_g:
-        v = "partial"
-    else:
-        v = "fails"
+    v = dem_class(excess["mean"], se_e, gain["mean"], se_g,
+                  bool(d.mean() < np.mean(np.array(flat)[idx])), len(idx))
     pw = np.array([widths(np.maximum(preds[i][name]["profile"], 0.0), x0, ROW_H)
                    for i in idx])
     return {"verdict": v, "rule": rule, "rows": [rows.start, rows.stop],

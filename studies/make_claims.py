@@ -29,7 +29,18 @@ if str(STUDIES_DIR) not in sys.path:
     sys.path.insert(0, str(STUDIES_DIR))
 
 from _common import blobs_at, git_state, staleness  # noqa: E402 (the studies' folder first)
-from _rules import P6_RULE, p6_verdict  # noqa: E402
+from _rules import (  # noqa: E402
+    ALIGNMENT_RULE,
+    CONSTRAINT_RULE,
+    DEM_RULE,
+    HYPERBOLIC_DROP,
+    P6_RULE,
+    RESPONSE_CLASS_RULE,
+    RESPONSE_PRACTICAL_FRACTION,
+    num,
+    p6_verdict,
+    practically_same,
+)
 
 
 class Missing(Exception):
@@ -143,6 +154,18 @@ class Results:
         for path in sorted(folder.glob("*.json")):
             self.docs[path.stem] = json.loads(path.read_text())
 
+    def parameters(self, study: str, *keys: Any) -> Any:
+        """A parameter the study recorded (``parameters/...`` of its JSON), or Missing."""
+        self.read.add(study)
+        value: Any = self.docs.get(study, {}).get("parameters")
+        for key in keys:
+            try:
+                value = value[key]
+            except (KeyError, IndexError, TypeError):
+                raise Missing(f"{study}.json: parameters/{'/'.join(map(str, keys))} "
+                              "missing") from None
+        return value
+
     def get(self, study: str, *keys: Any) -> Any:
         self.read.add(study)
         if study not in self.docs:
@@ -198,18 +221,75 @@ def claim(cid: str, section: str, quote: str, basis: str | bool):
                        "key": rest[1] if len(rest) > 1 else ""}
             return out
 
+        wrapped.__wrapped__ = fn  # the claim's own code (tests read its thresholds)
         CLAIMS.append((cid, section, quote, basis, wrapped))
         return fn
 
     return deco
 
 
-def within(x: dict, target: float, k: float = 3.0, floor: float = 0.0) -> bool:
+#: Exact checks: a floating-point residual below this is an identity (P7, N1).
+EXACT_TOL: Final = 1e-10
+#: Standard errors of :func:`within` (a number within k se + floor of its target).
+WITHIN_SE: Final = 3.0
+#: Floors of the contraction checks: near 1/sqrt2 (narrow clouds), near 1 (marginal).
+CONTRACTION_FLOOR: Final = 0.01
+MARGINAL_FLOOR: Final = 0.02
+#: P8, P9: errors / standard errors a decay or a fraction must clear.
+P8_SE: Final = 3.0
+P9_SE: Final = 3.0
+#: N2: |slope| of the detection generation vs log2 N below which it is N-independent; slope
+#: of the gross-distortion generation above which it grows with N; the lattice's maximal
+#: KS over the iid 95 % level below which it is clean.
+N2_FLAT_SLOPE: Final = 0.25
+N2_GROWTH_SLOPE: Final = 0.5
+N2_CLEAN_RATIO: Final = 1.0
+#: N7: the order in eps of a second-order error, the se and the slack of the test.
+N7_ORDER: Final = 2.0
+N7_SE: Final = 3.0
+N7_SLACK: Final = 0.2
+#: N9: combined se and the smallest gap in distance to lab FPA that count as "closer".
+N9_SE: Final = 3.0
+N9_MIN_GAP: Final = 0.1
+#: N10: se and the slope below which the exact spread "shrinks"; se of "farther".
+N10_SPREAD_SE: Final = 2.0
+N10_SHRINK_SLOPE: Final = -0.5
+N10_SE: Final = 3.0
+#: N15: states a trend needs, and the se its slope must clear.
+N15_MIN_STATES: Final = 3
+N15_TREND_SE: Final = 3.0
+
+
+def within(x: dict, target: float, k: float = WITHIN_SE, floor: float = 0.0) -> bool:
     """``|mean - target| <= k se + floor`` (a number and its standard error)."""
     mean, se = x.get("mean"), x.get("se")
     if mean is None or se is None or not math.isfinite(se):
         return False
     return abs(mean - target) <= k * se + floor
+
+
+def helper_thresholds() -> dict[str, tuple[float, ...]]:
+    """The thresholds each shared rule function applies, by the name a claim calls it or
+    its text constant by: a claim that calls one (or states its text) must state these
+    numbers in its rule text (tests/studies/test_rules.py)."""
+    import _rules as r
+
+    from rgflow import verdicts as v
+    from rgflow.grains import ensemble as g
+
+    rate = (v.RATE_VERDICT_Z, v.RATE_RESOLUTION)
+    return {
+        "within": (WITHIN_SE,),
+        "_rate_verdict": rate, "_classes": rate, "RATE_RULE": rate,
+        "law_verdict": (v.POINT_WIDTH, v.KS_NOISE_RATIO, v.RATE_TOLERANCE),
+        "p6_verdict": (r.P6_Z, r.P6_TOL, r.P6_CHI2_1DOF, r.P6_SIZE_SE, r.P6_Z_SE),
+        "practically_same": (r.RESPONSE_PRACTICAL_FRACTION,),
+        "RESPONSE_CLASS_RULE": (r.RESPONSE_N_SE, r.RESPONSE_CONVERGENCE_RATIO),
+        "DEM_RULE": (r.DEM_SPREAD_SE, r.DEM_FLAT_SE),
+        "CONSTRAINT_RULE": (r.CONSTRAINT_SE, r.CONSTRAINT_FRACTION),
+        "ALIGNMENT_RULE": (r.CONSTRAINT_SE,),
+        "_flow_rule": (g.N_SE,),
+    }
 
 
 DEFAULT_RULES = {
@@ -218,10 +298,10 @@ DEFAULT_RULES = {
     "P3": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
     "P4": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
     "P5": "reproduced if z_c = 2f/g equals the paper's value, else corrected",
-    "P7": "reproduced if max |q_A + q_B| / |q_A| < 1e-10 over the geometries",
+    "P7": f"reproduced if max |q_A + q_B| / |q_A| < {num(EXACT_TOL)} over the geometries",
     "P10": "reproduced if the exact identity and the exact rank check hold for x and y",
     "P11": "reproduced if the exact identity and the exact rank check hold for x, y and z",
-    "N1": "reproduced if both maximal projector distances are below 1e-10",
+    "N1": f"reproduced if both maximal projector distances are below {num(EXACT_TOL)}",
     "P12": "reproduced if F(Q, Q) is a gauge transform of Q exactly (every d and normal)",
     "P13": "reproduced if the exact invariance identity holds",
     "P14": "reproduced if the exact invariance identity holds",
@@ -232,10 +312,18 @@ DEFAULT_RULES = {
 # Stability statements read growth rates from studies/stability_spectrum.py's table, each
 # through rgflow.verdicts.rate_verdict (stable if r + 3 se < -1e-4, unstable if r - 3 se >
 # 1e-4, else neutral): a rule that separates stable, neutral and unstable from the numbers.
-RATE_RULE = ("each rate r +- se is read by rgflow.verdicts.rate_verdict: stable if r + z se < "
-             "-1e-4/gen, unstable if r - z se > +1e-4/gen, else neutral (z = 3, or the 1 % "
-             "two-sided Student-t value over the replicas where their number is recorded); "
-             "pool-limited if its window reaches past the trusted horizon")
+def _rate_rule() -> str:
+    """The rate rule in words, from rgflow.verdicts' own thresholds."""
+    from rgflow.verdicts import RATE_RESOLUTION, RATE_VERDICT_LEVEL, RATE_VERDICT_Z
+
+    return (f"each rate r +- se is read by rgflow.verdicts.rate_verdict: stable if r + z se < "
+            f"-{num(RATE_RESOLUTION)}/gen, unstable if r - z se > +{num(RATE_RESOLUTION)}/gen, "
+            f"else neutral (z = {num(RATE_VERDICT_Z)}, or the {num(200 * RATE_VERDICT_LEVEL)} % "
+            "two-sided Student-t value over the replicas where their number is recorded); "
+            "pool-limited if its window reaches past the trusted horizon")
+
+
+RATE_RULE = _rate_rule()
 #: (observable, kick parameter) -> what the perturbation is, in a reader's words.
 PERTURBATIONS = {
     ("width", "eps"): "fluctuation width",
@@ -412,7 +500,7 @@ def _p7(res):
     s = res.get("grains_ensembles", "lattice_sign_check")
     return (f"periodic brick lattice: max |q_A + q_B| / |q_A| = {s['max_relative_sum']:.1e} "
             f"over {s['n_geometries']} random lattice geometries",
-            "reproduced" if s["max_relative_sum"] < 1e-10 else "corrected",
+            "reproduced" if s["max_relative_sum"] < EXACT_TOL else "corrected",
             "grains_ensembles.json: lattice_sign_check")
 
 
@@ -423,8 +511,8 @@ def _p8(res):
     parts = [f"{k}: |<q>_L| ~ L^({v['exponent']:.2f} ± {v['exponent_error']:.2f}) "
              f"(shuffled control L^({v['control_exponent']:.2f} ± "
              f"{v['control_exponent_error']:.2f}))" for k, v in d.items()]
-    decays = all(v["exponent"] + 3 * v["exponent_error"] < 0 for v in d.values())
-    faster = [k for k, v in d.items() if v["exponent"] + 3 * math.hypot(
+    decays = all(v["exponent"] + P8_SE * v["exponent_error"] < 0 for v in d.values())
+    faster = [k for k, v in d.items() if v["exponent"] + P8_SE * math.hypot(
         v["exponent_error"], v["control_exponent_error"]) < v["control_exponent"]]
     if not decays:
         verdict = "not reproduced: the average does not decay on every network"
@@ -434,8 +522,9 @@ def _p8(res):
     else:
         verdict = "reproduced (decays like independent grains)"
     return ("; ".join(parts), verdict, "grains_ensembles.json: spatial_average",
-            "reproduced if every exponent + 3 errors < 0; 'faster' for networks whose exponent "
-            "is below the shuffled control's by more than 3 combined errors")
+            f"reproduced if every exponent + {num(P8_SE)} errors < 0; 'faster' for networks "
+            f"whose exponent is below the shuffled control's by more than {num(P8_SE)} combined "
+            "errors")
 
 
 @claim("P9", STC, "\"For the periodic lattice one can consistently adopt a choice of 'even' "
@@ -448,7 +537,7 @@ def _p9(res):
              for k, v in d.items()]
 
     def positive(x):
-        return x["mean"] > 3 * (x["se"] or 0.0) and x["mean"] > 0
+        return x["mean"] > P9_SE * (x["se"] or 0.0) and x["mean"] > 0
 
     lattice = d.get("lattice")
     consistent = (lattice is not None and lattice["odd_loop_fraction"]["mean"] == 0
@@ -461,8 +550,8 @@ def _p9(res):
             "reproduced" if ok else "not reproduced (see the numbers)",
             "grains_ensembles.json: signs",
             "reproduced if the periodic lattice has no odd loops and no frustrated contact, every "
-            "network with odd loops (> 3 se) has frustrated contacts (> 3 se), and networks "
-            "without odd loops have none")
+            f"network with odd loops (> {num(P9_SE)} se) has frustrated contacts (> "
+            f"{num(P9_SE)} se), and networks without odd loops have none")
 
 
 @claim("P10", RSC, "\"In two dimensions ... the renormalisation simply yields p_kl = B(p'^-1_tt "
@@ -493,7 +582,7 @@ def _n1(res):
     a = res.get("block_map", "max_distance_combine_vs_reference")
     b = res.get("block_map", "max_distance_combine_vs_sympy")
     n = res.get("block_map", "numeric", "d2_nx", "n_points")
-    ok = a < 1e-10 and b < 1e-10
+    ok = a < EXACT_TOL and b < EXACT_TOL
     return (f"max projector distance over {n} random pairs per normal (d=2, 3, axis and "
             f"oblique normals): combine vs combine_reference {a:.1e}, combine vs sympy {b:.1e}",
             "reproduced (new check)" if ok else "disagreement", "block_map.json: numeric")
@@ -583,7 +672,7 @@ def _p15n(res):
     pool = _part_a(res, "d2_pressureless", "pool")
     off = _part_a(res, "d2_pressureless_offset", "lattice")
     long = _part_b(res, 2, "near_pressureless", 0.01)
-    contraction_ok = within(long["contraction"], 2**-0.5, floor=0.01)
+    contraction_ok = within(long["contraction"], 2**-0.5, floor=CONTRACTION_FLOOR)
     drift_ok = within(lat["ratio_measured_over_predicted"], 1.0)
     offset_ok = within(off["measured_final_offset"], off["predicted_final_offset"])
     ok = contraction_ok and drift_ok and offset_ok and long["verdict"] == "stable"
@@ -597,9 +686,10 @@ def _p15n(res):
             "the O(eps^2) floor (asymptotic verdict stable); an offset persists, as the exact "
             "recursion predicts" if ok else "not reproduced (see the numbers)",
             "mc_stability.json: part_a, part_b",
-            "reproduced if the long run's contraction is within 3 se + 0.01 of 1/sqrt2, its "
-            "asymptotic verdict is stable, the lattice drift ratio is within 3 se of 1 and the "
-            "offset ends within 3 se of the exact prediction")
+            f"reproduced if the long run's contraction is within {num(WITHIN_SE)} se + "
+            f"{num(CONTRACTION_FLOOR)} of 1/sqrt2, its asymptotic verdict is stable, the lattice "
+            f"drift ratio is within {num(WITHIN_SE)} se of 1 and the offset ends within "
+            f"{num(WITHIN_SE)} se of the exact prediction")
 
 
 @claim("P16", RSC, "\"We find such [FPA] fixed points can be neutrally stable with respect to "
@@ -625,7 +715,7 @@ def _p16n(res):
     lat = _part_a(res, "d2_fpa_isotropic", "lattice")
     pool = _part_a(res, "d2_fpa_isotropic", "pool")
     ok = (within(lat["ratio_measured_over_predicted"], 1.0)
-          and within(lat["variance_ratio_per_step"], 0.5, floor=0.01))
+          and within(lat["variance_ratio_per_step"], 0.5, floor=CONTRACTION_FLOOR))
     return (f"isotropic drift measured/predicted {pm(lat['ratio_measured_over_predicted'])} "
             f"(lattice N={lat['n']}, eps={lat['eps']}, predicted "
             f"{lat['predicted_final_transverse'][0]:.3g}), "
@@ -633,8 +723,9 @@ def _p16n(res):
             f"per join {pm(lat['variance_ratio_per_step'])}",
             "reproduced: neutral at linear order plus the exact 2nd-order drift" if ok
             else "not reproduced (see the numbers)", "mc_stability.json: part_a",
-            "reproduced if the lattice drift ratio is within 3 se of 1 and the variance ratio "
-            "per join within 3 se + 0.01 of 1/2")
+            f"reproduced if the lattice drift ratio is within {num(WITHIN_SE)} se of 1 and the "
+            f"variance ratio per join within {num(WITHIN_SE)} se + {num(CONTRACTION_FLOOR)} of "
+            "1/2")
 
 
 @claim("P17", RSC, "\"... and with numerical indications in d=3\" (FPA)", False)
@@ -707,10 +798,10 @@ def _p18n(res):
     narrow_p = _part_b(res, 2, "near_pressureless", 0.01)
     narrow_f = _part_b(res, 2, "near_fpa", 0.01)
     axes = _part_b(res, 2, "fpa_random_axes", 0.0)
-    contract = (within(narrow_p["contraction"], 2**-0.5, floor=0.01)
-                and within(narrow_f["contraction"], 2**-0.5, floor=0.01))
-    marginal = within(axes["contraction"], 1.0, floor=0.02) and not within(
-        axes["contraction"], 2**-0.5, floor=0.01)
+    contract = (within(narrow_p["contraction"], 2**-0.5, floor=CONTRACTION_FLOOR)
+                and within(narrow_f["contraction"], 2**-0.5, floor=CONTRACTION_FLOOR))
+    marginal = within(axes["contraction"], 1.0, floor=MARGINAL_FLOOR) and not within(
+        axes["contraction"], 2**-0.5, floor=CONTRACTION_FLOOR)
     return (f"contraction per join: near_pressureless {pm(narrow_p['contraction'])}, near_fpa "
             f"{pm(narrow_f['contraction'])} (N={narrow_p['n']}); fpa_random_axes (disordered "
             f"axes) {pm(axes['contraction'])} over its first {axes['generations']} generations "
@@ -718,8 +809,9 @@ def _p18n(res):
             "reproduced: narrow clouds contract by 1/sqrt2, FPA ensembles with disordered axes "
             "do not contract" if contract and marginal else
             "not reproduced (see the numbers)", "mc_stability.json: part_b",
-            "reproduced if both narrow contractions are within 3 se + 0.01 of 1/sqrt2 and the "
-            "disordered-axes contraction is within 3 se + 0.02 of 1 and not of 1/sqrt2")
+            f"reproduced if both narrow contractions are within {num(WITHIN_SE)} se + "
+            f"{num(CONTRACTION_FLOOR)} of 1/sqrt2 and the disordered-axes contraction is within "
+            f"{num(WITHIN_SE)} se + {num(MARGINAL_FLOOR)} of 1 and not of 1/sqrt2")
 
 
 @claim("P19", RSC, "\"we are not assured to have exhausted the fixed points\" (exact part)", True)
@@ -782,8 +874,8 @@ def _p19n(res):
     return (" | ".join(text), "new: " + "; ".join(parts),
             "stability_spectrum.json: laws, table (broad_flow.json: the pool's KS series)",
             "per law (tree route, no resampling): " + LAW_VERDICT_RULE + "; the FPA set is "
-            "unstable under a law where the table's eps-kicked distance rate is unstable by "
-            "rgflow.verdicts.rate_verdict",
+            "unstable under a law where the table's eps-kicked distance rate is unstable ("
+            + RATE_RULE + ")",
             ", ".join(f"{len(keys)} {v}" for v, keys in sorted(by.items())) + f" of {len(laws)}")
 
 
@@ -791,9 +883,9 @@ def _p19n(res):
 def _n2(res):
     s = res.get("pool_trust", "summary")
     lat = res.get("pool_trust", "lattice")
-    flat = abs(s["fit_slope"]) < 0.25
-    grows = s["fit_slope_ks_0.1"] > 0.5
-    clean = lat["max_ks_over_iid95"] < 1.0
+    flat = abs(s["fit_slope"]) < N2_FLAT_SLOPE
+    grows = s["fit_slope_ks_0.1"] > N2_GROWTH_SLOPE
+    clean = lat["max_ks_over_iid95"] < N2_CLEAN_RATIO
     parts = [("detectable distortion after a number of generations independent of N"
               if flat else "detectable distortion later for larger N")
              + f" (fit slope {s['fit_slope']:.2f} per log2 N)"]
@@ -802,9 +894,10 @@ def _n2(res):
                      f"{s['fit_intercept_ks_0.1']:+.1f} generations")
     parts.append("lattice mode shows none" if clean else "lattice mode distorts too")
     return (s["text"], "new: " + "; ".join(parts), "pool_trust.json: summary",
-            "N-independent if |fit slope of the detection generation| < 0.25 per log2 N; "
-            "gross distortion grows with N if its fit slope > 0.5; lattice clean if its "
-            "maximal KS stays below the iid 95 % level")
+            f"N-independent if |fit slope of the detection generation| < {num(N2_FLAT_SLOPE)} "
+            f"per log2 N; gross distortion grows with N if its fit slope > "
+            f"{num(N2_GROWTH_SLOPE)}; lattice clean if its maximal KS stays below "
+            f"{num(N2_CLEAN_RATIO)} x the iid 95 % level")
 
 
 def _range(values, digits=2):
@@ -907,11 +1000,13 @@ def _n4(res):
     drops, total = s["n_dropping"], s["n_cases"]
     verdict = ("new: yes, every ensemble keeps its hyperbolic fraction" if drops == 0 else
                "new: no, every ensemble loses hyperbolic members" if drops == total else
-               f"new: partly ({drops} of {total} runs lose more than 0.05 of hyperbolic "
+               f"new: partly ({drops} of {total} runs lose more than {num(HYPERBOLIC_DROP)} of "
+               "hyperbolic "
                "members; the elliptic cone is invariant, the hyperbolic set is not)")
     return (s["text"], verdict, "propagation_type.json: summary, cases",
-            "counts the runs whose hyperbolic fraction falls by more than 0.05 from generation "
-            "0 to the last: none -> yes, all -> no, else partly")
+            "counts the runs whose hyperbolic fraction falls by more than "
+            f"{num(HYPERBOLIC_DROP)} from generation 0 to the last (studies/propagation_type.py, "
+            "studies/_rules.HYPERBOLIC_DROP): none -> yes, all -> no, else partly")
 
 
 @claim("N5", "new: grain-level ensembles", "where constraints of real packing geometry flow", False)
@@ -976,7 +1071,7 @@ def _n7(res):
                      f"{row['refined_sides']}); refinement steps "
                      f"{', '.join(f'{x:.1e}' for x in ref['steps_median'])}")
     slope, se = _nan(order["slope"]), _nan(order["se"])
-    second = math.isfinite(slope) and abs(slope - 2.0) <= 3 * se + 0.2
+    second = math.isfinite(slope) and abs(slope - N7_ORDER) <= N7_SE * se + N7_SLACK
     verdict = (f"new: the rule's error is of order eps^{_f(order['slope'], '.2f')} (refined "
                f"truth, L = {order['side']}; against the unrefined solve "
                f"eps^{_f(coarse['slope'], '.2f')}, L = {coarse['side']})")
@@ -986,7 +1081,8 @@ def _n7(res):
     verdict += ("; the direct solve converges under refinement" if converging else
                 "; the direct solve does not converge under refinement for every eps")
     return (" | ".join(parts), verdict, "rule_vs_direct.json: summary, refinement",
-            DIRECT_RULE + "; second order if |slope - 2| <= 3 se + 0.2")
+            DIRECT_RULE + f"; second order if |slope - {num(N7_ORDER)}| <= {num(N7_SE)} se + "
+            f"{num(N7_SLACK)}")
 
 
 @claim("N8", "new: the 2x1 rule against the direct solve, d=2 hyperbolic and broad",
@@ -1042,7 +1138,7 @@ def _n9(res):
         ex, ru = big.get("exact_lab_fpa"), big.get("rule_lab_fpa")
         if ex and ru:
             gap = _nan(ex["mean"]) - _nan(ru["mean"])
-            if gap > 3 * math.hypot(_nan(ex["se"]), _nan(ru["se"])) and gap > 0.1:
+            if gap > N9_SE * math.hypot(_nan(ex["se"]), _nan(ru["se"])) and gap > N9_MIN_GAP:
                 closer.append(name)
     verdict = ("new: the axis-aligned rule ends closer to the lab-aligned FPA point than the "
                f"exact solve for {', '.join(closer)}" if closer else
@@ -1050,7 +1146,7 @@ def _n9(res):
                "than the exact solve in any case (L <= 16, far short of the RG's approach)")
     return (" | ".join(parts), verdict, "rule_vs_direct.json: d3, summary, refinement",
             DIRECT_RULE + "; 'closer' if the exact minus the rule's mean distance to lab FPA "
-            "at the largest L exceeds both 3 combined se and 0.1")
+            f"at the largest L exceeds both {num(N9_SE)} combined se and {num(N9_MIN_GAP)}")
 
 
 @claim("N10", "new: stability asked of the direct solve, d=2",
@@ -1069,8 +1165,9 @@ def _n10(res):
                          f"exact {pm(ex, 2)}, rule {pm(ru, 2)}; spread over replicas ~ L^"
                          f"{_f(fe['slope'], '.2f')}±{_f(fe['se'], '.2f')} exact, L^"
                          f"{_f(fr['slope'], '.2f')}±{_f(fr['se'], '.2f')} rule")
-            shrinking = _nan(fe["slope"]) + 2 * _nan(fe["se"]) < -0.5
-            farther = _nan(ex["mean"]) - 3 * _nan(ex["se"]) > _nan(ru["mean"]) + 3 * _nan(ru["se"])
+            shrinking = _nan(fe["slope"]) + N10_SPREAD_SE * _nan(fe["se"]) < N10_SHRINK_SLOPE
+            farther = (_nan(ex["mean"]) - N10_SE * _nan(ex["se"])
+                       > _nan(ru["mean"]) + N10_SE * _nan(ru["se"]))
             converged = _converges(ref)
             verdicts.append(f"{name}: exact spread {'shrinks' if shrinking else 'does not shrink'}"
                             f"{', exact farther from the set than the rule' if farther else ''}"
@@ -1078,8 +1175,9 @@ def _n10(res):
     return (" | ".join(parts), "new: " + "; ".join(verdicts),
             "rule_vs_direct.json: summary",
             "set coordinates sqrt(1 - chi) (pressureless) and sqrt(chi) (FPA); the spread "
-            "'shrinks' if the slope of log(spread over replicas) vs log L + 2 se < -0.5 "
-            "(sizes L >= 8); 'farther' if exact mean - 3 se > rule mean + 3 se at the largest L; "
+            f"'shrinks' if the slope of log(spread over replicas) vs log L + "
+            f"{num(N10_SPREAD_SE)} se < {num(N10_SHRINK_SLOPE)} (sizes L >= 8); 'farther' if "
+            f"exact mean - {num(N10_SE)} se > rule mean + {num(N10_SE)} se at the largest L; "
             "convergence as in row N8")
 
 
@@ -1190,10 +1288,17 @@ def _n13(res):
        "the well-posed test where the periodic direct solve has no truth", "direct solve")
 def _n14(res):
     cases = res.get("response_vs_rule", "cases")
-    counts = {}
+    replicas = res.parameters("response_vs_rule", "replicas")
+    counts, margins = {}, {}
     for name, case in cases.items():
-        trusted = [c["rule_vs_naive"] for c in case["comparison"].values() if c.get("in_range")]
+        rows = [c for c in case["comparison"].values() if c.get("in_range")]
+        trusted = [c["rule_vs_naive"] for c in rows]
         counts[name] = {v: trusted.count(v) for v in sorted(set(trusted))}
+        # the margin between the two coarse fields' responses, as a fraction of the load and
+        # of the realisation spread, in the converged rows
+        margins[name] = [(abs(c["naive_minus_rule"]["mean"]), c["spread_l1"]["mean"],
+                          min(c["rule_l1"]["mean"], c["naive_l1"]["mean"])) for c in rows
+                         if c.get("naive_minus_rule") and c.get("spread_l1")]
     elliptic = {k: v for k, v in counts.items() if k.startswith("near_pressureless")}
     hyperbolic = {k: v for k, v in counts.items() if k not in elliptic}
 
@@ -1207,18 +1312,38 @@ def _n14(res):
         parts.append("hyperbolic disorder: " + ", ".join(f"{k}: {v}" for k, v in hyp.items()))
     if ell:
         parts.append("elliptic disorder: " + ", ".join(f"{k}: {v}" for k, v in ell.items()))
+
+    def margin_text(name):
+        m = margins[name]
+        return (f"margin {_range([x for x, _, _ in m])} of the load, "
+                f"{_range([x / sp for x, sp, _ in m])} of the realisation spread "
+                f"{_range([sp for _, sp, _ in m])}")
+
+    same = [k for k, m in margins.items() if m and all(practically_same(x, sp)
+                                                        for x, sp, _ in m)]
+    differ = [k for k, m in margins.items() if m and k not in same]
     better = [k for k, v in {**hyp, **ell}.items() if v == "rule_better"]
-    verdict = ("new: the rule beats naive block averaging for " + ", ".join(better) if better
-               else "new: the 2x1 rule is no better than naive block averaging of q for the "
-               "point-load response: " + "; ".join(parts))
+    if better:
+        verdict = "new: the rule beats naive block averaging for " + ", ".join(better)
+    else:
+        verdict = ("new: the 2x1 rule and naive block averaging of q give practically the same "
+                   "coarse field for the point-load response in "
+                   + (", ".join(f"{k} ({margin_text(k)})" for k in same) or "no case"))
+        if differ:
+            verdict += ("; they differ by more in " + ", ".join(
+                f"{k} ({margin_text(k)}; {hyp.get(k) or ell.get(k)})" for k in differ))
+        verdict += "; by the paired test: " + "; ".join(parts)
     measured = "; ".join(
         f"{k}: " + ", ".join(f"{n} {v}" for v, n in by.items()) + " (converged rows)"
+        + (f", {margin_text(k)}" if margins[k] else "")
         for k, by in counts.items())
     return (measured, verdict, "response_vs_rule.json: cases",
-            "per case, the class (rule_better / naive_better / indistinguishable: difference of "
-            "the L1 distances to the microscopic response beyond 3 se over 16 realisations, "
-            "studies/response_vs_rule.py) that most rows in the converged range (every halving "
-            "of the cell shrinks the response change >= 1.5x) take; unconverged rows are left out")
+            f"per case, the class ({RESPONSE_CLASS_RULE}; over {replicas} realisations, "
+            "studies/_rules.response_class, applied by studies/response_vs_rule.py) that most "
+            "rows in the converged range take; unconverged rows are left out; practically the "
+            "same coarse field where in every converged row the margin |L1(naive) - L1(rule)| "
+            f"is below {num(RESPONSE_PRACTICAL_FRACTION)} of the realisation spread (the L1 "
+            "distance between two realisations' microscopic responses)")
 
 
 @claim("N17", "new: response, d=3", "the d = 3 point-load response: does the axis-aligned rule's "
@@ -1294,10 +1419,8 @@ def _n18(res):
     if shallow_partial:
         verdict += "; on the shallow rows partial for " + ", ".join(shallow_partial)
     return (measured, verdict, "dem_response.json: verdicts, verdicts_shallow",
-            "per field the study's verdict (studies/dem_response.py: L1 of unit-sum profiles "
-            "against each replica's own DEM profile; matches if its excess over the replica "
-            "spread is within 2 se and it beats a flat profile, partial if it beats the flat "
-            "profile by 3 se, else fails; refused where point_load refuses the field)",
+            "per field the study's verdict (studies/dem_response.py, studies/_rules.dem_class: "
+            f"L1 of unit-sum profiles against each replica's own DEM profile; {DEM_RULE})",
             f"{len(refused)} refused, {len(failed)} fail of {len(kinds)}")
 
 
@@ -1320,7 +1443,7 @@ def _n15(res):
              for st in states.values()]
     slope = se = math.nan
     n = len(zm3)
-    if n >= 3 and max(zm3) > min(zm3):
+    if n >= N15_MIN_STATES and max(zm3) > min(zm3):
         mx, my = sum(zm3) / n, sum(ratio) / n
         sxx = sum((x - mx) ** 2 for x in zm3)
         slope = sum((x - mx) * (y - my) for x, y in zip(zm3, ratio, strict=True)) / sxx
@@ -1346,14 +1469,13 @@ def _n15(res):
     tail = ("; not obeyed by coarse cells" if coarse and all(v == "not obeyed" for v in coarse)
             else "; obeyed at least weakly by some coarse cells")
     trend = ("; closer to the constraint nearer isostaticity" if math.isfinite(slope)
-             and slope - 3 * se > 0 else "; no trend toward isostaticity resolved")
+             and slope - N15_TREND_SE * se > 0 else "; no trend toward isostaticity resolved")
     return (measured, "new: " + head + tail + trend + " (simulations, z - 3 >= "
             f"{nearest['z_minus_3']:.2f})", "real_packings.json: constraint",
-            "per state and scale the study's verdict (constraint_rule of real_packings.json: "
-            "obeyed if the replica-mean residual |q : sigma| / (|q| |sigma|) is below half its "
-            "shuffled control and the difference exceeds 3 se, weakly obeyed if only the "
-            "latter, else not obeyed); trend resolved if the slope of residual/control against "
-            "z - 3 exceeds 3 se")
+            "per state and scale the study's verdict on the replica-mean residual |q : sigma| / "
+            f"(|q| |sigma|) and its shuffled control (studies/_rules.constraint_class: "
+            f"{CONSTRAINT_RULE}); trend resolved if the slope of residual/control against z - 3 "
+            f"over at least {N15_MIN_STATES} states exceeds {num(N15_TREND_SE)} se")
 
 
 @claim("N16", "new: real packings", "the RG of real packings: where the measured-geometry "
@@ -1380,11 +1502,20 @@ def _n16(res):
     key = (f"flows firmly to {', '.join(firm) or 'nothing'}; blocks follow the RG in "
            f"{sum(predicted)} of {len(predicted)}")
     return (flow_text + " | " + block_text, verdict, "real_packings.json: flows, blocks",
-            "flow verdicts by the replica rule of rgflow.grains.replica_flow_report (firm when "
-            ">= 2/3 of the replicas share the verdict and its thresholds are cleared by 2 se); "
-            "a block comparison follows the RG if its residual is at "
-            "least weakly obeyed or its alignment with the fitted constraint beats the shuffled "
-            "control by 3 se", key)
+            _flow_rule() + "; a block comparison follows the RG if its residual is at least "
+            f"weakly obeyed ({CONSTRAINT_RULE}) or its alignment is {ALIGNMENT_RULE}", key)
+
+
+def _flow_rule() -> str:
+    """The replica rule of rgflow.grains.replica_flow_report, from its constants."""
+    from fractions import Fraction
+
+    from rgflow.grains.ensemble import AGREEMENT, N_SE
+
+    share = Fraction(AGREEMENT).limit_denominator(12)
+    return ("flow verdicts by the replica rule of rgflow.grains.replica_flow_report (firm when "
+            f">= {share} of the replicas share the verdict and its thresholds are cleared by "
+            f"{num(N_SE)} se)")
 
 
 def build_rows(res: Results) -> list[Row]:

@@ -27,6 +27,7 @@
 # %%
 import numpy as np
 from _common import Study, fmt, mean_se, plt
+from _rules import HYPERBOLIC_DROP
 
 import rgflow
 
@@ -84,14 +85,14 @@ text = ("d=2 hyperbolic fraction, generation 0 -> last (pool alternating, N="
             f"{fmt(v['hyperbolic_final'], 2)}" for v in pool_alt.values())
         + ". Lattice / random_direction: see cases.")
 drops = [v for v in cases.values()
-         if v["hyperbolic_final"]["mean"] < v["hyperbolic_initial"]["mean"] - 0.05]
+         if v["hyperbolic_final"]["mean"] < v["hyperbolic_initial"]["mean"] - HYPERBOLIC_DROP]
 hyper_start = [v for v in cases.values() if v["hyperbolic_initial"]["mean"] > 0.5]
 lo = min(v["hyperbolic_final"]["mean"] for v in hyper_start)
 hi = max(v["hyperbolic_final"]["mean"] for v in hyper_start)
 verdict = (f"new: partly. Ensembles that start mostly hyperbolic stay mostly hyperbolic "
            f"(final fraction {lo:.2f}-{hi:.2f}), but broad ones lose hyperbolic members "
-           f"({len(drops)} of {len(cases)} runs fall by > 0.05): the elliptic cone is invariant, "
-           "the hyperbolic set is not; near-pressureless ensembles stay elliptic")
+           f"({len(drops)} of {len(cases)} runs fall by > {HYPERBOLIC_DROP:g}): the elliptic cone "
+           "is invariant, the hyperbolic set is not; near-pressureless ensembles stay elliptic")
 summary = {"text": text, "verdict": verdict, "n_dropping": len(drops), "n_cases": len(cases)}
 print(text)
 print(verdict)

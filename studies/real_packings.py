@@ -39,7 +39,14 @@ import time
 
 import numpy as np
 from _common import Study, mean_se, plt
-from _rules import P6_RULE, p6_verdict
+from _rules import (
+    ALIGNMENT_RULE,
+    CONSTRAINT_RULE,
+    P6_RULE,
+    alignment_class,
+    constraint_class,
+    p6_verdict,
+)
 
 import rgflow
 from rgflow.errors import NotConvergedError
@@ -72,25 +79,15 @@ SIM = {"polydispersity": 0.2, "force_tolerance": 1e-2, "pressure_tolerance": 0.0
        "max_steps": study.pick(400_000, 2_000_000)}  # p = 1.5e-3 takes 0.3-0.5 M steps at N = 250
 
 def constraint_verdict(measured, control) -> dict:
-    """Verdict of the constraint test from replica medians of the residual and its control.
-
-    Rule (written here, applied per friction and per scale): with ``d = control - measured``
-    over replicas (mean and SE), "obeyed" if ``measured < 0.5 control`` and ``d > 3 SE``
-    (the constraint removes at least half of the chance overlap, significantly); "weakly
-    obeyed" if only ``d > 3 SE``; "not obeyed" otherwise (indistinguishable from chance).
-    """
+    """Verdict of the constraint test from replica medians of the residual and its control:
+    ``_rules.constraint_class`` (rule ``_rules.CONSTRAINT_RULE``, shared with the claims N15
+    and N16), applied per friction and per scale."""
     m = np.asarray(measured, dtype=float)
     c = np.asarray(control, dtype=float)
     d = mean_se(c - m)
     ms, cs = mean_se(m), mean_se(c)
     se = d["se"] if math.isfinite(d["se"]) else math.inf
-    better = d["mean"] > 3.0 * se
-    if better and ms["mean"] < 0.5 * cs["mean"]:
-        verdict = "obeyed"
-    elif better:
-        verdict = "weakly obeyed"
-    else:
-        verdict = "not obeyed"
+    verdict = constraint_class(d["mean"], se, ms["mean"], cs["mean"])
     return {"measured": ms, "control": cs, "difference": d, "verdict": verdict}
 
 
@@ -289,7 +286,8 @@ for mu in (min(FRICTIONS), max(FRICTIONS)):
 # (`fit_constraint`: the constraint those stresses obey best; with one loading this is a proxy
 # of the block's measured constraint).  Controls: the same with the fine cells' constraints
 # shuffled among cells before joining.  Verdict rule: :func:`constraint_verdict` on (a), and
-# for (b) "aligned" if the mean |cos| exceeds the control's by more than 3 SE.
+# for (b) ``_rules.alignment_class`` ("aligned" if the mean |cos| exceeds the control's by
+# more than ``_rules.CONSTRAINT_SE`` SE).
 
 
 # %%
@@ -340,7 +338,7 @@ for mu in (min(FRICTIONS), max(FRICTIONS)):
         se = al["se"] if math.isfinite(al["se"]) else math.inf
         entry[b]["alignment"] = mean_se([c[b]["alignment"] for c in comp])
         entry[b]["alignment_control"] = mean_se([c[b]["alignment_control"] for c in comp])
-        entry[b]["alignment_verdict"] = "aligned" if al["mean"] > 3.0 * se else "not aligned"
+        entry[b]["alignment_verdict"] = alignment_class(al["mean"], se)
     blocks[f"mu={mu:g}"] = entry
     print(f"mu={mu:g}", {b: (round(e["measured"]["mean"], 3), round(e["control"]["mean"], 3),
                             e["verdict"], round(e["alignment"]["mean"], 3),
@@ -376,7 +374,8 @@ study.write(
      "seeds": sorted({r["seed"] for r in runs})},
     {"coordination": coordination, "p6": p6, "constraint": constraint, "flows": flows,
      "blocks": blocks,
-     "constraint_rule": constraint_verdict.__doc__.split("Rule")[1].strip(),
+     "constraint_rule": CONSTRAINT_RULE,
+     "alignment_rule": ALIGNMENT_RULE,
      "p6_rule": P6_RULE,
      "runs": [{k: v for k, v in r.items() if k != "packing"}
               | ({"z": r["packing"].mean_coordination,

@@ -48,6 +48,7 @@ import math
 
 import numpy as np
 from _common import Study, mean_se, plt
+from _rules import RESPONSE_CONVERGENCE_RATIO, RESPONSE_N_SE, response_class, spread_class
 from scipy import ndimage
 
 from rgflow import ensembles as ens
@@ -74,9 +75,9 @@ REFINE = {"march": study.pick((1, 2, 4), (1, 2, 4, 8)), "elliptic": study.pick((
 #: Refined realisations (the elliptic refined solves, 1024 x 512 in full mode, cost ~1 min each).
 REFINE_REPLICAS = {"march": study.pick(1, 2), "elliptic": 1}
 #: Convergence rule (the issue's): every successive refinement step shrinks by >= this factor.
-CONVERGENCE_RATIO = 1.5
+CONVERGENCE_RATIO = RESPONSE_CONVERGENCE_RATIO
 #: Verdict rule: a difference counts when it exceeds this many standard errors.
-N_SE = 2.0
+N_SE = RESPONSE_N_SE
 
 #: (name, generator, parameters).
 CASES = [
@@ -270,14 +271,15 @@ def refinement(generator, params, case_index, method):
 
 
 # %% [markdown]
-# ## Verdicts, each by a rule written here
+# ## Verdicts, each by a rule of ``studies/_rules.py`` (shared with the claim N14)
 #
 # * ``rule_vs_naive`` per case, k and depth: the paired difference
-#   ``D = L1(naive) - L1(rule)`` over realisations; ``"rule_better"`` if ``mean D > 2 SE``,
-#   ``"naive_better"`` if ``mean D < -2 SE``, else ``"indistinguishable"``.
+#   ``D = L1(naive) - L1(rule)`` over realisations; ``"rule_better"`` if ``mean D >
+#   RESPONSE_N_SE SE``, ``"naive_better"`` if ``mean D < -RESPONSE_N_SE SE``, else
+#   ``"indistinguishable"`` (``_rules.response_class``).
 # * ``rule_vs_spread``: ``mean L1(rule)`` against ``mean L1(micro_r, micro_r')`` of independent
 #   realisations: ``"below_spread"`` / ``"above_spread"`` when they differ by more than
-#   2 combined SE, else ``"comparable"``.
+#   RESPONSE_N_SE combined SE, else ``"comparable"`` (``_rules.spread_class``).
 # * ``in_range``: the comparison is trusted where Part A found the micro response converging
 #   at that depth and, for a ``rule_better`` / ``naive_better`` verdict (when the coarse
 #   fields were refined for that k), the sign of ``L1(naive) - L1(rule)`` at the finest ``s``
@@ -298,19 +300,13 @@ def verdicts(records, spread, refined):
                 row["rule_l1"] = mean_se(rule)
                 row["naive_l1"] = mean_se(naive)
                 row["naive_minus_rule"] = diff
-                if diff["mean"] > N_SE * diff["se"]:
-                    row["rule_vs_naive"] = "rule_better"
-                elif diff["mean"] < -N_SE * diff["se"]:
-                    row["rule_vs_naive"] = "naive_better"
-                else:
-                    row["rule_vs_naive"] = "indistinguishable"
+                row["rule_vs_naive"] = response_class(diff["mean"], diff["se"])
                 sp = mean_se([s[d] for s in spread])
                 row["spread_l1"] = sp
                 if sp["n"] >= 2:
                     se = math.hypot(row["rule_l1"]["se"], sp["se"])
                     gap = row["rule_l1"]["mean"] - sp["mean"]
-                    row["rule_vs_spread"] = ("above_spread" if gap > N_SE * se else
-                                             "below_spread" if gap < -N_SE * se else "comparable")
+                    row["rule_vs_spread"] = spread_class(gap, se)
                 for kind in ("rule", "naive"):
                     m2 = [r[f"{kind}_k{k}_m2"][d] for r in records if f"{kind}_k{k}_m2" in r]
                     row[f"{kind}_m2_relative"] = mean_se(m2)
