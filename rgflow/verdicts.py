@@ -680,3 +680,30 @@ def location_class(chi_quantiles: np.ndarray, fpa_tol: float = FPA_TOLERANCE,
     if q90 - q10 < narrow_tol:
         return "narrow"
     return "broad"
+
+
+# ------------------------------------------------------------------ claims' verdict classes
+#: The classes a claim of the paper can be given (studies/claims): each claim's verdict text
+#: begins with one of them, and its record carries that class (:func:`claim_class`).
+#: reproduced / not reproduced: the paper's statement holds / fails by the rule; corrected:
+#: it is wrong, and the toolkit gives the right value; reinterpreted: the numbers hold but
+#: mean something other than stated; confirmed and extended: it holds and more is true; new:
+#: a finding the paper does not state; consistent / inconsistent: within / outside the
+#: claimed error bar; disagreement: two routes of the toolkit disagree; undecided,
+#: pool-limited, not established: the numbers cannot decide (the rule says why); open:
+#: nothing measured.
+CLAIM_CLASSES: Final = ("reproduced", "not reproduced", "corrected", "reinterpreted",
+                        "confirmed and extended", "new", "consistent", "inconsistent",
+                        "disagreement", "undecided", "pool-limited", "not established", "open")
+
+
+def claim_class(verdict: str) -> tuple[str, str]:
+    """``(class, detail)`` of a claim's verdict text: the longest :data:`CLAIM_CLASSES` entry
+    the text begins with (followed by the end, a space or punctuation), and the rest.
+
+    Raises ValueError if the text begins with no class of the vocabulary."""
+    text = verdict.strip()
+    for name in sorted(CLAIM_CLASSES, key=len, reverse=True):
+        if text.startswith(name) and (len(text) == len(name) or not text[len(name)].isalnum()):
+            return name, text[len(name):].lstrip(" :;,")
+    raise ValueError(f"verdict {verdict[:60]!r} begins with no class of CLAIM_CLASSES")

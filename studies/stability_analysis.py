@@ -66,7 +66,7 @@ for name in ("d2_pressureless", "d2_fpa", "d3_pressureless", "d3_fpa"):
         print(f"  {kind:10s} accumulated transverse drift: "
               f"{res.get('accumulated_transverse')}; {res['verdict']}")
 # The confrontation with the paper's claims is computed from these numbers in
-# studies/make_claims.py (rows P15, P16, P18 of studies/CLAIMS.md), not written here.
+# studies/claims (rows P15, P16, P18 of studies/CLAIMS.md), not written here.
 
 # %%
 out = pathlib.Path(__file__).resolve().parent / "out" if "__file__" in globals() else (

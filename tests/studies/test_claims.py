@@ -4,7 +4,6 @@ changes its verdict (for every Monte Carlo claim and the exact ones that carry a
 from __future__ import annotations
 
 import copy
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -12,17 +11,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDIES = ROOT / "studies"
+if str(STUDIES) not in sys.path:
+    sys.path.insert(0, str(STUDIES))
 
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"claims_{name}", STUDIES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-mc = _load("make_claims")
+import claims as mc  # noqa: E402  (studies/claims, with the studies' folder on the path)
 
 
 def _results():
@@ -182,7 +174,7 @@ def test_rows_on_stale_results_are_counted():
     commit, _stale = mc.currency(res)
     # only rigidity_counting stale: exactly the rows that read it are counted
     on = [r.id for r in rows if "rigidity_counting" in r.reads]
-    text = mc._stale_summary(rows, {"rigidity_counting": "x"}, commit, len(res.docs))
+    text = mc.stale_summary(rows, {"rigidity_counting": "x"}, commit, len(res.docs))
     assert text.startswith(f"{len(on)} of {len(rows)} rows rest on results not current")
     assert on == ["P1", "P2", "P3", "P4", "P5"]
 
@@ -269,3 +261,39 @@ def test_n11_names_the_generation_of_every_number():
     end(mutated.docs)
     after = next(r for r in mc.build_rows(mutated) if r.id == "N11").measured
     assert after != before and "0.500 at g = 120" in after
+
+
+# ------------------------------------------------------------------ claims as records
+def test_every_claim_is_a_record_with_a_class_of_the_vocabulary():
+    from rgflow.verdicts import CLAIM_CLASSES
+
+    rows = mc.build_rows(_results())
+    assert [r.id for r in rows] == list(mc.ORDER)
+    for row in rows:
+        assert isinstance(row, mc.Record)
+        assert row.verdict_class in CLAIM_CLASSES, row.id
+        assert row.verdict.startswith(row.verdict_class)
+        assert row.detail == row.verdict[len(row.verdict_class):].lstrip(" :;,")
+    n1 = next(r for r in rows if r.id == "N1")
+    assert n1.verdict_class == "reproduced" and n1.reads == ("block_map",)
+    assert all(isinstance(x, float) for x in n1.numbers) and n1.numbers
+    with pytest.raises(ValueError):
+        mc.Record("X", "s", "c", "m", "looks fine", "r", "exact", "src")
+
+
+def test_a_verdict_outside_the_vocabulary_is_refused():
+    from rgflow.verdicts import claim_class
+
+    assert claim_class("not reproduced for narrow clouds: x") == (
+        "not reproduced", "for narrow clouds: x")
+    assert claim_class("reproduced (new check)")[0] == "reproduced"
+    assert claim_class("new: a finding") == ("new", "a finding")
+    for text in ("reproducedish", "fine: all good", ""):
+        with pytest.raises(ValueError):
+            claim_class(text)
+
+
+def test_no_claims_module_is_over_500_lines():
+    for path in (STUDIES / "claims").glob("*.py"):
+        assert len(path.read_text().splitlines()) <= 500, path.name
+    assert len((STUDIES / "make_claims.py").read_text().splitlines()) <= 100
