@@ -27,6 +27,8 @@
 #    vs combine_reference.
 #
 # Run: `python studies/block_map.py [--fast|--full]`.
+# Time: 148 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm).
 
 # %%
 import numpy as np

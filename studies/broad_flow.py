@@ -33,6 +33,8 @@
 # population ends: the FPA and pressureless sets and the axis-aligned special constraints.
 #
 # Run: `python studies/broad_flow.py [--fast|--full]`.
+# Time: 407 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm).
 
 # %%
 import numpy as np

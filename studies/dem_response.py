@@ -40,6 +40,8 @@
 # deep rows tend to uniform, where the flat control is close by construction).
 #
 # Run: `python studies/dem_response.py [--fast|--full] [--out DIR]`.
+# Time: 138 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 6f882d7, on the 2-core vm); 11 s in fast mode (commit 4ba6a30, the vm shared).
 
 # %%
 import math

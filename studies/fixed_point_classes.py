@@ -24,6 +24,8 @@
 # accumulated transverse drift says whether an ensemble centred on the set stays on it.
 #
 # Run: `python studies/fixed_point_classes.py [--fast|--full]` (both modes identical).
+# Time: 50 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm).
 
 # %%
 import numpy as np

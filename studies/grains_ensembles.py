@@ -20,6 +20,8 @@
 # the RG (pool mode with the core engine, lattice mode on binned grids).
 #
 # Run: `python studies/grains_ensembles.py [--fast|--full]`.
+# Time: 234 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm).
 
 # %%
 import numpy as np

@@ -27,6 +27,8 @@
 # 3 x 1.36 / sqrt N.
 #
 # Run: `python studies/pool_trust.py [--fast|--full]`.
+# Time: 69 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm).
 
 # %%
 import numpy as np

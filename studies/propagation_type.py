@@ -23,6 +23,8 @@
 # the hyperbolic set is not; FPA constraints are always hyperbolic.
 #
 # Run: `python studies/propagation_type.py [--fast|--full]`.
+# Time: 6 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm); 78 s in fast mode (commit 4ba6a30, the vm shared).
 
 # %%
 import numpy as np

@@ -32,6 +32,8 @@
 # Packings are reproducible: a seed gives the same packing in every run.
 #
 # Run: `python studies/real_packings.py [--fast|--full] [--out DIR]`.
+# Time: 688 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 13ff581, on the 2-core vm); 64 s in fast mode (commit 4ba6a30, the vm shared).
 
 # %%
 import math

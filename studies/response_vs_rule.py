@@ -42,6 +42,8 @@
 # property of the continuum response.
 #
 # Run: `python studies/response_vs_rule.py [--fast|--full] [--out DIR]`.
+# Time: 754 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm); 119 s in fast mode (commit 4ba6a30, the vm shared).
 
 # %%
 import math

@@ -20,6 +20,8 @@
 # cases and confronts it with the values the paper states.  Everything here is exact.
 #
 # Run: `python studies/rigidity_counting.py [--fast|--full]` (both modes are identical).
+# Time: 2 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit 1083560, on the 2-core vm).
 
 # %%
 from _common import Study

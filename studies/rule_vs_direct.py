@@ -44,6 +44,8 @@
 #   attractor with axis-aligned normals).
 #
 # Run: `python studies/rule_vs_direct.py [--fast|--full]`.
+# Time: 637 s in full mode (`elapsed_s` in the provenance of the committed result,
+# commit f41a8fc, on the 2-core vm).
 
 # %%
 import math

@@ -18,6 +18,15 @@ hash differs at HEAD (``_common.staleness``: the study script or a project modul
 has another blob at HEAD, or the file predates provenance by content), and the studies with
 no result; it prints nothing and exits 0 when every result is current, else exits 1.
 ``--rerun-stale`` reruns exactly those studies (then the claims), nothing else.
+
+Measured times in full mode on the 2-core vm (``elapsed_s`` in the committed results'
+provenance; most from commit 1083560, before the tree route): rigidity_counting 2 s,
+block_map 148 s, fixed_point_classes 50 s, mc_stability 375 s, broad_flow 407 s, pool_trust
+69 s, trust_calibration 0 s recorded (its committed file was resumed from its previous cases,
+so that is not the run's time: about 47 minutes on the tree route, commit ee00cf8),
+fpa_axes_drift 267 s, propagation_type 6 s, grains_ensembles 234 s, rule_vs_direct 637 s,
+stability_spectrum 685 s, response_vs_rule 754 s, real_packings 688 s, dem_response 138 s:
+4457 s (74 minutes) without trust_calibration, about 2 hours with it.
 """
 
 from __future__ import annotations
