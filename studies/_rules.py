@@ -169,3 +169,42 @@ def alignment_class(gain_mean: float, gain_se: float) -> str:
 #: A run loses hyperbolic members when its hyperbolic fraction falls by more than this from
 #: generation 0 to the last (propagation_type).
 HYPERBOLIC_DROP: Final = 0.05
+
+
+# ------------------------------------------------------- N7-N10: the rule against the solve
+#: The truth's wanted accuracy, relative to the rule's error on the same field
+#: (rule_vs_direct: tol = DIRECT_TOL_FRACTION x the replicas' median rule error).
+DIRECT_TOL_FRACTION: Final = 0.1
+#: A size is resolved when the rule's error against the truth exceeds this many times the
+#: truth's own error estimate.
+DIRECT_RESOLVED_FACTOR: Final = 3.0
+#: Growth with L: the fitted slope must clear this many se and this magnitude.
+GROWTH_SE: Final = 2.0
+GROWTH_MIN_SLOPE: Final = 0.1
+DIRECT_RULE: Final = (
+    f"the truth is homogenize(field, tol=...)'s refined solve, tol = {num(DIRECT_TOL_FRACTION)} "
+    "x the replicas' median rule error (Richardson extrapolation where the order is "
+    "established); a size is 'resolved' if that solve converged in every replica and in the "
+    f"family's refinement check and the rule's error exceeds {num(DIRECT_RESOLVED_FACTOR)}x its "
+    "error_estimate; order in eps = least-squares slope of log error vs log eps over "
+    "converged sizes; growth with L = slope of log error vs log L (grows / decreases beyond "
+    f"{num(GROWTH_SE)} se and {num(GROWTH_MIN_SLOPE)}, else saturates); refinement "
+    "'converges' if homogenize met its tol for every seed of the refinement check")
+
+
+def growth_class(slope: float, se: float) -> str:
+    """``grows`` / ``decreases`` / ``saturates`` (``undetermined`` if the slope is not
+    finite) of a fitted slope of log error vs log L: :data:`DIRECT_RULE`."""
+    if not math.isfinite(slope):
+        return "undetermined"
+    if slope > GROWTH_SE * se and slope > GROWTH_MIN_SLOPE:
+        return "grows"
+    if slope < -GROWTH_SE * se and slope < -GROWTH_MIN_SLOPE:
+        return "decreases"
+    return "saturates"
+
+
+def resolved(rule_error: float, truth_error: float) -> bool:
+    """Whether the rule's error against a converged truth exceeds
+    :data:`DIRECT_RESOLVED_FACTOR` times the truth's own error estimate."""
+    return rule_error > DIRECT_RESOLVED_FACTOR * truth_error

@@ -52,6 +52,9 @@ import math
 
 import numpy as np
 from _common import Study, fmt, mean_se, plt
+from _rules import DIRECT_TOL_FRACTION
+from _rules import growth_class as rules_growth_class
+from _rules import resolved as is_resolved
 
 from rgflow import ensembles as ens
 from rgflow import representation as rep
@@ -69,7 +72,7 @@ D3_KS = study.pick((1,), (1, 2, 3, 4))
 REFINED_SIDE = {2: study.pick(16, 128), 3: study.pick(2, 8)}
 #: The truth's wanted accuracy, relative to the rule's error (against the unrefined solve) on
 #: the same field: well below the 1/3 at which a comparison counts as resolved.
-TOL_FRACTION = 0.1
+TOL_FRACTION = DIRECT_TOL_FRACTION  # studies/_rules.py (its text, DIRECT_RULE, is claim N7-N10's)
 #: ... and never below this (a projector distance; round-off of the solve is ~1e-10).
 TOL_FLOOR = 1e-7
 #: The unrefined solve's one-step error estimate (a solve at 2L) is computed up to this side.
@@ -337,11 +340,12 @@ for k in GRAIN_KS:
 # * order in eps: least-squares slope of log(rule error) against log(eps) at the largest L,
 #   over eps = 0.01, 0.03, 0.1 (near-pressureless and near-FPA);
 # * growth with L: slope of log(rule error) against log L over the sizes L >= 8 with its
-#   standard error from the fit; "grows" if slope > 2 se and > 0.1, "decreases" if
-#   < -2 se and < -0.1, else "saturates";
+#   standard error from the fit; "grows" if slope > GROWTH_SE se and > GROWTH_MIN_SLOPE,
+#   "decreases" if below their negatives, else "saturates" (``_rules.growth_class``);
 # * trusted comparison ("resolved"): at a size with a refinement budget, the truth
 #   ``homogenize(field, tol=...)`` converged in every replica and the rule's error against it
-#   exceeds 3x its error estimate (else "not resolved"; for hyperbolic fields the solve does
+#   exceeds DIRECT_RESOLVED_FACTOR x its error estimate (``_rules.resolved``; else "not
+#   resolved"; for hyperbolic fields the solve does
 #   not converge: no periodic truth, see ``response_vs_rule``);
 # * set distance scaling: slope of log(spread over replicas of the set coordinate) against
 #   log L, exact and rule (the rule predicts spread ~ 1/L, slope -1).
@@ -358,14 +362,8 @@ def loglog_slope(xs, ys):
 
 
 def growth_class(fit):
-    s, se = fit["slope"], fit["se"]
-    if not math.isfinite(s):
-        return "undetermined"
-    if s > 2 * se and s > 0.1:
-        return "grows"
-    if s < -2 * se and s < -0.1:
-        return "decreases"
-    return "saturates"
+    """``_rules.growth_class`` of a fit."""
+    return rules_growth_class(fit["slope"], fit["se"])
 
 
 def derived(scan, dim, family_converged=None):
@@ -383,13 +381,13 @@ def derived(scan, dim, family_converged=None):
                "largest_side": sides[-1],
                "counts": sorted({c for s in sides for c in by_side[s]["n_effective"]})}
         # resolved sizes: the truth converged (every replica) and the rule's error against it
-        # exceeds 3x the truth's own error estimate
+        # exceeds DIRECT_RESOLVED_FACTOR x the truth's own error estimate (_rules.resolved)
         family_ok = True if family_converged is None else bool(family_converged.get(name))
         row["family_converged"] = family_ok
         row["converged_sides"] = [x for x in sides if by_side[x].get("converged") and family_ok]
         resolved = [x for x in row["converged_sides"] if "refined_rule_error" in by_side[x]
-                    and by_side[x]["refined_rule_error"]["mean"]
-                    > 3 * by_side[x]["refined_step"]["mean"]]  # fmt: skip
+                    and is_resolved(by_side[x]["refined_rule_error"]["mean"],
+                                    by_side[x]["refined_step"]["mean"])]  # fmt: skip
         row["resolved_sides"] = resolved
         row["refined_sides"] = [x for x in sides if "refined_rule_error" in by_side[x]]
         row["truth"] = "converged" if row["converged_sides"] else (

@@ -279,6 +279,8 @@ def helper_thresholds() -> dict[str, tuple[float, ...]]:
         "CONSTRAINT_RULE": (r.CONSTRAINT_SE, r.CONSTRAINT_FRACTION),
         "ALIGNMENT_RULE": (r.CONSTRAINT_SE,),
         "_flow_rule": (g.N_SE,),
+        "DIRECT_RULE": (r.DIRECT_TOL_FRACTION, r.DIRECT_RESOLVED_FACTOR, r.GROWTH_SE,
+                        r.GROWTH_MIN_SLOPE),
     }
 
 

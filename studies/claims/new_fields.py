@@ -10,6 +10,7 @@ from _rules import (
     ALIGNMENT_RULE,
     CONSTRAINT_RULE,
     DEM_RULE,
+    DIRECT_RULE,
     RESPONSE_CLASS_RULE,
     RESPONSE_PRACTICAL_FRACTION,
     num,
@@ -33,15 +34,6 @@ from .base import (
     claim,
     pm,
 )
-
-DIRECT_RULE = ("the truth is homogenize(field, tol=...)'s refined solve, tol = 0.1 x the "
-               "replicas' median rule error (Richardson extrapolation where the order is "
-               "established); a size is 'resolved' if that solve converged in every replica and "
-               "in the family's refinement check and the rule's error exceeds 3x its "
-               "error_estimate; order in eps = least-squares slope of log error vs log eps over "
-               "converged sizes; growth with L = slope of log error vs log L (grows / decreases "
-               "beyond 2 se and 0.1, else saturates); refinement 'converges' if homogenize met "
-               "its tol for every seed of the refinement check")
 
 
 def _f(x, spec: str = ".2g") -> str:

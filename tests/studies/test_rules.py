@@ -96,6 +96,7 @@ STUDY_RULES = {
     "real_packings": {"constraint_class", "alignment_class", "CONSTRAINT_RULE",
                       "ALIGNMENT_RULE", "p6_verdict", "P6_RULE"},
     "propagation_type": {"HYPERBOLIC_DROP"},
+    "rule_vs_direct": {"DIRECT_TOL_FRACTION", "growth_class", "resolved"},
 }
 
 
