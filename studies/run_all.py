@@ -17,7 +17,9 @@ every study (``run_all_commit`` in each JSON); a study finding HEAD moved record
 hash differs at HEAD (``_common.staleness``: the study script or a project module it imported
 has another blob at HEAD, or the file predates provenance by content), and the studies with
 no result; it prints nothing and exits 0 when every result is current, else exits 1.
-``--rerun-stale`` reruns exactly those studies (then the claims), nothing else.
+``--rerun-stale`` reruns exactly those studies (then the claims), nothing else; each stale
+result is set aside (``<name>.json.stale``) while its study runs, so that a study resuming from
+its own previous file cannot resume from numbers of older code, and restored if the run fails.
 
 Measured times in full mode on the 2-core vm (``elapsed_s`` in the committed results'
 provenance; most from commit 1083560, before the tree route): rigidity_counting 2 s,
@@ -143,8 +145,20 @@ def main(argv: list[str] | None = None) -> int:
             continue
         start = time.time()
         print(f"== {name} ({mode})", flush=True)
+        # a stale result is set aside while its study reruns, so that a study resuming from
+        # its own previous file (trust_calibration) cannot carry numbers of older code into
+        # a result that then looks current; it comes back if the rerun fails
+        result = root / mode / f"{name}.json"
+        aside = result.with_name(result.name + ".stale")
+        if args.rerun_stale and result.exists():
+            result.replace(aside)
         proc = subprocess.run([sys.executable, str(STUDIES_DIR / f"{name}.py"), f"--{mode}"],
                               env=env, cwd=STUDIES_DIR)
+        if aside.exists():
+            if proc.returncode == 0 and result.exists():
+                aside.unlink()
+            else:
+                aside.replace(result)
         status = "ok" if proc.returncode == 0 else f"FAILED (exit {proc.returncode})"
         print(f"== {name}: {status} in {time.time() - start:.0f} s", flush=True)
         if proc.returncode != 0:

@@ -129,3 +129,40 @@ def test_a_result_without_a_content_hash_is_stale(repo):
     assert _listed(proc) == {"s_b"} and "no content hash" in proc.stdout
     path.unlink()
     assert "s_b.json: missing" in _run_all(repo, "--stale").stdout
+
+
+RESUMING = ("import json\nfrom _common import Study\nfrom _leaf import VALUE\n"
+            "study = Study('s_resume')\nprevious = study.out / 's_resume.json'\n"
+            "x = json.loads(previous.read_text())['results']['x'] if previous.exists() else VALUE\n"
+            "if VALUE == 99:\n    raise SystemExit(3)\n"
+            "study.write({'x': x}, {'x': x})\n")
+
+
+def test_rerun_stale_does_not_resume_from_the_stale_result(repo):
+    # a study that resumes from its own previous file (as trust_calibration does) must not
+    # carry the old code's numbers into a result that then looks current
+    (repo / "studies" / "s_resume.py").write_text(RESUMING)
+    _git(repo, "add", "-A")
+    _git(repo, "commit", "-qm", "a resuming study")
+    env_only = ("--only", "s_resume")
+
+    def run(*args):
+        env = {k: v for k, v in os.environ.items() if k != "RGFLOW_STUDIES_OUT"}
+        env["PYTHONPATH"] = str(ROOT)
+        return subprocess.run([sys.executable, str(repo / "studies" / "run_all.py"), "--full",
+                               *env_only, *args], cwd=repo, env=env, capture_output=True,
+                              text=True, timeout=300)
+
+    assert run().returncode == 0
+    assert _doc(repo, "s_resume")["results"]["x"] == 1
+    (repo / "studies" / "_leaf.py").write_text("VALUE = 5\n")
+    _git(repo, "commit", "-qam", "new leaf")
+    assert run("--rerun-stale").returncode == 0
+    assert _doc(repo, "s_resume")["results"]["x"] == 5  # recomputed, not resumed
+    assert run("--stale").stdout == ""
+    # a failing rerun leaves the stale result where it was
+    (repo / "studies" / "_leaf.py").write_text("VALUE = 99\n")
+    _git(repo, "commit", "-qam", "failing leaf")
+    assert run("--rerun-stale").returncode == 1
+    assert _doc(repo, "s_resume")["results"]["x"] == 5
+    assert not list((repo / "studies" / "results" / "full").glob("*.stale"))
