@@ -17,9 +17,11 @@ every study (``run_all_commit`` in each JSON); a study finding HEAD moved record
 hash differs at HEAD (``_common.staleness``: the study script or a project module it imported
 has another blob at HEAD, or the file predates provenance by content), and the studies with
 no result; it prints nothing and exits 0 when every result is current, else exits 1.
-``--rerun-stale`` reruns exactly those studies (then the claims), nothing else; each stale
-result is set aside (``<name>.json.stale``) while its study runs, so that a study resuming from
-its own previous file cannot resume from numbers of older code, and restored if the run fails.
+``--rerun-stale`` reruns exactly those studies (then the claims), nothing else.  In every run
+a result that is not current with the working tree's sources is set aside
+(``<name>.json.stale``) while its study runs, so that a study resuming from its own previous
+file (trust_calibration) resumes only from numbers of the same code; it is restored if the
+run fails.
 
 Measured times in full mode on the 2-core vm (``elapsed_s`` in the committed results'
 provenance; most from commit 1083560, before the tree route): rigidity_counting 2 s,
@@ -90,6 +92,16 @@ def stale_results(folder: Path, names=None, commit: str = "HEAD") -> dict[str, s
     return out
 
 
+def _stale_in_tree(result: Path) -> bool:
+    """Whether ``result`` is not current with the working tree's sources (unreadable counts
+    as stale)."""
+    try:
+        doc = json.loads(result.read_text())
+    except (OSError, ValueError):
+        return True
+    return staleness(doc, commit=None) is not None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     group = parser.add_mutually_exclusive_group()
@@ -145,12 +157,13 @@ def main(argv: list[str] | None = None) -> int:
             continue
         start = time.time()
         print(f"== {name} ({mode})", flush=True)
-        # a stale result is set aside while its study reruns, so that a study resuming from
-        # its own previous file (trust_calibration) cannot carry numbers of older code into
-        # a result that then looks current; it comes back if the rerun fails
+        # a result not current with the code about to run is set aside while its study
+        # runs, so that a study resuming from its own previous file (trust_calibration)
+        # cannot carry numbers of older code into a result that then looks current; it
+        # comes back if the run fails
         result = root / mode / f"{name}.json"
         aside = result.with_name(result.name + ".stale")
-        if args.rerun_stale and result.exists():
+        if result.exists() and _stale_in_tree(result):
             result.replace(aside)
         proc = subprocess.run([sys.executable, str(STUDIES_DIR / f"{name}.py"), f"--{mode}"],
                               env=env, cwd=STUDIES_DIR)

@@ -166,3 +166,27 @@ def test_rerun_stale_does_not_resume_from_the_stale_result(repo):
     assert run("--rerun-stale").returncode == 1
     assert _doc(repo, "s_resume")["results"]["x"] == 5
     assert not list((repo / "studies" / "results" / "full").glob("*.stale"))
+
+
+def test_a_full_run_resumes_only_from_a_current_result(repo):
+    # an interrupted run of the same code may be resumed; a result of other code may not
+    (repo / "studies" / "s_resume.py").write_text(RESUMING)
+    _git(repo, "add", "-A")
+    _git(repo, "commit", "-qm", "a resuming study")
+    env = {k: v for k, v in os.environ.items() if k != "RGFLOW_STUDIES_OUT"}
+    env["PYTHONPATH"] = str(ROOT)
+
+    def run():
+        return subprocess.run([sys.executable, str(repo / "studies" / "run_all.py"), "--full",
+                               "--only", "s_resume"], cwd=repo, env=env, capture_output=True,
+                              text=True, timeout=300)
+
+    assert run().returncode == 0
+    path = repo / "studies" / "results" / "full" / "s_resume.json"
+    doc = json.loads(path.read_text())
+    doc["results"]["x"] = 42  # as if an interrupted run had left its cases
+    path.write_text(json.dumps(doc))
+    assert run().returncode == 0 and _doc(repo, "s_resume")["results"]["x"] == 42
+    (repo / "studies" / "_leaf.py").write_text("VALUE = 5\n")
+    _git(repo, "commit", "-qam", "new leaf")
+    assert run().returncode == 0 and _doc(repo, "s_resume")["results"]["x"] == 5
