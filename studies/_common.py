@@ -126,6 +126,17 @@ class Study:
             "elapsed_s": round(time.time() - self.start, 1),
         }
 
+    def previous_result(self) -> dict[str, Any] | None:
+        """This study's previous result in its output folder, if it is current with the
+        working tree's sources (:func:`staleness`), else None: the only file a study may
+        resume from (a file of other code would pass its numbers off as this code's)."""
+        path = self.out / f"{self.name}.json"
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+        return doc if staleness(doc, commit=None) is None else None
+
     def write(self, parameters: dict[str, Any], results: dict[str, Any]) -> Path:
         """Write ``<out>/<name>.json`` with provenance, parameters, results and figure names.
 

@@ -190,3 +190,24 @@ def test_a_full_run_resumes_only_from_a_current_result(repo):
     (repo / "studies" / "_leaf.py").write_text("VALUE = 5\n")
     _git(repo, "commit", "-qam", "new leaf")
     assert run().returncode == 0 and _doc(repo, "s_resume")["results"]["x"] == 5
+
+
+def test_previous_result_is_offered_only_when_current(repo):
+    study = ("from _common import Study\nfrom _leaf import VALUE\nstudy = Study('s_prev')\n"
+             "prev = study.previous_result()\nx = prev['results']['x'] + 1 if prev else VALUE\n"
+             "study.write({}, {'x': x})\n")
+    (repo / "studies" / "s_prev.py").write_text(study)
+    _git(repo, "add", "-A")
+    _git(repo, "commit", "-qm", "s_prev")
+    env = {k: v for k, v in os.environ.items() if k != "RGFLOW_STUDIES_OUT"}
+    env["PYTHONPATH"] = str(ROOT)
+
+    def run():
+        subprocess.run([sys.executable, str(repo / "studies" / "s_prev.py"), "--full"],
+                       cwd=repo / "studies", env=env, check=True, capture_output=True,
+                       timeout=300)
+        return _doc(repo, "s_prev")["results"]["x"]
+
+    assert run() == 1 and run() == 2  # the same code: offered
+    (repo / "studies" / "_leaf.py").write_text("VALUE = 7\n")  # uncommitted counts here
+    assert run() == 7
