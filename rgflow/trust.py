@@ -46,15 +46,26 @@ LAW_OBSERVABLES: Final = ("chart_spread", "chi")
 LOG_TOLERANCE: Final = 1e-3
 #: Family-wise level of the agreement check over all its generations, observables and levels.
 AGREEMENT_LEVEL: Final = 1e-3
-#: Replica spread of a log quantile (and pool-tree difference, in the departure) below which
-#: no generation disagrees, however significant.  The pools of one run always drift apart
+#: Error of one pool's log quantile beyond its members' iid sampling error (the departure
+#: from the exact route) and difference between the N and N/4 pools (the size check) below
+#: which nothing disagrees, however significant.  The pools of one run always drift apart
 #: beyond their members' iid sampling error once they share ancestry (the design effect of
 #: ``rgflow.pool.genealogy`` grows as 2^g), for narrow clouds too, where it is harmless: what
-#: ends the trust is a spread that matters, 10 % in a quantile of the law (measured: the
+#: ends the trust is an error that matters, 10 % in a quantile of the law (measured: the
 #: replicas of the exact Cauchy axis law at N = 16384 pass it at g = 10 and reach factors of
-#: 2 - 15 by g = 14; narrow clouds' at g ~ log2 N - 2, where their distance plateaus at
-#: eps / sqrt N; random-direction laws stay at 0.02 - 0.07 to g = 24).
+#: 2 - 15 by g = 14; narrow clouds' at g ~ log2 N - 4, where their distance plateaus at
+#: eps / sqrt N).
 AGREEMENT_TOLERANCE: Final = 0.1
+#: Order-statistic (iid) error of a log quantile above which it is not compared, by any check
+#: or by the departure: a 10 % statement cannot be made on a quantile whose own sampling error
+#: is half of that (the 10 % quantile of chi at N = 4096 has 0.094).  The cells left are
+#: the well-posed ones.
+WELL_POSED_ERROR: Final = 0.05
+#: The agreement check's excess error above which a generation disagrees: below the
+#: departure's 10 % (:data:`AGREEMENT_TOLERANCE`) by the margin four replicas' estimate of it
+#: needs (calibrated against the tree route, ``studies/results/full/trust_calibration.json``:
+#: 0.1 is blind where the excess grows by a few % per generation).
+EXCESS_TOLERANCE: Final = 0.08
 #: The traced observables the agreement check compares (``rgflow.pool.trace``); the chart
 #: spread is left out: it is measured from each pool's own median, whose sampling noise moves
 #: its low quantiles by more than their order-statistic error.
@@ -84,9 +95,11 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   otherwise no bound (the run length).  ``N_eff ~ N / 2^(g+1)``: the bound is about
   ``log2 N - 8``.
 * **Replica agreement** ``g_agreement``: see :data:`AGREEMENT_RULE` (measured: the spread of
-  independent replica pools against the sampling error of one pool's members), and the size
-  agreement of the same traced laws at N and N/4 (:data:`SIZE_RULE`: a bias that shared
-  ancestry gives every replica alike); the shorter of the two.
+  independent replica pools against the sampling error of one pool's members, i.e. the pool's
+  measured design effect, the effect of its shared ancestry on the quantiles, in place of the
+  expected ``N_eff``), and the size agreement of the same traced laws at N and N/4
+  (:data:`SIZE_RULE`: a bias that shared ancestry gives every replica alike); the shorter of
+  the two.
 * ``g_trust = min(g_distance, g_law, g_agreement)`` where traced replica pools are given
   (``growth_rates``, ``law_rates``); the genealogy bound is then reported
   (``horizon_genealogy``) but does not end the horizon (the calibration against the tree
@@ -98,12 +111,10 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   ``d log2 L - 2d`` generations, ``L`` the largest power of 2 whose two buffers of ``L^d``
   members fit in {LATTICE_MEMORY / 1024**3:.0f} GiB, or the tree route
   (``rgflow.tree.run_tree``: exact to any generation its time allows).
-* **Calibration** (``tests/test_trust.py``): on the laws known exactly (the d = 2 Cauchy axis
-  law of ``fpa_random_axes``, the angular central Gaussian law of the ``gaussian`` ensemble,
-  narrow ``near_fpa`` clouds of width ``2^(-g/2)``) ``g_trust`` ends before the first generation
-  at which the pool's replica-mean law departs from the exact one beyond its noise
-  (:func:`departure_generation`: a 1 % Student-t departure of one quantile series in three
-  consecutive generations)."""
+* **Calibration** (``studies/trust_calibration.py``, ``tests/test_trust.py``): against the
+  tree route's exact law, the horizon must not pass the generation at which one pool's law
+  departs from the exact one by more than {AGREEMENT_TOLERANCE:g} beyond its members' iid error
+  (:data:`DEPARTURE_RULE`), nor end more than four generations before it."""
 
 
 def genealogy_horizon(n: int, generations: int, n_eff_min: float = N_EFF_MIN) -> int:
@@ -251,11 +262,10 @@ def trust_horizon(
             raise InputError("traces: the agreement check needs at least two replica pools")
         compared = _columns(agreement_observables)
         agreement = min(_agreement([x[:, compared] for x in summaries], AGREEMENT_LEVEL,
-                                   AGREEMENT_TOLERANCE).horizon, last)
-        widths = _columns([name for name in agreement_observables if name in SIZE_OBSERVABLES])
-        if quarter_summaries is not None and widths:
-            quarters = [x[:, widths] for x in quarter_summaries]
-            agreement = min(agreement, _size([x[:, widths] for x in summaries], quarters,
+                                   EXCESS_TOLERANCE).horizon, last)
+        if quarter_summaries is not None:
+            quarters = [x[:, compared] for x in quarter_summaries]
+            agreement = min(agreement, _size([x[:, compared] for x in summaries], quarters,
                                              AGREEMENT_LEVEL, AGREEMENT_TOLERANCE))
         horizons = {"distance": distance, "law": law, "agreement": agreement}
     else:
@@ -341,20 +351,25 @@ data, no exact law and no expected ancestry): at every generation, for each trac
 observable (``rgflow.pool.trace``: the isotropic fraction chi, whose ranks are those of the
 distances to the FPA and pressureless sets, ``1 - chi``, and the pair distance
 ``||P_a - P_b||`` of disjoint member pairs, the law's width without a reference point) and each
-quantile level {LAW_QUANTILES}, the log quantile
-``l_r`` of every independent replica pool ``r`` is compared across replicas with the sampling
-error that one pool's members imply, ``s_r`` (distribution-free: half the log distance
-between the order statistics at ranks ``n p +- sqrt(n p (1 - p))`` of its ``n`` traced
-members, valid for heavy tails).  If every pool were an independent sample of one law,
-``F = var_r(l_r) / mean_r(s_r^2)`` would follow ``chi^2(R - 1) / (R - 1)``; a generation
-disagrees when ``F`` exceeds its ``1 - {AGREEMENT_LEVEL:g} / K`` quantile (``K`` = generations x
-observables x levels, Bonferroni) and the replicas' spread ``std_r(l_r)`` exceeds
-{AGREEMENT_TOLERANCE:g} in the log (pools that share ancestry always drift apart beyond their
-members' iid error, harmlessly at first: what ends the trust is a spread that matters).
-``g_agreement`` is the last generation before the first disagreeing one (the run length if
-none).  This is R-hat's between- vs within-chain comparison (Vehtari, Gelman, Simpson,
-Carpenter and Buerkner, Bayesian Analysis 16, 667 (2021)) on the quantiles that the rates and
-verdicts read, with rank-based (order-statistic) within-pool errors."""
+quantile level {LAW_QUANTILES}, the log quantile ``l_r`` of every independent replica pool
+``r`` (sharing one realisation of the normals) and the sampling error that one pool's members
+imply, ``s_r`` (distribution-free: half the log distance between the order statistics at ranks
+``n p +- sqrt(n p (1 - p))`` of its ``n`` traced members, valid for heavy tails); quantiles
+with ``s = rms_r(s_r)`` above {WELL_POSED_ERROR:g} are not compared (no 10 % statement can be
+made on them).  The pool's *design effect* per generation and observable,
+``DE = mean over levels of var_r(l_r) / s^2`` (its shared ancestry inflates every quantile's
+error by ``sqrt(DE)``; pooled over the levels: ``L (R - 1)`` degrees of freedom, where one
+level's ``R - 1`` = 3 cannot resolve it), is significant when it exceeds the
+``1 - {AGREEMENT_LEVEL:g} / K`` quantile of ``chi^2(L (R - 1)) / (L (R - 1))`` (``K`` =
+generations x observables, Bonferroni).  A generation disagrees when some observable's design
+effect is significant and makes a quantile's excess error ``s sqrt(DE - 1)`` exceed
+{EXCESS_TOLERANCE:g} in the log (pools that share ancestry always drift apart beyond their
+members' iid error, harmlessly at first: what ends the trust is an excess that matters, just
+below the departure's {AGREEMENT_TOLERANCE:g}).  ``g_agreement`` is the last generation before
+the first disagreeing one (the run length if none).  This is R-hat's between- vs within-chain
+comparison (Vehtari, Gelman, Simpson, Carpenter and Buerkner, Bayesian Analysis 16, 667
+(2021)) on the quantiles that the rates and verdicts read, with rank-based (order-statistic)
+within-pool errors."""
 
 
 def _log_quantiles(values: np.ndarray) -> np.ndarray:
@@ -396,12 +411,13 @@ class Agreement:
     horizon : int
         ``g_agreement``.
     statistic : numpy.ndarray
-        ``(generation,)`` the largest ``F`` over observables and levels whose replica spread
-        exceeds the tolerance (0 where none does).
+        ``(generation,)`` the largest design effect ``DE`` over the observables whose excess
+        error exceeds the tolerance (0 where none does).
     critical : float
-        The ``F`` above which such a generation disagrees.
+        The ``DE`` above which such a generation disagrees.
     spread : numpy.ndarray
-        ``(generation,)`` the largest replica spread ``std_r(l_r)`` of a log quantile.
+        ``(generation,)`` the largest replica spread ``std_r(l_r)`` of a well-posed log
+        quantile.
     """
 
     horizon: int
@@ -411,7 +427,7 @@ class Agreement:
 
 
 def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEVEL,
-                      tolerance: float = AGREEMENT_TOLERANCE,
+                      tolerance: float = EXCESS_TOLERANCE,
                       observables: Sequence[str] = AGREEMENT_OBSERVABLES) -> Agreement:
     """The replica-agreement horizon (:data:`AGREEMENT_RULE`).
 
@@ -425,7 +441,8 @@ def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEV
     level : float
         Family-wise level.
     tolerance : float
-        Replica spread of a log quantile below which no generation disagrees.
+        Excess error of a log quantile (``s sqrt(DE - 1)``) below which no generation
+        disagrees.
     observables : sequence of str
         The traced observables compared (a rate is trusted as far as the law of what it
         measures is: a width rate compares ``pair_distance`` only).
@@ -436,43 +453,77 @@ def replica_agreement(traces: Sequence[np.ndarray], level: float = AGREEMENT_LEV
                       tolerance)
 
 
+def _well_posed(quantiles: np.ndarray) -> np.ndarray:
+    """``(gen, obs, level)``: finite in every pool, iid error at most :data:`WELL_POSED_ERROR`.
+    ``quantiles``: ``(replica, gen, obs, level, 2)``."""
+    finite = np.all(np.isfinite(quantiles), axis=(0, 4))
+    with np.errstate(invalid="ignore"):
+        error = np.sqrt(np.mean(quantiles[..., 1] ** 2, axis=0))
+        return finite & (error <= WELL_POSED_ERROR)
+
+
+def design_effect(quantiles: np.ndarray) -> np.ndarray:
+    """``(gen, obs)``: the replicas' variance of the well-posed log quantiles over their iid
+    error squared, averaged over the levels (at least 1; 1 where no level is well posed or
+    with fewer than two replicas).  ``quantiles``: ``(replica, gen, obs, level, 2)``."""
+    if quantiles.shape[0] < 2:
+        return np.ones(quantiles.shape[1:3])
+    ok = _well_posed(quantiles)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.var(quantiles[..., 0], axis=0, ddof=1) / np.mean(quantiles[..., 1] ** 2, axis=0)
+        ratio = np.where(ok & np.isfinite(ratio), ratio, np.nan)
+        counts = np.sum(ok, axis=-1)
+        effect = np.where(counts > 0, np.nansum(ratio, axis=-1) / np.maximum(counts, 1), 1.0)
+    return np.maximum(effect, 1.0)
+
+
+#: One-sided level of the upper bound on a measured design effect that the size check plugs
+#: into its errors (a few replicas estimate it with ``L (R - 1)`` degrees of freedom: with 2
+#: replicas its point estimate is often 1 where the pool's is 3, and the check then fires on
+#: noise; the bound is 3.1 times the estimate with 2 replicas, 1.75 with 4, 1.4 with 8).
+EFFECT_BOUND_LEVEL: Final = 0.1
+
+
+def _effect_bound(quantiles: np.ndarray) -> np.ndarray:
+    """``(gen, obs)``: the :data:`EFFECT_BOUND_LEVEL` upper confidence bound of
+    :func:`design_effect` (chi-square with ``levels x (replicas - 1)`` degrees of freedom)."""
+    dof = quantiles.shape[3] * max(quantiles.shape[0] - 1, 1)
+    return design_effect(quantiles) * dof / float(sps.chi2.ppf(EFFECT_BOUND_LEVEL, dof))
+
+
 def _agreement(summaries: Sequence[np.ndarray], level: float, tolerance: float) -> Agreement:
     """:func:`replica_agreement` on the replicas' :func:`trace_summary` of the compared
     observables."""
     reps = len(summaries)
     n_gen = min(x.shape[0] for x in summaries)
     quantiles = np.stack([x[:n_gen] for x in summaries])  # (replica, gen, obs, level, 2)
-    tests = n_gen * quantiles.shape[2] * quantiles.shape[3]
-    critical = float(sps.chi2.isf(level / tests, reps - 1) / (reps - 1))
-    logs, errors = quantiles[..., 0], quantiles[..., 1]
-    usable = np.all(np.isfinite(logs) & np.isfinite(errors), axis=0)  # (gen, obs, level)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sd = np.std(logs, axis=0, ddof=1)
-        ratio = sd**2 / np.mean(errors**2, axis=0)
-    sd = np.where(usable, sd, 0.0)
-    ratio = np.where(usable & (sd > tolerance), np.nan_to_num(ratio, nan=0.0, posinf=math.inf),
-                     0.0)
-    stat = ratio.reshape(n_gen, -1).max(axis=1)
-    spread = sd.reshape(n_gen, -1).max(axis=1)
+    levels = quantiles.shape[3]
+    dof = levels * (reps - 1)
+    critical = float(sps.chi2.isf(level / (n_gen * quantiles.shape[2]), dof) / dof)
+    ok = _well_posed(quantiles)
+    effect = design_effect(quantiles)  # (gen, obs)
+    with np.errstate(invalid="ignore"):
+        error = np.sqrt(np.mean(quantiles[..., 1] ** 2, axis=0))
+        excess = np.where(ok, error * np.sqrt(effect - 1.0)[..., None], 0.0)
+        sd = np.where(ok, np.std(quantiles[..., 0], axis=0, ddof=1), 0.0)
+    matters = np.any(excess > tolerance, axis=-1)  # (gen, obs)
+    stat = np.where(matters, effect, 0.0).max(axis=1)
     bad = np.flatnonzero(stat > critical)
     horizon = n_gen - 1 if bad.size == 0 else max(int(bad[0]) - 1, 0)
-    return Agreement(horizon, stat, critical, spread)
+    return Agreement(horizon, stat, critical, sd.reshape(n_gen, -1).max(axis=1))
 
 
-SIZE_RULE: Final = """Size agreement ``g_size`` (measured): the traced log quantiles of the
-width (the pair distance) at ``N`` and at ``N / 4`` (each the replica mean, with the
-order-statistic errors of their members); a generation disagrees when the two differ by
-more than the normal two-sided
-``AGREEMENT_LEVEL / K`` value times their combined error (Bonferroni as in the agreement
-check) and by more than ``AGREEMENT_TOLERANCE`` in the log.  Shared ancestry biases every
-replica of one size alike (two members with common ancestors are alike, so a law's width
-shrinks), which replicas of one size cannot see; the quarter pool shares four times as much at
-the same generation and shows the bias about two generations earlier."""
-
-
-#: The traced observables of the size check: the width, which shared ancestry shrinks in
-#: every replica alike (the replicas' own disagreement already sees the distances).
-SIZE_OBSERVABLES: Final = ("pair_distance",)
+SIZE_RULE: Final = f"""Size agreement ``g_size`` (measured): every compared traced log
+quantile at ``N`` and at ``N / 4`` (each the replica mean; its error the members'
+order-statistic error times the square root of the pool's measured design effect over the
+replicas, :func:`design_effect`, at its {EFFECT_BOUND_LEVEL:g} upper confidence bound;
+quantiles that are not well posed at ``N`` left out); a
+generation disagrees when the two differ by more than the normal two-sided
+``{AGREEMENT_LEVEL:g} / K`` value times their combined error (Bonferroni over generations,
+observables and levels) and by more than {AGREEMENT_TOLERANCE:g} in the log.  Shared ancestry
+biases every replica of one size alike (two members with common ancestors are alike, so a
+law's width shrinks), which replicas of one size cannot see; the quarter pool shares four
+times as much at the same generation and shows the bias about two generations earlier."""
 
 
 def size_agreement(full: Sequence[np.ndarray], quarter: Sequence[np.ndarray],
@@ -498,10 +549,10 @@ def _size(full: Sequence[np.ndarray], quarter: Sequence[np.ndarray], level: floa
     b = np.stack([x[:n_gen] for x in quarter])
     tests = n_gen * a.shape[2] * a.shape[3]
     critical = float(sps.norm.isf(level / tests / 2.0))
-    usable = np.all(np.isfinite(a), axis=(0, 4)) & np.all(np.isfinite(b), axis=(0, 4))
+    usable = _well_posed(a) & np.all(np.isfinite(b), axis=(0, 4))
     diff = np.abs(a[..., 0].mean(axis=0) - b[..., 0].mean(axis=0))
-    se = np.sqrt(np.mean(a[..., 1] ** 2, axis=0) / a.shape[0]
-                 + np.mean(b[..., 1] ** 2, axis=0) / b.shape[0])
+    se = np.sqrt(_effect_bound(a)[..., None] * np.mean(a[..., 1] ** 2, axis=0) / a.shape[0]
+                 + _effect_bound(b)[..., None] * np.mean(b[..., 1] ** 2, axis=0) / b.shape[0])
     with np.errstate(invalid="ignore"):
         bad_cells = usable & (diff > tolerance) & (diff > critical * se)
     bad = np.flatnonzero(bad_cells.reshape(n_gen, -1).any(axis=1))
@@ -514,19 +565,27 @@ def _size(full: Sequence[np.ndarray], quarter: Sequence[np.ndarray], level: floa
 DEPARTURE_MIN_NODES: Final = 256
 
 
+#: Bootstrap resamples of the replica pools behind the departure's interval, and its levels.
+DEPARTURE_BOOTSTRAP: Final = 200
+DEPARTURE_INTERVAL: Final = (0.1, 0.9)
+
 DEPARTURE_RULE: Final = f"""Departure of a pool from the exact route (``departure``): per
 generation, each traced observable of the agreement check ({", ".join(AGREEMENT_OBSERVABLES)})
 and each quantile level {LAW_QUANTILES}, the log quantile ``l_r`` of every replica pool (its
-order-statistic error ``s_r``) is compared with the tree route's ``l_t`` (``rgflow.tree.run_tree``
-on the same realisation of the normals, all its runs' nodes pooled; error ``s_t``).  A generation
-departs when ``D = sum_r (l_r - m)^2 / s^2 + (m - l_t)^2 / (s^2 / R + s_t^2)`` (``m`` the
-replicas' mean, ``s^2`` their mean squared error: the replicas' scatter and their mean's
-difference from the tree, whose error all replicas share) exceeds the
-``1 - {AGREEMENT_LEVEL:g} / K`` quantile of ``chi^2(R)`` (``K`` = generations x observables x
-levels) and the replicas' root-mean-square difference exceeds {AGREEMENT_TOLERANCE:g} in the log
-(the agreement check's tolerance); the departure is the first such generation (none: no
-departure within the compared generations, which stop where the tree's level has fewer than
-{DEPARTURE_MIN_NODES} nodes: no truth to judge against there)."""
+order-statistic error ``s_r``; ``R`` replicas, mean ``m``, variance ``v``, ``s^2`` the mean of
+``s_r^2``) against the tree route's ``l_t`` (``rgflow.tree.run_tree`` on the same realisation
+of the normals, all its runs' nodes pooled; error ``s_t``).  Only well-posed quantiles are
+judged: ``s`` and ``s_t`` at most {WELL_POSED_ERROR:g}, and a tree level of at least
+{DEPARTURE_MIN_NODES} nodes (fewer: no truth to judge against there).  One pool's error beyond
+its members' iid sampling error is ``E = sqrt(max(v - s^2, 0) + max((m - l_t)^2 - s^2 / R -
+s_t^2, 0))`` (its excess scatter and its bias); a generation departs when ``E`` exceeds
+{AGREEMENT_TOLERANCE:g} in the log and is significant: ``D = (R - 1) v / s^2 + (m - l_t)^2 /
+(s^2 / R + s_t^2)`` above the ``1 - {AGREEMENT_LEVEL:g} / K`` quantile of ``chi^2(R)`` (``K`` =
+generations x observables x levels).  The departure is the first such generation.  Its
+interval is the {DEPARTURE_INTERVAL[0]:g} - {DEPARTURE_INTERVAL[1]:g} quantiles of the
+departure over {DEPARTURE_BOOTSTRAP} bootstrap resamples of the replica pools (where the
+excess grows by a few % per generation near the tolerance, the first crossing is uncertain by
+several generations: a truth with an error bar)."""
 
 
 def tree_departure(pool: Sequence[np.ndarray], tree: Sequence[np.ndarray],
@@ -569,27 +628,50 @@ def departure_of_summaries(pool: Sequence[np.ndarray], tree: np.ndarray, nodes: 
     pools = [np.asarray(x)[:, columns] for x in pool]
     n_gen = min(min(x.shape[0] for x in pools), len(tree))
     quantiles = np.stack([x[:n_gen] for x in pools])  # (replica, gen, obs, level, 2)
-    reps = quantiles.shape[0]
-    tests = n_gen * len(columns) * len(LAW_QUANTILES)
+    return _departure(quantiles, np.asarray(tree)[:n_gen, columns], np.asarray(nodes)[:n_gen],
+                      level, tolerance)
+
+
+def _departure(quantiles: np.ndarray, tree: np.ndarray, nodes: np.ndarray, level: float,
+               tolerance: float) -> int | None:
+    reps, n_gen = quantiles.shape[0], quantiles.shape[1]
+    tests = n_gen * quantiles.shape[2] * quantiles.shape[3]
     critical = float(sps.chi2.isf(level / tests, reps))
-    for g in range(n_gen):
-        if nodes[g] < DEPARTURE_MIN_NODES:
-            break  # the tree's levels only get smaller
-        for k, column in enumerate(columns):
-            reference = tree[g][column]
-            for j in range(len(LAW_QUANTILES)):
-                lt, st = reference[j]
-                lr, sr = quantiles[:, g, k, j, 0], quantiles[:, g, k, j, 1]
-                if not (math.isfinite(lt) and np.all(np.isfinite(lr)) and np.all(np.isfinite(sr))):
-                    continue
-                diff = lr - lt
-                if math.sqrt(float(np.mean(diff**2))) <= tolerance:
-                    continue
-                # the replicas' scatter about their mean (chi^2, R - 1 dof) plus their mean's
-                # difference from the tree (1 dof), whose error is shared by every replica
-                within = float(np.mean(sr**2))
-                scatter = float(np.sum((lr - lr.mean()) ** 2)) / within
-                bias = float((lr.mean() - lt) ** 2) / (within / reps + st**2)
-                if scatter + bias > critical:
-                    return g
-    return None
+    lt, st2 = tree[..., 0], tree[..., 1] ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ok = (_well_posed(quantiles) & np.isfinite(lt) & (np.sqrt(st2) <= WELL_POSED_ERROR)
+              & (nodes >= DEPARTURE_MIN_NODES)[:, None, None])
+        logs = quantiles[..., 0]
+        m = logs.mean(axis=0)
+        v = logs.var(axis=0, ddof=1) if reps > 1 else np.zeros_like(m)
+        s2 = np.mean(quantiles[..., 1] ** 2, axis=0)
+        excess = np.sqrt(np.maximum(v - s2, 0.0)
+                         + np.maximum((m - lt) ** 2 - s2 / reps - st2, 0.0))
+        stat = (reps - 1) * v / s2 + (m - lt) ** 2 / (s2 / reps + st2)
+        bad = ok & (excess > tolerance) & (stat > critical)
+    hits = np.flatnonzero(bad.reshape(n_gen, -1).any(axis=1))
+    return None if hits.size == 0 else int(hits[0])
+
+
+def departure_interval(pool: Sequence[np.ndarray], tree: np.ndarray, nodes: np.ndarray,
+                       seed: int, observables: Sequence[str] = AGREEMENT_OBSERVABLES,
+                       resamples: int = DEPARTURE_BOOTSTRAP) -> tuple[int | None, int | None]:
+    """The departure's interval (:data:`DEPARTURE_RULE`): the
+    :data:`DEPARTURE_INTERVAL` quantiles of :func:`departure_of_summaries` over bootstrap
+    resamples of the replica pools (seeded).  ``None`` stands for "no departure within the
+    judged generations" (an end of the interval past them)."""
+    columns = _columns(observables)
+    pools = [np.asarray(x)[:, columns] for x in pool]
+    n_gen = min(min(x.shape[0] for x in pools), len(tree))
+    quantiles = np.stack([x[:n_gen] for x in pools])
+    reference, count = np.asarray(tree)[:n_gen, columns], np.asarray(nodes)[:n_gen]
+    rng = np.random.default_rng(seed)
+    reps = quantiles.shape[0]
+    found = []
+    for _ in range(resamples):
+        d = _departure(quantiles[rng.integers(0, reps, reps)], reference, count,
+                       AGREEMENT_LEVEL, AGREEMENT_TOLERANCE)
+        found.append(n_gen if d is None else d)
+    lo, hi = (int(np.quantile(found, q, method="lower" if q < 0.5 else "higher"))
+              for q in DEPARTURE_INTERVAL)
+    return (None if lo >= n_gen else lo), (None if hi >= n_gen else hi)

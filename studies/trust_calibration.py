@@ -150,10 +150,10 @@ def write(complete):
         "departures": sum(r["departure"] is not None for r in cases),
         "genealogy_needed": sum(r["genealogy_needed"] for r in cases),
         "genealogy_would_cut": sum(r["genealogy_would_cut"] for r in cases),
-        "rule": (f"blind iff horizon > departure; needlessly short iff horizon < departure - "
-                 f"{SLACK} (run length - {SLACK} without a departure); the genealogy bound is "
-                 "needed iff the criterion is blind on a case where the bound would have ended "
-                 "the horizon in time"),
+        "rule": (f"blind iff horizon > the late end of the departure's interval; needlessly "
+                 f"short iff horizon < its early end - {SLACK} (run length - {SLACK} without "
+                 "a departure); the genealogy bound is needed iff the criterion is blind on a "
+                 "case where the bound would have ended the horizon in time"),
     }
     summary["calibrated"] = summary["blind"] == 0 and summary["needlessly_short"] == 0
     # the alternative the numbers decide between: the measured checks with the expected-
@@ -161,9 +161,9 @@ def write(complete):
     with_bound = []
     for r in cases:
         h = min(r["horizon"], r["horizon_genealogy"])
-        target = r["departure"] if r["departure"] is not None else r["generations"]
-        with_bound.append((r["departure"] is not None and h > r["departure"],
-                           h < target - SLACK))
+        early, late = r["departure_interval"]
+        target = early if early is not None else r["generations"]
+        with_bound.append((late is not None and h > late, h < target - SLACK))
     summary["with_genealogy_bound"] = {
         "blind": sum(b for b, _ in with_bound),
         "needlessly_short": sum(s for _, s in with_bound),
@@ -256,6 +256,9 @@ def evaluate(dim, ensemble, params, schedule, entry, tree_path, pool_paths):
             compared = agreement_observables(observable, ensemble)
             departure = trust.departure_of_summaries([t for _, t in full], tree_summary,
                                                      tree_nodes, observables=compared)
+            early, late = trust.departure_interval([t for _, t in full], tree_summary,
+                                                   tree_nodes, seed=SEED + n,
+                                                   observables=compared)
             check = full[:CHECK_REPLICAS]
             lf = np.array([observable_series(s, observable, ensemble) for s, _ in check])
             lq = np.array([observable_series(s, observable, ensemble) for s, _ in quarter])
@@ -267,8 +270,10 @@ def evaluate(dim, ensemble, params, schedule, entry, tree_path, pool_paths):
                                      trace_summaries=[t for _, t in check],
                                      quarter_summaries=[t for _, t in quarter])
             run_length = GENERATIONS[dim]
-            blind = departure is not None and th.trusted > departure
-            target = departure if departure is not None else run_length
+            # against the departure's bootstrap interval: blind past its late end, needlessly
+            # short before its early end less the slack
+            blind = late is not None and th.trusted > late
+            target = early if early is not None else run_length
             short = th.trusted < target - SLACK
             rows.append({
                 "case": f"d={dim} {ensemble} {label} [{observable}] {schedule} "
@@ -276,12 +281,13 @@ def evaluate(dim, ensemble, params, schedule, entry, tree_path, pool_paths):
                 "dim": dim, "ensemble": ensemble, "parameters": params,
                 "schedule": schedule, "observable": observable, "N": n,
                 "generations": run_length, "horizon": th.trusted,
-                "departure": departure, "limited_by": th.limited_by or "run length",
+                "departure": departure, "departure_interval": [early, late],
+                "limited_by": th.limited_by or "run length",
                 "horizon_distance": th.distance, "horizon_law": th.law,
                 "horizon_agreement": th.agreement, "horizon_genealogy": th.genealogy,
                 "blind": bool(blind), "needlessly_short": bool(short),
                 "genealogy_would_cut": bool(th.genealogy < th.trusted),
-                "genealogy_needed": bool(blind and th.genealogy <= (departure or 0)),
+                "genealogy_needed": bool(blind and th.genealogy <= (late or 0)),
             })
     return rows
 

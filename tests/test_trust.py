@@ -232,10 +232,16 @@ def test_agreement_ends_the_exact_cauchy_law_by_generation_12_by_itself():
     assert check.spread[-1] > 3 * trust.AGREEMENT_TOLERANCE  # a collapse, not a nuance
 
 
-def test_agreement_does_not_end_a_narrow_cloud_before_its_plateau():
-    # a narrow cloud's pools share ancestry but keep its law to g ~ log2 N - 2
-    _, traces = _traced_pools(2, "near_fpa", 16384, 10, 4, eps=1e-3)
-    assert trust.replica_agreement(traces).horizon == 10
+def test_agreement_does_not_end_a_narrow_cloud_before_its_departure():
+    # a narrow cloud's pools share ancestry but keep its law until its distance plateaus
+    # (g ~ log2 N - 4 at N = 16384, measured by the tree route: departure 10, bootstrap
+    # interval 9 - 11); the check ends the horizon at most two generations before
+    _, traces = _traced_pools(2, "near_fpa", 16384, 12, 8, eps=1e-3)
+    tree = _tree_traces(2, "near_fpa", 16, "alternating", eps=1e-3)
+    departure = trust.tree_departure(traces, tree)
+    assert departure is not None and 8 <= departure <= 12
+    horizon = trust.replica_agreement(traces[:4]).horizon
+    assert departure - 2 <= horizon <= departure
 
 
 def test_agreement_does_not_end_where_pool_and_tree_agree():
