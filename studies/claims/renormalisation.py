@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from _rules import num
 
+from rgflow.stability.table import TREE_GENERATIONS
+
 from .base import (
     CONTRACTION_FLOOR,
     EXACT_TOL,
@@ -193,7 +195,18 @@ def _p17(res):
         verdict += ("; new: FPA with random frames is unstable under oblique joining ("
                     + ", ".join(f"{s} {_rate_text(k)}/gen{_window_text(k)}"
                                 for s, k in sorted(oblique.items())) + "; row N12)")
-    if axis:
+    # the tree's window reaching the physical range (rgflow.stability.table.TREE_GENERATIONS:
+    # blocks of 4.2e6 grains in d = 3) makes the rate a statement about packings
+    physical = bool(axis) and all(int((k.get("window") or (0, 0))[1]) >= TREE_GENERATIONS[3]
+                                  for k in axis.values())
+    if axis and physical:
+        verdict += ("; new: under axis-aligned joining a small distance grows as well, over "
+                    "the whole physical range (" + ", ".join(
+                        f"{s} {_rate_text(k)}/gen{_window_text(k)}"
+                        for s, k in sorted(axis.items()))
+                    + "); at a finite distance the pool sees it saturate (row N3: the map's "
+                    "nonlinear asymptotics)")
+    elif axis:
         verdict += ("; under axis-aligned joining the early rate is positive too ("
                     + ", ".join(f"{s} {_rate_text(k)}/gen{_window_text(k)}"
                                 for s, k in sorted(axis.items()))
@@ -205,7 +218,9 @@ def _p17(res):
             RATE_RULE + "; reproduced for narrow clouds if both fluctuation rates are stable "
             "and the isotropic offset neutral under every schedule; an unstable random-frames "
             "rate under an oblique schedule (" + ", ".join(OBLIQUE_SCHEDULES) + ") is stated "
-            "as an instability, one under an axis-aligned schedule only for its window")
+            "as an instability, one under an axis-aligned schedule only for its window, as "
+            f"an instability of packings if that window reaches g = {TREE_GENERATIONS[3]} "
+            f"(2^{TREE_GENERATIONS[3]} grains)")
 
 
 @claim("P18", RSC, "\"The stability of the unphysical pressureless fixed points and the only "

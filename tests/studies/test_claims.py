@@ -243,9 +243,24 @@ def test_p17_states_an_axis_aligned_rate_only_for_its_window():
     def axis_only(r):
         _set_rows(_rows_of(r, 3, "fpa_random_frames", "random_direction"), -0.05)
 
-    verdict = _verdict_after("P17", axis_only)
+    def short_window(r):
+        axis_only(r)
+        for row in _rows_of(r, 3, "fpa_random_frames", "alternating"):
+            if "tree" in row:
+                row["tree"]["window"] = [3, 14]
+
+    def physical_window(r):
+        axis_only(r)
+        for row in _rows_of(r, 3, "fpa_random_frames", "alternating"):
+            if "tree" in row:
+                row["tree"]["window"] = [3, 22]
+
+    verdict = _verdict_after("P17", short_window)
     assert "unstable under oblique joining" not in verdict
     assert "no asymptotic instability is claimed" in verdict and "grains" in verdict
+    # the same rate on a window that reaches blocks of 2^22 grains is about packings
+    verdict = _verdict_after("P17", physical_window)
+    assert "over the whole physical range" in verdict and "2^22" in verdict
 
 
 def test_n11_names_the_generation_of_every_number():
