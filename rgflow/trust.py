@@ -100,11 +100,14 @@ TRUST_RULES: Final = f"""(the trusted horizon ``g_trust`` of a pool run of ``N``
   expected ``N_eff``), and the size agreement of the same traced laws at N and N/4
   (:data:`SIZE_RULE`: a bias that shared ancestry gives every replica alike); the shorter of
   the two.
-* ``g_trust = min(g_distance, g_law, g_agreement)`` where traced replica pools are given
-  (``growth_rates``, ``law_rates``); the genealogy bound is then reported
-  (``horizon_genealogy``) but does not end the horizon (the calibration against the tree
-  route, ``studies/results/full/trust_calibration.json``).  Without them (the scan's
-  tasks) ``g_trust = min(g_distance, g_law, g_genealogy)``.  The one that sets it is named.
+* ``g_trust = min(g_distance, g_agreement)`` where traced replica pools are given
+  (``growth_rates``, ``law_rates``); the law check and the genealogy bound are then reported
+  (``horizon_law``, ``horizon_genealogy``) but do not end the horizon (the calibration against
+  the tree route, ``studies/results/full/trust_calibration.json``: the agreement and size
+  checks see the law's departure by themselves, the law check's 0.1 % relevance ends broad
+  laws' horizons many generations before it, the genealogy formula is blind or short).
+  Without them (the scan's tasks) ``g_trust = min(g_distance, g_law, g_genealogy)``.  The one
+  that sets it is named.
 * **Past the horizon** nothing is *stable*, *unstable*, *neutral* or *collapsed*: a verdict
   whose window would need generations past ``g_trust`` is *pool-limited*, and the report
   names the route that reaches further: lattice mode (no resampling, no shared ancestry) for
@@ -186,11 +189,12 @@ class TrustHorizon:
 
 
 #: The criteria whose shortest horizon is the trusted one when traced replicas are given
-#: (``growth_rates``, ``law_rates``).  The genealogy bound is then reported beside them but
-#: does not end the horizon: it is a formula, not a measurement (calibration against the
-#: exact tree route: ``studies/trust_calibration.py``).  Without traces (the scan's tasks,
-#: whose replicas do not share their normals) it still stands in for the measured check.
-HORIZON_CRITERIA: Final = ("distance", "law", "agreement")
+#: (``growth_rates``, ``law_rates``).  The law check and the genealogy bound are then reported
+#: beside them but do not end the horizon (calibration against the exact tree route:
+#: ``studies/trust_calibration.py``; the genealogy bound is a formula, not a measurement).
+#: Without traces (the scan's tasks, whose replicas do not share their normals) it still
+#: stands in for the measured check.
+HORIZON_CRITERIA: Final = ("distance", "agreement")
 
 
 def trust_horizon(
@@ -267,7 +271,8 @@ def trust_horizon(
             quarters = [x[:, compared] for x in quarter_summaries]
             agreement = min(agreement, _size([x[:, compared] for x in summaries], quarters,
                                              AGREEMENT_LEVEL, AGREEMENT_TOLERANCE))
-        horizons = {"distance": distance, "law": law, "agreement": agreement}
+        horizons = {name: {"distance": distance, "law": law, "agreement": agreement}[name]
+                    for name in HORIZON_CRITERIA}
     else:
         # no traced replicas (the scan's tasks): the expected-ancestry formula stands in
         agreement = last

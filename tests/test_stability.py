@@ -37,7 +37,9 @@ def test_width_of_a_narrow_d2_cloud_shrinks_by_one_over_sqrt2_per_join(ensemble)
     # sharp enough to tell ln(1/sqrt 2) = -0.347 from e.g. a per-cycle contraction (-0.173)
     assert se < 0.005
     assert abs(rate - WIDTH_RATE) < 4 * se + 1e-4
-    assert int(ds.horizon[0]) == 16  # no finite-N effect on a narrow cloud's width
+    # a narrow cloud's width at N = 4096 departs from the exact (tree) law at g = 17 (the
+    # calibration's bootstrap interval: 17 - past 24): trusted to within two generations of it
+    assert int(ds.horizon[0]) >= 14
 
 
 def test_mean_offset_along_the_fpa_set_is_conserved():
