@@ -8,6 +8,8 @@ The issue's targets, each measured with a baseline in the same run:
 * elliptic solve of a 512 x 512 near-pressureless field (eps 0.1) in at most 60 s; baseline:
   a sparse LU (``scipy.sparse.linalg.splu``) of the five-point Laplacian of a grid with the
   same number of unknowns;
+* the same for the isotropic field ``q = I`` (``q_xz = 0``: the matrix must not store the zero
+  shear coefficients, which made this solve 20x slower), same target and baseline;
 * a 16-realisation comparison at 256 x 256 (near-FPA eps 0.1: micro, 2x1 rule and naive
   coarse fields at k = 3, their responses and smoothed profiles) in at most 2 minutes;
   baseline: the 16 fields' draws alone.
@@ -15,7 +17,9 @@ The issue's targets, each measured with a baseline in the same run:
   ``s_xy = 0`` plus Gaussian noise 0.05 on its rows) in at most 60 s; baseline: one numpy pass
   over the same cells (the per-cell 3 x 3 solve ``M = -Q_tt^{-1} Q_tn``).
 
-Every line is one JSON record; ``--quick`` runs smaller sizes (a smoke test, no target).
+Every line is one JSON record; ``--quick`` runs smaller sizes (a smoke test, no target);
+``--only NAME`` runs one row (``march``, ``elliptic``, ``elliptic_isotropic``, ``comparison``,
+``march3``).
 """
 
 from __future__ import annotations
@@ -82,6 +86,20 @@ def elliptic(side: int) -> dict:
             "ratio": seconds / base, "target_seconds": 60.0, "met": seconds <= 60.0}  # fmt: skip
 
 
+def elliptic_isotropic(side: int) -> dict:
+    import scipy.sparse.linalg as spla
+
+    from rgflow import representation as rep
+    from rgflow.response import point_load
+
+    field = np.broadcast_to(rep.q_to_p(np.eye(2)[None]), (side, side, 2, 2, 2, 2))
+    seconds, _ = _timed(point_load, field, side // 2)
+    base, _ = _timed(spla.splu, _laplacian(2 * side, side))
+    return {"what": "elliptic d=2, q = I", "cells": side * side, "seconds": seconds,
+            "baseline": "splu of the 5-point Laplacian, 2 L x L grid", "baseline_seconds": base,
+            "ratio": seconds / base, "target_seconds": 60.0, "met": seconds <= 60.0}  # fmt: skip
+
+
 def comparison(side: int, replicas: int, k: int) -> dict:
     from rgflow.response import point_load
     from rgflow.response.coarse import block_naive, block_rule
@@ -127,11 +145,16 @@ def march3(side: int, depth: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    names = ("march", "elliptic", "elliptic_isotropic", "comparison", "march3")
+    parser.add_argument("--only", choices=names, help="run one row")
     args = parser.parse_args()
     sizes = (128, 64, 64, 4, 16, 16) if args.quick else (1024, 512, 256, 16, 64, 128)
-    rows = (march(sizes[0]), elliptic(sizes[1]), comparison(sizes[2], sizes[3], 3),
-            march3(sizes[4], sizes[5]))  # fmt: skip
-    for row in rows:
+    rows = {"march": lambda: march(sizes[0]), "elliptic": lambda: elliptic(sizes[1]),
+            "elliptic_isotropic": lambda: elliptic_isotropic(sizes[1]),
+            "comparison": lambda: comparison(sizes[2], sizes[3], 3),
+            "march3": lambda: march3(sizes[4], sizes[5])}  # fmt: skip
+    for name in (args.only,) if args.only else names:
+        row = rows[name]()
         if args.quick:  # the targets are for the full sizes only
             row.pop("target_seconds")
             row.pop("met")

@@ -19,7 +19,8 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError, MixedTypeFieldError, NearHorizontalCharacteristicError
 from rgflow.homogenize import homogenize, refine_field
-from rgflow.response import point_load, surface_load
+from rgflow.response import elliptic, point_load, surface_load
+from rgflow.response.fields import validate_field
 
 
 def constant_field(q, n_cols, n_rows):
@@ -187,6 +188,19 @@ def test_constant_elliptic_field_gives_the_half_space_lorentzian(q):
     exact = lorentzian(n_cols, x0, 16, a, b)
     dx = (np.arange(n_cols) - x0 + n_cols // 2) % n_cols - n_cols // 2
     assert r.centre[16] == pytest.approx(x0 + (dx * exact).sum() / exact.sum(), abs=0.2)
+
+
+@pytest.mark.parametrize("q", [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.3], [0.3, 0.5]]])
+@pytest.mark.parametrize("problem", sorted(elliptic.PROBLEMS))
+@pytest.mark.parametrize("n_cols", [1, 2, 16])
+def test_elliptic_matrix_stores_no_explicit_zeros(q, problem, n_cols):
+    """q_xz = 0 (q = I) gives zero shear coefficients, and a period of 1 or 2 columns cancels
+    duplicate entries; SuperLU factorises the stored pattern while the METIS ordering drops
+    them (a 512 x 512 q = I solve took > 420 s; the timing is in benchmarks/bench_response.py).
+    """
+    cells = validate_field(constant_field(q, n_cols, 8))
+    matrix = elliptic._slab_matrix(cells, problem)
+    assert matrix.nnz > 0 and np.all(matrix.data != 0.0)
 
 
 def half_space_point_force(n_cols, x0, z, q, force):

@@ -89,7 +89,7 @@ def _slab_matrix(field: Field2, problem: str) -> sp.csc_matrix:
     shears of planes ``0..H`` (``L (H + 1)``) and the normal traction ``n_H`` below plane H
     (``L``).  Rows: the z balance around every face of planes ``0..H``, the x balance around
     every vertical face, then ``L`` surface and ``L`` base conditions (the value they fix is
-    the right-hand side)."""
+    the right-hand side).  No explicit zeros are stored."""
     n_cols, n_rows = field.shape
     n_szz = n_cols * n_rows
     off_n0, off_c = n_szz, n_szz + n_cols
@@ -151,10 +151,15 @@ def _slab_matrix(field: Field2, problem: str) -> sp.csc_matrix:
     else:
         add(surface, corner(col, 0), 1.0)  # c(i, 0) = the shear load on the corners
         add(base, off_nh + col, 1.0)  # n_H = 0
-    return sp.csc_matrix(
+    matrix = sp.csc_matrix(
         (np.concatenate(vals), (np.concatenate(rows_i), np.concatenate(cols_i))),
         shape=(n_unknown, n_unknown),
     )
+    # No stored zeros: a field with q_xz = 0 (q = I) adds zero shear coefficients (and a
+    # narrow period can cancel duplicates).  SuperLU factorises the stored pattern while the
+    # ordering graph drops them, which made a 512 x 512 q = I solve 20x slower.
+    matrix.eliminate_zeros()
+    return matrix
 
 
 def _solve_problem(field: Field2, problem: str, load: np.ndarray) -> np.ndarray:
