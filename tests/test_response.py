@@ -19,7 +19,7 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError, MixedTypeFieldError, NearHorizontalCharacteristicError
 from rgflow.homogenize import homogenize, refine_field
-from rgflow.response import elliptic, point_load, surface_load
+from rgflow.response import elliptic, functionals, march, point_load, surface_load
 from rgflow.response.fields import validate_field
 
 
@@ -151,6 +151,34 @@ def test_second_moment_curvature_is_twice_sum_sigma_xx(limiter, tol):
     # first moment: dM1/dz = sum s_xz = 0 here, so the centre stays at the load (the linear
     # schemes move each ray's centroid exactly; the limiter's bias, measured 0.06, within 0.1)
     np.testing.assert_allclose(r.centre, x0, atol=1e-9 if limiter != "vanleer" else 0.1)
+
+
+@pytest.mark.parametrize("slopes", [(-0.5, 0.8), (0.3, 0.9), (-0.9, -0.2), (-0.1, 0.1)])
+def test_first_moment_rule_is_exact_in_the_linear_modes_and_bounded_with_the_limiters(slopes):
+    """M1(z) = F_x z: to rounding with "none" and "unlimited" on a constant field; with the
+    limiters within the stated FIRST_MOMENT_OFFSET (of sum |s_zz|), and not to rounding (the
+    offset is real, measured 0.06-0.2); on a disordered field "unlimited" keeps it exactly."""
+    bound = march.FIRST_MOMENT_OFFSET["constant field"]
+    assert set(bound) == set(march.LIMITERS)
+    n_cols, n_rows, x0 = 512, 96, 256
+    field = constant_field(q_with_slopes(*slopes), n_cols, n_rows)
+    worst = dict.fromkeys(march.LIMITERS, 0.0)
+    for limiter in march.LIMITERS:
+        for force in ((0.0, 1.0), (1.0, 0.0), (-0.7, 0.4)):
+            r = point_load(field, x0, force=force, limiter=limiter)
+            m1 = functionals.moments(r.stress, x0)[1]
+            mass = np.abs(r.stress[..., 1, 1]).sum(-1)
+            # plane 0 of a tangential load carries no s_zz: from plane 1
+            offset = np.abs(m1 - force[0] * np.arange(n_rows + 1))[1:] / mass[1:]
+            assert np.all(np.isfinite(offset))
+            worst[limiter] = max(worst[limiter], float(offset.max()))
+    for limiter, value in worst.items():
+        assert value <= max(bound[limiter], 1e-12), (limiter, value)
+    assert min(worst["vanleer"], worst["mc"]) > 0.03
+    field = disordered("near_fpa", 256, 48, seed=3, eps=0.1)
+    r = point_load(field, 128, force=(0.3, 1.0), limiter="unlimited")
+    m1 = functionals.moments(r.stress, 128)[1]
+    np.testing.assert_allclose(m1, 0.3 * np.arange(49), atol=1e-10)
 
 
 def test_response_is_local_before_the_rays_wrap():
@@ -320,6 +348,26 @@ def test_bad_input_is_refused(kwargs, match):
     args.update(kwargs)
     with pytest.raises(InputError, match=match):
         point_load(**args)
+
+
+@pytest.mark.parametrize(
+    "p_field",
+    [np.zeros((0, 4, 2, 2, 2, 2)), "field", np.zeros((8, 4, 3, 3, 3, 3)), [[1.0], [1.0, 2.0]],
+     np.zeros((8, 0, 2, 2, 2, 2))],
+)  # fmt: skip
+def test_the_field_shape_is_checked_before_the_load_column(p_field):
+    """An empty field, a string, a 6-dimensional d = 3 array, a ragged list: the message names
+    the field's shape, not an x0 range such as "0..-1"."""
+    with pytest.raises(InputError, match="p_field: ") as caught:
+        point_load(p_field, 2)
+    assert "x0" not in str(caught.value)
+
+
+def test_d3_force_none_is_an_input_error():
+    field = np.zeros((4, 4, 2, 3, 3, 3, 3))
+    for force in (None, 1.0):
+        with pytest.raises(InputError, match="force: expected three numbers"):
+            point_load(field, (1, 1), force=force)
 
 
 def test_non_finite_field_is_refused():

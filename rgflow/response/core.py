@@ -13,10 +13,12 @@ from rgflow.response import elliptic, functionals, march
 from rgflow.response.fields import (
     MAX_SUBSTEPS,
     check_load,
+    check_shape,
     field_type,
     plane_stress,
     validate_field,
 )
+from rgflow.response.march3 import march_d3
 
 Method = Literal["auto", "march", "elliptic"]
 METHODS: Final = ("auto", "march", "elliptic")
@@ -138,7 +140,9 @@ def point_load(
         Wave limiter of the march (``"none"``: first-order upwind).  The limited march is not
         additive in the load (measured defect 1 % at near-FPA eps 0.01, 3-4 % at eps 0.1:
         :data:`rgflow.response.march.SUPERPOSITION_DEFECT`); ``"unlimited"`` (Lax-Wendroff)
-        and ``"none"`` are linear to rounding (``"unlimited"``: stable, but oscillatory).
+        and ``"none"`` are linear to rounding (``"unlimited"``: stable, but oscillatory).  The
+        limiters also break the first-moment rule ``M1 = F_x z`` by a fraction of a cell
+        (:data:`rgflow.response.march.FIRST_MOMENT_OFFSET`).
     max_substeps : int
         Largest number of march sub-steps per row (``ceil(max |dx/dz|)``).
 
@@ -165,14 +169,22 @@ def point_load(
     >>> r.method, float(r.stress[16, 16, 1, 1]), float(r.stress[16, 48, 1, 1])
     ('march', 0.5, 0.5)
     """
-    if np.ndim(p_field) == 7:  # d = 3: (L_x, L_y, H, 3, 3, 3, 3)
-        from rgflow.response.march3 import march_d3
-
+    try:
+        ndim = np.ndim(p_field)
+    except ValueError:  # ragged nested sequences
+        ndim = -1  # refused by check_shape below
+    if ndim == 7:  # d = 3: (L_x, L_y, H, 3, 3, 3, 3)
         if method not in ("auto", "march"):
             raise InputError(f"method: d = 3 has the depth march only, got {method!r}")
-        load = (0.0, 0.0, float(force[1])) if tuple(force) == (0.0, 1.0) else force
+        try:
+            components = tuple(force)
+        except TypeError:
+            raise InputError(
+                f"force: expected three numbers (F_x, F_y, F_z) for a d = 3 field, got {force!r}"
+            ) from None
+        load = (0.0, 0.0, float(components[1])) if components == (0.0, 1.0) else components
         return march_d3(p_field, x0, load, limiter=limiter, max_substeps=max_substeps)
-    n_cols = int(np.shape(p_field)[0]) if np.ndim(p_field) >= 1 else 0
+    n_cols = check_shape(p_field)[0]  # the field before the load column it bounds
     x0, force = check_load(x0, force, n_cols)
     surface = np.zeros((n_cols, 2))
     surface[x0] = force

@@ -54,6 +54,31 @@ class Field2:
         return int(self.qxx.shape[1]), int(self.qxx.shape[0])
 
 
+def check_shape(p_field, name: str = "p_field") -> tuple[int, ...]:
+    """The shape ``(L, H, 2, 2, 2, 2)`` of a d = 2 field, ``L, H >= 1`` (checked before
+    anything that depends on it, such as the load column).
+
+    Raises
+    ------
+    InputError
+        For anything else (the message names ``name``).
+    """
+    try:
+        shape = np.shape(p_field)
+    except ValueError:  # ragged nested sequences
+        raise InputError(f"{name}: expected an array of shape (L, H, 2, 2, 2, 2)") from None
+    if len(shape) != 6 or shape[2:] != (2, 2, 2, 2):
+        hint = (" (a d = 3 field has shape (L_x, L_y, H, 3, 3, 3, 3))"
+                if shape[-4:] == (3, 3, 3, 3) else "")  # fmt: skip
+        raise InputError(
+            f"{name}: expected shape (L, H, 2, 2, 2, 2) (x, depth, d = 2 tensor), got {shape}"
+            f"{hint}"
+        )
+    if min(shape[:2]) < 1:
+        raise InputError(f"{name}: needs at least one column and one row, got {shape}")
+    return shape
+
+
 def validate_field(p_field, name: str = "p_field") -> Field2:
     """Check shape ``(L, H, 2, 2, 2, 2)``, finiteness and symmetry; return the cells' ``q``.
 
@@ -63,13 +88,7 @@ def validate_field(p_field, name: str = "p_field") -> Field2:
         For a wrong shape, non-finite entries, a tensor without the symmetries of ``p`` or an
         all-zero cell (the message names ``name``).
     """
-    shape = np.shape(p_field)
-    if len(shape) != 6 or shape[2:] != (2, 2, 2, 2):
-        raise InputError(
-            f"{name}: expected shape (L, H, 2, 2, 2, 2) (x, depth, d = 2 tensor), got {shape}"
-        )
-    if min(shape[:2]) < 1:
-        raise InputError(f"{name}: needs at least one column and one row, got {shape}")
+    check_shape(p_field, name)
     arr = rep.validate_p(p_field, name)
     q = rep.p_to_q(arr)[..., 0, :, :]  # (L, H, 2, 2)
     scale = np.sqrt(np.einsum("...ij,...ij->...", q, q))

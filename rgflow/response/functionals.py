@@ -32,7 +32,12 @@ def row_sums(stress: np.ndarray) -> np.ndarray:
 def moments(stress: np.ndarray, x0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(M0, M1, M2)`` of ``s_zz`` per plane: ``M_n(z) = sum_x (x - x0)^n s_zz(x, z)``.
 
-    Force balance gives ``dM1/dz = sum s_xz`` and ``d^2 M2/dz^2 = 2 sum s_xx``.
+    Force balance gives ``dM1/dz = sum s_xz`` (so ``M1 = F_x z`` for a point load at ``x0``)
+    and ``d^2 M2/dz^2 = 2 sum s_xx``.  The discrete march keeps the first-moment rule only in
+    its linear modes, and on disordered fields only with ``"unlimited"``: with the default van
+    Leer limiter (and MC) ``M1`` is off by up to 0.25 ``sum |s_zz|`` on a constant field (a
+    centroid offset of 0.1-0.2 cells, saturating with depth), and more, growing with depth, on
+    disordered fields; measured in :data:`rgflow.response.march.FIRST_MOMENT_OFFSET`.
     """
     szz = stress[..., 1, 1]
     dx = displacement(szz.shape[-1], x0)
@@ -107,7 +112,9 @@ def rays(stress: np.ndarray, slopes: np.ndarray, x0: int) -> dict[str, np.ndarra
     dict
         ``weight`` ``(H + 1, 2)`` (slot 0 the smaller slope), ``centre`` (absolute column
         position ``x0 + mean displacement``) and ``width`` (standard deviation of the ray's
-        weight about its centre), each ``(H + 1, 2)``.
+        weight about its centre), each ``(H + 1, 2)``.  The centres carry the march's
+        first-moment offset (:func:`moments`): exact for a constant field with the linear
+        modes, off by a fraction of a cell with the default limiter.
     """
     w = ray_components(stress, slopes)
     dx = displacement(w.shape[1], x0)

@@ -42,6 +42,22 @@ SUPERPOSITION_DEFECT: Final = {
     "near_fpa eps=0.1": {"vanleer": (0.030, 0.043), "negative_mass_vanleer": (0.13, 0.18),
                          "negative_mass_unlimited": (0.54, 0.65)},
 }  # fmt: skip
+#: The first-moment sum rule ``M1(z) = F_x z`` (``dM1/dz = sum s_xz``, exact for the
+#: continuum and any field) in the march, as the largest ``|M1 - F_x z| / sum_x |s_zz|`` of a
+#: plane (a centroid offset in cells, per unit of absolute load carried; ray centres carry it
+#: too).  Constant hyperbolic fields: ``"unlimited"`` and ``"none"`` keep the rule to rounding;
+#: the limiters do not (their wave flux is not linear in the waves), and their offset grows
+#: with depth and saturates: measured 0.06-0.20 (van Leer) and 0.06-0.19 (MC) at z = 256 over
+#: slopes (-0.5, 0.8), (0.3, 0.9), (-0.9, -0.2), (-2.5, 1.7), (-0.1, 0.1), (-0.05, 0.6) and
+#: loads (0, 1), (0.3, 1), (1, 0), (-0.7, 0.4), 1024 x 256 cells; the bound stated (and
+#: tested) is 0.25.  Disordered fields: only ``"unlimited"`` keeps the rule (to rounding);
+#: with van Leer, MC and upwind the offset is not bounded in depth (near-FPA eps 0.1, 2 seeds:
+#: 0.3-0.5 for the limiters and 0.8-1.0 for upwind at z = 128; eps 0.01: 0.05 and 0.02).
+FIRST_MOMENT_OFFSET: Final = {
+    "constant field": {"vanleer": 0.25, "mc": 0.25, "unlimited": 0.0, "none": 0.0},
+    "near_fpa eps=0.1, z <= 128": {"vanleer": (0.32, 0.48), "mc": (0.29, 0.43),
+                                   "unlimited": 0.0, "none": (0.77, 0.95)},
+}  # fmt: skip
 
 
 def march_traction(
