@@ -1,7 +1,7 @@
 """Time and memory of the direct solve (run by hand: ``make bench-homogenize``).
 
 Each size runs in its own process (so that the peak resident set, ``resource.getrusage``, is the
-size's own): a Gaussian field (``rgflow.homogenize_batch.draw_field``, seed 0), then
+size's own): a Gaussian field (``rgflow.homogenize.batch.draw_field``, seed 0), then
 ``rgflow.homogenize`` timed, then the baseline in the same process: a sparse LU
 (``scipy.sparse.linalg.splu``, the same COLAMD ordering family) of the five-point (d = 2) or
 seven-point (d = 3) periodic Laplacian of the same grid, shifted to be regular.  Figures are

@@ -1,9 +1,10 @@
 """Reading an in-memory scan result: its points, their samples, statistics and families.
 
-A scan result is an :class:`xarray.Dataset` that :func:`rgflow.schema.check_scan` accepts (read
-from a file by :func:`rgflow.schema.open_scan`); this module never opens a file.  A point is an
-index along the ``point`` dimension; its population samples are returned as a population history
-``generation -> canonical Mandel rows (M, c, m)`` (see :func:`rgflow.moments.as_history`).
+A scan result is an :class:`xarray.Dataset` that :func:`rgflow.scan.dataset.check_scan` accepts
+(read from a file by :func:`rgflow.scan.store.open_scan`); this module never opens a file.  A
+point is an index along the ``point`` dimension; its population samples are returned as a
+population history ``generation -> canonical Mandel rows (M, c, m)`` (see
+:func:`rgflow.moments.as_history`).
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def point_info(ds: xr.Dataset, point: int) -> dict[str, Any]:
     Returns
     -------
     dict
-        Every coordinate of :data:`rgflow.schema.REQUIRED_COORDS` (``dim`` and ``n`` as int,
+        Every coordinate of :data:`rgflow.scan.dataset.REQUIRED_COORDS` (``dim`` and ``n`` as int,
         ``eps`` as float, names as str); ``label`` is :func:`point_label`.
     """
     out = {}

@@ -4,6 +4,7 @@ reads, checked against the modules that read them."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -60,3 +61,18 @@ def test_scan_and_direct_solve_derive_the_same_seeds_from_one_function():
     assert derive_seed(0, "x") == int.from_bytes(
         __import__("hashlib").sha256(b"0|x").digest()[:8], "little"
     ) >> 1
+
+
+#: Modules removed by the layout step; no source, test, benchmark or document may name them.
+REMOVED_MODULES = ("rgflow" + ".schema", "rgflow" + ".homogenize_batch")
+
+
+def test_no_file_names_a_removed_module():
+    root = Path(__file__).resolve().parents[1]
+    files = [path for folder in ("rgflow", "symbolic", "tests", "benchmarks", "studies", "docs")
+             for path in (root / folder).rglob("*")
+             if path.suffix in {".py", ".md", ".rst", ".txt"} and "out" not in path.parts]
+    files += [root / "README.md", root / "Makefile"]
+    stale = [f"{path.relative_to(root)}: {name}" for path in files
+             for name in REMOVED_MODULES if name in path.read_text(errors="replace")]
+    assert not stale

@@ -25,8 +25,8 @@ fixed phrase.
 The plots only draw: what they show is computed by :mod:`rgflow.moments` (moment trajectories,
 the recursion, population histories) and read from scan results by :mod:`rgflow.results`;
 :func:`moment_trajectory`, :func:`population_history` and the schema names
-(:data:`SCAN_FORMAT`, :func:`check_scan`, :func:`open_scan` of :mod:`rgflow.schema`) are
-re-exported here.
+(:data:`SCAN_FORMAT`, :func:`check_scan` of :mod:`rgflow.scan.dataset`, :func:`open_scan` of
+:mod:`rgflow.scan.store`) are re-exported here.
 """
 
 # the analysis and schema names are re-exported for callers of rgflow.plot; they live in the core

@@ -1,4 +1,4 @@
-"""Figures of the direct solve (:mod:`rgflow.homogenize`, :mod:`rgflow.homogenize_batch`).
+"""Figures of the direct solve (:mod:`rgflow.homogenize`, :mod:`rgflow.homogenize.batch`).
 
 * :func:`rule_error` -- the projector distance between the hierarchical 2x1 rule and the exact
   effective constraint against the side L (log-log), replica mean with standard-error bars,
@@ -7,7 +7,7 @@
   component of the staggered-grid solution stress (a slice in d = 3) of one realisation.
 
 Both take ``ax=`` and return ``(fig, ax)``; the numbers drawn are the Dataset's
-(:func:`rgflow.homogenize_batch.rule_error_summary`) or the result's arrays.
+(:func:`rgflow.homogenize.dataset.rule_error_summary`) or the result's arrays.
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ def rule_error_series(data) -> list[dict]:
     for ds in datasets:
         if "rule_distance" not in ds or "side" not in ds.attrs:
             raise InputError(
-                "rule_error: needs direct-solve Datasets of L^d grids (rgflow.homogenize_batch)"
+                "rule_error: needs direct-solve Datasets of L^d grids "
+                "(rgflow.homogenize.homogenize_ensemble)"
             )
         groups.setdefault(_series_key(ds), []).append(ds)
     series = []
@@ -77,8 +78,8 @@ def rule_error(data, *, ax=None):
     Parameters
     ----------
     data : xarray.Dataset or sequence of them
-        Results of :func:`rgflow.homogenize_batch.homogenize_ensemble` (one per side and
-        ensemble), or of :func:`rgflow.homogenize_batch.combine_sides` (a ``side``
+        Results of :func:`rgflow.homogenize.batch.homogenize_ensemble` (one per side and
+        ensemble), or of :func:`rgflow.homogenize.dataset.combine_sides` (a ``side``
         dimension, as ``rgflow homogenize --side 4 8 16`` writes); batches with the same
         ensemble, parameters and solver options form one line.
     ax : matplotlib axes, optional

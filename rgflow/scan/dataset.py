@@ -305,7 +305,7 @@ def assemble_dataset(
     provenance: Mapping[str, Any] | None = None,
     extra_points: Sequence[tuple[GridPoint, int]] = (),
 ):
-    """The scan Dataset (schema :mod:`rgflow.schema`, format ``rgflow-scan-2``) from finished
+    """The scan Dataset (schema: :func:`check_scan`, format ``rgflow-scan-2``) from finished
     task arrays ``results[task.key()]``; the fits and verdicts run here.
 
     Points with a shorter generation budget than others are NaN-padded along ``generation``.
