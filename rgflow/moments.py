@@ -90,6 +90,14 @@ TRANSVERSE_D3 = {"fpa": (0, 3, 6), "pressureless": (0, 1, 2)}
 #: base".
 ALONG_SET_LIMIT = 0.1
 _ISO3 = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
+#: Relative tolerance of a given d = 3 chart base: FPA rows traceless, pressureless row 0 the
+#: identity (:func:`chart_d3`).
+BASE_TOL = 1e-9
+#: A member has no d = 3 chart coordinates where ``|det(Q B^T)| <= SINGULAR_CHART_TOL |Q|^3``.
+SINGULAR_CHART_TOL = 1e-12
+#: Largest relative difference between the exact (symbolic) chart's subspaces and the numeric
+#: chart's before the second-order recursion refuses them.
+EXACT_CHART_TOL = 1e-12
 
 
 def class_of_ensemble(ensemble: str) -> str | None:
@@ -186,7 +194,7 @@ def chart_d3(cls: str, base: np.ndarray | None = None) -> ChartD3:
 
     ``base`` (3 x 6 Mandel rows, any gauge) is brought to orthonormal rows by Gram-Schmidt in
     the given order; FPA rows must be traceless and pressureless row 0 the identity (relative
-    tolerance 1e-9), else ``ValueError`` (one line).
+    tolerance :data:`BASE_TOL`), else ``ValueError`` (one line).
     """
     _check_class(cls)
     if base is None:
@@ -197,11 +205,11 @@ def chart_d3(cls: str, base: np.ndarray | None = None) -> ChartD3:
             raise InputError(f"base: expected d = 3 Mandel rows of shape (3, 6), got {rows.shape}")
         rows = rep.canonical_rows(rows, "base")
     if cls == "fpa":
-        if np.max(np.abs(rows @ _ISO3)) > 1e-9:
+        if np.max(np.abs(rows @ _ISO3)) > BASE_TOL:
             raise InputError("base: an FPA base must have traceless rows")
         first = _ISO3
     else:
-        if abs(abs(rows[0] @ _ISO3) - 1.0) > 1e-9:
+        if abs(abs(rows[0] @ _ISO3) - 1.0) > BASE_TOL:
             raise InputError("base: a pressureless base must have the identity as its row 0")
         rows = rows.copy()
         rows[0] = _ISO3
@@ -223,7 +231,7 @@ def coordinates_d3(rows, chart: ChartD3) -> np.ndarray:
     a = q @ chart.base.T
     b = q @ chart.complement.T
     with np.errstate(invalid="ignore"):
-        ok = np.abs(np.linalg.det(a)) > 1e-12 * scale
+        ok = np.abs(np.linalg.det(a)) > SINGULAR_CHART_TOL * scale
     out = np.full((q.shape[0], 9), np.nan)
     if np.any(ok):
         out[ok] = np.linalg.solve(a[ok], b[ok]).reshape(-1, 9)
@@ -261,7 +269,7 @@ def _hessians_d3(key: tuple[str, bytes, bytes]) -> np.ndarray:
         np.max(np.abs(b_r - g @ chart.base)) / np.max(np.abs(b_r)),
         np.max(np.abs(n_r - s @ chart.complement)) / np.max(np.abs(n_r)),
     )
-    if resid > 1e-12:
+    if resid > EXACT_CHART_TOL:
         raise RuntimeError(f"moment flow: exact chart differs from the numeric one ({resid:.1e})")
     lin = np.kron(np.linalg.inv(g), s.T)  # row-major vec(G^{-1} X S) = (G^{-1} (x) S^T) vec(X)
     inv = np.linalg.inv(lin)

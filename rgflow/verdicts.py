@@ -119,10 +119,17 @@ def rate_verdict(rate: float, se: float, trusted: bool = True,
 
 
 # ------------------------------------------------------------------------------ statistics
-def replica_interval(values: np.ndarray) -> tuple[float, float, float, float]:
-    """Mean, standard error and 95 % Student-t interval over replicas (NaNs dropped)."""
-    vals = np.asarray(values, dtype=float)
-    vals = vals[np.isfinite(vals)]
+def replica_interval(values: np.ndarray, *, finite_only: bool = True
+                     ) -> tuple[float, float, float, float]:
+    """Mean, standard error and 95 % Student-t interval over replicas.
+
+    The one home of the replica mean +- standard error (``se = std(ddof=1) / sqrt(n)``).
+    Non-finite values are dropped, unless ``finite_only=False``: then they are kept and
+    propagate (a replica that failed makes the mean non-finite).
+    """
+    vals = np.asarray(values, dtype=float).ravel()
+    if finite_only:
+        vals = vals[np.isfinite(vals)]
     if vals.size == 0:
         return (math.nan,) * 4
     mean = float(vals.mean())

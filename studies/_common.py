@@ -25,6 +25,8 @@ REPO = STUDIES_DIR.parent
 if str(REPO) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(REPO))
 
+from rgflow import verdicts as vd  # noqa: E402 (after the path set-up)
+
 
 class Study:
     """Context of one study run: mode, output folder, provenance, JSON writer."""
@@ -156,11 +158,8 @@ def jsonable(x: Any) -> Any:
 def mean_se(values) -> dict[str, float]:
     """Mean and standard error (ddof 1) of replica values; ``n`` finite values used."""
     v = np.asarray(values, dtype=float).ravel()
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return {"mean": math.nan, "se": math.nan, "n": 0}
-    se = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
-    return {"mean": float(v.mean()), "se": se, "n": int(v.size)}
+    mean, se, _, _ = vd.replica_interval(v)
+    return {"mean": mean, "se": se, "n": int(np.count_nonzero(np.isfinite(v)))}
 
 
 def fmt(ms: dict[str, float], digits: int = 3) -> str:

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from rgflow import verdicts as vd
 from rgflow.grains import (
     BRICK_BONDS,
     PackingError,
@@ -101,13 +102,12 @@ def report_rigidity_signs_pool(size: int, replicas: int, pool_generations: int) 
         pgs = [exact_signs(pt) for pt in patches]
         patch_frac = [g.n_frustrated / pt.n_contacts for g, pt in zip(pgs, patches, strict=True)]
 
-        def mean(attr: str, fr=fr) -> str:
-            vals = np.array([getattr(f, attr) for f in fr])
-            return f"{vals.mean():.4f}+-{vals.std(ddof=1) / np.sqrt(len(vals)):.4f}"
-
         def mean_of(vals) -> str:
-            vals = np.asarray(vals, dtype=float)
-            return f"{vals.mean():.4f}+-{vals.std(ddof=1) / np.sqrt(len(vals)):.4f}"
+            mean, se, _, _ = vd.replica_interval(vals)
+            return f"{mean:.4f}+-{se:.4f}"
+
+        def mean(attr: str, fr=fr) -> str:
+            return mean_of([getattr(f, attr) for f in fr])
 
         line = (
             f"{kind:<16s} nn_corr={mean('nn_correlation_raw')}"

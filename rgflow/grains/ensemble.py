@@ -28,12 +28,14 @@ from typing import Literal
 
 import numpy as np
 
-import rgflow
+from rgflow.blockmap import combine
 from rgflow.errors import InputError
 from rgflow.grains.constraints import LoopCentroid, grain_constraints
 from rgflow.grains.ground_state import exact_signs
 from rgflow.grains.packing import Packing, PackingError
+from rgflow.pool.run import run_pool
 from rgflow.pool.step import pair_indices
+from rgflow.representation import isotropic_fraction, propagation_type, q_to_p
 from rgflow.verdicts import location_class
 
 Signs = Literal["raw", "even"]
@@ -95,7 +97,7 @@ def grain_ensemble(
     q = _signed_q(packing, signs, loop_centroid)[packing.interior]
     if q.shape[0] == 0:
         raise PackingError("packing: has no interior grain, so no grain constraint is defined")
-    return rgflow.q_to_p(q[:, None])
+    return q_to_p(q[:, None])
 
 
 def grain_grid(
@@ -170,7 +172,7 @@ def grain_grid(
             f"zero ({int(bad.sum())} such cells): the raw signs of neighbouring grains cancel "
             "(sign dilemma); use signs='even' or another k/offset"
         )
-    return rgflow.q_to_p(sums.reshape(n_side, n_side, 1, 2, 2))
+    return q_to_p(sums.reshape(n_side, n_side, 1, 2, 2))
 
 
 # ---------------------------------------------------------------------------- the flow
@@ -229,8 +231,8 @@ def classify_flow(chi_final: np.ndarray, fpa_tol: float = 0.05, narrow_tol: floa
 
 def _chi_stats(p: np.ndarray) -> tuple[np.ndarray, float]:
     flat = p.reshape(-1, 2, 2, 2, 2)
-    chi = rgflow.isotropic_fraction(flat)
-    hyper = float(np.mean(rgflow.propagation_type(flat) == -1))
+    chi = isotropic_fraction(flat)
+    hyper = float(np.mean(propagation_type(flat) == -1))
     return np.quantile(chi, REPORT_QUANTILES), hyper
 
 
@@ -256,10 +258,10 @@ def local_pool_iteration(
         axis = (gen - 1) % 2
         if mode == "pool":
             pairs = pair_indices(cur.shape[0], seed, gen)
-            cur = rgflow.combine(cur[pairs[:, 0]], cur[pairs[:, 1]], axis)
+            cur = combine(cur[pairs[:, 0]], cur[pairs[:, 1]], axis)
         else:
             moved = np.moveaxis(cur, axis, 0)
-            cur = np.moveaxis(rgflow.combine(moved[0::2], moved[1::2], axis), 0, axis)
+            cur = np.moveaxis(combine(moved[0::2], moved[1::2], axis), 0, axis)
         out.append(cur)
     return out
 
@@ -309,7 +311,7 @@ def flow_report(
     n_members = int(sum(np.prod(r.shape[:-4]) for r in replicas))
     chis, hypers = [], []
     if use_core:
-        res = rgflow.run_pool(
+        res = run_pool(
             2, "from_array", n_members, generations, seed=seed, mode=mode, population=replicas[0]
         )
         ds = res.stats

@@ -68,6 +68,17 @@ from rgflow.errors import InputError
 NULL_TOL: Final = 1e-9
 #: Effective constraints: singular values of the (normalised) effective matrix above this.
 RANK_TOL: Final = 1e-8
+#: Relative residual accepted from the nested-dissection factorisation of a bordered matrix
+#: (else SuperLU's COLAMD with partial pivoting).
+ND_RESIDUAL_TOL: Final = 1e-10
+#: Relative residual of a bordered solve above which the bordered matrix counts as singular
+#: (more null directions than borders: the borders are doubled).
+BORDERED_RESIDUAL_TOL: Final = 1e-8
+#: A d = 2 Airy null vector is normalised to unit mean unless its mean is below this times its
+#: root-mean-square (then to unit root-mean-square).
+ZERO_MEAN_TOL: Final = 1e-8
+#: Floor of the dropped singular value in :attr:`Homogenized.rank_gap` (no division by zero).
+RANK_GAP_FLOOR: Final = 1e-300
 #: Border columns beyond the known gauge directions (doubled when the nullity needs more).
 EXTRA_BORDERS: Final = 3
 MAX_BORDERS: Final = 256
@@ -221,7 +232,7 @@ class Homogenized:
         k = self.n_effective
         if k == 0 or k >= s.size:
             return math.inf
-        return float(s[k - 1] / max(s[k], 1e-300))
+        return float(s[k - 1] / max(s[k], RANK_GAP_FLOOR))
 
     def distance_to(self, p) -> float:
         """Projector distance ``|P_eff - P(p)|`` to a constraint ``p`` (any count)."""
@@ -441,7 +452,7 @@ def _solve_bordered(bordered: sp.csc_matrix, rhs: np.ndarray, ordering: str) -> 
             solution = np.empty_like(rhs)
             solution[perm] = lu.solve(rhs[perm])
             defect = np.linalg.norm(bordered @ solution - rhs)
-            if np.all(np.isfinite(solution)) and defect <= 1e-10 * max(
+            if np.all(np.isfinite(solution)) and defect <= ND_RESIDUAL_TOL * max(
                 1.0, float(np.linalg.norm(solution))
             ):
                 return solution
@@ -489,7 +500,7 @@ def _null_space(
                 # a bordered matrix that is singular in all but rounding (more null
                 # directions than borders) shows as a large solve residual
                 defect = np.linalg.norm(bordered @ solution - rhs)
-                ok = defect <= 1e-8 * max(1.0, float(np.linalg.norm(solution)))
+                ok = defect <= BORDERED_RESIDUAL_TOL * max(1.0, float(np.linalg.norm(solution)))
         except RuntimeError:  # exactly singular: more null directions than borders
             ok = False
         if ok:
@@ -592,7 +603,7 @@ def _homogenize_airy(rows, shape, stencil, rank_tol, null_tol, borders) -> Homog
     if null.vectors.shape[1] == 1:
         w = null.vectors[:, 0]
         mean = float(w.mean())
-        if abs(mean) > 1e-8 * float(np.sqrt(np.mean(w * w))):
+        if abs(mean) > ZERO_MEAN_TOL * float(np.sqrt(np.mean(w * w))):
             w = w / mean
         else:
             w = w / float(np.sqrt(np.mean(w * w)))

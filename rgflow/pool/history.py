@@ -30,25 +30,12 @@ def population_history(
     def keep(generation: int, rows: np.ndarray) -> None:
         out[generation] = rows
 
-    if generations == 0:  # run_pool needs one generation; keep only the initial population
-        run_pool(
-            dim,
-            ensemble,
-            n,
-            1,
-            seed=seed,
-            schedule=schedule,
-            normal=normal,
-            progress=False,
-            on_generation=keep,
-            **ensemble_params,
-        )
-        return {0: out[0]}
+    # run_pool needs one generation: for generations == 0 run one and keep the initial population
     run_pool(
         dim,
         ensemble,
         n,
-        generations,
+        max(generations, 1),
         seed=seed,
         schedule=schedule,
         normal=normal,
@@ -56,4 +43,4 @@ def population_history(
         on_generation=keep,
         **ensemble_params,
     )
-    return out
+    return {0: out[0]} if generations == 0 else out

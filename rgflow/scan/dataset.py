@@ -304,6 +304,7 @@ def assemble_dataset(
     results: Mapping[str, Mapping[str, np.ndarray]],
     provenance: Mapping[str, Any] | None = None,
     extra_points: Sequence[tuple[GridPoint, int]] = (),
+    grid: Sequence[GridPoint] | None = None,
 ):
     """The scan Dataset (schema: :func:`check_scan`, format ``rgflow-scan-2``) from finished
     task arrays ``results[task.key()]``; the fits and verdicts run here.
@@ -311,8 +312,9 @@ def assemble_dataset(
     Points with a shorter generation budget than others are NaN-padded along ``generation``.
     ``extra_points`` are ``(point, index of the grid point it escalates)`` pairs: runs of a
     pool-limited grid point at a larger N (coordinate ``escalated_from``, -1 for grid points).
+    ``grid`` is ``grid_points(spec)`` when the caller has it already.
     """
-    points = grid_points(spec) + [p for p, _ in extra_points]
+    points = list(grid_points(spec) if grid is None else grid) + [p for p, _ in extra_points]
     escalated_from = [-1] * (len(points) - len(extra_points)) + [i for _, i in extra_points]
     budgets = [generation_budget(p, spec.generations) for p in points]
     n_gen = max(budgets) + 1

@@ -149,13 +149,14 @@ def run_scan(
     folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="rgflow-scan-"))
     try:
         store.prepare_folder(folder, spec)
-        tasks = tasks_of(spec)
+        points = grid_points(spec)  # the grid, computed once and passed on
+        tasks = tasks_of(spec, points)
         n_workers, threads = parallel.plan_workers(len(tasks), workers)
         workers = n_workers if scheduler is None else workers
         if on_start is not None:
             finished = sum(store.task_path(folder, t).exists() for t in tasks)
             on_start(
-                ScanPlan(spec, folder, tasks, grid_points(spec), n_workers, threads, finished)
+                ScanPlan(spec, folder, tasks, points, n_workers, threads, finished)
             )
         start = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         run_tasks(
@@ -164,11 +165,12 @@ def run_scan(
         )  # fmt: skip
         results = _load_results(folder, tasks)
         rounds = (1 if spec.generations == "auto" else 0) if escalate is None else escalate
-        extra = _escalate(spec, results, rounds, folder, workers, scheduler, on_done, progress)
+        extra = _escalate(spec, points, results, rounds, folder, workers, scheduler, on_done,
+                          progress)  # fmt: skip
         provenance = parallel.run_provenance(
             start, time.strftime("%Y-%m-%dT%H:%M:%S%z"), n_workers, threads
         )
-        ds = assemble_dataset(spec, results, provenance, extra_points=extra)
+        ds = assemble_dataset(spec, results, provenance, extra_points=extra, grid=points)
         ds.attrs["escalation_rounds"] = rounds
         if out is not None:
             store.write_results(folder / store.RESULTS_NAME, ds)
@@ -180,6 +182,7 @@ def run_scan(
 
 def _escalate(
     spec: ScanSpec,
+    points: list[GridPoint],
     results: dict[str, Any],
     rounds: int,
     folder: Path,
@@ -193,11 +196,11 @@ def _escalate(
     extra: list[tuple[GridPoint, int]] = []
     if rounds < 1:
         return extra
-    ds = assemble_dataset(spec, results)
+    ds = assemble_dataset(spec, results, grid=points)
     grid_size = ds.sizes["point"]
     for _ in range(rounds):
         pending = []
-        current = grid_points(spec) + [p for p, _ in extra]  # the Dataset's points
+        current = points + [p for p, _ in extra]  # the Dataset's points
         origins = list(range(grid_size)) + [origin for _, origin in extra]
         for point, origin, verdict, reach in zip(
             current, origins, ds.verdict.values, _escalation_reach(ds), strict=True
@@ -217,7 +220,7 @@ def _escalate(
         )  # fmt: skip
         results.update(_load_results(folder, new_tasks))
         extra += pending
-        ds = assemble_dataset(spec, results, extra_points=extra)
+        ds = assemble_dataset(spec, results, extra_points=extra, grid=points)
     return extra
 
 

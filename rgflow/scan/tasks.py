@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Final
 
 import numpy as np
@@ -42,24 +43,20 @@ def generation_budget(point: GridPoint, generations: int | str) -> int:
     return AUTO_GENERATIONS[point.dim]
 
 
-def tasks_of(spec: ScanSpec) -> list[Task]:
-    """Every run of the grid: each point at each pool size (``POOLS``), each replica."""
+def tasks_of(spec: ScanSpec, points: Sequence[GridPoint] | None = None) -> list[Task]:
+    """Every run of the grid: each point (default ``grid_points(spec)``) at each pool size
+    (``POOLS``), each replica."""
     return [
         Task(p, pool, r, generation_budget(p, spec.generations), spec.seed, spec.sample_size)
-        for p in grid_points(spec)
+        for p in (grid_points(spec) if points is None else points)
         for pool in range(len(POOLS))
         for r in range(spec.replicas)
     ]
 
 
-def escalation_tasks(spec: ScanSpec, points: list[GridPoint]) -> list[Task]:
-    """Every run of extra (escalated) points, as :func:`tasks_of` runs grid points."""
-    return [
-        Task(p, pool, r, generation_budget(p, spec.generations), spec.seed, spec.sample_size)
-        for p in points
-        for pool in range(len(POOLS))
-        for r in range(spec.replicas)
-    ]
+def escalation_tasks(spec: ScanSpec, points: Sequence[GridPoint]) -> list[Task]:
+    """Every run of extra (escalated) points: :func:`tasks_of` of those points."""
+    return tasks_of(spec, points)
 
 
 def task_cost(task: Task) -> float:

@@ -210,12 +210,6 @@ def _slope(gens: np.ndarray, logs: np.ndarray) -> float:
     return float(np.sum(g * (logs - logs.mean())) / np.sum(g * g))
 
 
-def _mean_se(x: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    mean = np.mean(x, axis=axis)
-    se = np.std(x, axis=axis, ddof=1) / math.sqrt(x.shape[axis])
-    return mean, se
-
-
 def linear_verdict(kicks: np.ndarray, rates: np.ndarray, errors: np.ndarray
                    ) -> tuple[bool, np.ndarray]:
     """Linear-regime verdict and per-kick agreement with the smallest kick (:data:`LINEAR_RULE`)."""
@@ -375,10 +369,10 @@ def growth_rates(
         for r in range(replicas):
             replica_rate[i, r] = _slope(gens[sel], logs[i, r, sel])
         if np.all(np.isfinite(replica_rate[i])):
-            rate[i], rate_error[i] = (float(x) for x in _mean_se(replica_rate[i]))
+            rate[i], rate_error[i] = vd.replica_interval(replica_rate[i])[:2]
     linear, agrees = linear_verdict(kick_arr, rate, rate_error)
-    mean_logs, _ = _mean_se(logs, axis=1)
-    mean_logs_q, _ = _mean_se(logs_q, axis=1)
+    mean_logs = np.mean(logs, axis=1)
+    mean_logs_q = np.mean(logs_q, axis=1)
     ds = xr.Dataset(
         {
             "rate": (("kick",), rate),
@@ -487,9 +481,9 @@ def fresh_parent_rate(
             return float(np.median(np.sqrt(2.0 * value)))
 
         ratios.append(math.log(obs(children) / obs(parents)))
-    arr = np.asarray(ratios)
-    return {"rate": float(arr.mean()), "rate_error": float(arr.std(ddof=1) / math.sqrt(arr.size)),
-            "normals": int(arr.size), "n": int(n), "kick": float(kick)}
+    mean, se, _, _ = vd.replica_interval(ratios, finite_only=False)
+    return {"rate": mean, "rate_error": se, "normals": len(ratios), "n": int(n),
+            "kick": float(kick)}
 
 
 #: Observables of a law's own flow (:func:`law_rates`): the pool statistics whose log median
@@ -601,7 +595,7 @@ def law_rates(
             continue  # at the rounding floor (a population on the set): no rate
         slopes = np.array([_slope(gens[sel], logs[k, r, sel]) for r in range(replicas)])
         if np.all(np.isfinite(slopes)):
-            rate[k], rate_error[k] = (float(x) for x in _mean_se(slopes))
+            rate[k], rate_error[k] = vd.replica_interval(slopes)[:2]
     ds = xr.Dataset(
         {
             "rate": (("observable",), rate),

@@ -25,6 +25,7 @@ import numpy as np
 import xarray as xr
 
 from rgflow import ensembles
+from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
@@ -34,7 +35,6 @@ from rgflow.stability.growth import (
     INVARIANT_SETS,
     KICK_PARAMETERS,
     ROUNDING_FLOOR,
-    _mean_se,
     _slope,
     replica_seed,
 )
@@ -132,8 +132,8 @@ def _fit(logs: np.ndarray, start: int, stop: int) -> tuple[float, float, np.ndar
     replica_rate = np.array([_slope(gens[sel], row[sel]) for row in logs])
     if w_stop < start + 1 or not np.all(np.isfinite(replica_rate)):
         return math.nan, math.nan, replica_rate, w_stop
-    mean, se = _mean_se(replica_rate)
-    return float(mean), float(se), replica_rate, w_stop
+    mean, se, _, _ = vd.replica_interval(replica_rate)
+    return mean, se, replica_rate, w_stop
 
 
 def tree_rates(
