@@ -20,6 +20,7 @@ import math
 from typing import Final
 
 import numpy as np
+from scipy.optimize import minimize
 
 from rgflow.errors import InputError
 from rgflow.kernels import convert as _convert
@@ -408,8 +409,6 @@ def admits_compressive_stress(p, tol: float = 1e-9) -> np.ndarray:
 
 
 def _admits_compressive_d3(rows: np.ndarray, tol: float) -> bool:
-    from scipy.optimize import minimize
-
     # orthonormal basis W (6 x 3) of the solution space V = null(rows)
     _, _, vt = np.linalg.svd(rows)
     basis = vt[3:].T

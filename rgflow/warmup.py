@@ -18,7 +18,18 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+import numba
 import numpy as np
+
+from rgflow import _numba
+from rgflow import blockmap as bm
+from rgflow import ensembles as ens
+from rgflow import parallel as processes
+from rgflow import representation as rep
+from rgflow.kernels import join as kjoin
+from rgflow.kernels import pool as kpool
+from rgflow.kernels import tiles as ktiles
+from rgflow.pool import run_pool
 
 #: Qualified names of kernels whose cache index files tell that the scan's kernels are cached
 #: (the biggest of each dimension; a partly filled cache still counts as cached).
@@ -40,10 +51,6 @@ COMMAND_MARKERS: dict[str, tuple[str, ...]] = {
 def cached(names: Sequence[str]) -> bool:
     """Whether numba's cache holds every kernel named in ``names`` (function names, as in
     :data:`MARKERS`); False when the cache is off (every process compiles)."""
-    import numba
-
-    from rgflow import _numba
-
     if not _numba.CACHE:
         return False
     folder = Path(numba.config.CACHE_DIR or "")
@@ -62,8 +69,6 @@ def compiles_in_parallel(dims: Sequence[int], cached: bool | None = None) -> boo
     """Whether :func:`warm_up` compiles in two processes: the cache is on and does not hold
     the kernels yet (``cached``, default :func:`kernels_cached`), the scan has d = 3 and the
     machine has at least 2 cores."""
-    from rgflow import _numba
-
     if not (_numba.CACHE and 3 in dims and (os.cpu_count() or 1) >= 2):
         return False
     return not (kernels_cached(dims) if cached is None else cached)
@@ -90,13 +95,6 @@ def compile_direct(
     with numpy only, so that no kernel of the other process is compiled here (the draws load
     two small ones, the generation key and the d = 2 gauge, that it compiled in its first
     seconds)."""
-    from rgflow import blockmap as bm
-    from rgflow import ensembles as ens
-    from rgflow import representation as rep
-    from rgflow.kernels import join as kjoin
-    from rgflow.kernels import pool as kpool
-    from rgflow.kernels import tiles as ktiles
-
     rows = _rows(64, 3, 0)
     out = np.empty_like(rows)
     status = np.empty(rows.shape[0], dtype=np.int8)
@@ -128,8 +126,6 @@ def compile_runs(dims: Sequence[int], modes: Sequence[str], d3_done=None, joins_
     ensemble); waits for ``d3_done`` (set by :func:`compile_direct` in the other process) and
     ``joins_done`` (set when it has finished) before the d = 3 runs that use the kernels
     compiled there."""
-    from rgflow.pool import run_pool
-
     for dim in sorted(dims):
         if dim == 3 and d3_done is not None:
             d3_done.wait()
@@ -165,8 +161,6 @@ def warm_up(
     if parallel is None:
         parallel = compiles_in_parallel(dims)
     if parallel:
-        from rgflow import parallel as processes
-
         ctx = processes.spawn_context()
         d3_done, joins_done = ctx.Event(), ctx.Event()
         # the other process exits with this one: an interrupted or killed scan takes it along

@@ -81,6 +81,7 @@ from symbolic.conventions import (
     tensor_to_mandel,
 )
 from symbolic.derivation import block_map, same_row_space
+from symbolic.stability import FPA_POINT_D3, PRESSURELESS_POINT_D3, _complement_rows
 
 SCHEDULES = ("alternating", "fixed", "random_axis", "random_direction")
 
@@ -680,8 +681,6 @@ def landmarks(dim: int) -> dict[str, sp.ImmutableMatrix]:
     ``e_xy``: the unrotated FPA base of :mod:`rgflow.ensembles`), their rotations by a generic
     exact rotation (``*_rotated``) and the generic exact points of :mod:`symbolic.stability`.
     """
-    from symbolic.stability import FPA_POINT_D3, PRESSURELESS_POINT_D3
-
     if check_dim(dim) == 2:
         out = {
             "pressureless": sp.Matrix([[1, 1, 0]]),
@@ -786,8 +785,6 @@ def chart_directions(rows: sp.Matrix) -> tuple[sp.Matrix, tuple[str, ...]]:
     :mod:`symbolic.stability`); d = 3 FPA: ``iso`` then two ``dev``; otherwise an exact basis
     of the orthogonal complement (``n0``, ``n1``, ...).
     """
-    from symbolic.stability import _complement_rows
-
     iso = isotropic_mandel(3 if rows.cols == 6 else 2)
     traceless = (rows * iso.T).is_zero_matrix
     if rows.cols == 3 and traceless:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rgflow import warmup
 from rgflow.errors import UsageError
 
 
@@ -39,8 +40,6 @@ FIGURE_FORMATS = ("png", "pdf", "svg")
 def announce_compile(command: str) -> bool:
     """Say on stderr, in one line, that this call of ``rgflow COMMAND`` compiles the numba
     kernels first (a fresh installation, or changed kernels); True if it said so."""
-    from rgflow import warmup
-
     names = warmup.COMMAND_MARKERS.get(command, ())
     if not names or warmup.cached(names):
         return False

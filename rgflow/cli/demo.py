@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
+import rgflow as rg
+from rgflow import representation as rep
 from rgflow.cli._args import announce_compile, int_range
 
 #: Largest --n of ``rgflow demo`` (its arrays take about 1.5 kB a pair in d = 3).
@@ -38,10 +42,6 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     announce_compile("demo")
-    import numpy as np
-
-    import rgflow as rg
-    from rgflow import representation as rep
 
     rng = np.random.default_rng(args.seed)
     for dim in (2, 3):

@@ -12,6 +12,8 @@ from rgflow.homogenize import dataset as hd
 from rgflow.homogenize import files as hio
 from rgflow.homogenize.batch import BATCH_ENSEMBLES
 from rgflow.homogenize.solve import DEFAULT_STENCIL, METHODS, STENCILS
+from rgflow.plot import homogenize as hp
+from rgflow.plot._style import save
 from rgflow.report import homogenize_report
 
 
@@ -103,8 +105,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"\nresults: {path.resolve()}")
     if args.no_figures:
         return 0
-    from rgflow.plot import homogenize as hp
-    from rgflow.plot._style import save
 
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)

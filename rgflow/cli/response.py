@@ -14,9 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
+from rgflow import ensembles as ens
+from rgflow import representation as rep
+from rgflow._version import __version__
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import InputError
 from rgflow.files.arrays import load_failure
+from rgflow.plot import response as rplot
+from rgflow.plot._style import save
+from rgflow.response import METHODS, point_load
+from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
 
 #: Ensembles a field can be drawn from (cell (x, z) = member x H + z).
 FIELD_ENSEMBLES = ("near_fpa", "near_pressureless", "fpa_random_axes", "gaussian")
@@ -24,9 +31,6 @@ FIELD_ENSEMBLES = ("near_fpa", "near_pressureless", "fpa_random_axes", "gaussian
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``response`` on ``subparsers`` (from ``ArgumentParser.add_subparsers``)."""
-    from rgflow.response import METHODS
-    from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
-
     p = subparsers.add_parser(
         "response",
         help="point-load response of a slab of local constraints (d = 2)",
@@ -64,8 +68,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
-    from rgflow import ensembles as ens
-
     if (args.field is None) == (args.ensemble is None):
         raise InputError("rgflow response: give exactly one of --ensemble NAME or --field FILE")
     if args.field is not None:
@@ -90,8 +92,6 @@ def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
 
 def report(result, depths, smooth: float) -> str:
     """The printed table: one line per plane in ``depths``."""
-    from rgflow import representation as rep
-
     types = {rep.PROPAGATION_NAMES[c]: int(np.sum(result.types == c)) for c in (-1, 0, 1)}
     lines = [
         f"rgflow response: {result.width} x {result.depth} cells, method {result.method}, "
@@ -118,8 +118,6 @@ def report(result, depths, smooth: float) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow response``; return the exit status (0)."""
     announce_compile("response")
-    from rgflow._version import __version__
-    from rgflow.response import point_load
 
     field, source = _field(args)
     if np.ndim(field) != 6:
@@ -157,8 +155,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"\nresults: {(out / 'response.npz').resolve()}")
     if args.no_figures:
         return 0
-    from rgflow.plot import response as rplot
-    from rgflow.plot._style import save
 
     figures = out / "figures"
     figures.mkdir(exist_ok=True)

@@ -8,10 +8,12 @@ import time
 from pathlib import Path
 
 from rgflow import ensembles as ens
+from rgflow import warmup
 from rgflow.cli._args import FIGURE_FORMATS
 from rgflow.cli.plot import print_skipped, render_scan_figures
 from rgflow.cli.scan_config import PRESETS, default_out, generations_arg, scan_spec
 from rgflow.errors import FigureUnavailable, InputError
+from rgflow.plot.figures import Figures, figure_jobs, kind_figures
 from rgflow.report import verdict_table
 from rgflow.scan import LIMITS, POOLS, ScanPlan, ScanSpec, run_scan
 from rgflow.scan.spec import SCAN_ENSEMBLES
@@ -21,8 +23,6 @@ from rgflow.scan.store import RESULTS_NAME
 def _warm_up(spec: ScanSpec, quiet: bool) -> None:
     """Compile (or load) the kernels before the runs start, announcing a first compilation,
     so that the progress bar's estimate never counts it."""
-    from rgflow import warmup
-
     compiling = not warmup.kernels_cached(spec.dims)
     parallel = warmup.compiles_in_parallel(spec.dims, cached=not compiling)
     if not quiet and compiling:
@@ -79,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
         if args.scheduler is None:
             _warm_up(spec, args.quiet)
         if not args.quiet:
-            from tqdm.auto import tqdm
+            # tqdm.auto loads IPython when it is installed: only for a progress bar
+            from tqdm.auto import tqdm  # noqa: PLC0415
 
             bar = tqdm(
                 total=100.0,
@@ -125,7 +126,6 @@ def _figures(ds, out: Path, fmt: str, workers: int, source: Path, args) -> list[
         if getattr(args, "debug", False):
             raise
     # one figure failed: render them one by one, to write the others and name the failures
-    from rgflow.plot.figures import Figures, figure_jobs, kind_figures
 
     written = Figures()
     for kind, points in figure_jobs(ds):

@@ -17,6 +17,13 @@ from pathlib import Path
 
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile, int_range
 from rgflow.errors import InputError
+from rgflow.files.atomic import atomic_write
+from rgflow.files.netcdf import write_netcdf
+from rgflow.files.provenance import code_state
+from rgflow.plot.stability import plot_growth, plot_stability_table
+from rgflow.report import stability_report
+from rgflow.stability import OBSERVABLES, growth_rates
+from rgflow.stability.table import stability_table
 
 #: Parameters of ``--preset``: quick (about a minute on two cores) and the study's full table.
 PRESETS = {
@@ -30,8 +37,6 @@ CHECKPOINT = "rows.json"
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``stability`` on ``subparsers``."""
-    from rgflow.stability import OBSERVABLES
-
     p = subparsers.add_parser(
         "stability",
         help="growth rates of every perturbation of the fixed points: the stability table",
@@ -113,8 +118,6 @@ def _load_checkpoint(path: Path, parameters: dict, restart: bool) -> dict:
 
 
 def _write_json(path: Path, payload: dict) -> None:
-    from rgflow.files.atomic import atomic_write
-
     data = json.dumps(payload, indent=1, sort_keys=True).encode()
     atomic_write(path, lambda f: f.write(data))
 
@@ -122,8 +125,6 @@ def _write_json(path: Path, payload: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow stability``; returns the exit status."""
     announce_compile("stability")
-    from rgflow.files.netcdf import write_netcdf
-    from rgflow.files.provenance import code_state
 
     out = Path(args.out)
     try:
@@ -145,8 +146,6 @@ def run(args: argparse.Namespace) -> int:
     path = write_netcdf(out / "stability.nc", ds)
     print(f"wrote {path}")
     if not args.no_figures:
-        from rgflow.plot.stability import plot_growth, plot_stability_table
-
         fig, _ = plot_growth(ds) if kind == "growth" else plot_stability_table(ds)
         figure = out / f"stability_{kind}.{args.format}"
         fig.savefig(figure)
@@ -155,9 +154,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _table(args: argparse.Namespace, parameters: dict, out: Path):
-    from rgflow.report import stability_report
-    from rgflow.stability.table import stability_table
-
     checkpoint = out / CHECKPOINT
     done = _load_checkpoint(checkpoint, parameters, args.restart)
     rows = dict(done)
@@ -179,8 +175,6 @@ def _table(args: argparse.Namespace, parameters: dict, out: Path):
 
 
 def _growth(args: argparse.Namespace, parameters: dict):
-    from rgflow.stability import growth_rates
-
     ds = growth_rates(parameters["dims"][0] if len(parameters["dims"]) == 1 else 2,
                       args.ensemble, args.schedule, list(args.kicks), n=parameters["n"],
                       generations=parameters["generations"], replicas=parameters["replicas"],

@@ -22,11 +22,14 @@ Format ``rgflow-packing`` version 1, one JSON object::
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import xarray as xr
 
+from rgflow.files.netcdf import read_netcdf, write_netcdf
 from rgflow.grains.packing import Packing, PackingError
 
 FORMAT_NAME = "rgflow-packing"
@@ -131,8 +134,6 @@ def _index(ids: list, source: str, what: str) -> dict:
 
 def _with_ids(message: str, grain_ids: list, contact_ids: list) -> str:
     """Append the file ids of the indices quoted in a validation message."""
-    import re
-
     notes = []
     for word, ids in (("grain", grain_ids), ("contact", contact_ids)):
         for m in re.finditer(rf"\b{word}s? (\d+)", message):
@@ -168,8 +169,6 @@ def packing_to_dataset(packing: Packing):
     Optional measured data (radii, forces, walls, rattlers, ids) are variables when present.
     Provenance entries become attributes ``provenance_<key>``.
     """
-    import xarray as xr
-
     loop_sizes = packing.loop_sizes
     data = {
         "centroids": (("grain", "xy"), packing.centroids),
@@ -231,14 +230,10 @@ def packing_from_dataset(ds, *, source: str = "dataset") -> Packing:
 
 def save_packing_netcdf(packing: Packing, path: str | Path) -> Path:
     """Write a packing as netCDF (h5netcdf), atomically like the project's other results."""
-    from rgflow.files.netcdf import write_netcdf
-
     return write_netcdf(path, packing_to_dataset(packing))
 
 
 def load_packing_netcdf(path: str | Path) -> Packing:
     """Read a packing written by :func:`save_packing_netcdf` (one-line errors naming the file)."""
-    from rgflow.files.netcdf import read_netcdf
-
     ds = read_netcdf(path, "an rgflow packing")
     return packing_from_dataset(ds, source=str(path))

@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any, Final
 
 import numpy as np
+import xarray as xr
 
 from rgflow import representation as rep
 from rgflow._version import __version__
@@ -56,8 +57,6 @@ VARIABLES: Final[dict[str, tuple[str, str]]] = {
 
 def assemble(results: Sequence[Mapping[str, Any]], dim: int, attrs: Mapping[str, Any]):
     """The labelled Dataset of per-replica results (format ``rgflow-homogenize-1``)."""
-    import xarray as xr
-
     scalars = ("n_effective", "n_block", "rule_distance", "chi_exact", "chi_rule", "rank_gap",
                "nullity", "residual", "seconds")  # fmt: skip
     variables: dict[str, Any] = {}
@@ -126,8 +125,6 @@ def combine_sides(datasets: Sequence[Any]):
     times) are in ``provenance_by_side`` (JSON, one entry per side).  :func:`split_sides`
     gives the batches back.
     """
-    import xarray as xr
-
     datasets = list(datasets)
     if not datasets:
         raise InputError("combine_sides: no datasets")

@@ -27,6 +27,9 @@ from scipy.spatial import cKDTree
 
 __all__ = ["assemble_packing", "contacts_from_disks", "prune_network"]
 
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
 from rgflow.errors import InputError
 from rgflow.grains.packing import Packing, minimum_image
 
@@ -113,9 +116,6 @@ def _bridges(n: int, edges: np.ndarray) -> np.ndarray:
 
 
 def _components(n: int, edges: np.ndarray) -> np.ndarray:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     m = coo_matrix((np.ones(edges.shape[0]), (edges[:, 0], edges[:, 1])), shape=(n, n))
     return connected_components(m, directed=False)[1]
 

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from rgflow.errors import InputError
+from rgflow.homogenize.dataset import rule_error_summary, split_sides
 from rgflow.plot._style import new_axes, styled
 
 MANDEL_NAMES = {2: ("xx", "yy", "xy"), 3: ("xx", "yy", "zz", "yz", "xz", "xy")}
@@ -36,8 +37,6 @@ def _series_key(ds) -> tuple:
 
 def rule_error_series(data) -> list[dict]:
     """Per line of :func:`rule_error`: label, sides, means, standard errors, excluded counts."""
-    from rgflow.homogenize.dataset import rule_error_summary, split_sides
-
     given = [data] if not isinstance(data, Sequence) else list(data)
     datasets = [one for ds in given for one in split_sides(ds)]
     if not datasets:

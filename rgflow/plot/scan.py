@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 from matplotlib.lines import Line2D
+from scipy import stats as sps
 
 from rgflow.plot._style import MARKERS, VERDICT_COLOURS, new_grid, readable_log_axis, styled
 from rgflow.results import group_keys, group_label, scan_groups
@@ -26,8 +27,6 @@ LATE_SLOPE = ("slope_late", "late-window slope of log distance to set / gen.")
 
 def _with_late_interval(ds):
     """``slope_late_lo`` / ``_hi``: the 95 % Student-t interval over replicas."""
-    from scipy import stats as sps
-
     replicas = int(ds.sizes.get("replica", 2))
     half = float(sps.t.ppf(0.975, max(replicas - 1, 1))) * ds["slope_late_se"]
     return ds.assign(slope_late_lo=ds["slope_late"] - half, slope_late_hi=ds["slope_late"] + half)

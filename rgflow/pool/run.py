@@ -161,7 +161,7 @@ def run_pool(
     show = progress if progress is not None else (sys.stderr.isatty() and n * generations >= 10**7)
     bar = None
     if show:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # noqa: PLC0415 (loads IPython when installed)
 
         bar = tqdm(
             total=generations,

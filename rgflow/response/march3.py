@@ -24,6 +24,7 @@ from rgflow import representation as rep
 from rgflow.errors import InputError, MixedTypeFieldError, NearHorizontalCharacteristicError
 from rgflow.kernels import response_march3 as _k3
 from rgflow.response.fields import MAX_SUBSTEPS, NAMED_CELLS
+from rgflow.response.functionals import displacement
 from rgflow.response.march import LIMITERS
 
 #: ``|det Q_tt|`` (rows orthonormal) below this: the constraints do not fix the in-plane
@@ -193,8 +194,6 @@ class Response3:
         return int(self.stress.shape[0] - 1)
 
     def _displacements(self) -> tuple[np.ndarray, np.ndarray]:
-        from rgflow.response.functionals import displacement
-
         return (displacement(self.stress.shape[1], self.x0[0]),
                 displacement(self.stress.shape[2], self.x0[1]))  # fmt: skip
 

@@ -24,7 +24,8 @@ from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
-from rgflow.stability.growth import growth_rates
+from rgflow.pool.step import SCHEDULES
+from rgflow.stability.growth import KICK_PARAMETERS, growth_rates
 from rgflow.stability.tree import tree_rates
 
 
@@ -61,8 +62,6 @@ class Case:
     @property
     def perturbation(self) -> str:
         """What is perturbed, in a reader's words (:data:`PERTURBATIONS`)."""
-        from rgflow.stability.growth import KICK_PARAMETERS
-
         kick = self.kick_parameter or KICK_PARAMETERS[self.ensemble][self.observable]
         return PERTURBATIONS.get((self.observable, kick), f"{self.observable}/{kick}")
 
@@ -191,7 +190,6 @@ def stability_table(
     int_in("replicas", replicas, 2)
     int_in("tree_generations", tree_generations, 2)
     int_in("tree_members", tree_members, 64)
-    from rgflow.pool.step import SCHEDULES
 
     for s in schedules:
         if s not in SCHEDULES or s == "fixed":
