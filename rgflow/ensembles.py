@@ -25,8 +25,8 @@ from_array          a user-supplied population of full ``p`` tensors.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 import numpy as np
@@ -38,43 +38,6 @@ from rgflow.kernels import tree as _tree
 from rgflow.kernels.convert import PAIRS2, PAIRS3
 from rgflow.kernels.rng import PURPOSE_ENSEMBLE, generation_key
 
-ENSEMBLES: Final = (
-    "near_pressureless",
-    "near_fpa",
-    "fpa_random_axes",
-    "gaussian",
-    "staggered",
-    "from_array",
-)
-#: What each ensemble is, in a few words (for help texts and legends).
-DESCRIPTIONS: Final[Mapping[str, str]] = {
-    "near_pressureless": "near the pressureless point",
-    "near_fpa": "near one FPA constraint, fixed principal axes",
-    "fpa_random_axes": "FPA constraints with random principal axes",
-    "gaussian": "every component i.i.d. normal, no invariant set",
-    "staggered": "a lattice field of alternating sign, lattice mode only",
-    "from_array": "a user's population of p tensors",
-}
-#: Ensembles drawn from their parameters (all but a user's population).
-DRAWN_ENSEMBLES: Final = tuple(name for name in ENSEMBLES if name != "from_array")
-
-#: Allowed parameters of each ensemble: name -> (default, low, high) for numbers.
-PARAMETERS: Final[Mapping[str, Mapping[str, tuple[Any, Any, Any]]]] = {
-    "near_pressureless": {"eps": (0.01, 0.0, 1.0), "offset": (0.0, -1.0, 1.0)},
-    "near_fpa": {
-        "eps": (0.01, 0.0, 1.0),
-        "isotropic": (0.0, -1.0, 1.0),
-        "angle": (0.0, -2 * math.pi, 2 * math.pi),
-    },
-    "fpa_random_axes": {"isotropic": (0.0, -1.0, 1.0), "eps": (0.0, 0.0, 1.0)},
-    "gaussian": {},
-    "staggered": {
-        "eps": (0.1, 0.0, 1.0),
-        "anticorrelation": (1.0, 0.0, 1.0),
-        "base": ("fpa", None, None),
-    },
-    "from_array": {"population": (None, None, None)},
-}
 STAGGERED_BASES: Final = ("fpa", "pressureless")
 
 
@@ -97,10 +60,23 @@ class Ensemble:
         The parameter that displaces the mean off that set (None: there is none).
     axes : {"fixed", "disordered", "unknown"}
         Whether the members share one principal-axis frame (a narrow, single-frame
-        perturbation of one base point) or have random frames ("unknown": a user's
-        population).
+        perturbation of one base point) or have disordered axes, random per member
+        ("unknown": a user's population).
     lattice_only : bool
         A field of the lattice mode (no pool-mode meaning).
+    description : str
+        What the ensemble is, in a few words (help texts and legends).
+    parameters : mapping
+        Allowed parameters: name -> (default, low, high) for numbers.
+    leaf : callable or None
+        ``leaf(dim, values) -> (law, base, eps, isotropic, noise_mask)``: the compiled law of
+        an ensemble of independent members (the tree route's leaves, :func:`leaf_law`); None
+        for the others.
+    kicks : mapping or None
+        The stability analysis' kicked parameter per observable (``distance``, ``width``,
+        ``offset``; :mod:`rgflow.stability`); None: not analysed there.
+    drawn : bool
+        Drawn from its parameters (False: a user's population).
     """
 
     name: str
@@ -108,16 +84,16 @@ class Ensemble:
     offset_parameter: str | None
     axes: str
     lattice_only: bool = False
-
-    @property
-    def parameters(self) -> Mapping[str, tuple[Any, Any, Any]]:
-        """Allowed parameters: name -> (default, low, high)."""
-        return PARAMETERS[self.name]
+    description: str = ""
+    parameters: Mapping[str, tuple[Any, Any, Any]] = field(default_factory=dict)
+    leaf: Callable[[int, Mapping[str, Any]], tuple] | None = None
+    kicks: Mapping[str, str] | None = None
+    drawn: bool = True
 
     @property
     def near_base_point(self) -> str | None:
         """The class of the one base point the members perturb (the centred-chart moments and
-        their recursion apply), or None (random frames, or no invariant set)."""
+        their recursion apply), or None (disordered axes, or no invariant set)."""
         if self.axes == "fixed" and self.fixed_point_class != "none":
             return self.fixed_point_class
         return None
@@ -152,15 +128,88 @@ class Ensemble:
         return 0.0 if offset else math.log(LINEAR_CONTRACTION)
 
 
-#: Every initial ensemble's record.
+def _leaf_near_pressureless(dim: int, values: Mapping[str, Any]) -> tuple:
+    c = rep.n_constraints(dim)
+    base = pressureless_base(dim).copy()
+    base[0] += values["offset"] * pressureless_offset_direction(dim)
+    return _tree.LAW_BASE_PLUS_NOISE, base, float(values["eps"]), 0.0, np.ones(c, dtype=np.bool_)
+
+
+def _leaf_near_fpa(dim: int, values: Mapping[str, Any]) -> tuple:
+    c = rep.n_constraints(dim)
+    pairs = PAIRS2 if dim == 2 else PAIRS3
+    rotated = np.empty((1, c, rep.n_components(dim)))
+    key = np.uint64(0)  # a fixed angle draws nothing
+    _ens.draw_rotated_base(fpa_base(dim), pairs, key, values["angle"], False, rotated)
+    base = rotated[0].copy()
+    base[0] += values["isotropic"] * rep.isotropic_unit(dim)
+    return _tree.LAW_BASE_PLUS_NOISE, base, float(values["eps"]), 0.0, np.ones(c, dtype=np.bool_)
+
+
+def _leaf_fpa_random_axes(dim: int, values: Mapping[str, Any]) -> tuple:
+    return (_tree.LAW_ROTATED_ISOTROPIC, np.ascontiguousarray(fpa_base(dim)),
+            float(values["eps"]), float(values["isotropic"]),
+            np.ones(rep.n_constraints(dim), dtype=np.bool_))  # fmt: skip
+
+
+def _leaf_gaussian(dim: int, values: Mapping[str, Any]) -> tuple:
+    c = rep.n_constraints(dim)
+    return (_tree.LAW_GAUSSIAN, np.zeros((c, rep.n_components(dim))), 1.0, 0.0,
+            np.ones(c, dtype=np.bool_))  # fmt: skip
+
+
+#: Every initial ensemble's record: adding an ensemble is one record here (its draw: a leaf
+#: law of the compiled kernels, or a case of :func:`draw_raw`) plus its tests.
 ENSEMBLE_RECORDS: Final[Mapping[str, Ensemble]] = {
-    "near_pressureless": Ensemble("near_pressureless", "pressureless", "offset", "fixed"),
-    "near_fpa": Ensemble("near_fpa", "fpa", "isotropic", "fixed"),
-    "fpa_random_axes": Ensemble("fpa_random_axes", "fpa", "isotropic", "disordered"),
-    "gaussian": Ensemble("gaussian", "none", None, "disordered"),
-    "staggered": Ensemble("staggered", "none", None, "fixed", lattice_only=True),
-    "from_array": Ensemble("from_array", "none", None, "unknown"),
+    e.name: e
+    for e in (
+        Ensemble("near_pressureless", "pressureless", "offset", "fixed",
+                 description="near the pressureless point",
+                 parameters={"eps": (0.01, 0.0, 1.0), "offset": (0.0, -1.0, 1.0)},
+                 leaf=_leaf_near_pressureless,
+                 kicks={"distance": "eps", "width": "eps", "offset": "offset"}),
+        Ensemble("near_fpa", "fpa", "isotropic", "fixed",
+                 description="near one FPA constraint, fixed principal axes",
+                 parameters={"eps": (0.01, 0.0, 1.0), "isotropic": (0.0, -1.0, 1.0),
+                             "angle": (0.0, -2 * math.pi, 2 * math.pi)},
+                 leaf=_leaf_near_fpa,
+                 kicks={"distance": "eps", "width": "eps", "offset": "angle"}),
+        Ensemble("fpa_random_axes", "fpa", "isotropic", "disordered",
+                 description="FPA constraints with random principal axes",
+                 parameters={"isotropic": (0.0, -1.0, 1.0), "eps": (0.0, 0.0, 1.0)},
+                 leaf=_leaf_fpa_random_axes,
+                 kicks={"distance": "eps", "width": "eps", "offset": "isotropic"}),
+        Ensemble("gaussian", "none", None, "disordered",
+                 description="every component i.i.d. normal, no invariant set",
+                 leaf=_leaf_gaussian),
+        Ensemble("staggered", "none", None, "fixed", lattice_only=True,
+                 description="a lattice field of alternating sign, lattice mode only",
+                 parameters={"eps": (0.1, 0.0, 1.0), "anticorrelation": (1.0, 0.0, 1.0),
+                             "base": ("fpa", None, None)}),
+        Ensemble("from_array", "none", None, "unknown", drawn=False,
+                 description="a user's population of p tensors",
+                 parameters={"population": (None, None, None)}),
+    )
+}  # fmt: skip
+#: Every ensemble name (the lists below are derived from the records, never kept by hand).
+ENSEMBLES: Final = tuple(ENSEMBLE_RECORDS)
+#: What each ensemble is, in a few words (for help texts and legends).
+DESCRIPTIONS: Final[Mapping[str, str]] = {n: e.description for n, e in ENSEMBLE_RECORDS.items()}
+#: Allowed parameters of each ensemble: name -> (default, low, high) for numbers.
+PARAMETERS: Final[Mapping[str, Mapping[str, tuple[Any, Any, Any]]]] = {
+    n: e.parameters for n, e in ENSEMBLE_RECORDS.items()
 }
+#: Ensembles drawn from their parameters (all but a user's population).
+DRAWN_ENSEMBLES: Final = tuple(n for n, e in ENSEMBLE_RECORDS.items() if e.drawn)
+#: Ensembles whose members are independent draws of one law (the tree route's leaves).
+LEAF_LAWS: Final = tuple(n for n, e in ENSEMBLE_RECORDS.items() if e.leaf is not None)
+#: Drawn pool ensembles near an invariant set (the default scan's).
+SET_ENSEMBLES: Final = tuple(
+    n for n, e in ENSEMBLE_RECORDS.items()
+    if e.drawn and not e.lattice_only and e.fixed_point_class != "none"
+)
+#: Ensembles of the stability analysis (:mod:`rgflow.stability`): those with kicks.
+STABILITY_ENSEMBLES: Final = tuple(n for n, e in ENSEMBLE_RECORDS.items() if e.kicks)
 
 
 def ensemble(name: str) -> Ensemble:
@@ -323,36 +372,16 @@ def draw_raw(
     return raw
 
 
-#: Ensembles whose members are independent draws of one law (the tree route's leaves).
-LEAF_LAWS: Final = ("near_pressureless", "near_fpa", "fpa_random_axes", "gaussian")
-
-
 def leaf_law(
     dim: int, ensemble: str, values: Mapping[str, Any]
 ) -> tuple[int, np.ndarray, float, float, np.ndarray]:
     """The compiled leaf law of an i.i.d. ensemble: ``(law, base, eps, isotropic,
     noise_mask)`` for ``rgflow.kernels.tree`` (``law`` one of its ``LAW_*``)."""
-    c = rep.n_constraints(dim)
-    pairs = PAIRS2 if dim == 2 else PAIRS3
-    mask = np.ones(c, dtype=np.bool_)
-    if ensemble == "near_pressureless":
-        base = pressureless_base(dim).copy()
-        base[0] += values["offset"] * pressureless_offset_direction(dim)
-        return _tree.LAW_BASE_PLUS_NOISE, base, float(values["eps"]), 0.0, mask
-    if ensemble == "near_fpa":
-        rotated = np.empty((1, c, rep.n_components(dim)))
-        key = np.uint64(0)  # a fixed angle draws nothing
-        _ens.draw_rotated_base(fpa_base(dim), pairs, key, values["angle"], False, rotated)
-        base = rotated[0].copy()
-        base[0] += values["isotropic"] * rep.isotropic_unit(dim)
-        return _tree.LAW_BASE_PLUS_NOISE, base, float(values["eps"]), 0.0, mask
-    if ensemble == "fpa_random_axes":
-        return (_tree.LAW_ROTATED_ISOTROPIC, np.ascontiguousarray(fpa_base(dim)),
-                float(values["eps"]), float(values["isotropic"]), mask)
-    if ensemble == "gaussian":
-        return (_tree.LAW_GAUSSIAN, np.zeros((c, rep.n_components(dim))), 1.0, 0.0, mask)
-    raise InputError(f"ensemble: {ensemble!r} is not a law of independent members; "
-                     f"allowed: {', '.join(LEAF_LAWS)}")
+    record = ENSEMBLE_RECORDS.get(ensemble)
+    if record is None or record.leaf is None:
+        raise InputError(f"ensemble: {ensemble!r} is not a law of independent members; "
+                         f"allowed: {', '.join(LEAF_LAWS)}")  # fmt: skip
+    return record.leaf(dim, values)
 
 
 def draw_field(

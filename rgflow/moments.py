@@ -73,6 +73,7 @@ import numpy as np
 
 from rgflow import ensembles as ens
 from rgflow import representation as rep
+from rgflow import schedules as sch
 from rgflow.errors import InputError
 from rgflow.representation import isotropic_fraction_rows
 from rgflow.results import point_info, sample_history
@@ -417,9 +418,10 @@ class MomentTrajectory:
 
 def schedule_normals(schedule: str, dim: int, generations: Sequence[int]) -> list[int] | None:
     """Joining normals of generations ``>= 1`` for deterministic schedules (else ``None``)."""
-    if schedule == "alternating":
-        return [(g - 1) % dim for g in generations if g >= 1]
-    return None
+    record = sch.SCHEDULE_RECORDS.get(schedule)
+    if record is None or record.random or record.needs_normal:
+        return None
+    return [record.normal(dim, g, 0) for g in generations if g >= 1]
 
 
 def moment_trajectory(

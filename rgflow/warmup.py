@@ -39,6 +39,10 @@ MARKERS: dict[int, tuple[str, ...]] = {
 }
 
 
+#: The ensemble of :func:`compile_runs`' small runs (no parameters; :func:`compile_direct`
+#: draws every other ensemble of the scan).
+RUN_ENSEMBLE = "gaussian"
+
 #: Marker kernels of the commands other than ``scan`` (their first call compiles these).
 COMMAND_MARKERS: dict[str, tuple[str, ...]] = {
     "demo": ("join_batch_d2", "join_batch_d3", "first_principles_join"),
@@ -112,7 +116,10 @@ def compile_direct(
         d3_done.set()
     for dim in sorted(dims):
         for ensemble in ensembles:
-            if ensemble not in ("gaussian", "staggered", "from_array"):  # not drawn here
+            record = ens.ensemble(ensemble)
+            # not drawn here: the runs' ensemble (the other process), lattice fields, a
+            # user's population
+            if record.drawn and not record.lattice_only and ensemble != RUN_ENSEMBLE:
                 ens.draw_ensemble(dim, ensemble, 64, 0)
         # the join of degenerate pairs (most pairs near the FPA attractor)
         pairs = _rows(16, dim, 0)
@@ -129,12 +136,12 @@ def compile_runs(dims: Sequence[int], modes: Sequence[str], d3_done=None, joins_
     for dim in sorted(dims):
         if dim == 3 and d3_done is not None:
             d3_done.wait()
-        run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
+        run_pool(dim, RUN_ENSEMBLE, 256, 2, seed=0, progress=False)
         if "lattice" in modes:
             if dim == 3 and joins_done is not None:
                 joins_done.wait()
             n = 4**dim if dim == 2 else 8**2
-            run_pool(dim, "gaussian", n, 2, seed=0, mode="lattice", progress=False)
+            run_pool(dim, RUN_ENSEMBLE, n, 2, seed=0, mode="lattice", progress=False)
 
 
 def serial_warm_up(

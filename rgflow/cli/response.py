@@ -25,8 +25,9 @@ from rgflow.plot._style import save
 from rgflow.response import METHODS, point_load
 from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
 
-#: Ensembles a field can be drawn from (cell (x, z) = member x H + z).
-FIELD_ENSEMBLES = ("near_fpa", "near_pressureless", "fpa_random_axes", "gaussian")
+#: Ensembles a field can be drawn from (cell (x, z) = member x H + z): the independent-member
+#: laws of the ensemble records.
+FIELD_ENSEMBLES = ens.LEAF_LAWS
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

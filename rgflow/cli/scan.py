@@ -18,6 +18,7 @@ from rgflow.report import verdict_table
 from rgflow.scan import LIMITS, POOLS, ScanPlan, ScanSpec, run_scan
 from rgflow.scan.spec import SCAN_ENSEMBLES
 from rgflow.scan.store import RESULTS_NAME
+from rgflow.schedules import SCHEDULE_RECORDS
 
 
 def _warm_up(spec: ScanSpec, quiet: bool) -> None:
@@ -220,9 +221,9 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--schedules",
         nargs="+",
-        help="joining schedules (the normal of each join): alternating (x, y(, z) in turn), "
-        "random_axis (a random lattice axis per generation), random_direction (a random "
-        f"unit normal per join); default {_words(d.schedules)}",
+        help="joining schedules (the normal of each join): "
+        + ", ".join(f"{s.name} ({s.description})" for s in SCHEDULE_RECORDS.values() if s.listed)
+        + f"; default {_words(d.schedules)}",
     )
     p.add_argument(
         "--modes", nargs="+",

@@ -16,12 +16,14 @@ import time
 from pathlib import Path
 
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile, int_range
+from rgflow.ensembles import STABILITY_ENSEMBLES
 from rgflow.errors import InputError
 from rgflow.files.atomic import atomic_write
 from rgflow.files.netcdf import write_netcdf
 from rgflow.files.provenance import code_state
 from rgflow.plot.stability import plot_growth, plot_stability_table
 from rgflow.report import stability_report
+from rgflow.schedules import LISTED_SCHEDULES
 from rgflow.stability import OBSERVABLES, growth_rates
 from rgflow.stability.table import stability_table
 
@@ -73,10 +75,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=preset("tree_members", "members left at the tree route's last "
                                "generation, in [64, 2^23]"))
     p.add_argument("--seed", type=int, default=20261218, help="base seed (default 20261218)")
-    p.add_argument("--ensemble", choices=("near_fpa", "near_pressureless", "fpa_random_axes"),
+    p.add_argument("--ensemble", choices=STABILITY_ENSEMBLES,
                    help="one ensemble's growth rates instead of the table")
     p.add_argument("--schedule", default="alternating",
-                   choices=("alternating", "random_axis", "random_direction"),
+                   choices=LISTED_SCHEDULES,
                    help="with --ensemble: joining schedule (default alternating)")
     p.add_argument("--observable", default="distance", choices=OBSERVABLES,
                    help="with --ensemble: observable (default distance)")

@@ -36,7 +36,10 @@ from rgflow.grains.packing import Packing, PackingError
 from rgflow.pool.run import run_pool
 from rgflow.pool.step import pair_indices
 from rgflow.representation import isotropic_fraction, propagation_type, q_to_p
+from rgflow.schedules import SCHEDULE_RECORDS
 from rgflow.verdicts import location_class
+
+ALTERNATING = SCHEDULE_RECORDS["alternating"]  # the schedule of the local iteration
 
 Signs = Literal["raw", "even"]
 
@@ -255,7 +258,7 @@ def local_pool_iteration(
     out = [np.asarray(population, dtype=float)]
     cur = out[0]
     for gen in range(1, generations + 1):
-        axis = (gen - 1) % 2
+        axis = ALTERNATING.normal(2, gen, seed)
         if mode == "pool":
             pairs = pair_indices(cur.shape[0], seed, gen)
             cur = combine(cur[pairs[:, 0]], cur[pairs[:, 1]], axis)

@@ -20,6 +20,7 @@ import numpy as np
 
 from rgflow import blockmap as bm
 from rgflow import representation as rep
+from rgflow import schedules as _schedules
 from rgflow.errors import InputError
 from rgflow.kernels import join as _join
 from rgflow.kernels import pool as _pool
@@ -49,44 +50,23 @@ __all__ = [
     "schedule_normal",
 ]
 
-SCHEDULES: Final = ("alternating", "fixed", "random_axis", "random_direction")
+SCHEDULES: Final = _schedules.SCHEDULES
 MODES: Final = ("pool", "lattice")
 MAX_REDRAWS: Final = 64
 
 
 # ------------------------------------------------------------------------------ schedules
 def check_schedule(schedule: str, dim: int, mode: str, normal: int | None = None) -> None:
-    """Validate a joining schedule (ValueError naming the parameter)."""
-    if schedule not in SCHEDULES:
-        raise InputError(f"schedule: unknown {schedule!r}; allowed: {', '.join(SCHEDULES)}")
-    if mode == "lattice" and schedule != "alternating":
-        raise InputError(
-            "schedule: lattice mode halves the grid along x, y(, z) in turn and "
-            "needs schedule='alternating'"
-        )
-    if schedule == "fixed":
-        if normal is None or isinstance(normal, bool) or not isinstance(normal, (int, np.integer)):
-            raise InputError(f"normal: schedule 'fixed' needs an axis index 0..{dim - 1}")
-        if not 0 <= int(normal) < dim:
-            raise InputError(f"normal: axis index must be in 0..{dim - 1}, got {normal}")
+    """Validate a joining schedule (:func:`rgflow.schedules.check_schedule`)."""
+    _schedules.check_schedule(schedule, dim, mode, normal)
 
 
 def schedule_normal(
     schedule: str, dim: int, generation: int, seed: int, normal: int | None = None
 ) -> int | np.ndarray:
-    """Joining normal of ``generation`` (1-based): an axis index or a unit vector."""
-    if generation < 1:
-        raise InputError(f"generation: must be >= 1, got {generation}")
-    if schedule == "alternating":
-        return (generation - 1) % dim
-    if schedule == "fixed":
-        return int(normal)  # type: ignore[arg-type]
-    if schedule == "random_axis":
-        u = _rng.uniforms(seed, _rng.PURPOSE_SCHEDULE, generation, 1, 0)[0]
-        return min(int(u * dim), dim - 1)
-    # uniform direction on the circle / sphere from normalised Gaussians
-    vec = _rng.normals(seed, _rng.PURPOSE_SCHEDULE, generation, 1, dim)[0]
-    return vec / np.linalg.norm(vec)
+    """Joining normal of ``generation`` (1-based): an axis index or a unit vector
+    (:meth:`rgflow.schedules.Schedule.normal`)."""
+    return _schedules.schedule(schedule).normal(dim, generation, seed, normal)
 
 
 def normal_as_vector(normal: int | np.ndarray, dim: int) -> np.ndarray:

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Final
 
 from rgflow import ensembles as ens
+from rgflow import schedules as sch
 from rgflow.checks import float_in, int_in
 from rgflow.errors import InputError
 from rgflow.pool import step as pl
@@ -46,12 +47,12 @@ class ScanSpec:
     """
 
     dims: tuple[int, ...] = (2, 3)
-    ensembles: tuple[str, ...] = ("near_pressureless", "near_fpa", "fpa_random_axes")
+    ensembles: tuple[str, ...] = ens.SET_ENSEMBLES
     eps: tuple[float, ...] = (0.001, 0.01, 0.1)
     offset: tuple[float, ...] = (0.0, 0.01)
     n: tuple[int, ...] = (32768,)
     generations: int | str = "auto"
-    schedules: tuple[str, ...] = ("alternating",)
+    schedules: tuple[str, ...] = (sch.DEFAULT_SCHEDULE,)
     modes: tuple[str, ...] = ("pool",)
     replicas: int = 4
     seed: int = 0
@@ -77,7 +78,7 @@ LIMITS: Final[Mapping[str, str]] = {
     "generations": f"'auto' (per point: pool d = 2: {AUTO_GENERATIONS[2]}, d = 3: "
     f"{AUTO_GENERATIONS[3]}; lattice: d log2 L - 2d) or an integer in [2, {MAX_GENERATIONS}] "
     "(lattice: at most d log2 L)",
-    "schedules": ", ".join(pl.SCHEDULES[:1] + pl.SCHEDULES[2:]),
+    "schedules": ", ".join(sch.LISTED_SCHEDULES),
     "modes": ", ".join(pl.MODES),
     "replicas": "integer in [2, 64]",
     "seed": "integer in [0, 2^63 - 1]",
@@ -116,7 +117,7 @@ def validate_spec(spec: ScanSpec) -> ScanSpec:
     )
     schedules = seq("schedules", spec.schedules)
     for s in schedules:
-        if s not in pl.SCHEDULES or s == "fixed":
+        if s not in sch.LISTED_SCHEDULES:
             raise InputError(f"schedules: unknown {s!r}; allowed: {LIMITS['schedules']}")
     modes = seq("modes", spec.modes)
     for m in modes:
@@ -178,7 +179,7 @@ class GridPoint:
         if self.record.offset_parameter is not None and self.offset:
             parts.append(f"offset={self.offset:g}")
         parts.append(f"N={self.n}")
-        if self.schedule != "alternating":
+        if self.schedule != sch.DEFAULT_SCHEDULE:
             parts.append(self.schedule)
         if self.mode != "pool":
             parts.append(self.mode)
@@ -197,8 +198,9 @@ class GridPoint:
                     pl.lattice_shape(self.dim, size)
                 except ValueError as exc:
                     raise InputError(f"{exc} (the {run} of n = {self.n})") from None
-            if self.schedule != "alternating":
-                raise InputError("schedules: lattice mode needs 'alternating'")
+            if not sch.schedule(self.schedule).lattice:
+                allowed = " or ".join(repr(s) for s in sch.LATTICE_SCHEDULES)
+                raise InputError(f"schedules: lattice mode needs {allowed}")
 
 
 def grid_points(spec: ScanSpec) -> list[GridPoint]:

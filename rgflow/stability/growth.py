@@ -39,7 +39,7 @@ from typing import Any, Final
 import numpy as np
 import xarray as xr
 
-from rgflow import ensembles, trust
+from rgflow import ensembles, schedules, trust
 from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.blockmap import combine
@@ -49,17 +49,14 @@ from rgflow.pool.trace import member_trace
 from rgflow.representation import canonical_rows, isotropic_fraction, p_to_rows, rows_to_p
 
 OBSERVABLES: Final = ("distance", "width", "offset")
-#: Ensemble parameter that the kick sets, per ensemble and observable.
+#: Ensemble parameter that the kick sets, per ensemble and observable (the records' kicks).
 KICK_PARAMETERS: Final = {
-    "near_fpa": {"distance": "eps", "width": "eps", "offset": "angle"},
-    "near_pressureless": {"distance": "eps", "width": "eps", "offset": "offset"},
-    "fpa_random_axes": {"distance": "eps", "width": "eps", "offset": "isotropic"},
+    name: ensembles.ENSEMBLE_RECORDS[name].kicks for name in ensembles.STABILITY_ENSEMBLES
 }
-#: Invariant set whose distance is the ``distance`` observable.
+#: Invariant set whose distance is the ``distance`` observable (the records' class).
 INVARIANT_SETS: Final = {
-    "near_fpa": "fpa",
-    "fpa_random_axes": "fpa",
-    "near_pressureless": "pressureless",
+    name: ensembles.ENSEMBLE_RECORDS[name].fixed_point_class
+    for name in ensembles.STABILITY_ENSEMBLES
 }
 #: Linear-regime agreement threshold, in combined standard errors of two kicks' rates.
 LINEAR_Z: Final = 3.0
@@ -407,22 +404,6 @@ def growth_rates(
     return ds
 
 
-def _schedule_normals(dim: int, schedule: str, count: int, rng: np.random.Generator,
-                      normal: int | None) -> list[Any]:
-    if schedule == "alternating":
-        return [k % dim for k in range(count)]
-    if schedule == "fixed":
-        if normal is None:
-            raise InputError(f"normal: schedule 'fixed' needs an axis index 0..{dim - 1}")
-        return [int(normal)] * count
-    if schedule == "random_axis":
-        return [int(a) for a in rng.integers(0, dim, count)]
-    if schedule == "random_direction":
-        vecs = rng.standard_normal((count, dim))
-        return list(vecs / np.linalg.norm(vecs, axis=1, keepdims=True))
-    raise InputError(f"schedule: unknown {schedule!r}")
-
-
 def fresh_parent_rate(
     dim: int,
     ensemble: str,
@@ -461,7 +442,7 @@ def fresh_parent_rate(
                  if observable == "offset" else None)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
     ratios = []
-    for k, nrm in enumerate(_schedule_normals(dim, schedule, normals, rng, normal)):
+    for k, nrm in enumerate(schedules.schedule(schedule).draw_normals(dim, normals, rng, normal)):
         kept = []
         run_pool(dim, ensemble, n, 1, seed=replica_seed(seed, k, 0, 2), progress=False,
                     on_generation=lambda g, rows, kept=kept: (

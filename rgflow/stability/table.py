@@ -24,7 +24,7 @@ from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
-from rgflow.pool.step import SCHEDULES
+from rgflow.schedules import LISTED_SCHEDULES, check_listed
 from rgflow.stability.growth import KICK_PARAMETERS, growth_rates
 from rgflow.stability.tree import tree_rates
 
@@ -118,7 +118,7 @@ TABLE_CASES: Final = (
     Case(3, "fpa_random_frames", "fpa_random_axes", "distance", "isotropic", (1e-8, 1e-5)),
 )
 #: Schedules of the default table; ``random_axis`` only in d = 2 (in d = 3 it is not run).
-TABLE_SCHEDULES: Final = ("alternating", "random_axis", "random_direction")
+TABLE_SCHEDULES: Final = LISTED_SCHEDULES
 
 TABLE_RULE: Final = (
     "per row: the growth rate of the smallest kick (rgflow.stability.growth_rates, the window "
@@ -192,9 +192,7 @@ def stability_table(
     int_in("tree_members", tree_members, 64)
 
     for s in schedules:
-        if s not in SCHEDULES or s == "fixed":
-            raise InputError(f"schedules: each must be one of alternating, random_axis, "
-                             f"random_direction, got {s!r}")
+        check_listed(s)
     records: list[dict[str, Any]] = []
     for case in cases:
         if case.dim not in dims:

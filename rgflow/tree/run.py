@@ -29,6 +29,7 @@ import xarray as xr
 from rgflow import blockmap as bm
 from rgflow import ensembles
 from rgflow import representation as rep
+from rgflow import schedules as sch
 from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
@@ -39,7 +40,7 @@ from rgflow.kernels.rng import PURPOSE_TREE, generation_key
 from rgflow.parallel import map_jobs
 from rgflow.pool.result import QUANTILE_MEDIAN, statistics_dataset
 from rgflow.pool.statistics import population_statistics
-from rgflow.pool.step import check_schedule, normal_as_vector, schedule_normal
+from rgflow.pool.step import normal_as_vector
 
 #: Nodes kept per generation by default (about; a multiple of ``members`` is kept).
 DEFAULT_SAMPLE: Final = 16384
@@ -77,7 +78,8 @@ def keep_per_member(members: int, generations: int, sample: int) -> np.ndarray:
 
 def _tangentials(dim: int, schedule: str, generations: int, seed: int,
                  normal: int | None) -> tuple[np.ndarray, list]:
-    normals = [schedule_normal(schedule, dim, max(g, 1), seed, normal)
+    law = sch.schedule(schedule)
+    normals = [law.normal(dim, max(g, 1), seed, normal)
                for g in range(generations + 2)]
     if dim == 2:
         tang = np.zeros((generations + 1, 3))
@@ -191,7 +193,7 @@ def run_tree(
     TreeResult
     """
     _check(dim, ensemble, members, generations, sample, chunks)
-    check_schedule(schedule, dim, "pool", normal)
+    sch.check_schedule(schedule, dim, "pool", normal)
     int_in("seed", seed, 0, 2**63 - 1)
     values = ensembles.check_parameters(ensemble, ensemble_params)
     law, base, eps, isotropic, mask = ensembles.leaf_law(dim, ensemble, values)
