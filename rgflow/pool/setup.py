@@ -66,8 +66,9 @@ def prepare_run(
             f"generations: a lattice of {n} cells supports at most "
             f"{step.max_lattice_generations(dim, n)} generations, got {generations}"
         )
-    if ensemble == "staggered" and mode != "lattice":
-        raise InputError("ensemble: 'staggered' is a lattice-mode field; use mode='lattice'")
+    record = ens.ensemble(ensemble)
+    if record.lattice_only and mode != "lattice":
+        raise InputError(f"ensemble: {ensemble!r} is a lattice-mode field; use mode='lattice'")
     params = ens.check_parameters(ensemble, ensemble_params)
     population = params.pop("population", None)
     provenance = {
@@ -85,7 +86,7 @@ def prepare_run(
     }
     if schedule_seed is not None:  # only when given: provenance of older runs stays valid
         provenance["schedule_seed"] = int_in("schedule_seed", schedule_seed, 0, 2**63 - 1)
-    if ensemble == "from_array":
+    if not record.drawn:  # a user's population
         if isinstance(population, (str, os.PathLike)):
             provenance["population_file"] = str(population)
             population = load_population(population)

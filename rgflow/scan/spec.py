@@ -190,8 +190,8 @@ class GridPoint:
         return run_identity(**asdict(self))
 
     def check(self) -> None:
-        if self.ensemble == "staggered" and self.mode != "lattice":
-            raise InputError("ensembles: 'staggered' needs modes = lattice")
+        if self.record.lattice_only and self.mode != "lattice":
+            raise InputError(f"ensembles: {self.ensemble!r} needs modes = lattice")
         if self.mode == "lattice":
             for run, size in (("main run", self.n), ("finite-pool check", self.check_n)):
                 try:
