@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from rgflow import representation as rep
 from rgflow import verdicts as vd
 from rgflow.homogenize.dataset import rule_error_summary
 from rgflow.numbers import interval, number, plus_minus
@@ -273,4 +274,30 @@ def stability_report(ds) -> str:
     lines.append("")
     lines.append("rule: " + str(ds.attrs.get("table_rule", "")))
     lines.append("verdict: " + str(ds.attrs.get("verdict_rule", "")))
+    return "\n".join(lines)
+
+
+def response_report(result, depths, smooth: float) -> str:
+    """The printed table of a point-load response (:class:`rgflow.response.Response`): one
+    line per plane in ``depths`` (``rgflow response``)."""
+    types = {rep.PROPAGATION_NAMES[c]: int(np.sum(result.types == c)) for c in (-1, 0, 1)}
+    lines = [
+        f"rgflow response: {result.width} x {result.depth} cells, method {result.method}, "
+        f"load {result.force} at x0 = {result.x0}; cells {types}",
+    ]
+    if result.substeps is not None:
+        lines.append(f"march sub-steps per row: max {int(result.substeps.max())}, "
+                     f"total {int(result.substeps.sum())}")  # fmt: skip
+    lines.append(f"{'z':>5} {'sum s_zz':>11} {'sum s_xz':>11} {'sum s_xx':>11} {'centre':>9} "
+                 f"{'M2':>11} {'neg. mass':>10} {'peak':>9}" + (
+                     f" {'ray weights (lo, hi)':>24}" if result.slopes is not None else ""))
+    sums, m2, neg, centre = result.row_sums, result.m2, result.negative_mass, result.centre
+    peak = result.profiles(smooth).max(axis=1)
+    rays = result.rays if result.slopes is not None else None
+    for z in depths:
+        line = (f"{z:5d} {sums[z, 2]:11.6f} {sums[z, 1]:11.6f} {sums[z, 0]:11.6f} "
+                f"{centre[z]:9.3f} {m2[z]:11.4g} {neg[z]:10.4g} {peak[z]:9.4g}")  # fmt: skip
+        if rays is not None:
+            line += f"   ({rays['weight'][z, 0]:9.5f}, {rays['weight'][z, 1]:9.5f})"
+        lines.append(line)
     return "\n".join(lines)

@@ -33,7 +33,9 @@ def test_fpa_field_file_prints_exact_rays_and_writes_results(tmp_path, capsys):
     with np.load(tmp_path / "response.npz") as saved:
         assert saved["stress"].shape == (9, 32, 2, 2)
     meta = json.loads((tmp_path / "response.json").read_text())
-    assert meta["method"] == "march" and "rgflow_version" in meta
+    assert meta["method"] == "march" and "rgflow_version" in meta and "git_commit" in meta
+    assert meta["source"] == {"field": str(path.resolve())} and meta["limiter"] == "vanleer"
+    assert not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"]  # atomic: no temporaries
     assert (tmp_path / "figures" / "profiles.png").exists()
 
 

@@ -13,7 +13,7 @@ from rgflow.homogenize import files as hio
 from rgflow.homogenize.batch import BATCH_ENSEMBLES
 from rgflow.homogenize.solve import DEFAULT_STENCIL, METHODS, STENCILS
 from rgflow.plot import homogenize as hp
-from rgflow.plot._style import save
+from rgflow.plot import save
 from rgflow.report import homogenize_report
 
 

@@ -8,22 +8,21 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
 from rgflow import ensembles as ens
-from rgflow import representation as rep
-from rgflow._version import __version__
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import InputError
 from rgflow.files.arrays import load_failure
 from rgflow.plot import response as rplot
-from rgflow.plot._style import save
+from rgflow.plot import save
+from rgflow.report import response_report
 from rgflow.response import METHODS, point_load
 from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
+from rgflow.response.store import write_response
 
 #: Ensembles a field can be drawn from (cell (x, z) = member x H + z): the independent-member
 #: laws of the ensemble records.
@@ -91,31 +90,6 @@ def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
     return field, {"ensemble": args.ensemble, "seed": args.seed, "params": params}
 
 
-def report(result, depths, smooth: float) -> str:
-    """The printed table: one line per plane in ``depths``."""
-    types = {rep.PROPAGATION_NAMES[c]: int(np.sum(result.types == c)) for c in (-1, 0, 1)}
-    lines = [
-        f"rgflow response: {result.width} x {result.depth} cells, method {result.method}, "
-        f"load {result.force} at x0 = {result.x0}; cells {types}",
-    ]
-    if result.substeps is not None:
-        lines.append(f"march sub-steps per row: max {int(result.substeps.max())}, "
-                     f"total {int(result.substeps.sum())}")  # fmt: skip
-    lines.append(f"{'z':>5} {'sum s_zz':>11} {'sum s_xz':>11} {'sum s_xx':>11} {'centre':>9} "
-                 f"{'M2':>11} {'neg. mass':>10} {'peak':>9}" + (
-                     f" {'ray weights (lo, hi)':>24}" if result.slopes is not None else ""))
-    sums, m2, neg, centre = result.row_sums, result.m2, result.negative_mass, result.centre
-    peak = result.profiles(smooth).max(axis=1)
-    rays = result.rays if result.slopes is not None else None
-    for z in depths:
-        line = (f"{z:5d} {sums[z, 2]:11.6f} {sums[z, 1]:11.6f} {sums[z, 0]:11.6f} "
-                f"{centre[z]:9.3f} {m2[z]:11.4g} {neg[z]:10.4g} {peak[z]:9.4g}")  # fmt: skip
-        if rays is not None:
-            line += f"   ({rays['weight'][z, 0]:9.5f}, {rays['weight'][z, 1]:9.5f})"
-        lines.append(line)
-    return "\n".join(lines)
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow response``; return the exit status (0)."""
     announce_compile("response")
@@ -138,22 +112,14 @@ def run(args: argparse.Namespace) -> int:
     bad = [z for z in depths if not 0 <= z <= result.depth]
     if bad:
         raise InputError(f"--report-depths: each must be in 0..{result.depth}, got {bad}")
-    print(report(result, depths, args.smooth))
+    print(response_report(result, depths, args.smooth))
     if args.out is None:
         return 0
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "response.npz", stress=result.stress, types=result.types,
-                        m2=result.m2, row_sums=result.row_sums)  # fmt: skip
-    meta = {
-        "source": source, "width": result.width, "depth": result.depth, "x0": result.x0,
-        "force": list(result.force), "method": result.method, "details": result.details,
-        "limiter": args.limiter, "max_substeps": args.max_substeps,
-        "elapsed_s": round(elapsed, 3), "rgflow_version": __version__,
-        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }  # fmt: skip
-    (out / "response.json").write_text(json.dumps(meta, indent=1) + "\n")
-    print(f"\nresults: {(out / 'response.npz').resolve()}")
+    meta = {"source": source, "limiter": args.limiter, "max_substeps": args.max_substeps,
+            "elapsed_s": round(elapsed, 3)}  # fmt: skip
+    arrays = write_response(out, result, meta)
+    print(f"\nresults: {arrays.resolve()}")
     if args.no_figures:
         return 0
 

@@ -31,6 +31,7 @@ the recursion, population histories) and read from scan results by :mod:`rgflow.
 
 # the analysis and schema names are re-exported for callers of rgflow.plot; they live in the core
 from rgflow.moments import moment_trajectory
+from rgflow.plot._style import save
 from rgflow.plot.cobweb import plot_cobweb
 from rgflow.plot.distributions import plot_distributions
 from rgflow.plot.figures import scan_figures
@@ -55,5 +56,6 @@ __all__ = [
     "plot_growth",
     "plot_stability_table",
     "population_history",
+    "save",
     "scan_figures",
 ]
