@@ -1,31 +1,26 @@
 """``rgflow stability``: the stability table (growth rates of every perturbation) on the
 command line, with its figure.
 
-It wraps :func:`rgflow.stability.stability_table` (the table) or, with ``--ensemble``,
-:func:`rgflow.stability.growth_rates` (one ensemble, one observable, several kicks); it writes
-``stability.nc`` (the Dataset with its provenance: parameters, seed, version, commit) and a
-figure, and prints the table.  The table checkpoints each finished row in ``rows.json``: the
-same command resumes an interrupted run and loses no finished row.
+It parses and calls: :func:`rgflow.stability.store.table_in` (the table, its finished rows
+checkpointed in ``rows.json``, so that the same command resumes an interrupted run and loses
+no finished row) or, with ``--ensemble``, :func:`rgflow.stability.growth_rates` (one
+ensemble, one observable, several kicks); :func:`rgflow.stability.store.write_result` writes
+``stability.nc`` (the Dataset with its provenance: parameters, seed, version, commit); it
+prints the table (:func:`rgflow.report.stability_report`) and draws the figure.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile, int_range
 from rgflow.ensembles import STABILITY_ENSEMBLES
-from rgflow.errors import InputError
-from rgflow.files.atomic import atomic_write
-from rgflow.files.netcdf import write_netcdf
-from rgflow.files.provenance import code_state
 from rgflow.plot.stability import plot_growth, plot_stability_table
 from rgflow.report import stability_report
 from rgflow.schedules import LISTED_SCHEDULES
-from rgflow.stability import OBSERVABLES, growth_rates
-from rgflow.stability.table import stability_table
+from rgflow.stability import OBSERVABLES, growth_rates, store
 
 #: Parameters of ``--preset``: quick (about a minute on two cores) and the study's full table.
 PRESETS = {
@@ -34,7 +29,6 @@ PRESETS = {
     "full": {"n": 8192, "generations": 30, "replicas": 4, "tree_generations": 14,
              "tree_members": 256},
 }
-CHECKPOINT = "rows.json"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -105,47 +99,21 @@ def _parameters(args: argparse.Namespace) -> dict:
     return preset
 
 
-def _load_checkpoint(path: Path, parameters: dict, restart: bool) -> dict:
-    if restart or not path.exists():
-        return {}
-    try:
-        saved = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"--out: the checkpoint {path} cannot be read ({exc}); rerun with "
-                         f"--restart") from None
-    if saved.get("parameters") != parameters:
-        raise InputError(f"--out: {path.parent} holds a run with other parameters "
-                         f"({saved.get('parameters')}); use another --out or --restart")
-    return dict(saved.get("rows", {}))
-
-
-def _write_json(path: Path, payload: dict) -> None:
-    data = json.dumps(payload, indent=1, sort_keys=True).encode()
-    atomic_write(path, lambda f: f.write(data))
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow stability``; returns the exit status."""
     announce_compile("stability")
-
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out: cannot create {out} ({exc.strerror})") from None
+    out = store.prepare_folder(args.out)
     parameters = _parameters(args)
     start = time.strftime("%Y-%m-%dT%H:%M:%S")
     if args.ensemble is not None:
         ds = _growth(args, parameters)
         kind = "growth"
     else:
-        ds = _table(args, parameters, out)
+        ds = store.table_in(out, parameters, restart=args.restart, on_row=_print_row,
+                            on_resume=_print_resume)  # fmt: skip
+        print(stability_report(ds))
         kind = "table"
-    ds.attrs.update(code_state())
-    ds.attrs.update({"command": "rgflow stability", "kind": kind, "start_time": start,
-                     "end_time": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                     "parameters": json.dumps(parameters)})
-    path = write_netcdf(out / "stability.nc", ds)
+    path = store.write_result(out, ds, kind=kind, parameters=parameters, start=start)
     print(f"wrote {path}")
     if not args.no_figures:
         fig, _ = plot_growth(ds) if kind == "growth" else plot_stability_table(ds)
@@ -155,25 +123,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _table(args: argparse.Namespace, parameters: dict, out: Path):
-    checkpoint = out / CHECKPOINT
-    done = _load_checkpoint(checkpoint, parameters, args.restart)
-    rows = dict(done)
-    if done:
-        print(f"resuming: {len(done)} rows from {checkpoint}")
+def _print_resume(rows: int, checkpoint: Path) -> None:
+    print(f"resuming: {rows} rows from {checkpoint}")
 
-    def save(key: str, record: dict) -> None:
-        rows[key] = record
-        _write_json(checkpoint, {"parameters": parameters, "rows": rows})
-        print(f"  {key}: {record['rate']:+.4f} +- {record['rate_error']:.4f} /gen "
-              f"({record['route']}) {record['verdict']}", flush=True)
 
-    ds = stability_table(dims=parameters["dims"], n=parameters["n"],
-                         generations=parameters["generations"], replicas=parameters["replicas"],
-                         seed=parameters["seed"], tree_generations=parameters["tree_generations"],
-                         tree_members=parameters["tree_members"], completed=done, on_row=save)
-    print(stability_report(ds))
-    return ds
+def _print_row(key: str, record: dict) -> None:
+    print(f"  {key}: {record['rate']:+.4f} +- {record['rate_error']:.4f} /gen "
+          f"({record['route']}) {record['verdict']}", flush=True)
 
 
 def _growth(args: argparse.Namespace, parameters: dict):
