@@ -17,12 +17,12 @@ from rgflow import ensembles as ens
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import InputError
 from rgflow.files.arrays import load_failure
+from rgflow.files.response import write_response
 from rgflow.plot import response as rplot
 from rgflow.plot import save
 from rgflow.report import response_report
 from rgflow.response import METHODS, point_load
 from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
-from rgflow.response.store import write_response
 
 #: Ensembles a field can be drawn from (cell (x, z) = member x H + z): the independent-member
 #: laws of the ensemble records.

@@ -1,4 +1,5 @@
-"""Writing a point-load response to a folder: arrays and metadata, atomically, with provenance.
+"""Writing a point-load response (:mod:`rgflow.response`) to a folder: arrays and metadata,
+atomically, with provenance.
 
 ``response.npz`` holds the stress ``(H + 1, L, 2, 2)``, the cell types, ``M2`` and the row
 sums; ``response.json`` the load, the method, the scheme's details, the caller's ``meta`` and
