@@ -172,3 +172,19 @@ def test_no_module_keeps_its_own_list_of_schedules_or_ensembles():
     """Lists of names live in rgflow.schedules and rgflow.ensembles (the records) only."""
     assert _name_literals(set(sch.SCHEDULES), 2) == []
     assert _name_literals(set(ens.ENSEMBLES), 3) == []
+
+
+def test_the_direct_solve_methods_are_solver_classes_on_one_base():
+    from rgflow.homogenize import solve, solvers
+
+    assert solve.METHODS == ("auto", *solvers.SOLVERS)
+    for name, solver in solvers.SOLVERS.items():
+        assert isinstance(solver, solvers.Solver) and solver.name == name and solver.label
+    with pytest.raises(InputError, match=r"'airy' \(the Airy stress function\) exists in d = 2"):
+        solvers.SOLVERS["airy"].check(3)
+    field = ens.draw_field(2, "gaussian", (4, 4), 1)
+    direct = solve.homogenize(field, method="staggered")
+    dim, shape, rows = solve.field_rows(field)
+    by_class = solvers.StaggeredSolver().solve(rows, shape, "owned", solve.RANK_TOL,
+                                               solve.NULL_TOL, solve.EXTRA_BORDERS)
+    np.testing.assert_array_equal(by_class.projector, direct.projector)

@@ -1,13 +1,16 @@
 """The direct solve: the exact effective constraint of a periodic field, against the 2x1 rule.
 
-* :mod:`rgflow.homogenize.solve`: :func:`~rgflow.homogenize.solve.homogenize` (one field),
-  :func:`~rgflow.homogenize.solve.hierarchical_rule`, the discrete operators;
+* :mod:`rgflow.homogenize.solve`: :func:`~rgflow.homogenize.solve.homogenize` (one field);
+  the methods are solver classes (:mod:`rgflow.homogenize.solvers`) on the operators
+  (:mod:`~rgflow.homogenize.operators`) and null spaces (:mod:`~rgflow.homogenize.nullspace`),
+  the result :mod:`~rgflow.homogenize.result`, the refinement ladder
+  :mod:`~rgflow.homogenize.refine`, the 2x1 rule :func:`~rgflow.homogenize.rule.hierarchical_rule`;
 * :mod:`rgflow.homogenize.batch`: replicas of an ensemble's field, as a labelled Dataset;
 * :mod:`rgflow.homogenize.files`: fields from ``.npy`` files, ``homogenize.nc``.
 
 The package is callable: ``rgflow.homogenize(p_field, ...)`` is
 :func:`rgflow.homogenize.solve.homogenize`, and ``rgflow.homogenize.hierarchical_rule`` is the
-rule, so no function hides its module.
+rule (:mod:`rgflow.homogenize.rule`), so no function hides its module.
 """
 
 import sys

@@ -97,7 +97,7 @@ def solve_field(
 
     The rule joins the cells of ``p_field`` (the lattice mode's grid); the direct solve runs on
     the field with each cell refined into ``refine^d`` sub-cells.  With ``keep_solution`` the
-    :class:`~rgflow.homogenize.solve.Homogenized` itself is kept too (key ``"solution"``).
+    :class:`~rgflow.homogenize.result.Homogenized` itself is kept too (key ``"solution"``).
     """
     dim, shape, _ = field_rows(p_field)
     c, m = rep.n_constraints(dim), rep.n_components(dim)
@@ -207,7 +207,7 @@ def homogenize_ensemble(
     method, stencil, rank_tol, null_tol, borders
         Passed to :func:`rgflow.homogenize.solve.homogenize` (its defaults when None).
     keep_solution : bool
-        Also return the first replica's :class:`~rgflow.homogenize.solve.Homogenized` (for a
+        Also return the first replica's :class:`~rgflow.homogenize.result.Homogenized` (for a
         figure of its solution), as ``(Dataset, Homogenized)``.
     **params
         Ensemble parameters (``eps``, ``isotropic``, ``offset``, ...).
