@@ -18,7 +18,18 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+import numba
 import numpy as np
+
+from rgflow import _numba
+from rgflow import blockmap as bm
+from rgflow import ensembles as ens
+from rgflow import parallel as processes
+from rgflow import representation as rep
+from rgflow.kernels import join as kjoin
+from rgflow.kernels import pool as kpool
+from rgflow.kernels import tiles as ktiles
+from rgflow.pool import run_pool
 
 #: Qualified names of kernels whose cache index files tell that the scan's kernels are cached
 #: (the biggest of each dimension; a partly filled cache still counts as cached).
@@ -27,6 +38,10 @@ MARKERS: dict[int, tuple[str, ...]] = {
     3: ("pool_step_d3", "join_chunk_d3", "keys_pass_d3"),
 }
 
+
+#: The ensemble of :func:`compile_runs`' small runs (no parameters; :func:`compile_direct`
+#: draws every other ensemble of the scan).
+RUN_ENSEMBLE = "gaussian"
 
 #: Marker kernels of the commands other than ``scan`` (their first call compiles these).
 COMMAND_MARKERS: dict[str, tuple[str, ...]] = {
@@ -40,10 +55,6 @@ COMMAND_MARKERS: dict[str, tuple[str, ...]] = {
 def cached(names: Sequence[str]) -> bool:
     """Whether numba's cache holds every kernel named in ``names`` (function names, as in
     :data:`MARKERS`); False when the cache is off (every process compiles)."""
-    import numba
-
-    from rgflow import _numba
-
     if not _numba.CACHE:
         return False
     folder = Path(numba.config.CACHE_DIR or "")
@@ -62,8 +73,6 @@ def compiles_in_parallel(dims: Sequence[int], cached: bool | None = None) -> boo
     """Whether :func:`warm_up` compiles in two processes: the cache is on and does not hold
     the kernels yet (``cached``, default :func:`kernels_cached`), the scan has d = 3 and the
     machine has at least 2 cores."""
-    from rgflow import _numba
-
     if not (_numba.CACHE and 3 in dims and (os.cpu_count() or 1) >= 2):
         return False
     return not (kernels_cached(dims) if cached is None else cached)
@@ -90,13 +99,6 @@ def compile_direct(
     with numpy only, so that no kernel of the other process is compiled here (the draws load
     two small ones, the generation key and the d = 2 gauge, that it compiled in its first
     seconds)."""
-    from rgflow import blockmap as bm
-    from rgflow import ensembles as ens
-    from rgflow import representation as rep
-    from rgflow.kernels import join as kjoin
-    from rgflow.kernels import pool as kpool
-    from rgflow.kernels import tiles as ktiles
-
     rows = _rows(64, 3, 0)
     out = np.empty_like(rows)
     status = np.empty(rows.shape[0], dtype=np.int8)
@@ -114,7 +116,10 @@ def compile_direct(
         d3_done.set()
     for dim in sorted(dims):
         for ensemble in ensembles:
-            if ensemble not in ("gaussian", "staggered", "from_array"):  # not drawn here
+            record = ens.ensemble(ensemble)
+            # not drawn here: the runs' ensemble (the other process), lattice fields, a
+            # user's population
+            if record.drawn and not record.lattice_only and ensemble != RUN_ENSEMBLE:
                 ens.draw_ensemble(dim, ensemble, 64, 0)
         # the join of degenerate pairs (most pairs near the FPA attractor)
         pairs = _rows(16, dim, 0)
@@ -128,17 +133,15 @@ def compile_runs(dims: Sequence[int], modes: Sequence[str], d3_done=None, joins_
     ensemble); waits for ``d3_done`` (set by :func:`compile_direct` in the other process) and
     ``joins_done`` (set when it has finished) before the d = 3 runs that use the kernels
     compiled there."""
-    from rgflow.pool import run_pool
-
     for dim in sorted(dims):
         if dim == 3 and d3_done is not None:
             d3_done.wait()
-        run_pool(dim, "gaussian", 256, 2, seed=0, progress=False)
+        run_pool(dim, RUN_ENSEMBLE, 256, 2, seed=0, progress=False)
         if "lattice" in modes:
             if dim == 3 and joins_done is not None:
                 joins_done.wait()
             n = 4**dim if dim == 2 else 8**2
-            run_pool(dim, "gaussian", n, 2, seed=0, mode="lattice", progress=False)
+            run_pool(dim, RUN_ENSEMBLE, n, 2, seed=0, mode="lattice", progress=False)
 
 
 def serial_warm_up(
@@ -165,8 +168,6 @@ def warm_up(
     if parallel is None:
         parallel = compiles_in_parallel(dims)
     if parallel:
-        from rgflow import parallel as processes
-
         ctx = processes.spawn_context()
         d3_done, joins_done = ctx.Event(), ctx.Event()
         # the other process exits with this one: an interrupted or killed scan takes it along

@@ -19,7 +19,8 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError, MixedTypeFieldError, NearHorizontalCharacteristicError
 from rgflow.homogenize import homogenize, refine_field
-from rgflow.response import point_load, surface_load
+from rgflow.response import elliptic, functionals, march, point_load, surface_load
+from rgflow.response.fields import validate_field
 
 
 def constant_field(q, n_cols, n_rows):
@@ -152,6 +153,34 @@ def test_second_moment_curvature_is_twice_sum_sigma_xx(limiter, tol):
     np.testing.assert_allclose(r.centre, x0, atol=1e-9 if limiter != "vanleer" else 0.1)
 
 
+@pytest.mark.parametrize("slopes", [(-0.5, 0.8), (0.3, 0.9), (-0.9, -0.2), (-0.1, 0.1)])
+def test_first_moment_rule_is_exact_in_the_linear_modes_and_bounded_with_the_limiters(slopes):
+    """M1(z) = F_x z: to rounding with "none" and "unlimited" on a constant field; with the
+    limiters within the stated FIRST_MOMENT_OFFSET (of sum |s_zz|), and not to rounding (the
+    offset is real, measured 0.06-0.2); on a disordered field "unlimited" keeps it exactly."""
+    bound = march.FIRST_MOMENT_OFFSET["constant field"]
+    assert set(bound) == set(march.LIMITERS)
+    n_cols, n_rows, x0 = 512, 96, 256
+    field = constant_field(q_with_slopes(*slopes), n_cols, n_rows)
+    worst = dict.fromkeys(march.LIMITERS, 0.0)
+    for limiter in march.LIMITERS:
+        for force in ((0.0, 1.0), (1.0, 0.0), (-0.7, 0.4)):
+            r = point_load(field, x0, force=force, limiter=limiter)
+            m1 = functionals.moments(r.stress, x0)[1]
+            mass = np.abs(r.stress[..., 1, 1]).sum(-1)
+            # plane 0 of a tangential load carries no s_zz: from plane 1
+            offset = np.abs(m1 - force[0] * np.arange(n_rows + 1))[1:] / mass[1:]
+            assert np.all(np.isfinite(offset))
+            worst[limiter] = max(worst[limiter], float(offset.max()))
+    for limiter, value in worst.items():
+        assert value <= max(bound[limiter], 1e-12), (limiter, value)
+    assert min(worst["vanleer"], worst["mc"]) > 0.03
+    field = disordered("near_fpa", 256, 48, seed=3, eps=0.1)
+    r = point_load(field, 128, force=(0.3, 1.0), limiter="unlimited")
+    m1 = functionals.moments(r.stress, 128)[1]
+    np.testing.assert_allclose(m1, 0.3 * np.arange(49), atol=1e-10)
+
+
 def test_response_is_local_before_the_rays_wrap():
     """Changing cells outside the discrete cone of dependence changes nothing inside it."""
     n_cols, n_rows, x0 = 256, 20, 128
@@ -187,6 +216,19 @@ def test_constant_elliptic_field_gives_the_half_space_lorentzian(q):
     exact = lorentzian(n_cols, x0, 16, a, b)
     dx = (np.arange(n_cols) - x0 + n_cols // 2) % n_cols - n_cols // 2
     assert r.centre[16] == pytest.approx(x0 + (dx * exact).sum() / exact.sum(), abs=0.2)
+
+
+@pytest.mark.parametrize("q", [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.3], [0.3, 0.5]]])
+@pytest.mark.parametrize("problem", sorted(elliptic.PROBLEMS))
+@pytest.mark.parametrize("n_cols", [1, 2, 16])
+def test_elliptic_matrix_stores_no_explicit_zeros(q, problem, n_cols):
+    """q_xz = 0 (q = I) gives zero shear coefficients, and a period of 1 or 2 columns cancels
+    duplicate entries; SuperLU factorises the stored pattern while the METIS ordering drops
+    them (a 512 x 512 q = I solve took > 420 s; the timing is in benchmarks/bench_response.py).
+    """
+    cells = validate_field(constant_field(q, n_cols, 8))
+    matrix = elliptic._slab_matrix(cells, problem)
+    assert matrix.nnz > 0 and np.all(matrix.data != 0.0)
 
 
 def half_space_point_force(n_cols, x0, z, q, force):
@@ -306,6 +348,26 @@ def test_bad_input_is_refused(kwargs, match):
     args.update(kwargs)
     with pytest.raises(InputError, match=match):
         point_load(**args)
+
+
+@pytest.mark.parametrize(
+    "p_field",
+    [np.zeros((0, 4, 2, 2, 2, 2)), "field", np.zeros((8, 4, 3, 3, 3, 3)), [[1.0], [1.0, 2.0]],
+     np.zeros((8, 0, 2, 2, 2, 2))],
+)  # fmt: skip
+def test_the_field_shape_is_checked_before_the_load_column(p_field):
+    """An empty field, a string, a 6-dimensional d = 3 array, a ragged list: the message names
+    the field's shape, not an x0 range such as "0..-1"."""
+    with pytest.raises(InputError, match="p_field: ") as caught:
+        point_load(p_field, 2)
+    assert "x0" not in str(caught.value)
+
+
+def test_d3_force_none_is_an_input_error():
+    field = np.zeros((4, 4, 2, 3, 3, 3, 3))
+    for force in (None, 1.0):
+        with pytest.raises(InputError, match="force: expected three numbers"):
+            point_load(field, (1, 1), force=force)
 
 
 def test_non_finite_field_is_refused():

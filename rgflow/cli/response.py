@@ -8,25 +8,29 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from rgflow import ensembles as ens
 from rgflow.cli._args import FIGURE_FORMATS, announce_compile
 from rgflow.errors import InputError
 from rgflow.files.arrays import load_failure
+from rgflow.files.response import write_response
+from rgflow.plot import response as rplot
+from rgflow.plot import save
+from rgflow.report import response_report
+from rgflow.response import METHODS, point_load
+from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
 
-#: Ensembles a field can be drawn from (cell (x, z) = member x H + z).
-FIELD_ENSEMBLES = ("near_fpa", "near_pressureless", "fpa_random_axes", "gaussian")
+#: Ensembles a field can be drawn from (cell (x, z) = member x H + z): the independent-member
+#: laws of the ensemble records.
+FIELD_ENSEMBLES = ens.LEAF_LAWS
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``response`` on ``subparsers`` (from ``ArgumentParser.add_subparsers``)."""
-    from rgflow.response import METHODS
-    from rgflow.response.march import DEFAULT_LIMITER, LIMITERS
-
     p = subparsers.add_parser(
         "response",
         help="point-load response of a slab of local constraints (d = 2)",
@@ -64,8 +68,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
-    from rgflow import ensembles as ens
-
     if (args.field is None) == (args.ensemble is None):
         raise InputError("rgflow response: give exactly one of --ensemble NAME or --field FILE")
     if args.field is not None:
@@ -88,38 +90,9 @@ def _field(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
     return field, {"ensemble": args.ensemble, "seed": args.seed, "params": params}
 
 
-def report(result, depths, smooth: float) -> str:
-    """The printed table: one line per plane in ``depths``."""
-    from rgflow import representation as rep
-
-    types = {rep.PROPAGATION_NAMES[c]: int(np.sum(result.types == c)) for c in (-1, 0, 1)}
-    lines = [
-        f"rgflow response: {result.width} x {result.depth} cells, method {result.method}, "
-        f"load {result.force} at x0 = {result.x0}; cells {types}",
-    ]
-    if result.substeps is not None:
-        lines.append(f"march sub-steps per row: max {int(result.substeps.max())}, "
-                     f"total {int(result.substeps.sum())}")  # fmt: skip
-    lines.append(f"{'z':>5} {'sum s_zz':>11} {'sum s_xz':>11} {'sum s_xx':>11} {'centre':>9} "
-                 f"{'M2':>11} {'neg. mass':>10} {'peak':>9}" + (
-                     f" {'ray weights (lo, hi)':>24}" if result.slopes is not None else ""))
-    sums, m2, neg, centre = result.row_sums, result.m2, result.negative_mass, result.centre
-    peak = result.profiles(smooth).max(axis=1)
-    rays = result.rays if result.slopes is not None else None
-    for z in depths:
-        line = (f"{z:5d} {sums[z, 2]:11.6f} {sums[z, 1]:11.6f} {sums[z, 0]:11.6f} "
-                f"{centre[z]:9.3f} {m2[z]:11.4g} {neg[z]:10.4g} {peak[z]:9.4g}")  # fmt: skip
-        if rays is not None:
-            line += f"   ({rays['weight'][z, 0]:9.5f}, {rays['weight'][z, 1]:9.5f})"
-        lines.append(line)
-    return "\n".join(lines)
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``rgflow response``; return the exit status (0)."""
     announce_compile("response")
-    from rgflow._version import __version__
-    from rgflow.response import point_load
 
     field, source = _field(args)
     if np.ndim(field) != 6:
@@ -139,26 +112,16 @@ def run(args: argparse.Namespace) -> int:
     bad = [z for z in depths if not 0 <= z <= result.depth]
     if bad:
         raise InputError(f"--report-depths: each must be in 0..{result.depth}, got {bad}")
-    print(report(result, depths, args.smooth))
+    print(response_report(result, depths, args.smooth))
     if args.out is None:
         return 0
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "response.npz", stress=result.stress, types=result.types,
-                        m2=result.m2, row_sums=result.row_sums)  # fmt: skip
-    meta = {
-        "source": source, "width": result.width, "depth": result.depth, "x0": result.x0,
-        "force": list(result.force), "method": result.method, "details": result.details,
-        "limiter": args.limiter, "max_substeps": args.max_substeps,
-        "elapsed_s": round(elapsed, 3), "rgflow_version": __version__,
-        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }  # fmt: skip
-    (out / "response.json").write_text(json.dumps(meta, indent=1) + "\n")
-    print(f"\nresults: {(out / 'response.npz').resolve()}")
+    meta = {"source": source, "limiter": args.limiter, "max_substeps": args.max_substeps,
+            "elapsed_s": round(elapsed, 3)}  # fmt: skip
+    arrays = write_response(out, result, meta)
+    print(f"\nresults: {arrays.resolve()}")
     if args.no_figures:
         return 0
-    from rgflow.plot import response as rplot
-    from rgflow.plot._style import save
 
     figures = out / "figures"
     figures.mkdir(exist_ok=True)

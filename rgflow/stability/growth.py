@@ -39,7 +39,7 @@ from typing import Any, Final
 import numpy as np
 import xarray as xr
 
-from rgflow import ensembles, trust
+from rgflow import ensembles, schedules, trust
 from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.blockmap import combine
@@ -49,17 +49,14 @@ from rgflow.pool.trace import member_trace
 from rgflow.representation import canonical_rows, isotropic_fraction, p_to_rows, rows_to_p
 
 OBSERVABLES: Final = ("distance", "width", "offset")
-#: Ensemble parameter that the kick sets, per ensemble and observable.
+#: Ensemble parameter that the kick sets, per ensemble and observable (the records' kicks).
 KICK_PARAMETERS: Final = {
-    "near_fpa": {"distance": "eps", "width": "eps", "offset": "angle"},
-    "near_pressureless": {"distance": "eps", "width": "eps", "offset": "offset"},
-    "fpa_random_axes": {"distance": "eps", "width": "eps", "offset": "isotropic"},
+    name: ensembles.ENSEMBLE_RECORDS[name].kicks for name in ensembles.STABILITY_ENSEMBLES
 }
-#: Invariant set whose distance is the ``distance`` observable.
+#: Invariant set whose distance is the ``distance`` observable (the records' class).
 INVARIANT_SETS: Final = {
-    "near_fpa": "fpa",
-    "fpa_random_axes": "fpa",
-    "near_pressureless": "pressureless",
+    name: ensembles.ENSEMBLE_RECORDS[name].fixed_point_class
+    for name in ensembles.STABILITY_ENSEMBLES
 }
 #: Linear-regime agreement threshold, in combined standard errors of two kicks' rates.
 LINEAR_Z: Final = 3.0
@@ -208,12 +205,6 @@ def _slope(gens: np.ndarray, logs: np.ndarray) -> float:
         return math.nan
     g = gens - gens.mean()
     return float(np.sum(g * (logs - logs.mean())) / np.sum(g * g))
-
-
-def _mean_se(x: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    mean = np.mean(x, axis=axis)
-    se = np.std(x, axis=axis, ddof=1) / math.sqrt(x.shape[axis])
-    return mean, se
 
 
 def linear_verdict(kicks: np.ndarray, rates: np.ndarray, errors: np.ndarray
@@ -375,10 +366,10 @@ def growth_rates(
         for r in range(replicas):
             replica_rate[i, r] = _slope(gens[sel], logs[i, r, sel])
         if np.all(np.isfinite(replica_rate[i])):
-            rate[i], rate_error[i] = (float(x) for x in _mean_se(replica_rate[i]))
+            rate[i], rate_error[i] = vd.replica_interval(replica_rate[i])[:2]
     linear, agrees = linear_verdict(kick_arr, rate, rate_error)
-    mean_logs, _ = _mean_se(logs, axis=1)
-    mean_logs_q, _ = _mean_se(logs_q, axis=1)
+    mean_logs = np.mean(logs, axis=1)
+    mean_logs_q = np.mean(logs_q, axis=1)
     ds = xr.Dataset(
         {
             "rate": (("kick",), rate),
@@ -411,22 +402,6 @@ def growth_rates(
     })
     ds["rate"].attrs["description"] = "growth rate per generation of log(median observable)"
     return ds
-
-
-def _schedule_normals(dim: int, schedule: str, count: int, rng: np.random.Generator,
-                      normal: int | None) -> list[Any]:
-    if schedule == "alternating":
-        return [k % dim for k in range(count)]
-    if schedule == "fixed":
-        if normal is None:
-            raise InputError(f"normal: schedule 'fixed' needs an axis index 0..{dim - 1}")
-        return [int(normal)] * count
-    if schedule == "random_axis":
-        return [int(a) for a in rng.integers(0, dim, count)]
-    if schedule == "random_direction":
-        vecs = rng.standard_normal((count, dim))
-        return list(vecs / np.linalg.norm(vecs, axis=1, keepdims=True))
-    raise InputError(f"schedule: unknown {schedule!r}")
 
 
 def fresh_parent_rate(
@@ -467,7 +442,7 @@ def fresh_parent_rate(
                  if observable == "offset" else None)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
     ratios = []
-    for k, nrm in enumerate(_schedule_normals(dim, schedule, normals, rng, normal)):
+    for k, nrm in enumerate(schedules.schedule(schedule).draw_normals(dim, normals, rng, normal)):
         kept = []
         run_pool(dim, ensemble, n, 1, seed=replica_seed(seed, k, 0, 2), progress=False,
                     on_generation=lambda g, rows, kept=kept: (
@@ -487,9 +462,9 @@ def fresh_parent_rate(
             return float(np.median(np.sqrt(2.0 * value)))
 
         ratios.append(math.log(obs(children) / obs(parents)))
-    arr = np.asarray(ratios)
-    return {"rate": float(arr.mean()), "rate_error": float(arr.std(ddof=1) / math.sqrt(arr.size)),
-            "normals": int(arr.size), "n": int(n), "kick": float(kick)}
+    mean, se, _, _ = vd.replica_interval(ratios, finite_only=False)
+    return {"rate": mean, "rate_error": se, "normals": len(ratios), "n": int(n),
+            "kick": float(kick)}
 
 
 #: Observables of a law's own flow (:func:`law_rates`): the pool statistics whose log median
@@ -601,7 +576,7 @@ def law_rates(
             continue  # at the rounding floor (a population on the set): no rate
         slopes = np.array([_slope(gens[sel], logs[k, r, sel]) for r in range(replicas)])
         if np.all(np.isfinite(slopes)):
-            rate[k], rate_error[k] = (float(x) for x in _mean_se(slopes))
+            rate[k], rate_error[k] = vd.replica_interval(slopes)[:2]
     ds = xr.Dataset(
         {
             "rate": (("observable",), rate),

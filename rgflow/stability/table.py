@@ -24,7 +24,8 @@ from rgflow import verdicts as vd
 from rgflow._version import __version__
 from rgflow.checks import int_in
 from rgflow.errors import InputError
-from rgflow.stability.growth import growth_rates
+from rgflow.schedules import LISTED_SCHEDULES, check_listed
+from rgflow.stability.growth import KICK_PARAMETERS, growth_rates
 from rgflow.stability.tree import tree_rates
 
 
@@ -61,8 +62,6 @@ class Case:
     @property
     def perturbation(self) -> str:
         """What is perturbed, in a reader's words (:data:`PERTURBATIONS`)."""
-        from rgflow.stability.growth import KICK_PARAMETERS
-
         kick = self.kick_parameter or KICK_PARAMETERS[self.ensemble][self.observable]
         return PERTURBATIONS.get((self.observable, kick), f"{self.observable}/{kick}")
 
@@ -128,7 +127,7 @@ TREE_GENERATIONS: Final = {2: 24, 3: 22}
 TREE_MEMBERS: Final = 64
 
 #: Schedules of the default table; ``random_axis`` only in d = 2 (in d = 3 it is not run).
-TABLE_SCHEDULES: Final = ("alternating", "random_axis", "random_direction")
+TABLE_SCHEDULES: Final = LISTED_SCHEDULES
 
 TABLE_RULE: Final = (
     "per row: the growth rate of the smallest kick (rgflow.stability.growth_rates, the window "
@@ -207,12 +206,9 @@ def stability_table(
         int_in("tree_generations", tree_generations, 2)
     int_in("tree_members", tree_members, 64)
     int_in("tree_replicas", tree_replicas, 1)
-    from rgflow.pool.step import SCHEDULES
 
     for s in schedules:
-        if s not in SCHEDULES or s == "fixed":
-            raise InputError(f"schedules: each must be one of alternating, random_axis, "
-                             f"random_direction, got {s!r}")
+        check_listed(s)
     records: list[dict[str, Any]] = []
     for case in cases:
         if case.dim not in dims:
