@@ -13,7 +13,7 @@ from rgflow.cli._args import FIGURE_FORMATS
 from rgflow.cli.plot import print_skipped, render_scan_figures
 from rgflow.cli.scan_config import PRESETS, default_out, generations_arg, scan_spec
 from rgflow.errors import FigureUnavailable, InputError
-from rgflow.plot.figures import Figures, figure_jobs, kind_figures
+from rgflow.plot import figures as plot_figures
 from rgflow.report import verdict_table
 from rgflow.scan import LIMITS, POOLS, ScanPlan, ScanSpec, run_scan
 from rgflow.scan.spec import SCAN_ENSEMBLES
@@ -128,11 +128,12 @@ def _figures(ds, out: Path, fmt: str, workers: int, source: Path, args) -> list[
             raise
     # one figure failed: render them one by one, to write the others and name the failures
 
-    written = Figures()
-    for kind, points in figure_jobs(ds):
+    # looked up at call time (a test replaces kind_figures to inject a failure)
+    written = plot_figures.Figures()
+    for kind, points in plot_figures.figure_jobs(ds):
         for job in [None] if points is None else [[p] for p in points]:
             try:
-                done = kind_figures(ds, kind, out / "figures", fmt, job)
+                done = plot_figures.kind_figures(ds, kind, out / "figures", fmt, job)
                 written += done
                 written.skipped += done.skipped
             except FigureUnavailable:
