@@ -2,6 +2,10 @@
 the Love-Weber stress and the grain constraint tested against it.
 
 * :mod:`rgflow.packings.simulate` (edge, needs the optional extra ``dem``): :func:`simulate`.
+  Imported eagerly (importing it does not load LAMMPS, only calling it does): a lazy wrapper
+  of the same name as the submodule was replaced by the submodule itself the first time the
+  wrapper imported it, so a second call raised ``TypeError: 'module' object is not callable``
+  (issue 33).
 * :mod:`rgflow.packings.importers` (edge, files): LAMMPS / LIGGGHTS dumps, PeGS / PeGS2
   outputs, a plain text pair.
 * :mod:`rgflow.packings.network` (numerics): contacts of disks, rattler pruning, assembly onto
@@ -14,6 +18,7 @@ the Love-Weber stress and the grain constraint tested against it.
 
 from rgflow.packings.engine import EngineUnavailableError, engine_available, load_lammps
 from rgflow.packings.network import assemble_packing, contacts_from_disks, prune_network
+from rgflow.packings.simulate import simulate
 from rgflow.packings.stress import (
     ForceBalance,
     coarse_stress,
@@ -23,13 +28,6 @@ from rgflow.packings.stress import (
     love_weber_stress,
     pressure,
 )
-
-
-def simulate(*args, **kwargs):
-    """See :func:`rgflow.packings.simulate.simulate` (imported lazily: it loads LAMMPS)."""
-    from rgflow.packings.simulate import simulate as _simulate
-
-    return _simulate(*args, **kwargs)
 
 
 def slab_response(*args, **kwargs):

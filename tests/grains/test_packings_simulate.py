@@ -140,3 +140,31 @@ def test_bad_arguments_are_named_with_their_range(kwargs, match):
     args = {"n_grains": 64, "friction": 0.5, "pressure": 1e-2, **kwargs}
     with pytest.raises(InputError, match=match):
         simulate(args.pop("n_grains"), args.pop("friction"), args.pop("pressure"), **args)
+
+
+_TWICE = """
+import sys
+import rgflow.packings as P
+assert "lammps" not in sys.modules  # importing the package does not load the engine
+first = P.simulate(32, friction=0.5, pressure=1e-2, seed=1)
+import rgflow.packings.simulate  # noqa: F401  (the submodule, imported by name)
+second = P.simulate(32, friction=0.5, pressure=1e-2, seed=1)
+from rgflow.packings import simulate
+third = simulate(32, friction=0.5, pressure=1e-2, seed=2)
+print(first.n_grains == second.n_grains, third.provenance["seed"])
+"""
+
+
+def test_simulate_callable_twice_through_the_public_name():
+    # issue 33: the lazy wrapper rgflow.packings.simulate was replaced by the submodule of the
+    # same name on its first call, so the second raised "'module' object is not callable"
+    out = subprocess.run([sys.executable, "-c", _TWICE], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["True", "2"]
+    import rgflow.packings
+    import rgflow.packings.simulate  # noqa: F401
+
+    module = sys.modules["rgflow.packings.simulate"]
+    assert callable(rgflow.packings.simulate)
+    assert rgflow.packings.simulate is module.simulate
