@@ -92,22 +92,25 @@ def call_engine(where: str, fn, *args):
 
 def read_contacts(lmp, mod, x, r, period):
     """The touching pairs of the current state from ``compute pair/local`` (named
-    ``contacts``: ``dist fx fy p1 p2``) and ``compute property/local`` (``partners``:
-    ``patom1 patom2``), read after a ``run 0`` has refreshed them.
+    ``contacts``: ``dist fx fy p1 p2`` in d = 2, ``dist fx fy fz p1 p2 p3`` in d = 3) and
+    ``compute property/local`` (``partners``: ``patom1 patom2``), read after a ``run 0`` has
+    refreshed them.
 
-    For the granular pair styles ``fx fy`` are only the normal force on the first atom and the
-    tangential force is in ``p1 p2``: the force is their sum.  ``x``, ``r`` are positions and
-    radii by atom id (id ``k + 1`` is row ``k``); ``period`` is ``(L_x, L_y)``, ``None`` for an
-    open direction (minimum-image separations along periodic ones).
+    For the granular pair styles ``fx fy (fz)`` are only the normal force on the first atom and
+    the tangential force is in ``p1 p2 (p3)``: the force is their sum (checked in d = 3 against
+    the per-atom forces of a three-sphere cluster, ``tests/grains/test_packings_spheres.py``).
+    ``x``, ``r`` are positions and radii by atom id (id ``k + 1`` is row ``k``), ``(n, d)``;
+    ``period`` is ``(L_x, L_y[, L_z])``, ``None`` for an open direction (minimum-image
+    separations along periodic ones).
 
     Returns
     -------
     pairs : (K, 2) int
         Rows of ``x`` (the neighbour list's pairs that overlap).
-    separation : (K, 2)
+    separation : (K, d)
         From the first atom to the second.
     distance : (K,)
-    force : (K, 2)
+    force : (K, d)
         On the first atom.
     """
     loc, arr = mod.LMP_STYLE_LOCAL, mod.LMP_TYPE_ARRAY
@@ -123,4 +126,6 @@ def read_contacts(lmp, mod, x, r, period):
             d[:, axis] -= length * np.round(d[:, axis] / length)
     dist = np.linalg.norm(d, axis=1)
     touching = dist < r[pairs[:, 0]] + r[pairs[:, 1]]
-    return pairs[touching], d[touching], dist[touching], (vals[:, 1:3] + vals[:, 3:5])[touching]
+    k = x.shape[1]  # 2 (``dist fx fy p1 p2``) or 3 (``dist fx fy fz p1 p2 p3``)
+    force = vals[:, 1:1 + k] + vals[:, 1 + k:1 + 2 * k]
+    return pairs[touching], d[touching], dist[touching], force[touching]

@@ -30,6 +30,10 @@ PeGS / PeGS2 (:func:`read_pegs`)
     contacts need the wall positions ``walls=(x_min, x_max, y_min, y_max)``: the contact is
     then the foot of the perpendicular on the nearest wall; without ``walls`` they are
     dropped and counted in the provenance.
+Spheres, d = 3 (:func:`read_lammps_sphere_dumps` / :func:`write_lammps_sphere_dumps`,
+:func:`save_spheres_netcdf` / :func:`load_spheres_netcdf`)
+    The same dumps with ``z`` and three force components per column group; the netCDF file
+    holds a :class:`rgflow.packings.spheres.SpherePacking` with its rattler marks.
 Plain text pair (:func:`read_text_pair` / :func:`write_text_pair`)
     Grains ``id x y radius`` and contacts ``id1 id2 f_n f_t`` (blank-separated, ``#``
     comments), forces in the frame of :mod:`rgflow.grains.packing`; the box is an argument.
@@ -40,12 +44,14 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from rgflow.errors import InputError, MalformedFileError
 from rgflow.grains.packing import Packing
 from rgflow.packings.network import assemble_packing
+from rgflow.packings.spheres import SpherePacking, assemble_spheres
 
 _SPLIT = re.compile(r"[,\s]+")
 
@@ -327,6 +333,137 @@ def write_lammps_dumps(packing: Packing, atom_dump, contact_dump, *, timestep: i
                  "c_contacts[3] c_contacts[4]\n")
         for (a, b), u, v in zip(packing.contact_grains, fn, ftan, strict=True):
             vals = " ".join(repr(float(z)) for z in (u[0], u[1], v[0], v[1]))
+            fh.write(f"{int(ids[a])} {int(ids[b])} {vals}\n")
+
+# ---------------------------------------------------------------------------- spheres (d = 3)
+#: ``packing_format`` attribute of sphere-packing netCDF files.
+SPHERES_NETCDF_FORMAT = "rgflow-sphere-packing-netcdf-1"
+
+
+def spheres_to_dataset(sp: SpherePacking):
+    """The packing as an ``xarray.Dataset`` (provenance as ``provenance_<key>`` attributes)."""
+    import xarray as xr
+
+    data = {
+        "centroids": (("grain", "xyz"), sp.centroids),
+        "radii": (("grain",), sp.radii),
+        "rattlers": (("grain",), sp.rattlers.astype(np.int8)),
+        "grain_ids": (("grain",), sp.grain_ids),
+        "contact_grains": (("contact", "pair"), sp.contact_grains),
+        "contact_points": (("contact", "xyz"), sp.contact_points),
+        "forces": (("contact", "xyz"), sp.forces),
+    }
+    if sp.cell is not None:
+        data["cell"] = (("lattice_vector", "xyz"), sp.cell)
+    attrs: dict[str, Any] = {"packing_format": SPHERES_NETCDF_FORMAT}
+    for key, value in sp.provenance.items():
+        attrs[f"provenance_{key}"] = int(value) if isinstance(value, bool) else value
+    attrs["provenance_bool_keys"] = " ".join(
+        k for k, v in sp.provenance.items() if isinstance(v, bool))
+    return xr.Dataset(data, attrs=attrs)
+
+
+def save_spheres_netcdf(sp: SpherePacking, path: str | Path) -> Path:
+    """Write a sphere packing as netCDF (h5netcdf, atomic, like the project's other results)."""
+    from rgflow.files.netcdf import write_netcdf
+
+    return write_netcdf(path, spheres_to_dataset(sp))
+
+
+def load_spheres_netcdf(path: str | Path) -> SpherePacking:
+    """Read a file of :func:`save_spheres_netcdf` (one-line errors naming the file)."""
+    from rgflow.files.netcdf import read_netcdf
+
+    ds = read_netcdf(path, "an rgflow sphere packing")
+    if ds.attrs.get("packing_format") != SPHERES_NETCDF_FORMAT:
+        raise InputError(f"{path}: not an rgflow sphere packing (packing_format "
+                         f"{ds.attrs.get('packing_format')!r}, expected {SPHERES_NETCDF_FORMAT!r})")
+    bools = set(str(ds.attrs.get("provenance_bool_keys", "")).split())
+    prov = {}
+    for key, value in ds.attrs.items():
+        if key.startswith("provenance_") and key != "provenance_bool_keys":
+            k = key[len("provenance_"):]
+            v = value.item() if isinstance(value, np.generic) else value
+            prov[k] = bool(v) if k in bools else v
+    v = {k: np.asarray(ds[k].values) for k in ds.data_vars}
+    return SpherePacking(v["centroids"], v["radii"], v["contact_grains"].astype(np.int64),
+                         v["contact_points"], v["forces"], v["rattlers"].astype(bool),
+                         v.get("cell"), v["grain_ids"].astype(np.int64), prov)
+
+
+def read_lammps_sphere_dumps(
+    atom_dump,
+    contact_dump,
+    *,
+    id1: str = "c_partners[1]",
+    id2: str = "c_partners[2]",
+    force: tuple[str, str, str] = ("c_contacts[1]", "c_contacts[2]", "c_contacts[3]"),
+    extra_force: tuple[str, str, str] | None = ("c_contacts[4]", "c_contacts[5]",
+                                                "c_contacts[6]"),
+    timestep: int | None = None,
+    min_contacts: int = 3,
+    source: str = "LAMMPS",
+) -> SpherePacking:
+    """Sphere packing (d = 3) from a LAMMPS / LIGGGHTS atom dump (``id x y z radius``) and a
+    contact dump, as :func:`read_lammps_dumps` in d = 2 (``ppp`` bounds: periodic); rattlers
+    (``< min_contacts`` contacts, recursively) are marked, :mod:`rgflow.packings.spheres`."""
+    a = _pick(atom_dump, _dump_snapshots(atom_dump), timestep)
+    c = _pick(contact_dump, _dump_snapshots(contact_dump), a["timestep"])
+    ids = _column(atom_dump, a, "id").astype(np.int64)
+    x = np.stack([_column(atom_dump, a, k) for k in ("x", "y", "z")], axis=1)
+    r = _column(atom_dump, a, "radius")
+    for k in np.flatnonzero(~(r > 0)):
+        raise MalformedFileError(atom_dump, a["lines"][k], a["columns"].index("radius") + 1,
+                                 f"radius must be > 0, got {r[k]}")
+    index = _index_ids(atom_dump, ids, a["lines"])
+    periodic = len(a["flags"]) >= 3 and all(f == "pp" for f in a["flags"][:3])
+    lo, hi = a["box"][:, 0], a["box"][:, 1]
+    sides = hi - lo
+    f = np.stack([_column(contact_dump, c, k) for k in force], axis=1)
+    if extra_force is not None:
+        f = f + np.stack([_column(contact_dump, c, k) for k in extra_force], axis=1)
+    col1 = c["columns"].index(id1) + 1
+    col2 = c["columns"].index(id2) + 1
+    pairs = np.array([[_resolve(contact_dump, index, u, ln, col1),
+                       _resolve(contact_dump, index, v, ln, col2)]
+                      for u, v, ln in zip(_column(contact_dump, c, id1),
+                                          _column(contact_dump, c, id2), c["lines"],
+                                          strict=True)], dtype=np.int64).reshape(-1, 2)
+    xs = x - lo
+    d = xs[pairs[:, 1]] - xs[pairs[:, 0]]
+    if periodic:
+        d -= sides * np.round(d / sides)
+    touching = np.linalg.norm(d, axis=1) < r[pairs[:, 0]] + r[pairs[:, 1]]
+    return assemble_spheres(
+        xs, r, pairs[touching], f[touching], cell=np.diag(sides) if periodic else None, ids=ids,
+        min_contacts=min_contacts,
+        provenance={"source": f"{source} dumps", "atom_dump": str(atom_dump),
+                    "contact_dump": str(contact_dump), "timestep": int(a["timestep"]),
+                    "units": "as in the simulation"})
+
+
+def write_lammps_sphere_dumps(sp: SpherePacking, atom_dump, contact_dump, *,
+                              timestep: int = 0) -> None:
+    """Write a periodic sphere packing as the dumps :func:`read_lammps_sphere_dumps` reads
+    (``c_contacts[1..3]`` the normal and ``[4..6]`` the tangential force on ``id1``)."""
+    ids = sp.grain_ids
+    sides = sp.sides
+    bounds = "".join(f"0 {float(s)!r}\n" for s in sides)
+    with open(atom_dump, "w") as fh:
+        fh.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{ids.size}\n"
+                 f"ITEM: BOX BOUNDS pp pp pp\n{bounds}ITEM: ATOMS id type x y z radius\n")
+        for i, xi, ri in zip(ids, sp.centroids, sp.radii, strict=True):
+            fh.write(f"{int(i)} 1 {' '.join(repr(float(v)) for v in xi)} {float(ri)!r}\n")
+    n = sp.normals
+    fn = np.einsum("ci,ci->c", sp.forces, n)[:, None] * n
+    ft = sp.forces - fn
+    with open(contact_dump, "w") as fh:
+        fh.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ENTRIES\n"
+                 f"{sp.contact_grains.shape[0]}\nITEM: BOX BOUNDS pp pp pp\n{bounds}"
+                 "ITEM: ENTRIES c_partners[1] c_partners[2] " +
+                 " ".join(f"c_contacts[{k}]" for k in range(1, 7)) + "\n")
+        for (a, b), u, v in zip(sp.contact_grains, fn, ft, strict=True):
+            vals = " ".join(repr(float(z)) for z in (*u, *v))
             fh.write(f"{int(ids[a])} {int(ids[b])} {vals}\n")
 
 
