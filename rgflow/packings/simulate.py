@@ -1,11 +1,13 @@
-"""Frictional-disk packings simulated with LAMMPS (an edge: it drives an external engine).
+"""Frictional packings simulated with LAMMPS, disks (d = 2) and spheres (d = 3) (an edge).
 
-Protocol of :func:`simulate` (stated in every packing's provenance):
+Protocol of :func:`simulate` (``rgflow.packings.simulate v3``, stated in every packing's
+provenance):
 
-* Units: normal contact stiffness ``k_n = 1``, mean disk diameter 1, areal mass density such
-  that a disk of diameter 1 has mass 1; pressure is in units of ``k_n`` (2-D: force / length),
-  so ``pressure`` is the typical relative overlap.
-* 2-D periodic square box, ``n_grains`` disks with radii uniform in
+* Units: normal contact stiffness ``k_n = 1``, mean grain diameter 1, mass density such that
+  a grain of diameter 1 has mass 1; pressure in units of ``k_n`` (d = 2: force / length,
+  d = 3: ``k_n`` per unit length, force / area), so ``pressure`` is the typical relative
+  overlap.
+* Periodic square (cubic) box, ``n_grains`` grains with radii uniform in
   ``0.5 [1 - polydispersity, 1 + polydispersity]``, placed at random (seeded) at packing
   fraction ``initial_fraction``, first relaxed without friction until no two overlap much.
 * Contacts: ``pair_style granular``, Hooke normal force with velocity damping,
@@ -18,28 +20,51 @@ Protocol of :func:`simulate` (stated in every packing's provenance):
   style is kept (not ``gran/hooke/history``) because its ``compute pair/local`` read-out is
   the one checked here, and its torque arm (``r - overlap / 2``) is the contact point the
   balance below uses.
-* Pressure control: chunks of ``chunk`` steps; after each the virial pressure ``P`` is read
-  and the box is rescaled affinely (coordinates remapped): compressed at the strain rate
-  ``compression_rate`` while ``P`` is below target, and, near it, by the feedback
-  ``d ln L = (P - P_target) / (2 K)`` (``K`` an estimate of the bulk modulus, capped at the
-  same rate).  The target is checked on relaxed states only (a state that looks jammed during
-  compression can unjam when relaxed; the controller then compresses again).
-* Stop when every non-rattler grain is in force and torque balance, ``|sum F| / <|F|>`` and
-  ``|sum torque| / (<|F|> r)`` below ``force_tolerance`` (default 1 %: the *worst* grain of
-  the packing; frictional packings creep by rare slips, and a 0.1 % bound on every grain
-  multiplies the run time several fold), and the pressure of the balanced state is within
-  ``pressure_tolerance`` (relative) of the target.  Between relaxed states the box is
-  rescaled by a secant through the nearest relaxed states on either side of the target.
-  Contact forces are read with ``compute pair/local``: for granular pair styles ``fx fy``
-  are only the normal force on the first atom and the tangential force is in the extra
-  values ``p1 p2``; both are used.
+* Pressure path (issue 33): compress past the target, then decompress down a ladder.  The
+  box is compressed affinely (coordinates remapped) at the strain rate ``compression_rate``
+  until the virial pressure reaches ``p_top = max(pressure, top_pressure)`` (default 1e-2,
+  where the v2 protocol was reliable); then the target pressure of the run steps down a
+  geometric ladder from ``p_top`` to ``pressure`` by factors of at most ``ladder_ratio``.
+  At every rung the state is *held* (:func:`_hold`): damped dynamics at a fixed box until
+  every grain with two or more contacts is in force and torque balance to
+  ``force_tolerance``; if the pressure ``P`` of that balanced state misses the rung (by more
+  than ``pressure_tolerance`` at the target, 25 % on the way down), the box is rescaled
+  affinely (a secant through balanced states either side of the rung, else the feedback
+  ``d ln L = (P - P_rung) / (2 d K)`` with ``K`` measured between balanced states), by at
+  most the step that changes ``P`` by 20 % of itself (larger steps unjam a fragile
+  near-jamming packing), and relaxed again; a balanced state whose pressure is still
+  drifting towards the rung at its fixed box (creep) is watched, not stepped; an unjammed
+  state is compressed quasi-statically (small steps, each relaxed).  Only at the rung
+  does the next one start.  Decompressing a jammed state keeps it jammed
+  while the pressure falls, which compressing a loose state to a low pressure does not: at
+  low pressure a state that looks jammed during compression unjams when relaxed (the
+  ``v2`` protocol, compression straight to the target with a secant search, failed this way
+  at p = 1e-4: issue 33).  The literature followed: a low-pressure jammed state reached by
+  decompressing an over-compressed one, each step relaxed before the next, as in the
+  compression-decompression protocol of O'Hern, Silbert, Liu and Nagel, PRE 68, 011306 (2003)
+  (frictionless, there by energy minimisation); for frictional grains, equilibration under a
+  controlled isotropic pressure by damped dynamics, judged by the force and torque balance of
+  every grain, as in Agnolin and Roux, PRE 76, 061302 (2007).  Not FIRE (Bitzek et al., PRL 97,
+  170201 (2006)): FIRE steers the velocities along the conservative forces, and the frictional
+  forces depend on the path (tangential history), so the relaxation here is damped dynamics
+  (contact damping plus a global drag on translations).
+* Stop criterion (the target rung): every grain with >= 2 contacts in force and torque
+  balance, ``|sum F| / <|F|>`` and ``|sum torque| / (<|F|> r)`` below ``force_tolerance``
+  (default 1 %: the *worst* grain of the packing; frictional packings creep by rare slips,
+  and a 0.1 % bound on every grain multiplies the run time several fold), and the pressure of
+  the balanced state (Love-Weber, the network kept) within ``pressure_tolerance`` (relative)
+  of the target.  Contact forces are read with ``compute pair/local``: for granular pair
+  styles ``fx fy (fz)`` are only the normal force on the first atom and the tangential force
+  is in the extra values ``p1 p2 (p3)``; both are used.
 * Reproducible: the packing is a function of the parameters and ``seed`` (bit-identical
   positions, contacts and forces in fresh processes, for a given LAMMPS build and machine).
 * Engine failures (an unstable run, lost atoms) raise
   :class:`rgflow.errors.EngineError` (a :class:`~rgflow.errors.NotConvergedError`) quoting
   LAMMPS's message.
-* Rattlers (fewer than two contacts, iterated) and the rest of
+* Rattlers.  d = 2: fewer than two contacts, iterated, and the rest of
   :func:`rgflow.packings.network.assemble_packing`'s pruning are removed from the network.
+  d = 3: fewer than three contacts, iterated (issue 33), marked in the
+  :class:`rgflow.packings.spheres.SpherePacking`, which keeps every contact (module doc there).
 """
 
 from __future__ import annotations
@@ -55,17 +80,51 @@ from rgflow.errors import EngineError, NotConvergedError
 from rgflow.grains.packing import Packing
 from rgflow.packings.engine import call_engine, load_lammps, read_contacts
 from rgflow.packings.network import assemble_packing
+from rgflow.packings.spheres import (
+    SpherePacking,
+    assemble_spheres,
+    sphere_balance,
+    sphere_pressure,
+)
 from rgflow.packings.stress import force_balance
 from rgflow.packings.stress import pressure as lw_pressure
+
+#: Upper estimate of the relaxed bulk modulus (units of k_n) used by the pressure feedback:
+#: the affine modulus of a packing near jamming is about z phi / (pi d) k_n, 0.2-0.4 in
+#: d = 2 and 3, and relaxation lowers it, so feedback with this value undershoots.
+BULK_ESTIMATE = 0.5
+#: Largest relative pressure change (affine estimate) of one box step of :func:`_hold`.
+STEP_FRACTION = 0.2
+#: Chunks between two looks at a balanced state before the box is stepped (:func:`_hold`).
+WATCH_CHUNKS = 10
+#: A watched state is left to creep on only if each look closes 1 - WATCH_GAIN of its gap.
+WATCH_GAIN = 0.9
+#: Pressure tolerance of the intermediate rungs of the decompression ladder.
+RUNG_TOLERANCE = 0.25
+PROTOCOL = "rgflow.packings.simulate v3"
 
 
 @dataclass(frozen=True)
 class Contacts:
-    """Raw contact list of the current LAMMPS state (indices into the atom arrays)."""
+    """Raw contact list of the current LAMMPS state (indices into the atom arrays).
+
+    ``force`` is the force on ``pairs[:, 0]``; ``normal`` the unit vector from the first atom
+    to the second.  In d = 2 also the scalars of :mod:`rgflow.grains.packing`.
+    """
 
     pairs: np.ndarray
-    normal: np.ndarray
-    tangential: np.ndarray
+    force: np.ndarray
+    normal_dir: np.ndarray
+
+    @property
+    def normal(self) -> np.ndarray:
+        return -np.einsum("ki,ki->k", self.force, self.normal_dir)
+
+    @property
+    def tangential(self) -> np.ndarray:  # d = 2 only: t = e_z x n
+        n = self.normal_dir
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        return np.einsum("ki,ki->k", self.force, t)
 
 
 class _Run:
@@ -83,9 +142,11 @@ class _Run:
     """
 
     def __init__(self, n: int, radii: np.ndarray, box: float, seed: int, friction: float,
-                 stiffness_ratio: float, damping: float, viscous: float, dt: float) -> None:
+                 stiffness_ratio: float, damping: float, viscous: float, dt: float,
+                 dim: int = 2) -> None:
         self.mod = load_lammps()
         self.n = n
+        self.dim = int(dim)
         self.friction = friction
         self.kt = stiffness_ratio
         self.damping = damping
@@ -94,51 +155,67 @@ class _Run:
         self.radii = np.asarray(radii, dtype=float)
         self.mu = 0.0
         rng = np.random.default_rng(seed)
-        x = rng.uniform(0.0, box, (n, 2))
+        x = rng.uniform(0.0, box, (n, self.dim))
         self.lmp = None
         self._start(x, box, 0.0)
 
     def _start(self, x: np.ndarray, box: float, mu: float, v: np.ndarray | None = None,
                omega: np.ndarray | None = None) -> None:
-        """A new LAMMPS instance: the ``n`` disks at ``x`` (by atom id), friction ``mu``."""
-        n, radii = self.n, self.radii
+        """A new LAMMPS instance: the ``n`` grains at ``x`` (by atom id), friction ``mu``."""
+        n, radii, d = self.n, self.radii, self.dim
         self.lmp = self.mod.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         self.mu = float(mu)
+        if d == 2:
+            geometry = f"""dimension 2
+region box block 0 {box!r} 0 {box!r} -0.5 0.5"""
+            integrate = "fix integrate all nve/sphere disc\nfix plane all enforce2d"
+            contacts = "dist fx fy p1 p2"
+        else:
+            geometry = f"""dimension 3
+region box block 0 {box!r} 0 {box!r} 0 {box!r}"""
+            integrate = "fix integrate all nve/sphere"
+            contacts = "dist fx fy fz p1 p2 p3"
         self._commands(f"""
 units lj
-dimension 2
+{geometry}
 atom_style sphere
 atom_modify map array
 boundary p p p
 comm_modify vel yes
-region box block 0 {box!r} 0 {box!r} -0.5 0.5
 create_box 1 box
 neighbor {0.3 * float(radii.max())!r} bin
 neigh_modify delay 0 every 1 check yes
 timestep {self.dt!r}
-fix integrate all nve/sphere disc
-fix plane all enforce2d
+{integrate}
 fix drag all viscous {self.viscous!r}
 pair_style granular
 pair_coeff * * hooke 1.0 {self.damping!r} tangential linear_history {self.kt!r} 1.0 {self.mu!r} &
   damping mass_velocity
-compute contacts all pair/local dist fx fy p1 p2
+compute contacts all pair/local {contacts}
 compute partners all property/local patom1 patom2
 compute virial all pressure NULL virial
 thermo_style custom step ke
 """)
         ids = list(range(1, n + 1))
-        xyz = np.column_stack([x, np.zeros(n)]).ravel().tolist()
-        vel = None if v is None else np.column_stack([v, np.zeros(n)]).ravel().tolist()
+        pad = np.zeros((n, 3 - d))
+        xyz = np.column_stack([x, pad]).ravel().tolist()
+        vel = None if v is None else np.column_stack([v, pad]).ravel().tolist()
         self._call(self.lmp.create_atoms, n, ids, [1] * n, xyz, vel)
         if int(self.lmp.get_natoms()) != n:
-            raise EngineError(f"simulate: LAMMPS created {self.lmp.get_natoms()} of {n} disks")
+            raise EngineError(f"simulate: LAMMPS created {self.lmp.get_natoms()} of {n} grains")
         order = np.array(self.lmp.numpy.extract_atom("id")[:n], dtype=np.int64) - 1
         self.lmp.numpy.extract_atom("radius")[:n] = radii[order]
-        # areal density 4 / pi: a disk of diameter 1 has mass 1
-        self._command(f"set group all density/disc {4.0 / math.pi!r}")
+        if d == 2:
+            # areal density 4 / pi: a disk of diameter 1 has mass 1
+            self._command(f"set group all density/disc {4.0 / math.pi!r}")
+        else:
+            # density 6 / pi: a sphere of diameter 1 has mass 1
+            self._command(f"set group all density {6.0 / math.pi!r}")
         if omega is not None:
-            self.lmp.numpy.extract_atom("omega")[:n, 2] = omega[order]
+            if d == 2:
+                self.lmp.numpy.extract_atom("omega")[:n, 2] = omega[order]
+            else:
+                self.lmp.numpy.extract_atom("omega")[:n, :] = omega[order]
         self._command("run 0")
 
     def _call(self, fn, *args):
@@ -154,14 +231,15 @@ thermo_style custom step ke
         """Continue the current state (positions, velocities, spins) with friction ``mu``."""
         if float(mu) == self.mu:
             return
-        n = self.n
+        n, d = self.n, self.dim
         x, _, _ = self.state()
         ids = np.array(self.lmp.numpy.extract_atom("id")[:n], dtype=np.int64)
         order = np.argsort(ids)
-        v = np.array(self.lmp.numpy.extract_atom("v")[:n, :2])[order]
-        omega = np.array(self.lmp.numpy.extract_atom("omega")[:n, 2])[order]
+        v = np.array(self.lmp.numpy.extract_atom("v")[:n, :d])[order]
+        om = np.array(self.lmp.numpy.extract_atom("omega")[:n])[order]
+        omega = om[:, 2] if d == 2 else om
         box = self.side()
-        lo = np.array(self.lmp.extract_box()[0][:2])
+        lo = np.array(self.lmp.extract_box()[0][:d])
         # into the new box [0, L): the periodic images of the same state, translated
         w = np.mod(x - lo, box)
         w[w >= box] -= box
@@ -179,14 +257,16 @@ thermo_style custom step ke
         return float(self.lmp.get_thermo("lx"))
 
     def scale_box(self, factor: float) -> None:
-        self._command(f"change_box all x scale {factor!r} y scale {factor!r} remap")
+        axes = "x y" if self.dim == 2 else "x y z"
+        spec = " ".join(f"{a} scale {factor!r}" for a in axes.split())
+        self._command(f"change_box all {spec} remap")
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (by atom id order), radii, ids, of the ``n`` atoms."""
         n = self.n
         ids = np.array(self.lmp.numpy.extract_atom("id")[:n], dtype=np.int64)
         order = np.argsort(ids)
-        x = np.array(self.lmp.numpy.extract_atom("x")[:n, :2])[order]
+        x = np.array(self.lmp.numpy.extract_atom("x")[:n, :self.dim])[order]
         r = np.array(self.lmp.numpy.extract_atom("radius")[:n])[order]
         return x, r, ids[order]
 
@@ -194,10 +274,8 @@ thermo_style custom step ke
         self._command("run 0 post no")  # refresh the local computes on the current state
         x, r, _ = self.state()
         L = self.side()
-        pairs, d, dist, f = read_contacts(self.lmp, self.mod, x, r, (L, L))
-        n = d / dist[:, None]  # from the first atom to the second
-        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-        return Contacts(pairs, -np.einsum("ki,ki->k", f, n), np.einsum("ki,ki->k", f, t))
+        pairs, d, dist, f = read_contacts(self.lmp, self.mod, x, r, (L,) * self.dim)
+        return Contacts(pairs, f, d / dist[:, None])
 
     def close(self) -> None:
         self.lmp.close()
@@ -206,31 +284,164 @@ thermo_style custom step ke
 def _raw_balance(x, r, c: Contacts, L: float) -> float:
     """Worst force / torque balance of grains with >= 2 contacts, on the raw contact list.
 
-    The same measure as :func:`rgflow.packings.stress.force_balance`, vectorised, so that the
-    network is only assembled (slow) for states that can pass.
+    The measure of :func:`rgflow.packings.stress.force_balance` (d = 2) and
+    :func:`rgflow.packings.spheres.sphere_balance` (d = 3), vectorised, so that the network is
+    only assembled (slow in d = 2) for states that can pass.
     """
+    if c.pairs.shape[0] == 0:
+        return math.inf
     a, b = c.pairs[:, 0], c.pairs[:, 1]
     d = x[b] - x[a]
     d -= L * np.round(d / L)
     dist = np.linalg.norm(d, axis=1)
     n = d / dist[:, None]
-    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-    f = -c.normal[:, None] * n + c.tangential[:, None] * t
+    f = c.force
     arm_a = n * (r[a] - 0.5 * (r[a] + r[b] - dist))[:, None]
     arm_b = arm_a - d
     net = np.zeros_like(x)
     np.add.at(net, a, f)
     np.add.at(net, b, -f)
-    torque = np.zeros(x.shape[0])
-    np.add.at(torque, a, arm_a[:, 0] * f[:, 1] - arm_a[:, 1] * f[:, 0])
-    np.add.at(torque, b, -(arm_b[:, 0] * f[:, 1] - arm_b[:, 1] * f[:, 0]))
+    if x.shape[1] == 2:
+        torque = np.zeros(x.shape[0])
+        np.add.at(torque, a, arm_a[:, 0] * f[:, 1] - arm_a[:, 1] * f[:, 0])
+        np.add.at(torque, b, -(arm_b[:, 0] * f[:, 1] - arm_b[:, 1] * f[:, 0]))
+    else:
+        tq = np.zeros_like(x)
+        np.add.at(tq, a, np.cross(arm_a, f))
+        np.add.at(tq, b, -np.cross(arm_b, f))
+        torque = np.linalg.norm(tq, axis=1)
     deg = np.bincount(c.pairs.ravel(), minlength=x.shape[0])
     scale = float(np.mean(np.linalg.norm(f, axis=1)))
     if not scale > 0:
         return math.inf
     live = deg >= 2
+    if not live.any():
+        return math.inf
     return float(max(np.max(np.linalg.norm(net[live], axis=1)),
                      np.max(np.abs(torque[live]) / r[live])) / scale)
+
+
+@dataclass
+class _Budget:
+    steps: int
+    max_steps: int
+    checks: int = 0
+
+
+def _relax(run: _Run, target: float, f_tol: float, budget: _Budget, chunk: int):
+    """Damped dynamics at a fixed box until every grain with >= 2 contacts is balanced to
+    ``f_tol`` (checked every ``chunk`` steps): ``(contacts, x, r, ids, L)``; ``"unjammed"`` if
+    the pressure falls below ``1e-3 target``; ``None`` when the step budget is spent."""
+    while budget.steps < budget.max_steps:
+        run.run(chunk)
+        budget.steps += chunk
+        if run.pressure() < 1e-3 * target:
+            return "unjammed"
+        c = run.contacts()
+        x, r, ids = run.state()
+        L = run.side()
+        budget.checks += 1
+        if _raw_balance(x, r, c, L) < f_tol:
+            return c, x, r, ids, L
+    return None
+
+
+def _hold(run: _Run, target: float, p_tol: float, f_tol: float, budget: _Budget, chunk: int,
+          max_log: float, accept) -> object:
+    """A balanced state at ``target`` (within ``p_tol``), from the current one (module doc).
+
+    Relax at fixed box (:func:`_relax`).  An unjammed state is compressed quasi-statically:
+    by the strain ``target / (2 d K)`` (about the overlap the target needs), then relaxed
+    again.  A balanced state whose pressure misses the target is rescaled affinely (a secant
+    through the nearest relaxed states on either side of the target, else the feedback
+    ``d ln L = (P - P_target) / (2 d K)``, ``K`` the modulus measured between the last two
+    balanced states, at least :data:`BULK_ESTIMATE`), by at most the step that changes the
+    pressure by :data:`STEP_FRACTION` of itself, and relaxed again; but not while the
+    pressure of a balanced state is still drifting towards the target at the fixed box.
+    ``accept(contacts, x, r, ids, L)`` returns the finished result or ``None`` (a final
+    check failed: the search goes on).
+    """
+    dim = run.dim
+    step_log = min(max_log, target / (2.0 * dim * BULK_ESTIMATE))
+    below = above = None  # relaxed states (box side, pressure) either side of the target
+    last = None  # the previous balanced state (box side, pressure)
+    watch = None  # pressure of the balanced state seen at this box (no step since)
+    bulk = BULK_ESTIMATE
+    while budget.steps < budget.max_steps:
+        got = _relax(run, target, f_tol, budget, chunk)
+        if got is None:
+            return None
+        if got == "unjammed":
+            below = above = last = watch = None
+            run.scale_box(math.exp(-step_log))
+            continue
+        c, x, r, ids, L = got
+        P = run.pressure()
+        if last is not None and abs(math.log(L / last[0])) > 1e-6:
+            # the modulus measured between balanced states either side of a box step
+            # (plastic: often several times the affine estimate near jamming), kept within
+            # [1, 10] x the estimate (creep at a fixed box would make it look infinite)
+            bulk = float(np.clip(abs(P - last[1]) / (dim * abs(math.log(L / last[0]))),
+                                 BULK_ESTIMATE, 10.0 * BULK_ESTIMATE))
+        last = (L, P)
+        if abs(P / target - 1.0) < p_tol:
+            out = accept(c, x, r, ids, L)
+            if out is not None:
+                return out
+        # a balanced state near jamming may still creep (its pressure drifting at a fixed
+        # box): look again after WATCH_CHUNKS chunks, and while the pressure drifts towards
+        # the target (closing at least 1 - WATCH_GAIN of the gap per look) leave the box
+        # alone (a step would kick the creeping state, and often unjams it)
+        if watch is None or ((P - target) * (watch - target) > 0
+                             and abs(P - target) < WATCH_GAIN * abs(watch - target)):
+            watch = P
+            run.run(WATCH_CHUNKS * chunk)
+            budget.steps += WATCH_CHUNKS * chunk
+            continue
+        watch = None
+        # bracket the target between relaxed states (the response is plastic: secants
+        # through the two nearest relaxed states on either side, never extrapolated far)
+        if P < target:
+            below = (L, P)
+            if above is not None and above[0] >= L:
+                above = None  # the packing crept: that state is gone
+        else:
+            above = (L, P)
+            if below is not None and below[0] <= L:
+                below = None
+        if below is not None and above is not None and abs(math.log(above[0] / below[0])) < 1e-6:
+            # the bracket closed on a side whose state crept away: drop it
+            if P < target:
+                above = None
+            else:
+                below = None
+        dlog = 0.0
+        if below is not None and above is not None:
+            w = (target - below[1]) / (above[1] - below[1])
+            target_log = math.log(below[0]) + w * (math.log(above[0]) - math.log(below[0]))
+            dlog = target_log - math.log(L)
+        if abs(dlog) < 1e-7:
+            # no bracket, or a secant that stalls (the other side's state crept away):
+            # feedback from this state alone
+            below = above = None
+            dlog = (P - target) / (2.0 * dim * bulk)
+        # a near-jamming packing is fragile: an affine step that changes the overlaps by more
+        # than a fraction of the present ones makes it slip and unjam (seen at friction 10,
+        # p = 1e-4), so a step changes the (affine estimate of the) pressure by at most
+        # STEP_FRACTION of the present one
+        cap = min(max_log, STEP_FRACTION * P / (dim * bulk))
+        run.scale_box(math.exp(float(np.clip(dlog, -cap, cap))))
+    return None
+
+
+def ladder(pressure: float, top_pressure: float, ratio: float) -> list[float]:
+    """Rungs of the decompression ladder, from ``max(pressure, top_pressure)`` down to
+    ``pressure`` in equal ratios of at most ``ratio`` (module doc)."""
+    top = max(pressure, top_pressure)
+    if top <= pressure * (1.0 + 1e-12):
+        return [pressure]
+    k = max(1, math.ceil(math.log(top / pressure) / math.log(ratio) - 1e-9))
+    return [pressure * (top / pressure) ** (j / k) for j in range(k, -1, -1)]
 
 
 def simulate(
@@ -240,22 +451,27 @@ def simulate(
     polydispersity: float = 0.2,
     seed: int = 0,
     *,
+    dim: int = 2,
     force_tolerance: float = 1e-2,
     pressure_tolerance: float = 0.02,
-    initial_fraction: float = 0.6,
+    initial_fraction: float | None = None,
     compression_rate: float = 1e-4,
+    top_pressure: float = 1e-2,
+    ladder_ratio: float = math.sqrt(10.0),
     stiffness_ratio: float = 1.0,
     damping: float = 0.5,
     viscous: float = 0.2,
     chunk: int = 200,
-    max_steps: int = 2_000_000,
-) -> Packing:
-    """A force-balanced periodic packing of frictional disks at a target pressure (module doc).
+    max_steps: int = 4_000_000,
+    rung_packings: list | None = None,
+) -> Packing | SpherePacking:
+    """A force-balanced periodic packing of frictional disks (d = 2) or spheres (d = 3) at a
+    target pressure, reached by decompression (module doc).
 
     Parameters
     ----------
     n_grains : int
-        Number of disks (>= 16).
+        Number of grains (>= 16).
     friction : float
         Coulomb friction coefficient (``0 <= friction <= 1e4``; the rough limit is large).
     pressure : float
@@ -264,136 +480,176 @@ def simulate(
         Half-width of the uniform radius distribution relative to the mean (0 .. 0.5).
     seed : int
         Seed of the initial positions and radii (non-negative).
+    dim : int
+        2 (disks) or 3 (spheres).
     force_tolerance : float
         Force and torque balance required of every non-rattler grain (relative, see module).
     pressure_tolerance : float
         Relative tolerance on the pressure of the balanced state.
-    initial_fraction : float
-        Packing fraction of the random initial state (0.1 .. 0.75).
+    initial_fraction : float, optional
+        Packing fraction of the random initial state (0.1 .. 0.75; default 0.6 in d = 2,
+        0.4 in d = 3).
     compression_rate : float
-        Compression strain rate ``-d ln L / dt`` far from the target (time unit: mass 1,
-        ``k_n = 1``).
+        Largest strain rate ``|d ln L / dt|`` of the box (time unit: mass 1, ``k_n = 1``).
+    top_pressure, ladder_ratio : float
+        The decompression starts at ``max(pressure, top_pressure)`` (a packing well jammed
+        at the default 1e-2) and steps down by factors of at most ``ladder_ratio``;
+        ``top_pressure <= pressure``: no decompression (the v2 path, straight to the target).
     stiffness_ratio, damping, viscous : float
         ``k_t / k_n``; normal contact damping coefficient (``mass_velocity``); global
         viscous drag on translations.
     chunk : int
-        Steps between pressure readings.
+        Steps between pressure readings and balance checks.
     max_steps : int
         Give up (``NotConvergedError``) after this many steps.
+    rung_packings : list, optional
+        If given, the balanced packing of every intermediate rung of the ladder is appended
+        to it (pressure within 25 % of the rung, ``measured_pressure`` in its provenance):
+        one run gives packings over the ladder's decades of pressure.
 
     Returns
     -------
-    Packing
+    Packing or SpherePacking
         Periodic, with radii, contact forces, rattlers and provenance (engine version,
-        protocol, seed, steps, measured balance and pressure).
+        protocol, seed, steps, measured balance and pressure, the ladder and the steps and
+        seconds of every rung).
     """
+    int_in("dim", dim, 2, 3)
     int_in("n_grains", n_grains, 16)
     float_in("friction", friction, 0.0, 1e4)
     float_in("pressure", pressure, 0.0, 0.1, open_low=True)
     float_in("polydispersity", polydispersity, 0.0, 0.5)
     float_in("force_tolerance", force_tolerance, 0.0, 0.1, open_low=True)
     float_in("pressure_tolerance", pressure_tolerance, 0.0, 0.5, open_low=True)
+    if initial_fraction is None:
+        initial_fraction = 0.6 if dim == 2 else 0.4
     float_in("initial_fraction", initial_fraction, 0.1, 0.75, open_low=True)
     float_in("compression_rate", compression_rate, 0.0, 0.1, open_low=True)
+    float_in("top_pressure", top_pressure, 0.0, 0.1, open_low=True)
+    float_in("ladder_ratio", ladder_ratio, 1.0, 1e3, open_low=True)
+    int_in("chunk", chunk, 1)
+    int_in("max_steps", max_steps, 1)
     int_in("seed", seed, 0)
     n = int(n_grains)
+    dim = int(dim)
     rng = np.random.default_rng([int(seed), 26])
     radii = 0.5 * rng.uniform(1.0 - polydispersity, 1.0 + polydispersity, n)
     radii *= 0.5 / radii.mean()
-    box = math.sqrt(math.pi * float(np.sum(radii**2)) / initial_fraction)
-    m_min = float((2.0 * radii.min()) ** 2)  # mass of the smallest disk
+    if dim == 2:
+        box = math.sqrt(math.pi * float(np.sum(radii**2)) / initial_fraction)
+        m_min = float((2.0 * radii.min()) ** 2)  # mass of the smallest disk
+    else:
+        box = (4.0 * math.pi / 3.0 * float(np.sum(radii**3)) / initial_fraction) ** (1.0 / 3.0)
+        m_min = float((2.0 * radii.min()) ** 3)  # mass of the smallest sphere
     dt = 0.02 * math.pi * math.sqrt(0.5 * m_min)  # 1/50 of the shortest Hooke contact time
+    rungs = ladder(float(pressure), float(top_pressure), float(ladder_ratio))
     started = time.perf_counter()
-    run = _Run(n, radii, box, seed, float(friction), stiffness_ratio, damping, viscous, dt)
-    try:
-        # frictionless push-off of the random overlaps
-        run.run(20 * chunk)
-        run.set_friction(float(friction))
-        steps = 20 * chunk
-        bulk = 0.05  # effective (relaxed) bulk-modulus estimate in k_n, refined by secants
-        max_log = compression_rate * chunk * dt
-        below = above = None  # relaxed states (box side, pressure) either side of target
-        phase = "compress"
-        p_lw = worst = math.nan
-        pk = None
-        relaxations = 0
-        while True:
-            if steps >= max_steps:
-                raise NotConvergedError(
-                    f"simulate: no balanced state at pressure {pressure} within {max_steps} "
-                    f"steps (last pressure {run.pressure():.3g}, worst balance {worst:.3g}); "
-                    "raise max_steps or force_tolerance")
-            if phase == "compress":  # fast, until the (unrelaxed) pressure reaches the target
-                if run.pressure() >= pressure:
-                    phase, below, above = "relax", None, None
-                    continue
-                run.scale_box(math.exp(-max_log))
-                run.run(chunk)
-                steps += chunk
-                continue
-            run.run(chunk)  # relax at fixed box
-            steps += chunk
-            if run.pressure() < 1e-3 * pressure:
-                phase = "compress"  # unjammed while relaxing: compress again
-                continue
-            c = run.contacts()
-            x, r, ids = run.state()
-            L = run.side()
-            if c.pairs.shape[0] == 0 or _raw_balance(x, r, c, L) >= force_tolerance:
-                continue  # cheap check on the raw contact list before building the network
-            try:
+    run = _Run(n, radii, box, seed, float(friction), stiffness_ratio, damping, viscous, dt, dim)
+    record: list[dict] = []
+    final: dict = {}
+
+    def assemble(c, x, r, ids, L):
+        """The packing of a balanced state, its worst balance and pressure (or None)."""
+        try:
+            if dim == 2:
                 pk = assemble_packing(x, r, c.pairs, c.normal, c.tangential,
                                       cell=np.diag([L, L]), ids=ids)
-                worst = force_balance(pk).worst
-            except ValueError:  # no spanning network yet (PackingError, InputError)
-                pk, worst = None, math.inf
-            if pk is None or worst >= force_tolerance:
-                continue
-            relaxations += 1
-            p_lw = lw_pressure(pk)
-            if abs(p_lw / pressure - 1.0) < pressure_tolerance:
-                break
-            # bracket the target between relaxed states (the response is plastic: secants
-            # through the two nearest relaxed states on either side, never extrapolated far)
-            if p_lw < pressure:
-                below = (L, p_lw)
-                if above is not None and above[0] >= L:
-                    above = None  # the packing crept: that state is gone
-            else:
-                above = (L, p_lw)
-                if below is not None and below[0] <= L:
-                    below = None
-            if (below is not None and above is not None
-                    and abs(math.log(above[0] / below[0])) < 1e-6):
-                # the bracket has closed on a side whose relaxed pressure is far from the
-                # state recorded there: that state crept away, drop it (else the secant
-                # stalls at zero step: seen at friction 100, 250 grains)
-                if p_lw < pressure:
-                    above = None
-                else:
-                    below = None
-            if below is not None and above is not None:
-                w = (pressure - below[1]) / (above[1] - below[1])
-                target_log = math.log(below[0]) + w * (math.log(above[0]) - math.log(below[0]))
-                dlog = target_log - math.log(L)
-            else:
-                dlog = float(np.clip((p_lw - pressure) / (2.0 * bulk), -0.003, 0.003))
-            run.scale_box(math.exp(dlog))
-        version = int(run.lmp.version())
-    finally:
-        run.close()
-    prov = dict(pk.provenance or {})
-    prov.update({
-        "engine": "LAMMPS", "engine_version": version, "protocol": "rgflow.packings.simulate v2",
+                return pk, force_balance(pk).worst, lw_pressure(pk)
+            pk = assemble_spheres(x, r, c.pairs, c.force, cell=np.diag([L, L, L]), ids=ids)
+            worst = sphere_balance(pk).worst if pk.n_grains else math.inf
+            return pk, worst, sphere_pressure(pk)
+        except ValueError:  # no spanning network yet (PackingError, InputError)
+            return None
+
+    def finish(pk, extra):
+        prov = dict(pk.provenance or {})
+        prov.update(common)
+        prov.update(extra)
+        if dim == 3:
+            return SpherePacking(pk.centroids, pk.radii, pk.contact_grains, pk.contact_points,
+                                 pk.forces, pk.rattlers, pk.cell, pk.grain_ids, prov)
+        return Packing.build(pk.centroids, pk.contact_points, pk.contact_grains, loops=pk.loops,
+                             cell=pk.cell, **{**pk.measured_fields(), "provenance": prov})
+
+    def accept_rung(c, x, r, ids, L):
+        if rung_packings is not None:
+            got = assemble(c, x, r, ids, L)
+            if got is None or got[1] >= force_tolerance:
+                return None
+            rung_packings.append(finish(got[0], {
+                "rung_pressure": float(current[0]), "measured_pressure": float(got[2]),
+                "worst_balance": float(got[1]), "steps": int(budget.steps)}))
+        return {"pressure": run.pressure()}
+
+    def accept_target(c, x, r, ids, L):
+        got = assemble(c, x, r, ids, L)
+        if got is None:
+            return None
+        pk, worst, p_lw = got
+        final.update(worst=worst, p_lw=p_lw)
+        if worst >= force_tolerance or abs(p_lw / pressure - 1.0) >= pressure_tolerance:
+            return None
+        return pk
+
+    common = {
+        "engine": "LAMMPS", "protocol": PROTOCOL, "dim": dim,
         "seed": int(seed), "n_grains": n, "friction": float(friction),
         "target_pressure": float(pressure), "polydispersity": float(polydispersity),
         "force_tolerance": float(force_tolerance), "pressure_tolerance": float(pressure_tolerance),
         "initial_fraction": float(initial_fraction), "compression_rate": float(compression_rate),
+        "ladder": " ".join(f"{p:.6g}" for p in rungs),
         "stiffness_ratio": float(stiffness_ratio), "contact_damping": float(damping),
-        "viscous_damping": float(viscous), "timestep": dt, "steps": int(steps),
+        "viscous_damping": float(viscous), "timestep": dt,
+        "units": ("k_n = 1, mean diameter = 1, mass of a unit-diameter "
+                  + ("disk" if dim == 2 else "sphere") + " = 1"),
+    }
+    current = [rungs[0]]
+    budget = _Budget(0, int(max_steps))
+
+    try:
+        run.run(20 * chunk)  # frictionless push-off of the random overlaps
+        run.set_friction(float(friction))
+        budget.steps = 20 * chunk
+        max_log = compression_rate * chunk * dt
+        t0, s0 = time.perf_counter(), budget.steps
+        while run.pressure() < rungs[0]:  # fast (unrelaxed) compression past the target
+            if budget.steps >= budget.max_steps:
+                break
+            run.scale_box(math.exp(-max_log))
+            run.run(chunk)
+            budget.steps += chunk
+        record.append({"stage": "compress", "pressure": rungs[0],
+                       "steps": budget.steps - s0, "seconds": round(time.perf_counter() - t0, 3)})
+        pk = None
+        for k, p_rung in enumerate(rungs):
+            current[0] = p_rung
+            t0, s0 = time.perf_counter(), budget.steps
+            last = k == len(rungs) - 1
+            out = _hold(run, p_rung, pressure_tolerance if last else RUNG_TOLERANCE,
+                        force_tolerance, budget, chunk, max_log,
+                        accept_target if last else accept_rung)
+            record.append({"stage": "hold", "pressure": p_rung, "steps": budget.steps - s0,
+                           "seconds": round(time.perf_counter() - t0, 3)})
+            if out is None:
+                raise NotConvergedError(
+                    f"simulate: no balanced state at pressure {p_rung:.3g} (rung {k + 1} of "
+                    f"{len(rungs)}, target {pressure}) within {max_steps} steps (last pressure "
+                    f"{run.pressure():.3g}, worst balance {final.get('worst', math.nan):.3g}); "
+                    "raise max_steps or force_tolerance")
+            if last:
+                pk = out
+        version = int(run.lmp.version())
+    finally:
+        run.close()
+    for rp in rung_packings or ():
+        rp.provenance["engine_version"] = version
+    return finish(pk, {
+        "engine_version": version,
+        # provenance holds scalars only: the ladder's cost as space-separated text (the
+        # first entry of rung_steps / rung_seconds is the compression past the target)
+        "rung_steps": " ".join(str(int(s["steps"])) for s in record),
+        "rung_seconds": " ".join(f"{s['seconds']:.3f}" for s in record),
+        "steps": int(budget.steps), "balance_checks": int(budget.checks),
         "wall_seconds": round(time.perf_counter() - started, 3),
-        "measured_pressure": float(p_lw), "relaxations": relaxations, "worst_balance": float(worst),
-        "units": "k_n = 1, mean diameter = 1, mass of a unit-diameter disk = 1",
+        "measured_pressure": float(final["p_lw"]), "worst_balance": float(final["worst"]),
     })
-    return Packing.build(pk.centroids, pk.contact_points, pk.contact_grains, loops=pk.loops,
-                         cell=pk.cell, **{**pk.measured_fields(), "provenance": prov})

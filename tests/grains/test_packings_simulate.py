@@ -38,7 +38,7 @@ for a in (pk.centroids, pk.radii, pk.contact_grains, pk.contact_points, pk.norma
     a = np.ascontiguousarray(a)
     h.update(str((a.dtype, a.shape)).encode())
     h.update(a.tobytes())
-print(h.hexdigest(), pk.provenance["steps"], pk.provenance["relaxations"])
+print(h.hexdigest(), pk.provenance["steps"], pk.provenance["balance_checks"])
 """
 
 
@@ -132,14 +132,18 @@ def test_constraints_defined_on_simulated_packing(packing):
     ({"n_grains": 4}, "n_grains: must be >= 16"),
     ({"friction": -0.1}, r"friction: must be in \[0, 10000\]"),
     ({"pressure": 0.0}, r"pressure: must be in \(0, 0.1\]"),
+    ({"pressure": -1e-3}, r"pressure: must be in \(0, 0.1\], got -0.001"),
+    ({"dim": 4}, r"dim: must be in \[2, 3\], got 4"),
+    ({"dim": 2.5}, r"dim: expected an integer in \[2, 3\]"),
     ({"seed": 1.5}, "seed: expected an integer"),
 ])
 def test_bad_arguments_are_named_with_their_range(kwargs, match):
     from rgflow.errors import InputError
 
     args = {"n_grains": 64, "friction": 0.5, "pressure": 1e-2, **kwargs}
-    with pytest.raises(InputError, match=match):
+    with pytest.raises(InputError, match=match) as info:
         simulate(args.pop("n_grains"), args.pop("friction"), args.pop("pressure"), **args)
+    assert "\n" not in str(info.value)  # one line, naming the argument and its range
 
 
 _TWICE = """
@@ -168,3 +172,24 @@ def test_simulate_callable_twice_through_the_public_name():
     module = sys.modules["rgflow.packings.simulate"]
     assert callable(rgflow.packings.simulate)
     assert rgflow.packings.simulate is module.simulate
+
+
+def test_decompression_ladder_balances_every_rung():
+    # issue 33: compressed to 1e-2, then decompressed in rungs to 1e-3; every rung's packing
+    # balanced to the tolerance, its pressure within 25 % of the rung, descending
+    rungs = []
+    pk = simulate(64, friction=0.5, pressure=1e-3, seed=4, rung_packings=rungs)
+    ladder = [float(p) for p in pk.provenance["ladder"].split()]
+    assert ladder[0] == pytest.approx(1e-2) and ladder[-1] == pytest.approx(1e-3)
+    assert len(rungs) == len(ladder) - 1
+    tol = pk.provenance["force_tolerance"]
+    for rp, p_rung in zip(rungs, ladder, strict=False):
+        assert rp.provenance["rung_pressure"] == pytest.approx(p_rung)
+        assert abs(pressure(rp) / p_rung - 1) < 0.25
+        assert force_balance(rp).worst < tol
+    assert abs(pressure(pk) / 1e-3 - 1) < pk.provenance["pressure_tolerance"]
+    assert force_balance(pk).worst < tol
+    p_all = [pressure(rp) for rp in rungs] + [pressure(pk)]
+    assert all(a > b for a, b in zip(p_all, p_all[1:], strict=False))
+    # the cost of every stage is recorded (compression, then one entry per rung)
+    assert len(pk.provenance["rung_steps"].split()) == len(ladder) + 1

@@ -1,0 +1,79 @@
+"""Time to make a near-isostatic frictional-disk packing (issue 33; run by hand).
+
+``rgflow.packings.simulate(2000, friction, pressure=1e-4)`` in d = 2 by the decompression
+protocol (target: at most 10 minutes on this machine), then the baseline in the same run: the
+engine alone, a fresh LAMMPS instance of the same disks at the final density advancing
+``min(steps, --baseline-steps)`` time steps in one ``run`` (no pressure control, no contact
+read-out, no balance checks), scaled to the protocol's step count.  Reported: the protocol's
+seconds, the baseline's (scaled), their ratio (the protocol's overhead over bare time
+stepping), the pressure reached, z (rattlers removed) and the steps and seconds of every rung
+of the ladder.  The machine is shared: the ratio is the figure to compare across runs.
+
+Usage::
+
+    nice python benchmarks/bench_isostatic.py                    # 2000 disks, friction 10
+    nice python benchmarks/bench_isostatic.py --grains 400 --friction 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+from rgflow.packings.simulate import _Run, simulate
+
+TARGET_SECONDS = 600.0
+
+
+def baseline(n: int, steps: int, seed: int, dt: float, radii: np.ndarray, box: float,
+             friction: float) -> float:
+    run = _Run(n, radii, box, seed, friction, 1.0, 0.5, 0.2, dt)
+    try:
+        run.set_friction(friction)
+        t = time.perf_counter()
+        run.run(steps)
+        return time.perf_counter() - t
+    finally:
+        run.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grains", type=int, default=2000)
+    ap.add_argument("--friction", type=float, default=10.0)
+    ap.add_argument("--pressure", type=float, default=1e-4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--baseline-steps", type=int, default=100_000)
+    args = ap.parse_args()
+    t = time.perf_counter()
+    pk = simulate(args.grains, args.friction, args.pressure, seed=args.seed,
+                  max_steps=20_000_000)
+    t_protocol = time.perf_counter() - t
+    prov = pk.provenance
+    radii = np.concatenate([pk.radii, pk.rattler_radii])
+    box = float(pk.cell[0, 0])
+    steps = int(prov["steps"])
+    base_steps = min(steps, args.baseline_steps)
+    t_base = baseline(args.grains, base_steps, args.seed, float(prov["timestep"]), radii, box,
+                      args.friction) * steps / base_steps
+    out = {"grains": args.grains, "friction": args.friction, "pressure": args.pressure,
+           "measured_pressure": prov["measured_pressure"], "worst_balance": prov["worst_balance"],
+           "steps": steps, "z": pk.mean_coordination, "rattlers": pk.n_rattlers,
+           "ladder": prov["ladder"], "rung_steps": prov["rung_steps"],
+           "rung_seconds": prov["rung_seconds"],
+           "protocol_s": round(t_protocol, 1), "baseline_engine_s": round(t_base, 1),
+           "baseline_steps_timed": base_steps,
+           "ratio_protocol_over_engine": round(t_protocol / t_base, 2),
+           "target_s": TARGET_SECONDS, "met": bool(t_protocol <= TARGET_SECONDS),
+           "engine_version": prov["engine_version"]}
+    print(json.dumps(out))
+    if not math.isfinite(t_protocol):
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()
