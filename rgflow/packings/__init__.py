@@ -1,5 +1,5 @@
-"""Real packings: frictional-disk packings from LAMMPS, importers of measured contact networks,
-the Love-Weber stress and the grain constraint tested against it.
+"""Real packings: frictional-disk (and sphere) packings from LAMMPS, importers of measured
+contact networks, the Love-Weber stress and the grain constraint tested against it.
 
 * :mod:`rgflow.packings.simulate` (edge, needs the optional extra ``dem``): :func:`simulate`.
   Imported eagerly (importing it does not load LAMMPS, only calling it does): a lazy wrapper
@@ -11,6 +11,8 @@ the Love-Weber stress and the grain constraint tested against it.
 * :mod:`rgflow.packings.network` (numerics): contacts of disks, rattler pruning, assembly onto
   :class:`rgflow.grains.Packing`.
 * :mod:`rgflow.packings.stress` (numerics): Love-Weber stress, force balance, residuals.
+* :mod:`rgflow.packings.spheres` (numerics): d = 3 sphere packings (``simulate(..., dim=3)``),
+  their rattlers, Love-Weber stress and balance.
 * :mod:`rgflow.packings.slab` (edge, needs ``dem``): :func:`slab_response`, the point-load
   response of a gravity-held slab; its states, sum rules and binning are numerics in
   :mod:`rgflow.packings.slab_state`.
