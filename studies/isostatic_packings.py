@@ -35,7 +35,7 @@
 # pressures reached are recorded, and a fit over fewer than two decades is "undecided".
 #
 # **Time budget.**  `--fast` (d = 2: 100 disks, d = 3: 100 spheres, frictions 0 and 10, two
-# seeds, target 1e-4 from 1e-2, at most 400 000 steps a run): about 5 minutes on a quiet
+# seeds, target 1e-4 from 1e-2, at most 1 500 000 steps a run): about 5 minutes on a quiet
 # 2-core machine.  `--full` (400 disks / 500 spheres, frictions 0, 0.01, 0.1, 1, 10, 100, four
 # seeds, target 1e-5 where it converges) is 48 runs of 2-20 minutes each, several hours: not
 # run yet (issue 33 asks for it in run_all; see the report of the session that wrote this).
@@ -63,7 +63,7 @@ FRICTIONS = study.pick([0.0, 10.0], [0.0, 0.01, 0.1, 1.0, 10.0, 100.0])
 SEEDS = study.pick([1, 2], [1, 2, 3, 4])
 TARGET = study.pick(1e-4, 1e-5)
 TOP = 1e-2  # the ladder starts at 1e-2 (simulate's default top_pressure)
-MAX_STEPS = study.pick(400_000, 4_000_000)
+MAX_STEPS = study.pick(1_500_000, 4_000_000)
 DIMS = (2, 3)
 params = {"sizes": SIZES, "frictions": FRICTIONS, "seeds": SEEDS, "target": TARGET,
           "top_pressure": TOP, "max_steps": MAX_STEPS, "dims": list(DIMS),

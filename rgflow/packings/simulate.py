@@ -99,6 +99,8 @@ STEP_FRACTION = 0.2
 WATCH_CHUNKS = 10
 #: A watched state is left to creep on only if each look closes 1 - WATCH_GAIN of its gap.
 WATCH_GAIN = 0.9
+#: A relaxing state whose pressure falls below this fraction of the rung is compressed.
+UNJAMMED = 0.1
 #: Pressure tolerance of the intermediate rungs of the decompression ladder.
 RUNG_TOLERANCE = 0.25
 PROTOCOL = "rgflow.packings.simulate v3"
@@ -331,11 +333,12 @@ class _Budget:
 def _relax(run: _Run, target: float, f_tol: float, budget: _Budget, chunk: int):
     """Damped dynamics at a fixed box until every grain with >= 2 contacts is balanced to
     ``f_tol`` (checked every ``chunk`` steps): ``(contacts, x, r, ids, L)``; ``"unjammed"`` if
-    the pressure falls below ``1e-3 target``; ``None`` when the step budget is spent."""
+    the pressure falls below ``UNJAMMED * target`` (then compressing at once is faster than
+    waiting for a slowly collapsing state to balance); ``None`` when the budget is spent."""
     while budget.steps < budget.max_steps:
         run.run(chunk)
         budget.steps += chunk
-        if run.pressure() < 1e-3 * target:
+        if run.pressure() < UNJAMMED * target:
             return "unjammed"
         c = run.contacts()
         x, r, ids = run.state()
