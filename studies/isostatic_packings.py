@@ -35,10 +35,16 @@
 # pressures reached are recorded, and a fit over fewer than two decades is "undecided".
 #
 # **Time budget.**  `--fast` (d = 2: 100 disks, d = 3: 100 spheres, frictions 0 and 10, two
-# seeds, target 1e-4 from 1e-2, at most 1 500 000 steps a run): about 5 minutes on a quiet
-# 2-core machine.  `--full` (400 disks / 500 spheres, frictions 0, 0.01, 0.1, 1, 10, 100, four
-# seeds, target 1e-5 where it converges) is 48 runs of 2-20 minutes each, several hours: not
-# run yet (issue 33 asks for it in run_all; see the report of the session that wrote this).
+# seeds, target 1e-4 from 1e-2, at most 1 500 000 steps a run): measured 25 minutes on this
+# 2-core machine shared with other work (load average about 7): d = 2 runs 52-183 s, d = 3
+# runs 225-310 s.  Only the frictionless d = 2 runs reached 1e-4; the others stopped at the
+# step budget between 2.8e-4 and 3.9e-4 (the last decompression step of a near-jamming
+# packing tends to unjam it, and it re-densifies by slow creep; see rgflow.packings.simulate),
+# so their fits span about 1.5 decades and the rules say "undecided".  `--full` (400 disks /
+# 500 spheres, frictions 0, 0.01, 0.1, 1, 10, 100, four seeds, 4 000 000 steps a run) is 48
+# runs of up to 15-30 minutes each at this machine's shared speed (400 disks: about 5 000
+# steps/s; 500 spheres: about 900 steps/s), i.e. a day: not run.  It needs, first, a protocol
+# that reaches 1e-4 at large friction (the open part of issue 33).
 #
 # **Resumable**: every finished run is appended to `<out>/isostatic_packings_runs.json`
 # (keyed by its parameters); a rerun with the same parameters skips them.
@@ -193,7 +199,8 @@ for dim in DIMS:
               + (f" (beta {a['beta']:.3f} +- {a['beta_se']:.2g})" if "beta" in a else ""))
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+pyplot = plt()
+fig, axes = pyplot.subplots(1, 2, figsize=(9, 3.6))
 for ax, dim in zip(axes, DIMS, strict=True):
     for a in (a for a in analyses if a["dim"] == dim):
         if not a["points"]:
