@@ -7,7 +7,9 @@ engine alone, a fresh LAMMPS instance of the same disks at the final density adv
 read-out, no balance checks), scaled to the protocol's step count.  Reported: the protocol's
 seconds, the baseline's (scaled), their ratio (the protocol's overhead over bare time
 stepping), the pressure reached, z (rattlers removed) and the steps and seconds of every rung
-of the ladder.  The machine is shared: the ratio is the figure to compare across runs.
+of the ladder.  A run that does not finish within ``--max-seconds`` (default the target)
+reports the rungs it balanced, and exits 1.  The machine is shared: the ratio is the figure
+to compare across runs.
 
 Usage::
 
@@ -24,6 +26,7 @@ import time
 
 import numpy as np
 
+from rgflow.errors import NotConvergedError
 from rgflow.packings.simulate import _Run, simulate
 
 TARGET_SECONDS = 600.0
@@ -48,10 +51,25 @@ def main() -> None:
     ap.add_argument("--pressure", type=float, default=1e-4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--baseline-steps", type=int, default=100_000)
+    ap.add_argument("--max-seconds", type=float, default=TARGET_SECONDS,
+                    help="give up after this long (default the target)")
     args = ap.parse_args()
     t = time.perf_counter()
-    pk = simulate(args.grains, args.friction, args.pressure, seed=args.seed,
-                  max_steps=20_000_000)
+    rungs: list = []
+    try:
+        pk = simulate(args.grains, args.friction, args.pressure, seed=args.seed,
+                      max_steps=20_000_000, max_seconds=args.max_seconds, rung_packings=rungs)
+    except NotConvergedError as exc:
+        # not met: say how far it got (the balanced rungs) instead of timing out silently
+        print(json.dumps({"grains": args.grains, "friction": args.friction,
+                          "pressure": args.pressure, "met": False,
+                          "protocol_s": round(time.perf_counter() - t, 1),
+                          "rungs_reached": [
+                              {"pressure": r.provenance["measured_pressure"],
+                               "z": r.mean_coordination, "steps": r.provenance["steps"]}
+                              for r in rungs],
+                          "error": str(exc)}))
+        raise SystemExit(1) from None
     t_protocol = time.perf_counter() - t
     prov = pk.provenance
     radii = np.concatenate([pk.radii, pk.rattler_radii])

@@ -328,6 +328,11 @@ class _Budget:
     steps: int
     max_steps: int
     checks: int = 0
+    deadline: float = math.inf  # time.perf_counter() value
+
+    @property
+    def left(self) -> bool:
+        return self.steps < self.max_steps and time.perf_counter() < self.deadline
 
 
 def _relax(run: _Run, target: float, f_tol: float, budget: _Budget, chunk: int):
@@ -335,7 +340,7 @@ def _relax(run: _Run, target: float, f_tol: float, budget: _Budget, chunk: int):
     ``f_tol`` (checked every ``chunk`` steps): ``(contacts, x, r, ids, L)``; ``"unjammed"`` if
     the pressure falls below ``UNJAMMED * target`` (then compressing at once is faster than
     waiting for a slowly collapsing state to balance); ``None`` when the budget is spent."""
-    while budget.steps < budget.max_steps:
+    while budget.left:
         run.run(chunk)
         budget.steps += chunk
         if run.pressure() < UNJAMMED * target:
@@ -370,7 +375,7 @@ def _hold(run: _Run, target: float, p_tol: float, f_tol: float, budget: _Budget,
     last = None  # the previous balanced state (box side, pressure)
     watch = None  # pressure of the balanced state seen at this box (no step since)
     bulk = BULK_ESTIMATE
-    while budget.steps < budget.max_steps:
+    while budget.left:
         got = _relax(run, target, f_tol, budget, chunk)
         if got is None:
             return None
@@ -466,6 +471,7 @@ def simulate(
     viscous: float = 0.2,
     chunk: int = 200,
     max_steps: int = 4_000_000,
+    max_seconds: float | None = None,
     rung_packings: list | None = None,
 ) -> Packing | SpherePacking:
     """A force-balanced periodic packing of frictional disks (d = 2) or spheres (d = 3) at a
@@ -505,6 +511,8 @@ def simulate(
         Steps between pressure readings and balance checks.
     max_steps : int
         Give up (``NotConvergedError``) after this many steps.
+    max_seconds : float, optional
+        Also give up after this many seconds of wall time (checked between chunks).
     rung_packings : list, optional
         If given, the balanced packing of every intermediate rung of the ladder is appended
         to it (pressure within 25 % of the rung, ``measured_pressure`` in its provenance):
@@ -532,6 +540,8 @@ def simulate(
     float_in("ladder_ratio", ladder_ratio, 1.0, 1e3, open_low=True)
     int_in("chunk", chunk, 1)
     int_in("max_steps", max_steps, 1)
+    if max_seconds is not None:
+        float_in("max_seconds", max_seconds, 0.0, 1e7, open_low=True)
     int_in("seed", seed, 0)
     n = int(n_grains)
     dim = int(dim)
@@ -608,6 +618,8 @@ def simulate(
     }
     current = [rungs[0]]
     budget = _Budget(0, int(max_steps))
+    if max_seconds is not None:
+        budget.deadline = started + float(max_seconds)
 
     try:
         run.run(20 * chunk)  # frictionless push-off of the random overlaps
@@ -616,7 +628,7 @@ def simulate(
         max_log = compression_rate * chunk * dt
         t0, s0 = time.perf_counter(), budget.steps
         while run.pressure() < rungs[0]:  # fast (unrelaxed) compression past the target
-            if budget.steps >= budget.max_steps:
+            if not budget.left:
                 break
             run.scale_box(math.exp(-max_log))
             run.run(chunk)
@@ -636,9 +648,10 @@ def simulate(
             if out is None:
                 raise NotConvergedError(
                     f"simulate: no balanced state at pressure {p_rung:.3g} (rung {k + 1} of "
-                    f"{len(rungs)}, target {pressure}) within {max_steps} steps (last pressure "
+                    f"{len(rungs)}, target {pressure}) within {budget.steps} steps and "
+                    f"{time.perf_counter() - started:.0f} s (last pressure "
                     f"{run.pressure():.3g}, worst balance {final.get('worst', math.nan):.3g}); "
-                    "raise max_steps or force_tolerance")
+                    "raise max_steps (max_seconds) or force_tolerance")
             if last:
                 pk = out
         version = int(run.lmp.version())
