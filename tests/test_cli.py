@@ -25,6 +25,12 @@ from rgflow.scan import store as scan_store
 from rgflow.scan import tasks as scan_tasks
 from tests.helpers import table_blocks, table_field
 
+
+def finished_runs(out: Path) -> list[Path]:
+    """A scan folder's finished-run files (not the sample files of runs that keep one)."""
+    return [p for p in (out / "tasks").glob("*.npz") if not p.name.endswith(".sample.npz")]
+
+
 REPO = Path(__file__).resolve().parents[1]
 SMALL = [
     "--dims",
@@ -281,11 +287,11 @@ def test_same_command_resumes_and_skips_finished_runs(small_scan):
 def test_a_rerun_says_what_it_reused(tmp_path, small_scan):
     out = tmp_path / "again"
     shutil.copytree(small_scan, out)
-    total = len(list((out / "tasks").glob("*.npz")))
+    total = len(list(finished_runs(out)))
     res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1")
     assert res.returncode == 0, res.stderr
     assert f"all {total} runs cached" in res.stdout
-    sorted((out / "tasks").glob("*.npz"))[0].unlink()
+    sorted(finished_runs(out))[0].unlink()
     res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1")
     assert res.returncode == 0, res.stderr
     assert f"resuming: {total - 1} of {total} runs cached in the folder, 1 to run" in res.stdout
@@ -301,13 +307,13 @@ def test_kill_minus_9_and_resume_equals_uninterrupted(tmp_path, small_scan):
     )
     deadline = time.time() + 300
     while time.time() < deadline:
-        done = list((out / "tasks").glob("*.npz")) if (out / "tasks").exists() else []
+        done = list(finished_runs(out)) if (out / "tasks").exists() else []
         if len(done) >= 3:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    finished = len(list((out / "tasks").glob("*.npz")))
+    finished = len(list(finished_runs(out)))
     assert 3 <= finished < 12, "the scan was not killed mid-way"
     res = rgflow("scan", *SMALL, "--out", str(out), "--workers", "1", "--quiet")
     assert res.returncode == 0, res.stderr
@@ -344,7 +350,7 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, slower_scan, workers):
     )
     deadline = time.time() + 300
     while time.time() < deadline:
-        if (out / "tasks").exists() and len(list((out / "tasks").glob("*.npz"))) >= 2:
+        if (out / "tasks").exists() and len(list(finished_runs(out))) >= 2:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)

@@ -28,6 +28,12 @@ import rgflow as rg
 from rgflow.errors import InputError
 from rgflow.files import atomic, checkpoints
 
+
+def finished_runs(out: Path) -> list[Path]:
+    """A scan folder's finished-run files (not the sample files of runs that keep one)."""
+    return [p for p in (out / "tasks").glob("*.npz") if not p.name.endswith(".sample.npz")]
+
+
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "NUMBA_NUM_THREADS": "1"}
 
@@ -322,14 +328,15 @@ def test_killing_the_scan_kills_its_workers(tmp_path):
 def test_damaged_task_file_is_named_and_rerun_after_deletion(tmp_path, tiny_reference, how):
     out = tmp_path / "scan"
     shutil.copytree(tiny_reference, out)  # a finished scan (as the CLI wrote it)
-    victim = sorted((out / "tasks").glob("*.npz"))[1]
+    victim = sorted(finished_runs(out))[1]
     data = bytearray(victim.read_bytes())
     if how == "truncated":
         victim.write_bytes(bytes(data[: len(data) // 2]))
-    else:  # a bit of the first array's data (its last byte, before the next member)
+    else:  # a bit of the first array's (compressed) data, in its middle
         import zipfile
 
-        data[zipfile.ZipFile(victim).infolist()[1].header_offset - 1] ^= 0x04
+        first, second = zipfile.ZipFile(victim).infolist()[:2]
+        data[second.header_offset - first.compress_size // 2] ^= 0x04
         victim.write_bytes(bytes(data))
     res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
     assert res.returncode == 2, res.stderr
@@ -380,7 +387,7 @@ def test_disk_full_on_a_real_small_filesystem(small_disk, tiny_reference):
     segfault), every finished file stays as it was, and the scan resumes once space is free."""
     out = small_disk / "scan"
     shutil.copytree(tiny_reference, out)  # a finished scan (as the CLI wrote it)
-    tasks = sorted((out / "tasks").glob("*.npz"), key=lambda p: p.stat().st_size)
+    tasks = sorted(finished_runs(out), key=lambda p: p.stat().st_size)
     # 1. the disk is full when a task is written (one 4 kB page left: the write probe of the
     # folder and the task's claim fit, its 4.3 kB file does not)
     tasks[0].unlink()
@@ -417,7 +424,7 @@ def test_disk_full_in_a_worker_process(small_disk, tiny_reference):
     line, and no worker or temporary is left behind."""
     out = small_disk / "scan"
     shutil.copytree(tiny_reference, out)  # a finished scan (as the CLI wrote it)
-    for task in (out / "tasks").glob("*.npz"):
+    for task in finished_runs(out):
         task.unlink()
     (out / "results.nc").unlink()
     _fill(small_disk, 4096)
@@ -472,16 +479,17 @@ def test_disk_full_simulated_at_the_kth_write(tmp_path, tiny_reference):
         assert not list(out.rglob(".*.tmp")), "a temporary was left behind"
         return one_line(res.stderr)
 
-    # writes: scan.json, task 1, task 2, task 3 (fails): two tasks are kept
-    line = scan_failing_at(4)
+    # writes: scan.json, task 1's population sample, task 1, task 2, task 3 (fails): two
+    # tasks are kept (and the sample of the first)
+    line = scan_failing_at(5)
     assert "disk full" in line and str(out / "tasks") in line, line
-    assert len(list((out / "tasks").glob("*.npz"))) == 2
+    assert len(list(finished_runs(out))) == 2
     kept = _files(out)
     # tasks 3 and 4, results.nc (fails): the tasks are kept, no partial results file
     line = scan_failing_at(3)
     assert f"cannot write {out / 'results.nc'}" in line and "disk full" in line, line
     assert all(_files(out)[name] == data for name, data in kept.items())
-    assert len(list((out / "tasks").glob("*.npz"))) == 4 and not (out / "results.nc").exists()
+    assert len(list(finished_runs(out))) == 4 and not (out / "results.nc").exists()
     res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
     assert res.returncode == 0, res.stderr
     assert same_as(out, tiny_reference)
@@ -669,12 +677,17 @@ def test_sample_size_sets_the_stored_sample_and_nothing_else(tmp_path, tiny_refe
         assert small[name].equals(full[name]), name
     assert (out / "results.nc").stat().st_size < (tiny_reference / "results.nc").stat().st_size
     assert json.loads((out / "scan.json").read_text())["sample_size"] == 16
-    # the default is left out of the manifest and of task keys: older folders still resume
-    assert "sample_size" not in json.loads((tiny_reference / "scan.json").read_text())
-    task = scan_tasks.tasks_of(scan_spec.ScanSpec(**TINY_SPEC))[0]
+    # the sample size of scans before the option (2048, the default until the folder was
+    # cut to 50 MB) is left out of the manifest and of task keys: older folders still resume
+    # (with --sample-size 2048); today's default is written
+    assert json.loads((tiny_reference / "scan.json").read_text())["sample_size"] == 1024
+    legacy_spec = scan_spec.ScanSpec(**TINY_SPEC, sample_size=2048)
+    assert "sample_size" not in json.loads(legacy_spec.to_json())
+    task = scan_tasks.tasks_of(legacy_spec)[0]
     legacy = f"{task.point.key()}|{task.pool}|{task.replica}|{task.generations}|{task.scan_seed}"
     import hashlib
 
     assert task.key() == hashlib.sha256(legacy.encode()).hexdigest()[:20]
     small = scan_spec.ScanSpec(**{**TINY_SPEC, "sample_size": 16})
     assert scan_tasks.tasks_of(small)[0].key() != task.key()
+    assert scan_tasks.tasks_of(scan_spec.ScanSpec(**TINY_SPEC))[0].key() != task.key()

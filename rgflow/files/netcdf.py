@@ -14,6 +14,8 @@ from rgflow.files.atomic import atomic_write
 #: Variables stored with one chunk per trailing ``(member, row, component)`` block: population
 #: samples, read one sampled generation at a time.
 SAMPLE_VARIABLES = ("sample_rows",)
+#: Their precision on disk (as a scan's task files store them: ``rgflow.scan.tasks.SAMPLE_DTYPE``).
+SAMPLE_DTYPE = "float32"
 
 
 def write_netcdf(path: str | os.PathLike, ds: xr.Dataset) -> Path:
@@ -33,6 +35,7 @@ def write_netcdf(path: str | os.PathLike, ds: xr.Dataset) -> Path:
             encoding[name] = {"zlib": True, "complevel": 1, "shuffle": True}
             if name in SAMPLE_VARIABLES and var.ndim >= 4:
                 encoding[name]["chunksizes"] = (1,) * (var.ndim - 3) + var.shape[-3:]
+                encoding[name]["dtype"] = SAMPLE_DTYPE
     data = ds.to_netcdf(None, engine="h5netcdf", encoding=encoding)
     target = Path(path)
     atomic_write(target, lambda fh: fh.write(data))

@@ -343,8 +343,9 @@ def plot_constraint_plane(
         percentage of the drawn members outside its frame.
     population_n : int or mapping generation -> int, optional
         Size of the population the rows are a sample of (a scan keeps a stride sample of at
-        most 2048 members of a population of ``N``).  Panel titles then read ``sample of M of
-        N = ...``; without it they give the number of members drawn, ``M members``.
+        most ``--sample-size`` members, default 1024, of a population of ``N``).  Panel titles
+        then read ``sample of M of N = ...``; without it they give the number of members
+        drawn, ``M members``.
 
     Returns
     -------

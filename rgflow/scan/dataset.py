@@ -33,6 +33,7 @@ from rgflow.scan.spec import POOLS, GridPoint, ScanSpec, Task, grid_points
 from rgflow.scan.tasks import (
     GENERATION_VARIABLES,
     QUANTILE_VARIABLES,
+    SAMPLE_DTYPE,
     generation_budget,
     sample_generations,
 )
@@ -329,7 +330,8 @@ def assemble_dataset(
         data[name] = np.full(shape, np.nan)
     landmarks = np.full(shape + (n_land,), np.nan)
     members = min(spec.sample_size, max(p.n for p in points))
-    samples = np.full((len(points), kept_all.size, members, 3, 6), np.nan)
+    # at the precision of the stored samples (task files and results.nc alike)
+    samples = np.full((len(points), kept_all.size, members, 3, 6), np.nan, SAMPLE_DTYPE)
     fits: list[PointVerdict] = []
     for i, point in enumerate(points):
         runs = []
@@ -417,7 +419,7 @@ def assemble_dataset(
     for i, f in enumerate(fits):
         end = f.horizon.trusted
         k = int(np.searchsorted(kept_all, end, side="right")) - 1
-        rows = samples[i, k]
+        rows = samples[i, k].astype(float)
         c, m = (1, 3) if points[i].dim == 2 else (3, 6)
         rows = rows[:, :c, :m][np.all(np.isfinite(rows[:, :c, :m]), axis=(1, 2))]
         if rows.shape[0]:

@@ -109,7 +109,7 @@ def _claim_run_save(out: str, task: Task, progress: bool = False) -> tuple[str, 
     if not store.claim_task(folder, task):
         return task.key(), BUSY
     try:
-        if store.task_path(folder, task).exists():  # finished while we were not looking
+        if store.has_result(folder, task):  # finished while we were not looking
             return task.key(), DONE
         store.save_task(folder, task, run_task(task, progress=progress))
         return task.key(), RAN
@@ -136,7 +136,7 @@ def run_tasks(
     process (another scan into the same folder) are not run twice: this call waits for their
     results, checking every ``poll`` seconds, and runs those whose claimant died.
     """
-    todo = [t for t in tasks if store.load_task(out, t) is None]
+    todo = [t for t in tasks if store.load_task(out, t, sample=False) is None]
     for task in tasks:
         if task not in todo and on_done is not None:
             on_done(task)
@@ -160,7 +160,7 @@ def _wait_for_others(
     while waiting:
         still = []
         for task in waiting:
-            if store.load_task(out, task) is not None:
+            if store.load_task(out, task, sample=False) is not None:
                 if on_done is not None:
                     on_done(task)
             else:
@@ -221,7 +221,7 @@ def _run_dask(
         for task in todo:
             if not store.claim_task(out, task):
                 busy.append(task)
-            elif store.task_path(out, task).exists():
+            elif store.has_result(out, task):
                 store.release_task(out, task)
                 if on_done is not None:
                     on_done(task)

@@ -153,7 +153,7 @@ def run_scan(
         n_workers, threads = parallel.plan_workers(len(tasks), workers)
         workers = n_workers if scheduler is None else workers
         if on_start is not None:
-            finished = sum(store.task_path(folder, t).exists() for t in tasks)
+            finished = sum(store.has_result(folder, t) for t in tasks)
             on_start(
                 ScanPlan(spec, folder, tasks, grid_points(spec), n_workers, threads, finished)
             )
@@ -172,6 +172,9 @@ def run_scan(
         ds.attrs["escalation_rounds"] = rounds
         if out is not None:
             store.write_results(folder / store.RESULTS_NAME, ds)
+            # results.nc holds every population sample now: one copy on disk (a rerun reads
+            # them from it)
+            store.drop_samples(folder, tasks + escalation_tasks(spec, [p for p, _ in extra]))
         return ds
     finally:
         if out is None:

@@ -24,8 +24,14 @@ from rgflow.pool import step as pl
 from rgflow.seeds import derive_seed, run_identity
 
 POOLS: Final = ("N", "N/4")
-#: Default members of the stored population sample (``ScanSpec.sample_size``).
-SAMPLE_MEMBERS: Final = 2048
+#: Default members of the stored population sample (``ScanSpec.sample_size``): 1024 keeps
+#: the default scan's folder under 50 MB (``benchmarks/bench_disk.py``); the distribution
+#: figures' quantile lines come from the full population's statistics, not from the sample.
+SAMPLE_MEMBERS: Final = 1024
+#: The default before ``sample_size`` was an option, and until the folder size was cut: a
+#: scan of this sample size is written without it (manifest, task keys), so that folders of
+#: those scans still resume (``--sample-size 2048``).
+LEGACY_SAMPLE_MEMBERS: Final = 2048
 #: Generation budget of ``generations = "auto"`` in pool mode, per dimension.
 AUTO_GENERATIONS: Final = {2: 60, 3: 120}
 MAX_GENERATIONS: Final = 400
@@ -58,10 +64,11 @@ class ScanSpec:
     sample_size: int = SAMPLE_MEMBERS
 
     def to_json(self) -> str:
-        """The parameters as JSON; ``sample_size`` only when it is not the default, so that
-        folders (and default ``--out`` names) of scans from before the option still match."""
+        """The parameters as JSON; ``sample_size`` only when it is not
+        ``LEGACY_SAMPLE_MEMBERS``, so that folders (and default ``--out`` names) of scans from
+        before the option still match."""
         fields = asdict(self)
-        if fields["sample_size"] == SAMPLE_MEMBERS:
+        if fields["sample_size"] == LEGACY_SAMPLE_MEMBERS:
             del fields["sample_size"]
         return json.dumps(fields, sort_keys=True)
 
@@ -246,6 +253,6 @@ class Task:
 
     def key(self) -> str:
         text = f"{self.point.key()}|{self.pool}|{self.replica}|{self.generations}|{self.scan_seed}"
-        if self.sample_size != SAMPLE_MEMBERS:  # keys of default-sample tasks stay as before
+        if self.sample_size != LEGACY_SAMPLE_MEMBERS:  # keys of older folders' tasks stay
             text += f"|sample={self.sample_size}"
         return hashlib.sha256(text.encode()).hexdigest()[:20]

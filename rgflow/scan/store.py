@@ -4,6 +4,9 @@ Layout of an output folder::
 
     OUT/scan.json          the scan's parameters (a folder belongs to one scan)
     OUT/tasks/KEY.npz      one finished run each (written atomically; resumption skips them)
+    OUT/tasks/KEY.sample.npz  the population sample of a run that keeps one (replica 0 of N),
+                           until ``results.nc`` holds it: then it is removed (one copy of
+                           every population on disk); a rerun takes it from ``results.nc``
     OUT/tasks/KEY.claim    the process running that task now (host, pid, start time)
     OUT/results.nc         the assembled xarray.Dataset (h5netcdf), written atomically
 
@@ -44,6 +47,7 @@ from rgflow.files.arrays import load_failure
 from rgflow.files.netcdf import read_netcdf, write_netcdf
 from rgflow.scan.dataset import check_scan
 from rgflow.scan.spec import ScanSpec, Task
+from rgflow.scan.tasks import SAMPLE_DTYPE, sample_generations
 
 RESULTS_NAME = "results.nc"
 MANIFEST_NAME = "scan.json"
@@ -85,56 +89,174 @@ def task_path(out: Path, task: Task) -> Path:
     return out / TASKS_DIR / f"{task.key()}.npz"
 
 
+def sample_path(out: Path, task: Task) -> Path:
+    """The file of a task's population sample (until ``results.nc`` holds it)."""
+    return out / TASKS_DIR / f"{task.key()}.sample.npz"
+
+
+def keeps_sample(task: Task) -> bool:
+    """Whether a task stores a population sample (replica 0 of the full pool)."""
+    return task.pool == 0 and task.replica == 0
+
+
 #: Rows and Mandel components of a constraint per dimension (the rest of a stored sample's
 #: ``(3, 6)`` block is NaN padding, never written to a task file).
 SAMPLE_BLOCK = {2: (1, 3), 3: (3, 6)}
 
 
+#: Arrays of a task's population sample (its own file, :func:`sample_path`).
+SAMPLE_ARRAYS = ("sample_rows", "sample_generation")
+
+
 def save_task(out: Path, task: Task, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write a finished task's arrays (atomically); a population sample is written without
-    its NaN padding (d = 2: one row of three components of the ``(3, 6)`` block)."""
+    """Write a finished task's arrays (atomically, compressed).
+
+    A population sample goes to its own file (:func:`sample_path`), written first, at
+    ``SAMPLE_DTYPE`` precision and without its NaN padding (d = 2: one row of three
+    components of the ``(3, 6)`` block); the statistics file written last marks the task
+    finished.
+    """
     arrays = dict(arrays)
-    if "sample_rows" in arrays:
+    sample = {k: arrays.pop(k) for k in SAMPLE_ARRAYS if k in arrays}
+    if "sample_rows" in sample:
         c, m = SAMPLE_BLOCK[task.point.dim]
-        arrays["sample_rows"] = np.ascontiguousarray(arrays["sample_rows"][..., :c, :m])
-    rio.atomic_write(task_path(out, task), lambda fh: np.savez(fh, **arrays))
+        sample["sample_rows"] = np.ascontiguousarray(
+            sample["sample_rows"][..., :c, :m], dtype=SAMPLE_DTYPE
+        )
+        rio.atomic_write(sample_path(out, task), lambda fh: np.savez(fh, **sample))
+    rio.atomic_write(task_path(out, task), lambda fh: np.savez_compressed(fh, **arrays))
 
 
 def _pad_sample(rows: np.ndarray) -> np.ndarray:
-    """A stored sample back in its ``(..., 3, 6)`` block, NaN padded."""
-    if rows.shape[-2:] == (3, 6):
-        return rows
+    """A stored sample back in its ``(..., 3, 6)`` block (float64, NaN padded)."""
     full = np.full(rows.shape[:-2] + (3, 6), np.nan)
     full[..., : rows.shape[-2], : rows.shape[-1]] = rows
     return full
 
 
-def load_task(out: Path, task: Task) -> dict[str, np.ndarray] | None:
-    """A finished task's arrays, or None if it has not run.
-
-    Raises
-    ------
-    InputError
-        The task file exists but is damaged (truncated, corrupt, or not this task's arrays):
-        the message names it and says to delete it (the next run reruns that task).
-    """
-    path = task_path(out, task)
-    if not path.exists():
-        return None
+def _read_npz(path: Path) -> dict[str, np.ndarray] | None:
     try:
         with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
+            return {k: data[k] for k in data.files}
     except FileNotFoundError:
         return None
     except Exception as exc:  # BadZipFile (bad CRC-32, truncated), ValueError, zlib.error, ...
         raise _damaged_task(path, load_failure(exc)) from None
-    if "sample_rows" in arrays:
-        arrays["sample_rows"] = _pad_sample(arrays["sample_rows"])
+
+
+def load_task(out: Path, task: Task, *, sample: bool = True) -> dict[str, np.ndarray] | None:
+    """A finished task's arrays, or None if it has not run.
+
+    ``sample``: with the task's population sample (if it keeps one), from its sample file or,
+    once that is removed, from the folder's ``results.nc`` (the same stored numbers);
+    ``False`` reads the statistics only (to tell whether the task has finished).
+
+    A task whose sample is lost (see :func:`has_result`) has not run: None.
+
+    Raises
+    ------
+    InputError
+        The task file or its sample file exists but is damaged (truncated, corrupt, or not
+        this task's arrays): the message names it and says to delete it (the next run reruns
+        that task).
+    """
+    path = task_path(out, task)
+    if not has_result(out, task):
+        return None
+    arrays = _read_npz(path)
+    if arrays is None:
+        return None
     chi = arrays.get("chi")
     if chi is None or chi.ndim != 2 or chi.shape[0] != task.generations + 1:
         got = "no 'chi'" if chi is None else f"'chi' of shape {chi.shape}"
         raise _damaged_task(path, f"{got}, expected {task.generations + 1} generations")
+    if sample and keeps_sample(task) and "sample_rows" not in arrays:
+        stored = _read_npz(sample_path(out, task))
+        if stored is None:
+            stored = sample_from_results(out, task)
+        if stored is None or "sample_rows" not in stored:
+            raise _damaged_task(
+                path, f"its population sample is neither in {sample_path(out, task).name} "
+                f"nor in {RESULTS_NAME}"
+            )
+        arrays.update(stored)
+    if "sample_rows" in arrays:
+        arrays["sample_rows"] = _pad_sample(arrays["sample_rows"])
     return arrays
+
+
+_RESULTS_CACHE: dict[tuple, dict[str, np.ndarray]] = {}
+
+
+def _results_samples(path: Path) -> dict[str, np.ndarray] | None:
+    """The point coordinates and samples of a folder's ``results.nc`` (read once per version
+    of the file: a rerun looks up every task's sample in it)."""
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return None
+    key = (str(path), stat.st_mtime_ns, stat.st_size)
+    if key not in _RESULTS_CACHE:
+        _RESULTS_CACHE.clear()
+        try:
+            with xr.open_dataset(path, engine="h5netcdf") as ds:
+                if "sample_generation" not in ds["sample_rows"].dims:
+                    return None
+                names = ("dim", "ensemble", "eps", "offset", "n", "schedule", "mode",
+                         "generations", "sample_generation", "sample_rows")
+                _RESULTS_CACHE[key] = {k: np.asarray(ds[k].values) for k in names}
+        except Exception:  # a damaged or foreign results.nc: no sample is taken from it
+            return None
+    return _RESULTS_CACHE[key]
+
+
+def sample_from_results(out: Path, task: Task) -> dict[str, np.ndarray] | None:
+    """A task's population sample as its sample file held it, read from the folder's
+    ``results.nc`` (None if that file is missing, unreadable or lacks it)."""
+    ds = _results_samples(out / RESULTS_NAME)
+    if ds is None or ds["sample_rows"].dtype != SAMPLE_DTYPE:
+        return None  # (an older file at another precision: not the sample file's numbers)
+    p = task.point
+    match = np.ones(ds["dim"].shape[0], bool)
+    for name, value in (("dim", p.dim), ("ensemble", p.ensemble), ("eps", p.eps),
+                        ("offset", p.offset), ("n", p.n), ("schedule", p.schedule),
+                        ("mode", p.mode), ("generations", task.generations)):
+        match &= ds[name] == value
+    found = np.flatnonzero(match)
+    kept = sample_generations(task.generations)
+    have = ds["sample_generation"]
+    members = min(task.sample_size, task.n)
+    if found.size == 0 or not np.isin(kept, have).all() or ds["sample_rows"].shape[2] < members:
+        return None
+    c, m = SAMPLE_BLOCK[p.dim]
+    rows = ds["sample_rows"][int(found[0])][np.searchsorted(have, kept), :members, :c, :m]
+    return {"sample_rows": np.ascontiguousarray(rows), "sample_generation": kept}
+
+
+def has_result(out: Path, task: Task) -> bool:
+    """Whether a task has finished and its result can be read back whole: its statistics
+    file and, if it keeps a sample, that sample (its file, the statistics file of an older
+    version, or ``results.nc``).  A task whose sample is lost (``results.nc`` deleted after
+    its sample file was removed) has not: the next run runs it again."""
+    path = task_path(out, task)
+    if not path.exists():
+        return False
+    if not keeps_sample(task) or sample_path(out, task).exists():
+        return True
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "sample_rows" in data.files:
+                return True
+    except Exception:
+        return True  # damaged: load_task names it
+    return sample_from_results(out, task) is not None
+
+
+def drop_samples(out: Path, tasks: Sequence[Task]) -> None:
+    """Remove the sample files of ``tasks`` (call once ``results.nc`` holds their samples)."""
+    for task in tasks:
+        with contextlib.suppress(FileNotFoundError):
+            sample_path(out, task).unlink()
 
 
 def _damaged_task(path: Path, what: str) -> InputError:
@@ -218,7 +340,7 @@ def release_task(out: Path, task: Task) -> None:
 
 def task_is_orphaned(out: Path, task: Task) -> bool:
     """Whether a task has neither a result nor a live claim (its runner died)."""
-    if task_path(out, task).exists():
+    if has_result(out, task):
         return False
     path = claim_path(out, task)
     return not path.exists() or claim_is_stale(path)

@@ -16,6 +16,11 @@ from rgflow.scan.spec import AUTO_GENERATIONS, POOLS, GridPoint, ScanSpec, Task,
 #: Generations 0..SAMPLE_DENSE keep a population sample each; later ones every SAMPLE_EVERY.
 SAMPLE_DENSE: Final = 12
 SAMPLE_EVERY: Final = 10
+#: Precision of a stored population sample (task files, ``results.nc``): float32 resolves
+#: chi down to about 1e-14 (rows of unit norm to 6e-8), below the floor of the distribution
+#: figures (``CHI_FLOOR = 1e-12``); every statistic and verdict is computed by the run at
+#: double precision before anything is stored.
+SAMPLE_DTYPE: Final = np.float32
 #: Members per generation on which the landmark distances are measured (stride sample).
 LANDMARK_SAMPLE: Final = 2048
 #: Largest pool a pool-limited point is escalated to (four times N per round).
