@@ -42,25 +42,35 @@ def test_a_sample_is_stored_once_at_float32_without_padding_and_read_back(tmp_pa
     assert set(store.load_task(tmp_path, task, sample=False)) == {"chi"}
 
 
-def test_a_finished_scan_keeps_each_sample_once_and_resumes_from_results(tmp_path):
-    """After a scan, tasks/ holds no sample (results.nc does); a rerun reads the samples
-    from results.nc and gives the same Dataset; with results.nc deleted too, the runs that
-    kept a sample run again (and only those), to the same results."""
-    from rgflow.scan import run_scan
+def test_a_finished_scan_keeps_each_number_once_and_resumes_from_results(tmp_path):
+    """After a scan, tasks/ holds only markers (results.nc holds every number); a rerun
+    reads the runs from results.nc and gives the same Dataset without running any; with
+    results.nc deleted too, every run runs again, to the same results."""
+    from rgflow.scan import execute, run_scan
     from rgflow.scan.run import checked_spec
 
     grid = dict(dims=[2], ensembles=["near_fpa"], eps=[0.01], offset=[0.0], n=256,
                 generations=3, replicas=2)
     out = tmp_path / "scan"
     first = run_scan(out=out, **grid)
+    tasks = tasks_of(checked_spec(None, **grid))
     assert not list((out / "tasks").glob("*.sample.npz"))
+    for task in tasks:
+        with np.load(store.task_path(out, task)) as raw:
+            assert raw.files == [store.IN_RESULTS]
+        assert store.has_result(out, task)
     ran: list = []
-    again = run_scan(out=out, on_done=ran.append, **grid)
-    assert store.same_results(first, again)
-    assert first["sample_rows"].identical(again["sample_rows"])
-    (out / store.RESULTS_NAME).unlink()
-    keepers = [t for t in tasks_of(checked_spec(None, **grid))
-               if store.keeps_sample(t)]
-    assert keepers and not any(store.has_result(out, t) for t in keepers)
-    third = run_scan(out=out, **grid)
-    assert store.same_results(first, third)
+    real = execute.run_task
+    execute.run_task = lambda *a, **k: ran.append(a) or real(*a, **k)
+    try:
+        again = run_scan(out=out, **grid)
+        assert ran == []  # every run read back from results.nc
+        assert store.same_results(first, again)
+        assert first["sample_rows"].identical(again["sample_rows"])
+        (out / store.RESULTS_NAME).unlink()
+        assert not any(store.has_result(out, t) for t in tasks)
+        third = run_scan(out=out, **grid)
+        assert len(ran) == len(tasks)
+        assert store.same_results(first, third)
+    finally:
+        execute.run_task = real

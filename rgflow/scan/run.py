@@ -172,9 +172,11 @@ def run_scan(
         ds.attrs["escalation_rounds"] = rounds
         if out is not None:
             store.write_results(folder / store.RESULTS_NAME, ds)
-            # results.nc holds every population sample now: one copy on disk (a rerun reads
-            # them from it)
-            store.drop_samples(folder, tasks + escalation_tasks(spec, [p for p, _ in extra]))
+            # results.nc holds every number of every run now: one copy on disk (a rerun
+            # reads the runs from it)
+            store.release_to_results(
+                folder, tasks + escalation_tasks(spec, [p for p, _ in extra])
+            )
         return ds
     finally:
         if out is None:

@@ -3,10 +3,12 @@
 Layout of an output folder::
 
     OUT/scan.json          the scan's parameters (a folder belongs to one scan)
-    OUT/tasks/KEY.npz      one finished run each (written atomically; resumption skips them)
-    OUT/tasks/KEY.sample.npz  the population sample of a run that keeps one (replica 0 of N),
-                           until ``results.nc`` holds it: then it is removed (one copy of
-                           every population on disk); a rerun takes it from ``results.nc``
+    OUT/tasks/KEY.npz      one finished run each (written atomically; resumption skips them);
+                           once ``results.nc`` holds its numbers, a marker of a few bytes
+                           (a rerun reads the run from ``results.nc``: every number is on
+                           disk once; with ``results.nc`` deleted, the runs run again)
+    OUT/tasks/KEY.sample.npz  the population sample (float32) of a run that keeps one
+                           (replica 0 of N), until ``results.nc`` holds it
     OUT/tasks/KEY.claim    the process running that task now (host, pid, start time)
     OUT/results.nc         the assembled xarray.Dataset (h5netcdf), written atomically
 
@@ -41,13 +43,19 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from rgflow import verdicts as vd
 from rgflow.errors import InputError
 from rgflow.files import atomic as rio
 from rgflow.files.arrays import load_failure
 from rgflow.files.netcdf import read_netcdf, write_netcdf
 from rgflow.scan.dataset import check_scan
 from rgflow.scan.spec import ScanSpec, Task
-from rgflow.scan.tasks import SAMPLE_DTYPE, sample_generations
+from rgflow.scan.tasks import (
+    GENERATION_VARIABLES,
+    QUANTILE_VARIABLES,
+    SAMPLE_DTYPE,
+    sample_generations,
+)
 
 RESULTS_NAME = "results.nc"
 MANIFEST_NAME = "scan.json"
@@ -144,14 +152,29 @@ def _read_npz(path: Path) -> dict[str, np.ndarray] | None:
         raise _damaged_task(path, load_failure(exc)) from None
 
 
+#: Key of a task file that only marks its run finished: its arrays are in ``results.nc``.
+IN_RESULTS = "in_results"
+
+
+def _is_marker(path: Path) -> bool | None:
+    """Whether a task file is a marker (its arrays in ``results.nc``); None if unreadable."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return IN_RESULTS in data.files
+    except FileNotFoundError:
+        return False
+    except Exception:
+        return None
+
+
 def load_task(out: Path, task: Task, *, sample: bool = True) -> dict[str, np.ndarray] | None:
     """A finished task's arrays, or None if it has not run.
 
-    ``sample``: with the task's population sample (if it keeps one), from its sample file or,
-    once that is removed, from the folder's ``results.nc`` (the same stored numbers);
-    ``False`` reads the statistics only (to tell whether the task has finished).
-
-    A task whose sample is lost (see :func:`has_result`) has not run: None.
+    Read from its task file and, if it keeps one, its sample file; once ``results.nc``
+    holds them (:func:`release_to_results`), from ``results.nc`` (the same stored numbers).
+    ``sample=False`` leaves the population sample out (to tell whether the task has
+    finished).  A task whose numbers are lost (``results.nc`` deleted after its files were
+    released) has not run: None (the next run runs it again).
 
     Raises
     ------
@@ -166,6 +189,10 @@ def load_task(out: Path, task: Task, *, sample: bool = True) -> dict[str, np.nda
     arrays = _read_npz(path)
     if arrays is None:
         return None
+    if IN_RESULTS in arrays:
+        arrays = arrays_from_results(out, task, sample=sample)
+        if arrays is None:
+            return None
     chi = arrays.get("chi")
     if chi is None or chi.ndim != 2 or chi.shape[0] != task.generations + 1:
         got = "no 'chi'" if chi is None else f"'chi' of shape {chi.shape}"
@@ -173,24 +200,26 @@ def load_task(out: Path, task: Task, *, sample: bool = True) -> dict[str, np.nda
     if sample and keeps_sample(task) and "sample_rows" not in arrays:
         stored = _read_npz(sample_path(out, task))
         if stored is None:
-            stored = sample_from_results(out, task)
+            stored = arrays_from_results(out, task)
         if stored is None or "sample_rows" not in stored:
             raise _damaged_task(
                 path, f"its population sample is neither in {sample_path(out, task).name} "
                 f"nor in {RESULTS_NAME}"
             )
-        arrays.update(stored)
+        arrays.update({k: stored[k] for k in SAMPLE_ARRAYS})
     if "sample_rows" in arrays:
         arrays["sample_rows"] = _pad_sample(arrays["sample_rows"])
     return arrays
 
 
 _RESULTS_CACHE: dict[tuple, dict[str, np.ndarray]] = {}
+#: What a task's arrays are rebuilt from (with the point coordinates).
+_TASK_VARIABLES = QUANTILE_VARIABLES + GENERATION_VARIABLES + ("landmark_distance",)
 
 
-def _results_samples(path: Path) -> dict[str, np.ndarray] | None:
-    """The point coordinates and samples of a folder's ``results.nc`` (read once per version
-    of the file: a rerun looks up every task's sample in it)."""
+def _results_arrays(path: Path) -> dict[str, np.ndarray] | None:
+    """The point coordinates and per-run variables of a folder's ``results.nc`` (read once
+    per version of the file: a rerun looks up every task in it)."""
     try:
         stat = path.stat()
     except FileNotFoundError:
@@ -203,19 +232,22 @@ def _results_samples(path: Path) -> dict[str, np.ndarray] | None:
                 if "sample_generation" not in ds["sample_rows"].dims:
                     return None
                 names = ("dim", "ensemble", "eps", "offset", "n", "schedule", "mode",
-                         "generations", "sample_generation", "sample_rows")
-                _RESULTS_CACHE[key] = {k: np.asarray(ds[k].values) for k in names}
-        except Exception:  # a damaged or foreign results.nc: no sample is taken from it
+                         "generations", "sample_generation", "sample_rows", "landmark")
+                _RESULTS_CACHE[key] = {k: np.asarray(ds[k].values)
+                                       for k in names + _TASK_VARIABLES}
+        except Exception:  # a damaged or foreign results.nc: nothing is taken from it
             return None
     return _RESULTS_CACHE[key]
 
 
-def sample_from_results(out: Path, task: Task) -> dict[str, np.ndarray] | None:
-    """A task's population sample as its sample file held it, read from the folder's
-    ``results.nc`` (None if that file is missing, unreadable or lacks it)."""
-    ds = _results_samples(out / RESULTS_NAME)
+def arrays_from_results(out: Path, task: Task, *, sample: bool = True
+                        ) -> dict[str, np.ndarray] | None:
+    """A task's arrays as its files held them (the population sample unpadded, as its sample
+    file), read from the folder's ``results.nc``; None if that file is missing, unreadable
+    or lacks the task."""
+    ds = _results_arrays(out / RESULTS_NAME)
     if ds is None or ds["sample_rows"].dtype != SAMPLE_DTYPE:
-        return None  # (an older file at another precision: not the sample file's numbers)
+        return None  # (an older file at another precision: not the task files' numbers)
     p = task.point
     match = np.ones(ds["dim"].shape[0], bool)
     for name, value in (("dim", p.dim), ("ensemble", p.ensemble), ("eps", p.eps),
@@ -223,40 +255,64 @@ def sample_from_results(out: Path, task: Task) -> dict[str, np.ndarray] | None:
                         ("mode", p.mode), ("generations", task.generations)):
         match &= ds[name] == value
     found = np.flatnonzero(match)
-    kept = sample_generations(task.generations)
-    have = ds["sample_generation"]
-    members = min(task.sample_size, task.n)
-    if found.size == 0 or not np.isin(kept, have).all() or ds["sample_rows"].shape[2] < members:
+    if found.size == 0 or task.replica >= ds["chi"].shape[2]:
         return None
-    c, m = SAMPLE_BLOCK[p.dim]
-    rows = ds["sample_rows"][int(found[0])][np.searchsorted(have, kept), :members, :c, :m]
-    return {"sample_rows": np.ascontiguousarray(rows), "sample_generation": kept}
+    i, g = int(found[0]), task.generations + 1
+    run = (i, task.pool, task.replica, slice(0, g))
+    arrays = {name: np.ascontiguousarray(ds[name][run])
+              for name in QUANTILE_VARIABLES + GENERATION_VARIABLES}
+    names = list(ds["landmark"])
+    index = [names.index(k) for k in vd.landmark_names(p.dim)]
+    arrays["landmark_distance"] = np.ascontiguousarray(ds["landmark_distance"][run][:, index])
+    if sample and keeps_sample(task):
+        kept = sample_generations(task.generations)
+        have = ds["sample_generation"]
+        members = min(task.sample_size, task.n)
+        if not np.isin(kept, have).all() or ds["sample_rows"].shape[2] < members:
+            return None
+        c, m = SAMPLE_BLOCK[p.dim]
+        rows = ds["sample_rows"][i][np.searchsorted(have, kept), :members, :c, :m]
+        arrays["sample_rows"] = np.ascontiguousarray(rows)
+        arrays["sample_generation"] = kept
+    return arrays
 
 
 def has_result(out: Path, task: Task) -> bool:
-    """Whether a task has finished and its result can be read back whole: its statistics
-    file and, if it keeps a sample, that sample (its file, the statistics file of an older
-    version, or ``results.nc``).  A task whose sample is lost (``results.nc`` deleted after
-    its sample file was removed) has not: the next run runs it again."""
+    """Whether a task has finished and its result can be read back whole: its task file
+    and, if it keeps a sample, that sample (its file, the task file of an older version, or
+    ``results.nc``); a released task file (:func:`release_to_results`) with its arrays in
+    ``results.nc``.  A task whose numbers are lost (``results.nc`` deleted after release)
+    has not: the next run runs it again."""
     path = task_path(out, task)
     if not path.exists():
         return False
-    if not keeps_sample(task) or sample_path(out, task).exists():
-        return True
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if "sample_rows" in data.files:
-                return True
-    except Exception:
+    marker = _is_marker(path)
+    if marker is None:
         return True  # damaged: load_task names it
-    return sample_from_results(out, task) is not None
+    if not marker and (not keeps_sample(task) or sample_path(out, task).exists()):
+        return True
+    if not marker:
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if "sample_rows" in data.files:
+                    return True  # an older version's task file holds its sample
+        except Exception:
+            return True
+    return arrays_from_results(out, task) is not None
 
 
-def drop_samples(out: Path, tasks: Sequence[Task]) -> None:
-    """Remove the sample files of ``tasks`` (call once ``results.nc`` holds their samples)."""
+def release_to_results(out: Path, tasks: Sequence[Task]) -> None:
+    """Once ``results.nc`` holds every number of ``tasks``: remove their sample files and
+    replace each task file by a marker (its run is finished; its arrays are read from
+    ``results.nc``), so that each number is stored once.  Resumption is unchanged: a rerun
+    reads the tasks from ``results.nc``; without it, it runs them again."""
+    marker = {IN_RESULTS: np.array(1, np.int8)}
     for task in tasks:
         with contextlib.suppress(FileNotFoundError):
             sample_path(out, task).unlink()
+        path = task_path(out, task)
+        if _is_marker(path) is False and path.exists():
+            rio.atomic_write(path, lambda fh: np.savez_compressed(fh, **marker))
 
 
 def _damaged_task(path: Path, what: str) -> InputError:
