@@ -75,7 +75,7 @@ from rgflow import ensembles as ens
 from rgflow import representation as rep
 from rgflow.errors import InputError
 from rgflow.representation import isotropic_fraction_rows
-from rgflow.results import point_info, sample_history
+from rgflow.results import point_info, sample_history, trusted_generation
 
 #: Invariant-set classes with a centred chart.
 CLASSES = ("fpa", "pressureless")
@@ -553,6 +553,7 @@ def trajectories_from_scan(ds, points: Sequence[int] | None = None) -> list[Mome
             continue
         traj = moment_trajectory(sample_history(ds, i), cls, info["label"], info["schedule"])
         traj.extra["point"] = i
+        traj.extra["trusted"] = trusted_generation(ds, i)  # None: the file does not say
         out.append(traj)
     return out
 

@@ -186,3 +186,15 @@ def readable_log_axis(axis, scale: str, lo: float, hi: float, max_labels: int = 
     axis.set_major_locator(FixedLocator(ticks))
     axis.set_major_formatter(FuncFormatter(tick_label))
     axis.set_minor_formatter(NullFormatter())
+
+
+def generations_text(generations) -> str:
+    """Generations in words (what a figure says it draws): consecutive runs as ``0-12``, the
+    rest listed (``0-12, 22, 32, 42``)."""
+    gens = sorted(int(g) for g in generations)
+    parts, start = [], gens[0]
+    for prev, g in zip(gens, gens[1:] + [None], strict=True):
+        if g is None or g != prev + 1:
+            parts.append(f"{start}" if start == prev else f"{start}-{prev}")
+            start = g
+    return ", ".join(parts)

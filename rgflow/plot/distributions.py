@@ -11,7 +11,7 @@ from matplotlib.ticker import NullLocator
 
 from rgflow.moments import as_history, chi_of
 from rgflow.plot import projection as pj
-from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, new_grid, styled
+from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, generations_text, new_grid, styled
 
 #: chi is clipped into [CHI_FLOOR, 1 - CHI_FLOOR] for the logit axis (counts are kept).
 CHI_FLOOR = 1e-12
@@ -22,18 +22,6 @@ QUANTILE_LABELS = {0.5: "median", 0.1: "10 / 90 %", 0.01: "1 / 99 %"}
 def _span(values) -> str:
     lo, hi = int(min(values)), int(max(values))
     return f"{lo}" if lo == hi else f"{lo}-{hi}"
-
-
-def _generations_text(generations) -> str:
-    """The sampled generations in words: consecutive runs as ``0-12``, the rest listed
-    (``0-12, 22, 32, 42``)."""
-    gens = sorted(int(g) for g in generations)
-    parts, start = [], gens[0]
-    for prev, g in zip(gens, gens[1:] + [None], strict=True):
-        if g is None or g != prev + 1:
-            parts.append(f"{start}" if start == prev else f"{start}-{prev}")
-            start = g
-    return ", ".join(parts)
 
 
 def _sample_text(hist: GenerationHistogram, stats) -> str:
@@ -245,7 +233,7 @@ def plot_distributions(
                        label=f"past the trusted horizon (g > {trusted})" if k == 0 else None)
         flat[0].legend(title=source, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=3,
                        frameon=False, handlelength=1.8, columnspacing=1.0)
-    drawn = _generations_text(hist.generations)
+    drawn = generations_text(hist.generations)
     flat[0].rgflow_generations_text = drawn
     fig.text(0.995, 0.995, f"generations drawn: {drawn} (blank columns: no sample stored)",
              ha="right", va="top", fontsize=7, color="0.3", gid="drawn-generations")

@@ -200,6 +200,7 @@ def point_plane(ds, point: int, history=None, *, axes=None):
         axes=axes,
         title=point_info(ds, point)["label"],
         population_n=_population_n(ds, point),
+        trusted=trusted_generation(ds, point),
     )
 
 

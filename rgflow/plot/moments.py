@@ -28,7 +28,7 @@ from rgflow.moments import (
     spread_of,
     with_initial_offset,
 )
-from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, new_axes, styled
+from rgflow.plot._style import CATEGORY_CYCLE, OKABE_ITO, generations_text, new_axes, styled
 
 #: The d = 2 transverse chart coordinate of each class (``rgflow.moments.COORDINATE_NAMES``),
 #: in words and typeset: what the off-set mean measures.
@@ -121,6 +121,7 @@ def plot_moment_flow(
 
     y_all = np.concatenate([y_of(t, t.mean) for t in trajectories])
     handles = []
+    any_late = False
     can_predict = analytic and all(t.normals is not None for t in trajectories)
     if can_predict and background and not relative:
         ref = max(trajectories, key=lambda t: float(t.spread[0]))  # family spans the x range
@@ -171,6 +172,12 @@ def plot_moment_flow(
             gid=f"mc:{t.label}",
         )
         handles.append(line)
+        horizon = t.extra.get("trusted")
+        late = (np.asarray(t.generations) > horizon) if horizon is not None else None
+        if late is not None and np.any(late):  # past the trusted horizon: hollow, as the cobweb
+            ax.plot(x[late], y[late], "o", ms=5, mfc="white", mec=colour, mew=1.0, zorder=3.5,
+                    gid=f"untrusted:{t.label}")
+            any_late = True
         err = t.offset_se(relative) if errors else None
         if err is not None:
             ax.errorbar(
@@ -234,6 +241,13 @@ def plot_moment_flow(
             handles.append(
                 Line2D([], [], color="0.82", lw=0.8, label="recursion, other initial means")
             )
+    if any_late:
+        handles.append(Line2D([], [], marker="o", ls="none", ms=5, mfc="white", mec="0.3",
+                              label="hollow: past the trusted horizon (N and N/4 disagree)"))
+    gens = sorted({int(g) for t in trajectories for g in t.generations})
+    handles.append(
+        Line2D([], [], color="none", label=f"generations drawn: {generations_text(gens)}")
+    )
     if errors and any(t.counts is not None for t in trajectories):
         handles.append(
             Line2D([], [], color="0.3", marker="|", ls="none", ms=8, label="±1 SE of the medians")

@@ -9,11 +9,20 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from rgflow.errors import InputError
 from rgflow.moments import as_history
 from rgflow.plot import projection as pj
-from rgflow.plot._style import OKABE_ITO, SEQUENTIAL, generation_colours, new_axes, new_grid, styled
+from rgflow.plot._style import (
+    OKABE_ITO,
+    SEQUENTIAL,
+    generation_colours,
+    generations_text,
+    new_axes,
+    new_grid,
+    styled,
+)
 
 #: chi values of the thin guide circles.
 CHI_GUIDES = (0.9, 0.1)
@@ -158,9 +167,10 @@ def draw_plane_frame(ax, labels: bool = True) -> dict:
         marker="*",
         ms=11,
         ls="none",
-        mfc=OKABE_ITO["orange"],
-        mec="black",
-        mew=0.6,
+        mfc="none",  # hollow: a population gathered at the centre stays visible through it
+        mec=OKABE_ITO["orange"],
+        mew=1.4,
+        zorder=4,
         label="pressureless, q ∝ I",
     )
     # principal-axis angle on the rim: theta = phi / 2
@@ -319,6 +329,7 @@ def plot_constraint_plane(
     title: str | None = None,
     max_points: int = 1500,
     population_n: int | Mapping[int, int] | None = None,
+    trusted: int | None = None,
 ):
     """Populations of d = 2 constraints on the constraint plane (RP^2 as an equal-area disk).
 
@@ -346,6 +357,15 @@ def plot_constraint_plane(
         most ``--sample-size`` members, default 1024, of a population of ``N``).  Panel titles
         then read ``sample of M of N = ...``; without it they give the number of members
         drawn, ``M members``.
+    trusted : int, optional
+        Last trusted generation (a scan's ``trusted_generations``): panels of later
+        generations are marked past the trusted horizon (title, dashed grey frame, gid
+        ``past-horizon``), as the cobweb draws such map points hollow.
+
+    A zoomed panel has ticks in disk coordinates (its scale; the labelled circles of constant
+    chi give the physical one); the pressureless star is hollow, so that a population gathered
+    at the centre is never hidden under it; the legend names only the landmarks inside a
+    frame; the figure says which generations it draws of those available.
 
     Returns
     -------
@@ -402,12 +422,19 @@ def plot_constraint_plane(
     else:  # no member inside any frame (a given window): empty panels, stated below
         norm = LogNorm(vmin=1e-2, vmax=1.0)
     mesh = None
+    visible: dict[str, Line2D] = {}  # landmarks inside some panel's frame (for the legend)
     for ax, gen in zip(flat, generations, strict=False):
         mesh = _draw_density(ax, dens[gen], norm, cmap)
         window = windows[gen]
         artists = draw_plane_frame(ax, labels=ax is flat[0] and window is None)
         ax.rgflow_density = dens[gen]
-        ax.set_title(f"generation {gen}\n{_size_text(dens[gen].n, gen, population_n)}")
+        past = trusted is not None and gen > trusted
+        ax.set_title(f"generation {gen}" + (" (past the trusted horizon)" if past else "")
+                     + f"\n{_size_text(dens[gen].n, gen, population_n)}",
+                     color="0.35" if past else "black")
+        for name, artist in artists.items():
+            if name in LANDMARK_RADII and _in_frame(LANDMARK_RADII[name], window):
+                visible.setdefault(name, artist)
         if window is not None:
             ax.set_xlim(window[0], window[1])
             ax.set_ylim(window[2], window[3])
@@ -415,18 +442,51 @@ def plot_constraint_plane(
             for side in ax.spines.values():
                 side.set_visible(True)
                 side.set_color("0.5")
+            # the zoomed panel's scale: ticks in disk coordinates
+            for axis in (ax.xaxis, ax.yaxis):
+                axis.set_major_locator(MaxNLocator(3))
+            ax.tick_params(labelsize=6, length=2.5, pad=1.5, colors="0.3")
             outside = dens[gen].n_outside
             ax.set_xlabel(
                 f"zoom ×{2 / (window[1] - window[0]):.0f}: {_percent(outside, dens[gen].n)} "
                 f"of the\n{dens[gen].n} drawn are outside the frame"
             )
-    handles = [artists["fpa"], artists["parabolic"], artists["pressureless"]]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
+        if past:
+            for side in ax.spines.values():
+                side.set_visible(True)
+                side.set_color("0.45")
+                side.set_linestyle("--")
+                side.set_gid("past-horizon")
+    order = ("fpa", "parabolic", "pressureless")
+    handles = [visible[name] for name in order if name in visible]
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
+    drawn = ", ".join(str(g) for g in generations)
+    note = f"generations drawn: {drawn} (of {generations_text(available)} available)"
+    if trusted is not None:
+        note += f"; trusted up to generation {trusted}"
+
     cbar = fig.colorbar(mesh, ax=list(flat[: len(generations)]), shrink=0.85)
     cbar.set_label("density / uniform on RP²")
-    if title:
-        fig.suptitle(title)
+    heading = fig.suptitle(f"{title}\n{note}" if title else note, fontsize=9)
+    heading.set_gid("generations-drawn")
     return fig, flat[: len(generations)]
+
+
+#: Radii of the landmarks in the disk (the FPA rim, the parabolic circle, the centre).
+LANDMARK_RADII = {"fpa": float(pj.radius_of_chi(0.0)), "parabolic": pj.PARABOLIC_RADIUS,
+                  "pressureless": 0.0}
+
+
+def _in_frame(radius: float, window) -> bool:
+    """Whether the circle of ``radius`` about the centre (the centre itself for 0) passes
+    through a zoom ``window`` (always on a whole-disk panel, ``window=None``)."""
+    if window is None:
+        return True
+    x0, x1, y0, y1 = window
+    near = math.hypot(min(max(0.0, x0), x1), min(max(0.0, y0), y1))
+    far = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
+    return near <= radius <= far
 
 
 def _size_text(drawn: int, generation: int, population_n) -> str:

@@ -184,3 +184,24 @@ def test_moment_flow_axes_speak_physics_not_code():
             assert "xi_" not in plain and "ξ_" not in plain and "(tr C)" not in plain, text
             for math_text in re.findall(r"\$[^$]*\$", text):  # and the rest typesets
                 MathTextParser("path").parse(math_text)
+
+
+def test_moment_points_past_the_trusted_horizon_are_hollow(scan_ds):
+    """As the cobweb: filled markers up to the file's trusted horizon, hollow ones after it
+    (their own artist), and the legend says which generations are drawn."""
+    trajs = [t for t in moments.trajectories_from_scan(scan_ds) if t.dim == 2 and t.cls == "fpa"]
+    for t in trajs:
+        assert t.extra["trusted"] == results.trusted_generation(scan_ds, t.extra["point"])
+        t.extra["trusted"] = 1  # a short horizon: some points lie past it
+    fig, ax = plot_moment_flow(trajs)
+    for t in trajs:
+        late = np.asarray(t.generations) > 1
+        hollow = next(ln for ln in ax.get_lines() if ln.get_gid() == f"untrusted:{t.label}")
+        np.testing.assert_allclose(hollow.get_xdata(), t.spread[late])
+        np.testing.assert_allclose(hollow.get_ydata(), t.offset[late])
+        assert hollow.get_markerfacecolor() == "white"
+    texts = [tx.get_text() for tx in ax.get_legend().get_texts()]
+    assert any(tx.startswith("hollow: past the trusted horizon") for tx in texts)
+    gens = sorted({int(g) for t in trajs for g in t.generations})
+    assert f"generations drawn: {gens[0]}-{gens[-1]}" in texts or any(
+        tx.startswith("generations drawn: ") for tx in texts)

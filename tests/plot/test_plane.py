@@ -132,3 +132,50 @@ def test_plane_bad_input(history):
         plane.plot_constraint_plane(history, style="hexagons")
     with pytest.raises(ValueError, match="window"):
         plane.plot_constraint_plane(history, window="zoom")
+
+
+@pytest.fixture(scope="module")
+def contracted():
+    """A near-pressureless population that contracts onto the centre (zoomed panels)."""
+    return population_history(2, "near_pressureless", 3000, 8, seed=1, eps=0.05)
+
+
+def test_zoomed_panels_have_a_scale_and_the_star_hides_nothing(contracted):
+    from matplotlib.colors import to_rgba
+
+    from tests.plot.ticks import visible_tick_labels
+
+    fig, axes = plane.plot_constraint_plane(contracted, [0, 6, 8])
+    for ax in axes:
+        assert ax.rgflow_density.kind == "cartesian"  # zoomed around the centre
+        # its scale: tick labels on both axes, inside the frame's range
+        assert len(visible_tick_labels(fig, ax.xaxis)) >= 2
+        assert len(visible_tick_labels(fig, ax.yaxis)) >= 2
+        star = next(ln for ln in ax.get_lines() if ln.get_label() == "pressureless, q ∝ I")
+        assert to_rgba(star.get_markerfacecolor())[3] == 0.0  # hollow: the density shows
+        mesh = ax.collections[0]
+        assert mesh.get_array().count() > 0  # members are drawn in the star's frame
+
+
+def test_the_legend_names_only_landmarks_inside_a_frame(contracted, history):
+    fig, _ = plane.plot_constraint_plane(contracted, [6, 8])
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["pressureless, q ∝ I"]
+    fig, _ = plane.plot_constraint_plane(history, [0, 4], window=None)
+    (legend,) = fig.legends
+    assert len(legend.get_texts()) == 3  # the whole disk holds all three
+
+
+def test_panels_past_the_trusted_horizon_are_marked_and_the_generations_named(history):
+    fig, axes = plane.plot_constraint_plane(history, [0, 2, 4], trusted=2)
+    for ax, gen in zip(axes, [0, 2, 4], strict=True):
+        past = gen > 2
+        assert ("past the trusted horizon" in ax.get_title()) == past
+        marked = [s for s in ax.spines.values() if s.get_gid() == "past-horizon"]
+        assert bool(marked) == past
+        assert all(s.get_linestyle() == "--" and s.get_visible() for s in marked)
+    note = fig._suptitle
+    assert note.get_gid() == "generations-drawn"
+    text = note.get_text()
+    assert "generations drawn: 0, 2, 4 (of 0-4 available)" in text
+    assert "trusted up to generation 2" in text
