@@ -28,6 +28,8 @@ from rgflow.blockmap import (  # noqa: E402
 )
 from rgflow.ensembles import ENSEMBLES  # noqa: E402
 from rgflow.homogenize import Homogenized  # noqa: E402
+from rgflow.notices import CompileNotice  # noqa: E402
+from rgflow.notices import install as _install_compile_notice
 from rgflow.pool import PoolResult, run_pool  # noqa: E402
 from rgflow.representation import (  # noqa: E402
     admits_compressive_stress,
@@ -47,7 +49,10 @@ from rgflow.representation import (  # noqa: E402
 )
 from rgflow.scan import ScanSpec, run_scan  # noqa: E402
 
+_install_compile_notice()  # the first compile of a kernel says so, once (rgflow.notices)
+
 __all__ = [
+    "CompileNotice",
     "ENSEMBLES",
     "DegenerateJoinError",
     "Homogenized",

@@ -128,3 +128,61 @@ def test_compile_markers_are_kernels_that_exist():
     markers |= {m for ms in warmup.MARKERS.values() for m in ms}
     assert markers <= names, markers - names
     assert set(warmup.COMMAND_MARKERS) == {"demo", "stability", "homogenize", "response"}
+
+
+def _compile_in_rgflow_module():
+    """Compile a tiny kernel whose module is inside rgflow (a fresh one each call: a real
+    numba compile, as the first call of an rgflow kernel does)."""
+    import types
+
+    import numba
+
+    module = types.ModuleType("rgflow._compile_probe")
+
+    def probe(x):
+        return x + 1.0
+
+    probe.__module__ = module.__name__
+    return numba.njit(cache=False)(probe)(1.0)
+
+
+def test_the_first_compile_from_the_api_says_so_once_as_a_warning(monkeypatch):
+    """rgflow.notices: a CompileNotice through warnings (the numerics print nothing), on the
+    first compile of an rgflow kernel only, attributed to the caller's line."""
+    import warnings
+
+    import numba
+
+    from rgflow import notices
+
+    notices.install()
+    monkeypatch.setitem(notices._state, "said", False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        numba.njit(cache=False)(lambda x: x * 2.0)(1.0)  # not rgflow's: no notice
+        assert not [w for w in caught if issubclass(w.category, notices.CompileNotice)]
+        _compile_in_rgflow_module()
+        _compile_in_rgflow_module()  # a second compile: no second notice
+    import rgflow
+
+    assert rgflow.CompileNotice is notices.CompileNotice
+    said = [w for w in caught if issubclass(w.category, rgflow.CompileNotice)]
+    assert len(said) == 1, [str(w.message) for w in caught]
+    assert "compiling the numba kernels" in str(said[0].message)
+    assert said[0].filename == __file__  # the caller's line, not numba's
+
+
+def test_the_command_line_silences_the_api_notice(monkeypatch, tmp_path, capsys):
+    """The rgflow command announces compiles in its own words (announce_compile): no
+    second message from the API's notice."""
+    import warnings
+
+    from rgflow import notices
+
+    notices.install()
+    monkeypatch.setitem(notices._state, "said", False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert cli.main(["show", str(tmp_path / "missing.nc")]) == 2
+        _compile_in_rgflow_module()
+    assert not [w for w in caught if issubclass(w.category, notices.CompileNotice)]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+from rgflow import notices
 from rgflow.cli import demo, homogenize, plot, response, scan, show, stability
 from rgflow.cli._args import Parser
 from rgflow.errors import InputError
@@ -46,6 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = "--debug" in argv
     if debug:  # accepted anywhere on the line, not only before the command
         argv = ["--debug"] + [a for a in argv if a != "--debug"]
+    notices.silence()  # the command announces its compiles itself (announce_compile)
     try:
         args = parser.parse_args(argv)
         return int(args.func(args))
