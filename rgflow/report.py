@@ -255,7 +255,9 @@ def homogenize_report(ds) -> str:
 
 def stability_report(ds) -> str:
     """Plain-text stability table (:func:`rgflow.stability.stability_table`), one row per
-    fixed point x perturbation x schedule: rate +- se, route, window, horizon, verdict."""
+    fixed point x perturbation x schedule: rate +- se, route, window, horizon, verdict; under
+    a row whose verdict is neutral only for want of replicas, its reason (more replicas
+    needed, and how many)."""
     header = (f"{'d':>1s} {'fixed point':17s} {'perturbation':22s} {'schedule':16s} "
               f"{'rate/gen':>9s} {'se':>7s} {'exact':>7s} {'route':5s} {'window':>7s} "
               f"{'horizon':>7s} {'linear':6s} verdict")
@@ -270,6 +272,9 @@ def stability_report(ds) -> str:
             f"{str(r.route.values):5s} "
             f"{int(r.window_start):>3d}-{int(r.window_stop):<3d} {int(r.horizon):>7d} "
             f"{'yes' if bool(r.linear) else 'no':6s} {str(r.verdict.values)}")
+        reason = str(r.reason.values) if "reason" in r else ""
+        if reason.startswith("more replicas needed"):  # neutral only for want of replicas
+            lines.append(f"  -> {reason}")
     lines.append("")
     lines.append("rule: " + str(ds.attrs.get("table_rule", "")))
     lines.append("verdict: " + str(ds.attrs.get("verdict_rule", "")))

@@ -118,6 +118,60 @@ def rate_verdict(rate: float, se: float, trusted: bool = True,
     return "neutral"
 
 
+#: Most replicas :func:`replicas_to_decide` looks at (the scan's upper limit of replicas).
+MAX_REPLICAS: Final = 64
+
+
+def replicas_to_decide(rate: float, se: float, replicas: int | None) -> int | None:
+    """Fewest replicas whose Student-t threshold (:func:`rate_threshold`) a *neutral* rate
+    would clear at the same standard error, if more than ``replicas``; None when more
+    replicas would not decide it (the rate is within its threshold at any number up to
+    :data:`MAX_REPLICAS`, or within :data:`RATE_RESOLUTION` of zero) or the verdict is not
+    neutral.  The standard error of a mean shrinks as 1/sqrt(k): the count is an upper
+    bound."""
+    if replicas is None or rate_verdict(rate, se, replicas=replicas) != "neutral":
+        return None
+    margin = abs(rate) - RATE_RESOLUTION
+    if not (margin > 0 and se > 0):
+        return None
+    for k in range(max(replicas, 1) + 1, MAX_REPLICAS + 1):
+        if rate_threshold(k) * se < margin:
+            return k
+    return None
+
+
+def rate_verdict_reason(rate: float, se: float, trusted: bool = True,
+                        replicas: int | None = None) -> str:
+    """The verdict of :func:`rate_verdict` in one sentence with the numbers that decided it.
+
+    A *neutral* verdict that only the Student-t threshold of too few replicas gives (the rate
+    is many standard errors from zero, yet fewer than the threshold of ``replicas - 1``
+    degrees of freedom) says so and how many replicas would decide it, instead of reading
+    as a rate compatible with zero."""
+    verdict = rate_verdict(rate, se, trusted, replicas)
+    if verdict == "pool-limited":
+        return "pool-limited: the window of the fit reaches past the trusted horizon"
+    if verdict == "undecided":
+        return "undecided: the rate or its standard error is not finite"
+    z = rate_threshold(replicas)
+    over = f"over {replicas} replicas" if replicas is not None else "(normal threshold)"
+    ratio = abs(rate) / se if se > 0 else math.inf
+    where = (f"r = {rate:+.3g} +- {se:.2g} is {ratio:.3g} standard errors from zero; the "
+             f"threshold {over} is {z:.3g}")
+    if verdict == "stable":
+        return f"stable: {where} and r + z se < -{RATE_RESOLUTION:g}"
+    if verdict == "unstable":
+        return f"unstable: {where} and r - z se > +{RATE_RESOLUTION:g}"
+    more = replicas_to_decide(rate, se, replicas)
+    if more is not None:
+        side = "stable" if rate < 0 else "unstable"
+        return (f"more replicas needed to decide: {where} (Student-t of {replicas - 1} "
+                f"degree{'s' if replicas != 2 else ''} of freedom), so neutral by the rule; "
+                f"{more} replicas (threshold {rate_threshold(more):.3g}) would give {side} "
+                "at this standard error")
+    return f"neutral: {where}: the rate is compatible with zero"
+
+
 # ------------------------------------------------------------------------------ statistics
 def replica_interval(values: np.ndarray) -> tuple[float, float, float, float]:
     """Mean, standard error and 95 % Student-t interval over replicas (NaNs dropped)."""

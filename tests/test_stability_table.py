@@ -139,3 +139,21 @@ def test_cli_writes_the_table_with_provenance_and_resumes(tmp_path, capsys):
 def test_cli_bad_input_exits_2(tmp_path, capsys):
     assert main(["stability", "--n", "3", "--out", str(tmp_path)]) == 2
     assert "--n" in capsys.readouterr().err
+
+
+def test_every_row_has_its_reason_and_the_report_asks_for_more_replicas(table):
+    from rgflow.report import stability_report
+
+    for i in range(table.sizes["row"]):
+        r = table.isel(row=i)
+        assert str(r.reason.values) == vd.rate_verdict_reason(
+            float(r.rate), float(r.rate_error), replicas=int(r.verdict_replicas))
+    # a row that two replicas leave neutral (README example 6 before its fix)
+    few = table.isel(row=[0]).copy(deep=True)
+    few["rate"][0], few["rate_error"][0] = -0.344, 0.008
+    few["verdict"][0] = vd.rate_verdict(-0.344, 0.008, replicas=2)
+    few["reason"] = ("row", np.array([vd.rate_verdict_reason(-0.344, 0.008, replicas=2)]))
+    text = stability_report(few)
+    assert "neutral" in text and "-> more replicas needed to decide" in text
+    assert "3 replicas (threshold 9.92) would give stable" in text
+    assert "more replicas needed" not in stability_report(table)  # 3 replicas decide these

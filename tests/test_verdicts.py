@@ -290,3 +290,30 @@ def test_trusted_horizon_tolerance_ignores_differences_of_no_consequence():
     b = a + 1e-6  # significant (se 1e-7), meaningless
     assert vd.trusted_horizon(a, b) == 0
     assert vd.trusted_horizon(a, b, tolerance=1e-3) == 19
+
+
+def test_a_neutral_verdict_for_want_of_replicas_says_more_are_needed():
+    """README example 6 before its fix: replicas = 2, width rate -0.344 +- 0.008 (exact
+    -0.347): the Student-t threshold of one degree of freedom is 63.7 se, so the rule says
+    neutral; the reason says that more replicas are needed, and how many (the verdict word
+    stays in the vocabulary of rate_verdict's users)."""
+    from rgflow import verdicts as vd
+
+    assert vd.rate_threshold(2) == pytest.approx(63.657, abs=1e-3)
+    assert vd.rate_verdict(-0.344, 0.008, replicas=2) == "neutral"
+    assert vd.replicas_to_decide(-0.344, 0.008, 2) == 3
+    reason = vd.rate_verdict_reason(-0.344, 0.008, replicas=2)
+    assert reason.startswith("more replicas needed to decide")
+    assert "63.7" in reason and "3 replicas" in reason and "would give stable" in reason
+    assert vd.rate_verdict_reason(0.3, 0.01, replicas=2).endswith(
+        "would give unstable at this standard error")
+    # compatible with zero at any number of replicas: plainly neutral, no call for more
+    for rate, se in ((0.001, 0.01), (-0.344, 0.2), (5e-5, 1e-9)):
+        assert vd.replicas_to_decide(rate, se, 2) is None
+        assert vd.rate_verdict_reason(rate, se, replicas=2).startswith("neutral: ")
+    # decided verdicts and the others say what decided them
+    assert vd.rate_verdict_reason(-0.344, 0.008, replicas=4).startswith("stable: ")
+    assert vd.replicas_to_decide(-0.344, 0.008, 4) is None
+    assert vd.rate_verdict_reason(0.3, 0.01, replicas=4).startswith("unstable: ")
+    assert vd.rate_verdict_reason(0.3, math.nan).startswith("undecided")
+    assert vd.rate_verdict_reason(0.3, 0.01, trusted=False).startswith("pool-limited")

@@ -267,6 +267,10 @@ def stability_table(
             rec["verdict_replicas"] = verdict_replicas
             rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"],
                                              replicas=verdict_replicas)
+            # the verdict in one sentence: a neutral verdict that only too few replicas give
+            # says that more replicas are needed, and how many
+            rec["reason"] = vd.rate_verdict_reason(rec["rate"], rec["rate_error"],
+                                                   replicas=verdict_replicas)
             records.append(rec)
             if on_row is not None:
                 on_row(key, rec)
