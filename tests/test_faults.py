@@ -335,8 +335,11 @@ def test_damaged_task_file_is_named_and_rerun_after_deletion(tmp_path, tiny_refe
     else:  # a bit of the first array's (compressed) data, in its middle
         import zipfile
 
-        first, second = zipfile.ZipFile(victim).infolist()[:2]
-        data[second.header_offset - first.compress_size // 2] ^= 0x04
+        first = zipfile.ZipFile(victim).infolist()[0]
+        local = first.header_offset  # its local header: 30 bytes, the name, an extra field
+        names = int.from_bytes(data[local + 26 : local + 28], "little")
+        extra = int.from_bytes(data[local + 28 : local + 30], "little")
+        data[local + 30 + names + extra + first.compress_size // 2] ^= 0x04
         victim.write_bytes(bytes(data))
     res = rgflow_cli("scan", *TINY, "--out", str(out), "--workers", "1")
     assert res.returncode == 2, res.stderr
