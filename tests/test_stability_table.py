@@ -157,3 +157,15 @@ def test_every_row_has_its_reason_and_the_report_asks_for_more_replicas(table):
     assert "neutral" in text and "-> more replicas needed to decide" in text
     assert "3 replicas (threshold 9.92) would give stable" in text
     assert "more replicas needed" not in stability_report(table)  # 3 replicas decide these
+
+
+def test_rows_of_a_checkpoint_without_reasons_get_theirs(table):
+    """A checkpoint written before rows carried a reason resumes, each row with its reason."""
+    done = {}
+    stability_table(dims=(2,), cases=CASES[:1], on_row=done.__setitem__, **SMALL)
+    old = {key: {k: v for k, v in rec.items() if k != "reason"} for key, rec in done.items()}
+    resumed = stability_table(dims=(2,), cases=CASES[:1], completed=old, **SMALL)
+    for i in range(resumed.sizes["row"]):
+        r = resumed.isel(row=i)
+        assert str(r.reason.values) == vd.rate_verdict_reason(
+            float(r.rate), float(r.rate_error), replicas=int(r.verdict_replicas))

@@ -222,7 +222,12 @@ def stability_table(
                 continue
             key = row_key(case, schedule)
             if completed is not None and key in completed:
-                records.append(dict(completed[key]))
+                record = dict(completed[key])
+                if "reason" not in record:  # a row of an older checkpoint: its reason now
+                    record["reason"] = vd.rate_verdict_reason(
+                        record["rate"], record["rate_error"],
+                        replicas=record.get("verdict_replicas", replicas))
+                records.append(record)
                 continue
             window = case.window
             if window is not None and window[1] > generations:
