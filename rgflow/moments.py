@@ -76,7 +76,7 @@ from rgflow import representation as rep
 from rgflow import schedules as sch
 from rgflow.errors import InputError
 from rgflow.representation import isotropic_fraction_rows
-from rgflow.results import point_info, sample_history
+from rgflow.results import point_info, sample_history, trusted_generation
 
 #: Invariant-set classes with a centred chart.
 CLASSES = ("fpa", "pressureless")
@@ -563,6 +563,7 @@ def trajectories_from_scan(ds, points: Sequence[int] | None = None) -> list[Mome
             continue
         traj = moment_trajectory(sample_history(ds, i), cls, info["label"], info["schedule"])
         traj.extra["point"] = i
+        traj.extra["trusted"] = trusted_generation(ds, i)  # None: the file does not say
         out.append(traj)
     return out
 

@@ -154,7 +154,7 @@ def run_scan(
         n_workers, threads = parallel.plan_workers(len(tasks), workers)
         workers = n_workers if scheduler is None else workers
         if on_start is not None:
-            finished = sum(store.task_path(folder, t).exists() for t in tasks)
+            finished = sum(store.has_result(folder, t) for t in tasks)
             on_start(
                 ScanPlan(spec, folder, tasks, points, n_workers, threads, finished)
             )
@@ -174,6 +174,11 @@ def run_scan(
         ds.attrs["escalation_rounds"] = rounds
         if out is not None:
             store.write_results(folder / store.RESULTS_NAME, ds)
+            # results.nc holds every number of every run now: one copy on disk (a rerun
+            # reads the runs from it)
+            store.release_to_results(
+                folder, tasks + escalation_tasks(spec, [p for p, _ in extra])
+            )
         return ds
     finally:
         if out is None:

@@ -218,7 +218,12 @@ def stability_table(
                 continue
             key = row_key(case, schedule)
             if completed is not None and key in completed:
-                records.append(dict(completed[key]))
+                record = dict(completed[key])
+                if "reason" not in record:  # a row of an older checkpoint: its reason now
+                    record["reason"] = vd.rate_verdict_reason(
+                        record["rate"], record["rate_error"],
+                        replicas=record.get("verdict_replicas", replicas))
+                records.append(record)
                 continue
             window = case.window
             if window is not None and window[1] > generations:
@@ -263,6 +268,10 @@ def stability_table(
             rec["verdict_replicas"] = verdict_replicas
             rec["verdict"] = vd.rate_verdict(rec["rate"], rec["rate_error"],
                                              replicas=verdict_replicas)
+            # the verdict in one sentence: a neutral verdict that only too few replicas give
+            # says that more replicas are needed, and how many
+            rec["reason"] = vd.rate_verdict_reason(rec["rate"], rec["rate_error"],
+                                                   replicas=verdict_replicas)
             records.append(rec)
             if on_row is not None:
                 on_row(key, rec)
