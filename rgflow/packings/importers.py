@@ -47,8 +47,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import xarray as xr
 
 from rgflow.errors import InputError, MalformedFileError
+from rgflow.files.netcdf import read_netcdf, write_netcdf
 from rgflow.grains.packing import Packing
 from rgflow.packings.network import assemble_packing
 from rgflow.packings.spheres import SpherePacking, assemble_spheres
@@ -342,8 +344,6 @@ SPHERES_NETCDF_FORMAT = "rgflow-sphere-packing-netcdf-1"
 
 def spheres_to_dataset(sp: SpherePacking):
     """The packing as an ``xarray.Dataset`` (provenance as ``provenance_<key>`` attributes)."""
-    import xarray as xr
-
     data = {
         "centroids": (("grain", "xyz"), sp.centroids),
         "radii": (("grain",), sp.radii),
@@ -365,15 +365,11 @@ def spheres_to_dataset(sp: SpherePacking):
 
 def save_spheres_netcdf(sp: SpherePacking, path: str | Path) -> Path:
     """Write a sphere packing as netCDF (h5netcdf, atomic, like the project's other results)."""
-    from rgflow.files.netcdf import write_netcdf
-
     return write_netcdf(path, spheres_to_dataset(sp))
 
 
 def load_spheres_netcdf(path: str | Path) -> SpherePacking:
     """Read a file of :func:`save_spheres_netcdf` (one-line errors naming the file)."""
-    from rgflow.files.netcdf import read_netcdf
-
     ds = read_netcdf(path, "an rgflow sphere packing")
     if ds.attrs.get("packing_format") != SPHERES_NETCDF_FORMAT:
         raise InputError(f"{path}: not an rgflow sphere packing (packing_format "

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from rgflow.errors import InputError
 
@@ -56,8 +57,6 @@ def contacts_from_spheres(positions, radii, cell=None, *, gap_tolerance: float =
 
     ``cell``: diagonal periodic box ``(3, 3)`` (minimum image), or ``None``.
     """
-    from scipy.spatial import cKDTree
-
     x = np.asarray(positions, dtype=float)
     r = np.asarray(radii, dtype=float)
     if gap_tolerance < 0:
