@@ -1,20 +1,30 @@
 # %% [markdown]
 # # The pool's trust, calibrated against the exact tree route
 #
-# ``rgflow.trust`` ends a pool run's trusted horizon at the shortest of the N vs N/4 distance
-# check, the N vs N/4 law check and the replica-agreement check (``AGREEMENT_RULE``: the
-# spread of independent replica pools, sharing one realisation of the normals, against the
-# sampling error one pool's members imply).  Here every run of the stability table (its
+# ``rgflow.trust`` ends a pool run's trusted horizon at the shorter of the N vs N/4 distance
+# check and the replica-agreement check (``AGREEMENT_RULE``: the spread of independent replica
+# pools, sharing one realisation of the normals, against the sampling error one pool's members
+# imply: the pool's measured design effect; with the N vs N/4 size check of ``SIZE_RULE``).  Here every run of the stability table (its
 # smallest kick, every schedule; the observables of one run share its pools) and the broad
 # laws (the d = 2 Cauchy axis law, the angular Gaussian law in d = 2 and 3), under the
 # alternating and random-direction schedules, are run as pools
 # of N = 4096 and 16384 and by the tree route (``rgflow.tree.run_tree``: every node an exact
 # draw of the law at its generation) to g = 24 in d = 2 and 22 in d = 3, on the same normals.
-# Per case and N: the generation at which the pool's law leaves the tree's beyond sampling
-# error (``departure``, ``rgflow.trust.DEPARTURE_RULE``; null if none within the run) and the
-# horizon of every criterion.  The criterion is blind if ``horizon > departure`` somewhere and
-# needlessly short if ``horizon < departure - 4`` (or, without a departure, shorter than the
-# run less 4).
+# Per case and N: the generation at which one pool's law leaves the tree's by more than 10 %
+# beyond its members' iid sampling error (``departure``, ``rgflow.trust.DEPARTURE_RULE``: excess
+# scatter and bias, from all 8 replica pools; null if none within the run) with its bootstrap
+# interval over the replica pools, and the horizon of every criterion (from the first 4
+# replicas and 4 pools of N/4, as ``growth_rates`` runs them).  The criterion is blind if
+# ``horizon`` passes the interval's late end somewhere and needlessly short if it ends more
+# than 4 generations before the interval's early end (or, without a departure, before the run
+# less 4).
+#
+# Trade-offs (time: about 100 minutes on the busy two-core machine, 47 when quiet; the tree runs
+# are a fifth of it): the departure is itself a statistical truth (8 replicas); where a pool's
+# excess error grows by a few % per generation near the 10 % tolerance its first crossing is
+# uncertain by several generations, which the interval states.  ``random_axis`` joins along
+# axes as ``alternating`` does, in random order, and is calibrated through the two schedules
+# that bracket it; N = 65536 only for the broad laws, where the pool is known to be limited.
 #
 # Run: `python studies/trust_calibration.py [--fast|--full]`.
 

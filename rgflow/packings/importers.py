@@ -30,10 +30,11 @@ PeGS / PeGS2 (:func:`read_pegs`)
     contacts need the wall positions ``walls=(x_min, x_max, y_min, y_max)``: the contact is
     then the foot of the perpendicular on the nearest wall; without ``walls`` they are
     dropped and counted in the provenance.
-Spheres, d = 3 (:func:`read_lammps_sphere_dumps` / :func:`write_lammps_sphere_dumps`,
-:func:`save_spheres_netcdf` / :func:`load_spheres_netcdf`)
-    The same dumps with ``z`` and three force components per column group; the netCDF file
-    holds a :class:`rgflow.packings.spheres.SpherePacking` with its rattler marks.
+Spheres, d = 3 (:func:`read_lammps_sphere_dumps`, :func:`save_spheres_netcdf` and their inverses)
+    The same dumps with ``z`` and three force components per column group
+    (:func:`write_lammps_sphere_dumps` writes them); the netCDF file
+    (:func:`load_spheres_netcdf` reads it) holds a
+    :class:`rgflow.packings.spheres.SpherePacking` with its rattler marks.
 Plain text pair (:func:`read_text_pair` / :func:`write_text_pair`)
     Grains ``id x y radius`` and contacts ``id1 id2 f_n f_t`` (blank-separated, ``#``
     comments), forces in the frame of :mod:`rgflow.grains.packing`; the box is an argument.
