@@ -4,8 +4,9 @@
 # ``rgflow.trust`` ends a pool run's trusted horizon at the shorter of the N vs N/4 distance
 # check and the replica-agreement check (``AGREEMENT_RULE``: the spread of independent replica
 # pools, sharing one realisation of the normals, against the sampling error one pool's members
-# imply: the pool's measured design effect; with the N vs N/4 size check of ``SIZE_RULE``).  Here every run of the stability table (its
-# smallest kick, every schedule; the observables of one run share its pools) and the broad
+# imply: the pool's measured design effect; with the N vs N/4 size check of ``SIZE_RULE``).
+# Here every run of the stability table (its smallest kick, every schedule; the observables of
+# one run share its pools) and the broad
 # laws (the d = 2 Cauchy axis law, the angular Gaussian law in d = 2 and 3), under the
 # alternating and random-direction schedules, are run as pools
 # of N = 4096 and 16384 and by the tree route (``rgflow.tree.run_tree``: every node an exact
