@@ -31,9 +31,21 @@
 # (`EngineError`: an unstable run) is recorded in `runs` with its error and left out.
 # Packings are reproducible: a seed gives the same packing in every run.
 #
+# **Shared runs.**  One `simulate` run per (friction, seed) decompresses from 1e-2 k_n down a
+# ladder to the lowest pressure (protocol v3); the balanced packing of every rung is kept
+# (`rung_packings`), so every friction is measured at every pressure of the ladder from one
+# path (as in O'Hern et al., PRE 68, 011306 (2003)).  A run that stops (`NotConvergedError`,
+# or its time budget `MAX_SECONDS`) keeps the rungs it balanced and is recorded with its error.
+#
+# **Time budget** (full mode, 2-core machine): 28 runs of 250 disks (seven frictions, four
+# seeds) from 1e-2 down to 10^-3.5 k_n, each at most `MAX_SECONDS` = 100 s, plus the size
+# check (2 runs of 1000 disks to the middle rung, each at most 300 s) and the analysis: at most
+# about 60 minutes; measured 20-50 s a run (250 disks, the machine shared with another study),
+# so about 25 minutes in all (`elapsed_s` in the result's provenance).  Trade-off: a run that
+# needs more than its budget loses its lowest rungs (recorded in `runs`), instead of the study
+# running without bound.
+#
 # Run: `python studies/real_packings.py [--fast|--full] [--out DIR]`.
-# Time: 688 s in full mode (`elapsed_s` in the provenance of the committed result,
-# commit 13ff581, on the 2-core vm); 64 s in fast mode (commit 4ba6a30, the vm shared).
 
 # %%
 import math
@@ -62,23 +74,33 @@ from rgflow.grains import (
 )
 from rgflow.grains.ground_state import exact_signs
 from rgflow.packings import constraint_residual, fit_constraint, love_weber_stress
-from rgflow.packings.simulate import simulate
+from rgflow.packings.simulate import ladder, simulate
 from rgflow.packings.stress import cell_index, coarse_stress, coarse_sum
 
 study = Study("real_packings", "LAMMPS frictional-disk packings against the grain constraint")
 N_GRAINS = study.pick(150, 250)
 REPLICAS = study.pick(2, 4)
-FRICTIONS = study.pick([0.01, 0.5, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
-PRESSURES = study.pick([1e-2], [1e-2, 4e-3, 1.5e-3])
-LOW_P_FRICTIONS = study.pick([], [0.01, 100.0])  # frictions also run at the lower pressures
-#: Size check of the rough-limit coordination: grains and replicas, at the middle pressure
-#: (the lowest needs up to 10^6 steps at 250 grains already).
-SIZE_CHECK = study.pick(None, {"n_grains": 1000, "replicas": 2})
+FRICTIONS = study.pick([0.01, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
+#: Top and bottom of the decompression ladder (rungs by factors of at most sqrt(10)).
+TOP_PRESSURE = 1e-2
+LOWEST_PRESSURE = study.pick(10**-2.5, 10**-3.5)
+PRESSURES = ladder(LOWEST_PRESSURE, TOP_PRESSURE, math.sqrt(10.0))
+#: Wall-time budget of one run (seconds): the rungs balanced within it are kept.
+MAX_SECONDS = study.pick(60.0, 100.0)
+#: Size check of the rough-limit coordination: grains, replicas and time budget of a run, to
+#: the middle rung of the ladder.
+SIZE_CHECK = study.pick(None, {"n_grains": 1000, "replicas": 2, "max_seconds": 300.0})
 POOL_GENERATIONS = study.pick(12, 24)
 GRID_K = 2
 CELL_SIDES = [2, 4]
 SIM = {"polydispersity": 0.2, "force_tolerance": 1e-2, "pressure_tolerance": 0.05,
-       "max_steps": study.pick(400_000, 2_000_000)}  # p = 1.5e-3 takes 0.3-0.5 M steps at N = 250
+       "top_pressure": TOP_PRESSURE, "max_steps": study.pick(400_000, 2_000_000)}
+
+
+def rung_key(pressure: float) -> float:
+    """The ladder pressure a packing was balanced at (its rung), from its provenance."""
+    return min(PRESSURES, key=lambda p: abs(math.log(pressure / p)))
+
 
 def constraint_verdict(measured, control) -> dict:
     """Verdict of the constraint test from replica medians of the residual and its control:
@@ -99,22 +121,29 @@ def constraint_verdict(measured, control) -> dict:
 # %%
 runs = []
 t0 = time.time()
-for pressure in PRESSURES:
-    mus = FRICTIONS if pressure == PRESSURES[0] else LOW_P_FRICTIONS
-    for mu in mus:
-        for rep in range(REPLICAS):
-            seed = 1000 * rep + 7
-            try:
-                pk = simulate(N_GRAINS, mu, pressure, seed=seed, **SIM)
-            except NotConvergedError as exc:  # also EngineError (LAMMPS stopped the run)
-                runs.append({"friction": mu, "pressure": pressure, "seed": seed,
-                             "error": str(exc), "error_type": type(exc).__name__})
-                print(type(exc).__name__, mu, pressure, seed, str(exc)[:200])
-                continue
-            runs.append({"friction": mu, "pressure": pressure, "seed": seed, "packing": pk})
-            print(f"mu={mu:<6g} p={pressure:<6g} seed={seed:<5d} z={pk.mean_coordination:.3f} "
-                  f"rattlers={pk.n_rattlers} steps={pk.provenance['steps']} "
-                  f"({pk.provenance['wall_seconds']:.1f} s)")
+for mu in FRICTIONS:
+    for rep in range(REPLICAS):
+        seed = 1000 * rep + 7
+        rungs: list = []
+        error = None
+        try:
+            rungs.append(simulate(N_GRAINS, mu, PRESSURES[-1], seed=seed,
+                                  max_seconds=MAX_SECONDS, rung_packings=rungs, **SIM))
+        except NotConvergedError as exc:  # also EngineError (LAMMPS stopped the run)
+            error = exc
+            print(type(exc).__name__, mu, seed, str(exc)[:200])
+        for pk in rungs:
+            prov = pk.provenance
+            p_rung = rung_key(prov.get("rung_pressure", prov["target_pressure"]))
+            runs.append({"friction": mu, "pressure": p_rung, "seed": seed, "packing": pk})
+            print(f"mu={mu:<6g} p={p_rung:<8.3g} seed={seed:<5d} z={pk.mean_coordination:.3f} "
+                  f"rattlers={pk.n_rattlers} steps={pk.provenance['steps']}")
+        reached = {r["pressure"] for r in runs if r["friction"] == mu and r["seed"] == seed}
+        for p_rung in PRESSURES:
+            if p_rung not in reached:
+                runs.append({"friction": mu, "pressure": p_rung, "seed": seed,
+                             "error": str(error) if error else "rung not balanced",
+                             "error_type": type(error).__name__ if error else "NotConverged"})
 print(f"simulations: {time.time() - t0:.0f} s")
 
 # %% [markdown]
@@ -129,6 +158,9 @@ for pressure in PRESSURES:
         z = [r["packing"].mean_coordination for r in sel]
         coordination[f"mu={mu:g}|p={pressure:g}"] = {
             "friction": mu, "pressure": pressure, "z": mean_se(z),
+            # a rung is balanced within 25 % of its nominal pressure: the fit takes the measured
+            "measured_pressure": mean_se([r["packing"].provenance["measured_pressure"]
+                                          for r in sel]),
             "rattler_fraction": mean_se([r["packing"].n_rattlers / N_GRAINS for r in sel]),
             "converged": len(sel),
             "failed": sum(1 for r in runs if r["pressure"] == pressure and r["friction"] == mu
@@ -138,8 +170,9 @@ for key, v in coordination.items():
 
 # rough limit: the largest friction; extrapolate z to zero pressure with z = z0 + a sqrt(p)
 # (the leading correction above isostaticity) when two pressures were run, else report z
-mu_rough = max(FRICTIONS if not LOW_P_FRICTIONS else LOW_P_FRICTIONS)
-pts = [(p, coordination[f"mu={mu_rough:g}|p={p:g}"]["z"]) for p in PRESSURES
+mu_rough = max(FRICTIONS)
+pts = [(coordination[f"mu={mu_rough:g}|p={p:g}"]["measured_pressure"]["mean"],
+        coordination[f"mu={mu_rough:g}|p={p:g}"]["z"]) for p in PRESSURES
        if f"mu={mu_rough:g}|p={p:g}" in coordination]
 pts = [(p, z) for p, z in pts if z["n"] > 0]
 fit_check = None
@@ -178,7 +211,8 @@ if SIZE_CHECK:
     z_big = []
     for rep in range(SIZE_CHECK["replicas"]):
         try:
-            pk = simulate(SIZE_CHECK["n_grains"], mu_rough, p_low, seed=1000 * rep + 7, **SIM)
+            pk = simulate(SIZE_CHECK["n_grains"], mu_rough, p_low, seed=1000 * rep + 7,
+                          max_seconds=SIZE_CHECK["max_seconds"], **SIM)
         except NotConvergedError as exc:
             print(type(exc).__name__, "size check", str(exc)[:200])
             continue
@@ -369,7 +403,8 @@ study.save_figure(fig, "z_friction")
 engine = next((r["packing"].provenance for r in runs if "packing" in r), {})
 study.write(
     {"n_grains": N_GRAINS, "replicas": REPLICAS, "frictions": FRICTIONS, "pressures": PRESSURES,
-     "low_pressure_frictions": LOW_P_FRICTIONS, "simulate": SIM, "cell_sides": CELL_SIDES,
+     "lowest_pressure": LOWEST_PRESSURE, "max_seconds": MAX_SECONDS, "simulate": SIM,
+     "cell_sides": CELL_SIDES,
      "pool_generations": POOL_GENERATIONS, "grid_k": GRID_K,
      "engine": engine.get("engine"), "engine_version": engine.get("engine_version"),
      "protocol": engine.get("protocol"),
