@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.studies.conftest import ROOT, git
 
 STUB = """import sys
 from _common import Study
@@ -24,33 +23,9 @@ study.write({}, {"ok": True})
 """
 
 
-def _git(repo: Path, *args: str) -> str:
-    env = dict(
-        os.environ,
-        GIT_AUTHOR_NAME="t",
-        GIT_AUTHOR_EMAIL="t@t",
-        GIT_COMMITTER_NAME="t",
-        GIT_COMMITTER_EMAIL="t@t",
-    )
-    return subprocess.run(
-        ["git", *args], cwd=repo, env=env, check=True, capture_output=True, text=True
-    ).stdout.strip()
-
-
 @pytest.fixture
-def repo(tmp_path):
-    if shutil.which("git") is None:
-        pytest.skip("git not installed")
-    studies = tmp_path / "studies"
-    studies.mkdir()
-    for name in ("run_all.py", "_common.py"):
-        shutil.copy(ROOT / "studies" / name, studies / name)
-    (studies / "stub.py").write_text(STUB)
-    (studies / "make_claims.py").write_text("")
-    _git(tmp_path, "init", "-q")
-    _git(tmp_path, "add", "-A")
-    _git(tmp_path, "commit", "-qm", "base")
-    return tmp_path
+def repo(study_repo):
+    return study_repo({"stub.py": STUB})
 
 
 def _run_all(repo: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -70,7 +45,7 @@ def test_full_run_records_one_clean_commit(repo):
     proc = _run_all(repo)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((repo / "studies" / "results" / "full" / "stub.json").read_text())
-    head = _git(repo, "rev-parse", "HEAD")
+    head = git(repo, "rev-parse", "HEAD")
     assert doc["provenance"]["git_commit"] == head
     assert doc["provenance"]["run_all_commit"] == head
     assert doc["provenance"]["git_dirty"] is False  # its own output does not count

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
 
-from tests.studies.test_run_all_provenance import ROOT, _git
+from tests.studies.conftest import ROOT, git
 
 # stub modules: _leaf is imported by _mid (transitively by a and ab), _other by b and ab;
 # _lazy is imported inside a function (only when the study calls it)
@@ -38,22 +37,9 @@ WRITE = ("from _common import Study\nstudy = Study({name!r})\n{body}"
 
 
 @pytest.fixture
-def repo(tmp_path):
-    if shutil.which("git") is None:
-        pytest.skip("git not installed")
-    studies = tmp_path / "studies"
-    studies.mkdir()
-    for name in ("run_all.py", "_common.py"):
-        shutil.copy(ROOT / "studies" / name, studies / name)
-    for name, text in MODULES.items():
-        (studies / name).write_text(text)
-    for name, body in STUDIES.items():
-        (studies / f"{name}.py").write_text(WRITE.format(name=name, body=body))
-    (studies / "make_claims.py").write_text("")
-    _git(tmp_path, "init", "-q")
-    _git(tmp_path, "add", "-A")
-    _git(tmp_path, "commit", "-qm", "base")
-    return tmp_path
+def repo(study_repo):
+    return study_repo(MODULES | {f"{name}.py": WRITE.format(name=name, body=body)
+                                 for name, body in STUDIES.items()})
 
 
 def _run_all(repo, *args):
@@ -80,7 +66,7 @@ def test_results_record_the_modules_they_imported(repo):
     assert "studies/_other.py" not in inputs and "studies/_unused.py" not in inputs
     assert "studies/_lazy.py" in _doc(repo, "s_lazy")["provenance"]["inputs"]
     # blobs as git names them
-    assert inputs["studies/_leaf.py"] == _git(repo, "rev-parse", "HEAD:studies/_leaf.py")
+    assert inputs["studies/_leaf.py"] == git(repo, "rev-parse", "HEAD:studies/_leaf.py")
     assert len(_doc(repo, "s_a")["provenance"]["content_hash"]) == 64
 
 
@@ -92,13 +78,13 @@ def test_changing_one_module_makes_exactly_its_dependents_stale(repo):
     (repo / "studies" / "_unused.py").write_text("UNUSED = 5\n")
     # uncommitted: HEAD is unchanged, so nothing is stale yet
     assert _run_all(repo, "--stale").stdout == ""
-    _git(repo, "commit", "-qam", "change a leaf module")
+    git(repo, "commit", "-qam", "change a leaf module")
     proc = _run_all(repo, "--stale")
     assert proc.returncode == 1
     assert _listed(proc) == {"s_a", "s_ab"}  # transitive through _mid; not s_b, not s_lazy
     assert "studies/_leaf.py" in proc.stdout
     (repo / "studies" / "_lazy.py").write_text("LAZY = 6\n")
-    _git(repo, "commit", "-qam", "change the lazily imported module")
+    git(repo, "commit", "-qam", "change the lazily imported module")
     assert _listed(_run_all(repo, "--stale")) == {"s_a", "s_ab", "s_lazy"}
 
 
@@ -107,7 +93,7 @@ def test_rerun_stale_reruns_only_the_stale(repo):
     before = {name: _doc(repo, name)["provenance"]["finished_utc"] for name in STUDIES}
     b_doc = (repo / "studies" / "results" / "full" / "s_b.json").read_text()
     (repo / "studies" / "_other.py").write_text("OTHER = 7\n")
-    _git(repo, "commit", "-qam", "change _other")
+    git(repo, "commit", "-qam", "change _other")
     proc = _run_all(repo, "--rerun-stale")
     assert proc.returncode == 0, proc.stderr
     ran = {line.split()[1] for line in proc.stdout.splitlines()
@@ -142,8 +128,8 @@ def test_rerun_stale_does_not_resume_from_the_stale_result(repo):
     # a study that resumes from its own previous file (as trust_calibration does) must not
     # carry the old code's numbers into a result that then looks current
     (repo / "studies" / "s_resume.py").write_text(RESUMING)
-    _git(repo, "add", "-A")
-    _git(repo, "commit", "-qm", "a resuming study")
+    git(repo, "add", "-A")
+    git(repo, "commit", "-qm", "a resuming study")
     env_only = ("--only", "s_resume")
 
     def run(*args):
@@ -156,13 +142,13 @@ def test_rerun_stale_does_not_resume_from_the_stale_result(repo):
     assert run().returncode == 0
     assert _doc(repo, "s_resume")["results"]["x"] == 1
     (repo / "studies" / "_leaf.py").write_text("VALUE = 5\n")
-    _git(repo, "commit", "-qam", "new leaf")
+    git(repo, "commit", "-qam", "new leaf")
     assert run("--rerun-stale").returncode == 0
     assert _doc(repo, "s_resume")["results"]["x"] == 5  # recomputed, not resumed
     assert run("--stale").stdout == ""
     # a failing rerun leaves the stale result where it was
     (repo / "studies" / "_leaf.py").write_text("VALUE = 99\n")
-    _git(repo, "commit", "-qam", "failing leaf")
+    git(repo, "commit", "-qam", "failing leaf")
     assert run("--rerun-stale").returncode == 1
     assert _doc(repo, "s_resume")["results"]["x"] == 5
     assert not list((repo / "studies" / "results" / "full").glob("*.stale"))
@@ -171,8 +157,8 @@ def test_rerun_stale_does_not_resume_from_the_stale_result(repo):
 def test_a_full_run_resumes_only_from_a_current_result(repo):
     # an interrupted run of the same code may be resumed; a result of other code may not
     (repo / "studies" / "s_resume.py").write_text(RESUMING)
-    _git(repo, "add", "-A")
-    _git(repo, "commit", "-qm", "a resuming study")
+    git(repo, "add", "-A")
+    git(repo, "commit", "-qm", "a resuming study")
     env = {k: v for k, v in os.environ.items() if k != "RGFLOW_STUDIES_OUT"}
     env["PYTHONPATH"] = str(ROOT)
 
@@ -188,7 +174,7 @@ def test_a_full_run_resumes_only_from_a_current_result(repo):
     path.write_text(json.dumps(doc))
     assert run().returncode == 0 and _doc(repo, "s_resume")["results"]["x"] == 42
     (repo / "studies" / "_leaf.py").write_text("VALUE = 5\n")
-    _git(repo, "commit", "-qam", "new leaf")
+    git(repo, "commit", "-qam", "new leaf")
     assert run().returncode == 0 and _doc(repo, "s_resume")["results"]["x"] == 5
 
 
@@ -197,8 +183,8 @@ def test_previous_result_is_offered_only_when_current(repo):
              "prev = study.previous_result()\nx = prev['results']['x'] + 1 if prev else VALUE\n"
              "study.write({}, {'x': x})\n")
     (repo / "studies" / "s_prev.py").write_text(study)
-    _git(repo, "add", "-A")
-    _git(repo, "commit", "-qm", "s_prev")
+    git(repo, "add", "-A")
+    git(repo, "commit", "-qm", "s_prev")
     env = {k: v for k, v in os.environ.items() if k != "RGFLOW_STUDIES_OUT"}
     env["PYTHONPATH"] = str(ROOT)
 
