@@ -25,23 +25,12 @@ import math
 import time
 
 import numpy as np
+from _engine import engine_seconds
 
 from rgflow.errors import NotConvergedError
-from rgflow.packings.simulate import _Run, simulate
+from rgflow.packings.simulate import simulate
 
 TARGET_SECONDS = 600.0
-
-
-def baseline(n: int, steps: int, seed: int, dt: float, radii: np.ndarray, box: float,
-             friction: float) -> float:
-    run = _Run(n, radii, box, seed, friction, 1.0, 0.5, 0.2, dt)
-    try:
-        run.set_friction(friction)
-        t = time.perf_counter()
-        run.run(steps)
-        return time.perf_counter() - t
-    finally:
-        run.close()
 
 
 def main() -> None:
@@ -76,8 +65,8 @@ def main() -> None:
     box = float(pk.cell[0, 0])
     steps = int(prov["steps"])
     base_steps = min(steps, args.baseline_steps)
-    t_base = baseline(args.grains, base_steps, args.seed, float(prov["timestep"]), radii, box,
-                      args.friction) * steps / base_steps
+    t_base = engine_seconds(args.grains, base_steps, args.seed, float(prov["timestep"]),
+                            radii, box, args.friction) * steps / base_steps
     out = {"grains": args.grains, "friction": args.friction, "pressure": args.pressure,
            "measured_pressure": prov["measured_pressure"], "worst_balance": prov["worst_balance"],
            "steps": steps, "z": pk.mean_coordination, "rattlers": pk.n_rattlers,

@@ -20,21 +20,11 @@ import math
 import time
 
 import numpy as np
+from _engine import engine_seconds
 
-from rgflow.packings.simulate import _Run, simulate
+from rgflow.packings.simulate import simulate
 
 TARGET_SECONDS = 300.0
-
-
-def baseline(n: int, steps: int, seed: int, dt: float, radii: np.ndarray, box: float) -> float:
-    run = _Run(n, radii, box, seed, 0.5, 1.0, 0.5, 0.2, dt)
-    try:
-        run.set_friction(0.5)
-        t = time.perf_counter()
-        run.run(steps)
-        return time.perf_counter() - t
-    finally:
-        run.close()
 
 
 def main() -> None:
@@ -53,7 +43,8 @@ def main() -> None:
     radii = np.concatenate([pk.radii, pk.rattler_radii])
     box = float(pk.cell[0, 0])
     steps = int(prov["steps"])
-    t_base = baseline(args.grains, steps, args.seed, float(prov["timestep"]), radii, box)
+    t_base = engine_seconds(args.grains, steps, args.seed, float(prov["timestep"]), radii, box,
+                            args.friction)
     out = {"grains": args.grains, "friction": args.friction, "pressure": args.pressure,
            "steps": steps, "z": pk.mean_coordination, "rattlers": pk.n_rattlers,
            "protocol_s": round(t_protocol, 1), "baseline_engine_s": round(t_base, 1),
