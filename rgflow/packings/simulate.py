@@ -1,6 +1,6 @@
 """Frictional packings simulated with LAMMPS, disks (d = 2) and spheres (d = 3) (an edge).
 
-Protocol of :func:`simulate` (``rgflow.packings.simulate v3``, stated in every packing's
+Protocol of :func:`simulate` (``rgflow.packings.simulate v4``, stated in every packing's
 provenance):
 
 * Units: normal contact stiffness ``k_n = 1``, mean grain diameter 1, mass density such that
@@ -25,17 +25,18 @@ provenance):
   until the virial pressure reaches ``p_top = max(pressure, top_pressure)`` (default 1e-2,
   where the v2 protocol was reliable); then the target pressure of the run steps down a
   geometric ladder from ``p_top`` to ``pressure`` by factors of at most ``ladder_ratio``.
-  At every rung the state is *held* (:func:`_hold`): damped dynamics at a fixed box until
-  every grain with two or more contacts is in force and torque balance to
-  ``force_tolerance``; if the pressure ``P`` of that balanced state misses the rung (by more
-  than ``pressure_tolerance`` at the target, 25 % on the way down), the box is rescaled
-  affinely (a secant through balanced states either side of the rung, else the feedback
-  ``d ln L = (P - P_rung) / (2 d K)`` with ``K`` measured between balanced states), by at
-  most the step that changes ``P`` by 20 % of itself (larger steps unjam a fragile
-  near-jamming packing), and relaxed again; a balanced state whose pressure is still
-  drifting towards the rung at its fixed box (creep) is watched, not stepped; an unjammed
-  state is compressed quasi-statically (small steps, each relaxed).  Only at the rung
-  does the next one start.  Decompressing a jammed state keeps it jammed
+  At every rung the state is *held* (:func:`_hold`, protocol v4): damped dynamics under a
+  Berendsen barostat (``fix press/berendsen iso``: the box dilates continuously, each step
+  by at most ``(dt / Pdamp) |P - P_rung| / (d K)`` in ln L, relaxation time
+  :data:`BAROSTAT_STEPS` steps, modulus :data:`BULK_ESTIMATE`) until the virial pressure is
+  within the rung's tolerance (``pressure_tolerance`` at the target, 25 % on the way down)
+  and every grain with two or more contacts is in force and torque balance to
+  ``force_tolerance``.  Only at the rung does the next one start.  The v3 protocol held the
+  box fixed and rescaled it in discrete affine steps between balanced states; near jamming
+  at friction 10 each step made the fragile packing slip, and it did not reach 1e-4 (400
+  disks: 3.2e-4 after 2 million steps), which the continuous barostat does in 0.4 million
+  (measured: issue 33).
+  Decompressing a jammed state keeps it jammed
   while the pressure falls, which compressing a loose state to a low pressure does not: at
   low pressure a state that looks jammed during compression unjams when relaxed (the
   ``v2`` protocol, compression straight to the target with a secant search, failed this way
@@ -89,21 +90,17 @@ from rgflow.packings.spheres import (
 from rgflow.packings.stress import force_balance
 from rgflow.packings.stress import pressure as lw_pressure
 
-#: Upper estimate of the relaxed bulk modulus (units of k_n) used by the pressure feedback:
-#: the affine modulus of a packing near jamming is about z phi / (pi d) k_n, 0.2-0.4 in
-#: d = 2 and 3, and relaxation lowers it, so feedback with this value undershoots.
+#: Bulk modulus (units of k_n) the barostat assumes: the affine modulus of a packing near
+#: jamming is about z phi / (pi d) k_n, 0.2-0.4 in d = 2 and 3, and relaxation lowers it; a
+#: larger value makes the barostat slower (gentler), never unstable.
 BULK_ESTIMATE = 0.5
-#: Largest relative pressure change (affine estimate) of one box step of :func:`_hold`.
-STEP_FRACTION = 0.2
-#: Chunks between two looks at a balanced state before the box is stepped (:func:`_hold`).
-WATCH_CHUNKS = 10
-#: A watched state is left to creep on only if each look closes 1 - WATCH_GAIN of its gap.
-WATCH_GAIN = 0.9
-#: A relaxing state whose pressure falls below this fraction of the rung is compressed.
-UNJAMMED = 0.1
+#: Relaxation time of the barostat, in time steps (``Pdamp`` of ``fix press/berendsen``): a
+#: step changes ln L by at most ``(dt / Pdamp) |P - P_rung| / (d K)``, so the box follows the
+#: rung over about this many steps, slowly against the grains' contact time (50 steps).
+BAROSTAT_STEPS = 1000
 #: Pressure tolerance of the intermediate rungs of the decompression ladder.
 RUNG_TOLERANCE = 0.25
-PROTOCOL = "rgflow.packings.simulate v3"
+PROTOCOL = "rgflow.packings.simulate v4"
 
 
 @dataclass(frozen=True)
@@ -167,6 +164,7 @@ class _Run:
         n, radii, d = self.n, self.radii, self.dim
         self.lmp = self.mod.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         self.mu = float(mu)
+        self.baro = False
         if d == 2:
             geometry = f"""dimension 2
 region box block 0 {box!r} 0 {box!r} -0.5 0.5"""
@@ -263,6 +261,19 @@ thermo_style custom step ke
         spec = " ".join(f"{a} scale {factor!r}" for a in axes.split())
         self._command(f"change_box all {spec} remap")
 
+    def barostat(self, pressure: float | None, pdamp: float = 0.0, modulus: float = 1.0) -> None:
+        """Hold the box at isotropic ``pressure`` (Berendsen, relaxation time ``pdamp``,
+        bulk modulus ``modulus``), coordinates remapped; ``None``: a fixed box again."""
+        if self.baro:
+            self._command("unfix baro")
+            self.baro = False
+        if pressure is not None:
+            self._command(f"fix baro all press/berendsen iso {pressure!r} {pressure!r} "
+                          f"{pdamp!r} modulus {modulus!r} dilate all")
+            self.baro = True
+        # a changed fix list needs LAMMPS's setup: later runs skip it ("pre no")
+        self._command("run 0 post no")
+
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (by atom id order), radii, ids, of the ``n`` atoms."""
         n = self.n
@@ -335,111 +346,37 @@ class _Budget:
         return self.steps < self.max_steps and time.perf_counter() < self.deadline
 
 
-def _relax(run: _Run, target: float, f_tol: float, budget: _Budget, chunk: int):
-    """Damped dynamics at a fixed box until every grain with >= 2 contacts is balanced to
-    ``f_tol`` (checked every ``chunk`` steps): ``(contacts, x, r, ids, L)``; ``"unjammed"`` if
-    the pressure falls below ``UNJAMMED * target`` (then compressing at once is faster than
-    waiting for a slowly collapsing state to balance); ``None`` when the budget is spent."""
-    while budget.left:
-        run.run(chunk)
-        budget.steps += chunk
-        if run.pressure() < UNJAMMED * target:
-            return "unjammed"
-        c = run.contacts()
-        x, r, ids = run.state()
-        L = run.side()
-        budget.checks += 1
-        if _raw_balance(x, r, c, L) < f_tol:
-            return c, x, r, ids, L
-    return None
-
-
 def _hold(run: _Run, target: float, p_tol: float, f_tol: float, budget: _Budget, chunk: int,
-          max_log: float, accept) -> object:
+          accept) -> object:
     """A balanced state at ``target`` (within ``p_tol``), from the current one (module doc).
 
-    Relax at fixed box (:func:`_relax`).  An unjammed state is compressed quasi-statically:
-    by the strain ``target / (2 d K)`` (about the overlap the target needs), then relaxed
-    again.  A balanced state whose pressure misses the target is rescaled affinely (a secant
-    through the nearest relaxed states on either side of the target, else the feedback
-    ``d ln L = (P - P_target) / (2 d K)``, ``K`` the modulus measured between the last two
-    balanced states, at least :data:`BULK_ESTIMATE`), by at most the step that changes the
-    pressure by :data:`STEP_FRACTION` of itself, and relaxed again; but not while the
-    pressure of a balanced state is still drifting towards the target at the fixed box.
-    ``accept(contacts, x, r, ids, L)`` returns the finished result or ``None`` (a final
-    check failed: the search goes on).
+    Damped dynamics under a Berendsen barostat (``fix press/berendsen iso``, relaxation time
+    :data:`BAROSTAT_STEPS` steps, modulus :data:`BULK_ESTIMATE`) that dilates the box
+    continuously towards the target pressure; every ``chunk`` steps, a state whose virial
+    pressure is within ``p_tol`` of the target is checked for the force and torque balance of
+    every grain with two or more contacts, and ``accept(contacts, x, r, ids, L)`` returns the
+    finished result or ``None`` (a final check failed: the run goes on).  ``None`` when the
+    budget is spent.
     """
-    dim = run.dim
-    step_log = min(max_log, target / (2.0 * dim * BULK_ESTIMATE))
-    below = above = None  # relaxed states (box side, pressure) either side of the target
-    last = None  # the previous balanced state (box side, pressure)
-    watch = None  # pressure of the balanced state seen at this box (no step since)
-    bulk = BULK_ESTIMATE
-    while budget.left:
-        got = _relax(run, target, f_tol, budget, chunk)
-        if got is None:
-            return None
-        if got == "unjammed":
-            below = above = last = watch = None
-            run.scale_box(math.exp(-step_log))
-            continue
-        c, x, r, ids, L = got
-        P = run.pressure()
-        if last is not None and abs(math.log(L / last[0])) > 1e-6:
-            # the modulus measured between balanced states either side of a box step
-            # (plastic: often several times the affine estimate near jamming), kept within
-            # [1, 10] x the estimate (creep at a fixed box would make it look infinite)
-            bulk = float(np.clip(abs(P - last[1]) / (dim * abs(math.log(L / last[0]))),
-                                 BULK_ESTIMATE, 10.0 * BULK_ESTIMATE))
-        last = (L, P)
-        if abs(P / target - 1.0) < p_tol:
-            out = accept(c, x, r, ids, L)
-            if out is not None:
-                return out
-        # a balanced state near jamming may still creep (its pressure drifting at a fixed
-        # box): look again after WATCH_CHUNKS chunks, and while the pressure drifts towards
-        # the target (closing at least 1 - WATCH_GAIN of the gap per look) leave the box
-        # alone (a step would kick the creeping state, and often unjams it)
-        if watch is None or ((P - target) * (watch - target) > 0
-                             and abs(P - target) < WATCH_GAIN * abs(watch - target)):
-            watch = P
-            run.run(WATCH_CHUNKS * chunk)
-            budget.steps += WATCH_CHUNKS * chunk
-            continue
-        watch = None
-        # bracket the target between relaxed states (the response is plastic: secants
-        # through the two nearest relaxed states on either side, never extrapolated far)
-        if P < target:
-            below = (L, P)
-            if above is not None and above[0] >= L:
-                above = None  # the packing crept: that state is gone
-        else:
-            above = (L, P)
-            if below is not None and below[0] <= L:
-                below = None
-        if below is not None and above is not None and abs(math.log(above[0] / below[0])) < 1e-6:
-            # the bracket closed on a side whose state crept away: drop it
-            if P < target:
-                above = None
-            else:
-                below = None
-        dlog = 0.0
-        if below is not None and above is not None:
-            w = (target - below[1]) / (above[1] - below[1])
-            target_log = math.log(below[0]) + w * (math.log(above[0]) - math.log(below[0]))
-            dlog = target_log - math.log(L)
-        if abs(dlog) < 1e-7:
-            # no bracket, or a secant that stalls (the other side's state crept away):
-            # feedback from this state alone
-            below = above = None
-            dlog = (P - target) / (2.0 * dim * bulk)
-        # a near-jamming packing is fragile: an affine step that changes the overlaps by more
-        # than a fraction of the present ones makes it slip and unjam (seen at friction 10,
-        # p = 1e-4), so a step changes the (affine estimate of the) pressure by at most
-        # STEP_FRACTION of the present one
-        cap = min(max_log, STEP_FRACTION * P / (dim * bulk))
-        run.scale_box(math.exp(float(np.clip(dlog, -cap, cap))))
-    return None
+    pdamp = BAROSTAT_STEPS * run.dt
+    run.barostat(target, pdamp, BULK_ESTIMATE)
+    try:
+        while budget.left:
+            run.run(chunk)
+            budget.steps += chunk
+            if abs(run.pressure() / target - 1.0) >= p_tol:
+                continue
+            c = run.contacts()
+            x, r, ids = run.state()
+            L = run.side()
+            budget.checks += 1
+            if _raw_balance(x, r, c, L) < f_tol:
+                out = accept(c, x, r, ids, L)
+                if out is not None:
+                    return out
+        return None
+    finally:
+        run.barostat(None)
 
 
 def ladder(pressure: float, top_pressure: float, ratio: float) -> list[float]:
@@ -641,7 +578,7 @@ def simulate(
             t0, s0 = time.perf_counter(), budget.steps
             last = k == len(rungs) - 1
             out = _hold(run, p_rung, pressure_tolerance if last else RUNG_TOLERANCE,
-                        force_tolerance, budget, chunk, max_log,
+                        force_tolerance, budget, chunk,
                         accept_target if last else accept_rung)
             record.append({"stage": "hold", "pressure": p_rung, "steps": budget.steps - s0,
                            "seconds": round(time.perf_counter() - t0, 3)})
