@@ -15,131 +15,201 @@
 # # Packings at the isostatic limit, d = 2 and 3 (issue 33)
 #
 # Periodic packings of polydisperse frictional disks (d = 2) and spheres (d = 3) made by
-# `rgflow.packings.simulate` (protocol v3: compress past the target, then decompress down a
-# ladder of pressures, each rung balanced to the force tolerance; module docstring).  One run
-# per (d, friction, seed) gives a packing at every rung of its ladder (`rung_packings`), so the
-# pressures come from one decompression path, as in the compression-decompression studies of
-# O'Hern et al. (PRE 68, 011306 (2003)).
+# `rgflow.packings.simulate` (protocol v4: compress past the target, then decompress down a
+# ladder of pressures under a Berendsen barostat, each rung balanced to the force tolerance;
+# module docstring).  One run per (d, friction, seed) gives a packing at every rung of its
+# ladder (`rung_packings`), so the pressures come from one decompression path, as in the
+# compression-decompression studies of O'Hern et al. (PRE 68, 011306 (2003)).  These are
+# statements about simulated packings of a few hundred grains, not about the RG map.
 #
-# Measured: the coordination z (rattlers removed: d = 2 fewer than two contacts and the
-# network pruning of `assemble_packing`; d = 3 fewer than three contacts, recursively) against
-# the measured pressure p, replicas over seeds.  Checked, each by a rule of `_rules.py` that can
-# fail:
+# Measured: the coordination z against the measured pressure p, replicas over seeds, rattlers
+# removed.  Rattlers: frictional grains with fewer than two (d = 2) or three (d = 3) contacts,
+# recursively (the packing's own pruning); frictionless grains with fewer than d + 1 contacts,
+# recursively (a frictionless grain with d contacts or fewer cannot be in stable balance: the
+# standard count of O'Hern et al.), both recorded for every packing.  Checked, each by a rule of
+# `_rules.py` that can fail:
 #
-# 1. frictionless packings: z - 2d against p is a power law with exponent 1/2
-#    (`sqrt_scaling_verdict`, fit of log(z - 2d) on log p);
-# 2. every friction: z0 = lim_{p -> 0} z from the fit z = z0 + a sqrt(p); at friction 0 it is
-#    compared with z_c = 2d and at the largest friction with z_c = d + 1 (`z0_verdict`).
+# 1. frictionless packings: z - z_iso(N') against p is a power law with exponent 1/2
+#    (`sqrt_scaling_verdict`, weighted fit of log(z - z_iso) on log p), with the finite-size
+#    isostatic value z_iso(N') = 2d - 2(d - 1)/N' of a periodic packing of N' non-rattlers
+#    (N_c = d(N' - 1) + 1 contacts: Goodrich, Liu and Nagel, PRL 109, 095704 (2012));
+# 2. every friction: z0 = lim_{p -> 0} z from the weighted fit z = z0 + a sqrt(p), with its
+#    standard error; at friction 0 compared with the counted z_c = 2d and at the largest
+#    friction with z_c = d + 1 (`z0_verdict`: |z0 - z_c| <= 0.1 + 2 se over >= 2 decades);
+# 3. a size check at friction 0 and at the largest friction: the same runs with `SMALL`
+#    grains, the difference of the two z0 with its combined se (the claims P1, P3, P5 read it:
+#    `studies/claims/marginally_rigid.py`).
 #
-# A run that does not reach its target (`NotConvergedError`) keeps the rungs it balanced; the
-# pressures reached are recorded, and a fit over fewer than two decades is "undecided".
+# A run that does not reach its target (`NotConvergedError`, or its time budget) keeps the
+# rungs it balanced; the pressures reached are recorded, and a fit over fewer than two decades
+# is "undecided".  Runs are independent, so they run in parallel (one process per core,
+# forked); each is a function of its parameters and seed, so the result does not depend on the
+# number of processes.
 #
-# **Time budget.**  `--fast` (d = 2: 100 disks, d = 3: 100 spheres, frictions 0 and 10, two
-# seeds, target 1e-4 from 1e-2, at most 1 500 000 steps a run): measured 25 minutes on this
-# 2-core machine shared with other work (load average about 7): d = 2 runs 52-183 s, d = 3
-# runs 225-310 s.  Only the frictionless d = 2 runs reached 1e-4; the others stopped at the
-# step budget between 2.8e-4 and 3.9e-4 (the last decompression step of a near-jamming
-# packing tends to unjam it, and it re-densifies by slow creep; see rgflow.packings.simulate),
-# so their fits span about 1.5 decades and the rules say "undecided".  `--full` (400 disks /
-# 500 spheres, frictions 0, 0.01, 0.1, 1, 10, 100, four seeds, 4 000 000 steps a run) is 48
-# runs of up to 15-30 minutes each at this machine's shared speed (400 disks: about 5 000
-# steps/s; 500 spheres: about 900 steps/s), i.e. a day: not run.  It needs, first, a protocol
-# that reaches 1e-4 at large friction (the open part of issue 33).
+# **Time budget** (2-core machine).  `--full`: d = 2, 400 disks to 1e-5; d = 3, 500 spheres
+# to 10^-4.5; frictions 0, 0.01, 0.1, 1, 10, 100; four seeds; size check with 100 disks / 125
+# spheres at frictions 0 and 100: 64 runs.  Single runs measured on a shared machine: 400
+# disks friction 10 to 1e-5 in 202 s, friction 0 to 1e-4 in 46 s; 500 spheres to 1e-4 in 96 s
+# (friction 0) and 72 s (friction 10); so about an hour with two processes (the measured
+# seconds of every run are in the result, `run_seconds`).  Each run is capped at
+# `MAX_SECONDS`.  `--fast` (64 grains, frictions 0 and 10, two seeds, to 1e-3) is about a
+# minute and decides nothing (one decade: "undecided").
 #
 # **Resumable**: every finished run is appended to `<out>/isostatic_packings_runs.json`
 # (keyed by its parameters); a rerun with the same parameters skips them.
 #
-# Run: `nice python studies/isostatic_packings.py [--fast|--full] [--out DIR]`.
+# Run: `python studies/isostatic_packings.py [--fast|--full] [--out DIR]`.
 
 # %%
 import json
 import math
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from _common import Study, plt
 from _rules import SQRT_RULE, Z0_RULE, sqrt_scaling_verdict, z0_verdict
 
 from rgflow.errors import NotConvergedError
-from rgflow.packings import simulate
+from rgflow.packings.simulate import simulate
+from rgflow.packings.spheres import rattler_mask
 
 study = Study("isostatic_packings", "frictional packings near the isostatic limit, d = 2 and 3")
-SIZES = study.pick({2: 100, 3: 100}, {2: 400, 3: 500})
+SIZES = study.pick({2: 64, 3: 64}, {2: 400, 3: 500})
+#: Size check: the same runs with fewer grains, at friction 0 and at the largest friction.
+SMALL = study.pick(None, {2: 100, 3: 125})
 FRICTIONS = study.pick([0.0, 10.0], [0.0, 0.01, 0.1, 1.0, 10.0, 100.0])
 SEEDS = study.pick([1, 2], [1, 2, 3, 4])
-TARGET = study.pick(1e-4, 1e-5)
-TOP = 1e-2  # the ladder starts at 1e-2 (simulate's default top_pressure)
-MAX_STEPS = study.pick(1_500_000, 4_000_000)
+TARGET = study.pick({2: 1e-3, 3: 1e-3}, {2: 1e-5, 3: 10**-4.5})
+TOP = 1e-2  # the ladder starts at 1e-2 (simulate's default top_pressure), sqrt(10) a rung
+MAX_STEPS = study.pick(400_000, 6_000_000)
+#: Wall-time cap of one run (s): a run past it keeps the rungs it balanced.
+MAX_SECONDS = study.pick(120.0, 1500.0)
 DIMS = (2, 3)
-params = {"sizes": SIZES, "frictions": FRICTIONS, "seeds": SEEDS, "target": TARGET,
-          "top_pressure": TOP, "max_steps": MAX_STEPS, "dims": list(DIMS),
-          "sqrt_rule": SQRT_RULE, "z0_rule": Z0_RULE}
+WORKERS = max(1, min(2, os.cpu_count() or 1))
+params = {"sizes": SIZES, "small_sizes": SMALL, "frictions": FRICTIONS, "seeds": SEEDS,
+          "targets": TARGET, "top_pressure": TOP, "max_steps": MAX_STEPS,
+          "max_seconds": MAX_SECONDS, "dims": list(DIMS), "sqrt_rule": SQRT_RULE,
+          "z0_rule": Z0_RULE}
+
+
+def z_iso(dim: int, grains: float) -> float:
+    """Isostatic coordination of a periodic frictionless packing of ``grains`` non-rattlers:
+    ``2 N_c / N'`` with ``N_c = d (N' - 1) + 1`` (Goodrich, Liu and Nagel 2012)."""
+    return 2.0 * dim - 2.0 * (dim - 1) / grains
+
+
+def stable_coordination(pk, min_contacts: int) -> tuple[float, int]:
+    """Mean coordination and number of the grains left when every grain with fewer than
+    ``min_contacts`` contacts is removed, recursively (starting from the packing's kept
+    grains and contacts)."""
+    n = len(pk.centroids)
+    pairs = np.asarray(pk.contact_grains, dtype=np.int64).reshape(-1, 2)
+    start = getattr(pk, "rattlers", None)
+    if start is not None:  # spheres keep every contact: drop the rattlers' first
+        pairs = pairs[~start[pairs[:, 0]] & ~start[pairs[:, 1]]]
+    keep = ~rattler_mask(n, pairs, min_contacts)
+    if start is not None:
+        keep &= ~start
+    live = pairs[keep[pairs[:, 0]] & keep[pairs[:, 1]]]
+    grains = int(keep.sum())
+    return (2.0 * len(live) / grains if grains else math.nan), grains
+
 
 # %% [markdown]
-# ## The runs (resumable)
+# ## The runs (resumable, in parallel)
 
 # %%
 cache_path = study.out / "isostatic_packings_runs.json"
 cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
 
 
-def run_key(dim, mu, seed):
-    return f"d{dim}_mu{mu:g}_s{seed}_n{SIZES[dim]}_p{TARGET:g}_t{TOP:g}_m{MAX_STEPS}"
+def run_key(dim, mu, seed, n):
+    return (f"d{dim}_mu{mu:g}_s{seed}_n{n}_p{TARGET[dim]:g}_t{TOP:g}_m{MAX_STEPS}"
+            f"_w{MAX_SECONDS:g}")
 
 
-def one_run(dim, mu, seed):
+def one_run(dim, mu, seed, n):
+    """One decompression run: a point per balanced rung (and the target), or its error."""
     rungs = []
     t = time.perf_counter()
     error = None
     try:
-        final = simulate(SIZES[dim], mu, TARGET, seed=seed, dim=dim,
-                         top_pressure=TOP, max_steps=MAX_STEPS,
-                         rung_packings=rungs)
+        final = simulate(n, mu, TARGET[dim], seed=seed, dim=dim, top_pressure=TOP,
+                         max_steps=MAX_STEPS, max_seconds=MAX_SECONDS, rung_packings=rungs)
         rungs.append(final)
     except NotConvergedError as exc:
         error = str(exc)
-    points = [{"p": float(pk.provenance["measured_pressure"]), "z": float(pk.mean_coordination),
-               "grains": int(pk.n_grains), "rattlers": int(pk.n_rattlers),
-               "worst_balance": float(pk.provenance["worst_balance"])} for pk in rungs]
-    return {"dim": dim, "friction": mu, "seed": seed, "n": SIZES[dim], "points": points,
+    points = []
+    for pk in rungs:
+        z_stable, g_stable = stable_coordination(pk, dim + 1)
+        points.append({"p": float(pk.provenance["measured_pressure"]),
+                       "rung": float(pk.provenance.get("rung_pressure", TARGET[dim])),
+                       "z": float(pk.mean_coordination), "grains": int(pk.n_grains),
+                       "rattlers": int(pk.n_rattlers),
+                       "z_frictionless": z_stable, "grains_frictionless": g_stable,
+                       "worst_balance": float(pk.provenance["worst_balance"]),
+                       "steps": int(pk.provenance["steps"])})
+    return {"dim": dim, "friction": mu, "seed": seed, "n": n, "points": points,
             "converged": error is None, "error": error,
             "seconds": round(time.perf_counter() - t, 1)}
 
 
-for dim in DIMS:
-    for mu in FRICTIONS:
-        for seed in SEEDS:
-            key = run_key(dim, mu, seed)
-            if key in cache:
-                continue
-            cache[key] = one_run(dim, mu, seed)
-            cache_path.write_text(json.dumps(cache))
-            r = cache[key]
-            print(f"d={dim} mu={mu:g} seed={seed}: {len(r['points'])} pressures, lowest "
-                  f"{min((q['p'] for q in r['points']), default=math.nan):.3g}, converged "
-                  f"{r['converged']}, {r['seconds']} s", flush=True)
+def _job(args):
+    return run_key(*args), one_run(*args)
+
+
+jobs = [(dim, mu, seed, SIZES[dim]) for dim in DIMS for mu in FRICTIONS for seed in SEEDS]
+if SMALL:
+    jobs += [(dim, mu, seed, SMALL[dim]) for dim in DIMS for mu in (0.0, max(FRICTIONS))
+             for seed in SEEDS]
+todo = [j for j in jobs if run_key(*j) not in cache]
+# fork: the workers inherit this script's functions (a study is a script, not a module)
+with ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context("fork")) as pool:
+    for key, r in pool.map(_job, todo):
+        cache[key] = r
+        cache_path.write_text(json.dumps(cache))
+        print(f"d={r['dim']} mu={r['friction']:g} seed={r['seed']} n={r['n']}: "
+              f"{len(r['points'])} pressures, lowest "
+              f"{min((q['p'] for q in r['points']), default=math.nan):.3g}, converged "
+              f"{r['converged']}, {r['seconds']} s", flush=True)
 
 # %% [markdown]
 # ## Fits and verdicts
 #
-# Per (d, friction): the rungs of the replicas are grouped by ladder position (the rung
-# pressures are the same for every seed), giving mean p and mean z +- SE over the seeds that
-# balanced that rung.  Frictionless: weighted least squares of log(z - 2d) on log p (SE of
-# log(z - 2d) by error propagation).  Every friction: weighted z = z0 + a sqrt(p).
+# Per (d, friction, N): the rungs of the replicas are grouped by their ladder pressure (the
+# same for every seed), giving mean p and mean z +- SE over the seeds that balanced that rung
+# (z with the frictionless rattler count at friction 0).  Frictionless: weighted least
+# squares of log(z - z_iso(N')) on log p (SE by error propagation).  Every friction: weighted
+# z = z0 + a sqrt(p), z0 with its SE (and chi^2: the form's misfit).
 
 
 # %%
-def grouped(runs):
+def grouped(runs, dim, frictionless):
     by = {}
     for r in runs:
-        for k, q in enumerate(r["points"]):
-            by.setdefault(k, []).append(q)
+        for q in r["points"]:
+            by.setdefault(round(math.log10(q["rung"]), 3), []).append(q)
     out = []
-    for k in sorted(by):
-        z = np.array([q["z"] for q in by[k]])
-        p = np.array([q["p"] for q in by[k]])
+    for k in sorted(by, reverse=True):
+        qs = by[k]
+        if frictionless:
+            z = np.array([q["z_frictionless"] for q in qs])
+            excess = np.array([q["z_frictionless"] - z_iso(dim, q["grains_frictionless"])
+                               for q in qs])
+        else:
+            z = np.array([q["z"] for q in qs])
+            excess = z - (dim + 1)
+        p = np.array([q["p"] for q in qs])
         se = float(z.std(ddof=1) / math.sqrt(z.size)) if z.size > 1 else math.nan
-        out.append({"p": float(p.mean()), "z": float(z.mean()), "z_se": se, "n": int(z.size)})
+        out.append({"p": float(p.mean()), "z": float(z.mean()), "z_se": se,
+                    "excess": float(excess.mean()),
+                    "excess_se": float(excess.std(ddof=1) / math.sqrt(z.size))
+                    if z.size > 1 else math.nan, "n": int(z.size),
+                    "rattler_fraction": float(np.mean([q["rattlers"] / (q["grains"]
+                                                       + q["rattlers"]) for q in qs]))})
     return out
 
 
@@ -154,9 +224,9 @@ def weighted_fit(x, y, se):
     return c, np.sqrt(np.diag(cov)), chi2
 
 
-def analyse(dim, mu, pts):
+def analyse(dim, mu, n, pts):
     pts = [q for q in pts if math.isfinite(q["z_se"]) and q["z_se"] > 0]
-    res = {"dim": dim, "friction": mu, "points": pts}
+    res = {"dim": dim, "friction": mu, "n": n, "points": pts}
     if len(pts) < 2:
         res.update(decades=0.0, z0=math.nan, z0_se=math.nan, verdict_z0="open")
         return res
@@ -172,12 +242,14 @@ def analyse(dim, mu, pts):
         res["z_c"] = z_c
         res["verdict_z0"] = z0_verdict(float(z0), float(z0_se), z_c, decades)
     if mu == 0:
-        excess = z - 2 * dim
-        ok = excess > 0
+        excess = np.array([q["excess"] for q in pts])
+        ex_se = np.array([q["excess_se"] for q in pts])
+        ok = (excess > 0) & np.isfinite(ex_se) & (ex_se > 0)
         if ok.sum() >= 2:
             (la, beta), (la_se, beta_se), chi2b = weighted_fit(
-                np.log(p[ok]), np.log(excess[ok]), se[ok] / excess[ok])
+                np.log(p[ok]), np.log(excess[ok]), ex_se[ok] / excess[ok])
             res.update(beta=float(beta), beta_se=float(beta_se), beta_chi2=chi2b,
+                       beta_dof=int(ok.sum()) - 2,
                        verdict_sqrt=sqrt_scaling_verdict(float(beta), float(beta_se),
                                                          decades, int(ok.sum())))
         else:
@@ -188,36 +260,55 @@ def analyse(dim, mu, pts):
 analyses = []
 for dim in DIMS:
     for mu in FRICTIONS:
-        runs = [cache[run_key(dim, mu, s)] for s in SEEDS]
-        a = analyse(dim, mu, grouped(runs))
-        a["runs"] = [{k: r[k] for k in ("seed", "converged", "error", "seconds")} for r in runs]
-        a["lowest_pressure"] = min((q["p"] for r in runs for q in r["points"]), default=math.nan)
-        analyses.append(a)
-        print(f"d={dim} mu={mu:g}: z0 = {a['z0']:.3f} +- {a['z0_se']:.2g} over "
-              f"{a['decades']:.2f} decades; z0 verdict {a.get('verdict_z0', '-')}; "
-              f"sqrt verdict {a.get('verdict_sqrt', '-')}"
-              + (f" (beta {a['beta']:.3f} +- {a['beta_se']:.2g})" if "beta" in a else ""))
+        for n in [SIZES[dim]] + ([SMALL[dim]] if SMALL and mu in (0.0, max(FRICTIONS))
+                                 else []):
+            runs = [cache[run_key(dim, mu, s, n)] for s in SEEDS]
+            a = analyse(dim, mu, n, grouped(runs, dim, mu == 0))
+            a["runs"] = [{k: r[k] for k in ("seed", "converged", "error", "seconds")}
+                         for r in runs]
+            a["lowest_pressure"] = min((q["p"] for r in runs for q in r["points"]),
+                                       default=math.nan)
+            analyses.append(a)
+            print(f"d={dim} mu={mu:g} N={n}: z0 = {a['z0']:.3f} +- {a['z0_se']:.2g} over "
+                  f"{a['decades']:.2f} decades; z0 verdict {a.get('verdict_z0', '-')}; "
+                  f"sqrt verdict {a.get('verdict_sqrt', '-')}"
+                  + (f" (beta {a['beta']:.3f} +- {a['beta_se']:.2g})" if "beta" in a else ""))
+
+# size check: z0 at N against z0 at the small N, per (d, friction) where both were run
+size_checks = []
+for dim in DIMS:
+    for mu in (0.0, max(FRICTIONS)):
+        big = [a for a in analyses if (a["dim"], a["friction"], a["n"]) == (dim, mu, SIZES[dim])]
+        small = [a for a in analyses if SMALL and (a["dim"], a["friction"], a["n"])
+                 == (dim, mu, SMALL[dim])]
+        if big and small and math.isfinite(big[0]["z0"]) and math.isfinite(small[0]["z0"]):
+            b, s_ = big[0], small[0]
+            size_checks.append({"dim": dim, "friction": mu, "n": b["n"], "n_small": s_["n"],
+                                "z0": b["z0"], "z0_small": s_["z0"],
+                                "difference": b["z0"] - s_["z0"],
+                                "difference_se": math.hypot(b["z0_se"], s_["z0_se"])})
 
 # %%
 pyplot = plt()
 fig, axes = pyplot.subplots(1, 2, figsize=(9, 3.6))
 for ax, dim in zip(axes, DIMS, strict=True):
-    for a in (a for a in analyses if a["dim"] == dim):
+    for a in (a for a in analyses if a["dim"] == dim and a["n"] == SIZES[dim]):
         if not a["points"]:
             continue
         p = np.array([q["p"] for q in a["points"]])
-        z = np.array([q["z"] for q in a["points"]])
-        z_iso = 2 * dim if a["friction"] == 0 else dim + 1
-        ax.errorbar(p, z - z_iso, yerr=[q["z_se"] for q in a["points"]], marker="o",
-                    label=f"mu = {a['friction']:g} (z_iso = {z_iso})")
+        label = (f"mu = {a['friction']:g}: z - z_iso(N')" if a["friction"] == 0
+                 else f"mu = {a['friction']:g}: z - {dim + 1}")
+        ax.errorbar(p, [q["excess"] for q in a["points"]],
+                    yerr=[q["excess_se"] for q in a["points"]], marker="o", label=label)
     ax.set_xscale("log")
-    ax.set_yscale("symlog", linthresh=0.05)
+    ax.set_yscale("symlog", linthresh=0.01)
     ax.set_xlabel("p / k_n")
     ax.set_ylabel("z - z_iso")
-    ax.set_title(f"d = {dim}")
+    ax.set_title(f"d = {dim}, N = {SIZES[dim]}")
     ax.legend(fontsize=7)
 study.save_figure(fig, "z_excess")
 
 # %%
-study.write(params, {"analyses": analyses,
-                     "run_seconds": {k: v["seconds"] for k, v in cache.items()}})
+study.write(params, {"analyses": analyses, "size_checks": size_checks,
+                     "run_seconds": {k: v["seconds"] for k, v in cache.items()},
+                     "workers": WORKERS})

@@ -65,6 +65,7 @@ STUDIES = (
     "stability_spectrum",
     "response_vs_rule",
     "real_packings",
+    "isostatic_packings",
     "dem_response",
 )
 

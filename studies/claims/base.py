@@ -132,7 +132,7 @@ def key_number(measured: str) -> str:
 #: nothing in the toolkit can test the claim; "direct solve": the exact effective constraint of
 #: random fields (rgflow.homogenize), with standard errors over replica fields.
 EXACT_BASES = ("exact", "interpretation of exact results")
-BASES = (*EXACT_BASES, "Monte Carlo", "direct solve", "none")
+BASES = (*EXACT_BASES, "exact + simulation", "Monte Carlo", "direct solve", "none")
 _NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.])")
 #: The record's former name.
 Row = Record
@@ -245,6 +245,8 @@ N9_MIN_GAP: Final = 0.1
 N10_SPREAD_SE: Final = 2.0
 N10_SHRINK_SLOPE: Final = -0.5
 N10_SE: Final = 3.0
+#: P1, P3, P5: combined se beyond the z0 tolerance by which the size check's two z0 may differ.
+ISO_SIZE_SE: Final = 3.0
 #: N15: states a trend needs, and the se its slope must clear.
 N15_MIN_STATES: Final = 3
 N15_TREND_SE: Final = 3.0
@@ -272,6 +274,7 @@ def helper_thresholds() -> dict[str, tuple[float, ...]]:
         "within": (WITHIN_SE,),
         "_rate_verdict": rate, "_classes": rate, "RATE_RULE": rate,
         "law_verdict": (v.POINT_WIDTH, v.KS_NOISE_RATIO, v.RATE_TOLERANCE),
+        "z0_verdict": (r.Z0_TOL,), "Z0_RULE": (r.Z0_TOL,),
         "p6_verdict": (r.P6_Z, r.P6_TOL, r.P6_CHI2_1DOF, r.P6_SIZE_SE, r.P6_Z_SE),
         "practically_same": (r.RESPONSE_PRACTICAL_FRACTION,),
         "RESPONSE_CLASS_RULE": (r.RESPONSE_N_SE, r.RESPONSE_CONVERGENCE_RATIO),

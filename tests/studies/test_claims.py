@@ -142,7 +142,7 @@ def test_p6_reads_simulated_packings_when_there_are_some():
 
 def test_every_measured_claim_has_a_mutation():
     measured = {cid for cid, _s, _q, basis, _f in mc.CLAIMS
-                if basis in ("Monte Carlo", "direct solve")}
+                if basis in ("Monte Carlo", "direct solve", "exact + simulation")}
     assert measured <= set(MUTATIONS), sorted(measured - set(MUTATIONS))
 
 
