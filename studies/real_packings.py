@@ -32,18 +32,20 @@
 # Packings are reproducible: a seed gives the same packing in every run.
 #
 # **Shared runs.**  One `simulate` run per (friction, seed) decompresses from 1e-2 k_n down a
-# ladder to the lowest pressure (protocol v3); the balanced packing of every rung is kept
+# ladder to the lowest pressure (protocol v4); the balanced packing of every rung is kept
 # (`rung_packings`), so every friction is measured at every pressure of the ladder from one
 # path (as in O'Hern et al., PRE 68, 011306 (2003)).  A run that stops (`NotConvergedError`,
 # or its time budget `MAX_SECONDS`) keeps the rungs it balanced and is recorded with its error.
+# The P6 extrapolation uses the three lowest pressures of the rough limit (the rule's three
+# pressures: the sqrt(p) form is tested where it is closest to the limit).
 #
 # **Time budget** (full mode, 2-core machine): 28 runs of 250 disks (seven frictions, four
-# seeds) from 1e-2 down to 10^-3.5 k_n, each at most `MAX_SECONDS` = 100 s, plus the size
-# check (2 runs of 1000 disks to the middle rung, each at most 300 s) and the analysis: at most
-# about 60 minutes; measured 20-50 s a run (250 disks, the machine shared with another study),
-# so about 25 minutes in all (`elapsed_s` in the result's provenance).  Trade-off: a run that
-# needs more than its budget loses its lowest rungs (recorded in `runs`), instead of the study
-# running without bound.
+# seeds) from 1e-2 down to 1e-4 k_n (five rungs), each at most `MAX_SECONDS` = 240 s, plus
+# the size check (2 runs of 1000 disks to the middle rung, 1e-3, each at most 300 s) and the
+# analysis: at most about 2 hours; expected 30-60 s a run (400 disks at friction 10 reach
+# 1e-4 in 64 s on the shared machine), so about 40 minutes in all (`elapsed_s` in the result's
+# provenance).  Trade-off: a run that needs more than its budget loses its lowest rungs
+# (recorded in `runs`), instead of the study running without bound.
 #
 # Run: `python studies/real_packings.py [--fast|--full] [--out DIR]`.
 
@@ -83,10 +85,10 @@ REPLICAS = study.pick(2, 4)
 FRICTIONS = study.pick([0.01, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
 #: Top and bottom of the decompression ladder (rungs by factors of at most sqrt(10)).
 TOP_PRESSURE = 1e-2
-LOWEST_PRESSURE = study.pick(10**-2.5, 10**-3.5)
+LOWEST_PRESSURE = study.pick(10**-2.5, 1e-4)
 PRESSURES = ladder(LOWEST_PRESSURE, TOP_PRESSURE, math.sqrt(10.0))
 #: Wall-time budget of one run (seconds): the rungs balanced within it are kept.
-MAX_SECONDS = study.pick(60.0, 100.0)
+MAX_SECONDS = study.pick(60.0, 240.0)
 #: Size check of the rough-limit coordination: grains, replicas and time budget of a run, to
 #: the middle rung of the ladder.
 SIZE_CHECK = study.pick(None, {"n_grains": 1000, "replicas": 2, "max_seconds": 300.0})
@@ -174,7 +176,8 @@ mu_rough = max(FRICTIONS)
 pts = [(coordination[f"mu={mu_rough:g}|p={p:g}"]["measured_pressure"]["mean"],
         coordination[f"mu={mu_rough:g}|p={p:g}"]["z"]) for p in PRESSURES
        if f"mu={mu_rough:g}|p={p:g}" in coordination]
-pts = [(p, z) for p, z in pts if z["n"] > 0]
+# the three lowest pressures (the P6 rule's chi^2 has one degree of freedom)
+pts = sorted((p, z) for p, z in pts if z["n"] > 0)[:3]
 fit_check = None
 if len(pts) >= 2:
     sq = np.sqrt([p for p, _ in pts])
@@ -185,7 +188,7 @@ if len(pts) >= 2:
     # error propagation of the two-point (or least-squares) fit, replica SEs independent
     J = np.linalg.pinv(A)
     z0, z0_se = float(coef[0]), float(np.sqrt(np.sum((J[0] * ses) ** 2)))
-    extrapolation = "z = z0 + a sqrt(p), least squares over pressures"
+    extrapolation = f"z = z0 + a sqrt(p), least squares over the {len(pts)} lowest pressures"
     if len(pts) >= 3:
         # Can the sqrt(p) form fail?  Its residuals in units of the replica SEs (chi^2 with
         # len - 2 degrees of freedom), and the zero-pressure value of the other simple form,

@@ -250,6 +250,10 @@ ISO_SIZE_SE: Final = 3.0
 #: N15: states a trend needs, and the se its slope must clear.
 N15_MIN_STATES: Final = 3
 N15_TREND_SE: Final = 3.0
+#: N15 at isostaticity: the states fitted (z - 3 at most this), and the nearest state's
+#: z - 3 at most this for the extrapolation to z = 3 to decide.
+N15_WINDOW: Final = 0.5
+N15_NEAR: Final = 0.05
 
 
 def within(x: dict, target: float, k: float = WITHIN_SE, floor: float = 0.0) -> bool:

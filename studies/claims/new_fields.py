@@ -13,6 +13,7 @@ from _rules import (
     DIRECT_RULE,
     RESPONSE_CLASS_RULE,
     RESPONSE_PRACTICAL_FRACTION,
+    constraint_class,
     num,
     practically_same,
 )
@@ -27,7 +28,9 @@ from .base import (
     N10_SHRINK_SLOPE,
     N10_SPREAD_SE,
     N15_MIN_STATES,
+    N15_NEAR,
     N15_TREND_SE,
+    N15_WINDOW,
     _flow_rule,
     _range,
     _tally,
@@ -326,9 +329,35 @@ def _n18(res):
             f"{len(refused)} refused, {len(failed)} fail of {len(kinds)}")
 
 
+def _at_isostaticity(states) -> dict | None:
+    """Weighted least-squares lines of the grain residual, its shuffled control and their
+    difference against z - 3, over the states with z - 3 <= N15_WINDOW, evaluated at z = 3
+    (value and standard error); None with fewer than N15_MIN_STATES such states."""
+    near = [st for st in states if st["z_minus_3"] <= N15_WINDOW]
+    if len(near) < N15_MIN_STATES or len({st["z_minus_3"] for st in near}) < 2:
+        return None
+    x = [st["z_minus_3"] for st in near]
+    out = {"states": len(near), "nearest": min(x)}
+    for name, get in (("measured", lambda g: g["measured"]), ("control", lambda g: g["control"]),
+                      ("difference", lambda g: g["difference"])):
+        y = [get(st["grain"])["mean"] for st in near]
+        se = [get(st["grain"])["se"] for st in near]
+        if not all(math.isfinite(e) and e > 0 for e in se):
+            return None
+        w = [1.0 / e**2 for e in se]
+        sw = sum(w)
+        mx = sum(wi * xi for wi, xi in zip(w, x, strict=True)) / sw
+        my = sum(wi * yi for wi, yi in zip(w, y, strict=True)) / sw
+        sxx = sum(wi * (xi - mx) ** 2 for wi, xi in zip(w, x, strict=True))
+        slope = sum(wi * (xi - mx) * (yi - my) for wi, xi, yi in zip(w, x, y, strict=True)) / sxx
+        value = my - slope * mx  # the line at z - 3 = 0
+        out[name] = {"mean": value, "se": math.sqrt(1.0 / sw + mx**2 / sxx), "slope": slope}
+    return out
+
+
 @claim("N15", "new: real packings", "does the stress measured in a simulated frictional packing "
        "obey the local constraint the paper derives from the contact geometry (eq. 2), per "
-       "grain and per coarse cell, and better nearer isostaticity?", False)
+       "grain and per coarse cell, and at isostaticity?", False)
 def _n15(res):
     states = res.get("real_packings", "constraint")
     scales = ("grain", "cell2", "cell4")
@@ -347,6 +376,7 @@ def _n15(res):
         rss = sum((y - my - slope * (x - mx)) ** 2 for x, y in zip(zm3, ratio, strict=True))
         se = math.sqrt(rss / (n - 2) / sxx)
     nearest = min(states.values(), key=lambda st: st["z_minus_3"])
+    limit = _at_isostaticity(list(states.values()))
     measured = (f"{len(states)} (friction, pressure) states, 250 grains, replicas "
                 f"{nearest['grain']['measured']['n']}: per grain {_tally(by_scale['grain'])}; "
                 f"cells of 2 a side {_tally(by_scale['cell2'])}; of 4 a side "
@@ -355,24 +385,44 @@ def _n15(res):
                 f"{nearest['z_minus_3']:.3f}) residual {nearest['grain']['measured']['mean']:.3f}"
                 f" vs control {nearest['grain']['control']['mean']:.3f}; slope of residual/"
                 f"control vs z - 3: {_f(slope, '.3f')} ± {_f(se, '.3f')}")
+    if limit:
+        m, c, d = limit["measured"], limit["control"], limit["difference"]
+        measured += (f"; at z = 3 (lines over the {limit['states']} states with z - 3 <= "
+                     f"{num(N15_WINDOW)}): residual {m['mean']:.3f} ± {m['se']:.3f}, control "
+                     f"{c['mean']:.3f} ± {c['se']:.3f}, control - residual {d['mean']:.3f} ± "
+                     f"{d['se']:.3f}")
+    if limit is None:
+        head = (f"at isostaticity open (fewer than {N15_MIN_STATES} states with z - 3 <= "
+                f"{num(N15_WINDOW)})")
+    elif limit["nearest"] > N15_NEAR:
+        head = (f"at isostaticity undecided (nearest state z - 3 = {limit['nearest']:.3f} > "
+                f"{num(N15_NEAR)})")
+    else:
+        head = "at isostaticity " + constraint_class(
+            limit["difference"]["mean"], limit["difference"]["se"], limit["measured"]["mean"],
+            limit["control"]["mean"])
     grain = by_scale["grain"]
     if grain and all(v == "obeyed" for v in grain):
-        head = "obeyed per grain in every state"
+        states_text = "obeyed per grain in every state"
     elif grain and all(v != "not obeyed" for v in grain):
-        head = "obeyed only weakly per grain (better than chance, not by half)"
+        states_text = "weakly obeyed per grain in every state"
     else:
-        head = "not obeyed per grain in " + str(grain.count("not obeyed")) + " states"
+        states_text = "not obeyed per grain in " + str(grain.count("not obeyed")) + " states"
     coarse = by_scale["cell2"] + by_scale["cell4"]
     tail = ("; not obeyed by coarse cells" if coarse and all(v == "not obeyed" for v in coarse)
             else "; obeyed at least weakly by some coarse cells")
     trend = ("; closer to the constraint nearer isostaticity" if math.isfinite(slope)
              and slope - N15_TREND_SE * se > 0 else "; no trend toward isostaticity resolved")
-    return (measured, "new: " + head + tail + trend + " (simulations, z - 3 >= "
-            f"{nearest['z_minus_3']:.2f})", "real_packings.json: constraint",
-            "per state and scale the study's verdict on the replica-mean residual |q : sigma| / "
-            f"(|q| |sigma|) and its shuffled control (studies/_rules.constraint_class: "
-            f"{CONSTRAINT_RULE}); trend resolved if the slope of residual/control against z - 3 "
-            f"over at least {N15_MIN_STATES} states exceeds {num(N15_TREND_SE)} se")
+    return (measured, "new: " + head + " per grain; " + states_text + tail + trend
+            + " (simulations, z - 3 >= " f"{nearest['z_minus_3']:.2f})",
+            "real_packings.json: constraint",
+            "at isostaticity: weighted lines of the replica-mean grain residual |q : sigma| / "
+            "(|q| |sigma|), its shuffled control and their difference against z - 3 over the "
+            f"states with z - 3 <= {num(N15_WINDOW)} (at least {N15_MIN_STATES}), evaluated at "
+            f"z = 3 and classed by studies/_rules.constraint_class ({CONSTRAINT_RULE}); "
+            f"undecided if no state has z - 3 <= {num(N15_NEAR)}; per state and scale the "
+            "study's verdict by the same rule; trend resolved if the slope of residual/control "
+            f"against z - 3 over at least {N15_MIN_STATES} states exceeds {num(N15_TREND_SE)} se")
 
 
 @claim("N16", "new: real packings", "the RG of real packings: where the measured-geometry "
