@@ -14,12 +14,15 @@ is still missing, so that the scan's worker processes find all of them cached.
 
 from __future__ import annotations
 
+import hashlib
 import os
+import pickle
 from collections.abc import Sequence
 from pathlib import Path
 
 import numba
 import numpy as np
+from numba.core.caching import _CacheLocator
 
 from rgflow import _numba
 from rgflow import blockmap as bm
@@ -52,15 +55,46 @@ COMMAND_MARKERS: dict[str, tuple[str, ...]] = {
 }
 
 
+#: The folder of this checkout's kernel modules (numba's cache keys on its absolute path).
+KERNELS_DIR = Path(_numba.__file__).resolve().parent / "kernels"
+
+
+def _index_stamp(index: Path):
+    """The source stamp stored in a numba cache index file (None if unreadable)."""
+    try:
+        with index.open("rb") as f:
+            pickle.load(f)  # numba's version
+            stamp, _overloads = pickle.loads(f.read())
+    except Exception:  # any unreadable or foreign index counts as not cached
+        return None
+    return stamp
+
+
 def cached(names: Sequence[str]) -> bool:
-    """Whether numba's cache holds every kernel named in ``names`` (function names, as in
-    :data:`MARKERS`); False when the cache is off (every process compiles)."""
+    """Whether numba's cache holds a fresh copy of every kernel named in ``names`` (function
+    names, as in :data:`MARKERS`) for *this* checkout's sources; False when the cache is off
+    (every process compiles).
+
+    A kernel counts as cached when its index file lies in the cache folder numba uses for
+    :data:`KERNELS_DIR` (a folder named after a hash of that directory's absolute path, so
+    another checkout's kernels do not count) and its stored source stamp (a hash of the
+    module's source) is that of the module as it is now (an edited module does not count)."""
     if not _numba.CACHE:
         return False
     folder = Path(numba.config.CACHE_DIR or "")
     if not folder.is_dir():
         return False
-    return all(any(folder.rglob(f"*.{name}-*.nbi")) for name in names)
+    sub = folder / _CacheLocator.get_suitable_cache_subpath(str(KERNELS_DIR / "x.py"))
+
+    def fresh(name: str) -> bool:
+        for index in sub.glob(f"*.{name}-*.nbi"):
+            source = KERNELS_DIR / (index.name.split(".", 1)[0] + ".py")
+            if source.is_file() and _index_stamp(index) == hashlib.sha256(
+                    source.read_bytes()).digest():
+                return True
+        return False
+
+    return all(fresh(name) for name in names)
 
 
 def kernels_cached(dims: Sequence[int] = (2, 3)) -> bool:
