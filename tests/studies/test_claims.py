@@ -140,6 +140,74 @@ def test_p6_reads_simulated_packings_when_there_are_some():
         assert _verdicts(mutated)["P6"].startswith("undecided")
 
 
+def _isostatic(*analyses, size_checks=()):
+    """A synthetic isostatic_packings result: (dim, friction, z0, z0_se, decades) rows."""
+    rows = [{"dim": d, "friction": mu, "n": 400, "z0": z0, "z0_se": se, "decades": dec,
+             "points": [{"p": 1e-5}, {"p": 1e-2}], "runs": [{}, {}, {}, {}]}
+            for d, mu, z0, se, dec in analyses]
+    return {"results": {"analyses": rows, "size_checks": list(size_checks)}}
+
+
+def test_counting_rows_read_the_simulated_packings():
+    # P1 (d = 2 rough), P3 (d = 3 rough, against the counted 4, not the paper's 6) and P5
+    # (smooth spheres, friction 0): open without simulations, else the z0 rule decides
+    res = _results()
+    bare = copy.deepcopy(res)
+    bare.docs.pop("isostatic_packings", None)
+    v = _verdicts(bare)
+    assert "simulation open" in v["P1"] and "simulation open" in v["P3"]
+    cases = [
+        ("P1", [(2, 100.0, 3.03, 0.01, 3.0)], "simulation d = 2 consistent with z_c = 3"),
+        ("P1", [(2, 100.0, 3.30, 0.01, 3.0)], "simulation d = 2 inconsistent"),
+        ("P1", [(2, 100.0, 3.03, 0.01, 1.5)], "simulation d = 2 undecided"),
+        ("P3", [(3, 100.0, 4.05, 0.02, 2.5)], "simulation d = 3 consistent with z_c = 4"),
+        ("P3", [(3, 100.0, 6.00, 0.02, 2.5)], "simulation d = 3 inconsistent"),
+        ("P5", [(2, 0.0, 3.99, 0.01, 3.0), (3, 0.0, 5.98, 0.02, 2.5)],
+         "simulation d = 2 consistent with z_c = 4; simulation d = 3 consistent with z_c = 6"),
+        ("P5", [(2, 0.0, 3.99, 0.01, 3.0), (3, 0.0, 5.50, 0.02, 2.5)],
+         "simulation d = 3 inconsistent"),
+    ]
+    for cid, analyses, expected in cases:
+        mutated = copy.deepcopy(res)
+        mutated.docs["isostatic_packings"] = _isostatic(*analyses)
+        assert expected in _verdicts(mutated)[cid], (cid, analyses)
+    # the size check can fail: z0 moving with N by more than 0.1 + 3 combined SE
+    mutated = copy.deepcopy(res)
+    mutated.docs["isostatic_packings"] = _isostatic((2, 100.0, 3.03, 0.01, 3.0), size_checks=[
+        {"dim": 2, "friction": 100.0, "n": 400, "n_small": 100, "z0": 3.03, "z0_small": 3.3,
+         "difference": -0.27, "difference_se": 0.02}])
+    assert "simulation d = 2 undecided (z0 depends on the packing's size)" in (
+        _verdicts(mutated)["P1"])
+
+
+def _state(z_minus_3, measured, control, se=0.005):
+    g = {"measured": {"mean": measured, "se": se, "n": 4},
+         "control": {"mean": control, "se": se, "n": 4},
+         "difference": {"mean": control - measured, "se": se * 2**0.5}, "verdict": "obeyed"}
+    return {"friction": 100.0, "pressure": 1e-4, "z_minus_3": z_minus_3, "grain": g,
+            "cell2": {"verdict": "not obeyed"}, "cell4": {"verdict": "not obeyed"}}
+
+
+def test_n15_decides_at_isostaticity():
+    # residual and control extrapolated to z = 3 over z - 3 <= 0.5; decided only with a state
+    # within 0.05 of isostaticity; the class is constraint_class's at the extrapolated values
+    res = _results()
+
+    def n15(states):
+        mutated = copy.deepcopy(res)
+        mutated.docs["real_packings"]["results"]["constraint"] = {
+            f"s{k}": st for k, st in enumerate(states)}
+        return _verdicts(mutated)["N15"]
+
+    zs = (0.03, 0.1, 0.2, 0.4)
+    assert "at isostaticity obeyed" in n15([_state(z, 0.05 + 0.3 * z, 0.35) for z in zs])
+    assert "at isostaticity weakly obeyed" in n15([_state(z, 0.25 + 0.1 * z, 0.35) for z in zs])
+    assert "at isostaticity not obeyed" in n15([_state(z, 0.35, 0.35) for z in zs])
+    assert "at isostaticity undecided" in n15([_state(z, 0.05 + 0.3 * z, 0.35)
+                                                for z in (0.1, 0.2, 0.4)])
+    assert "at isostaticity open" in n15([_state(z, 0.1, 0.35) for z in (0.6, 0.8, 1.0)])
+
+
 def test_every_measured_claim_has_a_mutation():
     measured = {cid for cid, _s, _q, basis, _f in mc.CLAIMS
                 if basis in ("Monte Carlo", "direct solve", "exact + simulation")}
@@ -182,8 +250,8 @@ def test_rows_on_stale_results_are_counted():
 def test_every_row_states_its_rule_and_basis():
     for row in mc.build_rows(_results()):
         assert row.rule, row.id
-        assert row.basis in ("exact", "interpretation of exact results", "Monte Carlo",
-                             "direct solve", "none"), row.id
+        assert row.basis in ("exact", "interpretation of exact results", "exact + simulation",
+                             "Monte Carlo", "direct solve", "none"), row.id
 
 
 # ------------------------------------------------------------------ rule defects, pinned
