@@ -53,7 +53,20 @@ def _every(mapping, fn):
         fn(value)
 
 
+def _z0(r, dim, rough, z0):
+    """Set z0 of the isostatic_packings fits of (dim, the largest friction or friction 0)."""
+    fits = [a for a in r["isostatic_packings"]["results"]["analyses"] if a["dim"] == dim]
+    mu = max(a["friction"] for a in fits) if rough else 0.0
+    for a in fits:
+        if a["friction"] == mu:
+            a.update(z0=z0)
+
+
 MUTATIONS = {
+    # a simulated z0 far from the counted z_c: the simulation line turns inconsistent
+    "P1": lambda r: _z0(r, 2, True, 3.5),
+    "P3": lambda r: _z0(r, 3, True, 6.0),
+    "P5": lambda r: _z0(r, 3, False, 5.0),
     "P7": lambda r: _set(r, ["grains_ensembles", "results", "lattice_sign_check",
                              "max_relative_sum"], 1e-3),
     "P8": lambda r: _every(r["grains_ensembles"]["results"]["spatial_average"],
