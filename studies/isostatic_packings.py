@@ -40,6 +40,15 @@
 #    grains, the difference of the two z0 with its combined se (the claims P1, P3, P5 read it:
 #    `studies/claims/marginally_rigid.py`).
 #
+# **Static or flowing?**  The protocol accepts a state when every grain is in force and torque
+# balance to 1 % and the pressure is on target; a slowly collapsing state under the barostat
+# (quasi-static flow along floppy modes) passes that too.  A state is kept only if it passes
+# the Maxwell count of a rigid periodic packing (`maxwell_bound`: frictionless z >= z_iso(N'),
+# frictional z >= (d + 1) - 2 (d - 1) / (d N')); the others are counted per rung
+# (`hypostatic`) and left out of every fit.  This check can fire, and does: measured on
+# frictionless disks (400, friction 0, four seeds, target 1e-5), the states at p <= 1e-4 sit
+# below z_iso(N') by up to 0.08, which no static frictionless packing can.
+#
 # A run that does not reach its target (`NotConvergedError`, or its time budget) keeps the
 # rungs it balanced; the pressures reached are recorded, and a fit over fewer than two decades
 # is "undecided".  Runs are independent, so they run in parallel (one process per core,
@@ -99,6 +108,17 @@ def z_iso(dim: int, grains: float) -> float:
     """Isostatic coordination of a periodic frictionless packing of ``grains`` non-rattlers:
     ``2 N_c / N'`` with ``N_c = d (N' - 1) + 1`` (Goodrich, Liu and Nagel 2012)."""
     return 2.0 * dim - 2.0 * (dim - 1) / grains
+
+
+def maxwell_bound(dim: int, frictionless: bool, grains: float) -> float:
+    """The least coordination of a rigid periodic packing of ``grains`` non-rattlers
+    (Maxwell count, one box degree of freedom): frictionless ``z_iso(N')``; frictional
+    (translations and rotations, d force components a contact)
+    ``(d + 1) - 2 (d - 1) / (d N')``.  A state below it has floppy modes: force-balanced
+    but not static (slow quasi-static flow under the barostat), so it is not a packing."""
+    if frictionless:
+        return z_iso(dim, grains)
+    return (dim + 1) - 2.0 * (dim - 1) / (dim * grains)
 
 
 def stable_coordination(pk, min_contacts: int) -> tuple[float, int]:
@@ -188,23 +208,32 @@ with ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context("fork")
 
 # %%
 def grouped(runs, dim, frictionless):
+    """Per rung (ladder pressure) the mean p, z and z - z_iso over the seeds whose state
+    passes the Maxwell count (:func:`maxwell_bound`); the others are counted
+    (``hypostatic``) and left out."""
     by = {}
     for r in runs:
         for q in r["points"]:
             by.setdefault(round(math.log10(q["rung"]), 3), []).append(q)
     out = []
     for k in sorted(by, reverse=True):
-        qs = by[k]
-        if frictionless:
-            z = np.array([q["z_frictionless"] for q in qs])
-            excess = np.array([q["z_frictionless"] - z_iso(dim, q["grains_frictionless"])
-                               for q in qs])
-        else:
-            z = np.array([q["z"] for q in qs])
-            excess = z - (dim + 1)
+        key_z, key_g = ("z_frictionless", "grains_frictionless") if frictionless else (
+            "z", "grains")
+        every = by[k]
+        qs = [q for q in every
+              if q[key_z] >= maxwell_bound(dim, frictionless, q[key_g]) - 1e-12]
+        entry = {"rung": 10.0**k, "hypostatic": len(every) - len(qs),
+                 "z_all": float(np.mean([q[key_z] for q in every]))}
+        if not qs:
+            out.append({**entry, "p": math.nan, "z": math.nan, "z_se": math.nan,
+                        "excess": math.nan, "excess_se": math.nan, "n": 0})
+            continue
+        z = np.array([q[key_z] for q in qs])
+        bound = np.array([z_iso(dim, q[key_g]) if frictionless else dim + 1 for q in qs])
+        excess = z - bound
         p = np.array([q["p"] for q in qs])
         se = float(z.std(ddof=1) / math.sqrt(z.size)) if z.size > 1 else math.nan
-        out.append({"p": float(p.mean()), "z": float(z.mean()), "z_se": se,
+        out.append({**entry, "p": float(p.mean()), "z": float(z.mean()), "z_se": se,
                     "excess": float(excess.mean()),
                     "excess_se": float(excess.std(ddof=1) / math.sqrt(z.size))
                     if z.size > 1 else math.nan, "n": int(z.size),
@@ -224,9 +253,12 @@ def weighted_fit(x, y, se):
     return c, np.sqrt(np.diag(cov)), chi2
 
 
-def analyse(dim, mu, n, pts):
-    pts = [q for q in pts if math.isfinite(q["z_se"]) and q["z_se"] > 0]
-    res = {"dim": dim, "friction": mu, "n": n, "points": pts}
+def analyse(dim, mu, n, rungs):
+    pts = [q for q in rungs if math.isfinite(q["z_se"]) and q["z_se"] > 0]
+    res = {"dim": dim, "friction": mu, "n": n, "points": pts,
+           "hypostatic": sum(q["hypostatic"] for q in rungs),
+           "hypostatic_rungs": [q["rung"] for q in rungs if q["hypostatic"]],
+           "rungs": rungs}
     if len(pts) < 2:
         res.update(decades=0.0, z0=math.nan, z0_se=math.nan, verdict_z0="open")
         return res
@@ -271,7 +303,8 @@ for dim in DIMS:
             analyses.append(a)
             print(f"d={dim} mu={mu:g} N={n}: z0 = {a['z0']:.3f} +- {a['z0_se']:.2g} over "
                   f"{a['decades']:.2f} decades; z0 verdict {a.get('verdict_z0', '-')}; "
-                  f"sqrt verdict {a.get('verdict_sqrt', '-')}"
+                  f"sqrt verdict {a.get('verdict_sqrt', '-')}; {a['hypostatic']} hypostatic "
+                  f"states left out"
                   + (f" (beta {a['beta']:.3f} +- {a['beta_se']:.2g})" if "beta" in a else ""))
 
 # size check: z0 at N against z0 at the small N, per (d, friction) where both were run
