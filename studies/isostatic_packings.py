@@ -32,7 +32,9 @@
 # 1. frictionless packings: z - z_iso(N') against p is a power law with exponent 1/2
 #    (`sqrt_scaling_verdict`, weighted fit of log(z - z_iso) on log p), with the finite-size
 #    isostatic value z_iso(N') = 2d - 2(d - 1)/N' of a periodic packing of N' non-rattlers
-#    (N_c = d(N' - 1) + 1 contacts: Goodrich, Liu and Nagel, PRL 109, 095704 (2012));
+#    (N_c = d(N' - 1) + 1 contacts: Goodrich, Liu and Nagel, PRL 109, 095704 (2012)), on the
+#    rungs at least `FLOOR_CONTACTS` contacts above it (below, the finite-size floor: z - z_iso
+#    comes in steps of 2 / N', and a few hundred grains reach it near 1e-4);
 # 2. every friction: z0 = lim_{p -> 0} z from the weighted fit z = z0 + a sqrt(p), with its
 #    standard error; at friction 0 compared with the counted z_c = 2d and at the largest
 #    friction with z_c = d + 1 (`z0_verdict`: |z0 - z_c| <= 0.1 + 2 se over >= 2 decades);
@@ -40,14 +42,15 @@
 #    grains, the difference of the two z0 with its combined se (the claims P1, P3, P5 read it:
 #    `studies/claims/marginally_rigid.py`).
 #
-# **Static or flowing?**  The protocol accepts a state when every grain is in force and torque
-# balance to 1 % and the pressure is on target; a slowly collapsing state under the barostat
-# (quasi-static flow along floppy modes) passes that too.  A state is kept only if it passes
-# the Maxwell count of a rigid periodic packing (`maxwell_bound`: frictionless z >= z_iso(N'),
-# frictional z >= (d + 1) - 2 (d - 1) / (d N')); the others are counted per rung
-# (`hypostatic`) and left out of every fit.  This check can fire, and does: measured on
-# frictionless disks (400, friction 0, four seeds, target 1e-5), the states at p <= 1e-4 sit
-# below z_iso(N') by up to 0.08, which no static frictionless packing can.
+# **Static or flowing?**  Force balance to 1 % with the pressure on target does not tell a
+# static packing from a slow collapse along floppy modes under the barostat.  The protocol (v5)
+# accepts only states that pass the Maxwell count of a rigid periodic packing
+# (`rgflow.packings.simulate.maxwell_bound`: frictionless z >= z_iso(N'), frictional
+# z >= (d + 1) - 2 (d - 1) / (d N')); the study checks it again on every state it reads
+# (`maxwell_bound` here, counted per rung as `hypostatic` and left out of every fit), so that
+# runs of an older protocol cannot slip in.  The check fires where it should: under v4,
+# frictionless disks (400, four seeds, target 1e-5) were accepted at p <= 1e-4 below z_iso(N')
+# by up to 0.08.
 #
 # A run that does not reach its target (`NotConvergedError`, or its time budget) keeps the
 # rungs it balanced; the pressures reached are recorded, and a fit over fewer than two decades
@@ -82,8 +85,7 @@ from _common import Study, plt
 from _rules import SQRT_RULE, Z0_RULE, sqrt_scaling_verdict, z0_verdict
 
 from rgflow.errors import NotConvergedError
-from rgflow.packings.simulate import simulate
-from rgflow.packings.spheres import rattler_mask
+from rgflow.packings.simulate import PROTOCOL, maxwell_bound, rigid_coordination, simulate
 
 study = Study("isostatic_packings", "frictional packings near the isostatic limit, d = 2 and 3")
 SIZES = study.pick({2: 64, 3: 64}, {2: 400, 3: 500})
@@ -97,45 +99,21 @@ MAX_STEPS = study.pick(400_000, 6_000_000)
 #: Wall-time cap of one run (s): a run past it keeps the rungs it balanced.
 MAX_SECONDS = study.pick(120.0, 1500.0)
 DIMS = (2, 3)
+#: The p^(1/2) fit takes the rungs at least this many contacts above z_iso(N') (below, the
+#: finite-size floor: a periodic packing of N' grains has z - z_iso >= 0 in steps of 2 / N').
+FLOOR_CONTACTS = 4
 WORKERS = max(1, min(2, os.cpu_count() or 1))
 params = {"sizes": SIZES, "small_sizes": SMALL, "frictions": FRICTIONS, "seeds": SEEDS,
           "targets": TARGET, "top_pressure": TOP, "max_steps": MAX_STEPS,
-          "max_seconds": MAX_SECONDS, "dims": list(DIMS), "sqrt_rule": SQRT_RULE,
+          "max_seconds": MAX_SECONDS, "dims": list(DIMS), "floor_contacts": FLOOR_CONTACTS,
+          "protocol": PROTOCOL, "sqrt_rule": SQRT_RULE,
           "z0_rule": Z0_RULE}
 
 
 def z_iso(dim: int, grains: float) -> float:
     """Isostatic coordination of a periodic frictionless packing of ``grains`` non-rattlers:
     ``2 N_c / N'`` with ``N_c = d (N' - 1) + 1`` (Goodrich, Liu and Nagel 2012)."""
-    return 2.0 * dim - 2.0 * (dim - 1) / grains
-
-
-def maxwell_bound(dim: int, frictionless: bool, grains: float) -> float:
-    """The least coordination of a rigid periodic packing of ``grains`` non-rattlers
-    (Maxwell count, one box degree of freedom): frictionless ``z_iso(N')``; frictional
-    (translations and rotations, d force components a contact)
-    ``(d + 1) - 2 (d - 1) / (d N')``.  A state below it has floppy modes: force-balanced
-    but not static (slow quasi-static flow under the barostat), so it is not a packing."""
-    if frictionless:
-        return z_iso(dim, grains)
-    return (dim + 1) - 2.0 * (dim - 1) / (dim * grains)
-
-
-def stable_coordination(pk, min_contacts: int) -> tuple[float, int]:
-    """Mean coordination and number of the grains left when every grain with fewer than
-    ``min_contacts`` contacts is removed, recursively (starting from the packing's kept
-    grains and contacts)."""
-    n = len(pk.centroids)
-    pairs = np.asarray(pk.contact_grains, dtype=np.int64).reshape(-1, 2)
-    start = getattr(pk, "rattlers", None)
-    if start is not None:  # spheres keep every contact: drop the rattlers' first
-        pairs = pairs[~start[pairs[:, 0]] & ~start[pairs[:, 1]]]
-    keep = ~rattler_mask(n, pairs, min_contacts)
-    if start is not None:
-        keep &= ~start
-    live = pairs[keep[pairs[:, 0]] & keep[pairs[:, 1]]]
-    grains = int(keep.sum())
-    return (2.0 * len(live) / grains if grains else math.nan), grains
+    return maxwell_bound(dim, True, grains)
 
 
 # %% [markdown]
@@ -147,8 +125,8 @@ cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
 
 
 def run_key(dim, mu, seed, n):
-    return (f"d{dim}_mu{mu:g}_s{seed}_n{n}_p{TARGET[dim]:g}_t{TOP:g}_m{MAX_STEPS}"
-            f"_w{MAX_SECONDS:g}")
+    return (f"{PROTOCOL.split()[-1]}_d{dim}_mu{mu:g}_s{seed}_n{n}_p{TARGET[dim]:g}_t{TOP:g}"
+            f"_m{MAX_STEPS}_w{MAX_SECONDS:g}")
 
 
 def one_run(dim, mu, seed, n):
@@ -164,7 +142,7 @@ def one_run(dim, mu, seed, n):
         error = str(exc)
     points = []
     for pk in rungs:
-        z_stable, g_stable = stable_coordination(pk, dim + 1)
+        z_stable, g_stable = rigid_coordination(pk, frictionless=True)
         points.append({"p": float(pk.provenance["measured_pressure"]),
                        "rung": float(pk.provenance.get("rung_pressure", TARGET[dim])),
                        "z": float(pk.mean_coordination), "grains": int(pk.n_grains),
@@ -276,14 +254,18 @@ def analyse(dim, mu, n, rungs):
     if mu == 0:
         excess = np.array([q["excess"] for q in pts])
         ex_se = np.array([q["excess_se"] for q in pts])
-        ok = (excess > 0) & np.isfinite(ex_se) & (ex_se > 0)
+        # above the finite-size floor: at least FLOOR_CONTACTS contacts beyond z_iso(N')
+        extra = excess * n / 2.0
+        ok = (extra >= FLOOR_CONTACTS) & np.isfinite(ex_se) & (ex_se > 0)
+        res["sqrt_fit_pressures"] = [float(x) for x in p[ok]]
         if ok.sum() >= 2:
             (la, beta), (la_se, beta_se), chi2b = weighted_fit(
                 np.log(p[ok]), np.log(excess[ok]), ex_se[ok] / excess[ok])
+            fit_decades = float(np.log10(p[ok].max() / p[ok].min()))
             res.update(beta=float(beta), beta_se=float(beta_se), beta_chi2=chi2b,
-                       beta_dof=int(ok.sum()) - 2,
+                       beta_dof=int(ok.sum()) - 2, sqrt_fit_decades=fit_decades,
                        verdict_sqrt=sqrt_scaling_verdict(float(beta), float(beta_se),
-                                                         decades, int(ok.sum())))
+                                                         fit_decades, int(ok.sum())))
         else:
             res["verdict_sqrt"] = "open"
     return res

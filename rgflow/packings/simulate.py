@@ -1,6 +1,6 @@
 """Frictional packings simulated with LAMMPS, disks (d = 2) and spheres (d = 3) (an edge).
 
-Protocol of :func:`simulate` (``rgflow.packings.simulate v4``, stated in every packing's
+Protocol of :func:`simulate` (``rgflow.packings.simulate v5``, stated in every packing's
 provenance):
 
 * Units: normal contact stiffness ``k_n = 1``, mean grain diameter 1, mass density such that
@@ -49,6 +49,14 @@ provenance):
   170201 (2006)): FIRE steers the velocities along the conservative forces, and the frictional
   forces depend on the path (tangential history), so the relaxation here is damped dynamics
   (contact damping plus a global drag on translations).
+* Static, not flowing (protocol v5): a balanced state is accepted (at every rung) only if
+  it passes the Maxwell count of a rigid periodic packing (:func:`maxwell_bound`, on the
+  load-bearing grains of :func:`rigid_coordination`: frictionless grains with fewer than
+  ``d + 1`` contacts removed too).  Force balance alone does not tell a static packing from a
+  slow collapse along floppy modes under the barostat: under v4, frictionless disks (400,
+  four seeds) were accepted at p <= 1e-4 below ``z_iso(N')`` by up to 0.08, which no static
+  frictionless packing can be; under v5 the same runs hold on until the state re-jams, and
+  sit at ``z_iso(N')`` or one contact above it (measured: issue 33).
 * Stop criterion (the target rung): every grain with >= 2 contacts in force and torque
   balance, ``|sum F| / <|F|>`` and ``|sum torque| / (<|F|> r)`` below ``force_tolerance``
   (default 1 %: the *worst* grain of the packing; frictional packings creep by rare slips,
@@ -84,6 +92,7 @@ from rgflow.packings.network import assemble_packing
 from rgflow.packings.spheres import (
     SpherePacking,
     assemble_spheres,
+    rattler_mask,
     sphere_balance,
     sphere_pressure,
 )
@@ -100,7 +109,7 @@ BULK_ESTIMATE = 0.5
 BAROSTAT_STEPS = 1000
 #: Pressure tolerance of the intermediate rungs of the decompression ladder.
 RUNG_TOLERANCE = 0.25
-PROTOCOL = "rgflow.packings.simulate v4"
+PROTOCOL = "rgflow.packings.simulate v5"
 
 
 @dataclass(frozen=True)
@@ -379,6 +388,38 @@ def _hold(run: _Run, target: float, p_tol: float, f_tol: float, budget: _Budget,
         run.barostat(None)
 
 
+def maxwell_bound(dim: int, frictionless: bool, grains: int) -> float:
+    """The least mean coordination of a rigid periodic packing of ``grains`` non-rattlers
+    (Maxwell count with one degree of freedom of the box): frictionless
+    ``2d - 2(d - 1)/N'`` (``N_c = d (N' - 1) + 1``: Goodrich, Liu and Nagel, PRL 109, 095704
+    (2012)); frictional (translations and rotations, ``d`` force components a contact)
+    ``(d + 1) - 2(d - 1)/(d N')``."""
+    if frictionless:
+        return 2.0 * dim - 2.0 * (dim - 1) / grains
+    return (dim + 1) - 2.0 * (dim - 1) / (dim * grains)
+
+
+def rigid_coordination(pk, frictionless: bool) -> tuple[float, int]:
+    """Mean coordination and count of the grains that can bear load: the packing's
+    non-rattlers, and for frictionless grains also those with fewer than ``d + 1`` contacts
+    removed, recursively (a frictionless grain with ``d`` contacts or fewer has no stable
+    balance)."""
+    dim = int(pk.dim) if hasattr(pk, "dim") else 2
+    if not frictionless:
+        return float(pk.mean_coordination), int(pk.n_grains)
+    n = len(pk.centroids)
+    pairs = np.asarray(pk.contact_grains, dtype=np.int64).reshape(-1, 2)
+    start = getattr(pk, "rattlers", None)
+    if start is not None:  # spheres keep every contact: the rattlers' go first
+        pairs = pairs[~start[pairs[:, 0]] & ~start[pairs[:, 1]]]
+    keep = ~rattler_mask(n, pairs, dim + 1)
+    if start is not None:
+        keep &= ~start
+    live = pairs[keep[pairs[:, 0]] & keep[pairs[:, 1]]]
+    grains = int(keep.sum())
+    return (2.0 * len(live) / grains if grains else 0.0), grains
+
+
 def ladder(pressure: float, top_pressure: float, ratio: float) -> list[float]:
     """Rungs of the decompression ladder, from ``max(pressure, top_pressure)`` down to
     ``pressure`` in equal ratios of at most ``ratio`` (module doc)."""
@@ -511,6 +552,14 @@ def simulate(
         except ValueError:  # no spanning network yet (PackingError, InputError)
             return None
 
+    def rigid(pk) -> bool:
+        """Whether a balanced state passes the Maxwell count (:func:`maxwell_bound`): one
+        below it has floppy modes, balanced only as a slow flow under the barostat."""
+        z, grains = rigid_coordination(pk, float(friction) == 0.0)
+        final["hypostatic"] = final.get("hypostatic", 0) + (grains < 2 or z < maxwell_bound(
+            dim, float(friction) == 0.0, grains) - 1e-12)
+        return grains >= 2 and z >= maxwell_bound(dim, float(friction) == 0.0, grains) - 1e-12
+
     def finish(pk, extra):
         prov = dict(pk.provenance or {})
         prov.update(common)
@@ -524,7 +573,7 @@ def simulate(
     def accept_rung(c, x, r, ids, L):
         if rung_packings is not None:
             got = assemble(c, x, r, ids, L)
-            if got is None or got[1] >= force_tolerance:
+            if got is None or got[1] >= force_tolerance or not rigid(got[0]):
                 return None
             rung_packings.append(finish(got[0], {
                 "rung_pressure": float(current[0]), "measured_pressure": float(got[2]),
@@ -539,7 +588,7 @@ def simulate(
         final.update(worst=worst, p_lw=p_lw)
         if worst >= force_tolerance or abs(p_lw / pressure - 1.0) >= pressure_tolerance:
             return None
-        return pk
+        return pk if rigid(pk) else None
 
     common = {
         "engine": "LAMMPS", "protocol": PROTOCOL, "dim": dim,

@@ -193,3 +193,30 @@ def test_decompression_ladder_balances_every_rung():
     assert all(a > b for a, b in zip(p_all, p_all[1:], strict=False))
     # the cost of every stage is recorded (compression, then one entry per rung)
     assert len(pk.provenance["rung_steps"].split()) == len(ladder) + 1
+
+
+def test_maxwell_bound_is_the_periodic_isostatic_count():
+    from rgflow.packings.simulate import maxwell_bound
+
+    # frictionless: N_c = d (N' - 1) + 1 contacts among N' grains, z = 2 N_c / N'
+    for dim, grains in ((2, 100), (3, 500)):
+        n_c = dim * (grains - 1) + 1
+        assert maxwell_bound(dim, True, grains) == pytest.approx(2 * n_c / grains, abs=1e-12)
+    # frictional: d N_c = d(d+1)/2 N' - d + 1 (translations fixed, one box dof)
+    for dim, grains in ((2, 100), (3, 500)):
+        n_c = (dim * (dim + 1) // 2 * grains - dim + 1) / dim
+        assert maxwell_bound(dim, False, grains) == pytest.approx(2 * n_c / grains, abs=1e-12)
+
+
+def test_accepted_packings_pass_the_maxwell_count():
+    # protocol v5: a frictionless decompression to a low pressure is accepted only where the
+    # load-bearing grains (fewer than d + 1 contacts removed) are at least isostatic, at
+    # every rung
+    from rgflow.packings.simulate import maxwell_bound, rigid_coordination
+
+    rungs = []
+    final = simulate(100, friction=0.0, pressure=10**-3.5, seed=2, rung_packings=rungs)
+    for pk in [*rungs, final]:
+        z, grains = rigid_coordination(pk, frictionless=True)
+        assert grains >= 50
+        assert z >= maxwell_bound(2, True, grains) - 1e-12
