@@ -58,14 +58,18 @@
 # forked); each is a function of its parameters and seed, so the result does not depend on the
 # number of processes.
 #
-# **Time budget** (2-core machine).  `--full`: d = 2, 400 disks to 1e-5; d = 3, 500 spheres
-# to 10^-4.5; frictions 0, 0.01, 0.1, 1, 10, 100; four seeds; size check with 100 disks / 125
-# spheres at frictions 0 and 100: 64 runs.  Single runs measured on a shared machine: 400
-# disks friction 10 to 1e-5 in 202 s, friction 0 to 1e-4 in 46 s; 500 spheres to 1e-4 in 96 s
-# (friction 0) and 72 s (friction 10); so about an hour with two processes (the measured
-# seconds of every run are in the result, `run_seconds`).  Each run is capped at
-# `MAX_SECONDS`.  `--fast` (64 grains, frictions 0 and 10, two seeds, to 1e-3) is about a
-# minute and decides nothing (one decade: "undecided").
+# **Time budget** (2-core machine).  `--full`: d = 2, 400 disks to 10^-4.5; d = 3, 200
+# spheres to 10^-4.25 (2.25 decades from 1e-2); frictions 0, 0.01, 0.1, 1, 10, 100; three
+# seeds; size check with 100 disks / 64 spheres at frictions 0 and 100: 48 runs, each capped
+# at `MAX_SECONDS` = 600 s (a run past it keeps the rungs it balanced).  Single runs measured
+# on the shared machine (load 4-6): 400 disks friction 10 to 1e-4 in 114 s, friction 0 to
+# 1e-5 in 548 s (protocol v5 holds a collapsing frictionless state until it re-jams); 200
+# spheres friction 0 to 1e-4 in 72 s; 500 spheres to 1e-4 in 415 s (friction 0) and 303 s
+# (friction 10).  About an hour with two processes; the measured seconds of every run are in
+# the result (`run_seconds`).  Trade-off: 200 spheres (not 500) and three seeds (not four) keep
+# the study within that hour, at the price of a larger finite-size shift of z (2 (d - 1) / N'
+# is 0.02 at N' = 200) and wider standard errors.  `--fast` (64 grains, frictions 0 and 10, two
+# seeds, to 1e-3) is about a minute and decides nothing (one decade: "undecided").
 #
 # **Resumable**: every finished run is appended to `<out>/isostatic_packings_runs.json`
 # (keyed by its parameters); a rerun with the same parameters skips them.
@@ -88,16 +92,16 @@ from rgflow.errors import NotConvergedError
 from rgflow.packings.simulate import PROTOCOL, maxwell_bound, rigid_coordination, simulate
 
 study = Study("isostatic_packings", "frictional packings near the isostatic limit, d = 2 and 3")
-SIZES = study.pick({2: 64, 3: 64}, {2: 400, 3: 500})
+SIZES = study.pick({2: 64, 3: 64}, {2: 400, 3: 200})
 #: Size check: the same runs with fewer grains, at friction 0 and at the largest friction.
-SMALL = study.pick(None, {2: 100, 3: 125})
+SMALL = study.pick(None, {2: 100, 3: 64})
 FRICTIONS = study.pick([0.0, 10.0], [0.0, 0.01, 0.1, 1.0, 10.0, 100.0])
-SEEDS = study.pick([1, 2], [1, 2, 3, 4])
-TARGET = study.pick({2: 1e-3, 3: 1e-3}, {2: 1e-5, 3: 10**-4.5})
+SEEDS = study.pick([1, 2], [1, 2, 3])
+TARGET = study.pick({2: 1e-3, 3: 1e-3}, {2: 10**-4.5, 3: 10**-4.25})
 TOP = 1e-2  # the ladder starts at 1e-2 (simulate's default top_pressure), sqrt(10) a rung
 MAX_STEPS = study.pick(400_000, 6_000_000)
 #: Wall-time cap of one run (s): a run past it keeps the rungs it balanced.
-MAX_SECONDS = study.pick(120.0, 1500.0)
+MAX_SECONDS = study.pick(120.0, 600.0)
 DIMS = (2, 3)
 #: The p^(1/2) fit takes the rungs at least this many contacts above z_iso(N') (below, the
 #: finite-size floor: a periodic packing of N' grains has z - z_iso >= 0 in steps of 2 / N').
