@@ -39,13 +39,15 @@
 # The P6 extrapolation uses the three lowest pressures of the rough limit (the rule's three
 # pressures: the sqrt(p) form is tested where it is closest to the limit).
 #
-# **Time budget** (full mode, 2-core machine): 28 runs of 250 disks (seven frictions, four
-# seeds) from 1e-2 down to 1e-4 k_n (five rungs), each at most `MAX_SECONDS` = 240 s, plus
-# the size check (2 runs of 1000 disks to the middle rung, 1e-3, each at most 300 s) and the
-# analysis: at most about 2 hours; expected 30-60 s a run (400 disks at friction 10 reach
-# 1e-4 in 64 s on the shared machine), so about 40 minutes in all (`elapsed_s` in the result's
-# provenance).  Trade-off: a run that needs more than its budget loses its lowest rungs
-# (recorded in `runs`), instead of the study running without bound.
+# **Time budget** (full mode, 2-core machine): 15 runs of 250 disks (five frictions, three
+# seeds) from 1e-2 down to 1e-4 k_n (five rungs), each at most `MAX_SECONDS` = 240 s, plus the
+# size check (2 runs of 600 disks to the middle rung, 1e-3, each at most 300 s) and the
+# analysis: at most about 75 minutes; expected 40-120 s a run on the shared machine (400 disks
+# at friction 10 reach 1e-4 in 114 s at load 6), so about 30 minutes in all (`elapsed_s` in
+# the result's provenance).  Trade-offs: five frictions and three seeds (not seven and four)
+# keep the study within that time on a machine shared with the other studies; a run that
+# needs more than its budget loses its lowest rungs (recorded in `runs`), instead of the study
+# running without bound.
 #
 # Run: `python studies/real_packings.py [--fast|--full] [--out DIR]`.
 
@@ -81,8 +83,8 @@ from rgflow.packings.stress import cell_index, coarse_stress, coarse_sum
 
 study = Study("real_packings", "LAMMPS frictional-disk packings against the grain constraint")
 N_GRAINS = study.pick(150, 250)
-REPLICAS = study.pick(2, 4)
-FRICTIONS = study.pick([0.01, 10.0], [0.01, 0.03, 0.1, 0.3, 1.0, 10.0, 100.0])
+REPLICAS = study.pick(2, 3)
+FRICTIONS = study.pick([0.01, 10.0], [0.01, 0.1, 1.0, 10.0, 100.0])
 #: Top and bottom of the decompression ladder (rungs by factors of at most sqrt(10)).
 TOP_PRESSURE = 1e-2
 LOWEST_PRESSURE = study.pick(10**-2.5, 1e-4)
@@ -91,7 +93,7 @@ PRESSURES = ladder(LOWEST_PRESSURE, TOP_PRESSURE, math.sqrt(10.0))
 MAX_SECONDS = study.pick(60.0, 240.0)
 #: Size check of the rough-limit coordination: grains, replicas and time budget of a run, to
 #: the middle rung of the ladder.
-SIZE_CHECK = study.pick(None, {"n_grains": 1000, "replicas": 2, "max_seconds": 300.0})
+SIZE_CHECK = study.pick(None, {"n_grains": 600, "replicas": 2, "max_seconds": 300.0})
 POOL_GENERATIONS = study.pick(12, 24)
 GRID_K = 2
 CELL_SIDES = [2, 4]
