@@ -71,8 +71,10 @@
 # is 0.02 at N' = 200) and wider standard errors.  `--fast` (64 grains, frictions 0 and 10, two
 # seeds, to 1e-3) is about a minute and decides nothing (one decade: "undecided").
 #
-# **Resumable**: every finished run is appended to `<out>/isostatic_packings_runs.json`
-# (keyed by its parameters); a rerun with the same parameters skips them.
+# **Resumable**: every finished run is appended to
+# `studies/out/isostatic_packings/<mode>/runs.json` (keyed by protocol and parameters; not
+# committed, as trust_calibration's kept runs: a function of the parameters and seeds, remade
+# by running the study); a rerun with the same parameters skips them.
 #
 # Run: `python studies/isostatic_packings.py [--fast|--full] [--out DIR]`.
 
@@ -124,7 +126,9 @@ def z_iso(dim: int, grains: float) -> float:
 # ## The runs (resumable, in parallel)
 
 # %%
-cache_path = study.out / "isostatic_packings_runs.json"
+cache_dir = study.out.parent.parent / "out" / "isostatic_packings" / study.mode
+cache_dir.mkdir(parents=True, exist_ok=True)
+cache_path = cache_dir / "runs.json"
 cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
 
 
