@@ -23,6 +23,7 @@ from .base import (
     _mirror,
     _part_a,
     _part_b,
+    _range,
     _rate_text,
     _rate_verdict,
     _spectrum,
@@ -179,6 +180,26 @@ def _p16n(res):
             "1/2")
 
 
+def _pool_axis_text(res) -> str:
+    """What the long pool runs of row N3 (fpa_axes_drift, axis-aligned normals) show past
+    the tree's window: a turnover (in how many runs, where) or none, with the final distance
+    to the lab-aligned FPA point; read from the numbers, empty without them."""
+    try:
+        axis = res.get("fpa_axes_drift", "summary")["axis"]
+    except (Missing, KeyError):
+        return ""
+    gens = "/".join(map(str, axis["generations"]))
+    if axis["n_turnovers"]:
+        seen = (f"turn over in {axis['n_turnovers']} of {axis['n_cases']} runs at g = "
+                f"{_range(axis['turnover_range'], 3)}")
+    else:
+        seen = (f"turn over in none of {axis['n_cases']} runs to g = {gens} (late slope "
+                f"{_range(axis['late_slope_range'])}/gen)")
+    return (f"; the pool (row N3) sees the distance {seen}, ending "
+            f"{_range(axis['lab_fpa_final_range'])} from the lab-aligned FPA point (past its "
+            "trusted horizon: the map's nonlinear asymptotics, not packings)")
+
+
 @claim("P17", RSC, "\"... and with numerical indications in d=3\" (FPA)", False)
 def _p17(res):
     narrow = _classes(_spectrum(res, 3, "fpa"))
@@ -204,15 +225,13 @@ def _p17(res):
                     "the whole physical range (" + ", ".join(
                         f"{s} {_rate_text(k)}/gen{_window_text(k)}"
                         for s, k in sorted(axis.items()))
-                    + "); at a finite distance the pool sees it saturate (row N3: the map's "
-                    "nonlinear asymptotics)")
+                    + ")" + _pool_axis_text(res))
     elif axis:
         verdict += ("; under axis-aligned joining the early rate is positive too ("
                     + ", ".join(f"{s} {_rate_text(k)}/gen{_window_text(k)}"
                                 for s, k in sorted(axis.items()))
-                    + "), but that is a statement about those generations only: the pool "
-                    "(row N3) sees the distance saturate later, so no asymptotic instability "
-                    "is claimed there")
+                    + "), but that is a statement about those generations only, so no "
+                    "asymptotic instability is claimed there" + _pool_axis_text(res))
     return ("narrow: " + _class_text(narrow) + "; random frames: " + _class_text(frames),
             verdict, "stability_spectrum.json: table (d=3 fpa, fpa_random_frames)",
             RATE_RULE + "; reproduced for narrow clouds if both fluctuation rates are stable "
