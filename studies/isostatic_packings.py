@@ -218,11 +218,14 @@ def grouped(runs, dim, frictionless):
         bound = np.array([z_iso(dim, q[key_g]) if frictionless else dim + 1 for q in qs])
         excess = z - bound
         p = np.array([q["p"] for q in qs])
-        se = float(z.std(ddof=1) / math.sqrt(z.size)) if z.size > 1 else math.nan
+        # z comes in steps of 2 / N' (one contact): the spread of a few seeds can be 0 (all
+        # at the isostatic floor), so the SE is at least that step's rounding error
+        floor = 2.0 / np.mean([q[key_g] for q in qs]) / math.sqrt(12.0 * z.size)
+        se = max(float(z.std(ddof=1) / math.sqrt(z.size)), floor) if z.size > 1 else math.nan
+        ex_se = max(float(excess.std(ddof=1) / math.sqrt(z.size)), floor) if z.size > 1 \
+            else math.nan
         out.append({**entry, "p": float(p.mean()), "z": float(z.mean()), "z_se": se,
-                    "excess": float(excess.mean()),
-                    "excess_se": float(excess.std(ddof=1) / math.sqrt(z.size))
-                    if z.size > 1 else math.nan, "n": int(z.size),
+                    "excess": float(excess.mean()), "excess_se": ex_se, "n": int(z.size),
                     "rattler_fraction": float(np.mean([q["rattlers"] / (q["grains"]
                                                        + q["rattlers"]) for q in qs]))})
     return out

@@ -24,13 +24,15 @@ file (trust_calibration) resumes only from numbers of the same code; it is resto
 run fails.
 
 Measured times in full mode on the 2-core vm (``elapsed_s`` in the committed results'
-provenance; most from commit 1083560, before the tree route): rigidity_counting 2 s,
-block_map 148 s, fixed_point_classes 50 s, mc_stability 375 s, broad_flow 407 s, pool_trust
-69 s, trust_calibration 0 s recorded (its committed file was resumed from its previous cases,
-so that is not the run's time: about 47 minutes on the tree route, commit ee00cf8),
-fpa_axes_drift 267 s, propagation_type 6 s, grains_ensembles 234 s, rule_vs_direct 637 s,
-stability_spectrum 685 s, response_vs_rule 754 s, real_packings 688 s, dem_response 138 s:
-4457 s (74 minutes) without trust_calibration, about 2 hours with it.
+provenance; commits 60f9ed7 to c82f7f5, three or four studies sharing the two cores, load
+average 3-6, so each is roughly twice its quiet time): rigidity_counting 0 s, block_map 41 s,
+fixed_point_classes 70 s, mc_stability 316 s, broad_flow 293 s, pool_trust 51 s,
+trust_calibration 11 s recorded (re-evaluated from its kept runs; a run from scratch on the
+tree route took about 47 minutes, commit ee00cf8), fpa_axes_drift 370 s, propagation_type
+10 s, grains_ensembles 449 s, rule_vs_direct 1238 s, stability_spectrum 4170 s (the table's
+tree route to g = 24 / 22 is most of it), response_vs_rule 1360 s, real_packings 491 s,
+isostatic_packings ISO_SECONDS s, dem_response 209 s: TOTAL_MINUTES minutes of study time
+without trust_calibration, run here as four streams in about 80 minutes of wall time.
 """
 
 from __future__ import annotations
