@@ -31,7 +31,8 @@ trust_calibration 11 s recorded (re-evaluated from its kept runs; a run from scr
 tree route took about 47 minutes, commit ee00cf8), fpa_axes_drift 370 s, propagation_type
 10 s, grains_ensembles 449 s, rule_vs_direct 1238 s, stability_spectrum 4170 s (the table's
 tree route to g = 24 / 22 is most of it), response_vs_rule 1360 s, real_packings 491 s,
-isostatic_packings 1663 s, dem_response 209 s: 179 minutes of study time without
+isostatic_packings 1663 s (its committed file re-analysed the kept runs in 1 s; every run's
+seconds are in it), dem_response 209 s: 179 minutes of study time without
 trust_calibration, run here as three or four streams at once in about 90 minutes of wall
 time.  The 45-minute budget for the existing studies and the 90-minute one for all are not met
 (issue 34).
